@@ -1,0 +1,20 @@
+"""CardioMap engine: a patient-independent reference frame for cardiac ventricles.
+
+numpy + scipy only (no Blender imports). Arrays in, arrays out; lengths in mm.
+The pipeline, in the paper's words (Paun et al. 2017), one module a stage:
+
+surface      -> validation of the bounding surface S, boundary loops, topology
+flatten      -> harmonic map of S onto the unit disk (LV) / half disk (RV)
+landmarks    -> rotation/reflection + thin plate splines fixing P_L, P_R, apex
+field        -> Laplace's equation between S and the hemisphere H on a voxel grid
+streamlines  -> gradient streamlines from a point to S and H
+frame        -> build_frame / Frame.forward / Frame.inverse / save / load_frame
+transfer     -> map points from one heart's frame into another's
+synthetic    -> generators: hemisphere, LV/RV-like surfaces, tubes, trabecular networks
+"""
+
+from .errors import CardioMapError, InputError, ComputationError, Cancelled, MappingWarning
+from . import constants
+
+__all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "MappingWarning",
+           "constants"]
