@@ -15,6 +15,7 @@ synthetic    -> generators: hemisphere, LV/RV-like surfaces, tubes, trabecular n
 
 from .errors import CardioMapError, InputError, ComputationError, Cancelled, MappingWarning
 from . import constants
+from .meshio import read_mesh, write_mesh
 
 __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "MappingWarning",
-           "constants"]
+           "constants", "read_mesh", "write_mesh"]
