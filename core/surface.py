@@ -1,0 +1,604 @@
+"""Topology and validation of triangle meshes (the bounding surface S).
+
+A bounding surface S (paper §3) is one connected, manifold, consistently wound triangle mesh
+with exactly one boundary loop (the base).  :func:`validate_surface` reports everything that
+stops a mesh from being such a surface without ever raising for bad geometry;
+:func:`require_bounding_surface` turns that report into one :class:`~core.errors.InputError`
+whose message names each problem and the repair to call (see :mod:`core.repair`,
+:mod:`core.cut`).
+
+Everything is vectorized: edges are found with ``np.unique`` on integer edge keys, components
+with :func:`scipy.sparse.csgraph.connected_components`; only the walk along boundary loops is
+a Python loop (over boundary vertices).
+
+Conventions: ``V`` is ``(n, 3)`` float, mm; ``F`` is ``(m, 3)`` int, vertex indices.  The three
+edges of face ``f`` are ``(F[f,0], F[f,1])``, ``(F[f,1], F[f,2])``, ``(F[f,2], F[f,0])``.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components as _cc
+
+from .constants import ZERO_AREA_REL
+from .errors import InputError
+
+__all__ = ["edge_topology", "boundary_loops", "connected_components", "face_areas",
+           "face_normals", "Problem", "SurfaceReport", "validate_surface",
+           "require_bounding_surface", "check_arrays"]
+
+_MAX_LISTED = 10   # indices quoted in a message before "..."
+
+
+# ------------------------------------------------------------------------------------------
+# input checks
+# ------------------------------------------------------------------------------------------
+def check_arrays(V, F):
+    """Check shapes and dtypes of a mesh and return it as ``float64`` / ``int64`` arrays.
+
+    Parameters
+    ----------
+    V : (n, 3) array_like of float, mm
+        Vertex positions.  An empty array (any shape of size 0) means no vertices.
+    F : (m, 3) array_like of int
+        Triangles as vertex indices.  An empty array means no faces.
+
+    Returns
+    -------
+    V : (n, 3) float64, C-contiguous
+        A new array (the caller's array is never modified).
+    F : (m, 3) int64, C-contiguous
+        A new array.
+
+    Raises
+    ------
+    InputError
+        Wrong shape or dtype; the message quotes the shapes.  Values (NaN, out-of-range
+        indices) are *not* checked here.
+    """
+    V = np.asarray(V)
+    F = np.asarray(F)
+    if V.size == 0:
+        V = np.zeros((0, 3))
+    if F.size == 0:
+        F = np.zeros((0, 3), dtype=np.int64)
+    if V.ndim != 2 or V.shape[1] != 3:
+        raise InputError(f"vertices must be an (n, 3) array of positions in mm, got shape "
+                         f"{V.shape}; pass one row (x, y, z) per vertex")
+    if F.ndim != 2 or F.shape[1] != 3:
+        raise InputError(f"faces must be an (m, 3) array of vertex indices (triangles), got "
+                         f"shape {F.shape}; triangulate the mesh first (Blender: Face > "
+                         f"Triangulate Faces)")
+    if not (np.issubdtype(V.dtype, np.floating) or np.issubdtype(V.dtype, np.integer)):
+        raise InputError(f"vertices must be numbers, got dtype {V.dtype} (shape {V.shape})")
+    if not np.issubdtype(F.dtype, np.integer):
+        raise InputError(f"faces must be integer vertex indices, got dtype {F.dtype} (shape "
+                         f"{F.shape}); convert with F.astype(np.int64)")
+    return (np.ascontiguousarray(V, dtype=np.float64).copy(),
+            np.ascontiguousarray(F, dtype=np.int64).copy())
+
+
+# ------------------------------------------------------------------------------------------
+# topology
+# ------------------------------------------------------------------------------------------
+def _half_edges(F):
+    """(3m, 2) directed edges, half-edge ``3 f + k`` goes ``F[f, k] -> F[f, (k+1) % 3]``."""
+    return np.stack([F, np.roll(F, -1, axis=1)], axis=-1).reshape(-1, 2)
+
+
+def edge_topology(F):
+    """Unique undirected edges of a triangle mesh and how faces use them.
+
+    Parameters
+    ----------
+    F : (m, 3) int
+        Triangles (indices must be >= 0).
+
+    Returns
+    -------
+    edges : (k, 2) int64
+        Unique edges as sorted pairs ``(a, b)`` with ``a <= b``, in lexicographic order.
+    edge_faces_count : (k,) int64
+        Number of faces using each edge (1: boundary, 2: interior, > 2: non-manifold).
+    face_edges : (m, 3) int64
+        ``face_edges[f, k]`` indexes ``edges`` for the edge ``F[f, k] -> F[f, (k+1) % 3]``.
+
+    Examples
+    --------
+    >>> edges, count, fe = edge_topology(np.array([[0, 1, 2], [2, 1, 3]]))
+    >>> edges.tolist(), count.tolist()
+    ([[0, 1], [0, 2], [1, 2], [1, 3], [2, 3]], [1, 1, 2, 1, 1])
+    """
+    F = np.asarray(F, dtype=np.int64).reshape(-1, 3)
+    if len(F) == 0:
+        return (np.zeros((0, 2), np.int64), np.zeros(0, np.int64), np.zeros((0, 3), np.int64))
+    he = np.sort(_half_edges(F), axis=1)
+    n = int(he.max()) + 1
+    keys = he[:, 0] * n + he[:, 1]
+    ukeys, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
+    edges = np.stack([ukeys // n, ukeys % n], axis=1)
+    return edges, counts.astype(np.int64), inverse.reshape(-1, 3).astype(np.int64)
+
+
+def _walk_boundary(F, n_vertices=None):
+    """Boundary loops of ``F`` and the boundary vertices that are not on a simple loop.
+
+    Returns ``(loops, bad_vertices)``; loops through a bad vertex are left out.
+    """
+    F = np.asarray(F, dtype=np.int64).reshape(-1, 3)
+    if len(F) == 0:
+        return [], np.zeros(0, np.int64)
+    n = int(F.max()) + 1 if n_vertices is None else int(n_vertices)
+    he = _half_edges(F)
+    edges, count, face_edges = edge_topology(F)
+    is_bnd_he = (count[face_edges.reshape(-1)] == 1)
+    bhe = he[is_bnd_he]                       # directed boundary half-edges
+    bhe = bhe[bhe[:, 0] != bhe[:, 1]]
+    if len(bhe) == 0:
+        return [], np.zeros(0, np.int64)
+    deg = np.bincount(bhe.reshape(-1), minlength=n)
+    bad = np.flatnonzero((deg > 0) & (deg != 2))
+    # the two neighbours of every degree-2 boundary vertex in the boundary graph
+    ends = np.concatenate([bhe, bhe[:, ::-1]])          # (a, b) and (b, a)
+    ends = ends[np.argsort(ends[:, 0], kind="stable")]
+    group_start = np.searchsorted(ends[:, 0], ends[:, 0], side="left")
+    slot = np.arange(len(ends)) - group_start
+    two = deg[ends[:, 0]] == 2
+    nb = np.full((n, 2), -1, np.int64)
+    nb[ends[two, 0], slot[two]] = ends[two, 1]
+    # component labels of the boundary graph; drop components touching a bad vertex
+    g = sp.coo_matrix((np.ones(len(bhe)), (bhe[:, 0], bhe[:, 1])), shape=(n, n))
+    _, lab = _cc(g, directed=False)
+    bad_comp = np.zeros(lab.max() + 1, bool)
+    bad_comp[lab[bad]] = True
+    starts = np.flatnonzero((deg == 2) & ~bad_comp[lab])
+    # one start per component: the smallest vertex index
+    _, first = np.unique(lab[starts], return_index=True)
+    starts = starts[first]
+    nb0, nb1 = nb[:, 0].tolist(), nb[:, 1].tolist()
+    dkeys = np.sort(bhe[:, 0] * n + bhe[:, 1])
+    loops = []
+    for s in starts.tolist():
+        loop = [s]
+        prev, cur = s, nb0[s]
+        while cur != s:
+            loop.append(cur)
+            nxt = nb0[cur] if nb0[cur] != prev else nb1[cur]
+            prev, cur = cur, nxt
+        loop = np.asarray(loop, np.int64)
+        # orient along the faces' winding: most consecutive pairs must be boundary half-edges
+        fwd = np.isin(loop * n + np.roll(loop, -1), dkeys).sum()
+        bwd = np.isin(np.roll(loop, -1) * n + loop, dkeys).sum()
+        if bwd > fwd:
+            loop = np.roll(loop[::-1], 1)            # keep the start vertex first
+        loops.append(loop)
+    loops.sort(key=lambda a: (-len(a), int(a[0])))
+    return loops, bad
+
+
+def boundary_loops(F):
+    """Ordered boundary loops of a triangle mesh, longest first.
+
+    Parameters
+    ----------
+    F : (m, 3) int
+        Triangles (indices must be >= 0).
+
+    Returns
+    -------
+    loops : list of (b_i,) int64
+        Vertex indices of each loop in order, oriented like the faces' winding (each
+        consecutive pair ``a -> b`` appears in that order in its face), starting at the
+        loop's smallest vertex index; sorted by decreasing length.  Empty for a closed mesh.
+
+    Raises
+    ------
+    InputError
+        The boundary is not a set of simple loops (a boundary vertex with other than 2
+        boundary edges, e.g. the pinch of a bowtie); the message names those vertices.
+    """
+    loops, bad = _walk_boundary(F)
+    if len(bad):
+        raise InputError(f"the boundary is not a set of simple loops: {len(bad)} boundary "
+                         f"vertices have other than 2 boundary edges ({_list(bad)}); these are "
+                         f"non-manifold pinch points: split or delete the faces around them")
+    return loops
+
+
+def connected_components(F, n_vertices):
+    """Edge-connected components of a triangle mesh.
+
+    Parameters
+    ----------
+    F : (m, 3) int
+        Triangles, indices in ``[0, n_vertices)``.
+    n_vertices : int
+        Number of vertices.
+
+    Returns
+    -------
+    n_components : int
+        Number of components made of faces; vertices used by no face are not counted.
+    labels : (n_vertices,) int64
+        Component of each vertex, ``0`` the largest (most faces), then by decreasing size;
+        ``-1`` for vertices used by no face (report those separately).
+    """
+    F = np.asarray(F, dtype=np.int64).reshape(-1, 3)
+    n = int(n_vertices)
+    labels = np.full(n, -1, np.int64)
+    if len(F) == 0 or n == 0:
+        return 0, labels
+    rows = F.reshape(-1)
+    cols = np.roll(F, -1, axis=1).reshape(-1)
+    g = sp.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+    _, lab = _cc(g, directed=False)
+    used = np.zeros(n, bool)
+    used[rows] = True
+    face_lab = lab[F[:, 0]]
+    uniq, inv, sizes = np.unique(face_lab, return_inverse=True, return_counts=True)
+    rank = np.empty(len(uniq), np.int64)
+    rank[np.lexsort((uniq, -sizes))] = np.arange(len(uniq))
+    remap = np.full(lab.max() + 1, -1, np.int64)
+    remap[uniq] = rank
+    labels[used] = remap[lab[used]]
+    return len(uniq), labels
+
+
+def face_areas(V, F):
+    """Area of each triangle.
+
+    Parameters
+    ----------
+    V : (n, 3) float, mm
+    F : (m, 3) int
+
+    Returns
+    -------
+    areas : (m,) float64, mm^2
+    """
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64).reshape(-1, 3)
+    c = _cross(V, F)
+    return 0.5 * np.sqrt(np.einsum("ij,ij->i", c, c))
+
+
+def face_normals(V, F):
+    """Unit normal of each triangle (right-hand rule over the winding).
+
+    Parameters
+    ----------
+    V : (n, 3) float, mm
+    F : (m, 3) int
+
+    Returns
+    -------
+    normals : (m, 3) float64
+        Unit vectors; ``(0, 0, 0)`` for triangles of zero area.
+    """
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64).reshape(-1, 3)
+    c = _cross(V, F)
+    norm = np.sqrt(np.einsum("ij,ij->i", c, c))
+    out = np.zeros_like(c)
+    nz = norm > 0
+    out[nz] = c[nz] / norm[nz, None]
+    return out
+
+
+def _cross(V, F):
+    if len(F) == 0:
+        return np.zeros((0, 3))
+    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    return np.cross(b - a, c - a)
+
+
+# ------------------------------------------------------------------------------------------
+# report
+# ------------------------------------------------------------------------------------------
+@dataclass
+class Problem:
+    """One kind of problem found in a mesh.
+
+    Attributes
+    ----------
+    code : str
+        Stable identifier, e.g. ``"duplicate_faces"``.
+    message : str
+        What is wrong and how to fix it, for a user.
+    indices : ndarray of int64
+        The offending elements (select them in Blender to show the user); edges as (k, 2).
+    element : {'vertex', 'face', 'edge'}
+        What ``indices`` index.
+    """
+
+    code: str
+    message: str
+    indices: np.ndarray
+    element: str
+
+
+def _i(shape=(0,)):
+    return field(default_factory=lambda: np.zeros(shape, np.int64))
+
+
+@dataclass
+class SurfaceReport:
+    """Everything :func:`validate_surface` found in a mesh (all index arrays int64).
+
+    Face indices refer to the caller's ``F``, vertex indices to its ``V``.
+    """
+
+    n_vertices: int = 0
+    n_faces: int = 0
+    n_components: int = 0
+    boundary_loops: list = field(default_factory=list)
+    nonmanifold_edges: np.ndarray = _i((0, 2))
+    nonmanifold_vertices: np.ndarray = _i()
+    duplicate_vertices: np.ndarray = _i((0, 2))
+    duplicate_faces: np.ndarray = _i()
+    zero_area_faces: np.ndarray = _i()
+    degenerate_faces: np.ndarray = _i()
+    inconsistent_winding_edges: np.ndarray = _i((0, 2))
+    nonfinite_vertices: np.ndarray = _i()
+    out_of_range_faces: np.ndarray = _i()
+    unreferenced_vertices: np.ndarray = _i()
+    component_sizes: np.ndarray = _i()
+    """Faces per component, largest first."""
+
+    @property
+    def problems(self):
+        """list of :class:`Problem`: why this mesh is not a valid bounding surface S."""
+        return _problems(self)
+
+    @property
+    def is_valid_bounding_surface(self):
+        """bool: one component, one boundary loop, manifold, clean, consistently wound, finite."""
+        return len(self.problems) == 0
+
+    def summary(self):
+        """Human-readable multi-line text: counts, loops, and each problem with its fix."""
+        loops = ", ".join(str(len(lp)) for lp in self.boundary_loops) or "none"
+        lines = [f"{self.n_vertices} vertices, {self.n_faces} faces, "
+                 f"{self.n_components} component(s), {len(self.boundary_loops)} boundary "
+                 f"loop(s) (sizes: {loops})"]
+        probs = self.problems
+        if not probs:
+            lines.append("valid bounding surface")
+        lines += [f"- {p.message}" for p in probs]
+        return "\n".join(lines)
+
+
+def _list(idx, n=_MAX_LISTED):
+    idx = np.asarray(idx)
+    if idx.ndim == 2:
+        items = [f"({a}, {b})" for a, b in idx[:n].tolist()]
+    else:
+        items = [str(v) for v in idx[:n].tolist()]
+    more = f", ... ({len(idx)} in all)" if len(idx) > n else ""
+    return ", ".join(items) + more
+
+
+def _problems(r):
+    P = []
+
+    def add(code, idx, element, msg):
+        idx = np.asarray(idx)
+        if len(idx):
+            P.append(Problem(code, msg, idx, element))
+
+    if r.n_faces == 0:
+        P.append(Problem("empty", f"S has no faces ({r.n_vertices} vertices): give a triangle "
+                         f"mesh of the ventricle's bounding surface", np.zeros(0, np.int64),
+                         "face"))
+        return P
+    add("out_of_range_faces", r.out_of_range_faces, "face",
+        f"{len(r.out_of_range_faces)} faces use vertex indices outside [0, {r.n_vertices}) "
+        f"(faces {_list(r.out_of_range_faces)}): the face array does not belong to these "
+        f"vertices; re-export the mesh")
+    add("nonfinite_vertices", r.nonfinite_vertices, "vertex",
+        f"{len(r.nonfinite_vertices)} vertices have NaN/inf coordinates (vertices "
+        f"{_list(r.nonfinite_vertices)}): fix or delete them before building a frame")
+    add("degenerate_faces", r.degenerate_faces, "face",
+        f"{len(r.degenerate_faces)} faces repeat a vertex index (faces "
+        f"{_list(r.degenerate_faces)}): remove them with core.repair.remove_degenerate_faces")
+    add("zero_area_faces", r.zero_area_faces, "face",
+        f"{len(r.zero_area_faces)} faces have zero area (faces {_list(r.zero_area_faces)}): "
+        f"remove them with core.repair.remove_degenerate_faces")
+    add("duplicate_faces", r.duplicate_faces, "face",
+        f"{len(r.duplicate_faces)} faces duplicate an earlier face (faces "
+        f"{_list(r.duplicate_faces)}): remove them with core.repair.remove_duplicate_faces")
+    add("duplicate_vertices", r.duplicate_vertices, "vertex",
+        f"{len(r.duplicate_vertices)} vertices sit at the same position as an earlier one "
+        f"(pairs {_list(r.duplicate_vertices)}): merge them with "
+        f"core.repair.merge_duplicate_vertices")
+    add("unreferenced_vertices", r.unreferenced_vertices, "vertex",
+        f"{len(r.unreferenced_vertices)} vertices belong to no face (vertices "
+        f"{_list(r.unreferenced_vertices)}): remove them with "
+        f"core.repair.remove_unreferenced_vertices")
+    add("nonmanifold_edges", r.nonmanifold_edges, "edge",
+        f"{len(r.nonmanifold_edges)} edges are shared by more than two faces (edges "
+        f"{_list(r.nonmanifold_edges)}): S must be a manifold surface; delete the extra "
+        f"faces (not repaired automatically)")
+    add("nonmanifold_vertices", r.nonmanifold_vertices, "vertex",
+        f"{len(r.nonmanifold_vertices)} vertices join separate fans of faces, e.g. a bowtie "
+        f"(vertices {_list(r.nonmanifold_vertices)}): S must be a manifold surface; split or "
+        f"delete the faces there (not repaired automatically)")
+    add("inconsistent_winding", r.inconsistent_winding_edges, "edge",
+        f"{len(r.inconsistent_winding_edges)} edges are used twice in the same direction "
+        f"(edges {_list(r.inconsistent_winding_edges)}): the winding flips there; fix it with "
+        f"core.repair.make_winding_consistent")
+    if r.n_components > 1:
+        sizes = ", ".join(str(s) for s in r.component_sizes[:_MAX_LISTED].tolist())
+        P.append(Problem("components",
+                         f"S has {r.n_components} separate components (faces per component: "
+                         f"{sizes}); keep the largest with core.repair.keep_largest_component",
+                         np.zeros(0, np.int64), "vertex"))
+    nl = len(r.boundary_loops)
+    if nl == 0 and not len(r.nonmanifold_vertices) and not len(r.nonmanifold_edges):
+        P.append(Problem("closed", "S is closed (no boundary loop); cut it at the base with "
+                         "core.cut.cut_by_plane", np.zeros(0, np.int64), "vertex"))
+    elif nl > 1:
+        sizes = ", ".join(str(len(lp)) for lp in r.boundary_loops[:_MAX_LISTED])
+        P.append(Problem("boundary_loops",
+                         f"S has {nl} boundary loops (sizes {sizes} vertices); a bounding "
+                         f"surface has exactly one, at the base: cut below the valve rings "
+                         f"with core.cut.cut_by_plane (core.cut.propose_base_plane proposes "
+                         f"the plane)",
+                         np.concatenate(r.boundary_loops[1:]), "vertex"))
+    return P
+
+
+def validate_surface(V, F):
+    """Report what stops a mesh from being a valid bounding surface S.
+
+    Never raises for bad geometry (NaN, out-of-range indices, non-manifold parts, empty
+    meshes are all reported); only for arrays of the wrong shape or dtype.
+
+    Parameters
+    ----------
+    V : (n, 3) float, mm
+        Vertex positions.
+    F : (m, 3) int
+        Triangles.
+
+    Returns
+    -------
+    SurfaceReport
+        ``report.is_valid_bounding_surface``, ``report.problems``, ``report.summary()``.
+
+    Raises
+    ------
+    InputError
+        ``V`` or ``F`` of the wrong shape or dtype.
+
+    Notes
+    -----
+    Faces with out-of-range indices are left out of every other check.  Degenerate
+    (repeated-index) and duplicate faces are left out of the manifold, winding and boundary
+    checks so that each problem is reported once.  A face has zero area when its area is at
+    most ``ZERO_AREA_REL * (mean edge length)^2``.
+    """
+    V, F = check_arrays(V, F)
+    n, m = len(V), len(F)
+    r = SurfaceReport(n_vertices=n, n_faces=m)
+    finite = np.isfinite(V).all(axis=1)
+    r.nonfinite_vertices = np.flatnonzero(~finite)
+    unused = np.ones(n, bool)
+    in_range = ((F >= 0) & (F < n)).all(axis=1)
+    r.out_of_range_faces = np.flatnonzero(~in_range)
+    fid = np.flatnonzero(in_range)
+    Fi = F[fid]
+    unused[Fi.reshape(-1)] = False
+    r.unreferenced_vertices = np.flatnonzero(unused)
+    # duplicate vertices (exact positions, finite only)
+    fin_idx = np.flatnonzero(finite)
+    if len(fin_idx) > 1:
+        _, inv = np.unique(V[fin_idx] + 0.0, axis=0, return_inverse=True)
+        inv = inv.reshape(-1)
+        first = np.full(inv.max() + 1, len(V), np.int64)
+        np.minimum.at(first, inv, fin_idx)
+        rep = first[inv]
+        dup = rep != fin_idx
+        r.duplicate_vertices = np.stack([rep[dup], fin_idx[dup]], axis=1)
+    if len(Fi) == 0:
+        return r
+    # degenerate / duplicate / zero-area faces
+    degen = (Fi[:, 0] == Fi[:, 1]) | (Fi[:, 1] == Fi[:, 2]) | (Fi[:, 2] == Fi[:, 0])
+    r.degenerate_faces = fid[degen]
+    _, first = np.unique(np.sort(Fi, axis=1), axis=0, return_index=True)
+    dupf = np.ones(len(Fi), bool)
+    dupf[first] = False
+    r.duplicate_faces = fid[dupf]
+    with np.errstate(invalid="ignore", over="ignore"):     # NaN/inf are reported above
+        area = face_areas(V, Fi)
+        he = _half_edges(Fi)
+        el = np.linalg.norm(V[he[:, 0]] - V[he[:, 1]], axis=1)
+    el = el[np.isfinite(el)]
+    thr = ZERO_AREA_REL * (el.mean() ** 2 if len(el) else 0.0)
+    r.zero_area_faces = fid[~degen & np.isfinite(area) & (area <= thr)]
+    # components (all in-range faces)
+    r.n_components, labels = connected_components(Fi, n)
+    r.component_sizes = np.bincount(labels[Fi[:, 0]], minlength=r.n_components)
+    # manifold / winding / boundary on the clean faces
+    keep = ~degen & ~dupf
+    Ft = Fi[keep]
+    if len(Ft) == 0:
+        return r
+    edges, count, fe = edge_topology(Ft)
+    r.nonmanifold_edges = edges[count > 2]
+    he = _half_edges(Ft)
+    fe = fe.reshape(-1)
+    forward = (he[:, 0] < he[:, 1]).astype(np.int64)
+    nfwd = np.bincount(fe, weights=forward, minlength=len(edges))
+    r.inconsistent_winding_edges = edges[(count == 2) & (nfwd != 1)]
+    loops, bad = _walk_boundary(Ft, n)
+    r.boundary_loops = loops
+    r.nonmanifold_vertices = np.union1d(_fan_nonmanifold_vertices(Ft, he, fe, count), bad)
+    return r
+
+
+def _fan_nonmanifold_vertices(F, he, fe, count):
+    """Vertices whose incident face corners form more than one fan (wedge).
+
+    Corner ``3 f + k`` (vertex ``F[f, k]``) is joined to the corner of the same vertex in the
+    other face across each manifold edge; a manifold vertex has all its corners in one group.
+    """
+    m = len(F)
+    interior = np.flatnonzero(count[fe] == 2)          # half-edges on 2-face edges
+    order = np.argsort(fe[interior], kind="stable")
+    h = interior[order].reshape(-1, 2)                 # pairs of half-edges per edge
+    h1, h2 = h[:, 0], h[:, 1]
+    f1, k1 = h1 // 3, h1 % 3
+    f2, k2 = h2 // 3, h2 % 3
+    s1, e1 = 3 * f1 + k1, 3 * f1 + (k1 + 1) % 3       # corners at start / end of h1
+    s2, e2 = 3 * f2 + k2, 3 * f2 + (k2 + 1) % 3
+    same = he[h1, 0] == he[h2, 0]                      # same direction (inconsistent winding)
+    a = np.concatenate([s1, e1])
+    b = np.concatenate([np.where(same, s2, e2), np.where(same, e2, s2)])
+    g = sp.coo_matrix((np.ones(len(a)), (a, b)), shape=(3 * m, 3 * m))
+    _, lab = _cc(g, directed=False)
+    vert = F.reshape(-1)
+    pairs = np.unique(np.stack([vert, lab], axis=1), axis=0)
+    nfans = np.bincount(pairs[:, 0])
+    return np.flatnonzero(nfans > 1)
+
+
+def require_bounding_surface(V, F):
+    """Check that ``(V, F)`` is a valid bounding surface S and return it, or raise.
+
+    Parameters
+    ----------
+    V : (n, 3) float, mm
+    F : (m, 3) int
+
+    Returns
+    -------
+    V : (n, 3) float64, C-contiguous
+        A copy of the vertices.
+    F : (m, 3) int64, C-contiguous
+        A copy of the faces.
+    loop : (b,) int64
+        The boundary loop, oriented along the face winding.
+
+    Raises
+    ------
+    InputError
+        One error naming every problem found and its fix; ``err.report`` is the
+        :class:`SurfaceReport`.
+    """
+    V, F = check_arrays(V, F)
+    report = validate_surface(V, F)
+    probs = report.problems
+    if probs:
+        head = ("the mesh is not a valid bounding surface S" if len(probs) > 1 else
+                "the mesh is not a valid bounding surface S:")
+        body = "\n".join(f"- {p.message}" for p in probs)
+        if len(probs) == 1:
+            msg = f"{head} {probs[0].message}"
+        else:
+            msg = f"{head} ({len(probs)} problems):\n{body}"
+        err = InputError(msg)
+        err.report = report
+        raise err
+    return V, F, report.boundary_loops[0]
