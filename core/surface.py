@@ -82,6 +82,27 @@ def check_arrays(V, F):
 # ------------------------------------------------------------------------------------------
 # topology
 # ------------------------------------------------------------------------------------------
+def _group_rows(A):
+    """Group equal rows of a 2-D array (ints or finite floats) without ``np.unique(axis=0)``.
+
+    Returns ``(group, first)``: ``group[i]`` is the group of row ``i``, ``first[g]`` the
+    smallest row index of group ``g``.
+    """
+    A = np.asarray(A)
+    if len(A) == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    order = np.lexsort(A.T[::-1])
+    s = A[order]
+    new = np.ones(len(A), bool)
+    new[1:] = np.any(s[1:] != s[:-1], axis=1)
+    gid = np.cumsum(new) - 1
+    group = np.empty(len(A), np.int64)
+    group[order] = gid
+    first = np.full(gid[-1] + 1, len(A), np.int64)
+    np.minimum.at(first, group, np.arange(len(A)))
+    return group, first
+
+
 def _half_edges(F):
     """(3m, 2) directed edges, half-edge ``3 f + k`` goes ``F[f, k] -> F[f, (k+1) % 3]``."""
     return np.stack([F, np.roll(F, -1, axis=1)], axis=-1).reshape(-1, 2)
@@ -494,11 +515,8 @@ def validate_surface(V, F):
     # duplicate vertices (exact positions, finite only)
     fin_idx = np.flatnonzero(finite)
     if len(fin_idx) > 1:
-        _, inv = np.unique(V[fin_idx] + 0.0, axis=0, return_inverse=True)
-        inv = inv.reshape(-1)
-        first = np.full(inv.max() + 1, len(V), np.int64)
-        np.minimum.at(first, inv, fin_idx)
-        rep = first[inv]
+        inv, first = _group_rows(V[fin_idx])
+        rep = fin_idx[first[inv]]
         dup = rep != fin_idx
         r.duplicate_vertices = np.stack([rep[dup], fin_idx[dup]], axis=1)
     if len(Fi) == 0:
@@ -506,9 +524,8 @@ def validate_surface(V, F):
     # degenerate / duplicate / zero-area faces
     degen = (Fi[:, 0] == Fi[:, 1]) | (Fi[:, 1] == Fi[:, 2]) | (Fi[:, 2] == Fi[:, 0])
     r.degenerate_faces = fid[degen]
-    _, first = np.unique(np.sort(Fi, axis=1), axis=0, return_index=True)
-    dupf = np.ones(len(Fi), bool)
-    dupf[first] = False
+    group, first = _group_rows(np.sort(Fi, axis=1))
+    dupf = first[group] != np.arange(len(Fi))
     r.duplicate_faces = fid[dupf]
     with np.errstate(invalid="ignore", over="ignore"):     # NaN/inf are reported above
         area = face_areas(V, Fi)
@@ -559,8 +576,8 @@ def _fan_nonmanifold_vertices(F, he, fe, count):
     g = sp.coo_matrix((np.ones(len(a)), (a, b)), shape=(3 * m, 3 * m))
     _, lab = _cc(g, directed=False)
     vert = F.reshape(-1)
-    pairs = np.unique(np.stack([vert, lab], axis=1), axis=0)
-    nfans = np.bincount(pairs[:, 0])
+    keys = np.unique(vert * (int(lab.max()) + 1) + lab)
+    nfans = np.bincount(keys // (int(lab.max()) + 1))
     return np.flatnonzero(nfans > 1)
 
 
