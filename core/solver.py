@@ -1,0 +1,439 @@
+"""Sparse SPD solver for the voxel Laplace problem of the field stage.
+
+Preconditioned conjugate gradients (own implementation: the stopping test is the true relative
+residual ``||b - A x|| / ||b||``) with a smoothed-aggregation algebraic multigrid V-cycle whose
+aggregates are geometric: the 2x2x2 voxel blocks of ``grid_index``.  Every level is scaled
+symmetrically to unit diagonal (so the huge diagonals of Dirichlet nodes at sub-voxel distance
+do no harm), smoothed by a Chebyshev polynomial (sparse matvecs only, symmetric, so the
+preconditioner is SPD) and the coarsest level is factorised directly (``splu``).
+
+numpy + scipy only.  The setup (the hierarchy) is done once per matrix in
+:class:`LaplaceSolver` and reused for every right-hand side.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .errors import ComputationError, InputError
+from .constants import SOLVER_RTOL
+
+__all__ = ["LaplaceSolver", "SolveInfo", "solve_laplace", "conjugate_gradient"]
+
+_CHEB_DEGREE = 2          # Chebyshev smoother degree (matvecs per pre/post smoothing)
+_CHEB_LOWER = 1.0 / 30.0  # smoothed part of the spectrum: [rho * _CHEB_LOWER, rho]
+_MAX_LEVELS = 12
+
+
+@dataclass
+class SolveInfo:
+    """What a solve did.
+
+    Attributes
+    ----------
+    iterations : int
+        CG iterations (one preconditioner application each).
+    relative_residual : float
+        ``||b - A x|| / ||b||`` of the returned x, recomputed from A (0 if b = 0).
+    setup_seconds : float
+        Time spent building the multigrid hierarchy (once per LaplaceSolver).
+    solve_seconds : float
+        Time of this solve.
+    levels : list of int
+        Unknowns per multigrid level, finest first.
+    converged : bool
+        ``relative_residual <= rtol`` (always True for a returned result: a solve that does not
+        converge raises :class:`~core.errors.ComputationError`).
+    """
+
+    iterations: int
+    relative_residual: float
+    setup_seconds: float
+    solve_seconds: float
+    levels: list = field(default_factory=list)
+    converged: bool = True
+
+
+# ----------------------------------------------------------------------------------------------
+# conjugate gradients
+# ----------------------------------------------------------------------------------------------
+
+def conjugate_gradient(A, b, precondition=None, x0=None, rtol=SOLVER_RTOL, maxiter=500,
+                       progress=None):
+    """Preconditioned CG until the true relative residual ``||b - A x|| / ||b|| <= rtol``.
+
+    Parameters
+    ----------
+    A : (n, n) scipy.sparse matrix, SPD
+    b : (n,) float64
+    precondition : callable (n,) -> (n,), SPD linear operator, or None (identity)
+    x0 : (n,) float64 or None
+        Initial guess (zero if None).
+    rtol : float
+        Relative residual to reach.
+    maxiter : int
+        Iterations allowed before :class:`ComputationError`.
+    progress : callable(fraction, message) or None
+        Called once per iteration; an exception it raises propagates unchanged.
+
+    Returns
+    -------
+    x : (n,) float64
+    iterations : int
+    relative_residual : float
+        Recomputed as ``||b - A x|| / ||b||``.
+
+    Raises
+    ------
+    ComputationError
+        Not converged within maxiter (the message gives the residual reached), or a breakdown
+        (matrix or preconditioner not positive definite, non-finite values).
+    """
+    bnorm = float(np.linalg.norm(b))
+    n = b.shape[0]
+    if bnorm == 0.0:
+        return np.zeros(n), 0, 0.0
+    if x0 is None:
+        x = np.zeros(n)
+        r = b.copy()
+    else:
+        x = np.array(x0, dtype=np.float64, copy=True)
+        r = b - A @ x
+    res = float(np.linalg.norm(r)) / bnorm
+    if res <= rtol:
+        return x, 0, res
+    log_start = np.log(res)
+    log_span = log_start - np.log(rtol)
+    z = precondition(r) if precondition is not None else r.copy()
+    p = z.copy()
+    rz = float(r @ z)
+    it = 0
+    while True:
+        if it >= maxiter:
+            raise ComputationError(
+                f"the Laplace solve did not converge: relative residual {res:.3e} after {it} "
+                f"iterations, {rtol:.1e} required; raise maxiter or check that the matrix is "
+                f"symmetric positive definite")
+        it += 1
+        q = A @ p
+        pq = float(p @ q)
+        if not (pq > 0.0 and np.isfinite(pq) and rz > 0.0):
+            raise ComputationError(
+                f"conjugate gradients broke down at iteration {it} (p.Ap = {pq:.3e}, "
+                f"r.z = {rz:.3e}): the matrix or the preconditioner is not positive definite")
+        alpha = rz / pq
+        x += alpha * p
+        r -= alpha * q
+        res = float(np.linalg.norm(r)) / bnorm
+        if res <= rtol:
+            # the recursive residual drifts from the true one: check, replace and go on if needed
+            r = b - A @ x
+            res = float(np.linalg.norm(r)) / bnorm
+            if res <= rtol:
+                break
+        if not np.isfinite(res):
+            raise ComputationError(f"conjugate gradients produced non-finite values at "
+                                   f"iteration {it}; check A and b for inf/NaN")
+        if progress is not None:
+            frac = (log_start - np.log(max(res, 1e-300))) / log_span
+            progress(float(min(max(frac, 0.0), 1.0)),
+                     f"CG iteration {it}: relative residual {res:.2e}")
+        z = precondition(r) if precondition is not None else r.copy()
+        rz_new = float(r @ z)
+        p *= rz_new / rz
+        p += z
+        rz = rz_new
+    if progress is not None:
+        progress(1.0, f"converged in {it} iterations: relative residual {res:.2e}")
+    return x, it, res
+
+
+# ----------------------------------------------------------------------------------------------
+# multigrid hierarchy
+# ----------------------------------------------------------------------------------------------
+
+def _aggregate(grid_index):
+    """Aggregate ids of the 2x2x2 voxel blocks: (n,) int64 ids, (nc, 3) int64 block index."""
+    blk = grid_index // 2
+    lo = blk.min(axis=0)
+    blk = blk - lo
+    ext = blk.max(axis=0) + 1
+    key = (blk[:, 0] * ext[1] + blk[:, 1]) * ext[2] + blk[:, 2]
+    total = int(ext[0]) * int(ext[1]) * int(ext[2])
+    if total <= 8 * key.size + 1024:
+        used = np.zeros(total, bool)
+        used[key] = True
+        keys = np.flatnonzero(used)
+        lookup = np.cumsum(used) - 1
+        agg = lookup[key]
+    else:
+        keys, agg = np.unique(key, return_inverse=True)
+        agg = agg.ravel()
+    kz = keys % ext[2]
+    ky = (keys // ext[2]) % ext[1]
+    kx = keys // (ext[1] * ext[2])
+    coarse_index = np.stack([kx, ky, kz], axis=1) + lo
+    return agg.astype(np.int64), coarse_index.astype(np.int64)
+
+
+def _unit_diag_scale(A):
+    """Return (D^-1/2 A D^-1/2 as csr, D^-1/2 as (n,) array)."""
+    d = A.diagonal()
+    if not np.all(d > 0):
+        raise ComputationError("a multigrid level has a non-positive diagonal: the matrix is "
+                               "not symmetric positive definite")
+    s = 1.0 / np.sqrt(d)
+    As = A.tocsr(copy=True)
+    As.data *= s[np.repeat(np.arange(A.shape[0]), np.diff(As.indptr))] * s[As.indices]
+    return As, s
+
+
+def _spectral_radius(A, iters=15, seed=0):
+    """Upper estimate of the largest eigenvalue of SPD A (Lanczos, a few steps, 5 % margin)."""
+    n = A.shape[0]
+    if n <= 64:
+        return float(np.linalg.eigvalsh(A.toarray()).max())
+    rng = np.random.default_rng(seed)
+    v = rng.standard_normal(n)
+    v /= np.linalg.norm(v)
+    v_old = np.zeros(n)
+    beta = 0.0
+    alphas, betas = [], []
+    for _ in range(iters):
+        w = A @ v
+        alpha = float(w @ v)
+        w -= alpha * v + beta * v_old
+        alphas.append(alpha)
+        beta = float(np.linalg.norm(w))
+        if beta < 1e-12:
+            break
+        betas.append(beta)
+        v_old, v = v, w / beta
+    T = np.diag(alphas) + np.diag(betas[:len(alphas) - 1], 1) + np.diag(betas[:len(alphas) - 1], -1)
+    return 1.05 * float(np.linalg.eigvalsh(T).max())
+
+
+class _Level:
+    __slots__ = ("A", "P", "R", "lmax", "lmin")
+
+
+def _build_hierarchy(As, grid_index, coarse_size):
+    """Smoothed-aggregation levels of unit-diagonal SPD As; returns (levels, coarse LU)."""
+    levels = []
+    A = As
+    gi = grid_index
+    for _ in range(_MAX_LEVELS - 1):
+        n = A.shape[0]
+        if n <= coarse_size:
+            break
+        agg, coarse_gi = _aggregate(gi)
+        nc = coarse_gi.shape[0]
+        if nc >= n:
+            break
+        lev = _Level()
+        lev.A = A
+        rho = _spectral_radius(A)
+        lev.lmax = rho
+        lev.lmin = rho * _CHEB_LOWER
+        # tentative prolongator: piecewise constant, columns normalised (candidate: ones of
+        # the unit-diagonal system)
+        counts = np.bincount(agg, minlength=nc).astype(np.float64)
+        P0 = sp.csr_matrix((1.0 / np.sqrt(counts[agg]), (np.arange(n), agg)), shape=(n, nc))
+        omega = 4.0 / (3.0 * rho)
+        P = (P0 - omega * (A @ P0)).tocsr()
+        Ac = (P.T @ (A @ P)).tocsr()
+        Ac, sc = _unit_diag_scale(Ac)
+        P = (P @ sp.diags(sc)).tocsr()
+        lev.P = P
+        lev.R = P.T.tocsr()
+        levels.append(lev)
+        A = Ac
+        gi = coarse_gi
+    coarse = A.tocsc()
+    lu = spla.splu(coarse, permc_spec="MMD_AT_PLUS_A")
+    return levels, A, lu
+
+
+def _chebyshev(A, b, x, lmin, lmax, degree, need_residual):
+    """Chebyshev iteration on [lmin, lmax]; x None means zero start. Returns (x, r or None)."""
+    theta = 0.5 * (lmax + lmin)
+    delta = 0.5 * (lmax - lmin)
+    sigma = theta / delta
+    rho = 1.0 / sigma
+    r = b.copy() if x is None else b - A @ x
+    d = r / theta
+    x = d.copy() if x is None else x + d
+    for k in range(1, degree):
+        r -= A @ d
+        rho_new = 1.0 / (2.0 * sigma - rho)
+        d *= rho_new * rho
+        d += (2.0 * rho_new / delta) * r
+        rho = rho_new
+        x += d
+    if need_residual:
+        r -= A @ d
+        return x, r
+    return x, None
+
+
+# ----------------------------------------------------------------------------------------------
+# public API
+# ----------------------------------------------------------------------------------------------
+
+class LaplaceSolver:
+    """Multigrid-preconditioned CG for the voxel Laplace system; setup once, solve many times.
+
+    Parameters
+    ----------
+    A : (n, n) scipy.sparse matrix (csr preferred), float64, symmetric positive definite
+        The 7-point Laplacian with sub-voxel Dirichlet rows (any positive scaling).
+        Not modified.
+    grid_index : (n, 3) int array
+        Voxel index (i, j, k) of each unknown; its 2x2x2 blocks become the multigrid aggregates.
+    rtol : float
+        Relative residual ``||b - A x|| / ||b||`` every solve must reach.
+    maxiter : int
+        CG iterations allowed before :class:`~core.errors.ComputationError`.
+    coarse_size : int
+        Coarsening stops at this many unknowns; that level is factorised directly.
+
+    Raises
+    ------
+    InputError
+        A not square / sparse / finite, non-positive diagonal, not symmetric, grid_index shape.
+    """
+
+    def __init__(self, A, grid_index, rtol=SOLVER_RTOL, maxiter=500, coarse_size=5000):
+        t0 = time.perf_counter()
+        if not sp.issparse(A):
+            raise InputError("A must be a scipy.sparse matrix (csr); build it with "
+                             "scipy.sparse.csr_matrix")
+        if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] == 0:
+            raise InputError(f"A must be a non-empty square matrix, got shape {A.shape}; "
+                             f"pass one row and column per unknown")
+        n = A.shape[0]
+        gi = np.asarray(grid_index)
+        if gi.shape != (n, 3) or not np.issubdtype(gi.dtype, np.integer):
+            raise InputError(f"grid_index must be an (n, 3) = ({n}, 3) integer array of voxel "
+                             f"indices, got shape {gi.shape} dtype {gi.dtype}")
+        if not (np.isfinite(rtol) and 0 < rtol < 1):
+            raise InputError(f"rtol must lie in (0, 1), got {rtol}")
+        if int(maxiter) < 1 or int(coarse_size) < 1:
+            raise InputError(f"maxiter and coarse_size must be positive integers, got "
+                             f"{maxiter} and {coarse_size}")
+        A = sp.csr_matrix(A, dtype=np.float64)
+        if not A.has_sorted_indices:
+            A = A.sorted_indices()
+        if not np.all(np.isfinite(A.data)):
+            raise InputError("A contains inf or NaN entries; check the crossing fractions "
+                             "(a fraction of 0 gives an infinite diagonal: clip it)")
+        d = A.diagonal()
+        if not np.all(d > 0):
+            bad = int(np.count_nonzero(~(d > 0)))
+            raise InputError(f"A has {bad} non-positive diagonal entries: it is not positive "
+                             f"definite; every unknown needs at least one link or boundary")
+        self._check_symmetric(A)
+        self.A = A
+        self.n = n
+        self.rtol = float(rtol)
+        self.maxiter = int(maxiter)
+        As, s = _unit_diag_scale(A)
+        self._s = s
+        self._levels, self._Ac, self._lu = _build_hierarchy(As, gi.astype(np.int64), int(coarse_size))
+        self.setup_seconds = time.perf_counter() - t0
+
+    @staticmethod
+    def _check_symmetric(A):
+        """Probabilistic symmetry test: u.(A v) == v.(A u) for random u, v."""
+        rng = np.random.default_rng(12345)
+        u = rng.standard_normal(A.shape[0])
+        v = rng.standard_normal(A.shape[0])
+        Au, Av = A @ u, A @ v
+        lhs, rhs = float(u @ Av), float(v @ Au)
+        scale = float(np.linalg.norm(u) * np.linalg.norm(Av) + np.linalg.norm(v) * np.linalg.norm(Au))
+        if abs(lhs - rhs) > 1e-10 * scale:
+            raise InputError("A is not symmetric; assemble the Dirichlet boundary terms on the "
+                             "diagonal and right-hand side only (Gibou), links both ways")
+
+    @property
+    def levels(self):
+        """Unknowns per level, finest first."""
+        return [lev.A.shape[0] for lev in self._levels] + [self._Ac.shape[0]]
+
+    @property
+    def memory_bytes(self):
+        """Bytes held by the hierarchy (level matrices, prolongators, coarse factors)."""
+        def nbytes(M):
+            return M.data.nbytes + M.indices.nbytes + M.indptr.nbytes
+        total = 0
+        for lev in self._levels:
+            total += nbytes(lev.A) + nbytes(lev.P) + nbytes(lev.R)
+        total += nbytes(self._Ac)
+        total += (self._lu.L.nnz + self._lu.U.nnz) * 12
+        return total
+
+    def _vcycle(self, l, b):
+        if l == len(self._levels):
+            return self._lu.solve(b)
+        lev = self._levels[l]
+        x, r = _chebyshev(lev.A, b, None, lev.lmin, lev.lmax, _CHEB_DEGREE, True)
+        x += lev.P @ self._vcycle(l + 1, lev.R @ r)
+        x, _ = _chebyshev(lev.A, b, x, lev.lmin, lev.lmax, _CHEB_DEGREE, False)
+        return x
+
+    def precondition(self, r):
+        """Apply the SPD multigrid preconditioner to a residual of the original system."""
+        s = self._s
+        return s * self._vcycle(0, s * r)
+
+    def solve(self, b, x0=None, progress=None):
+        """Solve ``A x = b`` to the relative residual ``rtol``.
+
+        Parameters
+        ----------
+        b : (n,) float array
+        x0 : (n,) float array or None
+            Initial guess.
+        progress : callable(fraction, message) or None
+            Called once per iteration; an exception it raises propagates unchanged.
+
+        Returns
+        -------
+        x : (n,) float64
+        info : SolveInfo
+
+        Raises
+        ------
+        InputError
+            b or x0 of the wrong shape or not finite.
+        ComputationError
+            Not converged within maxiter; the message gives the residual reached.
+        """
+        t0 = time.perf_counter()
+        b = self._vector(b, "b")
+        if x0 is not None:
+            x0 = self._vector(x0, "x0")
+        x, it, res = conjugate_gradient(self.A, b, self.precondition, x0=x0, rtol=self.rtol,
+                                        maxiter=self.maxiter, progress=progress)
+        info = SolveInfo(iterations=it, relative_residual=res,
+                         setup_seconds=self.setup_seconds,
+                         solve_seconds=time.perf_counter() - t0,
+                         levels=self.levels, converged=res <= self.rtol)
+        return x, info
+
+    def _vector(self, v, name):
+        v = np.asarray(v, dtype=np.float64)
+        if v.shape != (self.n,):
+            raise InputError(f"{name} must have shape ({self.n},), one value per unknown, got "
+                             f"{v.shape}")
+        if not np.all(np.isfinite(v)):
+            raise InputError(f"{name} contains inf or NaN; check the boundary values")
+        return v
+
+
+def solve_laplace(A, b, grid_index, x0=None, rtol=SOLVER_RTOL, progress=None):
+    """One-shot solve of ``A x = b`` (see :class:`LaplaceSolver`); returns (x, SolveInfo)."""
+    return LaplaceSolver(A, grid_index, rtol=rtol).solve(b, x0=x0, progress=progress)
