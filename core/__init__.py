@@ -15,9 +15,10 @@ synthetic    -> generators: hemisphere, LV/RV-like surfaces, tubes, trabecular n
 
 from .errors import CardioMapError, InputError, ComputationError, Cancelled, MappingWarning
 from . import constants
+from . import synthetic
 from .meshio import read_mesh, write_mesh
 from .surface import validate_surface, require_bounding_surface, SurfaceReport
 
 __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "MappingWarning",
-           "constants", "read_mesh", "write_mesh",
+           "constants", "synthetic", "read_mesh", "write_mesh",
            "validate_surface", "require_bounding_surface", "SurfaceReport"]

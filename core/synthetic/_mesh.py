@@ -1,0 +1,138 @@
+"""Small mesh helpers shared by the synthetic generators (private).
+
+Boundary loop, base plane, orientation, normals, merging.  Lengths in mm.
+"""
+
+import numpy as np
+
+from ..errors import InputError
+from ..surface import boundary_loops, check_arrays
+
+__all__ = []
+
+
+def _as_mesh(V, F, name="S"):
+    """Return ``V`` as (n, 3) float64 and ``F`` as (m, 3) int64, or raise InputError."""
+    V, F = check_arrays(V, F)
+    if len(V) < 3 or len(F) < 1:
+        raise InputError(f"{name} is empty ({len(V)} vertices, {len(F)} faces); pass a "
+                         "triangle mesh with at least one face.")
+    if F.min() < 0 or F.max() >= len(V):
+        raise InputError(f"{name}: face indices must lie in [0, {len(V) - 1}], got "
+                         f"[{F.min()}, {F.max()}]; remove faces that point past the vertex array.")
+    if not np.all(np.isfinite(V)):
+        raise InputError(f"{name}: vertices contain NaN or inf; remove or fix those vertices.")
+    return V, F
+
+
+def _boundary_loop(F, name="S"):
+    """The single boundary loop of ``F`` (winding order), (k,) int64; InputError otherwise."""
+    loops = boundary_loops(F)
+    if len(loops) != 1:
+        raise InputError(f"{name} has {len(loops)} boundary loops; a bounding surface needs "
+                         "exactly one (the base): fill the holes or cut off the other openings "
+                         "(core.repair, core.cut).")
+    return loops[0]
+
+
+def _cycle_order(succ, nodes, start):
+    """Nodes of the cycle through ``start`` under the successor map ``succ``, in order.
+
+    ``succ`` is a full successor array (``succ[i] == i`` for nodes not on any cycle).
+    Vectorised list ranking (pointer jumping): ``O(log k)`` numpy passes, no Python loop
+    over the nodes.
+    """
+    succ = succ.copy()
+    pred = np.arange(len(succ))
+    pred[succ[nodes]] = nodes
+    last = pred[start]
+    succ[last] = last                       # cut the cycle into a list ending at `last`
+    dist = np.zeros(len(succ), dtype=np.int64)
+    dist[nodes] = 1
+    dist[last] = 0
+    for _ in range(int(np.ceil(np.log2(max(len(nodes), 2)))) + 1):
+        dist = dist + dist[succ]
+        succ = succ[succ]
+    sel = np.asarray(nodes)[succ[nodes] == last]
+    return sel[np.argsort(-dist[sel], kind="stable")]
+
+
+def _base_plane(V, loop, apex=None):
+    """Centroid and unit normal of the base plane fitted (PCA) to the boundary loop.
+
+    The normal points away from the cavity (the apex lies at negative signed distance).
+    ``apex`` is a vertex index; if ``None``, the vertex farthest from the plane is used.
+
+    Returns
+    -------
+    centroid : (3,) float, mm
+    normal : (3,) float, unit
+    apex : int
+    """
+    P = V[loop]
+    # length-weighted centroid of the loop polygon (robust to uneven sampling)
+    Q = np.roll(P, -1, axis=0)
+    w = np.linalg.norm(Q - P, axis=1)
+    c = ((P + Q) * 0.5 * w[:, None]).sum(0) / w.sum()
+    _, _, vt = np.linalg.svd(P - c, full_matrices=False)
+    n = vt[2]
+    sd = (V - c) @ n
+    if apex is None:
+        apex = int(np.argmax(np.abs(sd)))
+    if sd[apex] > 0:
+        n = -n
+    return c, n, int(apex)
+
+
+def _face_normals(V, F):
+    """Unnormalised face normals (length = twice the area), (m, 3)."""
+    return np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+
+
+def _vertex_normals(V, F):
+    """Area-weighted unit vertex normals, (n, 3), following the faces' winding."""
+    N = np.zeros_like(V)
+    fn = _face_normals(V, F)
+    for k in range(3):
+        np.add.at(N, F[:, k], fn)
+    L = np.linalg.norm(N, axis=1, keepdims=True)
+    return N / np.where(L > 0, L, 1.0)
+
+
+def _closed_volume(V, F, loop):
+    """Signed volume (mm^3) of S closed by a fan over its boundary loop (positive: outward)."""
+    c = V[loop].mean(0)
+    a, b, d = V[F[:, 0]] - c, V[F[:, 1]] - c, V[F[:, 2]] - c
+    return np.einsum("ij,ij->i", a, np.cross(b, d)).sum() / 6.0
+
+
+def _orient_outward(V, F):
+    """Return ``F`` wound so that its normals point out of the cavity."""
+    loop = _boundary_loop(F)
+    if _closed_volume(V, F, loop) < 0:
+        return F[:, ::-1].copy()
+    return F
+
+
+def _merge(meshes):
+    """Concatenate a list of (V, F) into one (V, F) (components stay separate)."""
+    if not meshes:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
+    Vs, Fs, off = [], [], 0
+    for V, F in meshes:
+        Vs.append(V)
+        Fs.append(np.asarray(F, dtype=np.int64) + off)
+        off += len(V)
+    return np.concatenate(Vs), np.concatenate(Fs)
+
+
+def _triangle_angles(V, F):
+    """Interior angles of every triangle in degrees, (m, 3)."""
+    P = V[F]
+    out = np.empty((len(F), 3))
+    for k in range(3):
+        u = P[:, (k + 1) % 3] - P[:, k]
+        v = P[:, (k + 2) % 3] - P[:, k]
+        cosang = np.einsum("ij,ij->i", u, v) / (np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1))
+        out[:, k] = np.degrees(np.arccos(np.clip(cosang, -1, 1)))
+    return out
