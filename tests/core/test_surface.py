@@ -7,21 +7,12 @@ from core.errors import InputError
 from core.surface import (boundary_loops, connected_components, edge_topology, face_areas,
                           face_normals, require_bounding_surface, validate_surface)
 
+from surface_meshes import grid
+
 SQUARE_V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], float)
 SQUARE_F = np.array([[0, 1, 2], [2, 1, 3]])
 TET_V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float)
 TET_F = np.array([[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]])
-
-
-def grid(nx, ny):
-    """(nx+1) x (ny+1) vertex grid in the xy plane, 2 nx ny triangles, CCW seen from +z."""
-    x, y = np.meshgrid(np.arange(nx + 1.0), np.arange(ny + 1.0), indexing="ij")
-    V = np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], axis=1)
-    idx = np.arange((nx + 1) * (ny + 1)).reshape(nx + 1, ny + 1)
-    a, b = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel()
-    c, d = idx[:-1, 1:].ravel(), idx[1:, 1:].ravel()
-    F = np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])
-    return V, F
 
 
 def square_with_hole():
