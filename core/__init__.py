@@ -18,7 +18,10 @@ from . import constants
 from . import synthetic
 from .meshio import read_mesh, write_mesh
 from .surface import validate_surface, require_bounding_surface, SurfaceReport
+from .frame import Frame, FrameReport, build_frame, load_frame
+from .transfer import transfer
 
 __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "MappingWarning",
            "constants", "synthetic", "read_mesh", "write_mesh",
-           "validate_surface", "require_bounding_surface", "SurfaceReport"]
+           "validate_surface", "require_bounding_surface", "SurfaceReport",
+           "Frame", "FrameReport", "build_frame", "load_frame", "transfer"]

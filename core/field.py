@@ -1,0 +1,323 @@
+"""Laplace's equation between S and the hemisphere H on a voxel grid (paper §2.4, eqs. 3-5).
+
+The grid lives in the *base frame* of S: origin at the centroid of the boundary loop, z along
+the normal of the base plane pointing out of the cavity, so the cavity is z < 0.  Node layers
+sit at z = -(k + 1/2) h, so the base plane lies exactly midway between the top layer and its
+mirror image: the zero-flux (Neumann) condition through the basal opening is exact (the mirror
+link carries no flux), and f is extended above the plane by reflection.
+
+f = -1 on S, f = +1 on H (radius r_H, centred at the origin, z <= 0).  Dirichlet boundaries are
+treated at sub-voxel precision with the symmetric second-order scheme of Gibou et al. (2002),
+using the exact crossing distances of each grid link with the triangles of S (ray casting along
+the three grid axes) and with the sphere of H.  The system is solved by multigrid-preconditioned
+conjugate gradients (:mod:`core.solver`) to a stated relative residual.  f is then extended a
+few layers beyond the domain (through S, into H) so that its interpolant is smooth across the
+boundaries, and cubic B-spline coefficients of its gradient are prepared for the streamlines.
+"""
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy import ndimage
+from scipy.sparse.csgraph import connected_components
+
+from .constants import BYTES_PER_GRID_NODE, MAX_GRID_BYTES_FRACTION, SOLVER_RTOL
+from .errors import InputError
+from .landmarks import boundary_centroid
+from .solver import LaplaceSolver
+
+__all__ = ["BaseFrame", "base_frame", "LaplaceField", "solve_field", "available_memory"]
+
+PAD = 4            # grid layers beyond S (extension + spline support)
+MIRROR = 4         # layers mirrored above the base plane
+EXTEND = 4         # layers of extrapolation beyond the domain
+
+
+@dataclass
+class BaseFrame:
+    """Rigid frame of the base: local = (world - origin) @ axes.T (mm)."""
+    origin: np.ndarray      # (3,) centroid of the boundary loop
+    axes: np.ndarray        # (3, 3) rows e1, e2, e3 (e3: base normal, out of the cavity)
+    rim_deviation: float    # max |z| of the boundary vertices, mm
+
+    def to_local(self, P):
+        return (np.asarray(P, float) - self.origin) @ self.axes.T
+
+    def to_world(self, X):
+        return np.asarray(X, float) @ self.axes + self.origin
+
+
+def base_frame(V, loop, apex):
+    """Base frame of S from its boundary loop and apex -> :class:`BaseFrame`."""
+    c = boundary_centroid(V, loop)
+    P = V[loop] - c
+    _, _, vt = np.linalg.svd(P, full_matrices=False)
+    e1, e3 = vt[0], vt[2]
+    if np.dot(V[apex] - c, e3) > 0:
+        e3 = -e3
+    e2 = np.cross(e3, e1)
+    e1 = np.cross(e2, e3)
+    axes = np.stack([e1, e2, e3])
+    return BaseFrame(origin=c, axes=axes, rim_deviation=float(np.abs(P @ e3).max()))
+
+
+def available_memory():
+    """Bytes of memory available to this process (best effort, all platforms)."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return 8 * 1024 ** 3
+
+
+@dataclass
+class LaplaceField:
+    """The solved field on its grid, in the base frame.
+
+    Attributes
+    ----------
+    f : (nx, ny, nz) float64, the extended solution (NaN beyond the extension)
+    lo : (3,) float, local coordinates of node (0, 0, 0), mm; h : float voxel size, mm
+    domain : (nx, ny, nz) bool, nodes where Laplace's equation was solved
+    radius : float, r_H mm; info : dict of numbers for the report
+    """
+    f: np.ndarray
+    lo: np.ndarray
+    h: float
+    domain: np.ndarray
+    radius: float
+    info: dict
+
+
+def _grid_geometry(X, h, radius):
+    lo_xy = X[:, :2].min(axis=0) - PAD * h
+    hi_xy = X[:, :2].max(axis=0) + PAD * h
+    lo_xy = np.minimum(lo_xy, -radius - PAD * h)
+    hi_xy = np.maximum(hi_xy, radius + PAD * h)
+    n_xy = np.ceil((hi_xy - lo_xy) / h).astype(int) + 1
+    # tiny irrational shift: no node on a vertex/edge of S, no tie in the ray casting
+    lo_xy = lo_xy + h * np.array([1.23456789e-4 * np.sqrt(2), 0.98765432e-4 * np.sqrt(3)])
+    nzd = int(np.ceil(max(-X[:, 2].min(), radius) / h + PAD))
+    nz = nzd + MIRROR
+    lo = np.array([lo_xy[0], lo_xy[1], -(nzd - 0.5) * h])
+    return lo, np.array([n_xy[0], n_xy[1], nz]), nzd
+
+
+def _crossings(T, lo, h, shape, axis):
+    """All crossings of grid lines parallel to ``axis`` with triangles T (m, 3, 3) (local mm).
+
+    Returns sorted keys (2 * line + fraction along the line) and the crossing coordinates.
+    """
+    b, c = [a for a in range(3) if a != axis]
+    P = (T - lo) / h                                   # grid units
+    pb, pc = P[:, :, b], P[:, :, c]
+    i0 = np.ceil(pb.min(1)).astype(np.int64).clip(0, shape[b] - 1)
+    i1 = np.floor(pb.max(1)).astype(np.int64).clip(-1, shape[b] - 1)
+    j0 = np.ceil(pc.min(1)).astype(np.int64).clip(0, shape[c] - 1)
+    j1 = np.floor(pc.max(1)).astype(np.int64).clip(-1, shape[c] - 1)
+    nb, nc = np.maximum(i1 - i0 + 1, 0), np.maximum(j1 - j0 + 1, 0)
+    cnt = nb * nc
+    t = np.repeat(np.arange(len(T)), cnt)
+    r = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    gb = i0[t] + r % np.maximum(nb[t], 1)
+    gc = j0[t] + r // np.maximum(nb[t], 1)
+    # 2-D barycentric coordinates of the line in the projected triangle
+    ab, ac = pb[t], pc[t]
+    den = (ab[:, 1] - ab[:, 0]) * (ac[:, 2] - ac[:, 0]) - (ab[:, 2] - ab[:, 0]) * (ac[:, 1] - ac[:, 0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        l1 = ((gb - ab[:, 0]) * (ac[:, 2] - ac[:, 0]) - (ab[:, 2] - ab[:, 0]) * (gc - ac[:, 0])) / den
+        l2 = ((ab[:, 1] - ab[:, 0]) * (gc - ac[:, 0]) - (gb - ab[:, 0]) * (ac[:, 1] - ac[:, 0])) / den
+    l0 = 1 - l1 - l2
+    ok = (den != 0) & (l0 >= 0) & (l1 >= 0) & (l2 >= 0)
+    pa = P[t, :, axis]
+    coord = l0 * pa[:, 0] + l1 * pa[:, 1] + l2 * pa[:, 2]      # grid units along the axis
+    line = gb * shape[c] + gc
+    line, coord, tri = line[ok], coord[ok], t[ok]
+    key = 2.0 * line + (coord + 1.0) / (shape[axis] + 2.0)
+    order = np.argsort(key)
+    return key[order], coord[order], tri[order]
+
+
+def _line_and_coord(idx, shape, axis):
+    b, c = [a for a in range(3) if a != axis]
+    return idx[:, b] * shape[c] + idx[:, c], idx[:, axis].astype(float)
+
+
+def _frac_key(line, coord, shape, axis):
+    return 2.0 * line + (coord + 1.0) / (shape[axis] + 2.0)
+
+
+def solve_field(V, F, loop, frame, h, radius, rtol=SOLVER_RTOL, progress=None):
+    """Solve Laplace's equation between S and H -> :class:`LaplaceField`.
+
+    Parameters
+    ----------
+    V : (n, 3) float mm; F : (m, 3) int; loop : (b,) int boundary of S
+    frame : :class:`BaseFrame`; h : voxel size mm; radius : r_H mm
+    progress : callable(fraction, message) or None (fractions 0..1 of this stage)
+    """
+    report = progress or (lambda f, m: None)
+    X = frame.to_local(V)
+    lo, shape, nzd = _grid_geometry(X, h, radius)
+    nodes = int(np.prod(shape))
+    need = nodes * BYTES_PER_GRID_NODE
+    avail = available_memory() * MAX_GRID_BYTES_FRACTION
+    if need > avail:
+        fit = h * (need / avail) ** (1 / 3)
+        fit = np.ceil(fit * 20) / 20
+        raise InputError(f"a {h:g} mm grid for this surface has {nodes / 1e6:.1f} M nodes and needs about "
+                         f"{need / 2**30:.1f} GiB, more than the {avail / 2**30:.1f} GiB available; "
+                         f"use voxel_size={fit:g} or larger")
+    report(0.0, f"grid {shape[0]}x{shape[1]}x{shape[2]} at {h:g} mm")
+    # close S with a fan over its boundary (the cap, a Neumann face)
+    cap = np.stack([np.zeros((len(loop), 3)), X[loop], X[np.roll(loop, -1)]], axis=1)
+    cap[:, 0] = X[loop].mean(axis=0) * np.array([1, 1, 0]) + np.array([0, 0, X[loop, 2].mean()])
+    T = np.concatenate([X[F], cap])
+    n_s = len(F)
+    # inside test: parity of crossings above each node on its z line
+    cross = [_crossings(T, lo, h, shape, a) for a in range(3)]
+    is_s = [cr[2] < n_s for cr in cross]          # crossings of S itself (not of the cap)
+    report(0.1, "inside test")
+    I, J, K = np.meshgrid(np.arange(shape[0]), np.arange(shape[1]), np.arange(nzd), indexing="ij")
+    zkey = cross[2][0]
+    line = (I * shape[1] + J).ravel()
+    key_node = _frac_key(line, K.ravel().astype(float), shape, 2)
+    above = np.searchsorted(zkey, 2.0 * line + 1.0) - np.searchsorted(zkey, key_node, side="right")
+    inside = np.zeros(shape, bool)
+    inside[:, :, :nzd] = (above % 2 == 1).reshape(I.shape)
+    grid_x = [lo[a] + h * np.arange(shape[a]) for a in range(3)]
+    r2 = (grid_x[0][:, None, None] ** 2 + grid_x[1][None, :, None] ** 2 + grid_x[2][None, None, :] ** 2)
+    in_ball = r2 < radius ** 2
+    in_ball[:, :, nzd:] = False
+    domain = inside & ~in_ball
+    uid = -np.ones(shape, np.int64)
+    idx = np.argwhere(domain)
+    n = len(idx)
+    if n == 0:
+        raise InputError("no grid node lies between S and H: the surface is too small for this voxel "
+                         "size or the hemisphere radius is too large")
+    uid[tuple(idx.T)] = np.arange(n)
+    rows, cols = [], []
+    diag = np.zeros(n)
+    rhs = np.zeros(n)
+    n_fallback = 0
+    theta_min = 1e-6
+    for a in range(3):
+        for s in (-1, 1):
+            q = idx.copy()
+            q[:, a] += s
+            valid = (q[:, a] >= 0) & (q[:, a] < shape[a])
+            if a == 2 and s == 1:
+                valid &= q[:, 2] < nzd             # the mirror link through the base plane: no flux
+            qi = np.where(valid[:, None], q, 0)
+            qid = np.where(valid, uid[tuple(qi.T)], -1)
+            inner = qid >= 0
+            rows.append(np.flatnonzero(inner))
+            cols.append(qid[inner])
+            diag[inner] += 1.0
+            bnd = np.flatnonzero(valid & ~inner)
+            if not len(bnd):
+                continue
+            p = idx[bnd]
+            P0 = lo + h * p
+            # sphere crossing along the link (analytic)
+            d = np.zeros(3)
+            d[a] = s * h
+            bq = 2 * P0 @ d
+            cq = (P0 ** 2).sum(1) - radius ** 2
+            disc = bq ** 2 - 4 * (d @ d) * cq
+            with np.errstate(invalid="ignore"):
+                tH = (-bq - np.sqrt(disc)) / (2 * (d @ d))
+            tH = np.where((disc >= 0) & (tH >= 0) & (tH <= 1), tH, np.inf)
+            # S / cap crossing along the link (ray casting keys)
+            keys, coords, _ = cross[a]
+            ln, cp = _line_and_coord(p, shape, a)
+            kp = _frac_key(ln, cp, shape, a)
+            j = np.searchsorted(keys, kp, side="right") if s > 0 else np.searchsorted(keys, kp, side="left") - 1
+            jc = j.clip(0, len(keys) - 1)
+            same = (j >= 0) & (j < len(keys)) & (np.floor(keys[jc] / 2.0) == ln)
+            tS = np.where(same, np.abs(coords[jc] - cp), np.inf)
+            tS = np.where(tS <= 1.0, tS, np.inf)
+            s_tag = is_s[a][jc]
+            in_b = in_ball[tuple(np.where(valid[bnd, None], q[bnd], 0).T)]
+            miss = ~np.isfinite(tS) & ~np.isfinite(tH)
+            n_fallback += int(np.count_nonzero(miss & ~in_b))
+            use_h = tH <= tS
+            theta = np.where(use_h, tH, tS)
+            theta = np.where(miss, 1.0, theta)
+            dirichlet = use_h & np.isfinite(tH) | (~use_h & s_tag) | (miss & ~in_b)
+            ub = np.where(use_h & np.isfinite(tH), 1.0, -1.0)
+            theta = np.maximum(theta, theta_min)
+            w = np.where(dirichlet, 1.0 / theta, 0.0)
+            np.add.at(diag, bnd, w)
+            np.add.at(rhs, bnd, w * ub)
+    report(0.25, f"assembled {n} unknowns")
+    r = np.concatenate(rows)
+    c = np.concatenate(cols)
+    off = sp.csr_matrix((np.full(len(r), -1.0), (r, c)), shape=(n, n))
+    # drop pockets of the domain that touch no Dirichlet boundary (their solution is undefined)
+    ncomp, lab = connected_components(off, directed=False)
+    has_d = np.zeros(ncomp, bool)
+    has_d[lab[rhs != 0]] = True
+    keep = has_d[lab]
+    n_dropped = int(n - keep.sum())
+    if n_dropped:
+        sel = np.flatnonzero(keep)
+        off = off[sel][:, sel]
+        diag, rhs, idx = diag[sel], rhs[sel], idx[sel]
+        domain[:] = False
+        domain[tuple(idx.T)] = True
+        n = len(sel)
+    A = (off + sp.diags(diag)).tocsr()
+    solver = LaplaceSolver(A, idx, rtol=rtol)
+    sub = lambda f, m: report(0.25 + 0.6 * f, m)
+    x, sinfo = solver.solve(rhs, progress=sub if progress else None)
+    report(0.85, "extending the field")
+    f = np.full(shape, np.nan)
+    f[tuple(idx.T)] = x
+    f = _extend(f, domain, nzd, lo, h, radius)
+    info = dict(unknowns=n, grid_shape=tuple(int(v) for v in shape), iterations=sinfo.iterations,
+                relative_residual=float(sinfo.relative_residual), solve_seconds=sinfo.solve_seconds,
+                setup_seconds=sinfo.setup_seconds, fallback_links=n_fallback, dropped_pockets=n_dropped,
+                rim_deviation=frame.rim_deviation)
+    return LaplaceField(f=f, lo=lo, h=h, domain=domain, radius=radius, info=info)
+
+
+def _extend(f, domain, nzd, lo, h, radius):
+    """Extrapolate f beyond the domain by EXTEND layers, then mirror it above the base plane."""
+    f = f.copy()
+    known = domain.copy()
+    known[:, :, nzd:] = False
+    for _ in range(EXTEND):
+        acc = np.zeros_like(f)
+        cnt = np.zeros(f.shape)
+        for a in range(3):
+            for s in (1, -1):
+                k1 = np.roll(known, s, axis=a)
+                k2 = np.roll(known, 2 * s, axis=a)
+                f1 = np.roll(f, s, axis=a)
+                f2 = np.roll(f, 2 * s, axis=a)
+                # no wrap-around of np.roll
+                edge = [slice(None)] * 3
+                edge[a] = slice(0, 2) if s > 0 else slice(-2, None)
+                k1[tuple(edge)] = False
+                k2[tuple(edge)] = False
+                use2 = k1 & k2 & ~known
+                use1 = k1 & ~k2 & ~known
+                acc += np.where(use2, 2 * f1 - f2, 0.0) + np.where(use1, f1, 0.0)
+                cnt += use2 + use1
+        new = (cnt > 0) & ~known
+        new[:, :, nzd:] = False
+        f[new] = acc[new] / cnt[new]
+        known |= new
+    # mirror above the base plane: layer nzd + k is the image of nzd - 1 - k
+    f[:, :, nzd:] = f[:, :, nzd - 1:nzd - 1 - MIRROR:-1]
+    return f

@@ -1,0 +1,380 @@
+"""The reference frame of one ventricle: build once, map points forward and back (paper §2-3).
+
+>>> frame = build_frame(V, F, ventricle="LV", septal=(i_left, i_right))
+>>> coords = frame.forward(points)        # (n, 3) -> (x, y, d)
+>>> back = frame.inverse(coords)          # (n, 3) -> mm
+
+Forward: each point follows its gradient streamline to S (exact triangle hit -> barycentrics ->
+flat position) and to H; d = arc length to S / (arc length to S + arc length to H).
+Inverse: locate (x, y) in the flat mesh, lift to S by barycentrics, trace towards H to get the
+streamline's length L, then trace again and stop exactly at arc length d * L.
+"""
+
+import json
+import time
+import warnings
+from dataclasses import dataclass, field as dc_field
+
+import numpy as np
+
+from . import constants as C
+from .errors import InputError, Cancelled, MappingWarning
+from .field import BaseFrame, base_frame, solve_field
+from .geometry import TriangleLocator2D, TriangleIndex3D, closest_points_on_triangles, points_inside_closed
+from .landmarks import Landmarks, resolve_landmarks, align_flat_map, radial_warp, radial_unwarp, domain_centre
+from .streamlines import GradientField, trace, STOP_S, STOP_H, STOP_LENGTH
+from .surface import require_bounding_surface
+
+__all__ = ["Frame", "FrameReport", "build_frame", "load_frame"]
+
+
+@dataclass
+class FrameReport:
+    """What build_frame did: timings (s), solver numbers, flattening notes."""
+    timings: dict = dc_field(default_factory=dict)
+    field: dict = dc_field(default_factory=dict)
+    flattening: dict = dc_field(default_factory=dict)
+    notes: list = dc_field(default_factory=list)
+
+    def summary(self):
+        t = ", ".join(f"{k} {v:.2f} s" for k, v in self.timings.items())
+        f = self.field
+        lines = [f"timings: {t}",
+                 f"field: {f.get('unknowns', 0)} unknowns, {f.get('iterations', 0)} CG iterations, "
+                 f"relative residual {f.get('relative_residual', float('nan')):.1e}",
+                 f"flattening: {self.flattening.get('weights')} weights, "
+                 f"{self.flattening.get('flipped', 0)} flipped triangles"]
+        return "\n".join(lines + self.notes)
+
+
+def _progress_wrapper(progress):
+    if progress is None:
+        return None
+
+    def report(fraction, message):
+        try:
+            progress(float(min(max(fraction, 0.0), 1.0)), message)
+        except Exception as exc:            # the caller's way to cancel
+            raise Cancelled(f"build_frame cancelled during: {message}") from exc
+    return report
+
+
+def _check_settings(ventricle, voxel_size, hemisphere_radius, radial_exponent):
+    if ventricle not in C.VENTRICLES:
+        raise InputError(f"ventricle must be 'LV' or 'RV', got {ventricle!r}")
+    for name, val in (("voxel_size", voxel_size), ("hemisphere_radius", hemisphere_radius)):
+        if not (isinstance(val, (int, float, np.floating, np.integer)) and np.isfinite(val) and val > 0):
+            raise InputError(f"{name} must be a positive number of millimetres, got {val!r}")
+    n = C.DEFAULT_RADIAL_EXPONENT[ventricle] if radial_exponent is None else radial_exponent
+    if not (np.isfinite(n) and n > 0):
+        raise InputError(f"radial_exponent must be a positive number (1 = no warp), got {radial_exponent!r}")
+    return float(n)
+
+
+class Frame:
+    """A built reference frame (see :func:`build_frame`); cheap to query many times."""
+
+    def __init__(self, *, vertices, faces, flat_vertices, flat_faces, flat_uv, ventricle, landmarks,
+                 radial_exponent, base, f, lo, h, radius, report, settings):
+        self.vertices, self.faces = vertices, faces
+        self.flat_vertices, self.flat_faces, self.flat_uv = flat_vertices, flat_faces, flat_uv
+        self.ventricle, self.landmarks, self.radial_exponent = ventricle, landmarks, radial_exponent
+        self.base, self.f, self.lo, self.h, self.radius = base, f, lo, h, radius
+        self.report, self.settings = report, settings
+        self.centre = domain_centre(ventricle)
+        self._field = GradientField(f, lo, h)
+        self._local = base.to_local(flat_vertices)
+        self._surface = (self._local, flat_faces)
+        self._locator = TriangleLocator2D(flat_uv, flat_faces)
+        self._index = TriangleIndex3D(self._local, flat_faces)
+        loop = self.boundary
+        cap_c = self._local[loop].mean(axis=0)
+        cap = np.stack([np.broadcast_to(cap_c, (len(loop), 3)), self._local[loop],
+                        self._local[np.roll(loop, -1)]], axis=1)
+        self._closed = np.concatenate([self._local[flat_faces], cap])
+
+    # --- properties -------------------------------------------------------------------
+    @property
+    def boundary(self):
+        from .surface import boundary_loops
+        if not hasattr(self, "_loop"):
+            self._loop = boundary_loops(self.flat_faces)[0]
+        return self._loop
+
+    @property
+    def surface_uv(self):
+        """(len(vertices), 2) final flat position of each vertex of S (radial warp included)."""
+        return radial_warp(self.flat_uv[: len(self.vertices)], self.radial_exponent, self.centre)
+
+    # --- mapping ----------------------------------------------------------------------
+    def _uv_of(self, tri, bary):
+        uvt = self.flat_uv[self.flat_faces[tri]]
+        return np.einsum("ij,ijk->ik", bary, uvt)
+
+    def _nearest_on_s(self, X):
+        d_near, _ = self._index.tree.query(X)
+        q, t = self._index.candidates(X, d_near + 1e-9, k=32)
+        T = self._local[self.flat_faces[t]]
+        P, bc = closest_points_on_triangles(X[q], T)
+        dist = np.linalg.norm(P - X[q], axis=1)
+        order = np.lexsort((dist, q))
+        first = np.ones(len(order), bool)
+        first[1:] = q[order][1:] != q[order][:-1]
+        sel = order[first]
+        tri = np.full(len(X), -1, np.int64)
+        bary = np.full((len(X), 3), 1 / 3)
+        tri[q[sel]], bary[q[sel]] = t[sel], bc[sel]
+        return tri, bary
+
+    def forward(self, points, return_flags=False):
+        """Map points (n, 3) mm to reference coordinates (n, 3): x, y (flat domain), d in [0, 1].
+
+        d = 0 on S, 1 on H.  Points that cannot be mapped cleanly are flagged (bit field, see
+        ``core.constants.FLAG_*``) and mapped sensibly: outside S -> nearest point of S, d = 0;
+        inside H -> d = 1; beyond the base plane -> projected onto it first.
+        With ``return_flags`` returns ``(coords, flags)``; otherwise flagged points raise a
+        :class:`MappingWarning` saying how many and why.
+        """
+        P = np.asarray(points, float)
+        if P.ndim != 2 or P.shape[1] != 3:
+            raise InputError(f"points must be an (n, 3) array, got shape {P.shape}")
+        n = len(P)
+        flags = np.zeros(n, np.int32)
+        out = np.full((n, 3), np.nan)
+        fin = np.all(np.isfinite(P), axis=1)
+        flags[~fin] |= C.FLAG_NONFINITE
+        X = self.base.to_local(np.where(fin[:, None], P, 0.0))
+        above = fin & (X[:, 2] > 0)
+        flags[above] |= C.FLAG_ABOVE_BASE
+        X[above, 2] = -1e-9 * self.h
+        r = np.linalg.norm(X, axis=1)
+        in_h = fin & (r < self.radius)
+        flags[in_h] |= C.FLAG_INSIDE_H
+        safe = np.where(r[:, None] > 1e-12, X, np.array([0.0, 0.0, -1.0]))
+        X[in_h] = safe[in_h] / np.linalg.norm(safe[in_h], axis=1)[:, None] * self.radius * (1 + 1e-12)
+        inside = np.zeros(n, bool)
+        inside[fin] = points_inside_closed(self._closed, X[fin])
+        outside = fin & ~inside & ~in_h
+        flags[outside] |= C.FLAG_OUTSIDE_S
+        tri = np.full(n, -1, np.int64)
+        bary = np.full((n, 3), np.nan)
+        d = np.full(n, np.nan)
+        if outside.any():
+            o = np.flatnonzero(outside)
+            tri[o], bary[o] = self._nearest_on_s(X[o])
+            d[o] = 0.0
+        m = np.flatnonzero(fin & ~outside)
+        if len(m):
+            to_s = trace(self._field, X[m], -1, surface=self._surface)
+            hit = to_s.stop == STOP_S
+            tri[m[hit]], bary[m[hit]] = to_s.tri[hit], to_s.bary[hit]
+            miss = m[~hit]
+            if len(miss):
+                flags[miss] |= C.FLAG_STALLED
+                tri[miss], bary[miss] = self._nearest_on_s(to_s.point[~hit])
+            regular = ~in_h[m]
+            mr = m[regular]
+            d[m[~regular]] = 1.0
+            if len(mr):
+                to_h = trace(self._field, X[mr], +1, radius=self.radius)
+                ok_h = to_h.stop == STOP_H
+                flags[mr[~ok_h]] |= C.FLAG_STALLED
+                ls, lh = to_s.length[regular], to_h.length
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    d[mr] = np.where(ls + lh > 0, ls / (ls + lh), 0.0)
+        good = fin
+        uv = self._uv_of(tri[good], bary[good])
+        out[good, :2] = radial_warp(uv, self.radial_exponent, self.centre)
+        out[good, 2] = d[good]
+        return self._finish(out, flags, return_flags, "forward")
+
+    def _finish(self, out, flags, return_flags, what):
+        if return_flags:
+            return out, flags
+        if np.any(flags):
+            warnings.warn(f"{what} map: {np.count_nonzero(flags)} of {len(flags)} points flagged "
+                          f"({C.describe_flags(flags)}); call with return_flags=True to get them",
+                          MappingWarning, stacklevel=3)
+        return out
+
+    def _into_domain(self, uv):
+        """Move flat points onto the planar domain (closest point); returns (uv, moved mask)."""
+        uv = uv.copy()
+        if self.ventricle == "LV":
+            r = np.linalg.norm(uv, axis=1)
+            moved = r > 1.0
+            uv[moved] /= r[moved, None]
+        else:
+            c = C.RV_CENTER_UV
+            moved = (uv[:, 0] < c[0]) | (np.linalg.norm(uv - c, axis=1) > 1.0)
+            uv[:, 0] = np.maximum(uv[:, 0], c[0])
+            dd = uv - c
+            r = np.linalg.norm(dd, axis=1)
+            far = r > 1.0
+            uv[far] = c + dd[far] / r[far, None]
+        return uv, moved
+
+    def locate(self, xy):
+        """Triangle of the flat mesh and barycentrics for flat points (k, 2) (after the radial warp)."""
+        uv = radial_unwarp(np.asarray(xy, float), self.radial_exponent, self.centre)
+        uv, moved = self._into_domain(uv)
+        tri, bary = self._locator.locate(uv, tol=1e-9)
+        miss = tri < 0
+        if miss.any():                      # on the very edge of the domain: nearest flat triangle
+            shrink = self.centre + (uv[miss] - self.centre) * (1 - 1e-9)
+            tri[miss], bary[miss] = self._locator.locate(shrink, tol=1e-6)
+        bary = np.clip(bary, 0, None)
+        bary /= bary.sum(axis=1)[:, None]
+        return tri, bary, moved
+
+    def inverse(self, coords, return_flags=False):
+        """Map reference coordinates (n, 3) (x, y, d) back to points (n, 3) mm inside S.
+
+        (x, y) outside the planar domain are moved onto its edge and d outside [0, 1] is
+        clamped; both are flagged (see :meth:`forward` for ``return_flags``).
+        """
+        Cc = np.asarray(coords, float)
+        if Cc.ndim != 2 or Cc.shape[1] != 3:
+            raise InputError(f"coords must be an (n, 3) array of (x, y, d), got shape {Cc.shape}")
+        n = len(Cc)
+        flags = np.zeros(n, np.int32)
+        out = np.full((n, 3), np.nan)
+        fin = np.all(np.isfinite(Cc), axis=1)
+        flags[~fin] |= C.FLAG_NONFINITE
+        f = np.flatnonzero(fin)
+        d = Cc[f, 2]
+        clamp = (d < 0) | (d > 1)
+        flags[f[clamp]] |= C.FLAG_DEPTH_CLAMPED
+        d = d.clip(0, 1)
+        tri, bary, moved = self.locate(Cc[f, :2])
+        flags[f[moved]] |= C.FLAG_OUTSIDE_DISK
+        S = np.einsum("ij,ijk->ik", bary, self._local[self.flat_faces[tri]])
+        res = S.copy()
+        deep = np.flatnonzero(d > 0)
+        if len(deep):
+            full = trace(self._field, S[deep], +1, radius=self.radius)
+            ok = full.stop == STOP_H
+            flags[f[deep[~ok]]] |= C.FLAG_STALLED
+            target = d[deep] * full.length
+            part = trace(self._field, S[deep], +1, radius=self.radius, max_length=target)
+            res[deep] = part.point
+            one = d[deep] >= 1.0
+            res[deep[one]] = full.point[one]
+        out[f] = self.base.to_world(res)
+        return self._finish(out, flags, return_flags, "inverse")
+
+    # --- persistence ------------------------------------------------------------------
+    def save(self, path):
+        """Write the frame to one ``.npz`` file (no pickle; loads with allow_pickle=False)."""
+        meta = dict(format_version=C.FRAME_FORMAT_VERSION, ventricle=self.ventricle,
+                    radial_exponent=self.radial_exponent, h=self.h, radius=self.radius,
+                    landmarks=dict(left=self.landmarks.left, right=self.landmarks.right,
+                                   apex=self.landmarks.apex, apex_automatic=self.landmarks.apex_automatic,
+                                   snap_distances=list(self.landmarks.snap_distances)),
+                    settings=self.settings,
+                    report=dict(timings=self.report.timings, field=self.report.field,
+                                flattening=self.report.flattening, notes=self.report.notes))
+        np.savez_compressed(path, meta=np.array(json.dumps(meta)), vertices=self.vertices, faces=self.faces,
+                            flat_vertices=self.flat_vertices, flat_faces=self.flat_faces,
+                            flat_uv=self.flat_uv, origin=self.base.origin, axes=self.base.axes,
+                            rim_deviation=np.array(self.base.rim_deviation), f=self.f, lo=self.lo)
+
+
+def load_frame(path):
+    """Read a frame written by :meth:`Frame.save` -> :class:`Frame` (bit-identical results)."""
+    try:
+        z = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        raise InputError(f"cannot read frame file {path}: {exc}") from None
+    with z:
+        if "meta" not in z.files:
+            raise InputError(f"{path} is not a CardioMap frame file (no metadata)")
+        meta = json.loads(str(z["meta"]))
+        if meta.get("format_version") != C.FRAME_FORMAT_VERSION:
+            raise InputError(f"{path} has frame format version {meta.get('format_version')}, this "
+                             f"CardioMap reads version {C.FRAME_FORMAT_VERSION}: rebuild the frame")
+        a = {k: z[k] for k in z.files if k != "meta"}
+    lm = meta["landmarks"]
+    rep = meta["report"]
+    return Frame(vertices=a["vertices"], faces=a["faces"], flat_vertices=a["flat_vertices"],
+                 flat_faces=a["flat_faces"], flat_uv=a["flat_uv"], ventricle=meta["ventricle"],
+                 landmarks=Landmarks(lm["left"], lm["right"], lm["apex"], lm["apex_automatic"],
+                                     tuple(lm["snap_distances"])),
+                 radial_exponent=meta["radial_exponent"],
+                 base=BaseFrame(a["origin"], a["axes"], float(a["rim_deviation"])),
+                 f=a["f"], lo=a["lo"], h=meta["h"], radius=meta["radius"],
+                 report=FrameReport(**rep), settings=meta["settings"])
+
+
+def build_frame(vertices, faces, ventricle="LV", septal=None, apex=None, voxel_size=C.DEFAULT_VOXEL_SIZE,
+                hemisphere_radius=C.DEFAULT_HEMISPHERE_RADIUS, radial_exponent=None, progress=None,
+                septal_vertex=None):
+    """Build the reference frame of a bounding surface S.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float, mm -- S, open, one boundary loop (the base)
+    faces : (m, 3) int
+    ventricle : "LV" (unit disk) or "RV" (half disk)
+    septal : (i_left, i_right) vertex indices of P_L, P_R (snapped to the boundary if needed)
+    apex : vertex index or None (automatic: furthest from the centroid of the boundary)
+    voxel_size : float, mm; hemisphere_radius : float, mm
+    radial_exponent : float or None (LV 1/3, RV 1): rho -> rho**n in the flat domain
+    progress : callable(fraction, message) or None; raising from it cancels (core.Cancelled)
+    septal_vertex : RV only: any boundary vertex on the septal arc (default: the shorter arc)
+
+    Returns
+    -------
+    Frame
+    """
+    report = _progress_wrapper(progress) or (lambda f, m: None)
+    n_exp = _check_settings(ventricle, voxel_size, hemisphere_radius, radial_exponent)
+    if septal is None:
+        raise InputError("septal landmarks are missing: pass septal=(i_left, i_right), two boundary "
+                         "vertices of S where the septum meets the free wall")
+    t0 = time.perf_counter()
+    timings = {}
+    report(0.0, "checking the bounding surface")
+    V, F, loop = require_bounding_surface(vertices, faces)
+    lm = resolve_landmarks(V, loop, septal, apex)
+    notes = []
+    for name, dist in zip(("left", "right"), lm.snap_distances):
+        if dist > 0:
+            notes.append(f"the {name} septal landmark was not on the boundary: snapped {dist:.3f} mm "
+                         "to the nearest boundary vertex")
+    report(0.02, "flattening S")
+    am = align_flat_map(V, F, loop, ventricle, lm, septal_vertex)
+    notes += am.notes
+    timings["flatten"] = time.perf_counter() - t0
+    base = base_frame(V, loop, lm.apex)
+    if base.rim_deviation > max(2.0 * voxel_size, 0.05 * np.ptp(V, axis=0).max()):
+        notes.append(f"the basal rim deviates {base.rim_deviation:.2f} mm from a plane; the part of S "
+                     "beyond the fitted base plane cannot be reached (cut S with core.cut.cut_by_plane)")
+    Xl = base.to_local(V)
+    clearance = np.linalg.norm(Xl, axis=1).min()
+    if clearance <= hemisphere_radius + voxel_size:
+        raise InputError(f"the hemisphere H (radius {hemisphere_radius:g} mm, at the centre of the base) "
+                         f"reaches S, whose nearest vertex is {clearance:.2f} mm from that centre; use a "
+                         f"smaller hemisphere_radius (< {max(clearance - voxel_size, 0):.2f} mm)")
+    t1 = time.perf_counter()
+    fld = solve_field(V, F, loop, base, float(voxel_size), float(hemisphere_radius),
+                      progress=lambda f, m: report(0.05 + 0.9 * f, m))
+    timings["field"] = time.perf_counter() - t1
+    t2 = time.perf_counter()
+    report(0.96, "preparing the streamline field")
+    frame = Frame(vertices=V, faces=F, flat_vertices=am.flat.V, flat_faces=am.flat.F, flat_uv=am.uv,
+                  ventricle=ventricle, landmarks=lm, radial_exponent=n_exp, base=base, f=fld.f,
+                  lo=fld.lo, h=float(voxel_size), radius=float(hemisphere_radius),
+                  report=FrameReport(timings=timings, field=fld.info,
+                                     flattening=dict(weights=am.flat.weights, flipped=am.flat.n_flipped,
+                                                     degenerate=am.flat.n_degenerate,
+                                                     reflected=am.reflected),
+                                     notes=notes),
+                  settings=dict(voxel_size=float(voxel_size), hemisphere_radius=float(hemisphere_radius),
+                                radial_exponent=n_exp, septal=[int(septal[0]), int(septal[1])],
+                                apex=None if apex is None else int(apex),
+                                septal_vertex=None if septal_vertex is None else int(septal_vertex)))
+    timings["interpolant"] = time.perf_counter() - t2
+    timings["total"] = time.perf_counter() - t0
+    report(1.0, "frame ready")
+    return frame

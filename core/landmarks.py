@@ -1,0 +1,204 @@
+"""Landmarks fixing the orientation of the flat map (paper §2.2, §3.2, §3.3).
+
+Two septal boundary vertices P_L, P_R and the apex P_A.  Orientation comes from the landmarks,
+never from face winding: after alignment P_L lies at y < 0 and P_R at y > 0.
+
+- LV: rotate so that the bisector of the directions to P_L and P_R points along +x, reflect
+  if P_L is above the x axis, then thin plate splines move the apex to (0, 0) with every
+  boundary vertex held fixed.
+- RV: the boundary is already placed by the landmarks (see :mod:`core.flatten`); thin plate
+  splines move the apex to (1.75, 0).
+- Optional radial warp (eq. 11): radius rho -> rho**n about the domain centre, angle kept.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .constants import LV_APEX_UV, RV_APEX_UV, RV_CENTER_UV, LANDMARK_TOL, MIN_FLAT_AREA_REL
+from .errors import InputError
+from .flatten import FlatMap, flatten_surface, harmonic_map, mean_value_weights
+from .geometry import signed_areas_2d
+
+__all__ = ["Landmarks", "boundary_centroid", "auto_apex", "snap_to_boundary", "resolve_landmarks",
+           "thin_plate_spline_warp", "radial_warp", "radial_unwarp", "align_flat_map", "AlignedMap"]
+
+
+@dataclass
+class Landmarks:
+    """Landmark vertices of S (indices into its vertices) and how they were obtained."""
+    left: int
+    right: int
+    apex: int
+    apex_automatic: bool
+    snap_distances: tuple = (0.0, 0.0)      # mm, how far P_L / P_R were moved onto the boundary
+
+
+def boundary_centroid(V, loop):
+    """Centroid of the boundary curve (arc-length weighted) -> (3,) mm."""
+    P = V[loop]
+    Q = np.roll(P, -1, axis=0)
+    w = np.linalg.norm(Q - P, axis=1)
+    return ((P + Q) * 0.5 * w[:, None]).sum(axis=0) / w.sum()
+
+
+def auto_apex(V, loop):
+    """The vertex of S furthest from the centroid of its boundary (paper §3.1) -> int."""
+    return int(np.argmax(np.linalg.norm(V - boundary_centroid(V, loop), axis=1)))
+
+
+def snap_to_boundary(V, loop, index):
+    """Nearest boundary vertex to vertex ``index`` -> (boundary vertex index, distance mm)."""
+    d = np.linalg.norm(V[loop] - V[index], axis=1)
+    k = int(np.argmin(d))
+    return int(loop[k]), float(d[k])
+
+
+def resolve_landmarks(V, loop, septal, apex=None):
+    """Check and complete the landmarks -> :class:`Landmarks`.
+
+    Raises InputError for indices out of range, or both septal landmarks on one vertex.
+    """
+    n = len(V)
+    try:
+        i_left, i_right = (int(septal[0]), int(septal[1]))
+    except (TypeError, ValueError, IndexError):
+        raise InputError(f"septal must be two vertex indices (i_left, i_right), got {septal!r}") from None
+    for name, i in (("left septal", i_left), ("right septal", i_right)) + ((("apex", int(apex)),) if apex is not None else ()):
+        if not 0 <= i < n:
+            raise InputError(f"the {name} landmark {i} is not a vertex of S (it has {n} vertices, "
+                             f"indices 0..{n - 1}); pick a vertex of the bounding surface")
+    on_b = set(np.asarray(loop).tolist())
+    snaps = [0.0, 0.0]
+    lr = [i_left, i_right]
+    for k in range(2):
+        if lr[k] not in on_b:
+            lr[k], snaps[k] = snap_to_boundary(V, loop, lr[k])
+    if lr[0] == lr[1]:
+        raise InputError(f"both septal landmarks are the same boundary vertex ({lr[0]}"
+                         f"{', after snapping to the boundary' if any(snaps) else ''}); pick two "
+                         "distinct vertices on the boundary of S where the septum meets the free wall")
+    if apex is None:
+        return Landmarks(lr[0], lr[1], auto_apex(V, loop), True, tuple(snaps))
+    apex = int(apex)
+    if apex in on_b:
+        raise InputError(f"the apex landmark {apex} lies on the boundary of S; the apex must be an "
+                         "interior vertex (or leave it automatic)")
+    return Landmarks(lr[0], lr[1], apex, False, tuple(snaps))
+
+
+def thin_plate_spline_warp(uv, controls, targets):
+    """Thin plate spline (kernel r^2 log r) moving ``controls`` onto ``targets``, applied to ``uv``.
+
+    Parameters
+    ----------
+    uv : (n, 2) float, points to move; controls, targets : (c, 2) float
+
+    Returns
+    -------
+    (n, 2) float
+    """
+    def U(r2):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(r2 > 0, 0.5 * r2 * np.log(r2), 0.0)
+    c = len(controls)
+    K = U(((controls[:, None, :] - controls[None, :, :]) ** 2).sum(-1))
+    P = np.hstack([np.ones((c, 1)), controls])
+    A = np.zeros((c + 3, c + 3))
+    A[:c, :c], A[:c, c:], A[c:, :c] = K, P, P.T
+    rhs = np.zeros((c + 3, 2))
+    rhs[:c] = targets - controls
+    coef = np.linalg.solve(A, rhs)
+    out = np.empty_like(uv)
+    for s in range(0, len(uv), 20000):                     # bounded memory for large meshes
+        q = uv[s:s + 20000]
+        Kq = U(((q[:, None, :] - controls[None, :, :]) ** 2).sum(-1))
+        out[s:s + 20000] = q + Kq @ coef[:c] + np.hstack([np.ones((len(q), 1)), q]) @ coef[c:]
+    return out
+
+
+def radial_warp(uv, n, centre):
+    """Paper eq. (11): rho -> rho**n about ``centre``, angle kept.  (k, 2) -> (k, 2)."""
+    if n == 1.0:
+        return np.array(uv, float, copy=True)
+    d = uv - centre
+    r = np.linalg.norm(d, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(r > 0, r ** (n - 1.0), 0.0)
+    return centre + d * s[:, None]
+
+
+def radial_unwarp(xy, n, centre):
+    """Inverse of :func:`radial_warp`."""
+    return radial_warp(xy, 1.0 / n, centre)
+
+
+@dataclass
+class AlignedMap:
+    """Flat map of S after landmark alignment (before the optional radial warp)."""
+    flat: FlatMap
+    uv: np.ndarray              # (n', 2) aligned positions of flat.V
+    landmarks: Landmarks
+    reflected: bool
+    notes: list = field(default_factory=list)
+
+
+def _orientation_ok(uv, F, domain_area):
+    a = signed_areas_2d(uv, F)
+    sign = 1.0 if np.sum(a > 0) >= np.sum(a < 0) else -1.0
+    return int(np.count_nonzero(sign * a <= MIN_FLAT_AREA_REL * domain_area))
+
+
+def align_flat_map(V, F, loop, ventricle, landmarks, septal_vertex=None):
+    """Flatten S and align it by its landmarks -> :class:`AlignedMap`.
+
+    Parameters
+    ----------
+    V : (n, 3) float mm; F : (m, 3) int; loop : (b,) int ordered boundary of S
+    ventricle : "LV" | "RV"; landmarks : :class:`Landmarks`
+    septal_vertex : RV only, a boundary vertex on the septal arc (default: the shorter arc)
+    """
+    lm = landmarks
+    flat = flatten_surface(V, F, loop, ventricle, lm.left, lm.right, septal_vertex)
+    uv = flat.uv.copy()
+    notes = list(flat.notes)
+    reflected = False
+    if ventricle == "LV":
+        ul, ur = uv[lm.left], uv[lm.right]
+        bis = ul + ur
+        if np.linalg.norm(bis) < 1e-6:
+            raise InputError("the septal landmarks are diametrically opposite on the boundary, so the "
+                             "bisector that orients the disk is undefined; move one of them")
+        ang = np.arctan2(bis[1], bis[0])
+        c, s = np.cos(-ang), np.sin(-ang)
+        uv = uv @ np.array([[c, s], [-s, c]])
+        if uv[lm.left, 1] > 0:
+            uv[:, 1] *= -1
+            reflected = True
+        uv[loop] /= np.linalg.norm(uv[loop], axis=1)[:, None]     # exactly on the circle
+        target, domain_area = LV_APEX_UV, np.pi
+    else:
+        target, domain_area = RV_APEX_UV, np.pi / 2
+    fixed_uv = uv[loop].copy()
+    controls = np.vstack([fixed_uv, uv[lm.apex]])
+    targets = np.vstack([fixed_uv, target])
+    warped = thin_plate_spline_warp(uv, controls, targets)
+    warped[loop] = fixed_uv
+    warped[lm.apex] = target
+    bad = _orientation_ok(warped, flat.F, domain_area)
+    if bad:
+        notes.append(f"thin plate splines folded {bad} triangles moving the apex; re-solved the "
+                     "harmonic map with the apex pinned (mean value weights)")
+        fixed = np.append(loop, lm.apex)
+        warped = harmonic_map(mean_value_weights(flat.V, flat.F), fixed, np.vstack([fixed_uv, target]))
+        bad = _orientation_ok(warped, flat.F, domain_area)
+        if bad:
+            raise InputError(f"moving the apex to its place in the flat map folds {bad} triangles; the "
+                             "apex landmark is probably wrong (it should be the vertex at the tip of "
+                             "the ventricle): pick it again or leave it automatic")
+    return AlignedMap(flat=flat, uv=warped, landmarks=lm, reflected=reflected, notes=notes)
+
+
+def domain_centre(ventricle):
+    """Centre of the planar domain used by the radial warp -> (2,)."""
+    return LV_APEX_UV if ventricle == "LV" else RV_CENTER_UV

@@ -1,0 +1,38 @@
+"""Mapping points from one heart's frame into another's (paper §3.5).
+
+The source frame's forward map takes points to reference coordinates (x, y, d); the target
+frame's inverse map takes them into the target's bounding surface.  The target can be any
+other S of the same ventricle type: another heart, a smooth model heart, a hemisphere.
+"""
+
+import warnings
+
+import numpy as np
+
+from .constants import describe_flags
+from .errors import InputError, MappingWarning
+
+__all__ = ["transfer"]
+
+
+def transfer(points, source_frame, target_frame, return_flags=False):
+    """Map points (n, 3) mm inside the source's S to the corresponding points inside the target's S.
+
+    Returns (n, 3) mm; with ``return_flags`` also the OR of both maps' flags (n,) int.
+    """
+    if source_frame.ventricle != target_frame.ventricle:
+        raise InputError(f"cannot transfer from an {source_frame.ventricle} frame to an "
+                         f"{target_frame.ventricle} frame: their planar domains differ (disk / half "
+                         "disk); build the target frame with the same ventricle type")
+    coords, f1 = source_frame.forward(points, return_flags=True)
+    moved, f2 = target_frame.inverse(np.nan_to_num(coords, nan=0.0), return_flags=True)
+    flags = f1 | f2
+    bad = ~np.all(np.isfinite(coords), axis=1)
+    moved[bad] = np.nan
+    if return_flags:
+        return moved, flags
+    if np.any(flags):
+        warnings.warn(f"transfer: {np.count_nonzero(flags)} of {len(flags)} points flagged "
+                      f"({describe_flags(flags)}); call with return_flags=True to get them",
+                      MappingWarning, stacklevel=2)
+    return moved
