@@ -34,6 +34,7 @@ _PLY_TYPES = {
 _PLY_NAMES = {"i1": "char", "u1": "uchar", "i2": "short", "u2": "ushort",
               "i4": "int", "u4": "uint", "f4": "float", "f8": "double"}
 _FACE_LISTS = ("vertex_indices", "vertex_index")
+_MAX_TOKEN = 256                  # longest word a text mesh file may hold
 _STRUCT_CODES = {"i1": "b", "u1": "B", "i2": "h", "u2": "H", "i4": "i", "u4": "I", "f4": "f", "f8": "d"}
 
 
@@ -80,6 +81,17 @@ def _fan_triangulate(flat, counts, path):
     return np.stack([flat[first], flat[first + offs], flat[first + offs + 1]], axis=1)
 
 
+def _parse_guarded(path, parser, data):
+    """Run ``parser(path, data)``; low-level errors of a corrupt file become InputError."""
+    try:
+        return parser(path, data)
+    except InputError:
+        raise
+    except (IndexError, ValueError, TypeError, KeyError, struct.error, OverflowError, MemoryError) as exc:
+        raise InputError(f"{os.fspath(path)}: is malformed ({type(exc).__name__}: {exc}); "
+                         f"check that the file is complete and re-export it.") from None
+
+
 def _check_faces(F, n, path):
     """Raise InputError unless every index of ``F`` is in ``[0, n)``."""
     if F.size and (F.min() < 0 or F.max() >= n):
@@ -89,7 +101,7 @@ def _check_faces(F, n, path):
               "the vertex count or the face list is corrupt; re-export the mesh")
 
 
-def _text_rows(lines, strip=None):
+def _text_rows(lines, path, strip=None):
     """Tokens of a list of byte lines as one array plus the token count of each line.
 
     ``strip``: optional compiled regex whose matches are removed first (e.g. OBJ's ``/vt/vn``).
@@ -100,6 +112,9 @@ def _text_rows(lines, strip=None):
     if strip is not None:
         joined = strip.sub(b"", joined)
     toks = np.array(joined.split())
+    if toks.dtype.itemsize > _MAX_TOKEN:
+        _fail(path, f"a text line holds a word of {toks.dtype.itemsize} characters, so this is not "
+              f"a text mesh file (binary data in a text section?)")
     sep = np.flatnonzero(toks == b";")
     counts = np.diff(np.concatenate([[-1], sep])) - 1
     return toks[toks != b";"], counts
@@ -257,7 +272,7 @@ def _ply_ascii_element(lines, start, count, props, path, name):
     """Parse ``count`` text rows (one row a line) of one element."""
     if start + count > len(lines):
         _fail(path, f"element '{name}' declares {count} rows but only {len(lines) - start} lines follow")
-    toks, ntok = _text_rows(lines[start:start + count])
+    toks, ntok = _text_rows(lines[start:start + count], path)
     out = {}
     if all(p[2] is None for p in props):
         if np.any(ntok != len(props)):
@@ -392,7 +407,7 @@ def _read_obj(path, data):
     if not vlines or not flines:
         _fail(path, f"OBJ file has {len(vlines)} 'v' and {len(flines)} 'f' lines",
               "export the mesh with vertices and faces")
-    toks, nt = _text_rows(vlines)
+    toks, nt = _text_rows(vlines, path)
     if np.any(nt < 3):
         _fail(path, f"vertex line {int(np.flatnonzero(nt < 3)[0]) + 1} has fewer than 3 coordinates")
     vals = _as_float(toks, path, "'v' lines")
@@ -401,7 +416,7 @@ def _read_obj(path, data):
     else:
         starts = np.concatenate([[0], np.cumsum(nt)[:-1]])
         V = vals[starts[:, None] + np.arange(3)]
-    toks, counts = _text_rows(flines, strip=_OBJ_SLASH)     # 'a/b/c' -> 'a'
+    toks, counts = _text_rows(flines, path, strip=_OBJ_SLASH)     # 'a/b/c' -> 'a'
     flat = _as_int(toks, path, "'f' lines")
     if np.any(flat == 0):
         _fail(path, "a face uses vertex index 0 (OBJ indices start at 1)")
@@ -526,7 +541,7 @@ def read_mesh(path, return_point_data=False):
         except OSError as exc:
             raise InputError(f"{os.fspath(path)}: cannot be opened ({exc.strerror}); check the path.") from None
         reader = {".ply": _read_ply, ".obj": _read_obj, ".stl": _read_stl}[ext]
-        V, F, pd = reader(path, data)
+        V, F, pd = _parse_guarded(path, reader, data)
         V = np.ascontiguousarray(V, dtype=np.float64)
         F = np.ascontiguousarray(F, dtype=np.int64)
         if len(V) == 0 or len(F) == 0:
