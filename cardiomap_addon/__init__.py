@@ -1,0 +1,32 @@
+"""CardioMap's Blender layer: properties, operators, panels, the bpy <-> numpy bridge, CLI.
+
+Only translation lives here (Blender data -> arrays -> engine -> new objects); every number is
+computed by the engine in the sibling package ``core``. Each module ends with ``CLASSES``;
+:func:`register` registers them all in order.
+"""
+
+import bpy
+
+from . import (bridge, cache, cli, headless, landmarks, ops_frame, ops_map, overlay, panel,
+               props, results, worker)
+
+_MODULES = (props, bridge, cache, worker, results, landmarks, ops_frame, ops_map, panel,
+            overlay, headless, cli)
+CLASSES = [cls for module in _MODULES for cls in module.CLASSES]
+
+
+def register():
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+    props.register_pointers()
+    overlay.register_overlay()
+    cli.register_cli()
+
+
+def unregister():
+    cli.unregister_cli()
+    overlay.unregister_overlay()
+    props.unregister_pointers()
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)
+    cache.clear_memory()

@@ -1,0 +1,82 @@
+"""Cache of built frames, keyed by everything that determines a frame.
+
+The key hashes the surface's world-space geometry (mm, float32), its triangles, the ventricle,
+the landmarks and the frame settings, plus the engine's frame format version. Frames live in
+memory for the session and on disk in the extension's user directory
+(``bpy.utils.extension_path_user(<extension>, path="frames")``), written and read with the
+engine's ``Frame.save`` / ``load_frame``; so reopening a .blend or mapping a second mesh does
+not re-solve. Only :func:`frames_dir` touches ``bpy``: the rest runs in worker threads.
+"""
+
+import hashlib
+import json
+import os
+from collections import OrderedDict
+
+import bpy
+import numpy as np
+
+from .. import core
+from ..core.constants import FRAME_FORMAT_VERSION
+
+__all__ = ["frame_key", "frames_dir", "frame_path", "get_frame", "clear_memory", "MEMORY"]
+
+EXTENSION = __package__.rpartition(".")[0]   # bl_ext.<repo>.cardiomap
+MEMORY_SLOTS = 4
+MEMORY = OrderedDict()   # key -> Frame, most recently used last
+SUFFIX = ".npz"
+
+
+def frame_key(V, F, settings):
+    """Hex digest identifying the frame of surface (V mm, F) built with ``settings`` (a dict)."""
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(V, dtype=np.float32).tobytes())
+    h.update(np.ascontiguousarray(F, dtype=np.int64).tobytes())
+    h.update(json.dumps(settings, sort_keys=True).encode())
+    h.update(f"format={FRAME_FORMAT_VERSION}".encode())
+    return h.hexdigest()[:32]
+
+
+def frames_dir():
+    """The on-disk cache folder (created if needed). Main thread only."""
+    return bpy.utils.extension_path_user(EXTENSION, path="frames", create=True)
+
+
+def frame_path(key):
+    return os.path.join(frames_dir(), key + SUFFIX)
+
+
+def _remember(key, frame):
+    MEMORY[key] = frame
+    MEMORY.move_to_end(key)
+    while len(MEMORY) > MEMORY_SLOTS:
+        MEMORY.popitem(last=False)
+
+
+def get_frame(key, path, V, F, settings, progress=None):
+    """The frame for ``key``: from memory, else from ``path``, else built and saved there.
+
+    Returns ``(frame, origin)`` with origin ``"memory"``, ``"disk"`` or ``"built"``. Runs
+    without bpy (safe in a worker thread). ``settings`` are ``build_frame`` keyword arguments.
+    """
+    frame = MEMORY.get(key)
+    if frame is not None:
+        MEMORY.move_to_end(key)
+        return frame, "memory"
+    if os.path.exists(path):
+        frame = core.load_frame(path)
+        _remember(key, frame)
+        return frame, "disk"
+    frame = core.build_frame(V, F, progress=progress, **settings)
+    tmp = path[:-len(SUFFIX)] + ".partial" + SUFFIX
+    frame.save(tmp)
+    os.replace(tmp, path)
+    _remember(key, frame)
+    return frame, "built"
+
+
+def clear_memory():
+    MEMORY.clear()
+
+
+CLASSES = []

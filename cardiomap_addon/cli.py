@@ -1,0 +1,32 @@
+"""``blender --command cardiomap VERB ...``: the headless pipeline as a Blender CLI command.
+
+Same verbs and options as examples/transfer_headless.py (see :mod:`.headless`), e.g.::
+
+    blender --command cardiomap transfer --detailed M.ply --surface S.ply --septal 12,40 \
+        --target T.ply --target-septal 7,33 --ventricle LV --out moved.ply
+"""
+
+import bpy
+
+from . import headless
+
+__all__ = ["register_cli", "unregister_cli", "COMMAND"]
+
+COMMAND = "cardiomap"
+_handles = []
+
+
+def _command(argv):
+    return headless.main(argv, prog=f"blender --command {COMMAND}")
+
+
+def register_cli():
+    _handles.append(bpy.utils.register_cli_command(COMMAND, _command))
+
+
+def unregister_cli():
+    while _handles:
+        bpy.utils.unregister_cli_command(_handles.pop())
+
+
+CLASSES = []

@@ -1,0 +1,65 @@
+"""Viewport markers for the landmarks of bounding surfaces (a gpu draw handler).
+
+Does nothing in background mode: the handler is only added when Blender has a UI.
+"""
+
+import bpy
+
+__all__ = ["register_overlay", "unregister_overlay", "landmark_points"]
+
+COLORS = {"septal_left": (0.95, 0.2, 0.2, 1.0), "septal_right": (0.2, 0.85, 0.3, 1.0),
+          "apex": (0.25, 0.45, 1.0, 1.0)}
+POINT_SIZE = 10.0
+_handle = []
+
+
+def landmark_points(scene):
+    """{color: [world positions]} of the set landmarks of visible surfaces of ``scene``."""
+    out = {}
+    for ob in scene.objects:
+        if ob.type != 'MESH' or ob.cardiomap.role != 'SURFACE' or not ob.visible_get():
+            continue
+        s, verts, mw = ob.cardiomap, ob.data.vertices, ob.matrix_world
+        for attr, color in COLORS.items():
+            if attr == "apex" and s.apex_auto:
+                continue
+            i = getattr(s, attr)
+            if 0 <= i < len(verts):
+                out.setdefault(color, []).append(tuple(mw @ verts[i].co))
+    return out
+
+
+def _draw():
+    import gpu
+    from gpu_extras.batch import batch_for_shader
+    scene = bpy.context.scene
+    if scene is None or not scene.cardiomap.show_landmarks:
+        return
+    points = landmark_points(scene)
+    if not points:
+        return
+    try:
+        shader = gpu.shader.from_builtin('POINT_UNIFORM_COLOR')
+    except ValueError:   # older builtin names
+        shader = gpu.shader.from_builtin('UNIFORM_COLOR')
+    gpu.state.point_size_set(POINT_SIZE)
+    gpu.state.depth_test_set('NONE')
+    for color, pos in points.items():
+        batch = batch_for_shader(shader, 'POINTS', {"pos": pos})
+        shader.uniform_float("color", color)
+        batch.draw(shader)
+    gpu.state.point_size_set(1.0)
+
+
+def register_overlay():
+    if bpy.app.background or _handle:
+        return
+    _handle.append(bpy.types.SpaceView3D.draw_handler_add(_draw, (), 'WINDOW', 'POST_VIEW'))
+
+
+def unregister_overlay():
+    while _handle:
+        bpy.types.SpaceView3D.draw_handler_remove(_handle.pop(), 'WINDOW')
+
+
+CLASSES = []

@@ -1,0 +1,128 @@
+"""The "CardioMap" tab of the 3D Viewport sidebar."""
+
+import bpy
+
+from . import bridge, worker
+
+__all__ = ["CLASSES"]
+
+
+def _landmark_text(index):
+    return "not set" if index < 0 else f"vertex {index}"
+
+
+class _Panel:
+    bl_space_type = 'VIEW_3D'
+    bl_region_type = 'UI'
+    bl_category = "CardioMap"
+
+
+class CARDIOMAP_PT_main(_Panel, bpy.types.Panel):
+    """Roles of the active object"""
+
+    bl_label = "CardioMap"
+
+    def draw(self, context):
+        layout = self.layout
+        ob = context.active_object
+        scene_settings = context.scene.cardiomap
+        if ob is None or ob.type != 'MESH':
+            layout.label(text="Select a mesh object", icon='INFO')
+            return
+        s = ob.cardiomap
+        if s.result != 'NONE':
+            layout.label(text=f"Result ({s.result.lower()}) of {s.source}", icon='CHECKMARK')
+        layout.prop(s, "role")
+        if s.role == 'DETAILED':
+            layout.prop(s, "surface")
+        elif s.role == 'SURFACE':
+            layout.prop(s, "ventricle", expand=True)
+        col = layout.column(align=True)
+        col.prop(scene_settings, "units")
+        col.label(text=f"1 unit = {bridge.mm_per_unit(context.scene):g} mm")
+        if worker.busy():
+            layout.label(text="Computing... (ESC cancels)", icon='TIME')
+
+
+class CARDIOMAP_PT_landmarks(_Panel, bpy.types.Panel):
+    """Landmarks of the bounding surface, picked in Edit Mode"""
+
+    bl_label = "Landmarks"
+    bl_parent_id = "CARDIOMAP_PT_main"
+
+    @classmethod
+    def poll(cls, context):
+        ob = context.active_object
+        return ob is not None and ob.type == 'MESH' and ob.cardiomap.role == 'SURFACE'
+
+    def draw(self, context):
+        layout = self.layout
+        s = context.active_object.cardiomap
+        col = layout.column(align=True)
+        col.label(text=f"Septal left: {_landmark_text(s.septal_left)}")
+        col.label(text=f"Septal right: {_landmark_text(s.septal_right)}")
+        col.label(text="Apex: automatic" if s.apex_auto else f"Apex: {_landmark_text(s.apex)}")
+        if context.mode == 'EDIT_MESH':
+            row = layout.row(align=True)
+            for which, text in (("SEPTAL_LEFT", "Septal Left"), ("SEPTAL_RIGHT", "Septal Right"),
+                                ("APEX", "Apex")):
+                row.operator("cardiomap.set_landmark", text=text).landmark = which
+        else:
+            layout.label(text="Edit Mode: select one base vertex, then pick", icon='INFO')
+        layout.prop(s, "apex_auto")
+        row = layout.row(align=True)
+        row.prop(context.scene.cardiomap, "show_landmarks")
+        row.operator("cardiomap.clear_landmarks", text="", icon='X')
+
+
+class CARDIOMAP_PT_frame(_Panel, bpy.types.Panel):
+    """Frame settings and building"""
+
+    bl_label = "Frame"
+    bl_parent_id = "CARDIOMAP_PT_main"
+
+    @classmethod
+    def poll(cls, context):
+        ob = context.active_object
+        return ob is not None and ob.type == 'MESH' and ob.cardiomap.role == 'SURFACE'
+
+    def draw(self, context):
+        layout = self.layout
+        s = context.active_object.cardiomap
+        col = layout.column(align=True)
+        col.prop(s, "voxel_size")
+        col.prop(s, "hemisphere_radius")
+        col.prop(s, "radial_exponent_auto")
+        sub = col.row()
+        sub.enabled = not s.radial_exponent_auto
+        sub.prop(s, "radial_exponent")
+        col = layout.column(align=True)
+        col.operator("cardiomap.build_frame", icon='MOD_LATTICE')
+        col.operator("cardiomap.flatten_surface", icon='MESH_CIRCLE')
+        if s.frame_key:
+            layout.label(text=f"Frame {s.frame_key[:8]} (cached)", icon='FILE_CACHE')
+
+
+class CARDIOMAP_PT_map(_Panel, bpy.types.Panel):
+    """Mapping the detailed mesh"""
+
+    bl_label = "Map"
+    bl_parent_id = "CARDIOMAP_PT_main"
+
+    @classmethod
+    def poll(cls, context):
+        ob = context.active_object
+        return ob is not None and ob.type == 'MESH' and ob.cardiomap.role == 'DETAILED'
+
+    def draw(self, context):
+        layout = self.layout
+        scene_settings = context.scene.cardiomap
+        layout.prop(scene_settings, "reference_size")
+        col = layout.column(align=True)
+        col.operator("cardiomap.map_to_reference", icon='MESH_CYLINDER')
+        col.operator("cardiomap.map_to_hemisphere", icon='MESH_UVSPHERE')
+        layout.prop(scene_settings, "target")
+        layout.operator("cardiomap.transfer", icon='FORWARD')
+
+
+CLASSES = [CARDIOMAP_PT_main, CARDIOMAP_PT_landmarks, CARDIOMAP_PT_frame, CARDIOMAP_PT_map]

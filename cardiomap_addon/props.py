@@ -1,0 +1,102 @@
+"""Properties stored on objects (``Object.cardiomap``) and scenes (``Scene.cardiomap``).
+
+Everything here is saved in the .blend: roles, landmarks (vertex indices of the surface S) and
+frame settings (on the surface, in mm).
+"""
+
+import bpy
+from bpy.props import (BoolProperty, EnumProperty, FloatProperty, IntProperty,
+                       PointerProperty, StringProperty)
+
+from ..core.constants import (DEFAULT_HEMISPHERE_RADIUS, DEFAULT_RADIAL_EXPONENT,
+                              DEFAULT_VOXEL_SIZE)
+
+ROLES = [
+    ("NONE", "None", "Not used by CardioMap"),
+    ("DETAILED", "Detailed Mesh", "Detailed anatomy M (trabeculae, papillary muscles) to map"),
+    ("SURFACE", "Bounding Surface", "Bounding surface S: one open surface whose edge is the base"),
+]
+VENTRICLES = [
+    ("LV", "LV", "Left ventricle: S is laid onto the unit disk"),
+    ("RV", "RV", "Right ventricle: S is laid onto a half disk"),
+]
+RESULTS = [
+    ("NONE", "None", "Not a CardioMap result"),
+    ("FLAT", "Flat Surface", "Bounding surface laid flat"),
+    ("REFERENCE", "Reference Frame", "Detailed mesh in the normalized cylinder"),
+    ("TRANSFER", "Transferred", "Detailed mesh mapped onto another surface"),
+    ("HEMISPHERE", "Hemisphere", "Detailed mesh mapped onto a hemisphere"),
+]
+LANDMARKS = [
+    ("SEPTAL_LEFT", "Septal Left", "Left septal landmark P_L on the base edge"),
+    ("SEPTAL_RIGHT", "Septal Right", "Right septal landmark P_R on the base edge"),
+    ("APEX", "Apex", "Apex landmark (automatic unless set)"),
+]
+LANDMARK_ATTR = {"SEPTAL_LEFT": "septal_left", "SEPTAL_RIGHT": "septal_right", "APEX": "apex"}
+
+
+def _is_surface(_self, ob):
+    return ob.type == 'MESH' and ob.cardiomap.role == 'SURFACE'
+
+
+class CardioMapObjectSettings(bpy.types.PropertyGroup):
+    role: EnumProperty(name="Role", items=ROLES, default="NONE",
+                       description="What this object is for CardioMap")
+    surface: PointerProperty(name="Surface", type=bpy.types.Object, poll=_is_surface,
+                             description="Bounding surface S this detailed mesh lies in")
+    ventricle: EnumProperty(name="Ventricle", items=VENTRICLES, default="LV",
+                            description="Which ventricle this surface bounds")
+    septal_left: IntProperty(name="Septal Left", default=-1, min=-1,
+                             description="Vertex index of P_L on the base edge (-1: not set)")
+    septal_right: IntProperty(name="Septal Right", default=-1, min=-1,
+                              description="Vertex index of P_R on the base edge (-1: not set)")
+    apex: IntProperty(name="Apex", default=-1, min=-1,
+                      description="Vertex index of the apex (used when Automatic Apex is off)")
+    apex_auto: BoolProperty(name="Automatic Apex", default=True,
+                            description="Find the apex as the point farthest from the base")
+    voxel_size: FloatProperty(name="Voxel Size (mm)", default=DEFAULT_VOXEL_SIZE, min=0.05,
+                              soft_max=5.0, precision=2,
+                              description="Grid spacing of the Laplace solve, in mm; "
+                                          "smaller is more accurate and slower")
+    hemisphere_radius: FloatProperty(name="Hemisphere Radius (mm)",
+                                     default=DEFAULT_HEMISPHERE_RADIUS, min=0.1, soft_max=20.0,
+                                     description="Radius of the inner hemisphere H, in mm")
+    radial_exponent_auto: BoolProperty(name="Default Radial Exponent", default=True,
+                                       description="Use the paper's exponent (LV 1/3, RV 1)")
+    radial_exponent: FloatProperty(name="Radial Exponent", default=DEFAULT_RADIAL_EXPONENT["LV"],
+                                   min=0.05, soft_max=3.0,
+                                   description="Exponent of the radial stretch of the flat map")
+    frame_key: StringProperty(name="Frame", default="",
+                              description="Cache key of the frame last built for this surface")
+    result: EnumProperty(name="Result", items=RESULTS, default="NONE",
+                         description="What kind of CardioMap result this object is")
+    source: StringProperty(name="Source", default="",
+                           description="Name of the object this result was made from")
+
+
+class CardioMapSceneSettings(bpy.types.PropertyGroup):
+    target: PointerProperty(name="Target", type=bpy.types.Object, poll=_is_surface,
+                            description="Bounding surface (with landmarks) to transfer onto")
+    units: EnumProperty(
+        name="Units",
+        items=[("SCENE", "Scene Units", "Honour the scene's unit scale (1 unit = scale x 1 m)"),
+               ("MILLIMETRE", "1 Unit = 1 mm", "Meshes imported straight from segmentations")],
+        default="SCENE", description="How Blender lengths convert to the engine's millimetres")
+    reference_size: FloatProperty(name="Reference Size (mm)", default=40.0, min=0.1,
+                                  description="Radius/height given to the unit reference frame "
+                                              "(flat disk, normalized cylinder, hemisphere)")
+    show_landmarks: BoolProperty(name="Show Landmarks", default=True,
+                                 description="Draw the landmarks of surfaces in the viewport")
+
+
+CLASSES = [CardioMapObjectSettings, CardioMapSceneSettings]
+
+
+def register_pointers():
+    bpy.types.Object.cardiomap = PointerProperty(type=CardioMapObjectSettings)
+    bpy.types.Scene.cardiomap = PointerProperty(type=CardioMapSceneSettings)
+
+
+def unregister_pointers():
+    del bpy.types.Scene.cardiomap
+    del bpy.types.Object.cardiomap

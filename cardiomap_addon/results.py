@@ -1,0 +1,91 @@
+"""New result objects: the "CardioMap" collection, their attributes and the depth material.
+
+Every result is a new object (the inputs are never modified) in the "CardioMap" collection,
+with point attributes ``cardiomap_x``, ``cardiomap_y``, ``cardiomap_depth`` (reference
+coordinates) and ``cardiomap_flag`` (0 = mapped cleanly, else ``core.constants.FLAG_*`` bits),
+and a material colouring ``cardiomap_depth`` through an Attribute node and a colour ramp
+(Cycles and EEVEE; Workbench shows it with Color = Attribute via ``cardiomap_depth_color``).
+"""
+
+import bpy
+import numpy as np
+
+from . import bridge
+
+__all__ = ["COLLECTION", "MATERIAL", "ATTRIBUTES", "result_collection", "depth_material",
+           "new_result_object"]
+
+COLLECTION = "CardioMap"
+MATERIAL = "CardioMap Depth"
+ATTRIBUTES = ("cardiomap_x", "cardiomap_y", "cardiomap_depth", "cardiomap_flag")
+DEPTH_COLOR = "cardiomap_depth_color"
+_RAMP = ((0.0, (0.85, 0.15, 0.10, 1.0)), (0.5, (0.95, 0.85, 0.35, 1.0)),
+         (1.0, (0.10, 0.25, 0.80, 1.0)))   # wall (d = 0) red -> hemisphere (d = 1) blue
+
+
+def result_collection(context):
+    """The "CardioMap" collection of the scene (created and linked if missing)."""
+    coll = bpy.data.collections.get(COLLECTION)
+    if coll is None:
+        coll = bpy.data.collections.new(COLLECTION)
+    if coll.name not in context.scene.collection.children:
+        context.scene.collection.children.link(coll)
+    return coll
+
+
+def depth_material():
+    """The material rendering ``cardiomap_depth`` as a colour ramp (created once)."""
+    mat = bpy.data.materials.get(MATERIAL)
+    if mat is not None:
+        return mat
+    mat = bpy.data.materials.new(MATERIAL)
+    mat.use_nodes = True
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    bsdf = next(n for n in nodes if n.type == 'BSDF_PRINCIPLED')
+    attr = nodes.new("ShaderNodeAttribute")
+    attr.attribute_type = 'GEOMETRY'
+    attr.attribute_name = "cardiomap_depth"
+    attr.location = (-600, 300)
+    ramp = nodes.new("ShaderNodeValToRGB")
+    ramp.location = (-350, 300)
+    elements = ramp.color_ramp.elements
+    elements[0].position, elements[0].color = _RAMP[0]
+    elements[1].position, elements[1].color = _RAMP[-1]
+    for pos, color in _RAMP[1:-1]:
+        elements.new(pos).color = color
+    links.new(attr.outputs["Fac"], ramp.inputs["Fac"])
+    links.new(ramp.outputs["Color"], bsdf.inputs["Base Color"])
+    mat.diffuse_color = _RAMP[1][1]
+    return mat
+
+
+def _depth_colors(depth):
+    """Per-vertex RGBA of the material's ramp (for Workbench's attribute colouring)."""
+    pos = np.array([p for p, _ in _RAMP])
+    cols = np.array([c for _, c in _RAMP])
+    d = np.nan_to_num(np.clip(depth, 0.0, 1.0), nan=0.0)
+    return np.stack([np.interp(d, pos, cols[:, k]) for k in range(4)], axis=1)
+
+
+def new_result_object(context, name, mesh, kind, source, coords, flags):
+    """Link a new object for ``mesh`` into the CardioMap collection, with attributes.
+
+    ``coords`` (n, 3): reference x, y, depth of each vertex; ``flags`` (n,) int.
+    """
+    coords = np.asarray(coords)
+    for attr_name, values in zip(ATTRIBUTES[:3], coords.T):
+        bridge.write_point_attribute(mesh, attr_name, values.astype(np.float32))
+    bridge.write_point_attribute(mesh, "cardiomap_flag", np.asarray(flags).astype(np.int32))
+    col = mesh.color_attributes.get(DEPTH_COLOR) or mesh.color_attributes.new(
+        DEPTH_COLOR, 'FLOAT_COLOR', 'POINT')
+    col.data.foreach_set("color", _depth_colors(coords[:, 2]).astype(np.float32).ravel())
+    mesh.materials.clear()
+    mesh.materials.append(depth_material())
+    ob = bpy.data.objects.new(name, mesh)
+    ob.cardiomap.result = kind
+    ob.cardiomap.source = source
+    result_collection(context).objects.link(ob)
+    return ob
+
+
+CLASSES = []
