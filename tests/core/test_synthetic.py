@@ -6,7 +6,11 @@ import pytest
 from core.errors import InputError
 from core.surface import validate_surface, boundary_loops
 from core.synthetic import (hemisphere, hemisphere_landmarks, lv_ellipsoid,
-                            lv_ellipsoid_landmarks, rv_crescent, rv_crescent_landmarks, bumpy)
+                            lv_ellipsoid_landmarks, rv_crescent, rv_crescent_landmarks, bumpy,
+                            slice_mesh, is_closed, tube_mesh, circumferential_tubes,
+                            longitudinal_tubes)
+from core.surface import edge_topology, connected_components
+from core.synthetic._inside import _Region
 from core.synthetic._mesh import _triangle_angles
 
 
@@ -121,3 +125,145 @@ def test_bumpy_is_deterministic_smooth_and_keeps_the_base(lv):
     assert _triangle_angles(W, F).min() > 20.0
     with pytest.raises(InputError, match="amplitude"):
         bumpy(V, F, amplitude=50.0)
+
+
+# ------------------------------------------------------------------------------------------
+# slicing
+# ------------------------------------------------------------------------------------------
+def test_slice_hemisphere_gives_one_circle(hemi):
+    V, F = hemi
+    polylines = slice_mesh(V, F, (0.0, 0.0, -15.0), (0.0, 0.0, 2.0))
+    assert len(polylines) == 1
+    (P,) = polylines
+    assert is_closed(P)
+    np.testing.assert_allclose(P[:, 2], -15.0, atol=1e-12)
+    r = np.hypot(P[:, 0], P[:, 1])
+    r0 = np.sqrt(30.0 ** 2 - 15.0 ** 2)
+    assert r.max() <= r0 + 1e-9 and r.min() > r0 - 0.01     # chords of the sphere
+    length = np.linalg.norm(np.diff(P, axis=0), axis=1).sum()
+    assert abs(length / (2 * np.pi * r0) - 1) < 1e-3
+    assert len(np.unique(P[:-1], axis=0)) == len(P) - 1       # no repeated points
+
+
+def test_slice_through_the_axis_is_one_open_curve_ending_on_the_boundary(hemi):
+    V, F = hemi
+    (P,) = slice_mesh(V, F, (0.0, 0.0, -3.0), (np.cos(0.3), np.sin(0.3), 0.0))
+    assert not is_closed(P)
+    np.testing.assert_allclose(P[[0, -1], 2], 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(P, axis=1), 30.0, atol=0.01)
+    # ordered: consecutive points are about one edge apart, never far
+    assert np.linalg.norm(np.diff(P, axis=0), axis=1).max() < 1.5
+    assert slice_mesh(V, F, (0, 0, 5.0), (0, 0, 1)) == []
+
+
+def test_slice_rejects_inconsistent_winding(hemi):
+    V, F = hemi
+    F = F.copy()
+    F[100] = F[100, ::-1]
+    with pytest.raises(InputError, match="wound"):
+        slice_mesh(V, F, V[F[100]].mean(0), (0, 0, 1))
+
+
+# ------------------------------------------------------------------------------------------
+# tubes
+# ------------------------------------------------------------------------------------------
+def _watertight(F):
+    _, count, _ = edge_topology(F)
+    return bool(np.all(count == 2))
+
+
+def _volume(V, F):
+    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    return np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0
+
+
+@pytest.mark.parametrize("sides", [3, 8])
+def test_open_tube_is_watertight_outward_with_the_right_volume(sides):
+    t = np.linspace(0, 1, 30)
+    P = np.column_stack([20 * t, 5 * np.sin(3 * t), 4 * t ** 2])     # a bent curve
+    V, F = tube_mesh(P, radius=0.7, sides=sides)
+    assert _watertight(F)
+    assert connected_components(F, len(V))[0] == 1
+    L = np.linalg.norm(np.diff(P, axis=0), axis=1).sum()
+    polygon = 0.5 * sides * np.sin(2 * np.pi / sides) * 0.7 ** 2
+    assert abs(_volume(V, F) / (polygon * L) - 1) < 0.02
+    # rings are orthogonal to the centreline and have the right radius
+    ring = V[:sides]
+    np.testing.assert_allclose(np.linalg.norm(ring - ring.mean(0), axis=1), 0.7, rtol=1e-9)
+
+
+def test_closed_tube_is_a_watertight_torus_without_twist():
+    th = np.linspace(0, 2 * np.pi, 41)
+    P = np.column_stack([10 * np.cos(th), 10 * np.sin(th), np.zeros_like(th)])
+    P[-1] = P[0]
+    V, F = tube_mesh(P, radius=1.0, sides=8)
+    assert _watertight(F)
+    assert abs(_volume(V, F) / (2 * np.sqrt(2) * 1.0 * 2 * np.pi * 10) - 1) < 0.02
+    # Euler characteristic of a torus
+    n_edges = len(edge_topology(F)[0])
+    assert len(V) - n_edges + len(F) == 0
+
+
+def test_cone_tube_follows_the_radius_profile():
+    P = np.array([[0.0, 0, 0], [0, 0, 10.0]])
+    V, F = tube_mesh(P, radius=[2.0, 0.5], sides=8)
+    assert _watertight(F)
+    rad = np.hypot(V[:-2, 0], V[:-2, 1])
+    np.testing.assert_allclose(rad, 2.0 - 0.15 * V[:-2, 2], atol=1e-9)
+
+
+def test_tube_rejects_bad_input():
+    with pytest.raises(InputError, match="radius"):
+        tube_mesh(np.eye(3), radius=-1.0)
+    with pytest.raises(InputError, match="two distinct"):
+        tube_mesh(np.zeros((4, 3)))
+    with pytest.raises(InputError, match="sides"):
+        tube_mesh(np.eye(3), sides=2)
+
+
+def _check_tubes_inside(S, TV, TF, region):
+    assert len(TV) > 0 and _watertight(TF)
+    assert region.allowed(TV).all()
+    assert region.signed_base_distance(TV).max() < -1.0
+
+
+def test_circumferential_tubes_follow_the_paper(lv):
+    V, F = lv
+    TV, TF, C = circumferential_tubes(V, F, n_planes=8, scale=0.85, radius=0.7)
+    region = _Region(V, F)
+    _check_tubes_inside(lv, TV, TF, region)
+    assert len(C) == 8 and all(is_closed(c) for c in C)
+    assert connected_components(TF, len(TV))[0] == 8
+    # planes orthogonal to the long axis (here z), equally spaced on the scaled axis
+    assert all(np.ptp(c[:, 2]) < 1e-9 for c in C)
+    z = np.sort([c[0, 2] for c in C])
+    np.testing.assert_allclose(np.diff(z), 0.85 * 60.0 / 9, atol=1e-9)
+    # centrelines lie on (the chords of) the copy of S scaled by 0.85 about the base centroid
+    Q = np.concatenate(C) / 0.85
+    q = (Q[:, 0] / 25) ** 2 + (Q[:, 1] / 22) ** 2 + ((Q[:, 2] + 10) / 50) ** 2
+    assert np.all(q <= 1 + 1e-9) and np.all(q > 0.995)
+
+
+def test_longitudinal_tubes_every_30_degrees(lv):
+    V, F = lv
+    TV, TF, C = longitudinal_tubes(V, F, angle_step=30.0)
+    region = _Region(V, F)
+    _check_tubes_inside(lv, TV, TF, region)
+    assert len(C) == 6 and not any(is_closed(c) for c in C)
+    # each centreline lies in a plane through the z axis, at 0, 30, ..., 150 degrees
+    ang = []
+    for c in C:
+        _, _, vt = np.linalg.svd(c - [0, 0, c[:, 2].mean()] * np.array([0, 0, 1.0]))
+        n = vt[2]
+        assert abs(n[2]) < 1e-9
+        assert np.abs(c @ n).max() < 1e-9
+        ang.append(np.degrees(np.arctan2(-n[0], n[1])) % 180)
+    np.testing.assert_allclose(np.sort(ang), np.arange(0, 180, 30), atol=1e-6)
+
+
+def test_tubes_are_trimmed_where_the_scaled_copy_leaves_s(rv):
+    V, F = rv                      # concave septum: the scaled copy pokes through it
+    TV, TF, C = circumferential_tubes(V, F)
+    region = _Region(V, F)
+    _check_tubes_inside(rv, TV, TF, region)
+    assert any(not is_closed(c) for c in C)
