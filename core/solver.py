@@ -23,8 +23,8 @@ from .constants import SOLVER_RTOL
 
 __all__ = ["LaplaceSolver", "SolveInfo", "solve_laplace", "conjugate_gradient"]
 
-_CHEB_DEGREE = 2          # Chebyshev smoother degree (matvecs per pre/post smoothing)
-_CHEB_LOWER = 1.0 / 30.0  # smoothed part of the spectrum: [rho * _CHEB_LOWER, rho]
+_CHEB_DEGREE = 1          # Chebyshev smoother degree (matvecs per pre/post smoothing)
+_CHEB_LOWER = 0.25        # smoothed part of the spectrum of D^-1 A: [rho * _CHEB_LOWER, rho]
 _MAX_LEVELS = 12
 
 
@@ -55,6 +55,20 @@ class SolveInfo:
     solve_seconds: float
     levels: list = field(default_factory=list)
     converged: bool = True
+
+
+# ----------------------------------------------------------------------------------------------
+# conjugate gradients
+# ----------------------------------------------------------------------------------------------
+
+def _dot(x, y):
+    """x . y without BLAS: a multithreaded BLAS dot stalls for milliseconds when the cores are
+    shared (measured 7 ms vs 0.5 ms for 1 M entries on a busy 2-core machine)."""
+    return float(np.einsum("i,i->", x, y))
+
+
+def _norm(x):
+    return float(np.sqrt(np.einsum("i,i->", x, x)))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -92,7 +106,7 @@ def conjugate_gradient(A, b, precondition=None, x0=None, rtol=SOLVER_RTOL, maxit
         Not converged within maxiter (the message gives the residual reached), or a breakdown
         (matrix or preconditioner not positive definite, non-finite values).
     """
-    bnorm = float(np.linalg.norm(b))
+    bnorm = _norm(b)
     n = b.shape[0]
     if bnorm == 0.0:
         return np.zeros(n), 0, 0.0
@@ -102,14 +116,14 @@ def conjugate_gradient(A, b, precondition=None, x0=None, rtol=SOLVER_RTOL, maxit
     else:
         x = np.array(x0, dtype=np.float64, copy=True)
         r = b - A @ x
-    res = float(np.linalg.norm(r)) / bnorm
+    res = _norm(r) / bnorm
     if res <= rtol:
         return x, 0, res
     log_start = np.log(res)
     log_span = log_start - np.log(rtol)
     z = precondition(r) if precondition is not None else r.copy()
     p = z.copy()
-    rz = float(r @ z)
+    rz = _dot(r, z)
     it = 0
     while True:
         if it >= maxiter:
@@ -119,7 +133,7 @@ def conjugate_gradient(A, b, precondition=None, x0=None, rtol=SOLVER_RTOL, maxit
                 f"symmetric positive definite")
         it += 1
         q = A @ p
-        pq = float(p @ q)
+        pq = _dot(p, q)
         if not (pq > 0.0 and np.isfinite(pq) and rz > 0.0):
             raise ComputationError(
                 f"conjugate gradients broke down at iteration {it} (p.Ap = {pq:.3e}, "
@@ -127,11 +141,11 @@ def conjugate_gradient(A, b, precondition=None, x0=None, rtol=SOLVER_RTOL, maxit
         alpha = rz / pq
         x += alpha * p
         r -= alpha * q
-        res = float(np.linalg.norm(r)) / bnorm
+        res = _norm(r) / bnorm
         if res <= rtol:
             # the recursive residual drifts from the true one: check, replace and go on if needed
             r = b - A @ x
-            res = float(np.linalg.norm(r)) / bnorm
+            res = _norm(r) / bnorm
             if res <= rtol:
                 break
         if not np.isfinite(res):
@@ -142,7 +156,7 @@ def conjugate_gradient(A, b, precondition=None, x0=None, rtol=SOLVER_RTOL, maxit
             progress(float(min(max(frac, 0.0), 1.0)),
                      f"CG iteration {it}: relative residual {res:.2e}")
         z = precondition(r) if precondition is not None else r.copy()
-        rz_new = float(r @ z)
+        rz_new = _dot(r, z)
         p *= rz_new / rz
         p += z
         rz = rz_new
@@ -179,53 +193,76 @@ def _aggregate(grid_index):
     return agg.astype(np.int64), coarse_index.astype(np.int64)
 
 
-def _unit_diag_scale(A):
-    """Return (D^-1/2 A D^-1/2 as csr, D^-1/2 as (n,) array)."""
-    d = A.diagonal()
-    if not np.all(d > 0):
-        raise ComputationError("a multigrid level has a non-positive diagonal: the matrix is "
-                               "not symmetric positive definite")
-    s = 1.0 / np.sqrt(d)
-    As = A.tocsr(copy=True)
-    As.data *= s[np.repeat(np.arange(A.shape[0]), np.diff(As.indptr))] * s[As.indices]
-    return As, s
+def _row_ids(M):
+    """Row index of every stored entry of csr M, (nnz,) int32/int64."""
+    return np.repeat(np.arange(M.shape[0], dtype=M.indices.dtype), np.diff(M.indptr))
 
 
-def _spectral_radius(A, iters=15, seed=0):
-    """Upper estimate of the largest eigenvalue of SPD A (Lanczos, a few steps, 5 % margin)."""
+def _gershgorin(A, dinv):
+    """Upper bound of the largest eigenvalue of D^-1 A (max absolute row sum)."""
+    rows = np.add.reduceat(np.abs(A.data), A.indptr[:-1]) if A.nnz else np.zeros(A.shape[0])
+    rows[np.diff(A.indptr) == 0] = 0.0
+    return float(np.max(rows * dinv))
+
+
+def _spectral_radius(A, dinv, iters=10, seed=0):
+    """Estimate (5 % above) of the largest eigenvalue of D^-1 A, A SPD (Lanczos in the D-inner
+    product, a few steps)."""
     n = A.shape[0]
     if n <= 64:
-        return float(np.linalg.eigvalsh(A.toarray()).max())
+        s = np.sqrt(dinv)
+        return float(np.linalg.eigvalsh(s[:, None] * A.toarray() * s[None, :]).max())
+    s = np.sqrt(dinv)
     rng = np.random.default_rng(seed)
     v = rng.standard_normal(n)
-    v /= np.linalg.norm(v)
+    v /= _norm(v)
     v_old = np.zeros(n)
     beta = 0.0
     alphas, betas = [], []
     for _ in range(iters):
-        w = A @ v
-        alpha = float(w @ v)
+        w = s * (A @ (s * v))
+        alpha = _dot(w, v)
         w -= alpha * v + beta * v_old
         alphas.append(alpha)
-        beta = float(np.linalg.norm(w))
+        beta = _norm(w)
         if beta < 1e-12:
             break
         betas.append(beta)
         v_old, v = v, w / beta
-    T = np.diag(alphas) + np.diag(betas[:len(alphas) - 1], 1) + np.diag(betas[:len(alphas) - 1], -1)
+    k = len(alphas)
+    T = np.diag(alphas) + np.diag(betas[:k - 1], 1) + np.diag(betas[:k - 1], -1)
     return 1.05 * float(np.linalg.eigvalsh(T).max())
 
 
 class _Level:
-    __slots__ = ("A", "P", "R", "lmax", "lmin")
+    __slots__ = ("A", "dinv", "P", "R", "lmax", "lmin")
 
 
-def _build_hierarchy(As, grid_index, coarse_size):
-    """Smoothed-aggregation levels of unit-diagonal SPD As; returns (levels, coarse LU)."""
+# knobs of the hierarchy (measured in bench/bench_solver.py; see bench/README.md)
+_OPTS = dict(sa_levels=1, overcorrect=1.0, candidate="invsqrtd", cheb_degree=_CHEB_DEGREE,
+             cheb_lower=_CHEB_LOWER, gamma=2, filtered_from=99)
+
+
+def _filtered(A, gi, B):
+    """A restricted to links between face-neighbouring grid positions; the dropped entries are
+    lumped onto the diagonal so that F B = A B (B: the near-null-space candidate)."""
+    rows = _row_ids(A)
+    keep = np.abs(gi[rows] - gi[A.indices]).sum(axis=1) <= 1
+    drop = ~keep
+    lumped = np.bincount(rows[drop], weights=A.data[drop] * B[A.indices[drop]],
+                         minlength=A.shape[0]) / B
+    F = sp.csr_matrix((A.data[keep], A.indices[keep], np.concatenate(
+        [[0], np.cumsum(np.bincount(rows[keep], minlength=A.shape[0]))])), shape=A.shape)
+    return (F + sp.diags(lumped)).tocsr()
+
+
+def _build_hierarchy(A, grid_index, coarse_size):
+    """Aggregation levels of SPD csr A; returns (levels, coarsest A, its LU)."""
     levels = []
-    A = As
     gi = grid_index
-    for _ in range(_MAX_LEVELS - 1):
+    d = A.diagonal()
+    B = 1.0 / np.sqrt(d) if _OPTS["candidate"] == "invsqrtd" else np.ones(A.shape[0])
+    for depth in range(_MAX_LEVELS - 1):
         n = A.shape[0]
         if n <= coarse_size:
             break
@@ -235,42 +272,66 @@ def _build_hierarchy(As, grid_index, coarse_size):
             break
         lev = _Level()
         lev.A = A
-        rho = _spectral_radius(A)
+        lev.dinv = 1.0 / d
+        rho = _gershgorin(A, lev.dinv) if depth == 0 else _spectral_radius(A, lev.dinv)
         lev.lmax = rho
-        lev.lmin = rho * _CHEB_LOWER
-        # tentative prolongator: piecewise constant, columns normalised (candidate: ones of
-        # the unit-diagonal system)
-        counts = np.bincount(agg, minlength=nc).astype(np.float64)
-        P0 = sp.csr_matrix((1.0 / np.sqrt(counts[agg]), (np.arange(n), agg)), shape=(n, nc))
-        omega = 4.0 / (3.0 * rho)
-        P = (P0 - omega * (A @ P0)).tocsr()
-        Ac = (P.T @ (A @ P)).tocsr()
-        Ac, sc = _unit_diag_scale(Ac)
-        P = (P @ sp.diags(sc)).tocsr()
+        lev.lmin = rho * _OPTS["cheb_lower"]
+        # tentative prolongator: the candidate B restricted to each aggregate, normalised
+        norms = np.sqrt(np.bincount(agg, weights=B * B, minlength=nc))
+        rows = np.arange(n, dtype=np.int32)
+        P0 = sp.csr_matrix((B / norms[agg], (rows, agg.astype(np.int32))), shape=(n, nc))
+        if depth < _OPTS["sa_levels"]:
+            if depth >= _OPTS["filtered_from"]:
+                S = _filtered(A, gi, B)
+                sdinv = 1.0 / S.diagonal()
+                rhoS = _spectral_radius(S, sdinv)
+            else:
+                S, sdinv, rhoS = A, lev.dinv, rho
+            AP0 = S @ P0
+            AP0.data *= (4.0 / (3.0 * rhoS)) * sdinv[_row_ids(AP0)]
+            P = (P0 - AP0).tocsr()
+        else:
+            P = P0
+        AP = A @ P
+        R = P.T.tocsr()
+        Ac = (R @ AP).tocsr()
         lev.P = P
-        lev.R = P.T.tocsr()
+        lev.R = R
         levels.append(lev)
         A = Ac
+        d = A.diagonal()
+        if not np.all(d > 0):
+            raise ComputationError("a coarse multigrid level lost positive definiteness; the "
+                                   "matrix is probably not symmetric positive definite")
+        B = norms
         gi = coarse_gi
-    coarse = A.tocsc()
-    lu = spla.splu(coarse, permc_spec="MMD_AT_PLUS_A")
+    lu = spla.splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                   options=dict(SymmetricMode=True))
     return levels, A, lu
 
 
-def _chebyshev(A, b, x, lmin, lmax, degree, need_residual):
-    """Chebyshev iteration on [lmin, lmax]; x None means zero start. Returns (x, r or None)."""
+def _chebyshev(A, dinv, b, x, lmin, lmax, degree, need_residual):
+    """Chebyshev iteration for D^-1 A on [lmin, lmax] (x None: zero start); (x, r or None)."""
     theta = 0.5 * (lmax + lmin)
     delta = 0.5 * (lmax - lmin)
     sigma = theta / delta
     rho = 1.0 / sigma
-    r = b.copy() if x is None else b - A @ x
-    d = r / theta
-    x = d.copy() if x is None else x + d
-    for k in range(1, degree):
+    if x is None:
+        r = b.copy()
+        d = b * dinv
+        d *= 1.0 / theta
+        x = d.copy()
+    else:
+        r = A @ x
+        np.subtract(b, r, out=r)
+        d = r * dinv
+        d *= 1.0 / theta
+        x += d
+    for _ in range(1, degree):
         r -= A @ d
         rho_new = 1.0 / (2.0 * sigma - rho)
         d *= rho_new * rho
-        d += (2.0 * rho_new / delta) * r
+        d += (2.0 * rho_new / delta) * dinv * r
         rho = rho_new
         x += d
     if need_residual:
@@ -340,9 +401,8 @@ class LaplaceSolver:
         self.n = n
         self.rtol = float(rtol)
         self.maxiter = int(maxiter)
-        As, s = _unit_diag_scale(A)
-        self._s = s
-        self._levels, self._Ac, self._lu = _build_hierarchy(As, gi.astype(np.int64), int(coarse_size))
+        self._levels, self._Ac, self._lu = _build_hierarchy(A, gi.astype(np.int64),
+                                                            int(coarse_size))
         self.setup_seconds = time.perf_counter() - t0
 
     @staticmethod
@@ -352,8 +412,8 @@ class LaplaceSolver:
         u = rng.standard_normal(A.shape[0])
         v = rng.standard_normal(A.shape[0])
         Au, Av = A @ u, A @ v
-        lhs, rhs = float(u @ Av), float(v @ Au)
-        scale = float(np.linalg.norm(u) * np.linalg.norm(Av) + np.linalg.norm(v) * np.linalg.norm(Au))
+        lhs, rhs = _dot(u, Av), _dot(v, Au)
+        scale = _norm(u) * _norm(Av) + _norm(v) * _norm(Au)
         if abs(lhs - rhs) > 1e-10 * scale:
             raise InputError("A is not symmetric; assemble the Dirichlet boundary terms on the "
                              "diagonal and right-hand side only (Gibou), links both ways")
@@ -370,8 +430,10 @@ class LaplaceSolver:
             return M.data.nbytes + M.indices.nbytes + M.indptr.nbytes
         total = 0
         for lev in self._levels:
-            total += nbytes(lev.A) + nbytes(lev.P) + nbytes(lev.R)
-        total += nbytes(self._Ac)
+            total += nbytes(lev.P) + nbytes(lev.R) + lev.dinv.nbytes
+            if lev.A is not self.A:
+                total += nbytes(lev.A)
+        total += nbytes(self._Ac) if self._Ac is not self.A else 0
         total += (self._lu.L.nnz + self._lu.U.nnz) * 12
         return total
 
@@ -379,15 +441,24 @@ class LaplaceSolver:
         if l == len(self._levels):
             return self._lu.solve(b)
         lev = self._levels[l]
-        x, r = _chebyshev(lev.A, b, None, lev.lmin, lev.lmax, _CHEB_DEGREE, True)
-        x += lev.P @ self._vcycle(l + 1, lev.R @ r)
-        x, _ = _chebyshev(lev.A, b, x, lev.lmin, lev.lmax, _CHEB_DEGREE, False)
+        deg = _OPTS["cheb_degree"]
+        x, r = _chebyshev(lev.A, lev.dinv, b, None, lev.lmin, lev.lmax, deg, True)
+        rc = lev.R @ r
+        ec = self._vcycle(l + 1, rc)
+        if l >= 1 and l + 1 < len(self._levels):
+            for _ in range(_OPTS["gamma"] - 1):
+                nxt = self._levels[l + 1]
+                ec += self._vcycle(l + 1, rc - nxt.A @ ec)
+        e = lev.P @ ec
+        if _OPTS["overcorrect"] != 1.0:
+            e *= _OPTS["overcorrect"]
+        x += e
+        x, _ = _chebyshev(lev.A, lev.dinv, b, x, lev.lmin, lev.lmax, deg, False)
         return x
 
     def precondition(self, r):
-        """Apply the SPD multigrid preconditioner to a residual of the original system."""
-        s = self._s
-        return s * self._vcycle(0, s * r)
+        """Apply the SPD multigrid preconditioner (one V-cycle) to a residual, (n,) -> (n,)."""
+        return self._vcycle(0, r)
 
     def solve(self, b, x0=None, progress=None):
         """Solve ``A x = b`` to the relative residual ``rtol``.
