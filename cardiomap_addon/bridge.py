@@ -24,7 +24,11 @@ def mm_per_unit(scene):
 def vertex_positions(me):
     """Local vertex positions of mesh ``me`` as an (n, 3) float32 array (Blender units)."""
     co = np.empty(len(me.vertices) * 3, dtype=np.float32)
-    me.attributes["position"].data.foreach_get("vector", co)
+    position = me.attributes.get("position")   # absent while the mesh is in Edit Mode
+    if position is not None:
+        position.data.foreach_get("vector", co)
+    else:
+        me.vertices.foreach_get("co", co)
     return co.reshape(-1, 3)
 
 

@@ -55,15 +55,23 @@ def extension_zip(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def addon(extension_zip):
-    """The installed, enabled extension package (``bl_ext.user_default.cardiomap``)."""
+def installed(extension_zip):
     install(extension_zip)
-    yield sys.modules[PKG]
+    yield
     if PKG in bpy.context.preferences.addons:
         uninstall()
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture
+def addon(installed):
+    """The installed, enabled extension package (``bl_ext.user_default.cardiomap``).
+
+    Looked up for each test: a test that uninstalls and reinstalls it imports it anew.
+    """
+    return sys.modules[PKG]
+
+
+@pytest.fixture
 def core(addon):
     """The engine as bundled in the installed extension."""
     return sys.modules[PKG + ".core"]
@@ -102,3 +110,86 @@ def snapshot(ob):
                 attrs=sorted(a.name for a in me.attributes), matrix=[tuple(r) for r in ob.matrix_world],
                 role=ob.cardiomap.role,
                 landmarks=(ob.cardiomap.septal_left, ob.cardiomap.septal_right, ob.cardiomap.apex))
+
+
+# --- a small scene: surface S with landmarks, detailed mesh M inside it, target surface T ------
+MM_PER_UNIT = 10.0            # the tests' scene: unit scale 0.01 -> 1 Blender unit = 10 mm
+FRAME = dict(voxel_size=1.0, hemisphere_radius=3.0)
+
+
+def world_mm(ob):
+    """World-space vertex positions in mm, computed here independently of the add-on."""
+    import numpy as np
+    co = np.array([tuple(v.co) for v in ob.data.vertices], dtype=np.float64)
+    M = np.array(ob.matrix_world)
+    mm = bpy.context.scene.unit_settings.scale_length * 1000.0   # float32 0.01 -> ~10
+    return (co @ M[:3, :3].T + M[:3, 3]) * mm
+
+
+def pick(ob, index, landmark):
+    """Select vertex ``index`` alone in Edit Mode and press the landmark button."""
+    import bmesh
+    activate(ob)
+    bpy.ops.object.mode_set(mode='EDIT')
+    try:
+        bm = bmesh.from_edit_mesh(ob.data)
+        bm.verts.ensure_lookup_table()
+        for v in bm.verts:
+            v.select_set(False)
+        for i in ([index] if isinstance(index, int) else index):
+            bm.verts[i].select_set(True)
+        bm.select_flush_mode()
+        bmesh.update_edit_mesh(ob.data)
+        return bpy.ops.cardiomap.set_landmark(landmark=landmark)
+    finally:
+        bpy.ops.object.mode_set(mode='OBJECT')
+
+
+class Hearts:
+    """S (surface, landmarks picked), M (detailed mesh inside S), T (target surface)."""
+
+    def __init__(self, core, pick_landmarks=True):
+        syn = core.synthetic
+        bpy.context.scene.unit_settings.scale_length = 1.0 / (1000.0 / MM_PER_UNIT)
+        VS, FS = syn.lv_ellipsoid(12.0, 11.0, 25.0, 5.0, 1.5)
+        VM, FM = syn.lv_ellipsoid(9.0, 8.0, 20.0, 4.0, 2.0)
+        VT, FT = syn.lv_ellipsoid(14.0, 12.0, 30.0, 6.0, 1.5)
+        self.landmarks_S = syn.lv_ellipsoid_landmarks(VS, FS)
+        self.landmarks_T = syn.lv_ellipsoid_landmarks(VT, FT)
+        place = dict(location=(1.0, -2.0, 0.5))
+        self.S = mesh_object("S", VS / MM_PER_UNIT, FS, **place)
+        self.M = mesh_object("M", VM / MM_PER_UNIT, FM, **place)
+        self.T = mesh_object("T", VT / MM_PER_UNIT, FT, location=(-6.0, 0.0, 0.0))
+        for ob in (self.S, self.M):
+            ob.rotation_euler = (0.3, 0.0, 0.2)
+        bpy.context.view_layer.update()
+        for ob in (self.S, self.T):
+            ob.cardiomap.role = 'SURFACE'
+            ob.cardiomap.voxel_size = FRAME["voxel_size"]
+            ob.cardiomap.hemisphere_radius = FRAME["hemisphere_radius"]
+        self.M.cardiomap.role = 'DETAILED'
+        self.M.cardiomap.surface = self.S
+        bpy.context.scene.cardiomap.target = self.T
+        if pick_landmarks:
+            for ob, (left, right, _apex) in ((self.S, self.landmarks_S), (self.T, self.landmarks_T)):
+                assert pick(ob, int(left), "SEPTAL_LEFT") == {'FINISHED'}
+                assert pick(ob, int(right), "SEPTAL_RIGHT") == {'FINISHED'}
+
+    _direct = {}   # the scene is the same in every test: build each direct frame once
+
+    def frame(self, core, name):
+        """The frame of S or T built by a direct engine call on the same world-space data."""
+        import numpy as np
+        if name not in self._direct:
+            ob = getattr(self, name)
+            lm = getattr(self, f"landmarks_{name}")
+            V = world_mm(ob)
+            F = np.array([tuple(p.vertices) for p in ob.data.polygons], dtype=np.int64)
+            self._direct[name] = core.build_frame(V, F, "LV", (int(lm[0]), int(lm[1])), None,
+                                                  **FRAME)
+        return self._direct[name]
+
+
+@pytest.fixture
+def hearts(core):
+    return Hearts(core)
