@@ -52,7 +52,7 @@ class _Region:
         X = Vc @ self._B
         self._T = X[Fc]                                     # (m, 3, 3) in the ray frame
         lo, hi = self._T[:, :, :2].min(1), self._T[:, :, :2].max(1)
-        self._h = max(1.5 * float(np.median((hi - lo).max(1))), 1e-9)
+        self._h = max(0.5 * float(np.median((hi - lo).max(1))), 1e-9)
         self._x0 = lo.min(0)
         i0 = np.floor((lo - self._x0) / self._h).astype(np.int64)
         i1 = np.floor((hi - self._x0) / self._h).astype(np.int64)

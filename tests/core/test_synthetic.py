@@ -8,7 +8,9 @@ from core.surface import validate_surface, boundary_loops
 from core.synthetic import (hemisphere, hemisphere_landmarks, lv_ellipsoid,
                             lv_ellipsoid_landmarks, rv_crescent, rv_crescent_landmarks, bumpy,
                             slice_mesh, is_closed, tube_mesh, circumferential_tubes,
-                            longitudinal_tubes)
+                            longitudinal_tubes, trabecular_network, trabeculated_ventricle,
+                            PART_LABELS)
+from core.meshio import read_mesh
 from core.surface import edge_topology, connected_components
 from core.synthetic._inside import _Region
 from core.synthetic._mesh import _triangle_angles
@@ -267,3 +269,69 @@ def test_tubes_are_trimmed_where_the_scaled_copy_leaves_s(rv):
     region = _Region(V, F)
     _check_tubes_inside(rv, TV, TF, region)
     assert any(not is_closed(c) for c in C)
+
+
+# ------------------------------------------------------------------------------------------
+# trabecular network and the detailed mesh M
+# ------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def network(lv):
+    return trabecular_network(*lv, n_strands=12, seed=7)
+
+
+def test_network_is_inside_s_below_the_base_and_outside_h(lv, network):
+    V, F = lv
+    NV, NF, strands = network
+    region = _Region(V, F)
+    assert region.allowed(NV).all()
+    assert NV[:, 2].max() < -1.0
+    assert np.linalg.norm(NV, axis=1).min() > 5.0          # centroid of the base is the origin
+    assert _watertight(NF)
+    kinds = [s.kind for s in strands]
+    assert kinds.count("trabecula") == 12 and kinds.count("papillary") == 2
+    assert kinds.count("false_tendon") == 3
+    assert connected_components(NF, len(NV))[0] == len(strands)
+    assert sum(s.n_vertices for s in strands) == len(NV)
+
+
+def test_network_strands_have_the_requested_sizes(lv, network):
+    V, F = lv
+    _, _, strands = network
+    tree_d = np.array([np.min(np.linalg.norm(V[:, None, :] - s.centreline[None, ::8], axis=2),
+                              axis=0).min() for s in strands if s.kind == "trabecula"])
+    r = np.array([s.radius[0] for s in strands if s.kind == "trabecula"])
+    assert np.all((r >= 0.3) & (r <= 1.0))
+    # trabeculae hug the wall: centreline within depth + radius (+ mesh error) of S
+    assert np.all(tree_d < 3.0 + r + 0.5) and np.all(tree_d > r)
+    pap = [s for s in strands if s.kind == "papillary"]
+    assert all(p.radius[0] >= 2.0 and p.radius[-1] <= 1.0 for p in pap)   # cones
+    assert all(p.centreline[-1, 2] > p.centreline[0, 2] for p in pap)      # towards the base
+
+
+def test_network_is_deterministic_with_its_seed(lv, network):
+    NV, NF, _ = network
+    NV2, NF2, _ = trabecular_network(*lv, n_strands=12, seed=7)
+    np.testing.assert_array_equal(NV, NV2)
+    np.testing.assert_array_equal(NF, NF2)
+    NV3, _, _ = trabecular_network(*lv, n_strands=12, seed=8)
+    assert NV3.shape != NV.shape or not np.allclose(NV3, NV)
+
+
+def test_network_rejects_bad_ranges(lv):
+    with pytest.raises(InputError, match="depth"):
+        trabecular_network(*lv, depth=(3.0, 1.0))
+    with pytest.raises(InputError, match="n_strands"):
+        trabecular_network(*lv, n_strands=-2)
+
+
+def test_trabeculated_ventricle_on_the_real_cobiveco_lv():
+    V, F = read_mesh("data/cobiveco_geo2/heart_endo_lv.ply")[:2]
+    MV, MF, labels = trabeculated_ventricle(V, F, seed=1, n_planes=3, angle_step=60.0,
+                                            n_strands=8, return_labels=True)
+    region = _Region(V, F)                   # base plane fitted to the loop (not z = 0)
+    assert abs(region.normal[2]) < 0.9
+    assert region.allowed(MV).all()
+    assert region.signed_base_distance(MV).max() < -1.0
+    assert _watertight(MF)
+    assert len(labels) == len(MV)
+    assert set(np.unique(labels)) == set(PART_LABELS.values())
