@@ -1,0 +1,159 @@
+"""Benchmark of core.solver on the voxel Laplace systems of the field stage.
+
+Domains (7-point stencil, sub-voxel Dirichlet boundaries after Gibou et al. 2002, exact crossing
+fractions; the matrix builder is tests/core/test_solver.py:gibou_system):
+
+- ``sphere``: between concentric spheres R = 30 mm (u = -1) and r = 5 mm (u = +1);
+- ``lv``: LV-like cavity, the half ellipsoid of semi-axes 30 x 30 x 90 mm below the base plane
+  z = 0 (zero flux through the plane: links dropped) minus a 5 mm ball centred on the plane
+  (u = +1), u = -1 on the ellipsoid.  Its box is 60 x 60 x 90 mm.
+
+Solvers: ``amg`` = core.solver.LaplaceSolver (default settings); ``sa-all`` = the same with
+smoothed aggregation on every level (V-cycle); ``ua`` = unsmoothed aggregation on every level;
+``jacobi`` = CG preconditioned by the diagonal (core.solver.conjugate_gradient); ``pyamg`` =
+pyamg.smoothed_aggregation_solver + CG (only if pyamg is installed; it is a bench-only
+comparison, core never imports it).  All stop at ||b - A x|| / ||b|| <= rtol (1e-10).
+
+Times are wall-clock seconds, the best of ``--repeat`` runs (the machine is shared: the load
+average is printed).  Memory is the MB of the solver's hierarchy (matrices, prolongators,
+factors), not counting A itself.
+
+Usage: python bench/bench_solver.py [--quick] [--full] [--repeat N] [--cases sphere,lv]
+"""
+
+import argparse
+import importlib.util
+import os
+import sys
+import time
+
+import numpy as np
+import scipy.sparse as sp
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+import core.solver as cs  # noqa: E402
+from core.errors import ComputationError  # noqa: E402
+
+_spec = importlib.util.spec_from_file_location(
+    "_solver_tests", os.path.join(ROOT, "tests", "core", "test_solver.py"))
+_tests = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_tests)
+gibou_system = _tests.gibou_system
+
+RTOL = 1e-10
+
+
+def build(case, h):
+    if case == "sphere":
+        return gibou_system(h, ((0, 0, 0), (30.0,) * 3, -1.0), [((0, 0, 0), (5.0,) * 3, 1.0)])
+    if case == "lv":
+        return gibou_system(h, ((0, 0, 0), (30.0, 30.0, 90.0), -1.0),
+                            [((0, 0, 0), (5.0,) * 3, 1.0)], plane_z=0.0)
+    raise ValueError(case)
+
+
+def _nbytes(M):
+    return M.data.nbytes + M.indices.nbytes + M.indptr.nbytes
+
+
+def run_amg(A, b, gi, opts=None):
+    saved = dict(cs._OPTS)
+    try:
+        if opts:
+            cs._OPTS.update(opts)
+        t0 = time.perf_counter()
+        S = cs.LaplaceSolver(A, gi, rtol=RTOL)
+        t1 = time.perf_counter()
+        x, info = S.solve(b)
+        t2 = time.perf_counter()
+    finally:
+        cs._OPTS.clear()
+        cs._OPTS.update(saved)
+    return x, t1 - t0, t2 - t1, info.iterations, S.memory_bytes, info.levels
+
+
+def run_jacobi(A, b, gi, maxiter=5000):
+    t0 = time.perf_counter()
+    dinv = 1.0 / A.diagonal()
+    t1 = time.perf_counter()
+    x, it, _ = cs.conjugate_gradient(A, b, lambda r: dinv * r, rtol=RTOL, maxiter=maxiter)
+    t2 = time.perf_counter()
+    return x, t1 - t0, t2 - t1, it, dinv.nbytes, [A.shape[0]]
+
+
+def run_pyamg(A, b, gi):
+    import pyamg
+    t0 = time.perf_counter()
+    ml = pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=5000)
+    t1 = time.perf_counter()
+    res = []
+    x = ml.solve(b, tol=RTOL, accel="cg", maxiter=500, residuals=res)
+    t2 = time.perf_counter()
+    mem = sum(_nbytes(lv.A) + (_nbytes(lv.P) + _nbytes(lv.R) if hasattr(lv, "P") else 0)
+              for lv in ml.levels[1:]) + sum(_nbytes(lv.P) + _nbytes(lv.R) for lv in ml.levels[:1])
+    return x, t1 - t0, t2 - t1, len(res) - 1, mem, [lv.A.shape[0] for lv in ml.levels]
+
+
+METHODS = {
+    "amg": run_amg,
+    "sa-all": lambda A, b, gi: run_amg(A, b, gi, dict(sa_levels=99, gamma=1)),
+    "ua": lambda A, b, gi: run_amg(A, b, gi, dict(sa_levels=0)),
+    "jacobi": run_jacobi,
+    "pyamg": run_pyamg,
+}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="h = 1.2, 0.8 mm only")
+    ap.add_argument("--full", action="store_true",
+                    help="baselines (jacobi, pyamg, variants) at every h, not only h >= 0.5 mm")
+    ap.add_argument("--repeat", type=int, default=1, help="runs per entry, best time kept")
+    ap.add_argument("--cases", default="sphere,lv")
+    ap.add_argument("--hs", default=None, help="comma-separated spacings, mm")
+    ap.add_argument("--methods", default=None, help="comma-separated subset of " + ",".join(METHODS))
+    args = ap.parse_args()
+    hs = [1.2, 0.8] if args.quick else [1.2, 0.8, 0.5, 0.4, 0.3]
+    if args.hs:
+        hs = [float(v) for v in args.hs.split(",")]
+    methods = list(METHODS) if args.methods is None else args.methods.split(",")
+    if "pyamg" in methods and importlib.util.find_spec("pyamg") is None:
+        methods.remove("pyamg")
+        print("(pyamg not installed: its column is skipped; pip install pyamg to compare)")
+    print(f"load average at start: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; "
+          f"rtol {RTOL:g}; times = best of {args.repeat}")
+    head = (f"{'case':6} {'h mm':>5} {'unknowns':>9} {'method':7} {'setup s':>8} {'solve s':>8} "
+            f"{'total s':>8} {'iters':>5} {'rel.res':>8} {'MB':>6}  levels")
+    print(head)
+    print("-" * len(head))
+    t_start = time.perf_counter()
+    for case in args.cases.split(","):
+        for h in hs:
+            A, b, gi, _ = build(case, h)
+            n = A.shape[0]
+            for m in methods:
+                if m != "amg" and h < 0.5 and not args.full:
+                    continue
+                best = None
+                try:
+                    for _ in range(args.repeat):
+                        out = METHODS[m](A, b, gi)
+                        if best is None or out[1] + out[2] < best[1] + best[2]:
+                            best = out
+                except ComputationError as exc:
+                    print(f"{case:6} {h:5.2f} {n:9d} {m:7} failed: {exc}")
+                    continue
+                x, ts, tv, it, mem, levels = best
+                rr = np.linalg.norm(b - A @ x) / np.linalg.norm(b)
+                lv = "/".join(f"{k // 1000}k" if k >= 1000 else str(k) for k in levels)
+                print(f"{case:6} {h:5.2f} {n:9d} {m:7} {ts:8.2f} {tv:8.2f} {ts + tv:8.2f} "
+                      f"{it:5d} {rr:8.1e} {mem / 1e6:6.0f}  {lv}", flush=True)
+            del A, b, gi
+    print(f"bench time {time.perf_counter() - t_start:.0f} s, load average now "
+          f"{os.getloadavg()[0]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
