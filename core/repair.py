@@ -89,10 +89,17 @@ def _identity_log(name, n, m, note):
     return RepairLog([name], n, m, n, m, np.arange(n), np.arange(m), notes=[note])
 
 
+def _chain(first, second):
+    """Index map ``old -> new`` of applying map ``first`` then ``second`` (-1: removed)."""
+    out = np.full(len(first), -1, np.int64)
+    ok = first >= 0
+    out[ok] = second[first[ok]]
+    return out
+
+
 def _compose(a, b):
     """Log of applying ``a`` then ``b`` (indices of ``b`` refer to ``a``'s output)."""
-    vm = np.where(a.vertex_map >= 0, b.vertex_map[np.maximum(a.vertex_map, 0)], -1)
-    fm = np.where(a.face_map >= 0, b.face_map[np.maximum(a.face_map, 0)], -1)
+    vm, fm = _chain(a.vertex_map, b.vertex_map), _chain(a.face_map, b.face_map)
     # old index of each of a's output vertices / faces (merged vertices map to their keeper)
     v_old = np.full(a.n_vertices_after, -1, np.int64)
     keep = (a.vertex_map >= 0)
@@ -416,7 +423,10 @@ def _orient_clean(V, F, fid):
     P[isroot] = np.flatnonzero(isroot)          # component roots point at themselves
     par = np.zeros(m, np.int64)
     nr = np.flatnonzero(~isroot)
-    par[nr] = np.asarray(G[nr, P[nr]]).ravel() - 1
+    keys = np.concatenate([f1 * (m + 1) + f2, f2 * (m + 1) + f1])
+    order = np.argsort(keys)
+    pos = order[np.searchsorted(keys[order], nr * (m + 1) + P[nr])]
+    par[nr] = np.concatenate([same, same])[pos]
     while np.any(P != P[P]):                    # pointer jumping: parity up to the root
         par = par ^ par[P]
         P = P[P]
