@@ -6,6 +6,7 @@ Boundary loop, base plane, orientation, normals, merging.  Lengths in mm.
 import numpy as np
 
 from ..errors import InputError
+from ..landmarks import boundary_centroid
 from ..surface import boundary_loops, check_arrays
 
 __all__ = []
@@ -58,7 +59,7 @@ def _cycle_order(succ, nodes, start):
 
 
 def _base_plane(V, loop, apex=None):
-    """Centroid and unit normal of the base plane fitted (PCA) to the boundary loop.
+    """Centroid (arc-length weighted) and unit normal (PCA) of the boundary loop's plane.
 
     The normal points away from the cavity (the apex lies at negative signed distance).
     ``apex`` is a vertex index; if ``None``, the vertex farthest from the plane is used.
@@ -69,12 +70,8 @@ def _base_plane(V, loop, apex=None):
     normal : (3,) float, unit
     apex : int
     """
-    P = V[loop]
-    # length-weighted centroid of the loop polygon (robust to uneven sampling)
-    Q = np.roll(P, -1, axis=0)
-    w = np.linalg.norm(Q - P, axis=1)
-    c = ((P + Q) * 0.5 * w[:, None]).sum(0) / w.sum()
-    _, _, vt = np.linalg.svd(P - c, full_matrices=False)
+    c = boundary_centroid(V, loop)
+    _, _, vt = np.linalg.svd(V[loop] - c, full_matrices=False)
     n = vt[2]
     sd = (V - c) @ n
     if apex is None:
