@@ -28,10 +28,10 @@ from .errors import InputError
 from .landmarks import boundary_centroid
 from .solver import LaplaceSolver
 
-__all__ = ["BaseFrame", "base_frame", "LaplaceField", "solve_field", "available_memory"]
+__all__ = ["BaseFrame", "base_frame", "LaplaceField", "solve_field", "extend_grid", "available_memory"]
 
 PAD = 4            # grid layers beyond S (extension + spline support)
-MIRROR = 4         # layers mirrored above the base plane
+MIRROR = 12        # layers mirrored above the base plane (spline filter edge effects decay 0.27^k)
 EXTEND = 4         # layers of extrapolation beyond the domain
 
 
@@ -94,6 +94,7 @@ class LaplaceField:
     h: float
     domain: np.ndarray
     radius: float
+    nzd: int
     info: dict
 
 
@@ -283,20 +284,29 @@ def solve_field(V, F, loop, frame, h, radius, rtol=SOLVER_RTOL, progress=None):
     report(0.85, "extending the field")
     f = np.full(shape, np.nan)
     f[tuple(idx.T)] = x
-    f = _extend(f, domain, nzd, lo, h, radius)
+    f = extend_grid(f, domain, nzd)
     info = dict(unknowns=n, grid_shape=tuple(int(v) for v in shape), iterations=sinfo.iterations,
                 relative_residual=float(sinfo.relative_residual), solve_seconds=sinfo.solve_seconds,
                 setup_seconds=sinfo.setup_seconds, fallback_links=n_fallback, dropped_pockets=n_dropped,
                 rim_deviation=frame.rim_deviation)
-    return LaplaceField(f=f, lo=lo, h=h, domain=domain, radius=radius, info=info)
+    return LaplaceField(f=f, lo=lo, h=h, domain=domain, radius=radius, nzd=nzd, info=info)
 
 
-def _extend(f, domain, nzd, lo, h, radius):
-    """Extrapolate f beyond the domain by EXTEND layers, then mirror it above the base plane."""
+def extend_grid(f, known, nzd, layers=EXTEND, mirror=MIRROR):
+    """Extrapolate grid values beyond the ``known`` nodes, then mirror them above the base plane.
+
+    Each pass gives every unknown node next to known ones the mean of the linear extrapolations
+    (2 f1 - f2, or f1 where only one known neighbour lies on that axis) along the grid axes.
+
+    Parameters
+    ----------
+    f : (nx, ny, nz) float; known : (nx, ny, nz) bool
+    nzd : int, layers below the base plane (the ``mirror`` layers above are images of them)
+    """
     f = f.copy()
-    known = domain.copy()
+    known = known.copy()
     known[:, :, nzd:] = False
-    for _ in range(EXTEND):
+    for _ in range(layers):
         acc = np.zeros_like(f)
         cnt = np.zeros(f.shape)
         for a in range(3):
@@ -319,5 +329,6 @@ def _extend(f, domain, nzd, lo, h, radius):
         f[new] = acc[new] / cnt[new]
         known |= new
     # mirror above the base plane: layer nzd + k is the image of nzd - 1 - k
-    f[:, :, nzd:] = f[:, :, nzd - 1:nzd - 1 - MIRROR:-1]
+    if mirror:
+        f[:, :, nzd:nzd + mirror] = f[:, :, nzd - 1:nzd - 1 - mirror:-1]
     return f

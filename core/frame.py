@@ -22,6 +22,7 @@ from .errors import InputError, Cancelled, MappingWarning
 from .field import BaseFrame, base_frame, solve_field
 from .geometry import TriangleLocator2D, TriangleIndex3D, closest_points_on_triangles, points_inside_closed
 from .landmarks import Landmarks, resolve_landmarks, align_flat_map, radial_warp, radial_unwarp, domain_centre
+from .depth import ArcLengthField, arc_length_to_h
 from .streamlines import GradientField, trace, STOP_S, STOP_H, STOP_LENGTH
 from .surface import require_bounding_surface
 
@@ -75,14 +76,15 @@ class Frame:
     """A built reference frame (see :func:`build_frame`); cheap to query many times."""
 
     def __init__(self, *, vertices, faces, flat_vertices, flat_faces, flat_uv, ventricle, landmarks,
-                 radial_exponent, base, f, lo, h, radius, report, settings):
+                 radial_exponent, base, f, lo, h, radius, l1, report, settings, gfield=None):
         self.vertices, self.faces = vertices, faces
         self.flat_vertices, self.flat_faces, self.flat_uv = flat_vertices, flat_faces, flat_uv
         self.ventricle, self.landmarks, self.radial_exponent = ventricle, landmarks, radial_exponent
         self.base, self.f, self.lo, self.h, self.radius = base, f, lo, h, radius
         self.report, self.settings = report, settings
         self.centre = domain_centre(ventricle)
-        self._field = GradientField(f, lo, h)
+        self._field = gfield if gfield is not None else GradientField(f, lo, h)
+        self._l1 = l1
         self._local = base.to_local(flat_vertices)
         self._surface = (self._local, flat_faces)
         self._locator = TriangleLocator2D(flat_uv, flat_faces)
@@ -173,15 +175,13 @@ class Frame:
                 flags[miss] |= C.FLAG_STALLED
                 tri[miss], bary[miss] = self._nearest_on_s(to_s.point[~hit])
             regular = ~in_h[m]
-            mr = m[regular]
             d[m[~regular]] = 1.0
+            mr = m[regular]
             if len(mr):
-                to_h = trace(self._field, X[mr], +1, radius=self.radius)
-                ok_h = to_h.stop == STOP_H
-                flags[mr[~ok_h]] |= C.FLAG_STALLED
-                ls, lh = to_s.length[regular], to_h.length
+                ls = to_s.length[regular]
+                lh = self._l1.value(X[mr])
                 with np.errstate(invalid="ignore", divide="ignore"):
-                    d[mr] = np.where(ls + lh > 0, ls / (ls + lh), 0.0)
+                    d[mr] = np.where(ls + lh > 0, ls / (ls + lh), 0.0).clip(0.0, 1.0)
         good = fin
         uv = self._uv_of(tri[good], bary[good])
         out[good, :2] = radial_warp(uv, self.radial_exponent, self.centre)
@@ -252,14 +252,10 @@ class Frame:
         res = S.copy()
         deep = np.flatnonzero(d > 0)
         if len(deep):
-            full = trace(self._field, S[deep], +1, radius=self.radius)
-            ok = full.stop == STOP_H
-            flags[f[deep[~ok]]] |= C.FLAG_STALLED
-            target = d[deep] * full.length
-            part = trace(self._field, S[deep], +1, radius=self.radius, max_length=target)
+            part = trace(self._field, S[deep], +1, radius=self.radius, depth_stop=(d[deep], self._l1))
             res[deep] = part.point
-            one = d[deep] >= 1.0
-            res[deep[one]] = full.point[one]
+            bad = (part.stop != STOP_LENGTH) & ~((part.stop == STOP_H) & (d[deep] > 1 - 1e-6))
+            flags[f[deep[bad]]] |= C.FLAG_STALLED
         out[f] = self.base.to_world(res)
         return self._finish(out, flags, return_flags, "inverse")
 
@@ -277,7 +273,9 @@ class Frame:
         np.savez_compressed(path, meta=np.array(json.dumps(meta)), vertices=self.vertices, faces=self.faces,
                             flat_vertices=self.flat_vertices, flat_faces=self.flat_faces,
                             flat_uv=self.flat_uv, origin=self.base.origin, axes=self.base.axes,
-                            rim_deviation=np.array(self.base.rim_deviation), f=self.f, lo=self.lo)
+                            rim_deviation=np.array(self.base.rim_deviation), f=self.f, lo=self.lo,
+                            l1=self._l1.values, l1_lo=self._l1.lo, l1_h=np.array(self._l1.h),
+                            l1_info=np.array(json.dumps(self._l1.info)))
 
 
 def load_frame(path):
@@ -303,6 +301,7 @@ def load_frame(path):
                  radial_exponent=meta["radial_exponent"],
                  base=BaseFrame(a["origin"], a["axes"], float(a["rim_deviation"])),
                  f=a["f"], lo=a["lo"], h=meta["h"], radius=meta["radius"],
+                 l1=ArcLengthField(a["l1"], a["l1_lo"], float(a["l1_h"]), json.loads(str(a["l1_info"]))),
                  report=FrameReport(**rep), settings=meta["settings"])
 
 
@@ -358,14 +357,19 @@ def build_frame(vertices, faces, ventricle="LV", septal=None, apex=None, voxel_s
                          f"smaller hemisphere_radius (< {max(clearance - voxel_size, 0):.2f} mm)")
     t1 = time.perf_counter()
     fld = solve_field(V, F, loop, base, float(voxel_size), float(hemisphere_radius),
-                      progress=lambda f, m: report(0.05 + 0.9 * f, m))
+                      progress=lambda f, m: report(0.05 + 0.75 * f, m))
     timings["field"] = time.perf_counter() - t1
     t2 = time.perf_counter()
-    report(0.96, "preparing the streamline field")
+    report(0.80, "preparing the streamline field")
+    gfield = GradientField(fld.f, fld.lo, float(voxel_size))
+    l1 = arc_length_to_h(gfield, fld.f, fld.lo, float(voxel_size), fld.nzd, float(hemisphere_radius),
+                         progress=lambda f, m: report(0.82 + 0.16 * f, m))
+    timings["depth"] = time.perf_counter() - t2
+    t2 = time.perf_counter()
     frame = Frame(vertices=V, faces=F, flat_vertices=am.flat.V, flat_faces=am.flat.F, flat_uv=am.uv,
                   ventricle=ventricle, landmarks=lm, radial_exponent=n_exp, base=base, f=fld.f,
-                  lo=fld.lo, h=float(voxel_size), radius=float(hemisphere_radius),
-                  report=FrameReport(timings=timings, field=fld.info,
+                  lo=fld.lo, h=float(voxel_size), radius=float(hemisphere_radius), l1=l1, gfield=gfield,
+                  report=FrameReport(timings=timings, field=dict(fld.info, depth=l1.info),
                                      flattening=dict(weights=am.flat.weights, flipped=am.flat.n_flipped,
                                                      degenerate=am.flat.n_degenerate,
                                                      reflected=am.reflected),

@@ -445,13 +445,14 @@ class LaplaceSolver:
         x, r = _chebyshev(lev.A, lev.dinv, b, None, lev.lmin, lev.lmax, deg, True)
         rc = lev.R @ r
         ec = self._vcycle(l + 1, rc)
-        if l >= 1 and l + 1 < len(self._levels):
+        if l >= _OPTS.get("gamma_from", 1) and l + 1 < len(self._levels):
             for _ in range(_OPTS["gamma"] - 1):
                 nxt = self._levels[l + 1]
                 ec += self._vcycle(l + 1, rc - nxt.A @ ec)
         e = lev.P @ ec
-        if _OPTS["overcorrect"] != 1.0:
-            e *= _OPTS["overcorrect"]
+        oc = _OPTS["overcorrect"] if l >= _OPTS.get("oc_from", 0) else 1.0
+        if oc != 1.0:
+            e *= oc
         x += e
         x, _ = _chebyshev(lev.A, lev.dinv, b, x, lev.lmin, lev.lmax, deg, False)
         return x

@@ -101,8 +101,8 @@ def _hermite_d(x0, x1, v0, v1, ds, tau):
             + (-6 * t2 + 6 * t) * x1 + (3 * t2 - 2 * t) * ds[:, None] * v1)
 
 
-def trace(field, X0, direction, surface=None, radius=None, max_length=None, rtol=TRACE_RTOL,
-          progress=None):
+def trace(field, X0, direction, surface=None, radius=None, max_length=None, depth_stop=None,
+          rtol=TRACE_RTOL, progress=None):
     """Trace unit-speed streamlines of ``direction * grad f`` from X0 until a stop.
 
     Parameters
@@ -113,6 +113,8 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, rtol
     surface : (V_local (n,3), F (m,3)) of S, to stop on S; None: S is no stop
     radius : float r_H to stop on H's sphere, or None
     max_length : (k,) float arc length at which to stop exactly, or None
+    depth_stop : (d (k,) float, L1 :class:`core.depth.ArcLengthField`) or None: stop exactly where
+        s / (s + L1(x)) = d, s the arc length travelled (the inverse map's stop)
     rtol : local error per step relative to the voxel size
 
     Returns
@@ -168,8 +170,11 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, rtol
         ok = (err <= tol) | (hs <= hmin)
         fac = np.clip(0.9 * (tol / np.maximum(err, 1e-300)) ** 0.2, 0.2, 4.0)
         stalled = (g_new <= 1e-12) | (np.min(np.stack(kn), axis=0) <= 1e-12)
-        # accepted steps: keep the base plane (mirror symmetry: the true streamline never crosses it)
-        x_new[:, 2] = np.minimum(x_new[:, 2], 0.0)
+        # the field is mirror-symmetric about the base plane, so a step that strays across it
+        # follows the image of a true streamline: events are tested on the reflected step
+        xr0, xr1 = _reflect(xa, va), _reflect(x_new, v_new)
+        vr0 = np.where((xa[:, 2] > 0)[:, None], va * [1, 1, -1], va)
+        vr1 = np.where((x_new[:, 2] > 0)[:, None], v_new * [1, 1, -1], v_new)
         f_new = field.value(x_new) if surface is not None else None
         finished = np.zeros(len(act), bool)
         tau_hit = np.full(len(act), np.inf)
@@ -181,7 +186,7 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, rtol
             r1 = np.linalg.norm(x_new, axis=1)
             cand = np.flatnonzero(ok & (r1 <= radius))
             if len(cand):
-                tau = _sphere_tau(xa[cand], x_new[cand], va[cand], v_new[cand], hs[cand], radius)
+                tau = _sphere_tau(xr0[cand], xr1[cand], vr0[cand], vr1[cand], hs[cand], radius)
                 tau_hit[cand] = tau
                 stop_code[cand] = STOP_H
         # --- S: crossing a triangle
@@ -189,11 +194,23 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, rtol
             near = ok & (np.minimum(fa, f_new) < -1.0 + 3.0 * h * np.maximum(g_new, 1e-3))
             cand = np.flatnonzero(near)
             if len(cand):
-                tau, tri, bary = _surface_hits(index, xa[cand], x_new[cand], va[cand], v_new[cand], hs[cand])
+                tau, tri, bary = _surface_hits(index, xr0[cand], xr1[cand], vr0[cand], vr1[cand], hs[cand])
                 better = tau < tau_hit[cand]
                 c2 = cand[better]
                 tau_hit[c2], tri_hit[c2], bary_hit[c2] = tau[better], tri[better], bary[better]
                 stop_code[c2] = STOP_S
+        # --- prescribed normalised depth
+        if depth_stop is not None:
+            dd, l1 = depth_stop[0][act], depth_stop[1]
+            g1 = (1 - dd) * (sa + hs) - dd * l1.value(xr1)
+            cand = np.flatnonzero(ok & (g1 >= 0) & (stop_code < 0))
+            if len(cand):
+                g0 = (1 - dd[cand]) * sa[cand] - dd[cand] * l1.value(xr0[cand])
+                tau = _depth_tau(xr0[cand], xr1[cand], vr0[cand], vr1[cand], hs[cand], sa[cand],
+                                 dd[cand], g0, g1[cand], l1)
+                better = tau < tau_hit[cand]
+                tau_hit[cand[better]] = tau[better]
+                stop_code[cand[better]] = STOP_LENGTH
         # --- prescribed arc length
         reach = ok & (sa + hs >= limit[act] * (1 - 1e-15)) & (stop_code < 0)
         tau_hit[reach] = 1.0
@@ -201,9 +218,9 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, rtol
         ev = np.flatnonzero(stop_code >= 0)
         if len(ev):
             tau = tau_hit[ev]
-            p = _hermite(xa[ev], x_new[ev], va[ev], v_new[ev], hs[ev], tau)
+            p = _hermite(xr0[ev], xr1[ev], vr0[ev], vr1[ev], hs[ev], tau)
             gi = act[ev]
-            out.point[gi] = np.where((stop_code[ev] == STOP_LENGTH)[:, None] & (tau == 1.0)[:, None], x_new[ev], p)
+            out.point[gi] = np.where((tau == 1.0)[:, None], xr1[ev], p)
             out.length[gi] = sa[ev] + tau * hs[ev]
             out.stop[gi] = stop_code[ev]
             out.tri[gi] = tri_hit[ev]
@@ -226,9 +243,34 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, rtol
         if progress is not None and n_steps % 20 == 0:
             progress(1.0 - len(act) / k, f"tracing: {k - len(act)}/{k} streamlines done")
     if len(act):
-        out.point[act], out.length[act], out.stop[act] = xa, sa, STOP_STALLED
+        out.point[act], out.length[act], out.stop[act] = _reflect(xa, va), sa, STOP_STALLED
+    out.point[:, 2] = -np.abs(out.point[:, 2])
     out.steps = n_steps
     return out
+
+
+def _reflect(x, v):
+    """Image of points in the cavity half-space z <= 0."""
+    return np.where((x[:, 2] > 0)[:, None], x * [1, 1, -1], x)
+
+
+def _depth_tau(x0, x1, v0, v1, ds, s0, d, g0, g1, l1, iters=10):
+    """Step parameter where (1-d) s - d L1(x) changes sign (modified regula falsi on the Hermite)."""
+    k = len(x0)
+    a, b = np.zeros(k), np.ones(k)
+    ga, gb = g0.copy(), g1.copy()
+    best_t, best_g = np.ones(k), np.abs(g1)
+    for _ in range(iters):
+        den = gb - ga
+        t = np.where(np.abs(den) > 1e-300, b - gb * (b - a) / np.where(den == 0, 1, den), 0.5 * (a + b))
+        t = np.clip(t, 0, 1)
+        g = (1 - d) * (s0 + t * ds) - d * l1.value(_hermite(x0, x1, v0, v1, ds, t))
+        better = np.abs(g) < best_g
+        best_t, best_g = np.where(better, t, best_t), np.where(better, np.abs(g), best_g)
+        left = g < 0
+        a, ga, gb = np.where(left, t, a), np.where(left, g, 0.5 * ga), np.where(left, 0.5 * gb, gb)
+        b, gb = np.where(left, b, t), np.where(left, gb, g)
+    return best_t
 
 
 def _sphere_tau(x0, x1, v0, v1, ds, r):

@@ -1,0 +1,281 @@
+"""Vectorized surface smoothing and isotropic remeshing for :mod:`core.extract` (private).
+
+Taubin lambda|mu smoothing with a sparse umbrella operator, and a remeshing loop in the style
+of Botsch & Kobbelt (2004) without splits: short-edge collapses (an independent set of edges
+per pass, link condition checked), Delaunay edge flips (one flip per face per pass) and
+tangential relaxation toward area-weighted centroids.  Every pass works on whole arrays;
+boundary vertices (``pinned``) never move, boundary edges never flip or collapse.
+"""
+
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = []
+
+
+def _edges(F):
+    """Unique sorted edges (k, 2), faces per edge (k,), and face->edge map (m, 3)."""
+    he = np.stack([F, np.roll(F, -1, axis=1)], axis=-1).reshape(-1, 2)
+    s = np.sort(he, axis=1)
+    n = int(F.max()) + 1
+    keys = s[:, 0] * n + s[:, 1]
+    uk, inv, cnt = np.unique(keys, return_inverse=True, return_counts=True)
+    return np.stack([uk // n, uk % n], axis=1), cnt, inv.reshape(-1, 3)
+
+
+def _adjacency(E, n):
+    A = sp.coo_matrix((np.ones(2 * len(E), bool), (E.reshape(-1), E[:, ::-1].reshape(-1))),
+                      shape=(n, n)).tocsr()
+    A.sum_duplicates()
+    return A
+
+
+def _cross(u, v):
+    """Row-wise cross product (faster than np.cross for (k, 3) arrays)."""
+    out = np.empty_like(u)
+    out[:, 0] = u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1]
+    out[:, 1] = u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2]
+    out[:, 2] = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+    return out
+
+
+def _face_normals(V, F):
+    """(m, 3) face normals scaled by twice the area."""
+    p0 = V[F[:, 0]]
+    return _cross(V[F[:, 1]] - p0, V[F[:, 2]] - p0)
+
+
+def _angle_at(p, q, r):
+    """Angle in degrees at ``p`` of triangles (p, q, r), row-wise."""
+    a, b = q - p, r - p
+    c = np.einsum("ij,ij->i", a, b) / np.maximum(np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
+    return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+def _vertex_normals(V, F):
+    fn = _face_normals(V, F)
+    vn = np.zeros_like(V)
+    for k in range(3):
+        np.add.at(vn, F[:, k], fn)
+    ln = np.linalg.norm(vn, axis=1, keepdims=True)
+    return np.divide(vn, ln, out=np.zeros_like(vn), where=ln > 0)
+
+
+def triangle_angles(V, F):
+    """(m, 3) interior angles in degrees."""
+    P = V[F]
+    return np.stack([_angle_at(P[:, k], P[:, (k + 1) % 3], P[:, (k + 2) % 3]) for k in range(3)], axis=1)
+
+
+def boundary_mask(F, n):
+    """(n,) bool: vertices on a boundary edge."""
+    E, cnt, _ = _edges(F)
+    mask = np.zeros(n, bool)
+    mask[E[cnt == 1].reshape(-1)] = True
+    return mask
+
+
+def taubin_smooth(V, F, iterations=10, lam=0.5, mu=-0.53, pinned=None):
+    """Taubin lambda|mu smoothing (uniform umbrella operator); ``pinned`` vertices stay put.
+
+    Parameters
+    ----------
+    V : (n, 3) float, mm
+    F : (m, 3) int
+    iterations : int
+        Number of lambda|mu pairs.
+    pinned : (n,) bool, optional
+
+    Returns
+    -------
+    (n, 3) float64
+    """
+    V = np.array(V, float)
+    if iterations <= 0 or len(F) == 0:
+        return V
+    E, _, _ = _edges(F)
+    A = _adjacency(E, len(V)).astype(float)
+    deg = np.asarray(A.sum(axis=1)).ravel()
+    W = sp.diags(1.0 / np.maximum(deg, 1)) @ A
+    free = np.ones(len(V), bool) if pinned is None else ~pinned
+    free &= deg > 0
+    for _ in range(int(iterations)):
+        for f in (lam, mu):
+            V[free] += f * (W @ V - V)[free]
+    return V
+
+
+def _collapse_pass(V, F, lmin, lmax, pinned):
+    """Collapse an independent set of edges shorter than ``lmin`` to their midpoints.
+
+    Returns ``(V, F, keep)``; ``keep`` (n,) bool marks the old vertices that remain (in order).
+    """
+    n = len(V)
+    E, cnt, FE = _edges(F)
+    L = np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1)
+    cand = (L < lmin) & (cnt == 2) & ~pinned[E[:, 0]] & ~pinned[E[:, 1]]
+    if not np.any(cand):
+        return V, F, np.ones(n, bool)
+    prio = np.full(len(E), np.inf)
+    ci = np.flatnonzero(cand)
+    prio[ci] = np.argsort(np.argsort(L[ci], kind="stable"), kind="stable")      # unique ranks
+    mv = np.full(n, np.inf)
+    np.minimum.at(mv, E[ci, 0], prio[ci])
+    np.minimum.at(mv, E[ci, 1], prio[ci])
+    M = mv.copy()
+    np.minimum.at(M, E[:, 0], mv[E[:, 1]])
+    np.minimum.at(M, E[:, 1], mv[E[:, 0]])
+    sel = ci[(prio[ci] == M[E[ci, 0]]) & (prio[ci] == M[E[ci, 1]])]
+    a, b = E[sel, 0], E[sel, 1]
+    A = _adjacency(E, n)
+    deg = np.asarray(A.sum(axis=1)).ravel()
+    common = np.asarray(A[a].multiply(A[b]).sum(axis=1)).ravel()
+    ok = common == 2
+    # the two opposite vertices must keep valence >= 3 (>3 before)
+    faces_of_edge = np.argsort(FE.reshape(-1), kind="stable") // 3
+    first = np.searchsorted(np.sort(FE.reshape(-1)), sel)
+    f1, f2 = faces_of_edge[first], faces_of_edge[first + 1]
+    o1 = F[f1].sum(axis=1) - a - b
+    o2 = F[f2].sum(axis=1) - a - b
+    ok &= (deg[o1] > 3) & (deg[o2] > 3) & (deg[a] + deg[b] - 4 >= 3)
+    mid = 0.5 * (V[a] + V[b])
+    # no long edges from the new vertex: every neighbour of a or b within lmax of mid
+    nb_rows = A[a] + A[b]
+    r, c = nb_rows.nonzero()
+    far = np.linalg.norm(V[c] - mid[r], axis=1) > lmax
+    bad = np.zeros(len(sel), bool)
+    bad[r[far]] = True
+    ok &= ~bad
+    # no flipped faces around a or b
+    owner = np.full(n, -1, np.int64)
+    owner[a], owner[b] = np.arange(len(sel)), np.arange(len(sel))
+    fo = owner[F]                                   # (m, 3): collapse owning each corner
+    fmask = np.any(fo >= 0, axis=1)
+    fid = np.flatnonzero(fmask)
+    own = fo[fid].max(axis=1)
+    newV = V[F[fid]].copy()
+    moved = fo[fid] >= 0
+    newV[moved] = mid[fo[fid][moved]]
+    n_old = _face_normals(V, F[fid])
+    n_new = _cross(newV[:, 1] - newV[:, 0], newV[:, 2] - newV[:, 0])
+    both = np.sum(moved, axis=1) == 2              # the two faces that vanish
+    dot = np.einsum("ij,ij->i", n_old, n_new)
+    flip = ~both & (dot <= 0.2 * np.linalg.norm(n_old, axis=1) * np.linalg.norm(n_new, axis=1))
+    bad = np.zeros(len(sel), bool)
+    bad[own[flip]] = True
+    ok &= ~bad
+    a, b, mid = a[ok], b[ok], mid[ok]
+    if len(a) == 0:
+        return V, F, np.ones(n, bool)
+    V = V.copy()
+    V[a] = mid
+    remap = np.arange(n)
+    remap[b] = a
+    F = remap[F]
+    F = F[(F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 2] != F[:, 0])]
+    keep = np.ones(n, bool)
+    keep[b] = False
+    new_index = np.cumsum(keep) - 1
+    return V[keep], new_index[F], keep
+
+
+def _flip_pass(V, F, pinned, max_dihedral_cos=0.9):
+    """Flip an independent set of non-Delaunay interior edges (angle sum > 180 degrees)."""
+    n = len(V)
+    E, cnt, FE = _edges(F)
+    order = np.argsort(FE.reshape(-1), kind="stable")
+    sorted_e = FE.reshape(-1)[order]
+    start = np.searchsorted(sorted_e, np.arange(len(E)))
+    inner = np.flatnonzero(cnt == 2)
+    h1, h2 = order[start[inner]], order[start[inner] + 1]      # half-edge ids 3 f + k
+    f1, k1, f2, k2 = h1 // 3, h1 % 3, h2 // 3, h2 % 3
+    a, b = F[f1, k1], F[f1, (k1 + 1) % 3]
+    c, d = F[f1, (k1 + 2) % 3], F[f2, (k2 + 2) % 3]
+    Va, Vb, Vc, Vd = V[a], V[b], V[c], V[d]
+    s = _angle_at(Vc, Va, Vb) + _angle_at(Vd, Va, Vb)
+    n1, n2 = _cross(Vb - Va, Vc - Va), _cross(Va - Vb, Vd - Vb)
+    cosd = np.einsum("ij,ij->i", n1, n2) / np.maximum(np.linalg.norm(n1, axis=1) * np.linalg.norm(n2, axis=1), 1e-300)
+    deg = np.bincount(E.reshape(-1), minlength=n)
+    cand = (s > 180.0 + 1e-6) & (cosd > max_dihedral_cos) & (c != d) & (deg[a] > 3) & (deg[b] > 3)
+    # the new edge c-d must not exist yet
+    keys = E[:, 0] * n + E[:, 1]
+    lo, hi = np.minimum(c, d), np.maximum(c, d)
+    cand &= ~np.isin(lo * n + hi, keys)
+    # the new faces must keep the orientation
+    ta, tb = np.stack([a, d, c], 1), np.stack([d, b, c], 1)
+    na, nb_ = _cross(Vd - Va, Vc - Va), _cross(Vb - Vd, Vc - Vd)
+    cand &= (np.einsum("ij,ij->i", na, n1) > 0) & (np.einsum("ij,ij->i", nb_, n1) > 0)
+    if not np.any(cand):
+        return F, 0
+    prio = np.where(cand, s + 1e-9 * np.arange(len(s)) / len(s), -np.inf)
+    best = np.full(len(F), -np.inf)
+    np.maximum.at(best, f1, prio)
+    np.maximum.at(best, f2, prio)
+    sel = cand & (prio == best[f1]) & (prio == best[f2])
+    # two flips must not create the same new edge
+    nk = (lo * n + hi)[sel]
+    u, inv, ucnt = np.unique(nk, return_inverse=True, return_counts=True)
+    sel_idx = np.flatnonzero(sel)[ucnt[inv] == 1]
+    F = F.copy()
+    F[f1[sel_idx]] = ta[sel_idx]
+    F[f2[sel_idx]] = tb[sel_idx]
+    return F, len(sel_idx)
+
+
+def _relax_pass(V, F, pinned, step=0.5):
+    """Move free vertices toward the area-weighted centroid of their faces, in the tangent plane."""
+    P = V[F]
+    area = 0.5 * np.linalg.norm(_face_normals(V, F), axis=1)
+    cen = P.mean(axis=1) * area[:, None]
+    acc = np.zeros_like(V)
+    wsum = np.zeros(len(V))
+    for k in range(3):
+        np.add.at(acc, F[:, k], cen)
+        np.add.at(wsum, F[:, k], area)
+    free = ~pinned & (wsum > 0)
+    target = acc[free] / wsum[free, None]
+    nrm = _vertex_normals(V, F)[free]
+    delta = target - V[free]
+    delta -= np.einsum("ij,ij->i", delta, nrm)[:, None] * nrm
+    V = V.copy()
+    V[free] += step * delta
+    return V
+
+
+def remesh_uniform(V, F, target_edge, iterations=4, pinned=None):
+    """Near-uniform remeshing: collapses of edges < 0.8 target, Delaunay flips, relaxation.
+
+    Parameters
+    ----------
+    V : (n, 3) float, mm
+    F : (m, 3) int, a manifold triangle mesh
+    target_edge : float, mm
+    iterations : int
+    pinned : (n,) bool, optional
+        Vertices that must not move or disappear (default: the boundary vertices).
+
+    Returns
+    -------
+    V : (n', 3) float64
+    F : (m', 3) int64
+    """
+    V, F = np.asarray(V, float), np.asarray(F, np.int64)
+    if pinned is None:
+        pinned = boundary_mask(F, len(V))
+    for _ in range(int(iterations)):
+        for _ in range(3):
+            V, F, keep = _collapse_pass(V, F, 0.8 * target_edge, 4.0 / 3.0 * target_edge, pinned)
+            pinned = pinned[keep]
+            if np.all(keep):
+                break
+        for _ in range(3):
+            F, nf = _flip_pass(V, F, pinned)
+            if nf == 0:
+                break
+        for _ in range(2):
+            V = _relax_pass(V, F, pinned)
+    for _ in range(4):
+        F, nf = _flip_pass(V, F, pinned)
+        if nf == 0:
+            break
+    return V, F

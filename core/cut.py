@@ -1,0 +1,351 @@
+"""Cut a surface at the base with a plane, keeping the apex side (issue 4).
+
+:func:`propose_base_plane` proposes a plane orthogonal to the apex -> base axis, a margin
+below the lowest point of all valve rings (boundary loops); :func:`cut_by_plane` splits the
+triangles exactly along it (one new vertex per crossing edge, shared by both triangles),
+keeps the side ``(x - origin) . normal < 0`` and one connected piece.  Slivers are avoided
+by first snapping vertices that lie within ``snap`` x (local edge length) of the plane onto
+it, so that no new vertex is closer than that to an existing one.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import InputError
+from .surface import _half_edges, _list, _walk_boundary, check_arrays, connected_components
+
+__all__ = ["CutInfo", "cut_by_plane", "propose_base_plane", "triangle_min_angles"]
+
+DEFAULT_SNAP = 0.05     # snap vertices this close to the plane (fraction of local edge length)
+
+
+@dataclass
+class CutInfo:
+    """What :func:`cut_by_plane` did.
+
+    Attributes
+    ----------
+    origin : (3,) float64, mm
+    normal : (3,) float64
+        Unit normal; the kept side is ``(x - origin) . normal < 0``.
+    n_new_vertices : int
+        Vertices created on crossing edges (and kept).
+    new_vertices : (k,) int64
+        Their indices in the output ``V2``.
+    new_vertex_edges : (k, 2) int64
+        Original edge ``(a, b)`` (indices into the input ``V``, ``a < b``) of each new vertex.
+    new_vertex_t : (k,) float64
+        Parameter along that edge: ``V2[new] = (1 - t) V[a] + t V[b]``, ``0 < t < 1``.
+    vertex_map : (n,) int64
+        Output index of each input vertex, ``-1`` if cut away.
+    face_origin : (m2,) int64
+        Input face each output face comes from.
+    snapped_vertices : (s,) int64
+        Input vertices moved onto the plane before splitting (kept ones only).
+    max_snap_distance : float, mm
+        Largest such move.
+    boundary_loops : list of (b_i,) int64
+        Boundary loops of the result (output indices), longest first.
+    boundary_loop : (b,) int64
+        ``boundary_loops[0]``; the cut when the plane cuts a tube-like surface once.
+    min_angle_deg : float
+        Smallest triangle angle (degrees) among output faces touching the cut.
+    n_dropped_components : int
+        Pieces on the kept side that were not kept.
+    """
+
+    origin: np.ndarray
+    normal: np.ndarray
+    n_new_vertices: int
+    new_vertices: np.ndarray
+    new_vertex_edges: np.ndarray
+    new_vertex_t: np.ndarray
+    vertex_map: np.ndarray
+    face_origin: np.ndarray
+    snapped_vertices: np.ndarray
+    max_snap_distance: float
+    boundary_loops: list = field(default_factory=list)
+    min_angle_deg: float = float("nan")
+    n_dropped_components: int = 0
+
+    @property
+    def boundary_loop(self):
+        return self.boundary_loops[0] if self.boundary_loops else np.zeros(0, np.int64)
+
+    def summary(self):
+        """One line for a user."""
+        loops = ", ".join(str(len(lp)) for lp in self.boundary_loops) or "none"
+        return (f"cut: {self.n_new_vertices} new vertices, {len(self.snapped_vertices)} snapped "
+                f"onto the plane (at most {self.max_snap_distance:.3g} mm), boundary loops: "
+                f"{loops}, min angle at the cut {self.min_angle_deg:.1f} deg"
+                + (f", {self.n_dropped_components} other pieces dropped"
+                   if self.n_dropped_components else ""))
+
+
+def triangle_min_angles(V, F):
+    """Smallest interior angle of each triangle.
+
+    Parameters
+    ----------
+    V : (n, 3) float, mm
+    F : (m, 3) int
+
+    Returns
+    -------
+    angles : (m,) float64, degrees
+        ``0`` for degenerate triangles.
+    """
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64).reshape(-1, 3)
+    P = V[F]                                             # (m, 3, 3)
+    e1 = np.roll(P, -1, axis=1) - P                       # corner k -> k+1
+    e2 = np.roll(P, 1, axis=1) - P                        # corner k -> k-1
+    num = np.einsum("mkj,mkj->mk", e1, e2)
+    den = np.linalg.norm(e1, axis=2) * np.linalg.norm(e2, axis=2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cos = np.clip(num / den, -1.0, 1.0)
+    ang = np.degrees(np.arccos(cos))
+    ang = np.where(np.isfinite(ang), ang, 0.0)
+    return ang.min(axis=1) if len(F) else np.zeros(0)
+
+
+def _checked(V, F):
+    V, F = check_arrays(V, F)
+    bad = np.flatnonzero(((F < 0) | (F >= len(V))).any(axis=1))
+    if len(bad):
+        raise InputError(f"{len(bad)} faces use vertex indices outside [0, {len(V)}) (faces "
+                         f"{_list(bad)}); re-export the mesh")
+    nonfinite = np.flatnonzero(~np.isfinite(V).all(axis=1))
+    if len(nonfinite):
+        raise InputError(f"{len(nonfinite)} vertices have NaN/inf coordinates (vertices "
+                         f"{_list(nonfinite)}); fix or delete them before cutting")
+    if len(F) == 0:
+        raise InputError("the mesh has no faces: nothing to cut")
+    return V, F
+
+
+def _unit(normal):
+    n = np.asarray(normal, dtype=np.float64).reshape(-1)
+    if n.shape != (3,) or not np.all(np.isfinite(n)) or np.linalg.norm(n) == 0:
+        raise InputError(f"the plane normal must be a finite non-zero 3-vector, got "
+                         f"{np.asarray(normal).tolist()}")
+    return n / np.linalg.norm(n)
+
+
+def cut_by_plane(V, F, origin, normal, keep="negative", keep_point=None, snap=DEFAULT_SNAP):
+    """Cut a triangle mesh by a plane and keep one connected piece of one side.
+
+    Parameters
+    ----------
+    V : (n, 3) float, mm
+    F : (m, 3) int
+    origin : (3,) float, mm
+        A point of the plane.
+    normal : (3,) float
+        Plane normal (any length); for a base cut, pointing away from the apex.
+    keep : {'negative', 'positive'}
+        Keep ``(x - origin) . normal < 0`` (default: the apex side) or ``> 0``.
+    keep_point : (3,) float, mm, optional
+        Keep the piece containing the kept vertex closest to this point (e.g. the apex);
+        default: the piece with the most faces.
+    snap : float
+        Vertices closer to the plane than ``snap`` x (mean length of their edges) are moved
+        onto it first, so the cut creates no slivers.  ``0`` disables snapping.
+
+    Returns
+    -------
+    V2 : (n2, 3) float64, mm
+        Kept input vertices (input order), then the new vertices on the cut.
+    F2 : (m2, 3) int64
+        Same winding as the input.
+    info : CutInfo
+        New vertices and where they come from, maps, boundary loops, min angle at the cut.
+
+    Raises
+    ------
+    InputError
+        Bad arrays, NaN vertices, out-of-range faces, a zero normal, or a plane that keeps
+        nothing (message says which side the mesh is on).
+
+    Examples
+    --------
+    >>> V2, F2, info = cut_by_plane(V, F, *propose_base_plane(V, F))   # doctest: +SKIP
+    """
+    V, F = _checked(V, F)
+    nrm = _unit(normal)
+    org = np.asarray(origin, dtype=np.float64).reshape(-1)
+    if org.shape != (3,) or not np.all(np.isfinite(org)):
+        raise InputError(f"the plane origin must be a finite 3-vector, got "
+                         f"{np.asarray(origin).tolist()}")
+    if keep not in ("negative", "positive"):
+        raise InputError(f"keep must be 'negative' or 'positive', got {keep!r}")
+    side = nrm if keep == "negative" else -nrm
+    n = len(V)
+    s = (V - org) @ side                                  # signed distance, mm
+    # snap near-plane vertices onto the plane
+    he = _half_edges(F)
+    el = np.linalg.norm(V[he[:, 0]] - V[he[:, 1]], axis=1)
+    deg = np.bincount(he.reshape(-1), minlength=n)
+    h = np.bincount(he.reshape(-1), weights=np.repeat(el, 2), minlength=n) / np.maximum(deg, 1)
+    snapped = np.flatnonzero((np.abs(s) < snap * h) & (s != 0)) if snap > 0 else \
+        np.zeros(0, np.int64)
+    Vs = V.copy()
+    Vs[snapped] -= s[snapped, None] * side
+    s[snapped] = 0.0
+    sg = np.sign(s).astype(np.int8)[F]                    # (m, 3) in {-1, 0, 1}
+    smin, smax = sg.min(axis=1), sg.max(axis=1)
+    whole = (smax <= 0) & (smin < 0)
+    cross = (smin < 0) & (smax > 0)
+    if not whole.any() and not cross.any():
+        where = "on the plane" if np.all(s == 0) else "on the other side"
+        raise InputError(f"the plane keeps nothing: every vertex is {where} (signed distances "
+                         f"{s.min():.3g} to {s.max():.3g} mm); move the plane towards the apex "
+                         f"or flip its normal")
+    cf = np.flatnonzero(cross)
+    sc = sg[cf]
+    nneg = (sc < 0).sum(axis=1)
+    nzero = (sc == 0).sum(axis=1)
+    # rotate each crossing face so that its odd corner comes first (winding preserved)
+    odd_val = np.where(nzero == 1, 0, np.where(nneg == 1, -1, 1))
+    k = np.argmax(sc == odd_val[:, None], axis=1)
+    Fr = F[cf][np.arange(len(cf))[:, None], (k[:, None] + np.arange(3)) % 3]
+    a, b, c = Fr[:, 0], Fr[:, 1], Fr[:, 2]
+    # new vertices on crossing edges: (a,b) and (a,c) for 1-vs-2 faces, (b,c) with a zero
+    one_zero = nzero == 1
+    e_list = np.concatenate([np.stack([a, b], 1)[~one_zero], np.stack([a, c], 1)[~one_zero],
+                             np.stack([b, c], 1)[one_zero]])
+    e_sorted = np.sort(e_list, axis=1)
+    keys = np.unique(e_sorted[:, 0] * n + e_sorted[:, 1])
+    ea, eb = keys // n, keys % n
+    t = s[ea] / (s[ea] - s[eb])
+    newpos = (1 - t)[:, None] * Vs[ea] + t[:, None] * Vs[eb]
+
+    def nv(p, q):                                         # index (n + j) of the new vertex on p-q
+        lo, hi = np.minimum(p, q), np.maximum(p, q)
+        return n + np.searchsorted(keys, lo * n + hi)
+
+    tris, origin_face = [F[whole]], [np.flatnonzero(whole)]
+    # one zero corner a, b and c on opposite sides: keep the half with the negative corner
+    z = one_zero
+    if z.any():
+        az, bz, cz = a[z], b[z], c[z]
+        x = nv(bz, cz)
+        b_neg = s[bz] < 0
+        tris.append(np.where(b_neg[:, None], np.stack([az, bz, x], 1), np.stack([az, x, cz], 1)))
+        origin_face.append(cf[z])
+    # a negative, b and c positive: keep the corner triangle
+    q = ~z & (odd_val == -1)
+    if q.any():
+        tris.append(np.stack([a[q], nv(a[q], b[q]), nv(a[q], c[q])], 1))
+        origin_face.append(cf[q])
+    # a positive, b and c negative: keep the quad (x1, b, c, x2), split on its shorter diagonal
+    q = ~z & (odd_val == 1)
+    if q.any():
+        x1, x2, bq, cq = nv(a[q], b[q]), nv(a[q], c[q]), b[q], c[q]
+        allpos = np.concatenate([Vs, newpos])
+        d1 = np.linalg.norm(allpos[x1] - allpos[cq], axis=1)
+        d2 = np.linalg.norm(allpos[bq] - allpos[x2], axis=1)
+        use1 = (d1 <= d2)[:, None]
+        t1 = np.where(use1, np.stack([x1, bq, cq], 1), np.stack([x1, bq, x2], 1))
+        t2 = np.where(use1, np.stack([x1, cq, x2], 1), np.stack([bq, cq, x2], 1))
+        tris += [t1, t2]
+        origin_face += [cf[q], cf[q]]
+    Fall = np.concatenate(tris)
+    forig = np.concatenate(origin_face)
+    Vall = np.concatenate([Vs, newpos])
+    # keep one connected piece
+    ncomp, lab = connected_components(Fall, len(Vall))
+    piece = 0
+    if keep_point is not None:
+        kp = np.asarray(keep_point, dtype=np.float64).reshape(3)
+        used = np.flatnonzero(lab >= 0)
+        piece = lab[used[np.argmin(np.linalg.norm(Vall[used] - kp, axis=1))]]
+    fkeep = lab[Fall[:, 0]] == piece
+    Fall, forig = Fall[fkeep], forig[fkeep]
+    used = np.zeros(len(Vall), bool)
+    used[Fall.reshape(-1)] = True
+    remap = np.full(len(Vall), -1, np.int64)
+    remap[used] = np.arange(np.count_nonzero(used))
+    V2, F2 = Vall[used], remap[Fall]
+    new_kept = np.flatnonzero(used[n:])
+    loops, _ = _walk_boundary(F2, len(V2))
+    on_cut = np.zeros(len(V2), bool)
+    on_cut[remap[n + new_kept]] = True
+    sn = snapped[used[snapped]]
+    on_cut[remap[sn]] = True
+    touch = on_cut[F2].any(axis=1)
+    min_ang = float(triangle_min_angles(V2, F2[touch]).min()) if touch.any() else float("nan")
+    info = CutInfo(origin=org, normal=nrm, n_new_vertices=len(new_kept),
+                   new_vertices=remap[n + new_kept],
+                   new_vertex_edges=np.stack([ea[new_kept], eb[new_kept]], 1),
+                   new_vertex_t=t[new_kept], vertex_map=remap[:n], face_origin=forig,
+                   snapped_vertices=sn,
+                   max_snap_distance=float(np.abs(((V - org) @ side)[sn]).max()) if len(sn)
+                   else 0.0,
+                   boundary_loops=loops, min_angle_deg=min_ang,
+                   n_dropped_components=int(ncomp - 1))
+    return V2, F2, info
+
+
+def propose_base_plane(V, F, apex=None, margin=2.0):
+    """Propose a base plane: orthogonal to the apex -> base axis, below all valve rings.
+
+    The axis runs from the apex to the centroid of all boundary-loop vertices (the valve
+    rings); the plane is orthogonal to it, ``margin`` mm below (towards the apex) the
+    boundary vertex lowest along the axis.
+
+    Parameters
+    ----------
+    V : (n, 3) float, mm
+    F : (m, 3) int
+    apex : int or (3,) float, optional
+        Apex vertex index or position; default: the vertex furthest from the centroid of the
+        boundary-loop vertices.
+    margin : float, mm
+        Distance of the plane below the lowest boundary point.
+
+    Returns
+    -------
+    origin : (3,) float64, mm
+        On the axis.
+    normal : (3,) float64
+        Unit normal pointing away from the apex (pass both to :func:`cut_by_plane`).
+
+    Raises
+    ------
+    InputError
+        No boundary (a closed surface: give the plane yourself), or a margin that puts the
+        plane beyond the apex.
+    """
+    V, F = _checked(V, F)
+    he = _half_edges(F)
+    _, count_edges = np.unique(np.sort(he, axis=1), axis=0, return_counts=True)
+    loops, bad = _walk_boundary(F, len(V))
+    ring = np.concatenate(loops + [bad]) if (loops or len(bad)) else np.zeros(0, np.int64)
+    if len(ring) == 0:
+        raise InputError("the surface is closed (no boundary loop, no valve ring): the base "
+                         "plane cannot be proposed; give origin and normal to cut_by_plane "
+                         "yourself")
+    centre = V[ring].mean(axis=0)
+    if apex is None:
+        used = np.unique(F)
+        apex_pos = V[used[np.argmax(np.linalg.norm(V[used] - centre, axis=1))]]
+    elif np.ndim(apex) == 0:
+        if not 0 <= int(apex) < len(V):
+            raise InputError(f"apex index {apex} is outside [0, {len(V)})")
+        apex_pos = V[int(apex)]
+    else:
+        apex_pos = np.asarray(apex, dtype=np.float64).reshape(3)
+    axis = centre - apex_pos
+    length = np.linalg.norm(axis)
+    if length == 0:
+        raise InputError("the apex coincides with the centroid of the boundary loops: no "
+                         "apex-to-base axis; give the apex explicitly")
+    axis /= length
+    low = float(((V[ring] - apex_pos) @ axis).min())
+    if low - margin <= 0:
+        raise InputError(f"the lowest valve-ring point is {low:.3g} mm above the apex along "
+                         f"the axis; a margin of {margin} mm puts the plane beyond the apex: "
+                         f"use a smaller margin")
+    return apex_pos + (low - margin) * axis, axis

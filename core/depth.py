@@ -1,0 +1,106 @@
+"""Normalised depth d (paper eq. 10): arc lengths along the streamline to S and to H.
+
+d = l_S / (l_S + l_H).  l_S is traced for every point (it also gives the hit point on S).
+l_H, the arc length from a point to H, is a smooth function of position, so it is computed once
+per frame on a coarse grid (spacing ~1.5 mm, an odd multiple of the voxel so that it shares the
+base-plane mirror symmetry) and interpolated with cubic B-splines: every node follows its
+streamline for a short arc length towards H, and
+
+    L1(node) = arc length travelled + L1(foot of the trace)
+
+is iterated to convergence (semi-Lagrangian), exact where the trace reaches H.  The forward map
+then traces only towards S, and the inverse map stops exactly where s / (s + L1(x)) = d on
+the same interpolant, so forward and inverse are consistent by construction.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from .errors import ComputationError
+from .field import extend_grid
+from .streamlines import trace, STOP_H, STOP_LENGTH
+
+__all__ = ["ArcLengthField", "arc_length_to_h"]
+
+COARSE_SPACING = 1.5       # mm, target spacing of the L1 grid
+L1_TOL = 1e-10             # mm, convergence of the fixed-point iteration
+
+
+@dataclass
+class ArcLengthField:
+    """Cubic B-spline interpolant of L1 (arc length to H, mm) on a grid in the base frame."""
+    values: np.ndarray      # (nx, ny, nz) node values, mm
+    lo: np.ndarray          # (3,) position of node (0,0,0), mm
+    h: float                # spacing, mm
+    info: dict
+
+    def __post_init__(self):
+        self.coef = ndimage.spline_filter(self.values, order=3, mode="nearest")
+
+    def value(self, X):
+        """L1 at local points X (k, 3) -> (k,) mm."""
+        idx = ((np.asarray(X, float) - self.lo) / self.h).T
+        return ndimage.map_coordinates(self.coef, idx, order=3, prefilter=False, mode="nearest")
+
+
+def arc_length_to_h(gfield, f, lo, h, nzd, radius, progress=None):
+    """Compute L1 on a coarse grid -> :class:`ArcLengthField`.
+
+    Parameters
+    ----------
+    gfield : core.streamlines.GradientField; f : (nx, ny, nz) extended field (NaN = undefined)
+    lo : (3,) node (0,0,0) of f, mm; h : voxel size, mm; nzd : layers of f below the base plane
+    radius : r_H, mm
+    """
+    s = max(1, int(np.ceil(COARSE_SPACING / h)))
+    s += (s + 1) % 2                                   # odd: coarse layers at -(K + 1/2) s h
+    H = s * h
+    nx, ny = (f.shape[0] - 1) // s + 1, (f.shape[1] - 1) // s + 1
+    kz = np.arange(nzd - 1 - (s - 1) // 2, -1, -s)[::-1]         # fine z index of coarse layers
+    nzc = len(kz)
+    mirror = 10
+    known_f = np.isfinite(f)[::s, ::s][:, :, kz]
+    lo_c = np.array([lo[0], lo[1], lo[2] + kz[0] * h])
+    gx = [lo_c[a] + H * np.arange(n) for a, n in enumerate((nx, ny, nzc + mirror))]
+    X = np.stack(np.meshgrid(*gx, indexing="ij"), axis=-1)
+    r = np.linalg.norm(X, axis=-1)
+    shape = (nx, ny, nzc + mirror)
+    known = np.zeros(shape, bool)
+    known[:, :, :nzc] = known_f
+    in_ball = (r < radius)
+    in_ball[:, :, nzc:] = False
+    L = r - radius                                     # initial guess; exact inside H by definition
+    nodes = np.argwhere(known & ~in_ball)
+    P = X[tuple(nodes.T)]
+    step = 2.0 * H
+    res = trace(gfield, P, +1, radius=radius, max_length=np.full(len(P), step))
+    fixed = res.stop == STOP_H
+    free = res.stop == STOP_LENGTH
+    stalled = ~(fixed | free)
+    L[tuple(nodes[fixed].T)] = res.length[fixed]
+    foot = res.point[free]
+    fn = tuple(nodes[free].T)
+    base_known = known | in_ball
+    last = np.inf
+    for it in range(1, 500):
+        Lg = extend_grid(np.where(base_known, L, np.nan), base_known, nzc, layers=4, mirror=mirror)
+        Lg = np.where(np.isfinite(Lg), Lg, r - radius)
+        coef = ndimage.spline_filter(Lg, order=3, mode="nearest")
+        new = step + ndimage.map_coordinates(coef, ((foot - lo_c) / H).T, order=3, prefilter=False,
+                                             mode="nearest")
+        change = np.abs(new - L[fn]).max() if len(new) else 0.0
+        L[fn] = new
+        if progress is not None:
+            progress(min(it / 60.0, 0.99), f"arc lengths to H: iteration {it}, change {change:.1e} mm")
+        if change <= L1_TOL:
+            break
+        if it > 50 and change >= last:
+            raise ComputationError(f"the arc-length field did not converge (change {change:.2e} mm "
+                                   f"after {it} iterations)")
+        last = min(last, change)
+    Lg = extend_grid(np.where(base_known, L, np.nan), base_known, nzc, layers=4, mirror=mirror)
+    Lg = np.where(np.isfinite(Lg), Lg, r - radius)
+    info = dict(spacing=H, nodes=int(len(P)), iterations=it, stalled=int(stalled.sum()))
+    return ArcLengthField(values=Lg, lo=lo_c, h=H, info=info)
