@@ -7,7 +7,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..landmarks import boundary_centroid
-from ..surface import boundary_loops, check_arrays
+from ..surface import boundary_loops, check_arrays, edge_topology
 
 __all__ = []
 
@@ -133,3 +133,63 @@ def _triangle_angles(V, F):
         cosang = np.einsum("ij,ij->i", u, v) / (np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1))
         out[:, k] = np.degrees(np.arccos(np.clip(cosang, -1, 1)))
     return out
+
+
+def _flip_to_delaunay(V, F, max_rounds=30):
+    """Improve a triangulation by edge flips until it is intrinsically Delaunay.
+
+    An interior edge is flipped when the two angles facing it sum to more than 180 degrees
+    (and the flip neither creates an existing edge nor folds the surface: both new normals
+    agree with the old ones).  Each round flips an independent set of edges (no face twice),
+    chosen by largest excess, all at once.  Vertices never move; boundary edges never flip;
+    winding is kept.
+
+    Returns
+    -------
+    F : (m, 3) int64
+        New faces (a new array).
+    """
+    F = F.copy()
+    n = len(V)
+    for _ in range(max_rounds):
+        edges, cnt, fe = edge_topology(F)
+        he = fe.ravel()                                  # edge id of half-edge 3 f + k
+        order = np.argsort(he, kind="stable")
+        inner = np.flatnonzero(cnt == 2)
+        first = np.searchsorted(he[order], inner)
+        h1, h2 = order[first], order[first + 1]          # the two half-edges of each edge
+        f1, k1, f2, k2 = h1 // 3, h1 % 3, h2 // 3, h2 % 3
+        a, b = F[f1, k1], F[f1, (k1 + 1) % 3]
+        c, d = F[f1, (k1 + 2) % 3], F[f2, (k2 + 2) % 3]
+
+        def angle(p, q, r):                              # angle at p in triangle p, q, r
+            u, w = V[q] - V[p], V[r] - V[p]
+            return np.arctan2(np.linalg.norm(np.cross(u, w), axis=1), np.einsum("ij,ij->i", u, w))
+        excess = angle(c, a, b) + angle(d, b, a) - np.pi
+        cand = np.flatnonzero(excess > 1e-9)
+        if len(cand) == 0:
+            break
+        key = np.minimum(c, d) * n + np.maximum(c, d)
+        exists = np.isin(key[cand], edges[:, 0] * n + edges[:, 1])
+        n_old1 = np.cross(V[b] - V[a], V[c] - V[a])[cand]
+        n_old2 = np.cross(V[a] - V[b], V[d] - V[b])[cand]
+        n_new1 = np.cross(V[d] - V[a], V[c] - V[a])[cand]
+        n_new2 = np.cross(V[b] - V[d], V[c] - V[d])[cand]
+        ok = ~exists
+        for nn in (n_new1, n_new2):
+            for no in (n_old1, n_old2):
+                ok &= np.einsum("ij,ij->i", nn, no) > 0
+        cand = cand[ok]
+        if len(cand) == 0:
+            break
+        cand = cand[np.argsort(-excess[cand], kind="stable")]
+        rank = np.arange(len(cand))
+        best = np.full(len(F), len(cand))
+        np.minimum.at(best, f1[cand], rank)
+        np.minimum.at(best, f2[cand], rank)
+        sel = cand[(best[f1[cand]] == rank) & (best[f2[cand]] == rank)]
+        _, uniq = np.unique(key[sel], return_index=True)
+        sel = sel[uniq]
+        F[f1[sel]] = np.column_stack([a[sel], d[sel], c[sel]])
+        F[f2[sel]] = np.column_stack([d[sel], b[sel], c[sel]])
+    return F

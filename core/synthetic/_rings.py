@@ -4,12 +4,14 @@ A surface is given by ``point(t, phi)``: ``t`` in [0, t_base] runs from the apex
 point) to the base ring (t = t_base), ``phi`` in [0, 2 pi) goes once around.  Rings of
 vertices are placed at equal mean meridian arc length, each ring sampled at equal arc length,
 and the triangulation is the planar Delaunay triangulation of the rings drawn in a
-conformal-like polar chart (radius ``rho(s)`` with ``d log(rho) = 2 pi ds / P(s)``, P the ring
+conformal-like polar chart, made intrinsically Delaunay in 3-D by edge flips (radius ``rho(s)`` with ``d log(rho) = 2 pi ds / P(s)``, P the ring
 perimeter), so that near-equilateral 3-D triangles stay near-equilateral in the chart.
 """
 
 import numpy as np
 from scipy.spatial import Delaunay
+
+from ._mesh import _flip_to_delaunay
 
 __all__ = []
 
@@ -81,4 +83,4 @@ def _ring_mesh(point, t_base, edge_length, base_multiple=1, n_fine=(513, 512)):
     a, b, c = X[F[:, 0]], X[F[:, 1]], X[F[:, 2]]
     cw = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]) < 0
     F[cw] = F[cw][:, ::-1]
-    return V, F, base
+    return V, _flip_to_delaunay(V, F), base

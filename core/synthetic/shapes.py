@@ -97,6 +97,11 @@ def hemisphere_landmarks(V, F):
     return int(i_left), int(i_right), int(np.argmin(V[:, 2]))
 
 
+def _smoothstep(u):
+    u = np.clip(u, 0.0, 1.0)
+    return u * u * (3.0 - 2.0 * u)
+
+
 def _spheroid_point(a, b, c, base_height, crescent=0.0, t_base=None):
     """``point(t, phi)`` of a (crescent-deformed) spheroid cap with its base at z = 0."""
 
@@ -105,9 +110,10 @@ def _spheroid_point(a, b, c, base_height, crescent=0.0, t_base=None):
         cp = np.cos(phi)
         aa, bb, g = a, b, cp
         if crescent:
-            u = np.clip(t / t_base, 0.0, 1.0)
-            w = u * u * (3.0 - 2.0 * u)            # 0 at the apex, 1 at the base, smooth
-            g = cp + 0.5 * crescent * w * (1.0 - cp) * cp * cp
+            u = t / t_base
+            w = _smoothstep(u)                     # 0 at the apex, 1 at the base, smooth
+            kappa = crescent * _smoothstep(u / 0.6) * (1.0 - 0.5 * _smoothstep((u - 0.6) / 0.4))
+            g = cp + 0.5 * kappa * (1.0 - cp) * cp * cp
             m = np.sqrt(a * b)                     # round section at the apex
             aa, bb = m + (a - m) * w, m + (b - m) * w
         return np.stack(np.broadcast_arrays(aa * st * g, bb * st * np.sin(phi),
@@ -173,15 +179,18 @@ def lv_ellipsoid_landmarks(V, F):
     return hemisphere_landmarks(V, F)
 
 
-def rv_crescent(a=16.0, b=32.0, c=55.0, base_height=5.0, crescent=1.2, edge_length=1.0):
+def rv_crescent(a=20.0, b=32.0, c=55.0, base_height=5.0, crescent=1.4, edge_length=1.0):
     """RV-like crescent surface: a spheroid cap whose septal side is pushed inward.
 
     Each horizontal section is the crescent ``x = a s (cos p + k/2 (1 - cos p) cos^2 p),
     y = b s sin p`` (``s`` the spheroid's section scale): the septal side (-x) is pushed
     towards the free wall (+x) and turns concave, the way the interventricular septum bulges
     into the RV; the two horns at ``p = +-90 deg`` are where the RV free wall meets the
-    septum.  ``k`` grows smoothly from 0 at the apex to ``crescent`` at the base, and the
-    semi-axes from ``sqrt(a b)`` (a round, smooth apex) to ``a`` and ``b``.  Each section is a simple curve, so the surface never self-intersects
+    septum.  ``k`` grows smoothly from 0 at the apex to ``crescent`` at 60 % of the way to the
+    base (a marked crescent in the mid-ventricle) and eases to ``crescent / 2`` at the base,
+    leaving room for the hemisphere H at the centroid of the base (about 10 mm from S with
+    the defaults); the semi-axes grow from ``sqrt(a b)`` (a round, smooth apex) to ``a``
+    and ``b``.  Each section is a simple curve, so the surface never self-intersects
     (``crescent < 2``).  The LV would sit on the -x side.
 
     Parameters
@@ -195,7 +204,7 @@ def rv_crescent(a=16.0, b=32.0, c=55.0, base_height=5.0, crescent=1.2, edge_leng
     base_height : float, mm
         Height of the base plane above the spheroid centre, in (-c, c).
     crescent : float
-        Septal indentation, in [0, 2): 0 is an ellipse, 1.2 a marked crescent.
+        Septal indentation, in [0, 2): 0 is an ellipse, 1.4 a marked crescent.
     edge_length : float, mm
 
     Returns

@@ -13,7 +13,8 @@ from core.synthetic import (hemisphere, hemisphere_landmarks, lv_ellipsoid,
 from core.meshio import read_mesh
 from core.surface import edge_topology, connected_components
 from core.synthetic._inside import _Region
-from core.synthetic._mesh import _triangle_angles
+from core.landmarks import boundary_centroid
+from core.synthetic._mesh import _triangle_angles, _flip_to_delaunay
 
 
 @pytest.fixture(scope="module")
@@ -64,6 +65,17 @@ def test_hemisphere_rejects_bad_sizes():
         hemisphere(5.0, 10.0)
 
 
+def test_flips_make_a_bad_quad_delaunay():
+    # a flat rhombus split along its long diagonal: the flip takes the short one
+    V = np.array([[-2.0, 0, 0], [0, -0.5, 0], [2.0, 0, 0], [0, 0.5, 0]])
+    F = np.array([[0, 1, 2], [0, 2, 3]])
+    G = _flip_to_delaunay(V, F)
+    assert sorted(map(sorted, G.tolist())) == [[0, 1, 3], [1, 2, 3]]
+    n = np.cross(V[G[:, 1]] - V[G[:, 0]], V[G[:, 2]] - V[G[:, 0]])
+    assert np.all(n[:, 2] > 0)                                  # winding kept
+    np.testing.assert_array_equal(_flip_to_delaunay(V, G), G)  # already Delaunay
+
+
 @pytest.fixture(scope="module")
 def lv():
     return lv_ellipsoid(25.0, 22.0, 50.0, base_height=10.0, edge_length=1.5)
@@ -82,6 +94,8 @@ def _check_generated_surface(V, F, apex_z):
     assert V[:, 2].max() == 0.0
     np.testing.assert_array_equal(V[0], [0.0, 0.0, apex_z])
     assert _triangle_angles(V, F).min() > 25.0
+    # the hemisphere H (radius 5 mm) at the centroid of the base fits with room to spare
+    assert np.linalg.norm(V - boundary_centroid(V, loop), axis=1).min() > 7.0
     return loop
 
 
@@ -104,10 +118,12 @@ def test_rv_crescent_is_valid_and_concave_on_the_septum(rv):
     loop = _check_generated_surface(V, F, -60.0)
     il, ir, apex = rv_crescent_landmarks(V, F)
     assert apex == 0 and V[il, 1] == V[loop, 1].min() and V[ir, 1] == V[loop, 1].max()
-    # the middle of the septal side (-x side of the crescent, |y| small) is pushed past the
-    # chord between the two horns: the section is concave there
-    mid = loop[np.abs(V[loop, 1]) < 2.0]
-    assert V[mid, 0].min() > 0.5 * (V[il, 0] + V[ir, 0]) + 1.0
+    # mid-ventricle sections are crescents: the middle of the septal side (-x side, |y|
+    # small) is pushed past the chord between the two horns of the section
+    for z in (-25.0, -35.0):
+        (P,) = slice_mesh(V, F, (0.0, 0.0, z), (0.0, 0.0, 1.0))
+        horns = P[[np.argmin(P[:, 1]), np.argmax(P[:, 1])], 0].mean()
+        assert P[np.abs(P[:, 1]) < 1.5, 0].min() > horns + 3.0
     with pytest.raises(InputError, match="crescent"):
         rv_crescent(crescent=2.5)
 
