@@ -199,10 +199,9 @@ def _row_ids(M):
 
 
 def _gershgorin(A, dinv):
-    """Upper bound of the largest eigenvalue of D^-1 A (max absolute row sum)."""
-    rows = np.add.reduceat(np.abs(A.data), A.indptr[:-1]) if A.nnz else np.zeros(A.shape[0])
-    rows[np.diff(A.indptr) == 0] = 0.0
-    return float(np.max(rows * dinv))
+    """Upper bound of the largest eigenvalue of D^-1 A (max absolute row sum of D^-1 A)."""
+    absA = sp.csr_matrix((np.abs(A.data), A.indices, A.indptr), shape=A.shape)
+    return float(np.max((absA @ np.ones(A.shape[0])) * dinv))
 
 
 def _spectral_radius(A, dinv, iters=10, seed=0):
@@ -214,7 +213,7 @@ def _spectral_radius(A, dinv, iters=10, seed=0):
         return float(np.linalg.eigvalsh(s[:, None] * A.toarray() * s[None, :]).max())
     s = np.sqrt(dinv)
     rng = np.random.default_rng(seed)
-    v = rng.standard_normal(n)
+    v = rng.random(n) - 0.5
     v /= _norm(v)
     v_old = np.zeros(n)
     beta = 0.0
@@ -235,12 +234,21 @@ def _spectral_radius(A, dinv, iters=10, seed=0):
 
 
 class _Level:
-    __slots__ = ("A", "dinv", "P", "R", "lmax", "lmin")
+    """One multigrid level: operator, smoother data, transfer to the next coarser level."""
+    __slots__ = ("A", "dinv", "wdinv", "P", "R", "lmax", "lmin")
 
 
-# knobs of the hierarchy (measured in bench/bench_solver.py; see bench/README.md)
-_OPTS = dict(sa_levels=1, overcorrect=1.0, candidate="invsqrtd", cheb_degree=_CHEB_DEGREE,
-             cheb_lower=_CHEB_LOWER, gamma=2, filtered_from=99)
+# Knobs of the hierarchy; the defaults are the measured best (bench/README.md).  The bench
+# changes them to compare variants; callers should not.
+#   sa_levels    levels (from the finest) whose prolongator is smoothed (SA); 0 = unsmoothed
+#   overcorrect  coarse-grid correction scaled by this (< 2 keeps the cycle SPD); UA wants ~1.5
+#   gamma        coarse cycles per level (2 = W-cycle) on the levels >= gamma_from
+#   cheb_degree  Chebyshev smoother degree (1 = damped Jacobi, omega = 2 / (rho (1 + lower)))
+#   cheb_lower   lower end of the smoothed spectrum of D^-1 A, as a fraction of rho
+#   candidate    near-null-space vector of the finest level: "invsqrtd" (D^-1/2 1) or "ones"
+#   dtype        floating type of the cycle (the CG itself is always float64)
+_OPTS = dict(sa_levels=0, overcorrect=1.5, gamma=2, gamma_from=0, cheb_degree=1,
+             cheb_lower=0.15, candidate="invsqrtd", filtered_from=99, dtype=np.float64)
 
 
 def _filtered(A, gi, B):
@@ -258,10 +266,12 @@ def _filtered(A, gi, B):
 
 def _build_hierarchy(A, grid_index, coarse_size):
     """Aggregation levels of SPD csr A; returns (levels, coarsest A, its LU)."""
+    opts = _OPTS
+    dtype = opts["dtype"]
     levels = []
     gi = grid_index
     d = A.diagonal()
-    B = 1.0 / np.sqrt(d) if _OPTS["candidate"] == "invsqrtd" else np.ones(A.shape[0])
+    B = 1.0 / np.sqrt(d) if opts["candidate"] == "invsqrtd" else np.ones(A.shape[0])
     for depth in range(_MAX_LEVELS - 1):
         n = A.shape[0]
         if n <= coarse_size:
@@ -271,33 +281,35 @@ def _build_hierarchy(A, grid_index, coarse_size):
         if nc >= n:
             break
         lev = _Level()
-        lev.A = A
-        lev.dinv = 1.0 / d
-        rho = _gershgorin(A, lev.dinv) if depth == 0 else _spectral_radius(A, lev.dinv)
+        dinv = 1.0 / d
+        rho = _gershgorin(A, dinv) if depth == 0 else _spectral_radius(A, dinv)
         lev.lmax = rho
-        lev.lmin = rho * _OPTS["cheb_lower"]
+        lev.lmin = rho * opts["cheb_lower"]
         # tentative prolongator: the candidate B restricted to each aggregate, normalised
         norms = np.sqrt(np.bincount(agg, weights=B * B, minlength=nc))
         rows = np.arange(n, dtype=np.int32)
-        P0 = sp.csr_matrix((B / norms[agg], (rows, agg.astype(np.int32))), shape=(n, nc))
-        if depth < _OPTS["sa_levels"]:
-            if depth >= _OPTS["filtered_from"]:
+        P = sp.csr_matrix((B / norms[agg], agg.astype(np.int32), np.arange(n + 1, dtype=np.int32)),
+                          shape=(n, nc))
+        if depth < opts["sa_levels"]:
+            if depth >= opts["filtered_from"]:
                 S = _filtered(A, gi, B)
                 sdinv = 1.0 / S.diagonal()
                 rhoS = _spectral_radius(S, sdinv)
             else:
-                S, sdinv, rhoS = A, lev.dinv, rho
-            AP0 = S @ P0
+                S, sdinv, rhoS = A, dinv, rho
+            AP0 = S @ P
             AP0.data *= (4.0 / (3.0 * rhoS)) * sdinv[_row_ids(AP0)]
-            P = (P0 - AP0).tocsr()
-        else:
-            P = P0
-        AP = A @ P
+            P = (P - AP0).tocsr()
         R = P.T.tocsr()
-        Ac = (R @ AP).tocsr()
-        lev.P = P
-        lev.R = R
+        Ac = (R @ (A @ P)).tocsr()
+        Ac.sum_duplicates()
+        lev.A = A if A.dtype == dtype else A.astype(dtype)
+        lev.dinv = dinv.astype(dtype)
+        lev.wdinv = (dinv * (2.0 / (lev.lmax + lev.lmin))).astype(dtype)
+        lev.R = R.astype(dtype)
+        lev.P = (P * opts["overcorrect"]).astype(dtype)
         levels.append(lev)
+        del rows
         A = Ac
         d = A.diagonal()
         if not np.all(d > 0):
@@ -310,28 +322,43 @@ def _build_hierarchy(A, grid_index, coarse_size):
     return levels, A, lu
 
 
-def _chebyshev(A, dinv, b, x, lmin, lmax, degree, need_residual):
-    """Chebyshev iteration for D^-1 A on [lmin, lmax] (x None: zero start); (x, r or None)."""
-    theta = 0.5 * (lmax + lmin)
-    delta = 0.5 * (lmax - lmin)
+def _smooth(lev, b, x, degree, need_residual):
+    """Chebyshev smoothing of ``lev.A x = b`` for D^-1 A on [lmin, lmax] (x None: zero start).
+
+    Returns (x, r) with r = b - A x if need_residual else None.  Degree 1 is damped Jacobi.
+    """
+    A = lev.A
+    if degree == 1:
+        if x is None:
+            x = lev.wdinv * b
+        else:
+            t = A @ x
+            np.subtract(b, t, out=t)
+            t *= lev.wdinv
+            x += t
+        if need_residual:
+            r = A @ x
+            np.subtract(b, r, out=r)
+            return x, r
+        return x, None
+    theta = 0.5 * (lev.lmax + lev.lmin)
+    delta = 0.5 * (lev.lmax - lev.lmin)
     sigma = theta / delta
     rho = 1.0 / sigma
     if x is None:
         r = b.copy()
-        d = b * dinv
-        d *= 1.0 / theta
+        d = lev.wdinv * b
         x = d.copy()
     else:
         r = A @ x
         np.subtract(b, r, out=r)
-        d = r * dinv
-        d *= 1.0 / theta
+        d = lev.wdinv * r
         x += d
     for _ in range(1, degree):
         r -= A @ d
         rho_new = 1.0 / (2.0 * sigma - rho)
         d *= rho_new * rho
-        d += (2.0 * rho_new / delta) * dinv * r
+        d += (2.0 * rho_new / delta) * lev.dinv * r
         rho = rho_new
         x += d
     if need_residual:
@@ -409,8 +436,8 @@ class LaplaceSolver:
     def _check_symmetric(A):
         """Probabilistic symmetry test: u.(A v) == v.(A u) for random u, v."""
         rng = np.random.default_rng(12345)
-        u = rng.standard_normal(A.shape[0])
-        v = rng.standard_normal(A.shape[0])
+        u = rng.random(A.shape[0]) - 0.5
+        v = rng.random(A.shape[0]) - 0.5
         Au, Av = A @ u, A @ v
         lhs, rhs = _dot(u, Av), _dot(v, Au)
         scale = _norm(u) * _norm(Av) + _norm(v) * _norm(Au)
@@ -430,36 +457,40 @@ class LaplaceSolver:
             return M.data.nbytes + M.indices.nbytes + M.indptr.nbytes
         total = 0
         for lev in self._levels:
-            total += nbytes(lev.P) + nbytes(lev.R) + lev.dinv.nbytes
+            total += nbytes(lev.P) + nbytes(lev.R) + lev.dinv.nbytes + lev.wdinv.nbytes
             if lev.A is not self.A:
                 total += nbytes(lev.A)
         total += nbytes(self._Ac) if self._Ac is not self.A else 0
         total += (self._lu.L.nnz + self._lu.U.nnz) * 12
         return total
 
-    def _vcycle(self, l, b):
-        if l == len(self._levels):
-            return self._lu.solve(b)
-        lev = self._levels[l]
+    def _cycle(self, l, b):
+        """Multigrid cycle on level l for right-hand side b (zero initial guess)."""
+        levels = self._levels
+        if l == len(levels):
+            return self._lu.solve(b.astype(np.float64)).astype(b.dtype, copy=False)
+        lev = levels[l]
         deg = _OPTS["cheb_degree"]
-        x, r = _chebyshev(lev.A, lev.dinv, b, None, lev.lmin, lev.lmax, deg, True)
+        x, r = _smooth(lev, b, None, deg, True)
         rc = lev.R @ r
-        ec = self._vcycle(l + 1, rc)
-        if l >= _OPTS.get("gamma_from", 1) and l + 1 < len(self._levels):
+        ec = self._cycle(l + 1, rc)
+        if l >= _OPTS["gamma_from"] and l + 1 < len(levels):
+            nxt = levels[l + 1]
             for _ in range(_OPTS["gamma"] - 1):
-                nxt = self._levels[l + 1]
-                ec += self._vcycle(l + 1, rc - nxt.A @ ec)
-        e = lev.P @ ec
-        oc = _OPTS["overcorrect"] if l >= _OPTS.get("oc_from", 0) else 1.0
-        if oc != 1.0:
-            e *= oc
-        x += e
-        x, _ = _chebyshev(lev.A, lev.dinv, b, x, lev.lmin, lev.lmax, deg, False)
+                t = nxt.A @ ec
+                np.subtract(rc, t, out=t)
+                ec += self._cycle(l + 1, t)
+        x += lev.P @ ec
+        x, _ = _smooth(lev, b, x, deg, False)
         return x
 
     def precondition(self, r):
-        """Apply the SPD multigrid preconditioner (one V-cycle) to a residual, (n,) -> (n,)."""
-        return self._vcycle(0, r)
+        """Apply the SPD multigrid preconditioner (one cycle) to a residual, (n,) -> (n,)."""
+        if not self._levels:
+            return self._lu.solve(r)
+        dtype = self._levels[0].A.dtype
+        z = self._cycle(0, r.astype(dtype, copy=False))
+        return z.astype(np.float64, copy=False)
 
     def solve(self, b, x0=None, progress=None):
         """Solve ``A x = b`` to the relative residual ``rtol``.

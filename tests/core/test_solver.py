@@ -9,6 +9,7 @@ bounded by axis-aligned ellipsoids (Dirichlet, sub-voxel crossing fractions afte
 import numpy as np
 import pytest
 import scipy.sparse as sp
+import scipy.sparse.linalg  # noqa: F401  (sp.linalg)
 
 from core.errors import ComputationError, InputError
 from core.solver import LaplaceSolver, SolveInfo, solve_laplace
@@ -218,8 +219,8 @@ def test_half_space_neumann_plane():
     assert np.sqrt(np.mean(e ** 2)) < 2e-3
 
 
-def test_bad_input_errors(sphere_h1):
-    A, b, gi, _ = sphere_h1
+def test_bad_input_errors():
+    A, b, gi, _ = sphere_system(3.0)
     with pytest.raises(InputError, match="grid_index"):
         LaplaceSolver(A, gi[:-1])
     with pytest.raises(InputError, match="sparse"):
@@ -231,3 +232,27 @@ def test_bad_input_errors(sphere_h1):
     bad[0, 1] = -7.0
     with pytest.raises(InputError, match="symmetric"):
         LaplaceSolver(bad.tocsr(), gi)
+
+
+def test_tiny_crossing_fractions_huge_diagonals():
+    # outer radius placed 1e-6 h beyond a node: theta ~ 1e-6, diagonal ~ 1e6 / h^2
+    h = 1.5
+    node = h * np.array([19.5, 0.5, 0.5])
+    r_out = np.linalg.norm(node) + 1e-6 * h
+    A, b, gi, pts = gibou_system(h, ((0, 0, 0), (r_out,) * 3, -1.0), [((0, 0, 0), (R_IN,) * 3, 1.0)])
+    assert A.diagonal().max() * h ** 2 > 1e5
+    x, info = solve_laplace(A, b, gi)
+    assert info.iterations < 40
+    assert relres(A, x, b) <= 1e-10
+    e = x - sphere_exact(pts, r_out=r_out)
+    assert np.abs(e).max() < 0.05
+
+
+def test_scaling_and_solver_agree_with_direct():
+    # small case: the multigrid-CG result equals a sparse direct solve, whatever the scaling of A
+    A, b, gi, _ = sphere_system(3.0)
+    ref = sp.linalg.spsolve(A.tocsc(), b)
+    for scale in (1.0, 9.0, 1e-4):
+        x, info = solve_laplace(A * scale, b * scale, gi, rtol=1e-11)
+        assert relres(A, x, b) <= 1e-10
+        assert np.abs(x - ref).max() < 1e-8
