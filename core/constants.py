@@ -22,6 +22,7 @@ RV_RIGHT_UV = np.array([1.25, 1.0])    # P_R, upper corner of the half disk
 LANDMARK_TOL = 1e-9               # landmarks / boundary placed this exactly in the flat map
 SOLVER_RTOL = 1e-10               # relative residual of the Laplace solve
 ZERO_AREA_REL = 1e-12             # triangle area below this * (mean edge length)^2 is zero
+CUT_SNAP_REL = 0.2                # cut_by_plane: snap vertices this close to the plane onto it (x mean edge length)
 MIN_FLAT_AREA_REL = 1e-14         # flat triangle of smaller signed area (rel. to domain) counts as failed
 MAX_GRID_BYTES_FRACTION = 0.6     # a grid may use at most this fraction of available memory
 BYTES_PER_GRID_NODE = 160         # estimated bytes per voxel node, all arrays of a build

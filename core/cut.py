@@ -5,19 +5,20 @@ below the lowest point of all valve rings (boundary loops); :func:`cut_by_plane`
 triangles exactly along it (one new vertex per crossing edge, shared by both triangles),
 keeps the side ``(x - origin) . normal < 0`` and one connected piece.  Slivers are avoided
 by first snapping vertices that lie within ``snap`` x (local edge length) of the plane onto
-it, so that no new vertex is closer than that to an existing one.
+it (along the normal), so that no new vertex is closer than that to an existing one.
 """
 
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from .constants import CUT_SNAP_REL
 from .errors import InputError
-from .surface import _half_edges, _list, _walk_boundary, check_arrays, connected_components
+from .surface import (_half_edges, _list, _walk_boundary, check_arrays, connected_components,
+                      edge_topology)
 
 __all__ = ["CutInfo", "cut_by_plane", "propose_base_plane", "triangle_min_angles"]
 
-DEFAULT_SNAP = 0.05     # snap vertices this close to the plane (fraction of local edge length)
 
 
 @dataclass
@@ -133,7 +134,7 @@ def _unit(normal):
     return n / np.linalg.norm(n)
 
 
-def cut_by_plane(V, F, origin, normal, keep="negative", keep_point=None, snap=DEFAULT_SNAP):
+def cut_by_plane(V, F, origin, normal, keep="negative", keep_point=None, snap=CUT_SNAP_REL):
     """Cut a triangle mesh by a plane and keep one connected piece of one side.
 
     Parameters
@@ -151,7 +152,9 @@ def cut_by_plane(V, F, origin, normal, keep="negative", keep_point=None, snap=DE
         default: the piece with the most faces.
     snap : float
         Vertices closer to the plane than ``snap`` x (mean length of their edges) are moved
-        onto it first, so the cut creates no slivers.  ``0`` disables snapping.
+        onto it (along the normal) first, so the cut creates no slivers: no new vertex lies
+        closer to an old one than that.  Default ``core.constants.CUT_SNAP_REL``; ``0``
+        disables snapping (exact splitting, possibly with slivers).
 
     Returns
     -------
@@ -183,20 +186,16 @@ def cut_by_plane(V, F, origin, normal, keep="negative", keep_point=None, snap=DE
     side = nrm if keep == "negative" else -nrm
     n = len(V)
     s = (V - org) @ side                                  # signed distance, mm
-    # snap near-plane vertices onto the plane
-    he = _half_edges(F)
-    el = np.linalg.norm(V[he[:, 0]] - V[he[:, 1]], axis=1)
-    deg = np.bincount(he.reshape(-1), minlength=n)
-    h = np.bincount(he.reshape(-1), weights=np.repeat(el, 2), minlength=n) / np.maximum(deg, 1)
-    snapped = np.flatnonzero((np.abs(s) < snap * h) & (s != 0)) if snap > 0 else \
-        np.zeros(0, np.int64)
-    Vs = V.copy()
-    Vs[snapped] -= s[snapped, None] * side
-    s[snapped] = 0.0
+    Vs, s, snapped = _snap_to_plane(V, F, s, side, snap)
     sg = np.sign(s).astype(np.int8)[F]                    # (m, 3) in {-1, 0, 1}
     smin, smax = sg.min(axis=1), sg.max(axis=1)
     whole = (smax <= 0) & (smin < 0)
     cross = (smin < 0) & (smax > 0)
+    flat = (smin == 0) & (smax == 0)                      # lying in the plane
+    if flat.any():                                        # keep it where it fills a gap
+        _, _, fe = edge_topology(F)
+        kept_per_edge = np.bincount(fe[whole | cross].reshape(-1), minlength=fe.max() + 1)
+        whole |= flat & (kept_per_edge[fe].sum(axis=1) >= 2)
     if not whole.any() and not cross.any():
         where = "on the plane" if np.all(s == 0) else "on the other side"
         raise InputError(f"the plane keeps nothing: every vertex is {where} (signed distances "
@@ -288,6 +287,26 @@ def cut_by_plane(V, F, origin, normal, keep="negative", keep_point=None, snap=DE
     return V2, F2, info
 
 
+def _snap_to_plane(V, F, s, side, snap):
+    """Move vertices closer to the plane than ``snap`` x (mean length of their edges) onto it.
+
+    The move is along the plane normal (for a base cut: along the long axis, i.e. mostly
+    tangential to the ventricle wall).  Returns ``(V_snapped, s_snapped, snapped_indices)``.
+    """
+    n = len(V)
+    Vs, s = V.copy(), s.copy()
+    if snap <= 0:
+        return Vs, s, np.zeros(0, np.int64)
+    he = _half_edges(F)
+    el = np.linalg.norm(V[he[:, 0]] - V[he[:, 1]], axis=1)
+    deg = np.bincount(he.reshape(-1), minlength=n)
+    h = np.bincount(he.reshape(-1), weights=np.repeat(el, 2), minlength=n) / np.maximum(deg, 1)
+    near = np.flatnonzero((np.abs(s) < snap * h) & (s != 0) & (deg > 0))
+    Vs[near] -= s[near, None] * side
+    s[near] = 0.0
+    return Vs, s, near
+
+
 def propose_base_plane(V, F, apex=None, margin=2.0):
     """Propose a base plane: orthogonal to the apex -> base axis, below all valve rings.
 
@@ -319,8 +338,6 @@ def propose_base_plane(V, F, apex=None, margin=2.0):
         plane beyond the apex.
     """
     V, F = _checked(V, F)
-    he = _half_edges(F)
-    _, count_edges = np.unique(np.sort(he, axis=1), axis=0, return_counts=True)
     loops, bad = _walk_boundary(F, len(V))
     ring = np.concatenate(loops + [bad]) if (loops or len(bad)) else np.zeros(0, np.int64)
     if len(ring) == 0:

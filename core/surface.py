@@ -449,12 +449,14 @@ def _problems(r):
         f"{len(r.inconsistent_winding_edges)} edges are used twice in the same direction "
         f"(edges {_list(r.inconsistent_winding_edges)}): the winding flips there; fix it with "
         f"core.repair.make_winding_consistent")
+    seam = (" (merge the duplicate vertices first: they may be a seam that joins them)"
+            if len(r.duplicate_vertices) else "")
     if r.n_components > 1:
         sizes = ", ".join(str(s) for s in r.component_sizes[:_MAX_LISTED].tolist())
         P.append(Problem("components",
                          f"S has {r.n_components} separate components (faces per component: "
-                         f"{sizes}); keep the largest with core.repair.keep_largest_component",
-                         np.zeros(0, np.int64), "vertex"))
+                         f"{sizes}); keep the largest with core.repair.keep_largest_component"
+                         + seam, np.zeros(0, np.int64), "vertex"))
     nl = len(r.boundary_loops)
     if nl == 0 and not len(r.nonmanifold_vertices) and not len(r.nonmanifold_edges):
         P.append(Problem("closed", "S is closed (no boundary loop); cut it at the base with "
@@ -465,7 +467,7 @@ def _problems(r):
                          f"S has {nl} boundary loops (sizes {sizes} vertices); a bounding "
                          f"surface has exactly one, at the base: cut below the valve rings "
                          f"with core.cut.cut_by_plane (core.cut.propose_base_plane proposes "
-                         f"the plane)",
+                         f"the plane)" + seam,
                          np.concatenate(r.boundary_loops[1:]), "vertex"))
     return P
 

@@ -12,19 +12,3 @@ def grid(nx, ny):
     c, d = idx[:-1, 1:].ravel(), idx[1:, 1:].ravel()
     F = np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])
     return V, F
-
-
-def read_obj(path):
-    """Minimal OBJ reader for test data ('v x y z', 'f a b c' with a/b/c forms)."""
-    V, F = [], []
-    with open(path) as fh:
-        for line in fh:
-            t = line.split()
-            if not t:
-                continue
-            if t[0] == "v":
-                V.append([float(x) for x in t[1:4]])
-            elif t[0] == "f":
-                idx = [int(x.split("/")[0]) - 1 for x in t[1:]]
-                F += [[idx[0], idx[k], idx[k + 1]] for k in range(1, len(idx) - 1)]
-    return np.array(V), np.array(F, dtype=np.int64)

@@ -151,10 +151,9 @@ def test_repair_biv_me_rv_seam():
     """The biv-me RV is two sheets (free wall, septum) with 80 duplicated seam vertices and
     opposite windings: repairing gives one consistently wound component with 2 openings."""
     import os
-    from surface_meshes import read_obj
-    path = os.path.join(os.path.dirname(__file__), "..", "..", "data", "bivme_patient1",
-                        "patient1_RV_ENDOCARDIAL_000.obj")
-    V, F = read_obj(path)
+    from core.meshio import read_mesh
+    V, F = read_mesh(os.path.join(os.path.dirname(__file__), "..", "..", "data",
+                                  "bivme_patient1", "patient1_RV_ENDOCARDIAL_000.obj"))
     r = validate_surface(V, F)
     assert r.n_components == 2 and len(r.duplicate_vertices) == 80
     V2, F2, log = repair_surface(V, F)
