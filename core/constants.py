@@ -28,8 +28,8 @@ MAX_GRID_BYTES_FRACTION = 0.6     # a grid may use at most this fraction of avai
 BYTES_PER_GRID_NODE = 160         # estimated bytes per voxel node, all arrays of a build
 
 # --- tracing ------------------------------------------------------------------------------
-TRACE_RTOL = 1e-7                 # local error per step, relative to the voxel size
-TRACE_MAX_STEP = 2.0              # voxels
+TRACE_RTOL = 1e-6                 # local error per step, relative to the voxel size
+TRACE_MAX_STEP = 8.0              # voxels
 TRACE_MIN_STEP = 1e-4             # voxels; smaller means the streamline stalls
 TRACE_MAX_STEPS = 20000
 
@@ -53,6 +53,13 @@ FLAG_NAMES = {
 }
 
 FRAME_FORMAT_VERSION = 1
+
+# --- bounding surface extraction (core.extract, paper §4.2.3) -----------------------------
+EXTRACT_DILATION = 1.0            # mm between M and the extracted S (paper: 1.0 mm)
+EXTRACT_SMOOTH_ITERATIONS = 10    # Taubin lambda|mu pairs on the marching-cubes surface
+EXTRACT_EDGE_FACTOR = 1.0         # default target edge length of S, in voxel sizes
+EXTRACT_REMESH_ITERATIONS = 3     # collapse / flip / relax rounds
+EXTRACT_MAX_GRID_NODES = 150_000_000   # about 3 GB of working arrays
 
 
 def describe_flags(flags):

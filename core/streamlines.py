@@ -150,12 +150,20 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, dept
     out.stop[done_len & alive] = STOP_LENGTH
     alive &= ~done_len
     act = act[alive]
-    xa, sa, va, ha, fa = x[act], s[act], v[act], step[act], fval[act]
+    # spatial order (by grid cell): neighbouring points share cache lines in every interpolation
+    cell = np.floor((x[act] - field.lo) / h).astype(np.int64)
+    act = act[np.lexsort((cell[:, 2], cell[:, 1], cell[:, 0]))]
+    xa, sa, va, ha, fa, na = x[act], s[act], v[act], step[act], fval[act], gn[act]
     ha = np.minimum(ha, limit[act] - sa).clip(hmin, None)
     n_steps = 0
     while len(act) and n_steps < TRACE_MAX_STEPS:
         n_steps += 1
         hs = np.minimum(np.minimum(ha, hmax), limit[act] - sa)
+        # never step far beyond S or into H, where the field is only an extrapolation
+        if surface is not None:
+            hs = np.minimum(hs, np.maximum(h, (fa + 1.0) / np.maximum(na, 1e-12) + h))
+        if radius is not None:
+            hs = np.minimum(hs, np.maximum(h, np.linalg.norm(xa, axis=1) - radius + h))
         hs = np.maximum(hs, 1e-300)
         ks = [va]
         kn = []
@@ -168,7 +176,7 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, dept
         err = np.linalg.norm(hs[:, None] * sum(_E[j] * ks[j] for j in range(7) if _E[j] != 0), axis=1)
         v_new, g_new = ks[6], kn[5]
         ok = (err <= tol) | (hs <= hmin)
-        fac = np.clip(0.9 * (tol / np.maximum(err, 1e-300)) ** 0.2, 0.2, 4.0)
+        fac = np.clip(0.85 * (tol / np.maximum(err, 1e-300)) ** 0.2, 0.2, 2.5)
         stalled = (g_new <= 1e-12) | (np.min(np.stack(kn), axis=0) <= 1e-12)
         # the field is mirror-symmetric about the base plane, so a step that strays across it
         # follows the image of a true streamline: events are tested on the reflected step
@@ -234,12 +242,13 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, dept
         adv = ok & ~finished
         xa = np.where(adv[:, None], x_new, xa)
         va = np.where(adv[:, None], v_new, va)
+        na = np.where(adv, g_new, na)
         sa = np.where(adv, sa + hs, sa)
         if f_new is not None:
             fa = np.where(adv, f_new, fa)
         ha = np.where(ok, hs * fac, hs * np.minimum(fac, 0.9)).clip(hmin, hmax)
         keep = ~finished
-        act, xa, va, sa, ha, fa = act[keep], xa[keep], va[keep], sa[keep], ha[keep], fa[keep]
+        act, xa, va, sa, ha, fa, na = act[keep], xa[keep], va[keep], sa[keep], ha[keep], fa[keep], na[keep]
         if progress is not None and n_steps % 20 == 0:
             progress(1.0 - len(act) / k, f"tracing: {k - len(act)}/{k} streamlines done")
     if len(act):
