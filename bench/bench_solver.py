@@ -8,14 +8,18 @@ fractions; the matrix builder is tests/core/test_solver.py:gibou_system):
   z = 0 (zero flux through the plane: links dropped) minus a 5 mm ball centred on the plane
   (u = +1), u = -1 on the ellipsoid.  Its box is 60 x 60 x 90 mm.
 
-Solvers: ``amg`` = core.solver.LaplaceSolver (default settings); ``sa-all`` = the same with
-smoothed aggregation on every level (V-cycle); ``ua`` = unsmoothed aggregation on every level;
+Solvers: ``amg`` = core.solver.LaplaceSolver (default settings: unsmoothed 2x2x2 aggregation,
+W-cycle, coarse correction x1.5, damped Jacobi); variants of it: ``ua-v`` = plain V-cycle
+without over-correction, ``sa-v`` = classic smoothed aggregation V-cycle (prolongators smoothed
+on every level, Chebyshev degree 2), ``sa1-w`` = smoothed prolongator on the finest level only,
+W-cycle below;
 ``jacobi`` = CG preconditioned by the diagonal (core.solver.conjugate_gradient); ``pyamg`` =
 pyamg.smoothed_aggregation_solver + CG (only if pyamg is installed; it is a bench-only
 comparison, core never imports it).  All stop at ||b - A x|| / ||b|| <= rtol (1e-10).
 
-Times are wall-clock seconds, the best of ``--repeat`` runs (the machine is shared: the load
-average is printed).  Memory is the MB of the solver's hierarchy (matrices, prolongators,
+Times are wall-clock seconds, the best of ``--repeat`` runs; ``cpu s`` is the process CPU time
+of setup + solve (the machine is shared: the load average is printed, and under load the wall
+time is up to twice the CPU time).  Memory is the MB of the solver's hierarchy (matrices, prolongators,
 factors), not counting A itself.
 
 Usage: python bench/bench_solver.py [--quick] [--full] [--repeat N] [--cases sphere,lv]
@@ -98,8 +102,11 @@ def run_pyamg(A, b, gi):
 
 METHODS = {
     "amg": run_amg,
-    "sa-all": lambda A, b, gi: run_amg(A, b, gi, dict(sa_levels=99, gamma=1)),
-    "ua": lambda A, b, gi: run_amg(A, b, gi, dict(sa_levels=0)),
+    "ua-v": lambda A, b, gi: run_amg(A, b, gi, dict(gamma=1, overcorrect=1.0)),
+    "sa-v": lambda A, b, gi: run_amg(A, b, gi, dict(sa_levels=99, gamma=1, overcorrect=1.0,
+                                                    cheb_degree=2, cheb_lower=1 / 30)),
+    "sa1-w": lambda A, b, gi: run_amg(A, b, gi, dict(sa_levels=1, gamma_from=1, overcorrect=1.0,
+                                                     cheb_lower=0.25)),
     "jacobi": run_jacobi,
     "pyamg": run_pyamg,
 }
@@ -125,7 +132,7 @@ def main():
     print(f"load average at start: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; "
           f"rtol {RTOL:g}; times = best of {args.repeat}")
     head = (f"{'case':6} {'h mm':>5} {'unknowns':>9} {'method':7} {'setup s':>8} {'solve s':>8} "
-            f"{'total s':>8} {'iters':>5} {'rel.res':>8} {'MB':>6}  levels")
+            f"{'total s':>8} {'cpu s':>6} {'iters':>5} {'rel.res':>8} {'MB':>6}  levels")
     print(head)
     print("-" * len(head))
     t_start = time.perf_counter()
@@ -139,9 +146,11 @@ def main():
                 best = None
                 try:
                     for _ in range(args.repeat):
+                        c0 = time.process_time()
                         out = METHODS[m](A, b, gi)
+                        cpu = time.process_time() - c0
                         if best is None or out[1] + out[2] < best[1] + best[2]:
-                            best = out
+                            best, best_cpu = out, cpu
                 except ComputationError as exc:
                     print(f"{case:6} {h:5.2f} {n:9d} {m:7} failed: {exc}")
                     continue
@@ -149,7 +158,7 @@ def main():
                 rr = np.linalg.norm(b - A @ x) / np.linalg.norm(b)
                 lv = "/".join(f"{k // 1000}k" if k >= 1000 else str(k) for k in levels)
                 print(f"{case:6} {h:5.2f} {n:9d} {m:7} {ts:8.2f} {tv:8.2f} {ts + tv:8.2f} "
-                      f"{it:5d} {rr:8.1e} {mem / 1e6:6.0f}  {lv}", flush=True)
+                      f"{best_cpu:6.2f} {it:5d} {rr:8.1e} {mem / 1e6:6.0f}  {lv}", flush=True)
             del A, b, gi
     print(f"bench time {time.perf_counter() - t_start:.0f} s, load average now "
           f"{os.getloadavg()[0]:.2f}")
