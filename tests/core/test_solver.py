@@ -142,8 +142,8 @@ def relres(A, x, b):
 
 
 @pytest.fixture(scope="module")
-def sphere_h1():
-    return sphere_system(1.0)
+def sphere_small():
+    return sphere_system(1.5)
 
 
 def test_sphere_solution_converges_and_is_second_order():
@@ -164,8 +164,8 @@ def test_sphere_solution_converges_and_is_second_order():
     assert max2 / max1 > 2.0
 
 
-def test_reuse_for_two_right_hand_sides(sphere_h1):
-    A, b, gi, pts = sphere_h1
+def test_reuse_for_two_right_hand_sides(sphere_small):
+    A, b, gi, pts = sphere_small
     S = LaplaceSolver(A, gi, rtol=1e-9)
     x1, i1 = S.solve(b)
     b2 = np.random.default_rng(1).standard_normal(b.size)
@@ -177,15 +177,15 @@ def test_reuse_for_two_right_hand_sides(sphere_h1):
     assert i3.iterations == 0 and relres(A, x3, b) <= 1e-9
 
 
-def test_not_converging_raises(sphere_h1):
-    A, b, gi, _ = sphere_h1
+def test_not_converging_raises(sphere_small):
+    A, b, gi, _ = sphere_small
     S = LaplaceSolver(A, gi, rtol=1e-12, maxiter=1)
     with pytest.raises(ComputationError, match="relative residual"):
         S.solve(b)
 
 
-def test_progress_exception_propagates(sphere_h1):
-    A, b, gi, _ = sphere_h1
+def test_progress_exception_propagates(sphere_small):
+    A, b, gi, _ = sphere_small
     calls = []
 
     class Stop(Exception):
