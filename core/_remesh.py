@@ -4,7 +4,8 @@ Taubin lambda|mu smoothing with a sparse umbrella operator, and a remeshing loop
 of Botsch & Kobbelt (2004) without splits: short-edge collapses (an independent set of edges
 per pass, link condition checked), Delaunay edge flips (one flip per face per pass) and
 tangential relaxation toward area-weighted centroids.  Every pass works on whole arrays;
-boundary vertices (``pinned``) never move, boundary edges never flip or collapse.
+boundary vertices (``pinned``) never move off the boundary: boundary edges never flip and only
+collapse to their midpoints (exact for the planar base loop of a cut surface).
 """
 
 import numpy as np
@@ -106,14 +107,19 @@ def taubin_smooth(V, F, iterations=10, lam=0.5, mu=-0.53, pinned=None):
 
 
 def _collapse_pass(V, F, lmin, lmax, pinned):
-    """Collapse an independent set of edges shorter than ``lmin`` to their midpoints.
+    """Collapse an independent set of edges shorter than ``lmin``.
 
-    Returns ``(V, F, keep)``; ``keep`` (n,) bool marks the old vertices that remain (in order).
+    Interior edges of free vertices go to their midpoint; an interior edge with one boundary
+    (``pinned``) end goes to that end; a boundary edge goes to its midpoint (the boundary stays
+    on its plane when it is planar).  Edges joining two boundary vertices through the interior
+    never collapse.  Returns ``(V, F, keep)``; ``keep`` (n,) bool marks the old vertices that
+    remain (in order).
     """
     n = len(V)
     E, cnt, FE = _edges(F)
     L = np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1)
-    cand = (L < lmin) & (cnt == 2) & ~pinned[E[:, 0]] & ~pinned[E[:, 1]]
+    pa, pb = pinned[E[:, 0]], pinned[E[:, 1]]
+    cand = (L < lmin) & (((cnt == 2) & ~(pa & pb)) | ((cnt == 1) & pa & pb))
     if not np.any(cand):
         return V, F, np.ones(n, bool)
     prio = np.full(len(E), np.inf)
@@ -126,19 +132,24 @@ def _collapse_pass(V, F, lmin, lmax, pinned):
     np.minimum.at(M, E[:, 0], mv[E[:, 1]])
     np.minimum.at(M, E[:, 1], mv[E[:, 0]])
     sel = ci[(prio[ci] == M[E[ci, 0]]) & (prio[ci] == M[E[ci, 1]])]
-    a, b = E[sel, 0], E[sel, 1]
+    a, b = E[sel, 0].copy(), E[sel, 1].copy()
+    swap = pinned[b] & ~pinned[a]                  # the survivor a is the boundary end
+    a[swap], b[swap] = b[swap], a[swap]
+    on_bnd = cnt[sel] == 1
     A = _adjacency(E, n)
     deg = np.asarray(A.sum(axis=1)).ravel()
     common = np.asarray(A[a].multiply(A[b]).sum(axis=1)).ravel()
-    ok = common == 2
-    # the two opposite vertices must keep valence >= 3 (>3 before)
-    faces_of_edge = np.argsort(FE.reshape(-1), kind="stable") // 3
-    first = np.searchsorted(np.sort(FE.reshape(-1)), sel)
-    f1, f2 = faces_of_edge[first], faces_of_edge[first + 1]
+    ok = common == np.where(on_bnd, 1, 2)
+    # the opposite vertices must keep valence >= 3
+    fe_flat = FE.reshape(-1)
+    order = np.argsort(fe_flat, kind="stable")
+    first = np.searchsorted(fe_flat[order], sel)
+    f1 = order[first] // 3
+    f2 = np.where(on_bnd, f1, order[np.minimum(first + 1, len(order) - 1)] // 3)
     o1 = F[f1].sum(axis=1) - a - b
     o2 = F[f2].sum(axis=1) - a - b
-    ok &= (deg[o1] > 3) & (deg[o2] > 3) & (deg[a] + deg[b] - 4 >= 3)
-    mid = 0.5 * (V[a] + V[b])
+    ok &= (deg[o1] > 3) & (deg[o2] > 3) & (deg[a] + deg[b] - 4 >= np.where(on_bnd, 1, 3))
+    mid = np.where((pinned[a] & ~on_bnd)[:, None], V[a], 0.5 * (V[a] + V[b]))
     # no long edges from the new vertex: every neighbour of a or b within lmax of mid
     nb_rows = A[a] + A[b]
     r, c = nb_rows.nonzero()
@@ -198,9 +209,11 @@ def _flip_pass(V, F, pinned, max_dihedral_cos=0.9):
     deg = np.bincount(E.reshape(-1), minlength=n)
     cand = (s > 180.0 + 1e-6) & (cosd > max_dihedral_cos) & (c != d) & (deg[a] > 3) & (deg[b] > 3)
     # the new edge c-d must not exist yet
-    keys = E[:, 0] * n + E[:, 1]
+    keys = E[:, 0] * n + E[:, 1]                  # sorted (np.unique order)
     lo, hi = np.minimum(c, d), np.maximum(c, d)
-    cand &= ~np.isin(lo * n + hi, keys)
+    q = lo * n + hi
+    pos = np.minimum(np.searchsorted(keys, q), len(keys) - 1)
+    cand &= keys[pos] != q
     # the new faces must keep the orientation
     ta, tb = np.stack([a, d, c], 1), np.stack([d, b, c], 1)
     na, nb_ = _cross(Vd - Va, Vc - Va), _cross(Vb - Vd, Vc - Vd)
@@ -263,18 +276,18 @@ def remesh_uniform(V, F, target_edge, iterations=4, pinned=None):
     if pinned is None:
         pinned = boundary_mask(F, len(V))
     for _ in range(int(iterations)):
-        for _ in range(3):
+        for _ in range(2):
             V, F, keep = _collapse_pass(V, F, 0.8 * target_edge, 4.0 / 3.0 * target_edge, pinned)
             pinned = pinned[keep]
             if np.all(keep):
                 break
-        for _ in range(3):
+        for _ in range(2):
             F, nf = _flip_pass(V, F, pinned)
             if nf == 0:
                 break
         for _ in range(2):
             V = _relax_pass(V, F, pinned)
-    for _ in range(4):
+    for _ in range(3):
         F, nf = _flip_pass(V, F, pinned)
         if nf == 0:
             break

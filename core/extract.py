@@ -1,0 +1,479 @@
+"""Bounding surface S from a detailed ventricle mesh M (paper §4.2.3).
+
+M (its surface, closed components filled) is rasterized on an isotropic grid, optionally
+closed morphologically (to bridge sparse trabeculae: the paper's concave hull), dilated by a
+constant distance, its enclosed cavities filled, and the boundary extracted with marching
+cubes (PyMCubes, a bundled wheel; see docs/dependencies.md).  The surface is smoothed
+(Taubin lambda|mu), cut by a plane orthogonal to the long axis at the highest point of M's
+basal rim (lowered only as far as needed to separate the outer from the inner wall), the
+outer part kept and remeshed near-uniformly.  The report says how many vertices of M are
+not inside the result.
+
+Distances on the grid are exact lattice distances computed in a narrow band (k-d tree of the
+occupied boundary nodes), so the cost grows with the surface area of M, not with the grid
+volume.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.ndimage as ndi
+from scipy.spatial import cKDTree
+
+from . import constants as C
+from ._remesh import boundary_mask, remesh_uniform, taubin_smooth, triangle_angles, _edges
+from .cut import cut_by_plane
+from .errors import ComputationError, InputError
+from .geometry import points_inside_closed
+from .surface import check_arrays, edge_topology, validate_surface
+
+__all__ = ["ExtractReport", "bounding_surface", "long_axis"]
+
+_EDT_FRACTION = 0.1    # band nodes (fraction of the grid) above which one full EDT is cheaper
+
+
+@dataclass
+class ExtractReport:
+    """What :func:`bounding_surface` did and how good the result is.
+
+    Attributes
+    ----------
+    voxel_size, dilation : float, mm
+    closing : float or None, mm
+    grid_shape : tuple of int
+        Nodes of the grid along x, y, z.
+    base_normal : (3,) float64
+        Unit long axis, pointing from the apex to the base.
+    base_origin : (3,) float64, mm
+        A point of the cut plane.
+    plane_lowered : float, mm
+        How far below the highest point of M the plane had to go to separate the walls.
+    n_vertices, n_faces : int
+        Size of S.
+    n_marching_cubes_vertices : int
+        Size of the raw marching-cubes surface (both walls).
+    min_angle_deg : float
+        Smallest triangle angle of S.
+    angle_p1_deg : float
+        1st percentile of the per-triangle minimum angle.
+    edge_mean, edge_min, edge_max : float, mm
+    edge_spread : float
+        Standard deviation / mean of the edge lengths.
+    outside_vertices : (k,) int64
+        Vertices of M (below the cut plane) that are not inside S closed by its base plane.
+    above_base_vertices : (j,) int64
+        Vertices of M beyond the cut plane (the frame flags these as beyond the base).
+    surface : core.surface.SurfaceReport
+        Validation of S.
+    timings : dict[str, float]
+        Seconds per stage.
+    notes : list[str]
+    """
+
+    voxel_size: float
+    dilation: float
+    closing: object
+    grid_shape: tuple
+    base_normal: np.ndarray
+    base_origin: np.ndarray
+    plane_lowered: float = 0.0
+    n_vertices: int = 0
+    n_faces: int = 0
+    n_marching_cubes_vertices: int = 0
+    min_angle_deg: float = float("nan")
+    angle_p1_deg: float = float("nan")
+    edge_mean: float = float("nan")
+    edge_min: float = float("nan")
+    edge_max: float = float("nan")
+    edge_spread: float = float("nan")
+    outside_vertices: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    above_base_vertices: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    surface: object = None
+    timings: dict = field(default_factory=dict)
+    notes: list = field(default_factory=list)
+
+    @property
+    def n_outside(self):
+        """int: vertices of M outside S (below the base plane)."""
+        return int(len(self.outside_vertices))
+
+    @property
+    def n_above_base(self):
+        """int: vertices of M beyond the base plane."""
+        return int(len(self.above_base_vertices))
+
+    def summary(self):
+        """A few lines for a user."""
+        lines = [f"S: {self.n_vertices} vertices, {self.n_faces} faces; min angle "
+                 f"{self.min_angle_deg:.1f} deg, edges {self.edge_mean:.2f} mm "
+                 f"(spread {100 * self.edge_spread:.0f}%, {self.edge_min:.2f}..{self.edge_max:.2f})",
+                 f"grid {self.grid_shape} at {self.voxel_size} mm, dilation {self.dilation} mm"
+                 + (f", closing {self.closing} mm" if self.closing else ""),
+                 f"M vertices outside S: {self.n_outside}; beyond the base plane: {self.n_above_base}"]
+        return "\n".join(lines + self.notes)
+
+
+# --------------------------------------------------------------------------------------------
+# long axis
+# --------------------------------------------------------------------------------------------
+def long_axis(V, F, base_normal=None, apex=None):
+    """Unit long axis of a ventricle mesh, pointing from the apex to the base.
+
+    Parameters
+    ----------
+    V : (n, 3) float, mm
+    F : (m, 3) int
+    base_normal : (3,) float, optional
+        Given: it is only normalised.
+    apex : int or (3,) float, optional
+        Apex vertex index or point; orients the principal axis away from it.
+
+    Returns
+    -------
+    (3,) float64
+
+    Notes
+    -----
+    Default: the first principal axis of the surface (area-weighted), oriented towards the
+    open end (the side of M's boundary edges) or, for closed meshes, towards the end whose
+    cross-section is wider (the base of a ventricle is wider than its apex).
+    """
+    if base_normal is not None:
+        n = np.asarray(base_normal, float).reshape(-1)
+        if n.shape != (3,) or not np.all(np.isfinite(n)) or np.linalg.norm(n) == 0:
+            raise InputError(f"base_normal must be a non-zero 3-vector, got {np.asarray(base_normal).tolist()}")
+        return n / np.linalg.norm(n)
+    P = V[F]
+    w = 0.5 * np.linalg.norm(np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]), axis=1)
+    cen = P.mean(axis=1)
+    mu = (cen * w[:, None]).sum(0) / w.sum()
+    X = cen - mu
+    cov = (X * w[:, None]).T @ X / w.sum()
+    axis = np.linalg.eigh(cov)[1][:, -1]
+    if apex is not None:
+        a = np.asarray(apex)
+        p = V[int(a)] if a.ndim == 0 else a.astype(float).reshape(3)
+        return axis if (p - mu) @ axis < 0 else -axis
+    _, count, fe = edge_topology(F)
+    bnd = np.zeros(len(V), bool)
+    bedge = np.flatnonzero(count == 1)
+    if len(bedge):
+        E = np.sort(np.stack([F, np.roll(F, -1, axis=1)], -1).reshape(-1, 2), axis=1)
+        be = E[np.isin(fe.reshape(-1), bedge)]
+        bnd[be.reshape(-1)] = True
+        side = (V[bnd].mean(0) - mu) @ axis
+        if abs(side) > 1e-6 * np.ptp(X @ axis):
+            return axis if side > 0 else -axis
+    h = X @ axis
+    r = np.linalg.norm(X - h[:, None] * axis, axis=1)
+    lo, hi = np.quantile(h, [0.15, 0.85])
+    wide_top = np.average(r[h >= hi], weights=w[h >= hi]) >= np.average(r[h <= lo], weights=w[h <= lo])
+    return axis if wide_top else -axis
+
+
+# --------------------------------------------------------------------------------------------
+# grid stages
+# --------------------------------------------------------------------------------------------
+def _rasterize(V, F, origin, h, shape):
+    """Nodes of the grid nearest to points sampled on every triangle (spacing <= 0.7 h)."""
+    occ = np.zeros(shape, bool)
+    P = V[F]
+    L = np.max(np.linalg.norm(P - np.roll(P, 1, axis=1), axis=2), axis=1)
+    sub = np.maximum(np.ceil(L / (0.7 * h)).astype(np.int64), 1)
+    for s in np.unique(sub):
+        tri = P[sub == s]
+        i, j = np.meshgrid(np.arange(s + 1), np.arange(s + 1), indexing="ij")
+        keep = i + j <= s
+        wb = np.stack([s - i[keep] - j[keep], i[keep], j[keep]], axis=1) / s    # (q, 3)
+        for chunk in range(0, len(tri), max(1, 2_000_000 // len(wb))):
+            pts = np.einsum("qk,tkd->tqd", wb, tri[chunk:chunk + max(1, 2_000_000 // len(wb))])
+            idx = np.rint((pts.reshape(-1, 3) - origin) / h).astype(np.int64)
+            occ[idx[:, 0], idx[:, 1], idx[:, 2]] = True
+    return occ
+
+
+def _distance_to(occ, cap):
+    """Lattice distance (voxels, float32) from each node to the nearest True node, capped at ``cap``."""
+    D = np.full(occ.shape, cap, np.float32)
+    if not occ.any():
+        return D
+    k = int(np.ceil(cap))
+    band = ndi.maximum_filter(occ.view(np.uint8), size=2 * k + 1).view(bool) & ~occ
+    nb = int(np.count_nonzero(band))
+    if nb > _EDT_FRACTION * occ.size:              # thick band: a full Euclidean transform is cheaper
+        D = np.minimum(ndi.distance_transform_edt(~occ), cap).astype(np.float32)
+        return D
+    rim = occ & ~ndi.binary_erosion(occ, border_value=1)
+    q = np.argwhere(band)
+    if len(q):
+        d, _ = cKDTree(np.argwhere(rim)).query(q, distance_upper_bound=cap)
+        D[q[:, 0], q[:, 1], q[:, 2]] = np.minimum(d, cap)
+    D[occ] = 0.0
+    return D
+
+
+def _fill_cavities(inside):
+    """Fill the parts of the complement not connected to the grid border."""
+    lab, nlab = ndi.label(~inside)
+    if nlab <= 1:
+        return inside
+    border = np.unique(np.concatenate([lab[[0, -1]].ravel(), lab[:, [0, -1]].ravel(), lab[:, :, [0, -1]].ravel()]))
+    enclosed = ~np.isin(lab, border) & (lab > 0)
+    return inside | enclosed
+
+
+def _field(occ, h, dilation, closing):
+    """Scalar field on the grid, positive inside the dilated (closed, filled) set."""
+    if closing:
+        R = closing / h
+        A = _fill_cavities(_distance_to(occ, R + 1.0) <= R)
+        E = _distance_to(~A, R + 1.0)
+        occ = (A & (E > R)) | occ
+    r = dilation / h
+    D = _distance_to(occ, r + 2.0)
+    f = (r + 1e-3) - D                       # the offset keeps the iso-surface off the nodes
+    inside = _fill_cavities(f > 0)
+    f[inside & (f <= 0)] = 0.5
+    return f
+
+
+# --------------------------------------------------------------------------------------------
+# cut
+# --------------------------------------------------------------------------------------------
+def _winding(P, origin, axis):
+    """Turns of the closed polyline P around the line (origin, axis)."""
+    u = np.cross(axis, [1.0, 0, 0] if abs(axis[0]) < 0.9 else [0, 1.0, 0])
+    u /= np.linalg.norm(u)
+    v = np.cross(axis, u)
+    X = P - origin
+    ang = np.arctan2(X @ v, X @ u)
+    d = np.diff(np.concatenate([ang, ang[:1]]))
+    d = (d + np.pi) % (2 * np.pi) - np.pi
+    return int(np.rint(d.sum() / (2 * np.pi)))
+
+
+def _section_ok(SV, SF, org, axis):
+    """Does the plane cut the closed surface in 1 or 2 curves that each wind once around the axis?
+
+    The cross-section is built from the crossing triangles only: its segments are joined by
+    the crossing edges they share, and the winding of each curve is the sum of its segments'
+    angle increments around the axis.
+    """
+    s = (SV - org) @ axis
+    s[s == 0] = 1e-12
+    neg = s[SF] < 0
+    k = neg.sum(axis=1)
+    cf = np.flatnonzero((k == 1) | (k == 2))
+    if len(cf) == 0:
+        return False
+    Fc, ng = SF[cf], neg[cf]
+    # the lone corner (the one whose side differs) first, winding kept
+    lone = np.where(k[cf] == 1, np.argmax(ng, axis=1), np.argmin(ng, axis=1))
+    Fr = Fc[np.arange(len(cf))[:, None], (lone[:, None] + np.arange(3)) % 3]
+    n = len(SV)
+    e1 = np.sort(Fr[:, [0, 1]], axis=1) @ np.array([n, 1])
+    e2 = np.sort(Fr[:, [0, 2]], axis=1) @ np.array([n, 1])
+    keys, inv = np.unique(np.concatenate([e1, e2]), return_inverse=True)
+    ia, ib = inv[:len(cf)], inv[len(cf):]
+    pos = k[cf] == 2                              # lone corner on the positive side: reverse
+    ia, ib = np.where(pos, ib, ia), np.where(pos, ia, ib)
+    ea, eb = keys // n, keys % n
+    t = s[ea] / (s[ea] - s[eb])
+    X = (1 - t)[:, None] * SV[ea] + t[:, None] * SV[eb] - org
+    u = np.cross(axis, [1.0, 0, 0] if abs(axis[0]) < 0.9 else [0, 1.0, 0])
+    u /= np.linalg.norm(u)
+    ang = np.arctan2(X @ np.cross(axis, u), X @ u)
+    d = (ang[ib] - ang[ia] + np.pi) % (2 * np.pi) - np.pi
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components as _cc
+    g = coo_matrix((np.ones(len(cf)), (ia, ib)), shape=(len(keys), len(keys)))
+    ncomp, lab = _cc(g, directed=False)
+    w = np.rint(np.abs(np.bincount(lab[ia], weights=d, minlength=ncomp)) / (2 * np.pi))
+    return ncomp in (1, 2) and bool(np.all(w == 1))
+
+
+def _cut_outer(SV, SF, axis, top, centre, h, depth):
+    """Highest plane (to within 2 h) below ``top`` whose cut leaves one outer loop winding once."""
+    low_point = SV[np.argmin(SV @ axis)]
+
+    def plane(drop):
+        return centre + (top - drop - centre @ axis) * axis
+
+    def cut(drop):
+        org = plane(drop)
+        V2, F2, info = cut_by_plane(SV, SF, org, axis, keep="negative", keep_point=low_point)
+        loops = info.boundary_loops
+        if len(loops) == 1 and abs(_winding(V2[loops[0]], org, axis)) == 1:
+            return V2, F2, info, org, drop
+        return None
+
+    drop, bad = 0.0, None
+    while drop <= depth:
+        if _section_ok(SV, SF, plane(drop), axis):
+            res = cut(drop)
+            if res is not None:
+                break
+        bad, drop = drop, (h if drop == 0 else 2 * drop)
+    else:
+        raise ComputationError(
+            f"no plane orthogonal to the long axis within {depth:.1f} mm below the top of M "
+            f"separates the outer from the inner wall of the extracted surface; pass base_normal "
+            f"(apex -> base direction) explicitly, or a larger closing radius if M has gaps")
+    good = drop
+    while bad is not None and good - bad > 2 * h:          # bisect between bad and good
+        mid = 0.5 * (good + bad)
+        r = cut(mid) if _section_ok(SV, SF, plane(mid), axis) else None
+        if r is not None:
+            good, res = mid, r
+        else:
+            bad = mid
+    return res
+
+
+def _inside_below_plane(SV, SF, X, axis):
+    """Inside test of points X below the base plane against the open surface S.
+
+    Ray parity along a direction orthogonal to the long axis: such a ray stays below the
+    base plane, so it crosses S an odd number of times exactly when it starts inside S
+    closed by the base (the cap itself is never hit).
+    """
+    u = np.cross(axis, [1.0, 0, 0] if abs(axis[0]) < 0.9 else [0, 1.0, 0])
+    u /= np.linalg.norm(u)
+    R = np.stack([axis, np.cross(u, axis), u], axis=1)        # columns: new x, y, z (ray)
+    return points_inside_closed((SV @ R)[SF], X @ R)
+
+
+# --------------------------------------------------------------------------------------------
+def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_DILATION, closing=None,
+                     smooth_iterations=C.EXTRACT_SMOOTH_ITERATIONS, target_edge=None, base_normal=None,
+                     apex=None):
+    """Extract the bounding surface S of a detailed ventricle mesh M (paper §4.2.3).
+
+    Parameters
+    ----------
+    V : (n, 3) float, mm
+        Vertices of M (trabeculae, papillary muscles, ...; any number of components).
+    F : (m, 3) int
+        Triangles of M. Closed components are filled (solid), open ones count as surfaces.
+    voxel_size : float, mm
+        Grid spacing (paper: 0.5 mm).
+    dilation : float, mm
+        Constant distance between M and S (paper: 1.0 mm); at least ``voxel_size``.
+    closing : float, mm, optional
+        Radius of a morphological closing applied before the dilation, to bridge gaps between
+        sparse trabeculae (the concave hull); about half the widest gap to bridge.
+    smooth_iterations : int
+        Taubin lambda|mu pairs on the marching-cubes surface.
+    target_edge : float, mm, optional
+        Edge length of the remeshed S (default ``EXTRACT_EDGE_FACTOR * voxel_size``).
+    base_normal : (3,) float, optional
+        Long axis pointing from apex to base (default: see :func:`long_axis`).
+    apex : int or (3,) float, optional
+        Apex of M (vertex index or point), used to orient the default long axis.
+
+    Returns
+    -------
+    S_V : (k, 3) float64, mm
+    S_F : (l, 3) int64
+        An open surface with one boundary loop (the base), outward (away from M) normals.
+    report : ExtractReport
+        Quality (min angle, edge spread), vertices of M outside S, timings.
+
+    Raises
+    ------
+    InputError
+        Bad arrays, NaN vertices, bad settings, or a grid too large for the memory.
+    ComputationError
+        No plane separates the outer from the inner wall (wrong axis, or M has gaps wider
+        than the dilation and no ``closing`` was given), or the result is not a valid S.
+    """
+    t_all = time.perf_counter()
+    timings = {}
+    V, F = check_arrays(V, F)
+    if len(V) == 0 or len(F) == 0:
+        raise InputError("M is empty; pass the detailed mesh's vertices and faces")
+    if not np.all(np.isfinite(V)):
+        raise InputError(f"M has {int((~np.isfinite(V)).any(1).sum())} vertices with NaN/inf "
+                         f"coordinates; remove or fix them first")
+    if F.min() < 0 or F.max() >= len(V):
+        raise InputError(f"M's faces refer to vertices outside 0..{len(V) - 1}; fix the face indices")
+    h = float(voxel_size)
+    if not h > 0:
+        raise InputError(f"voxel_size must be > 0 mm, got {voxel_size}")
+    if not dilation >= h:
+        raise InputError(f"dilation ({dilation} mm) must be at least voxel_size ({h} mm), or the "
+                         f"rasterized M has holes; raise dilation or lower voxel_size")
+    if closing is not None and not closing > 0:
+        raise InputError(f"closing must be a radius > 0 mm or None, got {closing}")
+    te = float(target_edge) if target_edge is not None else C.EXTRACT_EDGE_FACTOR * h
+    if not te > 0:
+        raise InputError(f"target_edge must be > 0 mm, got {target_edge}")
+    axis = long_axis(V, F, base_normal, apex)
+
+    t = time.perf_counter()
+    pad = dilation + (closing or 0.0) + 3 * h
+    origin = V.min(0) - pad
+    shape = tuple(int(s) for s in np.ceil((V.max(0) + pad - origin) / h).astype(np.int64) + 1)
+    nodes = int(np.prod(shape))
+    if nodes > C.EXTRACT_MAX_GRID_NODES:
+        raise InputError(f"a {shape} grid ({nodes / 1e6:.0f} M nodes) at voxel_size {h} mm is too "
+                         f"large (limit {C.EXTRACT_MAX_GRID_NODES / 1e6:.0f} M); raise voxel_size "
+                         f"or check that M is in mm")
+    occ = _rasterize(V, F, origin, h, shape)
+    timings["rasterize"] = time.perf_counter() - t
+    t = time.perf_counter()
+    fld = _field(occ, h, dilation, closing)
+    del occ
+    timings["dilate"] = time.perf_counter() - t
+    t = time.perf_counter()
+    import mcubes                                  # bundled wheel (requirements-bundle.txt)
+    mv, mf = mcubes.marching_cubes(fld.astype(np.float64, copy=False), 0.0)
+    del fld
+    SV, SF = origin + np.asarray(mv, float) * h, np.asarray(mf, np.int64)
+    n_mc = len(SV)
+    timings["marching_cubes"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    SV = taubin_smooth(SV, SF, smooth_iterations)
+    timings["smooth"] = time.perf_counter() - t
+    t = time.perf_counter()
+    top = float((V @ axis).max())
+    centre = V.mean(0)
+    SV, SF, info, org, drop = _cut_outer(SV, SF, axis, top, centre, h,
+                                         depth=float(np.ptp(V @ axis)) / 2)
+    timings["cut"] = time.perf_counter() - t
+    t = time.perf_counter()
+    SV, SF = remesh_uniform(SV, SF, te, iterations=C.EXTRACT_REMESH_ITERATIONS,
+                            pinned=boundary_mask(SF, len(SV)))
+    timings["remesh"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    rep = validate_surface(SV, SF)
+    if not rep.is_valid_bounding_surface:
+        raise ComputationError("the extracted surface is not a valid bounding surface:\n" + rep.summary())
+    hM = (V - org) @ axis
+    above = np.flatnonzero(hM > 1e-9)
+    below = np.flatnonzero(hM <= 1e-9)
+    # points on the plane are tested a hair below it (a ray in the plane grazes the base loop)
+    X = V[below] - np.maximum(hM[below] + 1e-3 * h, 0.0)[:, None] * axis
+    outside = below[~_inside_below_plane(SV, SF, X, axis)]
+    timings["inside_check"] = time.perf_counter() - t
+    ang = triangle_angles(SV, SF)
+    E, _, _ = _edges(SF)
+    L = np.linalg.norm(SV[E[:, 0]] - SV[E[:, 1]], axis=1)
+    timings["total"] = time.perf_counter() - t_all
+    report = ExtractReport(
+        voxel_size=h, dilation=float(dilation), closing=closing, grid_shape=shape,
+        base_normal=axis, base_origin=org, plane_lowered=float(drop), n_vertices=len(SV),
+        n_faces=len(SF), n_marching_cubes_vertices=n_mc, min_angle_deg=float(ang.min()),
+        angle_p1_deg=float(np.percentile(ang.min(1), 1)), edge_mean=float(L.mean()),
+        edge_min=float(L.min()), edge_max=float(L.max()), edge_spread=float(L.std() / L.mean()),
+        outside_vertices=outside, above_base_vertices=above, surface=rep, timings=timings)
+    if drop > 0:
+        report.notes.append(f"the base plane was lowered {drop:.2f} mm below the top of M to "
+                            f"separate the outer wall from the inner one")
+    if len(outside):
+        report.notes.append(f"{len(outside)} vertices of M lie outside S (report.outside_vertices): "
+                            f"disconnected pieces or gaps; try a larger dilation or closing")
+    return SV, SF, report
