@@ -1,11 +1,21 @@
 """Sparse SPD solver for the voxel Laplace problem of the field stage.
 
-Preconditioned conjugate gradients (own implementation: the stopping test is the true relative
-residual ``||b - A x|| / ||b||``) with a smoothed-aggregation algebraic multigrid V-cycle whose
-aggregates are geometric: the 2x2x2 voxel blocks of ``grid_index``.  Every level is scaled
-symmetrically to unit diagonal (so the huge diagonals of Dirichlet nodes at sub-voxel distance
-do no harm), smoothed by a Chebyshev polynomial (sparse matvecs only, symmetric, so the
-preconditioner is SPD) and the coarsest level is factorised directly (``splu``).
+Conjugate gradients (own implementation: the stopping test is the true relative residual
+``||b - A x|| / ||b||``, recomputed before returning) preconditioned by one aggregation
+multigrid cycle whose aggregates are geometric: the 2x2x2 voxel blocks of ``grid_index``
+(vectorised, no graph search).  Design, as measured in bench/bench_solver.py (bench/README.md):
+
+- unsmoothed aggregation (piecewise-constant prolongator scaled by the near-null-space vector
+  D^-1/2 1, Galerkin coarse operators P^T A P, which stay 7-point): a very cheap setup;
+- its weak coarse correction made up by an over-correction factor 1.5 and a W-cycle
+  (2 coarse cycles per level), damped Jacobi smoothing (omega = 2 / (1.15 rho(D^-1 A)), rho
+  by Gershgorin on the finest level and a few Lanczos steps below), one sweep before and one
+  after, so the preconditioner is symmetric positive definite;
+- a sparse direct factorisation (``splu``) of the coarsest level (<= ``coarse_size``).
+
+Iterations stay at 14-16 for 1e-10 from 0.1 M to 6 M unknowns; smoothed aggregation takes
+fewer iterations but its denser coarse operators cost more than they save.  Jacobi scaling is
+built into the smoother, so diagonals up to ~1e6 (crossing fractions ~1e-6) do no harm.
 
 numpy + scipy only.  The setup (the hierarchy) is done once per matrix in
 :class:`LaplaceSolver` and reused for every right-hand side.
@@ -23,8 +33,6 @@ from .constants import SOLVER_RTOL
 
 __all__ = ["LaplaceSolver", "SolveInfo", "solve_laplace", "conjugate_gradient"]
 
-_CHEB_DEGREE = 1          # Chebyshev smoother degree (matvecs per pre/post smoothing)
-_CHEB_LOWER = 0.25        # smoothed part of the spectrum of D^-1 A: [rho * _CHEB_LOWER, rho]
 _MAX_LEVELS = 12
 
 
@@ -169,9 +177,9 @@ def conjugate_gradient(A, b, precondition=None, x0=None, rtol=SOLVER_RTOL, maxit
 # multigrid hierarchy
 # ----------------------------------------------------------------------------------------------
 
-def _aggregate(grid_index):
-    """Aggregate ids of the 2x2x2 voxel blocks: (n,) int64 ids, (nc, 3) int64 block index."""
-    blk = grid_index // 2
+def _blocks(grid_index, shift):
+    """Block ids of the (2^shift)^3 voxel blocks: (n,) int64 ids, (nc, 3) int64 block index."""
+    blk = grid_index >> shift
     lo = blk.min(axis=0)
     blk = blk - lo
     ext = blk.max(axis=0) + 1
@@ -181,16 +189,25 @@ def _aggregate(grid_index):
         used = np.zeros(total, bool)
         used[key] = True
         keys = np.flatnonzero(used)
-        lookup = np.cumsum(used) - 1
-        agg = lookup[key]
+        agg = (np.cumsum(used, dtype=np.int64) - 1)[key]
     else:
         keys, agg = np.unique(key, return_inverse=True)
-        agg = agg.ravel()
+        agg = agg.ravel().astype(np.int64)
     kz = keys % ext[2]
-    ky = (keys // ext[2]) % ext[1]
-    kx = keys // (ext[1] * ext[2])
-    coarse_index = np.stack([kx, ky, kz], axis=1) + lo
-    return agg.astype(np.int64), coarse_index.astype(np.int64)
+    rest = keys // ext[2]
+    coarse_index = np.stack([rest // ext[1], rest % ext[1], kz], axis=1) + lo
+    return agg, coarse_index.astype(np.int64)
+
+
+def _aggregate(grid_index):
+    """Aggregates = 2x2x2 blocks of voxels; larger blocks if that does not halve the count
+    (a grid_index on a coarser lattice).  Returns (n,) ids and the (nc, 3) block index."""
+    n = grid_index.shape[0]
+    for shift in range(1, 11):
+        agg, coarse_index = _blocks(grid_index, shift)
+        if 2 * coarse_index.shape[0] <= n:
+            break
+    return agg, coarse_index
 
 
 def _row_ids(M):
@@ -245,23 +262,9 @@ class _Level:
 #   gamma        coarse cycles per level (2 = W-cycle) on the levels >= gamma_from
 #   cheb_degree  Chebyshev smoother degree (1 = damped Jacobi, omega = 2 / (rho (1 + lower)))
 #   cheb_lower   lower end of the smoothed spectrum of D^-1 A, as a fraction of rho
-#   candidate    near-null-space vector of the finest level: "invsqrtd" (D^-1/2 1) or "ones"
 #   dtype        floating type of the cycle (the CG itself is always float64)
 _OPTS = dict(sa_levels=0, overcorrect=1.5, gamma=2, gamma_from=0, cheb_degree=1,
-             cheb_lower=0.15, candidate="invsqrtd", filtered_from=99, dtype=np.float64)
-
-
-def _filtered(A, gi, B):
-    """A restricted to links between face-neighbouring grid positions; the dropped entries are
-    lumped onto the diagonal so that F B = A B (B: the near-null-space candidate)."""
-    rows = _row_ids(A)
-    keep = np.abs(gi[rows] - gi[A.indices]).sum(axis=1) <= 1
-    drop = ~keep
-    lumped = np.bincount(rows[drop], weights=A.data[drop] * B[A.indices[drop]],
-                         minlength=A.shape[0]) / B
-    F = sp.csr_matrix((A.data[keep], A.indices[keep], np.concatenate(
-        [[0], np.cumsum(np.bincount(rows[keep], minlength=A.shape[0]))])), shape=A.shape)
-    return (F + sp.diags(lumped)).tocsr()
+             cheb_lower=0.15, dtype=np.float64)
 
 
 def _build_hierarchy(A, grid_index, coarse_size):
@@ -271,7 +274,7 @@ def _build_hierarchy(A, grid_index, coarse_size):
     levels = []
     gi = grid_index
     d = A.diagonal()
-    B = 1.0 / np.sqrt(d) if opts["candidate"] == "invsqrtd" else np.ones(A.shape[0])
+    B = 1.0 / np.sqrt(d)        # near-null-space candidate (the constant, Jacobi-scaled)
     for depth in range(_MAX_LEVELS - 1):
         n = A.shape[0]
         if n <= coarse_size:
@@ -287,29 +290,23 @@ def _build_hierarchy(A, grid_index, coarse_size):
         lev.lmin = rho * opts["cheb_lower"]
         # tentative prolongator: the candidate B restricted to each aggregate, normalised
         norms = np.sqrt(np.bincount(agg, weights=B * B, minlength=nc))
-        rows = np.arange(n, dtype=np.int32)
         P = sp.csr_matrix((B / norms[agg], agg.astype(np.int32), np.arange(n + 1, dtype=np.int32)),
                           shape=(n, nc))
         if depth < opts["sa_levels"]:
-            if depth >= opts["filtered_from"]:
-                S = _filtered(A, gi, B)
-                sdinv = 1.0 / S.diagonal()
-                rhoS = _spectral_radius(S, sdinv)
-            else:
-                S, sdinv, rhoS = A, dinv, rho
-            AP0 = S @ P
-            AP0.data *= (4.0 / (3.0 * rhoS)) * sdinv[_row_ids(AP0)]
+            # smoothed aggregation: P = (I - 4/3 rho^-1 D^-1 A) P0
+            AP0 = A @ P
+            AP0.data *= (4.0 / (3.0 * rho)) * dinv[_row_ids(AP0)]
             P = (P - AP0).tocsr()
         R = P.T.tocsr()
         Ac = (R @ (A @ P)).tocsr()
         Ac.sum_duplicates()
-        lev.A = A if A.dtype == dtype else A.astype(dtype)
-        lev.dinv = dinv.astype(dtype)
-        lev.wdinv = (dinv * (2.0 / (lev.lmax + lev.lmin))).astype(dtype)
-        lev.R = R.astype(dtype)
-        lev.P = (P * opts["overcorrect"]).astype(dtype)
+        lev.A = A.astype(dtype, copy=False)
+        lev.dinv = dinv.astype(dtype, copy=False)
+        lev.wdinv = (dinv * (2.0 / (lev.lmax + lev.lmin))).astype(dtype, copy=False)
+        lev.R = R.astype(dtype, copy=False)
+        P.data *= opts["overcorrect"]       # R keeps the unscaled transpose
+        lev.P = P.astype(dtype, copy=False)
         levels.append(lev)
-        del rows
         A = Ac
         d = A.diagonal()
         if not np.all(d > 0):

@@ -256,3 +256,12 @@ def test_scaling_and_solver_agree_with_direct():
         x, info = solve_laplace(A * scale, b * scale, gi, rtol=1e-11)
         assert relres(A, x, b) <= 1e-10
         assert np.abs(x - ref).max() < 1e-8
+
+
+def test_grid_index_on_a_coarser_lattice_still_coarsens():
+    # voxel indices given on a stride-2 lattice: 2x2x2 blocks would hold one node each
+    A, b, gi, _ = sphere_system(3.0)
+    S = LaplaceSolver(A, 2 * gi, coarse_size=200)
+    assert len(S.levels) >= 3 and S.levels[-1] <= 200
+    x, info = S.solve(b)
+    assert relres(A, x, b) <= 1e-10 and info.iterations < 40
