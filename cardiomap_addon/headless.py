@@ -49,6 +49,14 @@ def _pair(text):
     return i, j
 
 
+def _size(text):
+    try:
+        w, h = (int(t) for t in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, got {text!r}") from None
+    return w, h
+
+
 def _mesh_path(text):
     if os.path.splitext(text)[1].lower() not in _IMPORTERS:
         raise argparse.ArgumentTypeError(f"{text}: use a .ply, .obj or .stl file")
@@ -81,6 +89,8 @@ def build_parser(prog="cardiomap"):
         p.add_argument("--blend", help="also save the scene as this .blend")
         p.add_argument("--render", help="also render the result to this .png (Cycles, CPU)")
         p.add_argument("--samples", type=int, default=16, help="Cycles samples for --render")
+        p.add_argument("--resolution", type=_size, default=(640, 480), metavar="WxH",
+                       help="pixels of the --render image (default 640x480)")
     return parser
 
 
@@ -224,7 +234,7 @@ def run(args):
         print(f"cardiomap: wrote {args.blend}")
     if args.render:
         t1 = time.perf_counter()
-        render_png([result], args.render, samples=args.samples)
+        render_png([result], args.render, samples=args.samples, resolution=args.resolution)
         print(f"cardiomap: rendered {args.render} in {time.perf_counter() - t1:.1f} s")
     print(f"cardiomap: done in {time.perf_counter() - t0:.1f} s")
     return result

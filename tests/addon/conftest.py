@@ -115,6 +115,7 @@ def snapshot(ob):
 # --- a small scene: surface S with landmarks, detailed mesh M inside it, target surface T ------
 MM_PER_UNIT = 10.0            # the tests' scene: unit scale 0.01 -> 1 Blender unit = 10 mm
 FRAME = dict(voxel_size=1.0, hemisphere_radius=3.0)
+REFERENCE_SIZE = 15.0         # mm: radius of the reference disk / hemisphere in the tests
 
 
 def world_mm(ob):
@@ -170,6 +171,7 @@ class Hearts:
         self.M.cardiomap.role = 'DETAILED'
         self.M.cardiomap.surface = self.S
         bpy.context.scene.cardiomap.target = self.T
+        bpy.context.scene.cardiomap.reference_size = REFERENCE_SIZE
         if pick_landmarks:
             for ob, (left, right, _apex) in ((self.S, self.landmarks_S), (self.T, self.landmarks_T)):
                 assert pick(ob, int(left), "SEPTAL_LEFT") == {'FINISHED'}

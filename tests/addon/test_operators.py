@@ -6,7 +6,7 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import MM_PER_UNIT, activate, snapshot, world_mm
+from conftest import FRAME, MM_PER_UNIT, activate, snapshot, world_mm
 
 ATOL = 1e-4   # float32 attributes / positions vs float64 engine results
 
@@ -41,12 +41,15 @@ def _check_result_basics(ob, source):
 
 def test_build_frame_caches_in_memory_and_on_disk(addon, hearts):
     cache = addon.cardiomap_addon.cache
-    hearts.S.cardiomap.voxel_size = 1.25      # a frame no other test builds: cold cache
+    request = addon.cardiomap_addon.ops_frame.frame_request
+    key = request(bpy.context, hearts.S).key
+    path = os.path.join(bpy.utils.extension_path_user(addon.__name__, path="frames"), key + ".npz")
+    cache.clear_memory()
+    if os.path.exists(path):                                # cold cache for this frame
+        os.remove(path)
     activate(hearts.S)
     assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
-    key = hearts.S.cardiomap.frame_key
-    path = os.path.join(bpy.utils.extension_path_user(addon.__name__, path="frames"), key + ".npz")
-    assert os.path.isfile(path)
+    assert hearts.S.cardiomap.frame_key == key and os.path.isfile(path)
     frame, stamp = cache.MEMORY[key], os.stat(path).st_mtime_ns
     assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
     assert cache.MEMORY[key] is frame                      # memory hit: the same object
@@ -55,10 +58,13 @@ def test_build_frame_caches_in_memory_and_on_disk(addon, hearts):
     assert cache.MEMORY[key] is not frame                  # loaded from disk, not rebuilt
     assert os.stat(path).st_mtime_ns == stamp
     np.testing.assert_array_equal(cache.MEMORY[key].surface_uv, frame.surface_uv)
-    hearts.S.location.x += 0.1                              # moved: another frame
+    hearts.S.location.x += 0.1                              # what determines a frame -> new key
     bpy.context.view_layer.update()
-    assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
-    assert hearts.S.cardiomap.frame_key != key
+    moved = request(bpy.context, hearts.S).key
+    hearts.S.location.x -= 0.1
+    bpy.context.view_layer.update()
+    hearts.S.cardiomap.voxel_size = 1.25
+    assert len({key, moved, request(bpy.context, hearts.S).key}) == 3
 
 
 def test_flatten_surface(addon, core, hearts):
@@ -115,8 +121,7 @@ def test_map_to_hemisphere(addon, core, hearts):
     radius = bpy.context.scene.cardiomap.reference_size
     VH, FH = core.synthetic.hemisphere(radius, radius / 24)
     left, right, apex = core.synthetic.hemisphere_landmarks(VH, FH)
-    hemi = core.build_frame(VH, FH, "LV", (left, right), apex, voxel_size=1.0,
-                            hemisphere_radius=3.0)
+    hemi = core.build_frame(VH, FH, "LV", (left, right), apex, **FRAME)
     moved = core.transfer(world_mm(hearts.M), hearts.frame(core, "S"), hemi, return_flags=True)[0]
     got = _positions(ob) * MM_PER_UNIT
     np.testing.assert_allclose(got, moved, atol=1e-3)

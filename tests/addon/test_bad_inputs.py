@@ -1,0 +1,101 @@
+"""Bad inputs give an ERROR report naming the problem and leave every object unchanged."""
+
+import bpy
+import pytest
+
+from conftest import Hearts, activate, pick, snapshot
+
+
+def _state():
+    return ({ob.name: snapshot(ob) for ob in bpy.data.objects if ob.type == 'MESH'},
+            sorted(bpy.data.objects.keys()), sorted(bpy.data.meshes.keys()),
+            sorted(bpy.data.collections.keys()))
+
+
+def _expect_error(capfd, op, *words):
+    """``op`` reports an ERROR (bpy.ops raises it as RuntimeError) and changes nothing."""
+    before = _state()
+    with pytest.raises(RuntimeError) as info:
+        op()
+    text = str(info.value)
+    assert text.startswith("Error:"), text
+    for w in words:
+        assert w in text, (w, text)
+    assert _state() == before
+
+
+def _surface_from_primitive(add):
+    add()
+    ob = bpy.context.active_object
+    ob.cardiomap.role = 'SURFACE'
+    ob.cardiomap.septal_left, ob.cardiomap.septal_right = 0, 1
+    return ob
+
+
+def test_no_landmarks(core, capfd):
+    hearts = Hearts(core, pick_landmarks=False)
+    activate(hearts.S)
+    _expect_error(capfd, bpy.ops.cardiomap.build_frame, "landmark is not set")
+    activate(hearts.M)
+    _expect_error(capfd, bpy.ops.cardiomap.map_to_reference, "landmark is not set")
+
+
+def test_closed_mesh(addon, capfd):
+    ob = _surface_from_primitive(lambda: bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=2))
+    activate(ob)
+    _expect_error(capfd, bpy.ops.cardiomap.build_frame, "boundary")
+    _expect_error(capfd, bpy.ops.cardiomap.flatten_surface, "boundary")
+
+
+def test_several_boundary_loops(addon, capfd):
+    ob = _surface_from_primitive(lambda: bpy.ops.mesh.primitive_cylinder_add(
+        vertices=16, end_fill_type='NOTHING'))
+    activate(ob)
+    _expect_error(capfd, bpy.ops.cardiomap.build_frame, "2 boundary loop")
+
+
+def test_landmark_not_on_boundary_or_not_distinct(core):
+    hearts = Hearts(core, pick_landmarks=False)
+    apex = int(hearts.landmarks_S[2])               # an interior vertex
+    before = snapshot(hearts.S)
+    with pytest.raises(RuntimeError, match="not on the base edge.*nearest"):
+        pick(hearts.S, apex, "SEPTAL_LEFT")
+    with pytest.raises(RuntimeError, match="exactly one vertex"):
+        pick(hearts.S, [0, 1], "SEPTAL_LEFT")
+    left = int(hearts.landmarks_S[0])
+    assert pick(hearts.S, left, "SEPTAL_LEFT") == {'FINISHED'}
+    with pytest.raises(RuntimeError, match="distinct"):
+        pick(hearts.S, left, "SEPTAL_RIGHT")
+    assert hearts.S.cardiomap.septal_right == -1
+    assert pick(hearts.S, apex, "APEX") == {'FINISHED'}
+    assert not hearts.S.cardiomap.apex_auto and hearts.S.cardiomap.apex == apex
+    after = snapshot(hearts.S)
+    assert after["co"] == before["co"] and after["n_faces"] == before["n_faces"]
+
+
+def test_wrong_object_types_are_greyed_out(core):
+    hearts = Hearts(core)
+    bpy.ops.object.empty_add()
+    empty = bpy.context.active_object
+    for op in (bpy.ops.cardiomap.build_frame, bpy.ops.cardiomap.flatten_surface,
+               bpy.ops.cardiomap.map_to_reference, bpy.ops.cardiomap.transfer,
+               bpy.ops.cardiomap.map_to_hemisphere):
+        activate(empty)
+        assert not op.poll()
+    activate(hearts.M)                       # a detailed mesh is not a surface
+    assert not bpy.ops.cardiomap.build_frame.poll()
+    hearts.M.cardiomap.surface = None        # a detailed mesh without its surface
+    assert not bpy.ops.cardiomap.map_to_reference.poll()
+    activate(hearts.S)                       # a surface is not a detailed mesh
+    assert not bpy.ops.cardiomap.map_to_reference.poll()
+    with pytest.raises(RuntimeError, match="poll"):
+        bpy.ops.cardiomap.map_to_reference()
+
+
+def test_transfer_needs_a_target_with_landmarks(core, capfd):
+    hearts = Hearts(core)
+    hearts.T.cardiomap.septal_left = -1
+    activate(hearts.M)
+    _expect_error(capfd, bpy.ops.cardiomap.transfer, "T: the septal left landmark is not set")
+    bpy.context.scene.cardiomap.target = None
+    assert not bpy.ops.cardiomap.transfer.poll()

@@ -1,0 +1,67 @@
+"""Headless use: the CLI command's pipeline in-process and examples/transfer_headless.py."""
+
+import os
+import subprocess
+import sys
+
+import bpy
+import numpy as np
+import pytest
+
+from conftest import FRAME, ROOT
+
+
+@pytest.fixture
+def mesh_files(core, tmp_path):
+    """S, M, T as PLY files in mm, and the landmark arguments."""
+    syn = core.synthetic
+    VS, FS = syn.lv_ellipsoid(12.0, 11.0, 25.0, 5.0, 1.5)
+    VM, FM = syn.lv_ellipsoid(9.0, 8.0, 20.0, 4.0, 2.0)
+    VT, FT = syn.lv_ellipsoid(14.0, 12.0, 30.0, 6.0, 1.5)
+    paths = {}
+    for name, V, F in (("S", VS, FS), ("M", VM, FM), ("T", VT, FT)):
+        paths[name] = str(tmp_path / f"{name}.ply")
+        core.write_mesh(paths[name], V, F)
+    ls, lt = syn.lv_ellipsoid_landmarks(VS, FS), syn.lv_ellipsoid_landmarks(VT, FT)
+    args = ["--detailed", paths["M"], "--surface", paths["S"], "--septal", f"{ls[0]},{ls[1]}",
+            "--target", paths["T"], "--target-septal", f"{lt[0]},{lt[1]}", "--ventricle", "LV",
+            "--voxel-size", str(FRAME["voxel_size"])]
+    return args, paths, len(VM)
+
+
+def test_cli_pipeline_writes_mesh_blend_and_png(addon, core, mesh_files, tmp_path):
+    args, paths, n_m = mesh_files
+    out, blend, png = tmp_path / "out" / "moved.ply", tmp_path / "out" / "s.blend", tmp_path / "r.png"
+    code = addon.cardiomap_addon.cli._command(
+        ["transfer", *args, "--out", str(out), "--blend", str(blend), "--render", str(png),
+         "--samples", "2", "--resolution", "96x72"])
+    assert code == 0
+    result = next(ob for ob in bpy.data.objects if ob.cardiomap.result == 'TRANSFER')
+    V, F, pd = core.read_mesh(str(out), return_point_data=True)
+    assert len(V) == n_m
+    got = np.array([tuple(v.co) for v in result.data.vertices])
+    np.testing.assert_allclose(V, got, atol=1e-4)                     # units: 1 unit = 1 mm
+    for name in ("cardiomap_x", "cardiomap_y", "cardiomap_depth", "cardiomap_flag"):
+        assert name in pd and len(pd[name]) == n_m, (name, sorted(pd))
+    assert os.path.getsize(blend) > 0 and os.path.getsize(png) > 0
+    assert bpy.data.images.load(str(png)).size[:] == (96, 72)
+
+
+def test_cli_rejects_bad_arguments(addon, mesh_files, tmp_path, capsys):
+    args, paths, _ = mesh_files
+    assert addon.cardiomap_addon.cli._command([*args, "--out", str(tmp_path / "x.stl")]) == 1
+    assert "use .ply" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        addon.cardiomap_addon.cli._command(["transfer", "--surface", paths["S"]])
+
+
+def test_example_script_with_the_bpy_wheel(installed, mesh_files, tmp_path):
+    args, _, n_m = mesh_files
+    out = tmp_path / "example.ply"
+    env = dict(os.environ)       # same user dir: the installed zip and its frame cache
+    proc = subprocess.run([sys.executable, str(ROOT / "examples" / "transfer_headless.py"), "--",
+                           *args, "--out", str(out)], env=env, capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "cardiomap: done" in proc.stdout
+    assert out.is_file()

@@ -1,0 +1,140 @@
+"""Panels draw, the .blend keeps landmarks and results, jobs cancel cleanly."""
+
+import bpy
+import numpy as np
+import pytest
+
+from conftest import Hearts, activate, pick
+
+
+class StubLayout:
+    """Records what a panel draws; checks every property and operator it names exists."""
+
+    def __init__(self, log):
+        self.log = log
+        self.enabled = True
+
+    def _sub(self, *_args, **_kw):
+        return StubLayout(self.log)
+
+    row = column = box = split = _sub
+
+    def label(self, text="", icon='NONE'):
+        self.log.append(("label", text))
+
+    def prop(self, data, name, **_kw):
+        assert name in data.bl_rna.properties, f"{data} has no property {name!r}"
+        self.log.append(("prop", name))
+
+    def operator(self, idname, **_kw):
+        group, name = idname.split(".")
+        assert hasattr(getattr(bpy.types, f"{group.upper()}_OT_{name}"), "bl_idname"), idname
+        self.log.append(("operator", idname))
+        return OperatorProps(idname)
+
+
+class OperatorProps:
+    def __init__(self, idname):
+        group, name = idname.split(".")
+        object.__setattr__(self, "rna", getattr(getattr(bpy.ops, group), name).get_rna_type())
+
+    def __setattr__(self, name, value):
+        if True:
+            prop = self.rna.properties[name]
+            if prop.type == 'ENUM':
+                assert value in prop.enum_items.keys(), (name, value)
+        object.__setattr__(self, name, value)
+
+
+def draw(panel_name, context):
+    cls = getattr(bpy.types, panel_name)
+    if hasattr(cls, "poll") and not cls.poll(context):
+        return None
+    log = []
+    stub = type("PanelStub", (), {"layout": StubLayout(log)})()
+    cls.draw(stub, context)
+    return log
+
+
+PANELS = ["CARDIOMAP_PT_main", "CARDIOMAP_PT_landmarks", "CARDIOMAP_PT_frame", "CARDIOMAP_PT_map"]
+
+
+def test_panels_draw_for_each_kind_of_object(core):
+    hearts = Hearts(core)
+    bpy.ops.object.empty_add()
+    logs = {}
+    for ob in (hearts.S, hearts.M, bpy.context.active_object):
+        activate(ob)
+        logs[ob.name] = {p: draw(p, bpy.context) for p in PANELS}
+    assert ("label", "Select a mesh object") in logs["Empty"]["CARDIOMAP_PT_main"]
+    assert logs["S"]["CARDIOMAP_PT_map"] is None and logs["M"]["CARDIOMAP_PT_frame"] is None
+    assert ("operator", "cardiomap.build_frame") in logs["S"]["CARDIOMAP_PT_frame"]
+    assert ("operator", "cardiomap.transfer") in logs["M"]["CARDIOMAP_PT_map"]
+    left = hearts.landmarks_S[0]
+    assert ("label", f"Septal left: vertex {left}") in logs["S"]["CARDIOMAP_PT_landmarks"]
+    activate(hearts.S)                          # Edit Mode shows the landmark buttons
+    bpy.ops.object.mode_set(mode='EDIT')
+    try:
+        log = draw("CARDIOMAP_PT_landmarks", bpy.context)
+    finally:
+        bpy.ops.object.mode_set(mode='OBJECT')
+    assert log.count(("operator", "cardiomap.set_landmark")) == 3
+
+
+def test_landmark_overlay_points(addon, core):
+    hearts = Hearts(core)
+    overlay = addon.cardiomap_addon.overlay
+    points = overlay.landmark_points(bpy.context.scene)
+    assert sum(len(p) for p in points.values()) == 4          # 2 surfaces x 2 septal points
+    v = hearts.S.matrix_world @ hearts.S.data.vertices[hearts.landmarks_S[0]].co
+    assert tuple(v) in points[overlay.COLORS["septal_left"]]
+    assert not overlay._handle                               # no draw handler in background
+
+
+def test_blend_round_trip_keeps_landmarks_and_results(addon, core, tmp_path):
+    hearts = Hearts(core)
+    activate(hearts.M)
+    assert bpy.ops.cardiomap.transfer() == {'FINISHED'}
+    read = addon.cardiomap_addon.bridge.read_point_attribute
+    result = next(ob for ob in bpy.data.objects if ob.cardiomap.result == 'TRANSFER')
+    depth, result_name = read(result.data, "cardiomap_depth"), result.name
+    landmarks = (hearts.S.cardiomap.septal_left, hearts.S.cardiomap.septal_right)
+    path = str(tmp_path / "hearts.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    assert "S" not in bpy.data.objects
+    bpy.ops.wm.open_mainfile(filepath=path)
+    S, M = bpy.data.objects["S"], bpy.data.objects["M"]
+    assert (S.cardiomap.septal_left, S.cardiomap.septal_right) == landmarks
+    assert S.cardiomap.role == 'SURFACE' and M.cardiomap.surface == S
+    assert bpy.context.scene.cardiomap.target.name == "T"
+    result = bpy.data.objects[result_name]
+    assert result.name in bpy.data.collections["CardioMap"].objects
+    np.testing.assert_array_equal(read(result.data, "cardiomap_depth"), depth)
+    activate(M)                                 # the frames come from the cache now
+    assert bpy.ops.cardiomap.map_to_reference() == {'FINISHED'}
+
+
+def test_job_cancel_stops_build_and_keeps_nothing(addon, core):
+    worker = addon.cardiomap_addon.worker
+    V, F = core.synthetic.lv_ellipsoid(12.0, 11.0, 25.0, 5.0, 1.5)
+    left, right, _ = core.synthetic.lv_ellipsoid_landmarks(V, F)
+    seen = []
+
+    def compute(progress):
+        def spy(fraction, message):
+            seen.append(fraction)
+            progress(fraction, message)         # raises Cancelled once ESC was pressed
+            job.cancel()                        # ESC during the first step
+        return core.build_frame(V, F, "LV", (left, right), voxel_size=1.0,
+                                hemisphere_radius=3.0, progress=spy)
+
+    job = worker.Job(compute, lambda *a: pytest.fail("finish must not run"), "test build")
+    job.start()
+    job.join(60)
+    assert job.done and isinstance(job.error, core.Cancelled) and job.result is None
+    assert seen == [0.0, 0.02]                   # stopped at the next progress call
+    job2 = worker.Job(lambda progress: 42, None, "quick")
+    job2.start()
+    job2.join(10)
+    assert job2.result == 42 and job2.error is None
