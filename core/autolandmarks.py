@@ -1,0 +1,386 @@
+"""Automatic landmarks of bounding surfaces (paper §3.1 and its stated limitation).
+
+- :func:`apex_auto`: the vertex furthest from the centroid of the boundary loop.
+- :func:`lv_septal_from_rv`: LV septal landmarks from the RV ones (rays from the centroid of
+  the LV base towards each RV landmark, intersected with S_LV, snapped to its boundary).
+- :func:`propose_rv_insertions`: the two ends of the stretch of the RV boundary that runs
+  along the LV (the septum), for a user to accept or move.
+- :func:`landmark_sensitivity`: how far each landmark can move before the flat map of the
+  surface changes by more than a tolerance.
+
+Left/right convention (the one of :mod:`core.synthetic`): with ``a`` the LV long axis (apex to
+base) and ``s`` the direction from the LV towards the RV across the septum, the left landmark
+lies on the side of ``-(a x s)`` and the right one on the side of ``+(a x s)``.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial import cKDTree
+
+from .errors import InputError
+from .geometry import segment_triangle_intersections
+from .landmarks import Landmarks, align_flat_map, auto_apex, boundary_centroid
+from .surface import boundary_loops, check_arrays, edge_topology
+
+__all__ = ["apex_auto", "lv_septal_from_rv", "propose_rv_insertions", "landmark_sensitivity",
+           "LandmarkInfo", "Sensitivity"]
+
+
+@dataclass
+class LandmarkInfo:
+    """How automatic landmarks were found.
+
+    Attributes
+    ----------
+    points : (2, 3) float64, mm
+        The point each landmark was derived from (ray hit, or nearest ray point on a miss;
+        for insertions: the loop vertices themselves).
+    hit : (2,) bool
+        Whether each ray met the surface (lv_septal_from_rv); True for insertions.
+    distances : (2,) float64, mm
+        Distance from each point to the chosen boundary vertex.
+    threshold : float, mm
+        Distance threshold separating the septal stretch (propose_rv_insertions), else nan.
+    stretch : (k,) int64
+        Boundary vertices of the RV septal stretch, in loop order (propose_rv_insertions).
+    notes : list[str]
+    """
+
+    points: np.ndarray
+    hit: np.ndarray
+    distances: np.ndarray
+    threshold: float = float("nan")
+    stretch: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    notes: list = field(default_factory=list)
+
+
+def _surface_loop(V, F, name):
+    V, F = check_arrays(V, F)
+    if len(F) == 0:
+        raise InputError(f"{name} has no faces; pass a triangle surface")
+    if F.min() < 0 or F.max() >= len(V) or not np.all(np.isfinite(V)):
+        raise InputError(f"{name} has out-of-range face indices or NaN vertices; validate it first "
+                         f"(core.surface.validate_surface)")
+    loops = boundary_loops(F)
+    if len(loops) != 1:
+        raise InputError(f"{name} must have exactly one boundary loop (the base), it has {len(loops)}; "
+                         f"cut it at the base first (core.cut.cut_by_plane)")
+    return V, F, loops[0]
+
+
+def apex_auto(V, F):
+    """The apex: the vertex of S furthest from the centroid of its boundary loop.
+
+    Parameters
+    ----------
+    V : (n, 3) float, mm
+    F : (m, 3) int
+        A bounding surface with one boundary loop.
+
+    Returns
+    -------
+    int
+        Vertex index.
+    """
+    V, F, loop = _surface_loop(V, F, "S")
+    return auto_apex(V, loop)
+
+
+def _lateral(V_lv, loop_lv, towards):
+    """Unit vector a x s (a: LV long axis apex->base, s: from the LV base centre to ``towards``)."""
+    c = boundary_centroid(V_lv, loop_lv)
+    a = c - V_lv[auto_apex(V_lv, loop_lv)]
+    a /= np.linalg.norm(a)
+    s = towards - c
+    s -= (s @ a) * a
+    if np.linalg.norm(s) < 1e-9:
+        raise InputError("the RV lies on the LV long axis; left and right are undefined. Check "
+                         "that both surfaces are of the same heart, in the same coordinates")
+    return np.cross(a, s / np.linalg.norm(s))
+
+
+def lv_septal_from_rv(V, F, rv_landmark_points):
+    """LV septal landmarks from the two RV landmark points (paper §3.1).
+
+    From the centroid of ∂S_LV a ray goes towards each RV landmark; its first intersection
+    with S_LV is snapped to the closest vertex of ∂S_LV.  A ray that misses S_LV (it leaves
+    through the base opening) takes the boundary vertex closest to the ray; ``info`` says so.
+
+    Parameters
+    ----------
+    V : (n, 3) float, mm
+    F : (m, 3) int
+        S_LV, one boundary loop.
+    rv_landmark_points : (2, 3) float, mm
+        The RV landmarks (left, right), e.g. ``S_RV_V[[i_left, i_right]]``.
+
+    Returns
+    -------
+    i_left, i_right : int
+        Boundary vertices of S_LV, in the order of the RV landmarks.
+    info : LandmarkInfo
+
+    Raises
+    ------
+    InputError
+        Bad surface (not one loop), bad points, or both rays landing on one boundary vertex.
+    """
+    V, F, loop = _surface_loop(V, F, "S_LV")
+    P = np.asarray(rv_landmark_points, float)
+    if P.shape != (2, 3) or not np.all(np.isfinite(P)):
+        raise InputError(f"rv_landmark_points must be a finite (2, 3) array (left, right), got shape {P.shape}")
+    c = boundary_centroid(V, loop)
+    reach = 4.0 * float(np.ptp(V, axis=0).max()) + float(np.linalg.norm(P - c, axis=1).max())
+    tri = V[F]
+    out, pts, hit, dist, notes = [], np.zeros((2, 3)), np.zeros(2, bool), np.zeros(2), []
+    bpts = V[loop]
+    for k in range(2):
+        d = P[k] - c
+        if np.linalg.norm(d) < 1e-9:
+            raise InputError(f"RV landmark {k} coincides with the centroid of the LV base; check the points")
+        d /= np.linalg.norm(d)
+        p1 = c + reach * d
+        h, t, _ = segment_triangle_intersections(np.broadcast_to(c, tri[:, 0].shape),
+                                                 np.broadcast_to(p1, tri[:, 0].shape), tri)
+        h &= t > 1e-9
+        if np.any(h):
+            pts[k] = c + t[h].min() * reach * d
+            hit[k] = True
+            j = int(np.argmin(np.linalg.norm(bpts - pts[k], axis=1)))
+        else:
+            along = np.maximum((bpts - c) @ d, 0.0)
+            off = np.linalg.norm(bpts - c - along[:, None] * d, axis=1)
+            j = int(np.argmin(off))
+            pts[k] = c + along[j] * d
+            notes.append(f"the ray towards RV landmark {k} misses S_LV (it leaves through the base); "
+                         f"took the boundary vertex closest to the ray ({off[j]:.2f} mm from it)")
+        out.append(int(loop[j]))
+        dist[k] = float(np.linalg.norm(V[loop[j]] - pts[k]))
+    if out[0] == out[1]:
+        raise InputError(f"both RV landmarks map to the same LV boundary vertex {out[0]}; check that "
+                         f"S_LV and the RV landmarks are of the same heart, in the same coordinates")
+    lat = _lateral(V, loop, P.mean(0))
+    if (V[out[0]] - V[out[1]]) @ lat > 0:
+        notes.append("the given RV landmarks are ordered right-then-left by the convention of "
+                     "core.autolandmarks (left on the side of -(long axis x septal direction))")
+    return out[0], out[1], LandmarkInfo(points=pts, hit=hit, distances=dist, notes=notes)
+
+
+def _septal_threshold(d):
+    """Distance below which a boundary vertex runs along the septum.
+
+    The septal stretch is a plateau (the septal wall thickness) from which the free wall
+    departs steadily; the plateau level is the median of the nearest quarter of the loop and
+    the threshold twice that level (at least that level + 2 mm).
+    """
+    low = np.sort(d)[: max(2, len(d) // 4)]
+    p = float(np.median(low))
+    return max(2.0 * p, p + 2.0)
+
+
+def _longest_cyclic_run(mask):
+    """(start, length) of the longest cyclic run of True in ``mask``."""
+    n = len(mask)
+    if mask.all():
+        return 0, n
+    r = int(np.argmin(mask))                         # start scanning at a False
+    m = np.roll(mask, -r).astype(np.int8)
+    d = np.diff(np.concatenate([[0], m, [0]]))
+    starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+    if len(starts) == 0:
+        return 0, 0
+    j = int(np.argmax(ends - starts))
+    return (int(starts[j]) + r) % n, int(ends[j] - starts[j])
+
+
+def propose_rv_insertions(V_lv, F_lv, V_rv, F_rv):
+    """Propose the RV insertion points: the ends of the stretch of ∂S_RV closest to S_LV.
+
+    The distance of each ∂S_RV vertex to S_LV (nearest vertex, k-d tree) is thresholded at
+    twice its plateau level (the septal wall: median of the nearest quarter of the loop); the
+    longest run of near vertices along the loop is the septal stretch, its ends the insertion
+    points.
+
+    Parameters
+    ----------
+    V_lv : (n, 3) float, mm
+    F_lv : (m, 3) int
+        S_LV (one boundary loop), same heart and coordinates as S_RV.
+    V_rv : (p, 3) float, mm
+    F_rv : (q, 3) int
+        S_RV (one boundary loop).
+
+    Returns
+    -------
+    i_left, i_right : int
+        Boundary vertices of S_RV (see the module docstring for left/right).
+    info : LandmarkInfo
+        ``threshold`` and ``stretch`` (the septal part of the loop), ``distances`` of the two
+        ends to S_LV.
+
+    Raises
+    ------
+    InputError
+        Bad surfaces, or no clear septal stretch (the RV boundary is nowhere near the LV).
+    """
+    V_lv, F_lv, loop_lv = _surface_loop(V_lv, F_lv, "S_LV")
+    V_rv, F_rv, loop_rv = _surface_loop(V_rv, F_rv, "S_RV")
+    d, _ = cKDTree(V_lv).query(V_rv[loop_rv])
+    thr = _septal_threshold(d)
+    near = d <= thr
+    start, length = _longest_cyclic_run(near)
+    if length < 2 or length == len(loop_rv) or np.median(d[near]) > 0.5 * np.median(d[~near]) \
+            or length > 0.8 * len(loop_rv):
+        raise InputError(f"no septal stretch found: the RV boundary's distances to S_LV range "
+                         f"{d.min():.1f}..{d.max():.1f} mm without two clear groups; check that both "
+                         f"surfaces are of the same heart and in the same coordinates")
+    idx = (start + np.arange(length)) % len(loop_rv)
+    stretch = loop_rv[idx]
+    ends = np.array([stretch[0], stretch[-1]])
+    lat = _lateral(V_lv, loop_lv, boundary_centroid(V_rv, loop_rv))
+    if (V_rv[ends[0]] - V_rv[ends[1]]) @ lat > 0:
+        ends = ends[::-1]
+    dist = d[[idx[0], idx[-1]]] if ends[0] == stretch[0] else d[[idx[-1], idx[0]]]
+    notes = [f"septal stretch: {length} of {len(loop_rv)} boundary vertices within {thr:.1f} mm of S_LV"]
+    return int(ends[0]), int(ends[1]), LandmarkInfo(points=V_rv[ends], hit=np.ones(2, bool),
+                                                    distances=dist, threshold=float(thr),
+                                                    stretch=stretch, notes=notes)
+
+
+# --------------------------------------------------------------------------------------------
+@dataclass
+class Sensitivity:
+    """How far one landmark can move before the flat map changes by more than ``tol``.
+
+    Attributes
+    ----------
+    name : str
+        ``"left"``, ``"right"`` or ``"apex"``.
+    steps : int
+        Largest move (boundary vertices along ∂S for left/right, rings of neighbours for
+        the apex) in every direction tried with a map change <= tol (0: even one step is
+        too much).
+    distance_mm : float
+        The corresponding distance (arc length along ∂S, or straight distance for the apex).
+    changes : dict[int, float]
+        Max displacement of surface_uv (flat units) for each step tried.
+    """
+
+    name: str
+    steps: int
+    distance_mm: float
+    changes: dict = field(default_factory=dict)
+
+
+def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=0.01, max_steps=16):
+    """Sensitivity of the flat map of S to each landmark.
+
+    Each landmark is moved 1, 2, 4, ... vertices (both ways along ∂S for the septal ones;
+    to the farthest vertices of the k-th ring of neighbours for the apex) and the flat map
+    (:func:`core.landmarks.align_flat_map`) is recomputed; the change is the largest
+    displacement of any vertex of S in the flat domain.
+
+    Parameters
+    ----------
+    V : (n, 3) float, mm
+    F : (m, 3) int
+        S, one boundary loop.
+    ventricle : {"LV", "RV"}
+    septal : (int, int)
+        Boundary vertices (i_left, i_right).
+    apex : int, optional
+        Apex vertex (default :func:`apex_auto`).
+    tol : float
+        Largest acceptable change of surface_uv (unit-disk units).
+    max_steps : int
+        Largest move tried.
+
+    Returns
+    -------
+    list of Sensitivity
+        For "left", "right", "apex".
+    """
+    V, F, loop = _surface_loop(V, F, "S")
+    if ventricle not in ("LV", "RV"):
+        raise InputError(f"ventricle must be 'LV' or 'RV', got {ventricle!r}")
+    if not tol > 0:
+        raise InputError(f"tol must be > 0, got {tol}")
+    i_l, i_r = int(septal[0]), int(septal[1])
+    a = apex_auto(V, F) if apex is None else int(apex)
+    pos = {int(v): k for k, v in enumerate(loop)}
+    for name, i in (("left", i_l), ("right", i_r)):
+        if i not in pos:
+            raise InputError(f"the {name} septal landmark {i} is not on the boundary of S; pick a "
+                             f"boundary vertex (core.landmarks.snap_to_boundary)")
+    n, b = len(V), len(loop)
+
+    def uv(l, r, ap):
+        return align_flat_map(V, F, loop, ventricle, Landmarks(l, r, ap, apex is None)).uv[:n]
+
+    base = uv(i_l, i_r, a)
+    seg = np.linalg.norm(V[np.roll(loop, -1)] - V[loop], axis=1)     # edge k: loop[k] -> loop[k+1]
+    E, _, _ = edge_topology(F)
+    A = sp.coo_matrix((np.ones(2 * len(E)), (E.ravel(), E[:, ::-1].ravel())), shape=(n, n)).tocsr()
+    onb = np.zeros(n, bool)
+    onb[loop] = True
+    steps_tried = [s for s in (1, 2, 4, 8, 16, 32, 64) if s <= max_steps]
+    result = []
+    for name in ("left", "right", "apex"):
+        changes, ok_steps, ok_mm = {}, 0, 0.0
+        for s in steps_tried:
+            worst, far_mm = 0.0, np.inf
+            if name == "apex":
+                ring = _ring(A, a, s) & ~onb
+                cand = np.flatnonzero(ring)
+                if len(cand) == 0:
+                    break
+                dv = V[cand] - V[a]
+                pick = np.unique([cand[np.argmax(dv @ e)] for e in _tangent_dirs(dv)])
+                for p in pick:
+                    worst = max(worst, float(np.abs(uv(i_l, i_r, int(p)) - base).max()))
+                far_mm = float(np.linalg.norm(V[pick] - V[a], axis=1).min())
+            else:
+                k0 = pos[i_l if name == "left" else i_r]
+                for sgn in (-1, 1):
+                    k1 = (k0 + sgn * s) % b
+                    moved = int(loop[k1])
+                    if moved in (i_l, i_r):
+                        worst = np.inf
+                        continue
+                    l, r = (moved, i_r) if name == "left" else (i_l, moved)
+                    try:
+                        worst = max(worst, float(np.abs(uv(l, r, a) - base).max()))
+                    except InputError:
+                        worst = np.inf
+                    walked = (k0 + np.arange(s)) % b if sgn > 0 else (k0 - 1 - np.arange(s)) % b
+                    far_mm = min(far_mm, float(seg[walked].sum()))
+            changes[s] = worst
+            if worst > tol:
+                break
+            ok_steps, ok_mm = s, far_mm
+        result.append(Sensitivity(name, ok_steps, float(ok_mm), changes))
+    return result
+
+
+def _ring(A, v, k):
+    """(n,) bool: vertices at graph distance exactly k from v."""
+    n = A.shape[0]
+    seen = np.zeros(n, bool)
+    seen[v] = True
+    front = seen.copy()
+    for _ in range(k):
+        nxt = (A @ front.astype(np.float64)) > 0
+        front = nxt & ~seen
+        seen |= front
+    return front
+
+
+def _tangent_dirs(dv):
+    """Four directions spanning the offsets dv (principal plane, both signs)."""
+    c = dv - dv.mean(0)
+    _, _, vt = np.linalg.svd(c if len(c) > 1 else dv, full_matrices=False)
+    u = vt[0]
+    w = vt[1] if len(vt) > 1 else np.cross(u, [0, 0, 1.0])
+    return [u, -u, w, -w]
