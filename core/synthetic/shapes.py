@@ -179,7 +179,7 @@ def lv_ellipsoid_landmarks(V, F):
     return hemisphere_landmarks(V, F)
 
 
-def rv_crescent(a=20.0, b=32.0, c=55.0, base_height=5.0, crescent=1.4, edge_length=1.0):
+def rv_crescent(a=20.0, b=32.0, c=55.0, base_height=5.0, crescent=1.1, edge_length=1.0):
     """RV-like crescent surface: a spheroid cap whose septal side is pushed inward.
 
     Each horizontal section is the crescent ``x = a s (cos p + k/2 (1 - cos p) cos^2 p),
@@ -204,7 +204,9 @@ def rv_crescent(a=20.0, b=32.0, c=55.0, base_height=5.0, crescent=1.4, edge_leng
     base_height : float, mm
         Height of the base plane above the spheroid centre, in (-c, c).
     crescent : float
-        Septal indentation, in [0, 2): 0 is an ellipse, 1.4 a marked crescent.
+        Septal indentation, in [0, 2): 0 is an ellipse; with 1.1 the mid-ventricle section
+        is a crescent (the septum bulges about 2 mm past the line joining its horns);
+        larger values deepen it.
     edge_length : float, mm
 
     Returns

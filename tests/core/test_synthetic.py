@@ -120,10 +120,11 @@ def test_rv_crescent_is_valid_and_concave_on_the_septum(rv):
     assert apex == 0 and V[il, 1] == V[loop, 1].min() and V[ir, 1] == V[loop, 1].max()
     # mid-ventricle sections are crescents: the middle of the septal side (-x side, |y|
     # small) is pushed past the chord between the two horns of the section
-    for z in (-25.0, -35.0):
-        (P,) = slice_mesh(V, F, (0.0, 0.0, z), (0.0, 0.0, 1.0))
+    for k, bulge in ((1.1, 1.0), (1.6, 6.0)):
+        W, G = (V, F) if k == 1.1 else rv_crescent(crescent=k, edge_length=1.5)
+        (P,) = slice_mesh(W, G, (0.0, 0.0, -35.0), (0.0, 0.0, 1.0))
         horns = P[[np.argmin(P[:, 1]), np.argmax(P[:, 1])], 0].mean()
-        assert P[np.abs(P[:, 1]) < 1.5, 0].min() > horns + 3.0
+        assert P[np.abs(P[:, 1]) < 1.5, 0].min() > horns + bulge
     with pytest.raises(InputError, match="crescent"):
         rv_crescent(crescent=2.5)
 
