@@ -31,7 +31,7 @@ BYTES_PER_GRID_NODE = 160         # estimated bytes per voxel node, all arrays o
 TRACE_RTOL = 1e-6                 # local error per step, relative to the voxel size
 TRACE_MAX_STEP = 8.0              # voxels
 TRACE_MIN_STEP = 1e-4             # voxels; smaller means the streamline stalls
-TRACE_MAX_STEPS = 20000
+TRACE_MAX_STEPS = 5000
 
 # --- flags of mapped points (bit field, 0 = mapped cleanly) -------------------------------
 FLAG_OK = 0

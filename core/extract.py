@@ -30,7 +30,7 @@ from .surface import check_arrays, edge_topology, validate_surface
 
 __all__ = ["ExtractReport", "bounding_surface", "long_axis"]
 
-_EDT_FRACTION = 0.1    # band nodes (fraction of the grid) above which one full EDT is cheaper
+_EDT_FRACTION = 0.25   # band nodes (fraction of the grid) above which one full EDT is cheaper
 
 
 @dataclass
@@ -223,13 +223,35 @@ def _fill_cavities(inside):
     return inside | enclosed
 
 
+def _closed(occ, h, radius):
+    """Morphological closing of ``occ`` by a ball of ``radius`` mm (cavities filled).
+
+    Computed on a coarser grid (``s`` fine voxels per coarse one, at least 4 coarse voxels per
+    radius) with exact Euclidean transforms, then interpolated back (trilinear) and united
+    with ``occ``: the closing only adds material, so M stays inside whatever the coarse grid
+    loses; the added bridges are accurate to about half a coarse voxel.
+    """
+    s = max(1, int(np.floor(radius / (4.0 * h))))
+    shape = np.array(occ.shape)
+    cshape = (shape - 1 + s - 1) // s + 1
+    occ_c = np.zeros(tuple(cshape), bool)
+    idx = np.rint(np.argwhere(occ) / s).astype(np.int64)
+    occ_c[idx[:, 0], idx[:, 1], idx[:, 2]] = True
+    R = radius / (s * h)
+    A = _fill_cavities(ndi.distance_transform_edt(~occ_c) <= R)
+    g = (ndi.distance_transform_edt(A) - R).astype(np.float32)      # > 0 inside the closing
+    if s > 1:
+        # corners to corners: coarse node j lands on fine node j * s
+        g = ndi.zoom(g, ((cshape - 1) * s + 1) / cshape, order=1, grid_mode=False,
+                     output=np.float32, mode="nearest")
+    g = g[:shape[0], :shape[1], :shape[2]]
+    return occ | (g > 0)
+
+
 def _field(occ, h, dilation, closing):
     """Scalar field on the grid, positive inside the dilated (closed, filled) set."""
     if closing:
-        R = closing / h
-        A = _fill_cavities(_distance_to(occ, R + 1.0) <= R)
-        E = _distance_to(~A, R + 1.0)
-        occ = (A & (E > R)) | occ
+        occ = _closed(occ, h, closing)
     r = dilation / h
     D = _distance_to(occ, r + 2.0)
     f = (r + 1e-3) - D                       # the offset keeps the iso-surface off the nodes

@@ -25,42 +25,13 @@ from scipy.sparse.csgraph import connected_components
 
 from .constants import BYTES_PER_GRID_NODE, MAX_GRID_BYTES_FRACTION, SOLVER_RTOL
 from .errors import InputError
-from .landmarks import boundary_centroid
 from .solver import LaplaceSolver
 
-__all__ = ["BaseFrame", "base_frame", "LaplaceField", "solve_field", "extend_grid", "available_memory"]
+__all__ = ["LaplaceField", "solve_field", "extend_grid", "available_memory"]
 
 PAD = 4            # grid layers beyond S (extension + spline support)
 MIRROR = 12        # layers mirrored above the base plane (spline filter edge effects decay 0.27^k)
 EXTEND = 4         # layers of extrapolation beyond the domain
-
-
-@dataclass
-class BaseFrame:
-    """Rigid frame of the base: local = (world - origin) @ axes.T (mm)."""
-    origin: np.ndarray      # (3,) centroid of the boundary loop
-    axes: np.ndarray        # (3, 3) rows e1, e2, e3 (e3: base normal, out of the cavity)
-    rim_deviation: float    # max |z| of the boundary vertices, mm
-
-    def to_local(self, P):
-        return (np.asarray(P, float) - self.origin) @ self.axes.T
-
-    def to_world(self, X):
-        return np.asarray(X, float) @ self.axes + self.origin
-
-
-def base_frame(V, loop, apex):
-    """Base frame of S from its boundary loop and apex -> :class:`BaseFrame`."""
-    c = boundary_centroid(V, loop)
-    P = V[loop] - c
-    _, _, vt = np.linalg.svd(P, full_matrices=False)
-    e1, e3 = vt[0], vt[2]
-    if np.dot(V[apex] - c, e3) > 0:
-        e3 = -e3
-    e2 = np.cross(e3, e1)
-    e1 = np.cross(e2, e3)
-    axes = np.stack([e1, e2, e3])
-    return BaseFrame(origin=c, axes=axes, rim_deviation=float(np.abs(P @ e3).max()))
 
 
 def available_memory():
@@ -162,7 +133,7 @@ def solve_field(V, F, loop, frame, h, radius, rtol=SOLVER_RTOL, progress=None):
     Parameters
     ----------
     V : (n, 3) float mm; F : (m, 3) int; loop : (b,) int boundary of S
-    frame : :class:`BaseFrame`; h : voxel size mm; radius : r_H mm
+    frame : :class:`core.base.BaseFrame`; h : voxel size mm; radius : r_H mm
     progress : callable(fraction, message) or None (fractions 0..1 of this stage)
     """
     report = progress or (lambda f, m: None)

@@ -19,11 +19,12 @@ import numpy as np
 
 from . import constants as C
 from .errors import InputError, Cancelled, MappingWarning
-from .field import BaseFrame, base_frame, solve_field
+from .base import BaseFrame, base_frame
+from .field import solve_field
 from .geometry import TriangleLocator2D, TriangleIndex3D, closest_points_on_triangles, points_inside_closed
 from .landmarks import Landmarks, resolve_landmarks, align_flat_map, radial_warp, radial_unwarp, domain_centre
 from .depth import ArcLengthField, arc_length_to_h
-from .streamlines import GradientField, trace, STOP_S, STOP_H, STOP_LENGTH
+from .streamlines import GradientField, trace, STOP_S, STOP_H, STOP_LENGTH, STOP_PASSED
 from .surface import require_bounding_surface
 
 __all__ = ["Frame", "FrameReport", "build_frame", "load_frame"]
@@ -171,8 +172,8 @@ class Frame:
             hit = to_s.stop == STOP_S
             tri[m[hit]], bary[m[hit]] = to_s.tri[hit], to_s.bary[hit]
             miss = m[~hit]
-            if len(miss):
-                flags[miss] |= C.FLAG_STALLED
+            if len(miss):                   # passed S at its rim edge, or stalled: nearest point of S
+                flags[m[(to_s.stop != STOP_S) & (to_s.stop != STOP_PASSED)]] |= C.FLAG_STALLED
                 tri[miss], bary[miss] = self._nearest_on_s(to_s.point[~hit])
             regular = ~in_h[m]
             d[m[~regular]] = 1.0
@@ -273,7 +274,9 @@ class Frame:
         np.savez_compressed(path, meta=np.array(json.dumps(meta)), vertices=self.vertices, faces=self.faces,
                             flat_vertices=self.flat_vertices, flat_faces=self.flat_faces,
                             flat_uv=self.flat_uv, origin=self.base.origin, axes=self.base.axes,
-                            rim_deviation=np.array(self.base.rim_deviation), f=self.f, lo=self.lo,
+                            rim_deviation=np.array(self.base.rim_deviation), warp_c=self.base.warp_c,
+                            warp_lo=self.base.warp_lo, warp_h=np.array(self.base.warp_h),
+                            warp_L=np.array(self.base.warp_L), f=self.f, lo=self.lo,
                             l1=self._l1.values, l1_lo=self._l1.lo, l1_h=np.array(self._l1.h),
                             l1_info=np.array(json.dumps(self._l1.info)))
 
@@ -299,7 +302,8 @@ def load_frame(path):
                  landmarks=Landmarks(lm["left"], lm["right"], lm["apex"], lm["apex_automatic"],
                                      tuple(lm["snap_distances"])),
                  radial_exponent=meta["radial_exponent"],
-                 base=BaseFrame(a["origin"], a["axes"], float(a["rim_deviation"])),
+                 base=BaseFrame(a["origin"], a["axes"], float(a["rim_deviation"]), a["warp_c"], a["warp_lo"],
+                                float(a["warp_h"]), float(a["warp_L"])),
                  f=a["f"], lo=a["lo"], h=meta["h"], radius=meta["radius"],
                  l1=ArcLengthField(a["l1"], a["l1_lo"], float(a["l1_h"]), json.loads(str(a["l1_info"]))),
                  report=FrameReport(**rep), settings=meta["settings"])
@@ -345,10 +349,11 @@ def build_frame(vertices, faces, ventricle="LV", septal=None, apex=None, voxel_s
     am = align_flat_map(V, F, loop, ventricle, lm, septal_vertex)
     notes += am.notes
     timings["flatten"] = time.perf_counter() - t0
-    base = base_frame(V, loop, lm.apex)
-    if base.rim_deviation > max(2.0 * voxel_size, 0.05 * np.ptp(V, axis=0).max()):
-        notes.append(f"the basal rim deviates {base.rim_deviation:.2f} mm from a plane; the part of S "
-                     "beyond the fitted base plane cannot be reached (cut S with core.cut.cut_by_plane)")
+    base = base_frame(V, loop, lm.apex, h=float(voxel_size))
+    if base.warped:
+        notes.append(f"the basal rim deviates up to {base.rim_deviation:.2f} mm from its best-fitting "
+                     f"plane: the field is solved in space warped smoothly along the long axis "
+                     f"(fade length {base.warp_L:.1f} mm) so that the rim is planar")
     Xl = base.to_local(V)
     clearance = np.linalg.norm(Xl, axis=1).min()
     if clearance <= hemisphere_radius + voxel_size:

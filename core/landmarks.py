@@ -21,7 +21,7 @@ from .flatten import FlatMap, flatten_surface, harmonic_map, mean_value_weights
 from .geometry import signed_areas_2d
 
 __all__ = ["Landmarks", "boundary_centroid", "auto_apex", "snap_to_boundary", "resolve_landmarks",
-           "thin_plate_spline_warp", "radial_warp", "radial_unwarp", "align_flat_map", "AlignedMap"]
+           "thin_plate_spline", "thin_plate_spline_warp", "radial_warp", "radial_unwarp", "align_flat_map", "AlignedMap"]
 
 
 @dataclass
@@ -87,34 +87,47 @@ def resolve_landmarks(V, loop, septal, apex=None):
     return Landmarks(lr[0], lr[1], apex, False, tuple(snaps))
 
 
-def thin_plate_spline_warp(uv, controls, targets):
-    """Thin plate spline (kernel r^2 log r) moving ``controls`` onto ``targets``, applied to ``uv``.
+def _tps_kernel(r2):
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(r2 > 0, 0.5 * r2 * np.log(r2), 0.0)
+
+
+def thin_plate_spline(controls, values):
+    """2-D thin plate spline (kernel r^2 log r) interpolating ``values`` at ``controls``.
 
     Parameters
     ----------
-    uv : (n, 2) float, points to move; controls, targets : (c, 2) float
+    controls : (c, 2) float; values : (c, k) float
 
     Returns
     -------
-    (n, 2) float
+    callable mapping (n, 2) points to (n, k) values (evaluated in bounded-memory chunks)
     """
-    def U(r2):
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return np.where(r2 > 0, 0.5 * r2 * np.log(r2), 0.0)
+    controls = np.asarray(controls, float)
+    values = np.asarray(values, float).reshape(len(controls), -1)
     c = len(controls)
-    K = U(((controls[:, None, :] - controls[None, :, :]) ** 2).sum(-1))
     P = np.hstack([np.ones((c, 1)), controls])
     A = np.zeros((c + 3, c + 3))
-    A[:c, :c], A[:c, c:], A[c:, :c] = K, P, P.T
-    rhs = np.zeros((c + 3, 2))
-    rhs[:c] = targets - controls
+    A[:c, :c] = _tps_kernel(((controls[:, None, :] - controls[None, :, :]) ** 2).sum(-1))
+    A[:c, c:], A[c:, :c] = P, P.T
+    rhs = np.zeros((c + 3, values.shape[1]))
+    rhs[:c] = values
     coef = np.linalg.solve(A, rhs)
-    out = np.empty_like(uv)
-    for s in range(0, len(uv), 20000):                     # bounded memory for large meshes
-        q = uv[s:s + 20000]
-        Kq = U(((q[:, None, :] - controls[None, :, :]) ** 2).sum(-1))
-        out[s:s + 20000] = q + Kq @ coef[:c] + np.hstack([np.ones((len(q), 1)), q]) @ coef[c:]
-    return out
+
+    def evaluate(q):
+        q = np.asarray(q, float).reshape(-1, 2)
+        out = np.empty((len(q), values.shape[1]))
+        for s in range(0, len(q), 20000):
+            qq = q[s:s + 20000]
+            K = _tps_kernel(((qq[:, None, :] - controls[None, :, :]) ** 2).sum(-1))
+            out[s:s + 20000] = K @ coef[:c] + np.hstack([np.ones((len(qq), 1)), qq]) @ coef[c:]
+        return out
+    return evaluate
+
+
+def thin_plate_spline_warp(uv, controls, targets):
+    """Thin plate spline moving ``controls`` (c, 2) onto ``targets`` (c, 2), applied to ``uv`` (n, 2)."""
+    return uv + thin_plate_spline(controls, targets - controls)(uv)
 
 
 def radial_warp(uv, n, centre):

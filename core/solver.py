@@ -66,7 +66,7 @@ class SolveInfo:
 
 
 # ----------------------------------------------------------------------------------------------
-# conjugate gradients
+# reductions
 # ----------------------------------------------------------------------------------------------
 
 def _dot(x, y):
@@ -314,8 +314,13 @@ def _build_hierarchy(A, grid_index, coarse_size):
                                    "matrix is probably not symmetric positive definite")
         B = norms
         gi = coarse_gi
-    lu = spla.splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                   options=dict(SymmetricMode=True))
+    try:
+        lu = spla.splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                       options=dict(SymmetricMode=True))
+    except RuntimeError as exc:
+        raise ComputationError(f"the coarsest multigrid level ({A.shape[0]} unknowns) could not "
+                               f"be factorised ({exc}): the matrix is singular, probably a part "
+                               f"of the domain touches no Dirichlet boundary; remove it") from None
     return levels, A, lu
 
 

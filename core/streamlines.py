@@ -21,9 +21,10 @@ from scipy import ndimage
 from .constants import TRACE_RTOL, TRACE_MAX_STEP, TRACE_MIN_STEP, TRACE_MAX_STEPS
 from .geometry import TriangleIndex3D, segment_triangle_intersections
 
-__all__ = ["GradientField", "TraceResult", "trace", "STOP_S", "STOP_H", "STOP_LENGTH", "STOP_STALLED"]
+__all__ = ["GradientField", "TraceResult", "trace", "STOP_S", "STOP_H", "STOP_LENGTH", "STOP_STALLED",
+           "STOP_PASSED"]
 
-STOP_S, STOP_H, STOP_LENGTH, STOP_STALLED = 0, 1, 2, 3
+STOP_S, STOP_H, STOP_LENGTH, STOP_STALLED, STOP_PASSED = 0, 1, 2, 3, 4
 
 # Dormand-Prince 5(4)
 _C = np.array([0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1, 1])
@@ -156,6 +157,7 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, dept
     xa, sa, va, ha, fa, na = x[act], s[act], v[act], step[act], fval[act], gn[act]
     ha = np.minimum(ha, limit[act] - sa).clip(hmin, None)
     n_steps = 0
+    max_arc = 4.0 * h * np.linalg.norm(field.fcoef.shape)       # no streamline is longer
     while len(act) and n_steps < TRACE_MAX_STEPS:
         n_steps += 1
         hs = np.minimum(np.minimum(ha, hmax), limit[act] - sa)
@@ -177,7 +179,9 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, dept
         v_new, g_new = ks[6], kn[5]
         ok = (err <= tol) | (hs <= hmin)
         fac = np.clip(0.85 * (tol / np.maximum(err, 1e-300)) ** 0.2, 0.2, 2.5)
-        stalled = (g_new <= 1e-12) | (np.min(np.stack(kn), axis=0) <= 1e-12)
+        # a step forced through at the minimum size means the field is not smooth there (beyond its
+        # extension): the streamline stalls rather than crawl
+        stalled = (g_new <= 1e-12) | (np.min(np.stack(kn), axis=0) <= 1e-12) | ((err > tol) & (hs <= 10 * hmin))
         # the field is mirror-symmetric about the base plane, so a step that strays across it
         # follows the image of a true streamline: events are tested on the reflected step
         xr0, xr1 = _reflect(xa, va), _reflect(x_new, v_new)
@@ -207,6 +211,11 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, dept
                 c2 = cand[better]
                 tau_hit[c2], tri_hit[c2], bary_hit[c2] = tau[better], tri[better], bary[better]
                 stop_code[c2] = STOP_S
+            # clearly beyond S without a crossing (e.g. slipped past the rim edge): stop there;
+            # the caller takes the nearest point of S
+            past = ok & (stop_code < 0) & (f_new < -1.0 - 2.0 * h * np.maximum(g_new, 1e-3))
+            tau_hit[past] = 0.0
+            stop_code[past] = STOP_PASSED
         # --- prescribed normalised depth
         if depth_stop is not None:
             dd, l1 = depth_stop[0][act], depth_stop[1]
@@ -234,7 +243,7 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, dept
             out.tri[gi] = tri_hit[ev]
             out.bary[gi] = bary_hit[ev]
             finished[ev] = True
-        st_idx = np.flatnonzero(stalled & ~finished)
+        st_idx = np.flatnonzero((stalled | (sa > max_arc)) & ~finished)
         if len(st_idx):
             gi = act[st_idx]
             out.point[gi], out.length[gi], out.stop[gi] = xa[st_idx], sa[st_idx], STOP_STALLED

@@ -268,7 +268,8 @@ def trabecular_network(V, F, n_strands=60, seed=0, depth=(0.5, 3.0), radius=(0.3
 
 
 def trabeculated_ventricle(V, F, seed=0, n_planes=8, angle_step=30.0, n_strands=60,
-                           scale=0.85, radius=0.7, apex=None, return_labels=False, **network):
+                           scale=0.85, radius=0.7, apex=None, sides=8, base_clearance=1.0,
+                           h_radius=DEFAULT_HEMISPHERE_RADIUS, return_labels=False, **network):
     """The detailed synthetic mesh M: §4.1 tubes plus a random trabecular network.
 
     Circumferential tubes (:func:`~core.synthetic.tubes.circumferential_tubes`),
@@ -289,6 +290,10 @@ def trabeculated_ventricle(V, F, seed=0, n_planes=8, angle_step=30.0, n_strands=
         Trabeculae of the network.
     apex : int, optional
         Apex vertex of S.
+    sides : int
+        Vertices per tube ring.
+    base_clearance, h_radius : float, mm
+        Every vertex lies this far below the base plane and outside H (all structures).
     return_labels : bool
         Also return the kind of structure of each vertex (:data:`PART_LABELS`).
     **network
@@ -301,9 +306,10 @@ def trabeculated_ventricle(V, F, seed=0, n_planes=8, angle_step=30.0, n_strands=
     labels : (p,) int8
         Only if ``return_labels``.
     """
-    CV, CF, _ = circumferential_tubes(V, F, n_planes, scale, radius, apex)
-    LV, LF, _ = longitudinal_tubes(V, F, angle_step, scale, radius, apex)
-    NV, NF, strands = trabecular_network(V, F, n_strands=n_strands, seed=seed, apex=apex,
+    common = dict(apex=apex, sides=sides, base_clearance=base_clearance, h_radius=h_radius)
+    CV, CF, _ = circumferential_tubes(V, F, n_planes, scale, radius, **common)
+    LV, LF, _ = longitudinal_tubes(V, F, angle_step, scale, radius, **common)
+    NV, NF, strands = trabecular_network(V, F, n_strands=n_strands, seed=seed, **common,
                                          **network)
     MV, MF = _merge([(CV, CF), (LV, LF), (NV, NF)])
     if not return_labels:

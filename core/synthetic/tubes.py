@@ -163,12 +163,12 @@ def tube_mesh(polyline, radius=0.7, closed=None, sides=8, step=None, caps=True):
 # §4.1 patterns
 # ------------------------------------------------------------------------------------------
 def _runs(mask, closed):
-    """Maximal runs of True in ``mask`` as index arrays; a full closed loop is one run."""
+    """Maximal runs of True in ``mask`` as index arrays (a run may wrap round a closed loop)."""
     n = len(mask)
     if mask.all():
-        return [np.arange(n)], closed
+        return [np.arange(n)]
     if not mask.any():
-        return [], False
+        return []
     if closed:                                   # rotate so index 0 starts a run of False
         shift = int(np.argmin(mask))
         idx = np.roll(np.arange(n), -shift)
@@ -176,7 +176,7 @@ def _runs(mask, closed):
         idx = np.arange(n)
     m = mask[idx].astype(np.int8)
     edges = np.flatnonzero(np.diff(np.concatenate([[0], m, [0]])))
-    return [idx[a:b] for a, b in zip(edges[::2], edges[1::2])], False
+    return [idx[a:b] for a, b in zip(edges[::2], edges[1::2])]
 
 
 def _fit_tubes(region, centrelines, radius, sides=8, min_length=None):
@@ -194,30 +194,31 @@ def _fit_tubes(region, centrelines, radius, sides=8, min_length=None):
     min_length = 4.0 * radius if min_length is None else min_length
     step = 2.0 * radius * np.sin(np.pi / sides)
     meshes, kept = [], []
-    for P in centrelines:
-        todo = [(P, is_closed(P))]
-        for _ in range(3):                       # trim, rebuild, re-check (caps move)
-            nxt = []
-            for Q, closed in todo:
-                TV, TF = tube_mesh(Q, radius, closed=closed, sides=sides, step=step)
-                ok = region.allowed(TV)
-                m = (len(TV) if closed else len(TV) - 2) // sides
-                ring_ok = ok[:m * sides].reshape(m, sides).all(1)
-                if not closed:
-                    ring_ok[0] &= ok[-2]
-                    ring_ok[-1] &= ok[-1]
-                if ring_ok.all():
-                    meshes.append((TV, TF))
-                    kept.append(Q)
-                    continue
-                C = TV[:m * sides].reshape(m, sides, 3).mean(1)
-                runs, _ = _runs(ring_ok, closed)
-                for idx in runs:
-                    piece = C[idx[1:-1]] if len(idx) > 2 else C[idx[:0]]
-                    if len(piece) >= 2 and \
-                            np.linalg.norm(np.diff(piece, axis=0), axis=1).sum() >= min_length:
-                        nxt.append((piece, False))
-            todo = nxt
+    todo = [(P, is_closed(P)) for P in centrelines]
+    for _ in range(3):                           # trim, rebuild, re-check (caps move)
+        if not todo:
+            break
+        built = [tube_mesh(Q, radius, closed=closed, sides=sides, step=step) for Q, closed in todo]
+        ok_all = region.allowed(np.concatenate([TV for TV, _ in built]))
+        split = np.cumsum([len(TV) for TV, _ in built])[:-1]
+        nxt = []
+        for (Q, closed), (TV, TF), ok in zip(todo, built, np.split(ok_all, split)):
+            m = (len(TV) if closed else len(TV) - 2) // sides
+            ring_ok = ok[:m * sides].reshape(m, sides).all(1)
+            if not closed:
+                ring_ok[0] &= ok[-2]
+                ring_ok[-1] &= ok[-1]
+            if ring_ok.all():
+                meshes.append((TV, TF))
+                kept.append(Q)
+                continue
+            C = TV[:m * sides].reshape(m, sides, 3).mean(1)
+            for idx in _runs(ring_ok, closed):
+                piece = C[idx[1:-1]]             # drop the rings next to the failures
+                if len(piece) >= 2 and \
+                        np.linalg.norm(np.diff(piece, axis=0), axis=1).sum() >= min_length:
+                    nxt.append((piece, False))
+        todo = nxt
     return meshes, kept
 
 

@@ -1,0 +1,115 @@
+"""The base of the ventricle: the plane of the basal rim and the frame the field is solved in.
+
+Local coordinates put the centroid of the boundary loop ∂S at the origin and the normal of the
+best-fitting base plane on +z, pointing out of the cavity (the cavity is z < 0).  Real basal rims
+are rarely planar (the Cobiveco LV rim spans 8 mm in z).  So that the zero-flux condition
+through the basal opening stays exact (a mirror plane of the grid), space is warped smoothly
+along z,
+
+    z' = z - c(x, y) * exp(-(z / L)^2),
+
+with c a thin plate spline through the rim heights (chosen so that every rim vertex lands on
+z' = 0) and L large enough that z -> z' is strictly increasing.  The warp is the identity for a
+planar rim, fades out with depth, and is inverted exactly (Newton).  Laplace's equation and the
+streamlines live in the warped space; the flat map of S does not depend on it.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from .landmarks import boundary_centroid, thin_plate_spline
+
+__all__ = ["BaseFrame", "base_frame"]
+
+PLANAR_TOL = 1e-9       # mm: a rim flatter than this needs no warp
+
+
+@dataclass
+class BaseFrame:
+    """Rigid base frame plus the rim warp.
+
+    local = warp((world - origin) @ axes.T); ``warp_c`` is c on a 2-D grid (node (0,0) at
+    ``warp_lo``, spacing ``warp_h``), empty for a planar rim; ``warp_L`` the fade length, mm.
+    """
+    origin: np.ndarray
+    axes: np.ndarray
+    rim_deviation: float
+    warp_c: np.ndarray = None
+    warp_lo: np.ndarray = None
+    warp_h: float = 1.0
+    warp_L: float = 1.0
+
+    def __post_init__(self):
+        self.warp_c = np.zeros((0, 0)) if self.warp_c is None else np.asarray(self.warp_c, float)
+        self.warp_lo = np.zeros(2) if self.warp_lo is None else np.asarray(self.warp_lo, float)
+        self._coef = ndimage.spline_filter(self.warp_c, order=3, mode="nearest") if self.warp_c.size else None
+
+    @property
+    def warped(self):
+        return self._coef is not None
+
+    def _c(self, xy):
+        idx = ((xy - self.warp_lo) / self.warp_h).T
+        return ndimage.map_coordinates(self._coef, idx, order=3, prefilter=False, mode="nearest")
+
+    def to_local(self, P):
+        """World points (k, 3) mm -> local (warped) coordinates (k, 3) mm."""
+        X = (np.asarray(P, float) - self.origin) @ self.axes.T
+        if self.warped:
+            c = self._c(X[:, :2])
+            X[:, 2] = X[:, 2] - c * np.exp(-(X[:, 2] / self.warp_L) ** 2)
+        return X
+
+    def to_world(self, X):
+        """Local (warped) coordinates (k, 3) -> world points (k, 3) mm."""
+        X = np.array(X, float, copy=True)
+        if self.warped:
+            c = self._c(X[:, :2])
+            zp = X[:, 2].copy()
+            z = zp + c * np.exp(-(zp / self.warp_L) ** 2)
+            for _ in range(60):                       # Newton on z - c e^{-(z/L)^2} = z'
+                e = np.exp(-(z / self.warp_L) ** 2)
+                g = z - c * e - zp
+                dg = 1.0 + c * e * 2.0 * z / self.warp_L ** 2
+                dz = g / dg
+                z -= dz
+                if np.all(np.abs(dz) <= 1e-14 * (1.0 + np.abs(z))):
+                    break
+            X[:, 2] = z
+        return X @ self.axes + self.origin
+
+
+def base_frame(V, loop, apex, h=0.5):
+    """Base frame of S from its boundary loop and apex -> :class:`BaseFrame`.
+
+    Parameters
+    ----------
+    V : (n, 3) float mm; loop : (b,) int ordered boundary; apex : int vertex index
+    h : float, spacing (mm) of the grid on which the rim warp is tabulated
+    """
+    c = boundary_centroid(V, loop)
+    P = V[loop] - c
+    _, _, vt = np.linalg.svd(P, full_matrices=False)
+    e1, e3 = vt[0], vt[2]
+    if np.dot(V[apex] - c, e3) > 0:
+        e3 = -e3
+    e2 = np.cross(e3, e1)
+    e1 = np.cross(e2, e3)
+    axes = np.stack([e1, e2, e3])
+    X = (V - c) @ axes.T
+    zr = X[loop, 2]
+    dev = float(np.abs(zr).max())
+    if dev <= PLANAR_TOL:
+        return BaseFrame(origin=c, axes=axes, rim_deviation=dev)
+    L = max(15.0, 2.0 * dev)                        # z -> z' stays strictly increasing (|c| < 1.16 L)
+    cr = zr / np.exp(-(zr / L) ** 2)                 # so that each rim vertex lands on z' = 0
+    tps = thin_plate_spline(X[loop, :2], cr[:, None])
+    lo = X[:, :2].min(axis=0) - 10.0
+    hi = X[:, :2].max(axis=0) + 10.0
+    n = np.ceil((hi - lo) / h).astype(int) + 1
+    gx, gy = lo[0] + h * np.arange(n[0]), lo[1] + h * np.arange(n[1])
+    Q = np.stack(np.meshgrid(gx, gy, indexing="ij"), axis=-1).reshape(-1, 2)
+    cgrid = tps(Q)[:, 0].reshape(n[0], n[1])
+    return BaseFrame(origin=c, axes=axes, rim_deviation=dev, warp_c=cgrid, warp_lo=lo, warp_h=h, warp_L=L)
