@@ -122,17 +122,27 @@ def _trabeculae(wall, rng, n, depth, radius, length):
     return [Strand(c, np.full(_SAMPLES, ri), "trabecula") for c, ri in zip(C, r)]
 
 
-def _papillary(wall, region, rng, n, tip, axis, length):
-    """Candidate papillary muscles: cones from the free wall towards the base."""
+def _papillary(wall, region, rng, n, want, tip, axis, length, septal):
+    """``n`` candidate papillary muscles (cones from the free wall towards the base).
+
+    The candidates cycle over the ``want`` target azimuths, so extra candidates (replacing
+    ones that do not fit) keep the intended spread.
+    """
     V = wall.V
     u = _reference_direction(axis)
+    if septal is not None:                       # septum direction from its two landmarks
+        m = 0.5 * (V[septal[0]] + V[septal[1]]) - region.centre
+        m -= (m @ axis) * axis
+        if np.linalg.norm(m) > 1e-6:
+            u = m / np.linalg.norm(m)
     w = np.cross(axis, u)
     h = (V - tip) @ axis
     az = np.arctan2((V - tip) @ w, (V - tip) @ u)
     out = []
-    spread = np.pi / 4 if n <= 2 else np.pi / 2
+    spread = np.pi / 4 if want <= 2 else np.pi / 2
     for i in range(n):
-        target = np.pi + (spread * (2 * i / (n - 1) - 1) if n > 1 else 0.0)
+        j = i % want
+        target = np.pi + (spread * (2 * j / (want - 1) - 1) if want > 1 else 0.0)
         target += rng.uniform(-0.2, 0.2)
         frac = rng.uniform(0.3, 0.45)
         cost = np.abs(np.angle(np.exp(1j * (az - target)))) * 10 + np.abs(h - frac * length)
@@ -182,8 +192,8 @@ def _accept(region, candidates, want, sides):
 
 def trabecular_network(V, F, n_strands=60, seed=0, depth=(0.5, 3.0), radius=(0.3, 1.0),
                        length=(6.0, 25.0), n_papillary=2, n_false_tendons=3,
-                       tendon_radius=(0.3, 0.5), apex=None, sides=8, base_clearance=1.0,
-                       h_radius=DEFAULT_HEMISPHERE_RADIUS):
+                       tendon_radius=(0.3, 0.5), apex=None, septal=None, sides=8,
+                       base_clearance=1.0, h_radius=DEFAULT_HEMISPHERE_RADIUS):
     """Random trabecular network inside a bounding surface S.
 
     * ``n_strands`` trabeculae: between two random wall points ``length`` mm apart, bowed
@@ -191,8 +201,9 @@ def trabecular_network(V, F, n_strands=60, seed=0, depth=(0.5, 3.0), radius=(0.3
       between S and the strand's surface, varying linearly along it), radius from
       ``radius``.
     * ``n_papillary`` papillary muscles: cones (root radius 2-3 mm, tip 0.6-1 mm) from the
-      free wall (azimuth 180 +- 45 degrees from the +x reference, 30-45 % of the way up from
-      the apex) rising towards the base and the axis.
+      free wall (azimuth 180 +- 45 degrees from the septum, 30-45 % of the way up from the
+      apex) rising towards the base and the axis.  The septum is the direction of the
+      midpoint of ``septal`` (if given), else +x (the convention of the generated shapes).
     * ``n_false_tendons`` false tendons: thin straight strands (radius ``tendon_radius``),
       sagging 3 % towards the apex, across the cavity between walls at similar heights.
 
@@ -213,6 +224,9 @@ def trabecular_network(V, F, n_strands=60, seed=0, depth=(0.5, 3.0), radius=(0.3
         Ranges (min, max) of uniform random values.
     apex : int, optional
         Apex vertex of S; default the vertex farthest from the base plane.
+    septal : (int, int), optional
+        The septal landmarks ``(i_left, i_right)`` of S (vertex indices), to place the
+        papillary muscles on the free wall.
     sides : int
         Vertices per tube ring.
     base_clearance, h_radius : float, mm
@@ -234,6 +248,11 @@ def trabecular_network(V, F, n_strands=60, seed=0, depth=(0.5, 3.0), radius=(0.3
     length, tendon_radius = _range(length, "length"), _range(tendon_radius, "tendon_radius")
     if apex is not None and not (0 <= int(apex) < len(V)):
         raise InputError(f"apex must be a vertex index in [0, {len(V) - 1}], got {apex!r}.")
+    if septal is not None:
+        septal = tuple(int(i) for i in np.asarray(septal).reshape(-1))
+        if len(septal) != 2 or not all(0 <= i < len(V) for i in septal):
+            raise InputError(f"septal must be two vertex indices (i_left, i_right) in "
+                             f"[0, {len(V) - 1}], got {septal!r}.")
     region = _Region(V, F, apex, base_clearance, h_radius)
     rng = np.random.default_rng(seed)
     wall = _Wall(V, F, region, rng, margin=depth[1] + radius[1] + 1.0)
@@ -243,8 +262,9 @@ def trabecular_network(V, F, n_strands=60, seed=0, depth=(0.5, 3.0), radius=(0.3
     axis /= L
     makers = [("trabecula", int(n_strands), lambda k: _trabeculae(wall, rng, k, depth, radius,
                                                                    length)),
-              ("papillary", int(n_papillary), lambda k: _papillary(wall, region, rng, k, tip,
-                                                                   axis, L)),
+              ("papillary", int(n_papillary), lambda k: _papillary(wall, region, rng, k,
+                                                                   int(n_papillary), tip, axis,
+                                                                   L, septal)),
               ("false_tendon", int(n_false_tendons),
                lambda k: _false_tendons(wall, region, rng, k, tip, axis, tendon_radius))]
     strands, meshes = [], []

@@ -325,6 +325,24 @@ def test_network_strands_have_the_requested_sizes(lv, network):
     assert all(p.centreline[-1, 2] > p.centreline[0, 2] for p in pap)      # towards the base
 
 
+def test_papillary_muscles_sit_opposite_the_septum(lv):
+    V, F = lv
+    (loop,) = boundary_loops(F)
+    az = np.degrees(np.arctan2(V[loop, 1], V[loop, 0]))
+    for target in (0.0, 90.0):                # septum at +x (default), then at +y
+        i_l, i_r = (loop[np.argmin(np.abs((az - target + d + 180) % 360 - 180))]
+                    for d in (60.0, -60.0))
+        _, _, strands = trabecular_network(V, F, n_strands=0, n_false_tendons=0, seed=2,
+                                           septal=(i_l, i_r))
+        roots = np.array([s.centreline[0] for s in strands if s.kind == "papillary"])
+        ang = np.degrees(np.arctan2(roots[:, 1], roots[:, 0])) - (target + 180.0)
+        ang = np.sort((ang + 180) % 360 - 180)
+        assert len(roots) == 2
+        np.testing.assert_allclose(ang, [-45.0, 45.0], atol=15.0)   # 180 +- 45 from septum
+    with pytest.raises(InputError, match="septal"):
+        trabecular_network(V, F, septal=(0,))
+
+
 def test_network_is_deterministic_with_its_seed(lv, network):
     NV, NF, _ = network
     NV2, NF2, _ = trabecular_network(*lv, n_strands=12, seed=7)
