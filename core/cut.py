@@ -15,7 +15,7 @@ import numpy as np
 from .constants import CUT_SNAP_REL
 from .errors import InputError
 from .surface import (_half_edges, _list, _walk_boundary, check_arrays, connected_components,
-                      edge_topology)
+                      edge_topology, require_indices_in_range)
 
 __all__ = ["CutInfo", "cut_by_plane", "propose_base_plane", "triangle_min_angles"]
 
@@ -113,10 +113,7 @@ def triangle_min_angles(V, F):
 
 def _checked(V, F):
     V, F = check_arrays(V, F)
-    bad = np.flatnonzero(((F < 0) | (F >= len(V))).any(axis=1))
-    if len(bad):
-        raise InputError(f"{len(bad)} faces use vertex indices outside [0, {len(V)}) (faces "
-                         f"{_list(bad)}); re-export the mesh")
+    require_indices_in_range(V, F)
     nonfinite = np.flatnonzero(~np.isfinite(V).all(axis=1))
     if len(nonfinite):
         raise InputError(f"{len(nonfinite)} vertices have NaN/inf coordinates (vertices "

@@ -19,10 +19,10 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import breadth_first_order, connected_components as _cc
 
-from .constants import ZERO_AREA_REL
 from .errors import InputError
 from .surface import (_group_rows, _half_edges, _list, check_arrays, connected_components,
-                      edge_topology, face_areas, validate_surface)
+                      degenerate_and_zero_area, edge_topology, require_indices_in_range,
+                      validate_surface)
 
 __all__ = ["RepairLog", "merge_duplicate_vertices", "remove_degenerate_faces",
            "remove_duplicate_faces", "keep_largest_component", "make_winding_consistent",
@@ -116,11 +116,7 @@ def _compose(a, b):
 
 def _prepare(V, F):
     V, F = check_arrays(V, F)
-    bad = np.flatnonzero(((F < 0) | (F >= len(V))).any(axis=1))
-    if len(bad):
-        raise InputError(f"{len(bad)} faces use vertex indices outside [0, {len(V)}) (faces "
-                         f"{_list(bad)}): the faces do not belong to these vertices and cannot "
-                         f"be repaired; re-export the mesh", )
+    require_indices_in_range(V, F, "they cannot be repaired: re-export the mesh")
     return V, F
 
 
@@ -187,28 +183,15 @@ def merge_duplicate_vertices(V, F, tolerance=0.0):
     new = np.cumsum(keep) - 1
     vm = new[rep]
     F2 = vm[F]
-    ndeg = int(np.count_nonzero((F2[:, 0] == F2[:, 1]) | (F2[:, 1] == F2[:, 2])
-                                | (F2[:, 2] == F2[:, 0])))
+    V2 = V[keep].copy()
+    ndeg = int(np.count_nonzero(degenerate_and_zero_area(V2, F2)[0]))
     note = (f"merge_duplicate_vertices: merged {len(merged)} vertices into "
             f"{len(np.unique(rep[merged]))}" + (f" (tolerance {tolerance} mm)" if tolerance else "")
             + (f"; {ndeg} faces became degenerate (remove_degenerate_faces removes them)"
                if ndeg else ""))
     log = RepairLog(["merge_duplicate_vertices"], n, len(F), int(keep.sum()), len(F), vm,
                     np.arange(len(F)), np.stack([merged, rep[merged]], axis=1), notes=[note])
-    return V[keep].copy(), F2, log
-
-
-def _zero_or_degenerate(V, F):
-    degen = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
-    if len(F) == 0:
-        return degen, degen
-    with np.errstate(invalid="ignore", over="ignore"):
-        area = face_areas(V, F)
-        he = _half_edges(F)
-        el = np.linalg.norm(V[he[:, 0]] - V[he[:, 1]], axis=1)
-    el = el[np.isfinite(el)]
-    thr = ZERO_AREA_REL * (el.mean() ** 2 if len(el) else 0.0)
-    return degen, ~degen & np.isfinite(area) & (area <= thr)
+    return V2, F2, log
 
 
 def remove_degenerate_faces(V, F):
@@ -234,7 +217,7 @@ def remove_degenerate_faces(V, F):
     ndeg = nzero = 0
     while True:
         idx = np.flatnonzero(~remove)
-        degen, zero = _zero_or_degenerate(V, F[idx])
+        degen, zero = degenerate_and_zero_area(V, F[idx])
         if not (degen.any() or zero.any()):
             break
         ndeg += int(degen.sum())
@@ -392,7 +375,7 @@ def make_winding_consistent(V, F):
 
 def _orientation_flips(V, F):
     """Bool mask of faces to flip; faces with a repeated index are never flipped."""
-    degen = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
+    degen = degenerate_and_zero_area(V, F)[0]
     fid = np.flatnonzero(~degen)
     flip = np.zeros(len(F), bool)
     if len(fid):

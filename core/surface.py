@@ -26,7 +26,8 @@ from .errors import InputError
 
 __all__ = ["edge_topology", "boundary_loops", "connected_components", "face_areas",
            "face_normals", "Problem", "SurfaceReport", "validate_surface",
-           "require_bounding_surface", "check_arrays"]
+           "require_bounding_surface", "check_arrays", "require_indices_in_range",
+           "degenerate_and_zero_area"]
 
 _MAX_LISTED = 10   # indices quoted in a message before "..."
 
@@ -77,6 +78,50 @@ def check_arrays(V, F):
                          f"{F.shape}); convert with F.astype(np.int64)")
     return (np.ascontiguousarray(V, dtype=np.float64).copy(),
             np.ascontiguousarray(F, dtype=np.int64).copy())
+
+
+def require_indices_in_range(V, F, fix="re-export the mesh"):
+    """Raise InputError naming the faces whose indices fall outside ``[0, len(V))``.
+
+    Parameters
+    ----------
+    V : (n, 3) float, mm
+    F : (m, 3) int
+    fix : str
+        What the user should do, appended to the message.
+    """
+    bad = np.flatnonzero(((F < 0) | (F >= len(V))).any(axis=1))
+    if len(bad):
+        raise InputError(f"{len(bad)} faces use vertex indices outside [0, {len(V)}) (faces "
+                         f"{_list(bad)}): the faces do not belong to these vertices; {fix}")
+
+
+def degenerate_and_zero_area(V, F):
+    """Faces that repeat a vertex index, and the other faces of zero area.
+
+    Parameters
+    ----------
+    V : (n, 3) float, mm
+    F : (m, 3) int, indices in range
+
+    Returns
+    -------
+    degenerate : (m,) bool
+        A vertex index appears twice.
+    zero_area : (m,) bool
+        Not degenerate, finite area at most ``ZERO_AREA_REL * (mean edge length)^2``
+        (mean over the finite edges of ``F``).
+    """
+    degen = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
+    if len(F) == 0:
+        return degen, degen.copy()
+    with np.errstate(invalid="ignore", over="ignore"):     # NaN/inf are reported elsewhere
+        area = face_areas(V, F)
+        he = _half_edges(F)
+        el = np.linalg.norm(V[he[:, 0]] - V[he[:, 1]], axis=1)
+    el = el[np.isfinite(el)]
+    thr = ZERO_AREA_REL * (el.mean() ** 2 if len(el) else 0.0)
+    return degen, ~degen & np.isfinite(area) & (area <= thr)
 
 
 # ------------------------------------------------------------------------------------------
@@ -524,18 +569,12 @@ def validate_surface(V, F):
     if len(Fi) == 0:
         return r
     # degenerate / duplicate / zero-area faces
-    degen = (Fi[:, 0] == Fi[:, 1]) | (Fi[:, 1] == Fi[:, 2]) | (Fi[:, 2] == Fi[:, 0])
+    degen, zero = degenerate_and_zero_area(V, Fi)
     r.degenerate_faces = fid[degen]
+    r.zero_area_faces = fid[zero]
     group, first = _group_rows(np.sort(Fi, axis=1))
     dupf = first[group] != np.arange(len(Fi))
     r.duplicate_faces = fid[dupf]
-    with np.errstate(invalid="ignore", over="ignore"):     # NaN/inf are reported above
-        area = face_areas(V, Fi)
-        he = _half_edges(Fi)
-        el = np.linalg.norm(V[he[:, 0]] - V[he[:, 1]], axis=1)
-    el = el[np.isfinite(el)]
-    thr = ZERO_AREA_REL * (el.mean() ** 2 if len(el) else 0.0)
-    r.zero_area_faces = fid[~degen & np.isfinite(area) & (area <= thr)]
     # components (all in-range faces)
     r.n_components, labels = connected_components(Fi, n)
     r.component_sizes = np.bincount(labels[Fi[:, 0]], minlength=r.n_components)
