@@ -7,11 +7,11 @@ computed by the engine in the sibling package ``core``. Each module ends with ``
 
 import bpy
 
-from . import (bridge, cache, cli, headless, landmarks, ops_frame, ops_map, overlay, panel,
-               props, results, worker)
+from . import (bridge, cache, cli, headless, landmarks, ops_frame, ops_io, ops_map, ops_tools,
+               overlay, panel, props, results, worker)
 
-_MODULES = (props, bridge, cache, worker, results, landmarks, ops_frame, ops_map, panel,
-            overlay, headless, cli)
+_MODULES = (props, bridge, cache, worker, results, landmarks, ops_frame, ops_map, ops_tools,
+            ops_io, panel, overlay, headless, cli)
 CLASSES = [cls for module in _MODULES for cls in module.CLASSES]
 
 
@@ -19,6 +19,7 @@ def register():
     for cls in CLASSES:
         bpy.utils.register_class(cls)
     props.register_pointers()
+    ops_io.register_menus()
     overlay.register_overlay()
     cli.register_cli()
 
@@ -26,6 +27,7 @@ def register():
 def unregister():
     cli.unregister_cli()
     overlay.unregister_overlay()
+    ops_io.unregister_menus()
     props.unregister_pointers()
     for cls in reversed(CLASSES):
         bpy.utils.unregister_class(cls)

@@ -97,7 +97,6 @@ _ATTR = {  # numpy kind -> (Blender attribute type, foreach key, buffer dtype)
     "f": ("FLOAT", "value", np.float32),
     "i": ("INT", "value", np.int32),
     "u": ("INT", "value", np.int32),
-    "b": ("BOOLEAN", "value", np.bool_),
 }
 
 

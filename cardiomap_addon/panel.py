@@ -125,4 +125,34 @@ class CARDIOMAP_PT_map(_Panel, bpy.types.Panel):
         layout.operator("cardiomap.transfer", icon='FORWARD')
 
 
-CLASSES = [CARDIOMAP_PT_main, CARDIOMAP_PT_landmarks, CARDIOMAP_PT_frame, CARDIOMAP_PT_map]
+class CARDIOMAP_PT_prepare(_Panel, bpy.types.Panel):
+    """Preparing a surface: validate, repair, cut at the base, extract from a detailed mesh"""
+
+    bl_label = "Prepare"
+    bl_parent_id = "CARDIOMAP_PT_main"
+    bl_options = {'DEFAULT_CLOSED'}
+
+    @classmethod
+    def poll(cls, context):
+        ob = context.active_object
+        return ob is not None and ob.type == 'MESH'
+
+    def draw(self, context):
+        layout = self.layout
+        ob = context.active_object
+        col = layout.column(align=True)
+        col.operator("cardiomap.validate_surface", icon='CHECKMARK')
+        col.operator("cardiomap.repair_surface", icon='TOOL_SETTINGS')
+        col = layout.column(align=True)
+        col.operator("cardiomap.add_cut_plane", icon='MESH_PLANE')
+        col.prop(ob.cardiomap, "cut_plane", text="Plane")
+        col.operator("cardiomap.cut_at_plane", icon='SCULPTMODE_HLT')
+        if ob.cardiomap.role == 'DETAILED':
+            layout.operator("cardiomap.extract_surface", icon='MOD_SHRINKWRAP')
+        row = layout.row(align=True)
+        row.operator("cardiomap.import_vtk", text="Import VTK", icon='IMPORT')
+        row.operator("cardiomap.export_vtk", text="Export VTK", icon='EXPORT')
+
+
+CLASSES = [CARDIOMAP_PT_main, CARDIOMAP_PT_landmarks, CARDIOMAP_PT_frame, CARDIOMAP_PT_map,
+           CARDIOMAP_PT_prepare]

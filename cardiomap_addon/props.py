@@ -66,6 +66,8 @@ class CardioMapObjectSettings(bpy.types.PropertyGroup):
     radial_exponent: FloatProperty(name="Radial Exponent", default=DEFAULT_RADIAL_EXPONENT["LV"],
                                    min=0.05, soft_max=3.0,
                                    description="Exponent of the radial stretch of the flat map")
+    cut_plane: PointerProperty(name="Cut Plane", type=bpy.types.Object,
+                               description="Plane the base is cut at (its +Z away from the apex)")
     frame_key: StringProperty(name="Frame", default="",
                               description="Cache key of the frame last built for this surface")
     result: EnumProperty(name="Result", items=RESULTS, default="NONE",

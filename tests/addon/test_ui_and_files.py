@@ -56,7 +56,8 @@ def draw(panel_name, context):
     return log
 
 
-PANELS = ["CARDIOMAP_PT_main", "CARDIOMAP_PT_landmarks", "CARDIOMAP_PT_frame", "CARDIOMAP_PT_map"]
+PANELS = ["CARDIOMAP_PT_main", "CARDIOMAP_PT_landmarks", "CARDIOMAP_PT_frame", "CARDIOMAP_PT_map",
+          "CARDIOMAP_PT_prepare"]
 
 
 def test_panels_draw_for_each_kind_of_object(core):
@@ -70,6 +71,8 @@ def test_panels_draw_for_each_kind_of_object(core):
     assert logs["S"]["CARDIOMAP_PT_map"] is None and logs["M"]["CARDIOMAP_PT_frame"] is None
     assert ("operator", "cardiomap.build_frame") in logs["S"]["CARDIOMAP_PT_frame"]
     assert ("operator", "cardiomap.transfer") in logs["M"]["CARDIOMAP_PT_map"]
+    assert ("operator", "cardiomap.extract_surface") in logs["M"]["CARDIOMAP_PT_prepare"]
+    assert ("operator", "cardiomap.validate_surface") in logs["S"]["CARDIOMAP_PT_prepare"]
     left = hearts.landmarks_S[0]
     assert ("label", f"Septal left: vertex {left}") in logs["S"]["CARDIOMAP_PT_landmarks"]
     activate(hearts.S)                          # Edit Mode shows the landmark buttons

@@ -1,0 +1,244 @@
+"""Preparing surfaces: validate (select what is wrong), repair, cut at the base, extract S from M.
+
+Each operator reads the active mesh in world mm, calls the engine (``core.surface``,
+``core.repair``, ``core.cut``, ``core.extract``) and, except for validation, adds a new object
+to the "CardioMap" collection: the input is never changed.
+"""
+
+import bmesh
+import bpy
+import numpy as np
+from bpy.props import BoolProperty, FloatProperty
+from mathutils import Matrix, Vector
+
+from ..core import cut, extract, repair, surface
+from ..core.errors import InputError
+from . import bridge, results, worker
+
+__all__ = ["CLASSES", "select_problems"]
+
+
+def _active_mesh(context):
+    ob = context.active_object
+    return ob if ob is not None and ob.type == 'MESH' else None
+
+
+def _polygon_of_triangle(me):
+    me.calc_loop_triangles()
+    poly = np.empty(len(me.loop_triangles), dtype=np.int32)
+    me.loop_triangles.foreach_get("polygon_index", poly)
+    return poly
+
+
+def select_problems(ob, report):
+    """Enter Edit Mode on ``ob`` with just the elements named by ``report.problems`` selected.
+
+    Returns (vertices, faces) selected. Loops only over the offending elements.
+    """
+    me = ob.data
+    tri_poly = _polygon_of_triangle(me)
+    verts, faces = set(), set()
+    for problem in report.problems:
+        idx = np.asarray(problem.indices, dtype=np.int64).ravel()
+        if problem.element == 'face':
+            faces.update(tri_poly[idx[(idx >= 0) & (idx < len(tri_poly))]].tolist())
+        else:
+            verts.update(idx[(idx >= 0) & (idx < len(me.vertices))].tolist())
+    bpy.ops.object.mode_set(mode='EDIT')
+    bpy.ops.mesh.select_all(action='DESELECT')
+    bm = bmesh.from_edit_mesh(me)
+    bm.verts.ensure_lookup_table()
+    bm.faces.ensure_lookup_table()
+    for i in verts:
+        bm.verts[i].select_set(True)
+    for i in faces:
+        bm.faces[i].select_set(True)
+    bm.select_flush_mode()
+    bmesh.update_edit_mesh(me)
+    return len(verts), len(faces)
+
+
+def _new_surface_object(context, name, V_mm, F, like=None):
+    me = bridge.mesh_from_arrays(name, bridge.positions_from_mm(V_mm, context.scene), F)
+    ob = bpy.data.objects.new(name, me)
+    if like is not None:
+        ob.cardiomap.role = like.cardiomap.role
+        ob.cardiomap.ventricle = like.cardiomap.ventricle
+        ob.cardiomap.voxel_size = like.cardiomap.voxel_size
+        ob.cardiomap.hemisphere_radius = like.cardiomap.hemisphere_radius
+    results.result_collection(context).objects.link(ob)
+    return ob
+
+
+class CARDIOMAP_OT_validate_surface(bpy.types.Operator):
+    """Check whether the active mesh can be a bounding surface; select what is wrong"""
+
+    bl_idname = "cardiomap.validate_surface"
+    bl_label = "Validate Surface"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    select: BoolProperty(name="Select Problems", default=True,
+                         description="Enter Edit Mode with the offending elements selected")
+
+    @classmethod
+    def poll(cls, context):
+        return _active_mesh(context) is not None
+
+    def execute(self, context):
+        ob = context.active_object
+        was_edit = ob.mode == 'EDIT'
+        if was_edit:
+            bpy.ops.object.mode_set(mode='OBJECT')
+        V, F = bridge.mesh_to_arrays(ob, context.scene)
+        report = surface.validate_surface(V, F)
+        if report.is_valid_bounding_surface:
+            self.report({'INFO'}, f"{ob.name}: {report.summary()}")
+            if was_edit:
+                bpy.ops.object.mode_set(mode='EDIT')
+            return {'FINISHED'}
+        if self.select:
+            n_v, n_p = select_problems(ob, report)
+            note = f" ({n_v} vertices, {n_p} faces selected)"
+        else:
+            note = ""
+        self.report({'WARNING'}, f"{ob.name}: {report.summary()}{note}")
+        return {'FINISHED'}
+
+
+class CARDIOMAP_OT_repair_surface(bpy.types.Operator):
+    """Add a repaired copy of the active mesh (merge duplicates, drop degenerate faces, ...)"""
+
+    bl_idname = "cardiomap.repair_surface"
+    bl_label = "Repair Surface"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    tolerance: FloatProperty(name="Merge Distance (mm)", default=0.0, min=0.0,
+                             description="Vertices closer than this are merged")
+
+    @classmethod
+    def poll(cls, context):
+        return _active_mesh(context) is not None and context.mode == 'OBJECT'
+
+    def execute(self, context):
+        ob = context.active_object
+        V, F = bridge.mesh_to_arrays(ob, context.scene)
+        try:
+            V2, F2, log = repair.repair_surface(V, F, tolerance=self.tolerance)
+        except InputError as exc:
+            self.report({'ERROR'}, f"{ob.name}: {exc}")
+            return {'CANCELLED'}
+        new = _new_surface_object(context, f"{ob.name} repaired", V2, F2, like=ob)
+        self.report({'INFO'}, f"Added {new.name}: {log.summary()}".replace("\n", "; "))
+        return {'FINISHED'}
+
+
+def _plane_matrix(origin_bu, normal, size):
+    rot = Vector(normal).to_track_quat('Z', 'Y').to_matrix().to_4x4()
+    return Matrix.Translation(Vector(origin_bu)) @ rot @ Matrix.Scale(size, 4)
+
+
+class CARDIOMAP_OT_add_cut_plane(bpy.types.Operator):
+    """Add a plane proposed below the valve rings; move or tilt it, then Cut at Plane"""
+
+    bl_idname = "cardiomap.add_cut_plane"
+    bl_label = "Add Cut Plane"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    margin: FloatProperty(name="Margin (mm)", default=2.0, min=0.0,
+                          description="Distance of the plane below the lowest valve-ring point")
+
+    @classmethod
+    def poll(cls, context):
+        return _active_mesh(context) is not None and context.mode == 'OBJECT'
+
+    def execute(self, context):
+        ob = context.active_object
+        V, F = bridge.mesh_to_arrays(ob, context.scene)
+        try:
+            origin, normal = cut.propose_base_plane(V, F, margin=self.margin)
+        except InputError as exc:
+            self.report({'ERROR'}, f"{ob.name}: {exc}")
+            return {'CANCELLED'}
+        size = max(ob.dimensions) * 0.75
+        me = bridge.mesh_from_arrays(f"{ob.name} cut plane",
+                                     [(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)],
+                                     [(0, 1, 2), (0, 2, 3)])
+        plane = bpy.data.objects.new(me.name, me)
+        plane.matrix_world = _plane_matrix(bridge.positions_from_mm(origin, context.scene),
+                                           normal, size)
+        plane.display_type = 'WIRE'
+        results.result_collection(context).objects.link(plane)
+        ob.cardiomap.cut_plane = plane
+        self.report({'INFO'}, f"Added {plane.name}: its +Z points away from the apex; adjust "
+                              "it, then Cut at Plane")
+        return {'FINISHED'}
+
+
+class CARDIOMAP_OT_cut_at_plane(bpy.types.Operator):
+    """Add a copy of the active mesh cut at its cut plane, keeping the apex side"""
+
+    bl_idname = "cardiomap.cut_at_plane"
+    bl_label = "Cut at Plane"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        ob = _active_mesh(context)
+        return ob is not None and ob.cardiomap.cut_plane is not None and context.mode == 'OBJECT'
+
+    def execute(self, context):
+        ob = context.active_object
+        plane = ob.cardiomap.cut_plane
+        V, F = bridge.mesh_to_arrays(ob, context.scene)
+        M = np.array(plane.matrix_world)
+        origin = M[:3, 3] * bridge.mm_per_unit(context.scene)
+        try:
+            V2, F2, info = cut.cut_by_plane(V, F, origin, M[:3, 2], keep="negative")
+        except InputError as exc:
+            self.report({'ERROR'}, f"{ob.name}: {exc}")
+            return {'CANCELLED'}
+        new = _new_surface_object(context, f"{ob.name} cut", V2, F2, like=ob)
+        new.cardiomap.role = 'SURFACE'
+        self.report({'INFO'}, f"Added {new.name}: {len(V2)} vertices, "
+                              f"{len(info.boundary_loops)} boundary loop(s)")
+        return {'FINISHED'}
+
+
+class CARDIOMAP_OT_extract_surface(worker.JobOperator, bpy.types.Operator):
+    """Add the bounding surface of the active detailed mesh (its concave hull, cut at the base)"""
+
+    bl_idname = "cardiomap.extract_surface"
+    bl_label = "Extract Bounding Surface"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    voxel_size: FloatProperty(name="Voxel Size (mm)", default=0.5, min=0.05)
+    dilation: FloatProperty(name="Dilation (mm)", default=1.0, min=0.0,
+                            description="Distance between the detailed mesh and the surface")
+
+    @classmethod
+    def poll(cls, context):
+        return _active_mesh(context) is not None and context.mode == 'OBJECT' and not worker.busy()
+
+    def prepare(self, context):
+        ob = context.active_object
+        name = ob.name
+        V, F = bridge.mesh_to_arrays(ob, context.scene)
+        voxel, dilation = self.voxel_size, max(self.dilation, self.voxel_size)
+
+        def compute(progress):
+            progress(0.0, "extracting the bounding surface")
+            return extract.bounding_surface(V, F, voxel_size=voxel, dilation=dilation)
+
+        def finish(context, result):
+            SV, SF, _report = result
+            new = _new_surface_object(context, f"{name} surface", SV, SF)
+            new.cardiomap.role = 'SURFACE'
+            self.report({'INFO'}, f"Added {new.name}: {len(SV)} vertices; pick its landmarks, "
+                                  f"then set it as the Surface of {name}")
+            return {'FINISHED'}
+
+        return worker.Job(compute, finish, f"Bounding surface of {name}")
+
+
+CLASSES = [CARDIOMAP_OT_validate_surface, CARDIOMAP_OT_repair_surface, CARDIOMAP_OT_add_cut_plane,
+           CARDIOMAP_OT_cut_at_plane, CARDIOMAP_OT_extract_surface]

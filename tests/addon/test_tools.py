@@ -1,0 +1,104 @@
+"""Surface preparation: validate selects problems, repair / cut / extract add new objects, VTK I/O."""
+
+import bpy
+import numpy as np
+
+from conftest import Hearts, activate, mesh_object, snapshot, world_mm
+
+
+def _selected(ob):
+    return np.array([v.index for v in ob.data.vertices if v.select])
+
+
+def test_validate_selects_the_offending_vertices(core, capfd):
+    V, F = core.synthetic.lv_ellipsoid(12.0, 11.0, 25.0, 5.0, 2.0)
+    V = np.vstack([V, V[:1]])                          # a duplicate of vertex 0 ...
+    F = F.copy()
+    F[F[:, 0] == 0, 0] = len(V) - 1                    # ... used by some faces instead of 0
+    ob = mesh_object("bad", V, F)
+    activate(ob)
+    assert bpy.ops.cardiomap.validate_surface() == {'FINISHED'}
+    assert ob.mode == 'EDIT'
+    bpy.ops.object.mode_set(mode='OBJECT')
+    report = core.validate_surface(V, F)
+    assert not report.is_valid_bounding_surface
+    expected = set()
+    for p in report.problems:
+        if p.element != 'face':
+            expected |= set(np.asarray(p.indices).ravel().tolist())
+    assert expected and expected <= set(_selected(ob).tolist())
+    assert "Warning" in capfd.readouterr().out
+
+
+def test_validate_accepts_a_good_surface(core):
+    hearts = Hearts(core, pick_landmarks=False)
+    activate(hearts.S)
+    assert bpy.ops.cardiomap.validate_surface() == {'FINISHED'}
+    assert hearts.S.mode == 'OBJECT'
+
+
+def test_repair_adds_a_valid_copy(core):
+    V, F = core.synthetic.lv_ellipsoid(12.0, 11.0, 25.0, 5.0, 2.0)
+    F2 = np.vstack([F, F[:3]])                          # duplicate faces
+    ob = mesh_object("dup", V, F2)
+    before = snapshot(ob)
+    activate(ob)
+    assert bpy.ops.cardiomap.repair_surface() == {'FINISHED'}
+    assert snapshot(ob) == before
+    new = bpy.data.objects["dup repaired"]
+    assert len(new.data.polygons) == len(F)
+    Vn = np.array([tuple(v.co) for v in new.data.vertices])
+    Fn = np.array([tuple(p.vertices) for p in new.data.polygons])
+    assert core.validate_surface(Vn, Fn).is_valid_bounding_surface
+
+
+def test_cut_plane_then_cut_keeps_the_apex_side(core):
+    hearts = Hearts(core, pick_landmarks=False)
+    before = snapshot(hearts.S)
+    activate(hearts.S)
+    assert bpy.ops.cardiomap.add_cut_plane(margin=3.0) == {'FINISHED'}
+    plane = hearts.S.cardiomap.cut_plane
+    assert plane is not None
+    activate(hearts.S)
+    assert bpy.ops.cardiomap.cut_at_plane() == {'FINISHED'}
+    cut = bpy.data.objects["S cut"]
+    assert cut.cardiomap.role == 'SURFACE'
+    V, F = world_mm(cut), np.array([tuple(p.vertices) for p in cut.data.polygons])
+    assert core.validate_surface(V, F).is_valid_bounding_surface
+    assert len(cut.data.vertices) < len(hearts.S.data.vertices)
+    M = np.array(plane.matrix_world)
+    mm = bpy.context.scene.unit_settings.scale_length * 1000.0
+    assert np.all((V - M[:3, 3] * mm) @ (M[:3, 2] / np.linalg.norm(M[:3, 2])) < 1e-3)
+    snap = snapshot(hearts.S)
+    assert snap["co"] == before["co"] and snap["n_faces"] == before["n_faces"]
+
+
+def test_extract_bounding_surface_of_a_detailed_mesh(core):
+    V, F = core.synthetic.lv_ellipsoid(a=15, b=13, c=30, edge_length=1.5)
+    M = mesh_object("cup", core.synthetic.bumpy(V, F, amplitude=1.5), F)
+    bpy.context.scene.unit_settings.scale_length = 0.001
+    activate(M)
+    assert bpy.ops.cardiomap.extract_surface(voxel_size=1.0, dilation=2.0) == {'FINISHED'}
+    S = bpy.data.objects["cup surface"]
+    assert S.cardiomap.role == 'SURFACE'
+    SV = np.array([tuple(v.co) for v in S.data.vertices])
+    SF = np.array([tuple(p.vertices) for p in S.data.polygons])
+    assert core.validate_surface(SV, SF).is_valid_bounding_surface
+
+
+def test_vtk_export_then_import_round_trip(addon, core, hearts, tmp_path):
+    activate(hearts.M)
+    assert bpy.ops.cardiomap.map_to_reference() == {'FINISHED'}
+    result = next(ob for ob in bpy.data.objects if ob.cardiomap.result == 'REFERENCE')
+    read = addon.cardiomap_addon.bridge.read_point_attribute
+    path = str(tmp_path / "ref.vtp")
+    activate(result)
+    assert bpy.ops.cardiomap.export_vtk(filepath=path) == {'FINISHED'}
+    V, F, pd = core.read_mesh(path, return_point_data=True)
+    np.testing.assert_allclose(pd["cardiomap_depth"], read(result.data, "cardiomap_depth"))
+    np.testing.assert_allclose(V, world_mm(result), atol=1e-4)
+    assert bpy.ops.cardiomap.import_vtk(filepath=path) == {'FINISHED'}
+    back = bpy.data.objects["ref"]
+    np.testing.assert_allclose(read(back.data, "cardiomap_depth"), pd["cardiomap_depth"])
+    np.testing.assert_array_equal(read(back.data, "cardiomap_flag"), pd["cardiomap_flag"])
+    np.testing.assert_allclose(world_mm(back), V, atol=1e-4)
