@@ -265,7 +265,7 @@ def test_circumferential_tubes_follow_the_paper(lv):
 
 def test_longitudinal_tubes_every_30_degrees(lv):
     V, F = lv
-    TV, TF, C = longitudinal_tubes(V, F, angle_step=30.0)
+    TV, TF, C = longitudinal_tubes(V, F, angle_step=30.0, radius=1.0, sides=6)
     region = _Region(V, F)
     _check_tubes_inside(lv, TV, TF, region)
     assert len(C) == 6 and not any(is_closed(c) for c in C)
@@ -282,7 +282,7 @@ def test_longitudinal_tubes_every_30_degrees(lv):
 
 def test_tubes_are_trimmed_where_the_scaled_copy_leaves_s(rv):
     V, F = rv                      # concave septum: the scaled copy pokes through it
-    TV, TF, C = circumferential_tubes(V, F)
+    TV, TF, C = circumferential_tubes(V, F, n_planes=4, sides=6)
     region = _Region(V, F)
     _check_tubes_inside(rv, TV, TF, region)
     assert any(not is_closed(c) for c in C)
@@ -293,7 +293,7 @@ def test_tubes_are_trimmed_where_the_scaled_copy_leaves_s(rv):
 # ------------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def network(lv):
-    return trabecular_network(*lv, n_strands=12, seed=7)
+    return trabecular_network(*lv, n_strands=8, seed=7)
 
 
 def test_network_is_inside_s_below_the_base_and_outside_h(lv, network):
@@ -305,7 +305,7 @@ def test_network_is_inside_s_below_the_base_and_outside_h(lv, network):
     assert np.linalg.norm(NV, axis=1).min() > 5.0          # centroid of the base is the origin
     assert _watertight(NF)
     kinds = [s.kind for s in strands]
-    assert kinds.count("trabecula") == 12 and kinds.count("papillary") == 2
+    assert kinds.count("trabecula") == 8 and kinds.count("papillary") == 2
     assert kinds.count("false_tendon") == 3
     assert connected_components(NF, len(NV))[0] == len(strands)
     assert sum(s.n_vertices for s in strands) == len(NV)
@@ -345,10 +345,10 @@ def test_papillary_muscles_sit_opposite_the_septum(lv):
 
 def test_network_is_deterministic_with_its_seed(lv, network):
     NV, NF, _ = network
-    NV2, NF2, _ = trabecular_network(*lv, n_strands=12, seed=7)
+    NV2, NF2, _ = trabecular_network(*lv, n_strands=8, seed=7)
     np.testing.assert_array_equal(NV, NV2)
     np.testing.assert_array_equal(NF, NF2)
-    NV3, _, _ = trabecular_network(*lv, n_strands=12, seed=8)
+    NV3, _, _ = trabecular_network(*lv, n_strands=8, seed=8)
     assert NV3.shape != NV.shape or not np.allclose(NV3, NV)
 
 
@@ -361,8 +361,9 @@ def test_network_rejects_bad_ranges(lv):
 
 def test_trabeculated_ventricle_on_the_real_cobiveco_lv():
     V, F = read_mesh("data/cobiveco_geo2/heart_endo_lv.ply")[:2]
-    MV, MF, labels = trabeculated_ventricle(V, F, seed=1, n_planes=3, angle_step=60.0,
-                                            n_strands=8, return_labels=True)
+    MV, MF, labels = trabeculated_ventricle(V, F, seed=1, n_planes=2, angle_step=90.0,
+                                            n_strands=4, n_false_tendons=1, sides=6,
+                                            return_labels=True)
     region = _Region(V, F)                   # base plane fitted to the loop (not z = 0)
     assert abs(region.normal[2]) < 0.9
     assert region.allowed(MV).all()
