@@ -1,6 +1,23 @@
 """Synthetic data generators (paper §4.1): bounding surfaces S and detailed meshes M.
 
 All return ``(V, F)``: ``V`` (n, 3) float64 in mm, ``F`` (m, 3) int64.
+
+Bounding surfaces (open, one boundary loop exactly in the base plane z = 0, cavity and apex
+at z < 0, apex = vertex 0, normals out of the cavity, near-equilateral triangles):
+
+- :func:`hemisphere` (exact, for the analytic frame test), :func:`lv_ellipsoid` (LV-like
+  truncated spheroid), :func:`rv_crescent` (RV-like crescent), each with a ``*_landmarks``
+  helper giving ``(i_left, i_right, apex)``; :func:`bumpy` deforms any S into "another heart"
+  with the same connectivity.
+
+Detailed meshes M (work on any S, including real ones whose base plane is not z = 0):
+
+- :func:`slice_mesh` (plane sections as ordered polylines) and :func:`tube_mesh`
+  (watertight tube around a centreline);
+- :func:`circumferential_tubes`, :func:`longitudinal_tubes` (the paper's §4.1 patterns),
+  :func:`trabecular_network` (trabeculae, papillary muscles, false tendons) and
+  :func:`trabeculated_ventricle` (all of them merged into M).  Every vertex they produce lies
+  inside S, below the base plane and outside the hemisphere H.
 """
 
 from .shapes import (hemisphere, hemisphere_landmarks, lv_ellipsoid, lv_ellipsoid_landmarks,

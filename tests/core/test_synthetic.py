@@ -280,6 +280,21 @@ def test_longitudinal_tubes_every_30_degrees(lv):
     np.testing.assert_allclose(np.sort(ang), np.arange(0, 180, 30), atol=1e-6)
 
 
+def test_tube_patterns_reject_bad_settings(lv):
+    with pytest.raises(InputError, match="n_planes"):
+        circumferential_tubes(*lv, n_planes=0)
+    with pytest.raises(InputError, match="scale"):
+        circumferential_tubes(*lv, scale=1.5)
+    with pytest.raises(InputError, match="angle_step"):
+        longitudinal_tubes(*lv, angle_step=0.0)
+    with pytest.raises(InputError, match="apex"):
+        longitudinal_tubes(*lv, apex=10 ** 7)
+    V, F = lv
+    holed = F[~np.any(F == 0, axis=1)]            # a hole at the apex: two boundary loops
+    with pytest.raises(InputError, match="2 boundary loops"):
+        circumferential_tubes(V, holed)
+
+
 def test_tubes_are_trimmed_where_the_scaled_copy_leaves_s(rv):
     V, F = rv                      # concave septum: the scaled copy pokes through it
     TV, TF, C = circumferential_tubes(V, F, n_planes=4, sides=6)
