@@ -24,8 +24,8 @@ from .streamlines import trace, STOP_H, STOP_LENGTH
 
 __all__ = ["ArcLengthField", "arc_length_to_h"]
 
-COARSE_SPACING = 1.5       # mm, target spacing of the L1 grid
-L1_TOL = 1e-10             # mm, convergence of the fixed-point iteration
+COARSE_SPACING = 2.5       # mm, target spacing of the L1 grid
+L1_TOL = 1e-8              # mm, convergence of the fixed-point iteration
 
 
 @dataclass
@@ -83,23 +83,44 @@ def arc_length_to_h(gfield, f, lo, h, nzd, radius, progress=None):
     foot = res.point[free]
     fn = tuple(nodes[free].T)
     base_known = known | in_ball
-    last = np.inf
-    for it in range(1, 500):
+
+    def step_map(values):
+        """One semi-Lagrangian sweep: L1 at each free node from L1 at its foot."""
+        L[fn] = values
         Lg = extend_grid(np.where(base_known, L, np.nan), base_known, nzc, layers=4, mirror=mirror)
         Lg = np.where(np.isfinite(Lg), Lg, r - radius)
         coef = ndimage.spline_filter(Lg, order=3, mode="nearest")
-        new = step + ndimage.map_coordinates(coef, ((foot - lo_c) / H).T, order=3, prefilter=False,
-                                             mode="nearest")
-        change = np.abs(new - L[fn]).max() if len(new) else 0.0
-        L[fn] = new
+        return step + ndimage.map_coordinates(coef, ((foot - lo_c) / H).T, order=3, prefilter=False,
+                                              mode="nearest")
+
+    # fixed-point iteration with Anderson acceleration (depth 6)
+    x = L[fn].copy()
+    xs, gs = [], []
+    change = np.inf
+    it = 0
+    for it in range(1, 300):
+        tx = step_map(x)
+        g = tx - x
+        change = float(np.abs(g).max()) if len(g) else 0.0
         if progress is not None:
-            progress(min(it / 60.0, 0.99), f"arc lengths to H: iteration {it}, change {change:.1e} mm")
+            progress(min(it / 30.0, 0.99), f"arc lengths to H: iteration {it}, change {change:.1e} mm")
         if change <= L1_TOL:
+            x = tx
             break
-        if it > 50 and change >= last:
-            raise ComputationError(f"the arc-length field did not converge (change {change:.2e} mm "
-                                   f"after {it} iterations)")
-        last = min(last, change)
+        xs.append(x)
+        gs.append(g)
+        xs, gs = xs[-7:], gs[-7:]
+        if len(gs) > 1:
+            dG = np.stack([gs[k + 1] - gs[k] for k in range(len(gs) - 1)], axis=1)
+            dX = np.stack([xs[k + 1] - xs[k] for k in range(len(xs) - 1)], axis=1)
+            gamma = np.linalg.lstsq(dG, g, rcond=None)[0]
+            x = x + g - (dX + dG) @ gamma
+        else:
+            x = tx
+    else:
+        raise ComputationError(f"the arc-length field did not converge (change {change:.2e} mm after "
+                               f"{it} iterations)")
+    L[fn] = x
     Lg = extend_grid(np.where(base_known, L, np.nan), base_known, nzc, layers=4, mirror=mirror)
     Lg = np.where(np.isfinite(Lg), Lg, r - radius)
     info = dict(spacing=H, nodes=int(len(P)), iterations=it, stalled=int(stalled.sum()))

@@ -21,7 +21,6 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 from scipy import ndimage
-from scipy.sparse.csgraph import connected_components
 
 from .constants import BYTES_PER_GRID_NODE, MAX_GRID_BYTES_FRACTION, SOLVER_RTOL
 from .errors import InputError
@@ -178,36 +177,33 @@ def solve_field(V, F, loop, frame, h, radius, rtol=SOLVER_RTOL, progress=None):
                          "size or the hemisphere radius is too large")
     uid[tuple(idx.T)] = np.arange(n)
     rows, cols = [], []
-    diag = np.zeros(n)
-    rhs = np.zeros(n)
+    d_idx, d_w, d_ub = [], [], []
     n_fallback = 0
     theta_min = 1e-6
+    flat_p = np.ravel_multi_index(tuple(idx.T), shape)
+    uid_flat = uid.reshape(-1)
+    in_ball_flat = in_ball.reshape(-1)
+    strides = np.array([shape[1] * shape[2], shape[2], 1])
     for a in range(3):
         for s in (-1, 1):
-            q = idx.copy()
-            q[:, a] += s
-            valid = (q[:, a] >= 0) & (q[:, a] < shape[a])
-            if a == 2 and s == 1:
-                valid &= q[:, 2] < nzd             # the mirror link through the base plane: no flux
-            qi = np.where(valid[:, None], q, 0)
-            qid = np.where(valid, uid[tuple(qi.T)], -1)
-            inner = qid >= 0
-            rows.append(np.flatnonzero(inner))
+            valid = (idx[:, a] + s >= 0) & (idx[:, a] + s < (nzd if a == 2 else shape[a]))
+            # (a == 2, s == 1 from the top layer: the mirror link through the base plane, no flux)
+            qf = flat_p + s * strides[a]
+            qid = np.where(valid, uid_flat[np.where(valid, qf, 0)], -1)
+            inner = np.flatnonzero(qid >= 0)
+            rows.append(inner)
             cols.append(qid[inner])
-            diag[inner] += 1.0
-            bnd = np.flatnonzero(valid & ~inner)
+            bnd = np.flatnonzero(valid & (qid < 0))
             if not len(bnd):
                 continue
             p = idx[bnd]
             P0 = lo + h * p
             # sphere crossing along the link (analytic)
-            d = np.zeros(3)
-            d[a] = s * h
-            bq = 2 * P0 @ d
+            bq = 2 * P0[:, a] * (s * h)
             cq = (P0 ** 2).sum(1) - radius ** 2
-            disc = bq ** 2 - 4 * (d @ d) * cq
+            disc = bq ** 2 - 4 * h * h * cq
             with np.errstate(invalid="ignore"):
-                tH = (-bq - np.sqrt(disc)) / (2 * (d @ d))
+                tH = (-bq - np.sqrt(disc)) / (2 * h * h)
             tH = np.where((disc >= 0) & (tH >= 0) & (tH <= 1), tH, np.inf)
             # S / cap crossing along the link (ray casting keys)
             keys, coords, _ = cross[a]
@@ -219,7 +215,7 @@ def solve_field(V, F, loop, frame, h, radius, rtol=SOLVER_RTOL, progress=None):
             tS = np.where(same, np.abs(coords[jc] - cp), np.inf)
             tS = np.where(tS <= 1.0, tS, np.inf)
             s_tag = is_s[a][jc]
-            in_b = in_ball[tuple(np.where(valid[bnd, None], q[bnd], 0).T)]
+            in_b = in_ball_flat[qf[bnd]]
             miss = ~np.isfinite(tS) & ~np.isfinite(tH)
             n_fallback += int(np.count_nonzero(miss & ~in_b))
             use_h = tH <= tS
@@ -228,18 +224,22 @@ def solve_field(V, F, loop, frame, h, radius, rtol=SOLVER_RTOL, progress=None):
             dirichlet = use_h & np.isfinite(tH) | (~use_h & s_tag) | (miss & ~in_b)
             ub = np.where(use_h & np.isfinite(tH), 1.0, -1.0)
             theta = np.maximum(theta, theta_min)
-            w = np.where(dirichlet, 1.0 / theta, 0.0)
-            np.add.at(diag, bnd, w)
-            np.add.at(rhs, bnd, w * ub)
-    report(0.25, f"assembled {n} unknowns")
+            d_idx.append(bnd)
+            d_w.append(np.where(dirichlet, 1.0 / theta, 0.0))
+            d_ub.append(ub)
     r = np.concatenate(rows)
     c = np.concatenate(cols)
+    di, dw, dub = np.concatenate(d_idx), np.concatenate(d_w), np.concatenate(d_ub)
+    diag = np.bincount(r, minlength=n).astype(float) + np.bincount(di, weights=dw, minlength=n)
+    rhs = np.bincount(di, weights=dw * dub, minlength=n)
+    report(0.25, f"assembled {n} unknowns")
     off = sp.csr_matrix((np.full(len(r), -1.0), (r, c)), shape=(n, n))
     # drop pockets of the domain that touch no Dirichlet boundary (their solution is undefined)
-    ncomp, lab = connected_components(off, directed=False)
-    has_d = np.zeros(ncomp, bool)
-    has_d[lab[rhs != 0]] = True
-    keep = has_d[lab]
+    lab, ncomp = ndimage.label(domain)
+    lab_u = lab[tuple(idx.T)]
+    has_d = np.zeros(ncomp + 1, bool)
+    has_d[lab_u[rhs != 0]] = True
+    keep = has_d[lab_u]
     n_dropped = int(n - keep.sum())
     if n_dropped:
         sel = np.flatnonzero(keep)
@@ -268,6 +268,7 @@ def extend_grid(f, known, nzd, layers=EXTEND, mirror=MIRROR):
 
     Each pass gives every unknown node next to known ones the mean of the linear extrapolations
     (2 f1 - f2, or f1 where only one known neighbour lies on that axis) along the grid axes.
+    Only the frontier is touched, so a pass costs in proportion to the boundary, not the grid.
 
     Parameters
     ----------
@@ -275,30 +276,35 @@ def extend_grid(f, known, nzd, layers=EXTEND, mirror=MIRROR):
     nzd : int, layers below the base plane (the ``mirror`` layers above are images of them)
     """
     f = f.copy()
+    shape = f.shape
     known = known.copy()
     known[:, :, nzd:] = False
+    ff, kf = f.reshape(-1), known.reshape(-1)
+    strides = np.array([shape[1] * shape[2], shape[2], 1])
+    cross6 = ndimage.generate_binary_structure(3, 1)
     for _ in range(layers):
-        acc = np.zeros_like(f)
-        cnt = np.zeros(f.shape)
+        front = ndimage.binary_dilation(known, cross6) & ~known
+        front[:, :, nzd:] = False
+        cand = np.flatnonzero(front)
+        if not len(cand):
+            break
+        ijk = np.stack(np.unravel_index(cand, shape), axis=1)
+        acc = np.zeros(len(cand))
+        cnt = np.zeros(len(cand))
         for a in range(3):
+            lim = nzd if a == 2 else shape[a]
             for s in (1, -1):
-                k1 = np.roll(known, s, axis=a)
-                k2 = np.roll(known, 2 * s, axis=a)
-                f1 = np.roll(f, s, axis=a)
-                f2 = np.roll(f, 2 * s, axis=a)
-                # no wrap-around of np.roll
-                edge = [slice(None)] * 3
-                edge[a] = slice(0, 2) if s > 0 else slice(-2, None)
-                k1[tuple(edge)] = False
-                k2[tuple(edge)] = False
-                use2 = k1 & k2 & ~known
-                use1 = k1 & ~k2 & ~known
-                acc += np.where(use2, 2 * f1 - f2, 0.0) + np.where(use1, f1, 0.0)
-                cnt += use2 + use1
-        new = (cnt > 0) & ~known
-        new[:, :, nzd:] = False
-        f[new] = acc[new] / cnt[new]
-        known |= new
+                ok1 = (ijk[:, a] - s >= 0) & (ijk[:, a] - s < lim)
+                ok2 = (ijk[:, a] - 2 * s >= 0) & (ijk[:, a] - 2 * s < lim)
+                n1 = np.where(ok1, cand - s * strides[a], 0)
+                n2 = np.where(ok2, cand - 2 * s * strides[a], 0)
+                k1 = ok1 & kf[n1]
+                k2 = k1 & ok2 & kf[n2]
+                acc += np.where(k2, 2 * ff[n1] - ff[n2], np.where(k1, ff[n1], 0.0))
+                cnt += k1
+        good = cnt > 0
+        ff[cand[good]] = acc[good] / cnt[good]
+        kf[cand[good]] = True
     # mirror above the base plane: layer nzd + k is the image of nzd - 1 - k
     if mirror:
         f[:, :, nzd:nzd + mirror] = f[:, :, nzd - 1:nzd - 1 - mirror:-1]
