@@ -135,9 +135,11 @@ def long_axis(V, F, base_normal=None, apex=None):
 
     Notes
     -----
-    Default: the first principal axis of the surface (area-weighted), oriented towards the
-    open end (the side of M's boundary edges) or, for closed meshes, towards the end whose
-    cross-section is wider (the base of a ventricle is wider than its apex).
+    Default: the outward direction of the opening of M (the area x distance weighted normal
+    of the convex-hull facets that bridge empty space: they cover the base opening). Without
+    a clear opening (a closed, nearly convex M): the first principal axis of the surface
+    (area-weighted), oriented towards the wider end (the base of a ventricle is wider than
+    its apex). An ``apex`` orients the result away from it.
     """
     if base_normal is not None:
         n = np.asarray(base_normal, float).reshape(-1)
@@ -154,22 +156,60 @@ def long_axis(V, F, base_normal=None, apex=None):
     if apex is not None:
         a = np.asarray(apex)
         p = V[int(a)] if a.ndim == 0 else a.astype(float).reshape(3)
+        opening = _opening_direction(V)
+        if opening is not None and (p - mu) @ opening < 0:
+            return opening
         return axis if (p - mu) @ axis < 0 else -axis
-    _, count, fe = edge_topology(F)
-    bnd = np.zeros(len(V), bool)
-    bedge = np.flatnonzero(count == 1)
-    if len(bedge):
-        E = np.sort(np.stack([F, np.roll(F, -1, axis=1)], -1).reshape(-1, 2), axis=1)
-        be = E[np.isin(fe.reshape(-1), bedge)]
-        bnd[be.reshape(-1)] = True
-        side = (V[bnd].mean(0) - mu) @ axis
-        if abs(side) > 1e-6 * np.ptp(X @ axis):
-            return axis if side > 0 else -axis
+    opening = _opening_direction(V)
+    if opening is not None:
+        return _planar_rim_normal(V, F, opening)
     h = X @ axis
     r = np.linalg.norm(X - h[:, None] * axis, axis=1)
     lo, hi = np.quantile(h, [0.15, 0.85])
     wide_top = np.average(r[h >= hi], weights=w[h >= hi]) >= np.average(r[h <= lo], weights=w[h <= lo])
     return axis if wide_top else -axis
+
+
+def _planar_rim_normal(V, F, opening):
+    """Normal of M's boundary if it is one flat rim (a mesh cut at the base) near ``opening``."""
+    _, count, fe = edge_topology(F)
+    bedge = count[fe.reshape(-1)] == 1
+    if not np.any(bedge):
+        return opening
+    he = np.stack([F, np.roll(F, -1, axis=1)], -1).reshape(-1, 2)
+    B = V[np.unique(he[bedge])]
+    if len(B) < 3:
+        return opening
+    Q = B - B.mean(0)
+    _, sv, vt = np.linalg.svd(Q, full_matrices=False)
+    nrm = vt[-1] * np.sign(vt[-1] @ opening)
+    flat = sv[-1] / np.sqrt(len(B)) < 0.01 * float(np.ptp(V, axis=0).max())
+    return nrm if flat and nrm @ opening > np.cos(np.radians(30)) else opening
+
+
+def _opening_direction(V, max_points=20000):
+    """Outward direction of the opening of a cup-shaped point set, or None if it has none.
+
+    Facets of the convex hull that bridge empty space (far from every point) cover the
+    opening; their normals, weighted by area x distance to the points, point out of it.
+    Side concavities (gaps between trabeculae) are much smaller and cancel around the axis.
+    """
+    from scipy.spatial import ConvexHull
+    P = V if len(V) <= max_points else V[np.random.default_rng(0).choice(len(V), max_points, replace=False)]
+    try:
+        hull = ConvexHull(P)
+    except Exception:                     # flat or degenerate point set: qhull refuses
+        return None
+    T = hull.points[hull.simplices]
+    area = 0.5 * np.linalg.norm(np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0]), axis=1)
+    d, _ = cKDTree(V).query(T.mean(axis=1))
+    wgt = area * d
+    v = (hull.equations[:, :3] * wgt[:, None]).sum(0)
+    scale = float(np.ptp(V, axis=0).max())
+    if not np.isfinite(v).all() or wgt.sum() < 0.02 * scale * area.sum() \
+            or np.linalg.norm(v) < 0.3 * wgt.sum():
+        return None                       # (nearly) convex, or no dominant opening
+    return v / np.linalg.norm(v)
 
 
 # --------------------------------------------------------------------------------------------
@@ -276,7 +316,9 @@ def _winding(P, origin, axis):
 
 
 def _section_ok(SV, SF, org, axis):
-    """Does the plane cut the closed surface in 1 or 2 curves that each wind once around the axis?
+    """Cheap pre-test of a cut: does the plane meet the surface in 1 or 2 curves winding once
+    around the axis (the outer wall, and the inner one)?  Other curves (winding 0: papillary
+    muscles, tube ends) are allowed here; the cut itself decides.
 
     The cross-section is built from the crossing triangles only: its segments are joined by
     the crossing edges they share, and the winding of each curve is the sum of its segments'
@@ -312,11 +354,18 @@ def _section_ok(SV, SF, org, axis):
     g = coo_matrix((np.ones(len(cf)), (ia, ib)), shape=(len(keys), len(keys)))
     ncomp, lab = _cc(g, directed=False)
     w = np.rint(np.abs(np.bincount(lab[ia], weights=d, minlength=ncomp)) / (2 * np.pi))
-    return ncomp in (1, 2) and bool(np.all(w == 1))
+    return 1 <= int(np.count_nonzero(w == 1)) <= 2
 
 
-def _cut_outer(SV, SF, axis, top, centre, h, depth):
-    """Highest plane (to within 2 h) below ``top`` whose cut leaves one outer loop winding once."""
+def _cut_outer(SV, SF, axis, top, centre, h, depth, bottom):
+    """Highest plane (to within 2 h) below ``top`` whose cut leaves the outer wall alone.
+
+    Accepted: the kept piece (the one holding the most apical vertex) has one boundary loop,
+    winding once around the axis, and holds the cavity: most points of the axis line through
+    ``centre`` (between ``bottom`` and the plane) are inside it.  A piece that still holds
+    the inner wall (joined to the outer one over the rim) encloses only the wall, not the
+    cavity, and is refused.
+    """
     low_point = SV[np.argmin(SV @ axis)]
 
     def plane(drop):
@@ -326,9 +375,14 @@ def _cut_outer(SV, SF, axis, top, centre, h, depth):
         org = plane(drop)
         V2, F2, info = cut_by_plane(SV, SF, org, axis, keep="negative", keep_point=low_point)
         loops = info.boundary_loops
-        if len(loops) == 1 and abs(_winding(V2[loops[0]], org, axis)) == 1:
-            return V2, F2, info, org, drop
-        return None
+        if len(loops) != 1 or abs(_winding(V2[loops[0]], org, axis)) != 1:
+            return None
+        hp = org @ axis
+        ts = np.linspace(bottom + 0.2 * (hp - bottom), hp - 0.05 * (hp - bottom), 9)
+        pts = centre + (ts - centre @ axis)[:, None] * axis
+        if np.count_nonzero(_inside_below_plane(V2, F2, pts, axis)) < 5:
+            return None
+        return V2, F2, info, org, drop
 
     drop, bad = 0.0, None
     while drop <= depth:
@@ -463,7 +517,8 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
     top = float((V @ axis).max())
     centre = V.mean(0)
     SV, SF, info, org, drop = _cut_outer(SV, SF, axis, top, centre, h,
-                                         depth=float(np.ptp(V @ axis)) / 2)
+                                         depth=float(np.ptp(V @ axis)) / 2,
+                                         bottom=float((V @ axis).min()))
     timings["cut"] = time.perf_counter() - t
     t = time.perf_counter()
     SV, SF = remesh_uniform(SV, SF, te, iterations=C.EXTRACT_REMESH_ITERATIONS,
