@@ -21,8 +21,8 @@ from scipy.sparse.csgraph import breadth_first_order, connected_components as _c
 
 from .errors import InputError
 from .surface import (_group_rows, _half_edges, _list, check_arrays, connected_components,
-                      degenerate_and_zero_area, edge_topology, require_indices_in_range,
-                      validate_surface)
+                      degenerate_and_zero_area, edge_topology, nonmanifold_elements,
+                      require_indices_in_range)
 
 __all__ = ["RepairLog", "merge_duplicate_vertices", "remove_degenerate_faces",
            "remove_duplicate_faces", "keep_largest_component", "make_winding_consistent",
@@ -302,16 +302,14 @@ def remove_unreferenced_vertices(V, F):
 def _refuse_nonmanifold(V, F, what, log=None):
     """Raise InputError if (V, F) is not manifold; indices are translated back through
     ``log`` (a RepairLog ending at this mesh) to the caller's numbering when given."""
-    r = validate_surface(V, F)
-    if len(r.nonmanifold_edges) or len(r.nonmanifold_vertices):
-        nm_v, nm_e = r.nonmanifold_vertices, r.nonmanifold_edges
+    nm_e, nm_v = nonmanifold_elements(V, F)
+    if len(nm_e) or len(nm_v):
         if log is not None:
             old = np.full(len(V), -1, np.int64)
             kept = np.flatnonzero(log.vertex_map >= 0)[::-1]
             old[log.vertex_map[kept]] = kept            # smallest old index wins
             nm_v, nm_e = old[nm_v], np.sort(old[nm_e], axis=1)
-            r = None
-        parts, idx, element = [], nm_v, "vertex"
+        parts = []
         if len(nm_e):
             parts.append(f"{len(nm_e)} edges shared by more than two faces "
                          f"(edges {_list(nm_e)})")
@@ -320,10 +318,8 @@ def _refuse_nonmanifold(V, F, what, log=None):
         err = InputError(f"{what}: the mesh is not manifold: " + " and ".join(parts)
                          + "; no automatic repair is safe there: delete or split the faces "
                          "at those elements (in Blender they are selected in Edit Mode)")
-        err.indices, err.element, err.report = idx, element, r
-        err.edges = nm_e
+        err.indices, err.element, err.edges = nm_v, "vertex", nm_e
         raise err
-    return r
 
 
 def make_winding_consistent(V, F):
@@ -356,11 +352,13 @@ def make_winding_consistent(V, F):
         (remove them first), or a non-orientable component (a Moebius strip).
     """
     V, F = _prepare(V, F)
-    r = _refuse_nonmanifold(V, F, "make_winding_consistent refused")
-    if len(r.duplicate_faces):
-        raise InputError(f"make_winding_consistent refused: {len(r.duplicate_faces)} duplicate "
-                         f"faces (faces {_list(r.duplicate_faces)}); remove them first with "
+    group, first = _group_rows(np.sort(F, axis=1))
+    dup = np.flatnonzero(first[group] != np.arange(len(F)))
+    if len(dup):
+        raise InputError(f"make_winding_consistent refused: {len(dup)} duplicate faces (faces "
+                         f"{_list(dup)}); remove them first with "
                          f"core.repair.remove_duplicate_faces")
+    _refuse_nonmanifold(V, F, "make_winding_consistent refused")
     m = len(F)
     flip = np.zeros(m, bool)
     if m:
@@ -444,6 +442,7 @@ REPAIR_STEPS = {
     "make_winding_consistent": make_winding_consistent,
     "remove_unreferenced_vertices": remove_unreferenced_vertices,
 }
+_MAY_BREAK_MANIFOLD = {"merge_duplicate_vertices", "remove_degenerate_faces"}
 DEFAULT_STEPS = ("merge_duplicate_vertices", "remove_degenerate_faces",
                  "remove_duplicate_faces", "keep_largest_component", "make_winding_consistent",
                  "remove_unreferenced_vertices")
@@ -489,5 +488,6 @@ def repair_surface(V, F, steps=DEFAULT_STEPS, tolerance=0.0):
         else:
             V, F, step = REPAIR_STEPS[name](V, F)
         log = _compose(log, step)
-        _refuse_nonmanifold(V, F, f"repair_surface stopped after {name}", log)
+        if name in _MAY_BREAK_MANIFOLD:
+            _refuse_nonmanifold(V, F, f"repair_surface stopped after {name}", log)
     return V, F, log

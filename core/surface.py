@@ -27,7 +27,7 @@ from .errors import InputError
 __all__ = ["edge_topology", "boundary_loops", "connected_components", "face_areas",
            "face_normals", "Problem", "SurfaceReport", "validate_surface",
            "require_bounding_surface", "check_arrays", "require_indices_in_range",
-           "degenerate_and_zero_area"]
+           "degenerate_and_zero_area", "nonmanifold_elements"]
 
 _MAX_LISTED = 10   # indices quoted in a message before "..."
 
@@ -96,6 +96,10 @@ def require_indices_in_range(V, F, fix="re-export the mesh"):
                          f"{_list(bad)}): the faces do not belong to these vertices; {fix}")
 
 
+def _repeated_index(F):
+    return (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
+
+
 def degenerate_and_zero_area(V, F):
     """Faces that repeat a vertex index, and the other faces of zero area.
 
@@ -112,7 +116,7 @@ def degenerate_and_zero_area(V, F):
         Not degenerate, finite area at most ``ZERO_AREA_REL * (mean edge length)^2``
         (mean over the finite edges of ``F``).
     """
-    degen = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
+    degen = _repeated_index(F)
     if len(F) == 0:
         return degen, degen.copy()
     with np.errstate(invalid="ignore", over="ignore"):     # NaN/inf are reported elsewhere
@@ -187,17 +191,18 @@ def edge_topology(F):
     return edges, counts.astype(np.int64), inverse.reshape(-1, 3).astype(np.int64)
 
 
-def _walk_boundary(F, n_vertices=None):
+def _walk_boundary(F, n_vertices=None, topology=None):
     """Boundary loops of ``F`` and the boundary vertices that are not on a simple loop.
 
-    Returns ``(loops, bad_vertices)``; loops through a bad vertex are left out.
+    ``topology``: ``edge_topology(F)`` if already computed.  Returns ``(loops,
+    bad_vertices)``; loops through a bad vertex are left out.
     """
     F = np.asarray(F, dtype=np.int64).reshape(-1, 3)
     if len(F) == 0:
         return [], np.zeros(0, np.int64)
     n = int(F.max()) + 1 if n_vertices is None else int(n_vertices)
     he = _half_edges(F)
-    edges, count, face_edges = edge_topology(F)
+    edges, count, face_edges = edge_topology(F) if topology is None else topology
     is_bnd_he = (count[face_edges.reshape(-1)] == 1)
     bhe = he[is_bnd_he]                       # directed boundary half-edges
     bhe = bhe[bhe[:, 0] != bhe[:, 1]]
@@ -579,21 +584,51 @@ def validate_surface(V, F):
     r.n_components, labels = connected_components(Fi, n)
     r.component_sizes = np.bincount(labels[Fi[:, 0]], minlength=r.n_components)
     # manifold / winding / boundary on the clean faces
-    keep = ~degen & ~dupf
-    Ft = Fi[keep]
-    if len(Ft) == 0:
-        return r
-    edges, count, fe = edge_topology(Ft)
-    r.nonmanifold_edges = edges[count > 2]
-    he = _half_edges(Ft)
+    (r.nonmanifold_edges, r.nonmanifold_vertices, r.inconsistent_winding_edges,
+     r.boundary_loops) = _manifold_checks(Fi[~degen & ~dupf], n)
+    return r
+
+
+def _manifold_checks(F, n):
+    """Non-manifold edges and vertices, inconsistently wound edges and boundary loops of
+    faces without repeated indices or duplicates."""
+    empty = np.zeros((0, 2), np.int64)
+    if len(F) == 0:
+        return empty, np.zeros(0, np.int64), empty, []
+    topo = edge_topology(F)
+    edges, count, fe = topo
+    he = _half_edges(F)
     fe = fe.reshape(-1)
     forward = (he[:, 0] < he[:, 1]).astype(np.int64)
     nfwd = np.bincount(fe, weights=forward, minlength=len(edges))
-    r.inconsistent_winding_edges = edges[(count == 2) & (nfwd != 1)]
-    loops, bad = _walk_boundary(Ft, n)
-    r.boundary_loops = loops
-    r.nonmanifold_vertices = np.union1d(_fan_nonmanifold_vertices(Ft, he, fe, count), bad)
-    return r
+    loops, bad = _walk_boundary(F, n, topo)
+    nm_vertices = np.union1d(_fan_nonmanifold_vertices(F, he, fe, count), bad)
+    return edges[count > 2], nm_vertices, edges[(count == 2) & (nfwd != 1)], loops
+
+
+def nonmanifold_elements(V, F):
+    """Non-manifold edges and vertices of a mesh (repeated-index and duplicate faces ignored).
+
+    A cheaper part of :func:`validate_surface` for callers that only need this.
+
+    Parameters
+    ----------
+    V : (n, 3) float, mm
+    F : (m, 3) int, indices in range
+
+    Returns
+    -------
+    edges : (k, 2) int64
+        Edges shared by more than two faces.
+    vertices : (j,) int64
+        Vertices joining separate fans of faces (or with other than 2 boundary edges).
+    """
+    F = np.asarray(F, dtype=np.int64).reshape(-1, 3)
+    degen = _repeated_index(F)
+    group, first = _group_rows(np.sort(F, axis=1))
+    clean = ~degen & (first[group] == np.arange(len(F)))
+    nm_e, nm_v, _, _ = _manifold_checks(F[clean], len(V))
+    return nm_e, nm_v
 
 
 def _fan_nonmanifold_vertices(F, he, fe, count):
