@@ -11,17 +11,9 @@ collapse to their midpoints (exact for the planar base loop of a cut surface).
 import numpy as np
 import scipy.sparse as sp
 
+from .surface import edge_topology as _edges
+
 __all__ = []
-
-
-def _edges(F):
-    """Unique sorted edges (k, 2), faces per edge (k,), and face->edge map (m, 3)."""
-    he = np.stack([F, np.roll(F, -1, axis=1)], axis=-1).reshape(-1, 2)
-    s = np.sort(he, axis=1)
-    n = int(F.max()) + 1
-    keys = s[:, 0] * n + s[:, 1]
-    uk, inv, cnt = np.unique(keys, return_inverse=True, return_counts=True)
-    return np.stack([uk // n, uk % n], axis=1), cnt, inv.reshape(-1, 3)
 
 
 def _adjacency(E, n):
@@ -60,12 +52,6 @@ def _vertex_normals(V, F):
         np.add.at(vn, F[:, k], fn)
     ln = np.linalg.norm(vn, axis=1, keepdims=True)
     return np.divide(vn, ln, out=np.zeros_like(vn), where=ln > 0)
-
-
-def triangle_angles(V, F):
-    """(m, 3) interior angles in degrees."""
-    P = V[F]
-    return np.stack([_angle_at(P[:, k], P[:, (k + 1) % 3], P[:, (k + 2) % 3]) for k in range(3)], axis=1)
 
 
 def boundary_mask(F, n):

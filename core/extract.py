@@ -22,8 +22,8 @@ import scipy.ndimage as ndi
 from scipy.spatial import cKDTree
 
 from . import constants as C
-from ._remesh import boundary_mask, remesh_uniform, taubin_smooth, triangle_angles, _edges
-from .cut import cut_by_plane
+from ._remesh import boundary_mask, remesh_uniform, taubin_smooth
+from .cut import cut_by_plane, triangle_min_angles
 from .errors import ComputationError, InputError
 from .geometry import points_inside_closed
 from .surface import check_arrays, edge_topology, validate_surface
@@ -536,15 +536,15 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
     X = V[below] - np.maximum(hM[below] + 1e-3 * h, 0.0)[:, None] * axis
     outside = below[~_inside_below_plane(SV, SF, X, axis)]
     timings["inside_check"] = time.perf_counter() - t
-    ang = triangle_angles(SV, SF)
-    E, _, _ = _edges(SF)
+    ang = triangle_min_angles(SV, SF)
+    E, _, _ = edge_topology(SF)
     L = np.linalg.norm(SV[E[:, 0]] - SV[E[:, 1]], axis=1)
     timings["total"] = time.perf_counter() - t_all
     report = ExtractReport(
         voxel_size=h, dilation=float(dilation), closing=closing, grid_shape=shape,
         base_normal=axis, base_origin=org, plane_lowered=float(drop), n_vertices=len(SV),
         n_faces=len(SF), n_marching_cubes_vertices=n_mc, min_angle_deg=float(ang.min()),
-        angle_p1_deg=float(np.percentile(ang.min(1), 1)), edge_mean=float(L.mean()),
+        angle_p1_deg=float(np.percentile(ang, 1)), edge_mean=float(L.mean()),
         edge_min=float(L.min()), edge_max=float(L.max()), edge_spread=float(L.std() / L.mean()),
         outside_vertices=outside, above_base_vertices=above, surface=rep, timings=timings)
     if drop > 0:

@@ -5,7 +5,8 @@ import pytest
 from scipy.spatial import cKDTree
 
 from core import synthetic as syn
-from core._remesh import remesh_uniform, taubin_smooth, triangle_angles, boundary_mask
+from core._remesh import remesh_uniform, taubin_smooth, boundary_mask
+from core.cut import triangle_min_angles as triangle_angles
 from core.errors import InputError
 from core.extract import ExtractReport, bounding_surface, long_axis
 from core.surface import validate_surface
