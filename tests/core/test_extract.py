@@ -152,3 +152,22 @@ def test_bad_input():
         bounding_surface(V * 1000, F, voxel_size=0.5)
     with pytest.raises(InputError, match="outside"):
         bounding_surface(V, F + len(V))
+
+
+def test_extracted_surface_frames_every_vertex_of_m():
+    """Issue 4: synthetic M (tubes + network) -> extracted S -> frame -> M mapped with d in (0, 1)."""
+    from core import constants as C
+    from core.frame import build_frame
+    V, F = syn.lv_ellipsoid(a=15, b=13, c=30, edge_length=2.0)
+    MV, MF = syn.trabeculated_ventricle(V, F, n_planes=5, angle_step=45.0, n_strands=10, radius=0.8)
+    SV, SF, rep = bounding_surface(MV, MF, voxel_size=1.0, dilation=2.0, closing=4.0)
+    loop = validate_surface(SV, SF).boundary_loops[0]
+    c = SV[loop].mean(0)
+    az = np.degrees(np.arctan2(SV[loop, 1] - c[1], SV[loop, 0] - c[0]))
+    septal = (loop[np.argmin(np.abs(az + 60))], loop[np.argmin(np.abs(az - 60))])
+    frame = build_frame(SV, SF, "LV", septal=septal, voxel_size=1.0, hemisphere_radius=3.0)
+    X, flags = frame.forward(MV, return_flags=True)
+    beyond = (flags & C.FLAG_ABOVE_BASE) != 0
+    assert np.array_equal(np.flatnonzero(beyond), rep.above_base_vertices)
+    assert np.all(flags[~beyond] == 0), C.describe_flags(flags[~beyond])
+    assert np.all((X[~beyond, 2] > 0) & (X[~beyond, 2] < 1))
