@@ -116,7 +116,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="h = 1.2, 0.8 mm only")
     ap.add_argument("--full", action="store_true",
-                    help="baselines (jacobi, pyamg, variants) at every h, not only h >= 0.5 mm")
+                    help="baselines at every h (default: pyamg and sa-v at h >= 0.8 mm, the other "
+                         "baselines at h >= 0.5 mm)")
     ap.add_argument("--repeat", type=int, default=1, help="runs per entry, best time kept")
     ap.add_argument("--cases", default="sphere,lv")
     ap.add_argument("--hs", default=None, help="comma-separated spacings, mm")
@@ -141,7 +142,10 @@ def main():
             A, b, gi, _ = build(case, h)
             n = A.shape[0]
             for m in methods:
-                if m != "amg" and h < 0.5 and not args.full:
+                # baselines: jacobi / ua-v / sa1-w down to 0.5 mm, the slow ones (minutes under
+                # load) down to 0.8 mm; --full runs everything everywhere
+                floor = 0.8 if m in ("pyamg", "sa-v") else 0.5
+                if m != "amg" and h < floor and not args.full:
                     continue
                 best = None
                 try:

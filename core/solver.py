@@ -127,6 +127,7 @@ def conjugate_gradient(A, b, precondition=None, x0=None, rtol=SOLVER_RTOL, maxit
     res = _norm(r) / bnorm
     if res <= rtol:
         return x, 0, res
+    res0 = max(res, 1.0)
     log_start = np.log(res)
     log_span = log_start - np.log(rtol)
     z = precondition(r) if precondition is not None else r.copy()
@@ -159,6 +160,11 @@ def conjugate_gradient(A, b, precondition=None, x0=None, rtol=SOLVER_RTOL, maxit
         if not np.isfinite(res):
             raise ComputationError(f"conjugate gradients produced non-finite values at "
                                    f"iteration {it}; check A and b for inf/NaN")
+        if res > 1e6 * res0:
+            raise ComputationError(
+                f"conjugate gradients diverged (relative residual {res:.1e} at iteration {it}): "
+                f"the matrix is singular or not positive definite, e.g. a part of the domain "
+                f"that touches no Dirichlet boundary; remove such parts")
         if progress is not None:
             frac = (log_start - np.log(max(res, 1e-300))) / log_span
             progress(float(min(max(frac, 0.0), 1.0)),

@@ -253,9 +253,25 @@ def test_scaling_and_solver_agree_with_direct():
     A, b, gi, _ = sphere_system(3.0)
     ref = sp.linalg.spsolve(A.tocsc(), b)
     for scale in (1.0, 9.0, 1e-4):
-        x, info = solve_laplace(A * scale, b * scale, gi, rtol=1e-11)
+        S = LaplaceSolver(A * scale, gi, rtol=1e-11, coarse_size=100)
+        assert len(S.levels) >= 3
+        x, info = S.solve(b * scale)
         assert relres(A, x, b) <= 1e-10
         assert np.abs(x - ref).max() < 1e-8
+
+
+def test_singular_matrix_raises():
+    # a pure-Neumann block (no Dirichlet row): singular; the coarse factorisation or CG fails
+    A, b, gi, _ = sphere_system(3.0)
+    n = 600
+    L = sp.diags([np.r_[1.0, 2 * np.ones(n - 2), 1.0], -np.ones(n - 1), -np.ones(n - 1)],
+                 [0, 1, -1]).tocsr()
+    gl = np.stack([np.arange(n), np.zeros(n, int), np.zeros(n, int)], axis=1) + 10_000
+    M = sp.block_diag([A, L]).tocsr()
+    with pytest.raises(ComputationError) as err:
+        S = LaplaceSolver(M, np.vstack([gi, gl]), coarse_size=50)
+        S.solve(np.r_[b, np.zeros(n)] + 1.0)
+    assert "singular" in str(err.value)
 
 
 def test_grid_index_on_a_coarser_lattice_still_coarsens():
