@@ -229,7 +229,7 @@ def _walk_boundary(F, n_vertices=None, topology=None):
     starts = starts[first]
     nb0, nb1 = nb[:, 0].tolist(), nb[:, 1].tolist()
     dkeys = np.sort(bhe[:, 0] * n + bhe[:, 1])
-    loops = []
+    walks = []
     for s in starts.tolist():
         loop = [s]
         prev, cur = s, nb0[s]
@@ -237,13 +237,21 @@ def _walk_boundary(F, n_vertices=None, topology=None):
             loop.append(cur)
             nxt = nb0[cur] if nb0[cur] != prev else nb1[cur]
             prev, cur = cur, nxt
-        loop = np.asarray(loop, np.int64)
-        # orient along the faces' winding: most consecutive pairs must be boundary half-edges
-        fwd = np.isin(loop * n + np.roll(loop, -1), dkeys).sum()
-        bwd = np.isin(np.roll(loop, -1) * n + loop, dkeys).sum()
-        if bwd > fwd:
-            loop = np.roll(loop[::-1], 1)            # keep the start vertex first
-        loops.append(loop)
+        walks.append(loop)
+    if not walks:
+        return [], bad
+    # orient along the faces' winding: most consecutive pairs must be boundary half-edges
+    sizes = np.array([len(w) for w in walks])
+    offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    flat = np.concatenate(walks).astype(np.int64)
+    nxt = np.arange(len(flat)) + 1
+    nxt[offsets + sizes - 1] = offsets                  # each loop closes on itself
+    fwd = np.add.reduceat(np.isin(flat * n + flat[nxt], dkeys).astype(np.int64), offsets)
+    bwd = np.add.reduceat(np.isin(flat[nxt] * n + flat, dkeys).astype(np.int64), offsets)
+    loops = []
+    for w, flip in zip(walks, (bwd > fwd).tolist()):
+        loop = np.asarray(w, np.int64)
+        loops.append(np.roll(loop[::-1], 1) if flip else loop)   # start vertex stays first
     loops.sort(key=lambda a: (-len(a), int(a[0])))
     return loops, bad
 
