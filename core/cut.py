@@ -194,10 +194,15 @@ def cut_by_plane(V, F, origin, normal, keep="negative", keep_point=None, snap=CU
         kept_per_edge = np.bincount(fe[whole | cross].reshape(-1), minlength=fe.max() + 1)
         whole |= flat & (kept_per_edge[fe].sum(axis=1) >= 2)
     if not whole.any() and not cross.any():
-        where = "on the plane" if np.all(s == 0) else "on the other side"
-        raise InputError(f"the plane keeps nothing: every vertex is {where} (signed distances "
-                         f"{s.min():.3g} to {s.max():.3g} mm); move the plane towards the apex "
-                         f"or flip its normal")
+        s0 = (V - org) @ side
+        if np.any(s0 < 0):
+            raise InputError(f"the plane keeps nothing: the {int(np.sum(s0 < 0))} vertices on "
+                             f"the kept side all lie within snap = {snap} x their edge length "
+                             f"of the plane and were snapped onto it; move the plane towards "
+                             f"the apex or use a smaller snap")
+        raise InputError(f"the plane keeps nothing: every vertex is on the other side (signed "
+                         f"distances {s0.min():.3g} to {s0.max():.3g} mm); move the plane "
+                         f"towards the apex or flip its normal")
     cf = np.flatnonzero(cross)
     sc = sg[cf]
     nneg = (sc < 0).sum(axis=1)

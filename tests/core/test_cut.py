@@ -4,6 +4,7 @@ import os
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings, strategies as st
 
 from core.cut import cut_by_plane, propose_base_plane, triangle_min_angles
 from core.errors import InputError
@@ -108,6 +109,8 @@ def test_cut_errors():
     V, F = grid(2, 2)
     with pytest.raises(InputError, match="keeps nothing.*flip its normal"):
         cut_by_plane(V, F, [-1, 0, 0], [1, 0, 0])
+    with pytest.raises(InputError, match="snapped onto it.*smaller snap"):
+        cut_by_plane(V, F, [0.1, 0, 0], [1, 0, 0])
     with pytest.raises(InputError, match="non-zero"):
         cut_by_plane(V, F, [0, 0, 0], [0, 0, 0])
     V = V.copy()
@@ -166,3 +169,31 @@ def test_cobiveco_valid_as_is(name):
     V, F = read_mesh(os.path.join(DATA, "cobiveco_geo2", f"{name}.ply"))
     _, _, loop = require_bounding_surface(V, F)
     assert len(loop) == {"heart_endo_lv": 137, "heart_endo_rv": 183}[name]
+
+
+@settings(max_examples=150, deadline=None)
+@given(k=st.integers(5, 24), rings=st.integers(2, 8), height=st.floats(0.2, 0.95),
+       tilt=st.floats(0, 0.5), azimuth=st.floats(0, 2 * np.pi),
+       snap=st.sampled_from([0.0, 0.05, 0.2, 0.35]))
+def test_cut_invariants_on_random_cups(k, rings, height, tilt, azimuth, snap):
+    """Any plane that cuts a cup's wall once gives a valid S on the plane's negative side;
+    without snapping, the two sides' areas add up to the whole."""
+    V, F = cup(k=k, rings=rings)
+    nrm = np.array([np.sin(tilt) * np.cos(azimuth), np.sin(tilt) * np.sin(azimuth),
+                    np.cos(tilt)])
+    o = np.array([0, 0, 10.0 * height])
+    s = (V - o) @ nrm
+    # apex below (beyond the snapping band), whole rim above
+    assume(s[0] < -snap * 10.0 and np.all(s[-k:] > 0))
+    V2, F2, info = cut_by_plane(V, F, o, nrm, snap=snap)
+    r = validate_surface(V2, F2)
+    assert r.is_valid_bounding_surface, r.summary()
+    s2 = (V2 - o) @ nrm
+    assert np.all(s2 <= 1e-9)
+    np.testing.assert_allclose(s2[info.boundary_loop], 0, atol=1e-9)
+    np.testing.assert_allclose(s2[info.new_vertices], 0, atol=1e-9)
+    if snap == 0:
+        V3, F3, _ = cut_by_plane(V, F, o, nrm, keep="positive", snap=0)
+        total = face_areas(V, F).sum()
+        assert face_areas(V2, F2).sum() + face_areas(V3, F3).sum() == pytest.approx(total,
+                                                                                   rel=1e-9)
