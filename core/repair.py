@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import breadth_first_order, connected_components as _cc
+from scipy.spatial import cKDTree
 
 from .errors import InputError
 from .surface import (_group_rows, _half_edges, _list, check_arrays, connected_components,
@@ -163,11 +164,12 @@ def merge_duplicate_vertices(V, F, tolerance=0.0):
         ``merged_vertices`` pairs ``(removed, kept)``.
     """
     V, F = _prepare(V, F)
+    if not (np.isfinite(tolerance) and tolerance >= 0):
+        raise InputError(f"tolerance must be a distance >= 0 in mm, got {tolerance!r}")
     n = len(V)
     fin = np.flatnonzero(np.isfinite(V).all(axis=1))
     rep = np.arange(n)
     if tolerance > 0 and len(fin) > 1:
-        from scipy.spatial import cKDTree
         pairs = cKDTree(V[fin]).query_pairs(float(tolerance), output_type="ndarray")
         g = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
                           shape=(len(fin), len(fin)))

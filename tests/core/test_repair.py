@@ -35,6 +35,8 @@ def test_merge_duplicate_vertices_exact_and_tolerance():
     V3, F3, log = merge_duplicate_vertices(V, F, tolerance=1e-3)
     assert log.merged_vertices.tolist() == [[6, 4], [7, 1]]
     assert len(V3) == 6 and validate_surface(V3, F3).is_valid_bounding_surface
+    with pytest.raises(InputError, match="tolerance must be"):
+        merge_duplicate_vertices(V, F, tolerance=-1.0)
 
 
 def test_remove_degenerate_faces():
