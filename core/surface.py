@@ -424,6 +424,8 @@ class SurfaceReport:
     unreferenced_vertices: np.ndarray = _i()
     component_sizes: np.ndarray = _i()
     """Faces per component, largest first."""
+    component_labels: np.ndarray = _i()
+    """Component of each vertex (0: largest, -1: in no face)."""
 
     @property
     def problems(self):
@@ -514,7 +516,7 @@ def _problems(r):
         P.append(Problem("components",
                          f"S has {r.n_components} separate components (faces per component: "
                          f"{sizes}); keep the largest with core.repair.keep_largest_component"
-                         + seam, np.zeros(0, np.int64), "vertex"))
+                         + seam, np.flatnonzero(r.component_labels > 0), "vertex"))
     nl = len(r.boundary_loops)
     if nl == 0 and not len(r.nonmanifold_vertices) and not len(r.nonmanifold_edges):
         P.append(Problem("closed", "S is closed (no boundary loop); cut it at the base with "
@@ -590,6 +592,7 @@ def validate_surface(V, F):
     r.duplicate_faces = fid[dupf]
     # components (all in-range faces)
     r.n_components, labels = connected_components(Fi, n)
+    r.component_labels = labels
     r.component_sizes = np.bincount(labels[Fi[:, 0]], minlength=r.n_components)
     # manifold / winding / boundary on the clean faces
     (r.nonmanifold_edges, r.nonmanifold_vertices, r.inconsistent_winding_edges,

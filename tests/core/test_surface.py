@@ -172,6 +172,8 @@ def test_components_and_unreferenced():
     assert labels[12] == -1
     r = validate_surface(V2, F2)
     assert r.component_sizes.tolist() == [8, 1]
+    comp = [p for p in r.problems if p.code == "components"][0]
+    assert comp.indices.tolist() == [9, 10, 11] and comp.element == "vertex"   # to select
     with pytest.raises(InputError, match="2 separate components.*keep_largest_component"):
         require_bounding_surface(V2, F2)
 
