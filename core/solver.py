@@ -264,7 +264,7 @@ class _Level:
 # Knobs of the hierarchy; the defaults are the measured best (bench/README.md).  The bench
 # changes them to compare variants; callers should not.
 #   sa_levels    levels (from the finest) whose prolongator is smoothed (SA); 0 = unsmoothed
-#   overcorrect  coarse-grid correction scaled by this (< 2 keeps the cycle SPD); UA wants ~1.5
+#   overcorrect  unsmoothed levels: coarse correction scaled by this (< 2 keeps it SPD), ~1.5
 #   gamma        coarse cycles per level (2 = W-cycle) on the levels >= gamma_from
 #   cheb_degree  Chebyshev smoother degree (1 = damped Jacobi, omega = 2 / (rho (1 + lower)))
 #   cheb_lower   lower end of the smoothed spectrum of D^-1 A, as a fraction of rho
@@ -310,7 +310,8 @@ def _build_hierarchy(A, grid_index, coarse_size):
         lev.dinv = dinv.astype(dtype, copy=False)
         lev.wdinv = (dinv * (2.0 / (lev.lmax + lev.lmin))).astype(dtype, copy=False)
         lev.R = R.astype(dtype, copy=False)
-        P.data *= opts["overcorrect"]       # R keeps the unscaled transpose
+        if depth >= opts["sa_levels"]:
+            P.data *= opts["overcorrect"]   # unsmoothed levels only; R keeps the unscaled P^T
         lev.P = P.astype(dtype, copy=False)
         levels.append(lev)
         A = Ac
