@@ -65,6 +65,13 @@ def _python(env_dir):
     return env_dir / sub / exe
 
 
+def venv_root():
+    """Folder holding the environments: ``CARDIOMAP_VENV_DIR`` or ``.venv-test/`` (created)."""
+    root = Path(os.environ.get("CARDIOMAP_VENV_DIR", ROOT / ".venv-test")).resolve()
+    root.mkdir(parents=True, exist_ok=True)
+    return root
+
+
 def ensure_env(name, venv_root):
     """Create or update the virtual environment ``name``; return its Python."""
     req = ENVS[name]
@@ -119,13 +126,12 @@ def main(argv=None):
     if unknown:
         parser.error(f"unknown run {', '.join(unknown)}; choose from {', '.join(RUNS)}")
     runs = args.runs or list(RUNS)
-    venv_root = Path(os.environ.get("CARDIOMAP_VENV_DIR", ROOT / ".venv-test")).resolve()
-    venv_root.mkdir(parents=True, exist_ok=True)
+    root = venv_root()
 
     t_all = time.perf_counter()
     results = []
     for run in runs:
-        py = ensure_env(RUNS[run][0], venv_root)
+        py = ensure_env(RUNS[run][0], root)
         code, seconds, summary = run_pytest(run, py, pytest_args)
         results.append((run, code, seconds, summary))
 
