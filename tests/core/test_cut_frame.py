@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 from core import build_frame
 from core.constants import RV_CENTER_UV, RV_LEFT_UV, RV_RIGHT_UV
-from core.errors import ComputationError
 from core.cut import cut_by_plane, propose_base_plane
 from core.meshio import read_mesh
 from core.repair import repair_surface
@@ -51,11 +50,7 @@ def cut_lv_with_septal(frame, rv_points):
     return V2, F2, loop, septal
 
 
-# frame 005: core.depth's arc-length iteration diverges on both cut surfaces (S validates;
-# reported to the frame's owner). strict: this starts failing as soon as it is fixed.
-_DEPTH_BUG = pytest.mark.xfail(raises=ComputationError, strict=True,
-                               reason="core.depth: arc-length field diverges on biv-me frame 005")
-FRAMES = ("000", pytest.param("005", marks=_DEPTH_BUG), "010")
+FRAMES = ("000", "005", "010")
 
 
 @pytest.mark.parametrize("frame_id", FRAMES)
