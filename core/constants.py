@@ -60,6 +60,7 @@ EXTRACT_SMOOTH_ITERATIONS = 10    # Taubin lambda|mu pairs on the marching-cubes
 EXTRACT_EDGE_FACTOR = 1.0         # default target edge length of S, in voxel sizes
 EXTRACT_REMESH_ITERATIONS = 3     # collapse / flip / relax rounds
 EXTRACT_MAX_GRID_NODES = 150_000_000   # about 3 GB of working arrays
+EXTRACT_RIM_FLATNESS = 0.03        # M's boundary is a flat base rim if its RMS off-plane < this x M's extent
 
 
 def describe_flags(flags):

@@ -26,7 +26,7 @@ from ._remesh import boundary_mask, remesh_uniform, taubin_smooth
 from .cut import cut_by_plane, triangle_min_angles
 from .errors import ComputationError, InputError
 from .geometry import points_inside_closed
-from .surface import check_arrays, edge_topology, validate_surface
+from .surface import check_arrays, connected_components, edge_topology, validate_surface
 
 __all__ = ["ExtractReport", "bounding_surface", "long_axis"]
 
@@ -135,34 +135,38 @@ def long_axis(V, F, base_normal=None, apex=None):
 
     Notes
     -----
-    Default: the outward direction of the opening of M (the area x distance weighted normal
-    of the convex-hull facets that bridge empty space: they cover the base opening). Without
-    a clear opening (a closed, nearly convex M): the first principal axis of the surface
-    (area-weighted), oriented towards the wider end (the base of a ventricle is wider than
-    its apex). An ``apex`` orients the result away from it.
+    Default, in this order: the normal of M's boundary if it is one roughly flat rim (M cut
+    at the base, as segmentations are); the outward direction of the opening of M (the
+    area x distance weighted normal of the convex-hull facets that bridge empty space: they
+    cover the base opening); for a closed, nearly convex M the first principal axis of the
+    surface (area-weighted), oriented towards the wider end (the base of a ventricle is wider
+    than its apex). An ``apex`` orients the result away from it.
     """
     if base_normal is not None:
         n = np.asarray(base_normal, float).reshape(-1)
         if n.shape != (3,) or not np.all(np.isfinite(n)) or np.linalg.norm(n) == 0:
             raise InputError(f"base_normal must be a non-zero 3-vector, got {np.asarray(base_normal).tolist()}")
         return n / np.linalg.norm(n)
-    P = V[F]
-    w = 0.5 * np.linalg.norm(np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]), axis=1)
-    cen = P.mean(axis=1)
-    mu = (cen * w[:, None]).sum(0) / w.sum()
-    X = cen - mu
-    cov = (X * w[:, None]).T @ X / w.sum()
-    axis = np.linalg.eigh(cov)[1][:, -1]
+    n = _planar_rim_normal(V, F)
+    if n is None:
+        n = _opening_direction(V)
+    if n is None:
+        n = _principal_axis_wide_end(V, F)
     if apex is not None:
         a = np.asarray(apex)
         p = V[int(a)] if a.ndim == 0 else a.astype(float).reshape(3)
-        opening = _opening_direction(V)
-        if opening is not None and (p - mu) @ opening < 0:
-            return opening
-        return axis if (p - mu) @ axis < 0 else -axis
-    opening = _opening_direction(V)
-    if opening is not None:
-        return _planar_rim_normal(V, F, opening)
+        if (p - V.mean(0)) @ n > 0:
+            n = -n
+    return n
+
+
+def _principal_axis_wide_end(V, F):
+    """First principal axis of the surface (area-weighted), towards its wider end."""
+    P = V[F]
+    w = 0.5 * np.linalg.norm(np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]), axis=1)
+    cen = P.mean(axis=1)
+    X = cen - (cen * w[:, None]).sum(0) / w.sum()
+    axis = np.linalg.eigh((X * w[:, None]).T @ X / w.sum())[1][:, -1]
     h = X @ axis
     r = np.linalg.norm(X - h[:, None] * axis, axis=1)
     lo, hi = np.quantile(h, [0.15, 0.85])
@@ -170,21 +174,26 @@ def long_axis(V, F, base_normal=None, apex=None):
     return axis if wide_top else -axis
 
 
-def _planar_rim_normal(V, F, opening):
-    """Normal of M's boundary if it is one flat rim (a mesh cut at the base) near ``opening``."""
+def _planar_rim_normal(V, F):
+    """Unit normal of M's boundary when it is one roughly flat rim (M cut at the base), else None.
+
+    Oriented away from M's centroid (towards the base). Flat: the boundary vertices lie within
+    ``EXTRACT_RIM_FLATNESS`` x (M's extent) of their best-fit plane (RMS).
+    """
     _, count, fe = edge_topology(F)
     bedge = count[fe.reshape(-1)] == 1
     if not np.any(bedge):
-        return opening
+        return None
     he = np.stack([F, np.roll(F, -1, axis=1)], -1).reshape(-1, 2)
     B = V[np.unique(he[bedge])]
     if len(B) < 3:
-        return opening
-    Q = B - B.mean(0)
-    _, sv, vt = np.linalg.svd(Q, full_matrices=False)
-    nrm = vt[-1] * np.sign(vt[-1] @ opening)
-    flat = sv[-1] / np.sqrt(len(B)) < 0.01 * float(np.ptp(V, axis=0).max())
-    return nrm if flat and nrm @ opening > np.cos(np.radians(30)) else opening
+        return None
+    c = B.mean(0)
+    _, sv, vt = np.linalg.svd(B - c, full_matrices=False)
+    if sv[-1] / np.sqrt(len(B)) > C.EXTRACT_RIM_FLATNESS * float(np.ptp(V, axis=0).max()) or sv[1] < 1e-9:
+        return None
+    nrm = vt[-1]
+    return nrm if (c - V.mean(0)) @ nrm > 0 else -nrm
 
 
 def _opening_direction(V, max_points=20000):
@@ -303,93 +312,56 @@ def _field(occ, h, dilation, closing):
 # --------------------------------------------------------------------------------------------
 # cut
 # --------------------------------------------------------------------------------------------
-def _winding(P, origin, axis):
-    """Turns of the closed polyline P around the line (origin, axis)."""
-    u = np.cross(axis, [1.0, 0, 0] if abs(axis[0]) < 0.9 else [0, 1.0, 0])
-    u /= np.linalg.norm(u)
-    v = np.cross(axis, u)
-    X = P - origin
-    ang = np.arctan2(X @ v, X @ u)
-    d = np.diff(np.concatenate([ang, ang[:1]]))
-    d = (d + np.pi) % (2 * np.pi) - np.pi
-    return int(np.rint(d.sum() / (2 * np.pi)))
+def _large_pieces_below(SV, SF, height, axis, share=0.05):
+    """Connected pieces formed by the faces entirely below ``height``, holding >= ``share`` of them."""
+    below = SF[((SV @ axis)[SF] < height).all(axis=1)]
+    if len(below) == 0:
+        return 0
+    n, lab = connected_components(below, len(SV))
+    size = np.bincount(lab[below[:, 0]], minlength=n)
+    return int(np.count_nonzero(size >= share * len(below)))
 
 
-def _section_ok(SV, SF, org, axis):
-    """Cheap pre-test of a cut: does the plane meet the surface in 1 or 2 curves winding once
-    around the axis (the outer wall, and the inner one)?  Other curves (winding 0: papillary
-    muscles, tube ends) are allowed here; the cut itself decides.
-
-    The cross-section is built from the crossing triangles only: its segments are joined by
-    the crossing edges they share, and the winding of each curve is the sum of its segments'
-    angle increments around the axis.
-    """
-    s = (SV - org) @ axis
-    s[s == 0] = 1e-12
-    neg = s[SF] < 0
-    k = neg.sum(axis=1)
-    cf = np.flatnonzero((k == 1) | (k == 2))
-    if len(cf) == 0:
-        return False
-    Fc, ng = SF[cf], neg[cf]
-    # the lone corner (the one whose side differs) first, winding kept
-    lone = np.where(k[cf] == 1, np.argmax(ng, axis=1), np.argmin(ng, axis=1))
-    Fr = Fc[np.arange(len(cf))[:, None], (lone[:, None] + np.arange(3)) % 3]
-    n = len(SV)
-    e1 = np.sort(Fr[:, [0, 1]], axis=1) @ np.array([n, 1])
-    e2 = np.sort(Fr[:, [0, 2]], axis=1) @ np.array([n, 1])
-    keys, inv = np.unique(np.concatenate([e1, e2]), return_inverse=True)
-    ia, ib = inv[:len(cf)], inv[len(cf):]
-    pos = k[cf] == 2                              # lone corner on the positive side: reverse
-    ia, ib = np.where(pos, ib, ia), np.where(pos, ia, ib)
-    ea, eb = keys // n, keys % n
-    t = s[ea] / (s[ea] - s[eb])
-    X = (1 - t)[:, None] * SV[ea] + t[:, None] * SV[eb] - org
-    u = np.cross(axis, [1.0, 0, 0] if abs(axis[0]) < 0.9 else [0, 1.0, 0])
-    u /= np.linalg.norm(u)
-    ang = np.arctan2(X @ np.cross(axis, u), X @ u)
-    d = (ang[ib] - ang[ia] + np.pi) % (2 * np.pi) - np.pi
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components as _cc
-    g = coo_matrix((np.ones(len(cf)), (ia, ib)), shape=(len(keys), len(keys)))
-    ncomp, lab = _cc(g, directed=False)
-    w = np.rint(np.abs(np.bincount(lab[ia], weights=d, minlength=ncomp)) / (2 * np.pi))
-    return 1 <= int(np.count_nonzero(w == 1)) <= 2
-
-
-def _cut_outer(SV, SF, axis, top, centre, h, depth, bottom):
+def _cut_outer(SV, SF, axis, top, h, M):
     """Highest plane (to within 2 h) below ``top`` whose cut leaves the outer wall alone.
 
-    Accepted: the kept piece (the one holding the most apical vertex) has one boundary loop,
-    winding once around the axis, and holds the cavity: most points of the axis line through
-    ``centre`` (between ``bottom`` and the plane) are inside it.  A piece that still holds
-    the inner wall (joined to the outer one over the rim) encloses only the wall, not the
-    cavity, and is refused.
+    If M has a cavity, the closed extracted surface has an outer and an inner wall joined over
+    the rim: below a mid-height plane they are two large separate pieces.  A plane is then
+    accepted once the faces below it form two large pieces again (the rim is cut through
+    everywhere) and the piece kept (the one holding the most apical vertex) has one boundary
+    loop.  Without a cavity (a solid M) the first plane leaving one loop is accepted.
     """
     low_point = SV[np.argmin(SV @ axis)]
+    hM = M @ axis
+    centre = M.mean(0)
+    cavity = _large_pieces_below(SV, SF, 0.5 * (hM.min() + hM.max()), axis) >= 2
+    if not cavity:
+        from scipy.spatial import ConvexHull
+        P = SV[:: max(1, len(SV) // 20000)]
+        T = SV[SF]
+        vol = np.einsum("ij,ij->i", T[:, 0], np.cross(T[:, 1], T[:, 2])).sum() / 6.0
+        if vol < 0.5 * ConvexHull(P).volume:
+            raise ComputationError(
+                "the extracted surface is neither a solid nor a cup with an inner wall along the "
+                f"long axis {np.round(axis, 3).tolist()}; pass base_normal (apex -> base direction)")
 
     def plane(drop):
         return centre + (top - drop - centre @ axis) * axis
 
-    def cut(drop):
+    def attempt(drop):
         org = plane(drop)
-        V2, F2, info = cut_by_plane(SV, SF, org, axis, keep="negative", keep_point=low_point)
-        loops = info.boundary_loops
-        if len(loops) != 1 or abs(_winding(V2[loops[0]], org, axis)) != 1:
+        if cavity and _large_pieces_below(SV, SF, org @ axis, axis) < 2:
             return None
-        hp = org @ axis
-        ts = np.linspace(bottom + 0.2 * (hp - bottom), hp - 0.05 * (hp - bottom), 9)
-        pts = centre + (ts - centre @ axis)[:, None] * axis
-        if np.count_nonzero(_inside_below_plane(V2, F2, pts, axis)) < 5:
+        V2, F2, info = cut_by_plane(SV, SF, org, axis, keep="negative", keep_point=low_point)
+        if len(info.boundary_loops) != 1:
             return None
         return V2, F2, info, org, drop
 
-    drop, bad = 0.0, None
+    drop, bad, depth = 0.0, None, float(np.ptp(hM)) / 2
     while drop <= depth:
-        if _section_ok(SV, SF, plane(drop), axis):
-            res = cut(drop)
-            if res is not None:
-                break
+        res = attempt(drop)
+        if res is not None:
+            break
         bad, drop = drop, (h if drop == 0 else 2 * drop)
     else:
         raise ComputationError(
@@ -399,7 +371,7 @@ def _cut_outer(SV, SF, axis, top, centre, h, depth, bottom):
     good = drop
     while bad is not None and good - bad > 2 * h:          # bisect between bad and good
         mid = 0.5 * (good + bad)
-        r = cut(mid) if _section_ok(SV, SF, plane(mid), axis) else None
+        r = attempt(mid)
         if r is not None:
             good, res = mid, r
         else:
@@ -515,10 +487,7 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
     timings["smooth"] = time.perf_counter() - t
     t = time.perf_counter()
     top = float((V @ axis).max())
-    centre = V.mean(0)
-    SV, SF, info, org, drop = _cut_outer(SV, SF, axis, top, centre, h,
-                                         depth=float(np.ptp(V @ axis)) / 2,
-                                         bottom=float((V @ axis).min()))
+    SV, SF, info, org, drop = _cut_outer(SV, SF, axis, top, h, V)
     timings["cut"] = time.perf_counter() - t
     t = time.perf_counter()
     SV, SF = remesh_uniform(SV, SF, te, iterations=C.EXTRACT_REMESH_ITERATIONS,

@@ -171,3 +171,19 @@ def test_extracted_surface_frames_every_vertex_of_m():
     assert np.array_equal(np.flatnonzero(beyond), rep.above_base_vertices)
     assert np.all(flags[~beyond] == 0), C.describe_flags(flags[~beyond])
     assert np.all((X[~beyond, 2] > 0) & (X[~beyond, 2] < 1))
+
+
+@pytest.mark.parametrize("name", ["heart_endo_lv", "heart_endo_rv"])
+def test_real_surfaces_as_m(name):
+    """The Cobiveco endocardia (flat-ish cut base) as M: the axis is the rim normal, S wraps them."""
+    import os
+    from core.meshio import read_mesh
+    MV, MF = read_mesh(os.path.join(os.path.dirname(__file__), "..", "..", "data", "cobiveco_geo2",
+                                    name + ".ply"))
+    h, dil = 1.5, 3.0
+    SV, SF, rep = bounding_surface(MV, MF, voxel_size=h, dilation=dil)
+    _check_result(MV, SV, SF, rep, dil, h)
+    loop = validate_surface(MV, MF).boundary_loops[0]
+    B = MV[loop] - MV[loop].mean(0)
+    assert abs(np.linalg.svd(B)[2][-1] @ rep.base_normal) > 0.999      # rim plane normal
+    assert rep.n_above_base < 0.1 * len(MV)      # the LV rim is not quite flat (RMS 1.7 mm)
