@@ -106,7 +106,7 @@ def _crossings(T, lo, h, shape, axis):
     with np.errstate(divide="ignore", invalid="ignore"):
         l1 = ((gb - ab[:, 0]) * (ac[:, 2] - ac[:, 0]) - (ab[:, 2] - ab[:, 0]) * (gc - ac[:, 0])) / den
         l2 = ((ab[:, 1] - ab[:, 0]) * (gc - ac[:, 0]) - (gb - ab[:, 0]) * (ac[:, 1] - ac[:, 0])) / den
-    l0 = 1 - l1 - l2
+        l0 = 1 - l1 - l2
     ok = (den != 0) & (l0 >= 0) & (l1 >= 0) & (l2 >= 0)
     pa = P[t, :, axis]
     coord = l0 * pa[:, 0] + l1 * pa[:, 1] + l2 * pa[:, 2]      # grid units along the axis
@@ -307,5 +307,6 @@ def extend_grid(f, known, nzd, layers=EXTEND, mirror=MIRROR):
         kf[cand[good]] = True
     # mirror above the base plane: layer nzd + k is the image of nzd - 1 - k
     if mirror:
-        f[:, :, nzd:nzd + mirror] = f[:, :, nzd - 1:nzd - 1 - mirror:-1]
+        src = np.clip(nzd - 1 - np.arange(mirror), 0, None)     # (a grid shallower than the mirror: edge)
+        f[:, :, nzd:nzd + mirror] = f[:, :, src]
     return f

@@ -56,7 +56,7 @@ def _progress_wrapper(progress):
     def report(fraction, message):
         try:
             progress(float(min(max(fraction, 0.0), 1.0)), message)
-        except Exception as exc:            # the caller's way to cancel
+        except (Exception, KeyboardInterrupt) as exc:       # the caller's way to cancel
             raise Cancelled(f"build_frame cancelled during: {message}") from exc
     return report
 

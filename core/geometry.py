@@ -222,7 +222,7 @@ def closest_points_on_triangles(p, tri):
 
 
 def points_inside_closed(T, X, cell=None):
-    """Inside test of points against a closed triangle soup by ray parity along +z.
+    """Inside test of points against a closed triangle soup by ray parity (along a tilted axis).
 
     Parameters
     ----------
@@ -233,7 +233,14 @@ def points_inside_closed(T, X, cell=None):
     -------
     (k,) bool
     """
-    X = np.asarray(X, float)
+    # a ray along a generic (tilted) direction never runs exactly through a vertex or an edge of
+    # a mesh built on a regular pattern (poles, axis-aligned rings): rotate everything once
+    a, b = 0.3127, 0.2183
+    Rx = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+    Ry = np.array([[np.cos(b), 0, np.sin(b)], [0, 1, 0], [-np.sin(b), 0, np.cos(b)]])
+    R = Ry @ Rx
+    X = np.asarray(X, float) @ R.T
+    T = np.asarray(T, float) @ R.T
     lo2, hi2 = T[:, :, :2].min(axis=1), T[:, :, :2].max(axis=1)
     origin = lo2.min(axis=0) - 1e-9
     ext = hi2.max(axis=0) - origin + 1e-9

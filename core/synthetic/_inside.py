@@ -7,6 +7,7 @@ rotated first) so that rays do not run along the base cap or through mesh edges.
 
 import numpy as np
 
+from ..base import base_frame
 from ..geometry import points_inside_closed
 from ._mesh import _base_plane, _boundary_loop
 
@@ -34,6 +35,9 @@ class _Region:
         self.loop = _boundary_loop(F)
         self.centre, self.normal, self.apex = _base_plane(V, self.loop, apex)
         self.base_clearance, self.h_radius = float(base_clearance), float(h_radius)
+        # the frame's own base: real rims are not planar, and the field's basal boundary is the
+        # warped plane z' = 0 of core.base (the identity for a planar rim)
+        self._base = base_frame(V, self.loop, self.apex, h=1.0)
         n = self.normal
         e1 = np.cross(n, [1.0, 0.0, 0.0])
         if np.linalg.norm(e1) < 0.5:
@@ -51,8 +55,11 @@ class _Region:
         self._cell = 0.5 * float(np.median(ext.max(1)))
 
     def signed_base_distance(self, P):
-        """Signed distance to the base plane (negative on the cavity side), (k,) mm."""
-        return (P - self.centre) @ self.normal
+        """Signed height above the base (negative on the cavity side), (k,) mm.
+
+        The height z' of :class:`core.base.BaseFrame`: the distance to the base plane for a planar
+        rim, else the height above the smooth surface through the rim that bounds the field."""
+        return self._base.to_local(np.asarray(P, dtype=np.float64).reshape(-1, 3))[:, 2]
 
     def inside_S(self, P, chunk=100000):
         """(k,) bool: the points lie inside S closed by its base (ray parity)."""
