@@ -5,6 +5,8 @@ computed by the engine in the sibling package ``core``. Each module ends with ``
 :func:`register` registers them all in order.
 """
 
+import atexit
+
 import bpy
 
 from . import (bridge, cache, cli, headless, landmarks, ops_frame, ops_io, ops_map, ops_tools,
@@ -15,16 +17,33 @@ _MODULES = (props, bridge, cache, worker, results, landmarks, ops_frame, ops_map
 CLASSES = [cls for module in _MODULES for cls in module.CLASSES]
 
 
+_state = {"registered": False, "atexit": False}
+
+
+def _unregister_at_exit():
+    # bpy 4.2 as a Python module crashes at interpreter exit while Python operators are still
+    # registered; unregistering first makes the exit clean (harmless elsewhere).
+    if _state["registered"]:
+        unregister()
+
+
 def register():
+    if cli.is_python_module() and not _state["atexit"]:
+        atexit.register(_unregister_at_exit)
+        _state["atexit"] = True
     for cls in CLASSES:
         bpy.utils.register_class(cls)
     props.register_pointers()
     ops_io.register_menus()
     overlay.register_overlay()
     cli.register_cli()
+    _state["registered"] = True
 
 
 def unregister():
+    if not _state["registered"]:     # already done by _unregister_at_exit
+        return
+    _state["registered"] = False
     cli.unregister_cli()
     overlay.unregister_overlay()
     ops_io.unregister_menus()

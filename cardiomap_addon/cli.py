@@ -16,11 +16,20 @@ COMMAND = "cardiomap"
 _handles = []
 
 
+def is_python_module():
+    """True when Blender runs as the ``bpy`` Python module (``bpy.app.module`` from 4.4 on)."""
+    return getattr(bpy.app, "module", not bpy.app.binary_path)
+
+
 def _command(argv):
     return headless.main(argv, prog=f"blender --command {COMMAND}")
 
 
 def register_cli():
+    # Only a Blender binary takes `--command`; as a Python module (the bpy wheel) there is no
+    # command line to serve, and bpy 4.2 crashes at exit with a CLI command still registered.
+    if is_python_module():
+        return
     _handles.append(bpy.utils.register_cli_command(COMMAND, _command))
 
 

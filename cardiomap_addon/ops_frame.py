@@ -12,7 +12,7 @@ from ..core.errors import InputError
 from ..core.surface import require_bounding_surface
 from . import bridge, cache, results, worker
 from .landmarks import check_landmark, check_landmarks, landmark_indices
-from .props import LANDMARK_ATTR, LANDMARKS
+from .props import LANDMARK_ATTR, LANDMARKS, has_role
 
 __all__ = ["FrameRequest", "frame_request", "CLASSES"]
 
@@ -62,7 +62,7 @@ def frame_request(context, ob):
 
 def _active_surface(context):
     ob = context.active_object
-    return ob if ob is not None and ob.type == 'MESH' and ob.cardiomap.role == 'SURFACE' else None
+    return ob if has_role(ob, 'SURFACE') else None
 
 
 class CARDIOMAP_OT_set_landmark(bpy.types.Operator):
@@ -76,8 +76,7 @@ class CARDIOMAP_OT_set_landmark(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        ob = context.edit_object
-        return ob is not None and ob.type == 'MESH' and ob.cardiomap.role == 'SURFACE'
+        return has_role(context.edit_object, 'SURFACE')
 
     def execute(self, context):
         ob = context.edit_object
@@ -133,16 +132,20 @@ def _origin_text(origin, seconds):
             "built": f"built in {seconds:.1f} s"}[origin]
 
 
-class CARDIOMAP_OT_build_frame(worker.JobOperator, bpy.types.Operator):
+class _SurfaceJobOperator(worker.JobOperator):
+    """A job on the active bounding surface (greyed out while another job runs)."""
+
+    @classmethod
+    def poll(cls, context):
+        return _active_surface(context) is not None and not worker.busy()
+
+
+class CARDIOMAP_OT_build_frame(_SurfaceJobOperator, bpy.types.Operator):
     """Build the reference frame of the active bounding surface (or reuse it from the cache)"""
 
     bl_idname = "cardiomap.build_frame"
     bl_label = "Build Frame"
     bl_options = {'REGISTER', 'UNDO'}
-
-    @classmethod
-    def poll(cls, context):
-        return _active_surface(context) is not None and not worker.busy()
 
     def prepare(self, context):
         req = frame_request(context, context.active_object)
@@ -168,16 +171,12 @@ def _reference_positions(coords, context):
                                     context.scene)
 
 
-class CARDIOMAP_OT_flatten_surface(worker.JobOperator, bpy.types.Operator):
+class CARDIOMAP_OT_flatten_surface(_SurfaceJobOperator, bpy.types.Operator):
     """Add a copy of the active bounding surface laid flat on the disk (LV) or half disk (RV)"""
 
     bl_idname = "cardiomap.flatten_surface"
     bl_label = "Flatten Surface"
     bl_options = {'REGISTER', 'UNDO'}
-
-    @classmethod
-    def poll(cls, context):
-        return _active_surface(context) is not None and not worker.busy()
 
     def prepare(self, context):
         req = frame_request(context, context.active_object)

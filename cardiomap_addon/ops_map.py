@@ -13,6 +13,7 @@ from ..core.constants import describe_flags
 from ..core.errors import InputError
 from . import bridge, cache, results, worker
 from .ops_frame import FrameRequest, _reference_positions, frame_request
+from .props import has_role
 
 __all__ = ["CLASSES", "hemisphere_request"]
 
@@ -21,9 +22,7 @@ HEMISPHERE_EDGES_PER_RADIUS = 24   # target edge length of the hemisphere = radi
 
 def _active_detailed(context):
     ob = context.active_object
-    if ob is None or ob.type != 'MESH' or ob.cardiomap.role != 'DETAILED':
-        return None
-    return ob
+    return ob if has_role(ob, 'DETAILED') else None
 
 
 def _detailed_request(context):

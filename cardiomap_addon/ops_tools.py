@@ -12,7 +12,7 @@ from bpy.props import BoolProperty, FloatProperty
 from mathutils import Matrix, Vector
 
 from ..core import cut, extract, repair, surface
-from ..core.errors import InputError
+from ..core.errors import CardioMapError
 from . import bridge, results, worker
 
 __all__ = ["CLASSES", "select_problems"]
@@ -56,6 +56,23 @@ def select_problems(ob, report):
     bm.select_flush_mode()
     bmesh.update_edit_mesh(me)
     return len(verts), len(faces)
+
+
+class _MeshOperator:
+    """Operators on the active mesh in Object Mode: ``run(context, ob, V mm, F)``, errors reported."""
+
+    @classmethod
+    def poll(cls, context):
+        return _active_mesh(context) is not None and context.mode == 'OBJECT'
+
+    def execute(self, context):
+        ob = context.active_object
+        V, F = bridge.mesh_to_arrays(ob, context.scene)
+        try:
+            return self.run(context, ob, V, F)
+        except CardioMapError as exc:
+            self.report({'ERROR'}, f"{ob.name}: {exc}")
+            return {'CANCELLED'}
 
 
 def _new_surface_object(context, name, V_mm, F, like=None):
@@ -105,7 +122,7 @@ class CARDIOMAP_OT_validate_surface(bpy.types.Operator):
         return {'FINISHED'}
 
 
-class CARDIOMAP_OT_repair_surface(bpy.types.Operator):
+class CARDIOMAP_OT_repair_surface(_MeshOperator, bpy.types.Operator):
     """Add a repaired copy of the active mesh (merge duplicates, drop degenerate faces, ...)"""
 
     bl_idname = "cardiomap.repair_surface"
@@ -115,18 +132,8 @@ class CARDIOMAP_OT_repair_surface(bpy.types.Operator):
     tolerance: FloatProperty(name="Merge Distance (mm)", default=0.0, min=0.0,
                              description="Vertices closer than this are merged")
 
-    @classmethod
-    def poll(cls, context):
-        return _active_mesh(context) is not None and context.mode == 'OBJECT'
-
-    def execute(self, context):
-        ob = context.active_object
-        V, F = bridge.mesh_to_arrays(ob, context.scene)
-        try:
-            V2, F2, log = repair.repair_surface(V, F, tolerance=self.tolerance)
-        except InputError as exc:
-            self.report({'ERROR'}, f"{ob.name}: {exc}")
-            return {'CANCELLED'}
+    def run(self, context, ob, V, F):
+        V2, F2, log = repair.repair_surface(V, F, tolerance=self.tolerance)
         new = _new_surface_object(context, f"{ob.name} repaired", V2, F2, like=ob)
         self.report({'INFO'}, f"Added {new.name}: {log.summary()}".replace("\n", "; "))
         return {'FINISHED'}
@@ -137,7 +144,7 @@ def _plane_matrix(origin_bu, normal, size):
     return Matrix.Translation(Vector(origin_bu)) @ rot @ Matrix.Scale(size, 4)
 
 
-class CARDIOMAP_OT_add_cut_plane(bpy.types.Operator):
+class CARDIOMAP_OT_add_cut_plane(_MeshOperator, bpy.types.Operator):
     """Add a plane proposed below the valve rings; move or tilt it, then Cut at Plane"""
 
     bl_idname = "cardiomap.add_cut_plane"
@@ -147,18 +154,8 @@ class CARDIOMAP_OT_add_cut_plane(bpy.types.Operator):
     margin: FloatProperty(name="Margin (mm)", default=2.0, min=0.0,
                           description="Distance of the plane below the lowest valve-ring point")
 
-    @classmethod
-    def poll(cls, context):
-        return _active_mesh(context) is not None and context.mode == 'OBJECT'
-
-    def execute(self, context):
-        ob = context.active_object
-        V, F = bridge.mesh_to_arrays(ob, context.scene)
-        try:
-            origin, normal = cut.propose_base_plane(V, F, margin=self.margin)
-        except InputError as exc:
-            self.report({'ERROR'}, f"{ob.name}: {exc}")
-            return {'CANCELLED'}
+    def run(self, context, ob, V, F):
+        origin, normal = cut.propose_base_plane(V, F, margin=self.margin)
         size = max(ob.dimensions) * 0.75
         me = bridge.mesh_from_arrays(f"{ob.name} cut plane",
                                      [(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)],
@@ -174,7 +171,7 @@ class CARDIOMAP_OT_add_cut_plane(bpy.types.Operator):
         return {'FINISHED'}
 
 
-class CARDIOMAP_OT_cut_at_plane(bpy.types.Operator):
+class CARDIOMAP_OT_cut_at_plane(_MeshOperator, bpy.types.Operator):
     """Add a copy of the active mesh cut at its cut plane, keeping the apex side"""
 
     bl_idname = "cardiomap.cut_at_plane"
@@ -183,20 +180,12 @@ class CARDIOMAP_OT_cut_at_plane(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        ob = _active_mesh(context)
-        return ob is not None and ob.cardiomap.cut_plane is not None and context.mode == 'OBJECT'
+        return super().poll(context) and context.active_object.cardiomap.cut_plane is not None
 
-    def execute(self, context):
-        ob = context.active_object
-        plane = ob.cardiomap.cut_plane
-        V, F = bridge.mesh_to_arrays(ob, context.scene)
-        M = np.array(plane.matrix_world)
+    def run(self, context, ob, V, F):
+        M = np.array(ob.cardiomap.cut_plane.matrix_world)
         origin = M[:3, 3] * bridge.mm_per_unit(context.scene)
-        try:
-            V2, F2, info = cut.cut_by_plane(V, F, origin, M[:3, 2], keep="negative")
-        except InputError as exc:
-            self.report({'ERROR'}, f"{ob.name}: {exc}")
-            return {'CANCELLED'}
+        V2, F2, info = cut.cut_by_plane(V, F, origin, M[:3, 2], keep="negative")
         new = _new_surface_object(context, f"{ob.name} cut", V2, F2, like=ob)
         new.cardiomap.role = 'SURFACE'
         self.report({'INFO'}, f"Added {new.name}: {len(V2)} vertices, "

@@ -3,6 +3,7 @@
 import bpy
 
 from . import bridge, worker
+from .props import has_role
 
 __all__ = ["CLASSES"]
 
@@ -15,6 +16,16 @@ class _Panel:
     bl_space_type = 'VIEW_3D'
     bl_region_type = 'UI'
     bl_category = "CardioMap"
+
+
+class _SurfacePanel(_Panel):
+    """A sub-panel shown for bounding surfaces."""
+
+    bl_parent_id = "CARDIOMAP_PT_main"
+
+    @classmethod
+    def poll(cls, context):
+        return has_role(context.active_object, 'SURFACE')
 
 
 class CARDIOMAP_PT_main(_Panel, bpy.types.Panel):
@@ -44,16 +55,10 @@ class CARDIOMAP_PT_main(_Panel, bpy.types.Panel):
             layout.label(text="Computing... (ESC cancels)", icon='TIME')
 
 
-class CARDIOMAP_PT_landmarks(_Panel, bpy.types.Panel):
+class CARDIOMAP_PT_landmarks(_SurfacePanel, bpy.types.Panel):
     """Landmarks of the bounding surface, picked in Edit Mode"""
 
     bl_label = "Landmarks"
-    bl_parent_id = "CARDIOMAP_PT_main"
-
-    @classmethod
-    def poll(cls, context):
-        ob = context.active_object
-        return ob is not None and ob.type == 'MESH' and ob.cardiomap.role == 'SURFACE'
 
     def draw(self, context):
         layout = self.layout
@@ -75,16 +80,10 @@ class CARDIOMAP_PT_landmarks(_Panel, bpy.types.Panel):
         row.operator("cardiomap.clear_landmarks", text="", icon='X')
 
 
-class CARDIOMAP_PT_frame(_Panel, bpy.types.Panel):
+class CARDIOMAP_PT_frame(_SurfacePanel, bpy.types.Panel):
     """Frame settings and building"""
 
     bl_label = "Frame"
-    bl_parent_id = "CARDIOMAP_PT_main"
-
-    @classmethod
-    def poll(cls, context):
-        ob = context.active_object
-        return ob is not None and ob.type == 'MESH' and ob.cardiomap.role == 'SURFACE'
 
     def draw(self, context):
         layout = self.layout
@@ -111,8 +110,7 @@ class CARDIOMAP_PT_map(_Panel, bpy.types.Panel):
 
     @classmethod
     def poll(cls, context):
-        ob = context.active_object
-        return ob is not None and ob.type == 'MESH' and ob.cardiomap.role == 'DETAILED'
+        return has_role(context.active_object, 'DETAILED')
 
     def draw(self, context):
         layout = self.layout

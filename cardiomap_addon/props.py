@@ -35,14 +35,26 @@ LANDMARKS = [
 LANDMARK_ATTR = {"SEPTAL_LEFT": "septal_left", "SEPTAL_RIGHT": "septal_right", "APEX": "apex"}
 
 
+def has_role(ob, role):
+    """True for a mesh object whose CardioMap role is ``role`` ('SURFACE', 'DETAILED')."""
+    return ob is not None and ob.type == 'MESH' and ob.cardiomap.role == role
+
+
 def _is_surface(_self, ob):
-    return ob.type == 'MESH' and ob.cardiomap.role == 'SURFACE'
+    return has_role(ob, 'SURFACE')
+
+
+# The Surface / Target pickers list bounding surfaces only. bpy 4.2 as a Python module (the
+# wheel the tests use) crashes at interpreter exit when a PointerProperty has a poll callback,
+# so there the pickers list every object; the operators check the role either way.
+_IN_MODULE_42 = bpy.app.version < (4, 3, 0) and not bpy.app.binary_path
+_SURFACE_POLL = {} if _IN_MODULE_42 else {"poll": _is_surface}
 
 
 class CardioMapObjectSettings(bpy.types.PropertyGroup):
     role: EnumProperty(name="Role", items=ROLES, default="NONE",
                        description="What this object is for CardioMap")
-    surface: PointerProperty(name="Surface", type=bpy.types.Object, poll=_is_surface,
+    surface: PointerProperty(name="Surface", type=bpy.types.Object, **_SURFACE_POLL,
                              description="Bounding surface S this detailed mesh lies in")
     ventricle: EnumProperty(name="Ventricle", items=VENTRICLES, default="LV",
                             description="Which ventricle this surface bounds")
@@ -77,7 +89,7 @@ class CardioMapObjectSettings(bpy.types.PropertyGroup):
 
 
 class CardioMapSceneSettings(bpy.types.PropertyGroup):
-    target: PointerProperty(name="Target", type=bpy.types.Object, poll=_is_surface,
+    target: PointerProperty(name="Target", type=bpy.types.Object, **_SURFACE_POLL,
                             description="Bounding surface (with landmarks) to transfer onto")
     units: EnumProperty(
         name="Units",

@@ -35,7 +35,7 @@ def enable_extension(bpy):
         path = os.path.join(bpy.utils.user_resource("EXTENSIONS", path="user_default",
                                                     create=True), "cardiomap")
         if not os.path.exists(path):
-            if not bpy.app.module:
+            if bpy.app.binary_path:      # a real Blender, not the bpy module
                 sys.exit("CardioMap is not installed in this Blender: install the zip first "
                          "(blender --command extension install-file -r user_default -e ZIP)")
             os.symlink(ROOT, path)       # the bpy wheel: this checkout, in a temp user dir
