@@ -1,0 +1,166 @@
+"""Benchmarks of the frame (issue 2's 'must show'): accuracy, round trip, speed, voxel sweep.
+
+    python bench/bench_frame.py            # everything (several minutes on 2 cores)
+    python bench/bench_frame.py --quick    # 1 mm, fewer points (a minute)
+    python bench/bench_frame.py --only sweep --voxels 1.2 0.5
+
+Tables are printed as Markdown.  Each voxel size of the sweep runs in its own process, so its
+peak memory (max RSS) is its own.
+"""
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+import core                                            # noqa: E402
+from core import synthetic                             # noqa: E402
+from core.geometry import points_inside_closed         # noqa: E402
+
+LV_PATH = os.path.join(ROOT, "data", "cobiveco_geo2", "heart_endo_lv.ply")
+LV_SEPTAL = (717, 4468)        # Cobiveco geo2 LV: ends of the boundary stretch facing the RV
+
+
+def table(rows, cols):
+    print("| " + " | ".join(cols) + " |")
+    print("|" + "---|" * len(cols))
+    for r in rows:
+        print("| " + " | ".join(str(r[c]) for c in cols) + " |")
+    print()
+
+
+def interior_points(fr, n, seed=0, clearance=0.0):
+    """n uniform random points inside the frame's domain (between S, the base and H)."""
+    rng = np.random.default_rng(seed)
+    V = fr.vertices
+    out = []
+    while sum(len(o) for o in out) < n:
+        P = rng.uniform(V.min(0), V.max(0), (4 * n, 3))
+        X = fr.base.to_local(P)
+        ok = (X[:, 2] < 0) & (np.linalg.norm(X, axis=1) > fr.radius + clearance)
+        ok[ok] = points_inside_closed(fr._closed, X[ok])
+        out.append(P[ok])
+    return np.concatenate(out)[:n]
+
+
+def bench_analytic(h, n):
+    V, F = synthetic.hemisphere(30.0, 1.0)
+    il, ir, ap = synthetic.hemisphere_landmarks(V, F)
+    t = time.perf_counter()
+    fr = core.build_frame(V, F, "LV", (il, ir), apex=ap, voxel_size=h, radial_exponent=1.0)
+    tb = time.perf_counter() - t
+    rng = np.random.default_rng(1)
+    r = rng.uniform(7, 28, n)
+    th = np.arccos(rng.uniform(0, 1, n))
+    ph = rng.uniform(-np.pi, np.pi, n)
+    P = np.stack([r * np.sin(th) * np.cos(ph), r * np.sin(th) * np.sin(ph), -r * np.cos(th)], 1)
+    t = time.perf_counter()
+    c, flags = fr.forward(P, return_flags=True)
+    tf = time.perf_counter() - t
+    depth = np.abs(c[:, 2] - (30 - r) / 25)
+    Vr = np.linalg.norm(V, axis=1)
+    vth, vph = np.arccos(np.clip(-V[:, 2] / Vr, -1, 1)), np.arctan2(V[:, 1], V[:, 0])
+    vex = np.tan(vth / 2)[:, None] * np.stack([np.cos(vph), np.sin(vph)], 1)
+    best = None
+    for refl in (1, -1):
+        e = vex * [1, refl]
+        U, _, Vt = np.linalg.svd(fr.surface_uv.T @ e)
+        R = U @ Vt
+        err = np.linalg.norm(e @ R.T - fr.surface_uv, axis=1).mean()
+        if best is None or err < best[0]:
+            best = (err, refl, R)
+    _, refl, R = best
+    ex = (np.tan(th / 2)[:, None] * np.stack([np.cos(ph), np.sin(ph)], 1) * [1, refl]) @ R.T
+    disk = np.linalg.norm(c[:, :2] - ex, axis=1)
+    return dict(voxel=h, points=n, build_s=f"{tb:.2f}", forward_s=f"{tf:.2f}", flagged=int(np.count_nonzero(flags)),
+                depth_mean=f"{depth.mean():.2e}", depth_max=f"{depth.max():.2e}",
+                disk_mean=f"{disk.mean():.2e}", disk_p95=f"{np.percentile(disk, 95):.2e}",
+                disk_max=f"{disk.max():.2e}")
+
+
+def bench_lv(h, n, seed=0):
+    """Build on the real LV, forward + inverse of n interior points and of a trabeculated M."""
+    V, F = core.read_mesh(LV_PATH)
+    t = time.perf_counter()
+    fr = core.build_frame(V, F, "LV", LV_SEPTAL, voxel_size=h)
+    tb = time.perf_counter() - t
+    P = interior_points(fr, n, seed)
+    t = time.perf_counter()
+    c, f1 = fr.forward(P, return_flags=True)
+    tf = time.perf_counter() - t
+    t = time.perf_counter()
+    B, f2 = fr.inverse(c, return_flags=True)
+    ti = time.perf_counter() - t
+    err = np.linalg.norm(B - P, axis=1) * 1000.0
+    MV, _ = synthetic.trabeculated_ventricle(V, F, seed=seed)
+    t = time.perf_counter()
+    cm, fm = fr.forward(MV, return_flags=True)
+    tm = time.perf_counter() - t
+    rep = fr.report
+    uv = fr.surface_uv
+    loop = core.surface.boundary_loops(F)[0]
+    return dict(voxel=h, unknowns=rep.field["unknowns"], build_s=round(tb, 2),
+                flatten_s=round(rep.timings["flatten"], 2), field_s=round(rep.timings["field"], 2),
+                depth_s=round(rep.timings["depth"], 2), cg_iters=rep.field["iterations"],
+                residual=f"{rep.field['relative_residual']:.1e}", points=n, forward_s=round(tf, 2),
+                inverse_s=round(ti, 2), rt_mean_um=f"{err.mean():.4f}", rt_median_um=f"{np.median(err):.4f}",
+                rt_p99_um=f"{np.percentile(err, 99):.3f}", rt_max_um=f"{err.max():.2f}",
+                flagged=int(np.count_nonzero(f1 | f2)), M_vertices=len(MV), M_forward_s=round(tm, 2),
+                M_flagged=int(np.count_nonzero(fm)), flipped=rep.flattening["flipped"],
+                boundary_err=f"{np.abs(np.linalg.norm(uv[loop], axis=1) - 1).max():.1e}",
+                apex_err=f"{np.abs(fr.flat_uv[fr.landmarks.apex]).max():.1e}")
+
+
+def run_isolated(h, n):
+    """bench_lv in a child process; adds its peak memory."""
+    code = (f"import sys, json; sys.path.insert(0, {ROOT!r}); sys.path.insert(0, {os.path.join(ROOT, 'bench')!r});"
+            f"import bench_frame as b; print('RESULT' + json.dumps(b.bench_lv({h}, {n})))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    if r.returncode != 0:
+        return dict(voxel=h, error=r.stderr.strip().splitlines()[-1])
+    res = json.loads([l for l in r.stdout.splitlines() if l.startswith("RESULT")][-1][6:])
+    res["peak_MB"] = round(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024)
+    return res
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--only", choices=["analytic", "lv", "sweep"])
+    ap.add_argument("--voxels", type=float, nargs="*", default=None)
+    ap.add_argument("--points", type=int, default=None)
+    a = ap.parse_args()
+    h0 = 1.0 if a.quick else 0.5
+    n = a.points or (20000 if a.quick else 100000)
+    print(f"numpy {np.__version__}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}\n")
+    if a.only in (None, "analytic"):
+        print("## Analytic case: concentric hemispheres (S 30 mm, H 5 mm), points with r in [7, 28] mm\n")
+        print("Targets at 0.5 mm: depth error mean <= 0.001; disk error mean <= 0.003, p95 <= 0.008.\n")
+        rows = [bench_analytic(h, min(n, 20000)) for h in ([h0] if a.quick else [1.0, 0.5])]
+        table(rows, list(rows[0]))
+    if a.only in (None, "lv"):
+        print(f"## Real LV (Cobiveco geo2, 6309 vertices) at {h0} mm: build, {n} interior points "
+              "forward and inverse, and a synthetic trabeculated M\n")
+        print("Targets: build <= 10 s, forward of 100k points <= 10 s, round trip mean <= 0.1 um, "
+              "max <= 5 um (paper: 9 min 10 s per mesh; mean 1.40 um, max 35 um at 0.3 mm).\n")
+        r = run_isolated(h0, n)
+        table([r], list(r))
+    if a.only in (None, "sweep"):
+        vox = a.voxels or ([1.2, 1.0] if a.quick else [1.2, 1.0, 0.8, 0.6, 0.5, 0.4, 0.3])
+        print("## Voxel sweep on the real LV (paper Fig. 11): time, unknowns, memory, round trip\n")
+        rows = [run_isolated(h, min(n, 20000)) for h in vox]
+        cols = ["voxel", "unknowns", "build_s", "field_s", "depth_s", "peak_MB", "forward_s", "inverse_s",
+                "rt_mean_um", "rt_median_um", "rt_p99_um", "rt_max_um", "flagged"]
+        table([{c: r.get(c, r.get("error", "")) for c in cols} for r in rows], cols)
+
+
+if __name__ == "__main__":
+    main()
