@@ -45,11 +45,17 @@ def _angle_at(p, q, r):
     return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
 
 
+def _scatter_add(F, values, n):
+    """Sum per-face values (m,) or (m, d) onto the three corners' vertices -> (n,) or (n, d)."""
+    idx = F.reshape(-1)
+    if values.ndim == 1:
+        return np.bincount(idx, np.repeat(values, 3), minlength=n)
+    rep = np.repeat(values, 3, axis=0)
+    return np.stack([np.bincount(idx, rep[:, j], minlength=n) for j in range(values.shape[1])], axis=1)
+
+
 def _vertex_normals(V, F):
-    fn = _face_normals(V, F)
-    vn = np.zeros_like(V)
-    for k in range(3):
-        np.add.at(vn, F[:, k], fn)
+    vn = _scatter_add(F, _face_normals(V, F), len(V))
     ln = np.linalg.norm(vn, axis=1, keepdims=True)
     return np.divide(vn, ln, out=np.zeros_like(vn), where=ln > 0)
 
@@ -225,12 +231,8 @@ def _relax_pass(V, F, pinned, step=0.5):
     """Move free vertices toward the area-weighted centroid of their faces, in the tangent plane."""
     P = V[F]
     area = 0.5 * np.linalg.norm(_face_normals(V, F), axis=1)
-    cen = P.mean(axis=1) * area[:, None]
-    acc = np.zeros_like(V)
-    wsum = np.zeros(len(V))
-    for k in range(3):
-        np.add.at(acc, F[:, k], cen)
-        np.add.at(wsum, F[:, k], area)
+    acc = _scatter_add(F, P.mean(axis=1) * area[:, None], len(V))
+    wsum = _scatter_add(F, area, len(V))
     free = ~pinned & (wsum > 0)
     target = acc[free] / wsum[free, None]
     nrm = _vertex_normals(V, F)[free]
