@@ -21,6 +21,9 @@ import os
 import time
 
 import bpy
+import numpy as np
+
+from . import bridge
 
 __all__ = ["main", "build_parser", "VERBS"]
 
@@ -161,9 +164,10 @@ def render_png(objects, path, samples=16, resolution=(640, 480)):
     hidden = [ob for ob in scene.objects if ob not in shown and not ob.hide_render]
     for ob in hidden:
         ob.hide_render = True
-    corners = [ob.matrix_world @ Vector(c) for ob in objects for c in ob.bound_box]
-    lo = Vector([min(c[k] for c in corners) for k in range(3)])
-    hi = Vector([max(c[k] for c in corners) for k in range(3)])
+    P = np.vstack([bridge.vertex_positions(ob.data) @ np.array(ob.matrix_world)[:3, :3].T
+                   + np.array(ob.matrix_world)[:3, 3] for ob in objects])
+    P = P[np.all(np.isfinite(P), axis=1)]        # (bound_box is stale before an evaluation)
+    lo, hi = Vector(P.min(axis=0)), Vector(P.max(axis=0))
     center, radius = (lo + hi) / 2, max((hi - lo).length / 2, 1e-6)
     cam_data = bpy.data.cameras.new("CardioMap camera")
     cam_data.lens = 50.0
@@ -189,6 +193,9 @@ def render_png(objects, path, samples=16, resolution=(640, 480)):
     if scene.world is None:
         scene.world = bpy.data.worlds.new("CardioMap world")
     scene.world.color = (0.8, 0.8, 0.8)
+    background = scene.world.node_tree.nodes.get("Background") if scene.world.node_tree else None
+    if background is not None:
+        background.inputs["Color"].default_value = (0.8, 0.8, 0.8, 1.0)
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     try:
         bpy.ops.render.render(write_still=True)
