@@ -44,7 +44,12 @@ def test_cli_pipeline_writes_mesh_blend_and_png(addon, core, mesh_files, tmp_pat
     for name in ("cardiomap_x", "cardiomap_y", "cardiomap_depth", "cardiomap_flag"):
         assert name in pd and len(pd[name]) == n_m, (name, sorted(pd))
     assert os.path.getsize(blend) > 0 and os.path.getsize(png) > 0
-    assert bpy.data.images.load(str(png)).size[:] == (96, 72)
+    image = bpy.data.images.load(str(png))
+    assert image.size[:] == (96, 72)
+    pixels = np.empty(len(image.pixels), dtype=np.float32)
+    image.pixels.foreach_get(pixels)
+    rgb = pixels.reshape(-1, 4)[:, :3]
+    assert rgb.std(axis=0).max() > 0.02          # the camera sees the result, not just the world
 
 
 def test_cli_rejects_bad_arguments(addon, mesh_files, tmp_path, capsys):
