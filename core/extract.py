@@ -242,23 +242,31 @@ def _rasterize(V, F, origin, h, shape):
     return occ
 
 
-def _distance_to(occ, cap):
-    """Lattice distance (voxels, float32) from each node to the nearest True node, capped at ``cap``."""
+def _distance_to(occ, cap, below=0.0):
+    """Lattice distance (voxels, float32) from each node to the nearest True node.
+
+    Exact where it lies in ``(below, cap)``; nodes farther than ``cap`` get ``cap``, and nodes
+    surely nearer than ``below`` (Chebyshev distance <= below / sqrt(3)) get 0 without a query.
+    Distances come from a k-d tree of the boundary nodes of ``occ``, queried only in the band
+    (or from one full Euclidean transform when the band is a large part of the grid).
+    """
     D = np.full(occ.shape, cap, np.float32)
     if not occ.any():
         return D
     k = int(np.ceil(cap))
-    band = ndi.maximum_filter(occ.view(np.uint8), size=2 * k + 1).view(bool) & ~occ
-    nb = int(np.count_nonzero(band))
-    if nb > _EDT_FRACTION * occ.size:              # thick band: a full Euclidean transform is cheaper
-        D = np.minimum(ndi.distance_transform_edt(~occ), cap).astype(np.float32)
-        return D
+    u8 = occ.view(np.uint8)
+    band = ndi.maximum_filter(u8, size=2 * k + 1).view(bool)
+    k_in = int(np.floor(below / np.sqrt(3.0)))
+    near = ndi.maximum_filter(u8, size=2 * k_in + 1).view(bool) if k_in > 0 else occ
+    band &= ~near
+    if int(np.count_nonzero(band)) > _EDT_FRACTION * occ.size:   # a full transform is cheaper
+        return np.minimum(ndi.distance_transform_edt(~occ), cap).astype(np.float32)
     rim = occ & ~ndi.binary_erosion(occ, border_value=1)
     q = np.argwhere(band)
     if len(q):
         d, _ = cKDTree(np.argwhere(rim)).query(q, distance_upper_bound=cap)
         D[q[:, 0], q[:, 1], q[:, 2]] = np.minimum(d, cap)
-    D[occ] = 0.0
+    D[near] = 0.0
     return D
 
 
@@ -302,7 +310,7 @@ def _field(occ, h, dilation, closing):
     if closing:
         occ = _closed(occ, h, closing)
     r = dilation / h
-    D = _distance_to(occ, r + 2.0)
+    D = _distance_to(occ, r + 1.5, below=r - 1.5)    # exact near the iso-level r only
     f = (r + 1e-3) - D                       # the offset keeps the iso-surface off the nodes
     inside = _fill_cavities(f > 0)
     f[inside & (f <= 0)] = 0.5
