@@ -483,7 +483,12 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
     del occ
     timings["dilate"] = time.perf_counter() - t
     t = time.perf_counter()
-    import mcubes                                  # bundled wheel (requirements-bundle.txt)
+    try:
+        import mcubes                              # bundled wheel (requirements-bundle.txt)
+    except ImportError:
+        raise ComputationError("marching cubes needs the PyMCubes package (import name 'mcubes'), "
+                               "which ships inside the CardioMap extension; outside Blender install "
+                               "it with: pip install PyMCubes==0.1.6") from None
     mv, mf = mcubes.marching_cubes(fld.astype(np.float64, copy=False), 0.0)
     del fld
     SV, SF = origin + np.asarray(mv, float) * h, np.asarray(mf, np.int64)

@@ -16,6 +16,7 @@ Examples
 import os
 import re
 import struct
+import warnings
 
 import numpy as np
 
@@ -527,13 +528,24 @@ def read_mesh(path, return_point_data=False):
     ------
     InputError
         If the file cannot be read or is malformed; the message names the file and the problem.
-        STL vertices that coincide exactly are merged.
+
+    Warns
+    -----
+    UserWarning
+        For VTK files holding what a triangle mesh cannot carry (cell data, line or vertex
+        cells): the warning says what was not read.
+
+    Notes
+    -----
+    STL vertices that coincide exactly are merged.
     """
     ext = _extension(path)
     if ext in (".vtk", ".vtp"):
         from .vtkio import read_vtk
         mesh = read_vtk(path)
         V, F, pd = mesh.V, mesh.F, mesh.point_data
+        if mesh.notes:                             # what the file held but a mesh cannot carry
+            warnings.warn(f"{os.fspath(path)}: " + " ".join(mesh.notes), stacklevel=2)
     else:
         try:
             with open(path, "rb") as fh:

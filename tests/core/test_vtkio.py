@@ -323,3 +323,12 @@ def test_write_refuses_bad_point_data(tmp_path):
         write_vtk(tmp_path / "a.vtk", V, F, {"a": np.zeros(3)})
     with pytest.raises(InputError, match="one word"):
         write_vtp(tmp_path / "a.vtp", V, F, {"a b": np.zeros(5)})
+
+
+def test_read_mesh_warns_about_what_it_did_not_read(tmp_path):
+    p = tmp_path / "l.vtk"
+    p.write_text(HEAD + "DATASET POLYDATA\nPOINTS 3 float\n0 0 0 1 0 0 0 1 0\nPOLYGONS 1 4\n3 0 1 2\n"
+                 "LINES 1 3\n2 0 1\nCELL_DATA 1\nSCALARS q float\nLOOKUP_TABLE default\n7\n")
+    with pytest.warns(UserWarning, match="line.*cell data q|cell data q"):
+        V, F = read_mesh(p)
+    assert F.tolist() == [[0, 1, 2]]
