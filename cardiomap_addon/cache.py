@@ -19,7 +19,8 @@ import numpy as np
 from .. import core
 from ..core.constants import FRAME_FORMAT_VERSION
 
-__all__ = ["frame_key", "frames_dir", "frame_path", "get_frame", "clear_memory", "MEMORY"]
+__all__ = ["frame_key", "frames_dir", "frame_path", "get_frame", "clear_memory", "clear_disk",
+           "MEMORY"]
 
 EXTENSION = __package__.rpartition(".")[0]   # bl_ext.<repo>.cardiomap
 MEMORY_SLOTS = 4
@@ -77,6 +78,14 @@ def get_frame(key, path, V, F, settings, progress=None):
 
 def clear_memory():
     MEMORY.clear()
+
+
+def clear_disk(folder):
+    """Delete the frame files in ``folder``; return how many."""
+    names = [n for n in os.listdir(folder) if n.endswith(SUFFIX)]
+    for name in names:
+        os.remove(os.path.join(folder, name))
+    return len(names)
 
 
 CLASSES = []

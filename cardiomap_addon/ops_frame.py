@@ -127,6 +127,26 @@ class CARDIOMAP_OT_clear_landmarks(bpy.types.Operator):
         return {'FINISHED'}
 
 
+class CARDIOMAP_OT_clear_frame_cache(bpy.types.Operator):
+    """Delete every cached frame (they are rebuilt when needed)"""
+
+    bl_idname = "cardiomap.clear_frame_cache"
+    bl_label = "Clear Frame Cache"
+    bl_options = {'REGISTER'}
+
+    @classmethod
+    def poll(cls, context):
+        return not worker.busy()
+
+    def execute(self, context):
+        cache.clear_memory()
+        n = cache.clear_disk(cache.frames_dir())
+        for ob in bpy.data.objects:
+            ob.cardiomap.frame_key = ""
+        self.report({'INFO'}, f"Deleted {n} cached frame(s)")
+        return {'FINISHED'}
+
+
 def _origin_text(origin, seconds):
     return {"memory": "reused (cached)", "disk": "loaded from the cache",
             "built": f"built in {seconds:.1f} s"}[origin]
@@ -202,4 +222,4 @@ class CARDIOMAP_OT_flatten_surface(_SurfaceJobOperator, bpy.types.Operator):
 
 
 CLASSES = [CARDIOMAP_OT_set_landmark, CARDIOMAP_OT_clear_landmarks, CARDIOMAP_OT_build_frame,
-           CARDIOMAP_OT_flatten_surface]
+           CARDIOMAP_OT_flatten_surface, CARDIOMAP_OT_clear_frame_cache]

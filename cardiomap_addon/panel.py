@@ -98,8 +98,10 @@ class CARDIOMAP_PT_frame(_SurfacePanel, bpy.types.Panel):
         col = layout.column(align=True)
         col.operator("cardiomap.build_frame", icon='MOD_LATTICE')
         col.operator("cardiomap.flatten_surface", icon='MESH_CIRCLE')
-        if s.frame_key:
-            layout.label(text=f"Frame {s.frame_key[:8]} (cached)", icon='FILE_CACHE')
+        row = layout.row(align=True)
+        row.label(text=f"Frame {s.frame_key[:8]} (cached)" if s.frame_key else "No frame yet",
+                  icon='FILE_CACHE')
+        row.operator("cardiomap.clear_frame_cache", text="", icon='TRASH')
 
 
 class CARDIOMAP_PT_map(_Panel, bpy.types.Panel):

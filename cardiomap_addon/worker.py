@@ -121,6 +121,10 @@ class JobOperator:
     def invoke(self, context, _event):
         if bpy.app.background or context.window is None:
             return self.execute(context)
+        return self.start_modal(context)
+
+    def start_modal(self, context):
+        """Prepare, start the job in a thread and keep Blender responsive until it ends."""
         if busy():
             self.report({'ERROR'}, "Another CardioMap job is running: wait for it or press ESC")
             return {'CANCELLED'}

@@ -58,6 +58,9 @@ def test_build_frame_caches_in_memory_and_on_disk(addon, hearts):
     assert cache.MEMORY[key] is not frame                  # loaded from disk, not rebuilt
     assert os.stat(path).st_mtime_ns == stamp
     np.testing.assert_array_equal(cache.MEMORY[key].surface_uv, frame.surface_uv)
+    assert bpy.ops.cardiomap.clear_frame_cache() == {'FINISHED'}
+    assert not os.path.exists(path) and key not in cache.MEMORY
+    assert hearts.S.cardiomap.frame_key == ""
     hearts.S.location.x += 0.1                              # what determines a frame -> new key
     bpy.context.view_layer.update()
     moved = request(bpy.context, hearts.S).key

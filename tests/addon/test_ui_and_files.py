@@ -141,3 +141,107 @@ def test_job_cancel_stops_build_and_keeps_nothing(addon, core):
     job2.start()
     job2.join(10)
     assert job2.result == 42 and job2.error is None
+
+
+class _FakeWindowManager:
+    def __init__(self):
+        self.calls = []
+
+    def event_timer_add(self, step, window=None):
+        self.calls.append("timer_add")
+        return "timer"
+
+    def event_timer_remove(self, timer):
+        self.calls.append("timer_remove")
+
+    def modal_handler_add(self, op):
+        self.calls.append("modal")
+
+    def progress_begin(self, lo, hi):
+        self.calls.append("progress_begin")
+
+    def progress_update(self, value):
+        self.calls.append(("progress", value))
+
+    def progress_end(self):
+        self.calls.append("progress_end")
+
+
+class _Event:
+    def __init__(self, type, value='NOTHING'):
+        self.type, self.value = type, value
+
+
+def _modal_operator(worker, compute, finished):
+    class Op(worker.JobOperator):
+        reports = []
+
+        def report(self, kind, text):
+            self.reports.append((set(kind), text))
+
+        def prepare(self, context):
+            return worker.Job(compute, lambda ctx, result: finished.append(result) or {'FINISHED'},
+                              "test job")
+    return Op()
+
+
+def _run_modal(op, context, events=()):
+    assert op.start_modal(context) == {'RUNNING_MODAL'}
+    for event in events:
+        op.modal(context, event)
+    for _ in range(600):
+        result = op.modal(context, _Event('TIMER'))
+        if result != {'RUNNING_MODAL'}:
+            return result
+        op._job.join(0.05)
+    raise AssertionError("job did not end")
+
+
+def test_modal_job_reports_progress_and_finishes(addon):
+    import threading
+    import types
+    worker = addon.cardiomap_addon.worker
+    gate, finished = threading.Event(), []
+
+    def compute(progress):
+        progress(0.5, "half way")
+        gate.wait(10)
+        return 7
+
+    wm = _FakeWindowManager()
+    context = types.SimpleNamespace(window=object(), window_manager=wm, workspace=None)
+    op = _modal_operator(worker, compute, finished)
+    assert op.start_modal(context) == {'RUNNING_MODAL'}
+    assert worker.busy()
+    for _ in range(100):                                  # until the job reported its progress
+        if op._job.fraction == 0.5:
+            break
+        op._job.join(0.02)
+    assert op.modal(context, _Event('TIMER')) == {'RUNNING_MODAL'}
+    assert ("progress", 50) in wm.calls
+    assert op.modal(context, _Event('MOUSEMOVE')) == {'PASS_THROUGH'}
+    gate.set()
+    op._job.join(10)
+    assert op.modal(context, _Event('TIMER')) == {'FINISHED'}
+    assert finished == [7] and not worker.busy()
+    assert wm.calls[-2:] == ["timer_remove", "progress_end"]
+
+
+def test_modal_job_escape_cancels_and_keeps_nothing(addon, core):
+    import types
+    worker = addon.cardiomap_addon.worker
+    V, F = core.synthetic.lv_ellipsoid(12.0, 11.0, 25.0, 5.0, 1.5)
+    left, right, _ = core.synthetic.lv_ellipsoid_landmarks(V, F)
+    finished = []
+
+    def compute(progress):
+        return core.build_frame(V, F, "LV", (left, right), voxel_size=1.0,
+                                hemisphere_radius=3.0, progress=progress)
+
+    context = types.SimpleNamespace(window=object(), window_manager=_FakeWindowManager(),
+                                    workspace=None)
+    op = _modal_operator(worker, compute, finished)
+    result = _run_modal(op, context, events=[_Event('ESC', 'PRESS')])
+    assert result == {'CANCELLED'} and finished == []
+    assert any('WARNING' in kind and "cancelled" in text for kind, text in op.reports)
+    assert isinstance(op._job.error, core.Cancelled) and not worker.busy()
