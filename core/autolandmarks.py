@@ -21,7 +21,8 @@ from scipy.spatial import cKDTree
 
 from .errors import InputError
 from .geometry import segment_triangle_intersections
-from .landmarks import Landmarks, align_flat_map, auto_apex, boundary_centroid
+from .constants import DEFAULT_RADIAL_EXPONENT
+from .landmarks import Landmarks, align_flat_map, auto_apex, boundary_centroid, domain_centre, radial_warp
 from .surface import boundary_loops, check_arrays, edge_topology
 
 __all__ = ["apex_auto", "lv_septal_from_rv", "propose_rv_insertions", "landmark_sensitivity",
@@ -274,13 +275,15 @@ class Sensitivity:
     changes: dict = field(default_factory=dict)
 
 
-def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=0.01, max_steps=16):
+def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=0.01, max_steps=16,
+                         radial_exponent=None):
     """Sensitivity of the flat map of S to each landmark.
 
     Each landmark is moved 1, 2, 4, ... vertices (both ways along ∂S for the septal ones;
     to the farthest vertices of the k-th ring of neighbours for the apex) and the flat map
-    (:func:`core.landmarks.align_flat_map`) is recomputed; the change is the largest
-    displacement of any vertex of S in the flat domain.
+    (:func:`core.landmarks.align_flat_map`, then the radial warp, as ``Frame.surface_uv``)
+    is recomputed; the change is the largest displacement of any vertex of S in the flat
+    domain.
 
     Parameters
     ----------
@@ -296,6 +299,8 @@ def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=0.01, max_steps
         Largest acceptable change of surface_uv (unit-disk units).
     max_steps : int
         Largest move tried.
+    radial_exponent : float, optional
+        As in ``build_frame`` (default LV 1/3, RV 1).
 
     Returns
     -------
@@ -316,8 +321,12 @@ def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=0.01, max_steps
                              f"boundary vertex (core.landmarks.snap_to_boundary)")
     n, b = len(V), len(loop)
 
+    expo = DEFAULT_RADIAL_EXPONENT[ventricle] if radial_exponent is None else float(radial_exponent)
+    centre = domain_centre(ventricle)
+
     def uv(l, r, ap):
-        return align_flat_map(V, F, loop, ventricle, Landmarks(l, r, ap, apex is None)).uv[:n]
+        flat = align_flat_map(V, F, loop, ventricle, Landmarks(l, r, ap, apex is None)).uv[:n]
+        return radial_warp(flat, expo, centre)
 
     base = uv(i_l, i_r, a)
     seg = np.linalg.norm(V[np.roll(loop, -1)] - V[loop], axis=1)     # edge k: loop[k] -> loop[k+1]

@@ -118,3 +118,16 @@ def test_lv_landmarks_from_rv_on_cobiveco(heart):
     assert np.all(info.distances < 5.0)
     lat = _lateral(LVV, LVF, RVV[[il, ir]].mean(0))
     assert (LVV[jl] - LVV[jr]) @ lat < 0
+
+
+def test_sensitivity_measures_the_frames_surface_uv():
+    """The map whose change is measured is exactly Frame.surface_uv (flat map + radial warp)."""
+    from core.frame import build_frame
+    from core.landmarks import Landmarks, align_flat_map, domain_centre, radial_warp
+    V, F = syn.hemisphere(15.0, 2.5)
+    il, ir, ap = syn.hemisphere_landmarks(V, F)
+    frame = build_frame(V, F, "LV", septal=(il, ir), apex=ap, voxel_size=1.5, hemisphere_radius=3.0)
+    loop = boundary_loops(F)[0]
+    uv = radial_warp(align_flat_map(V, F, loop, "LV", Landmarks(il, ir, ap, False)).uv[:len(V)],
+                     1.0 / 3.0, domain_centre("LV"))
+    assert np.allclose(uv, frame.surface_uv, atol=1e-12)
