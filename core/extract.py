@@ -489,7 +489,7 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
         raise ComputationError("marching cubes needs the PyMCubes package (import name 'mcubes'), "
                                "which ships inside the CardioMap extension; outside Blender install "
                                "it with: pip install PyMCubes==0.1.6") from None
-    mv, mf = mcubes.marching_cubes(fld.astype(np.float64, copy=False), 0.0)
+    mv, mf = mcubes.marching_cubes(fld, 0.0)          # float32 field, no copy
     del fld
     SV, SF = origin + np.asarray(mv, float) * h, np.asarray(mf, np.int64)
     n_mc = len(SV)
