@@ -24,7 +24,7 @@ from scipy.spatial import cKDTree
 from . import constants as C
 from ._remesh import boundary_mask, remesh_uniform, taubin_smooth
 from .cut import cut_by_plane, triangle_min_angles
-from .errors import ComputationError, InputError
+from .errors import Cancelled, ComputationError, InputError
 from .geometry import points_inside_closed
 from .surface import check_arrays, connected_components, edge_topology, validate_surface
 
@@ -401,9 +401,22 @@ def _inside_below_plane(SV, SF, X, axis):
 
 
 # --------------------------------------------------------------------------------------------
+def _reporter(progress):
+    """progress(fraction, message) -> a callable that turns the caller's exception into Cancelled."""
+    if progress is None:
+        return lambda fraction, message: None
+
+    def report(fraction, message):
+        try:
+            progress(float(min(max(fraction, 0.0), 1.0)), message)
+        except (Exception, KeyboardInterrupt) as exc:       # the caller's way to cancel
+            raise Cancelled(f"bounding surface extraction cancelled during: {message}") from exc
+    return report
+
+
 def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_DILATION, closing=None,
                      smooth_iterations=C.EXTRACT_SMOOTH_ITERATIONS, target_edge=None, base_normal=None,
-                     apex=None):
+                     apex=None, progress=None):
     """Extract the bounding surface S of a detailed ventricle mesh M (paper §4.2.3).
 
     Parameters
@@ -427,6 +440,9 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
         Long axis pointing from apex to base (default: see :func:`long_axis`).
     apex : int or (3,) float, optional
         Apex of M (vertex index or point), used to orient the default long axis.
+    progress : callable(fraction, message), optional
+        Called before each stage; if it raises, the extraction stops with
+        :class:`core.errors.Cancelled`.
 
     Returns
     -------
@@ -443,9 +459,12 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
     ComputationError
         No plane separates the outer from the inner wall (wrong axis, or M has gaps wider
         than the dilation and no ``closing`` was given), or the result is not a valid S.
+    Cancelled
+        ``progress`` raised.
     """
     t_all = time.perf_counter()
     timings = {}
+    tell = _reporter(progress)
     V, F = check_arrays(V, F)
     if len(V) == 0 or len(F) == 0:
         raise InputError("M is empty; pass the detailed mesh's vertices and faces")
@@ -476,13 +495,16 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
         raise InputError(f"a {shape} grid ({nodes / 1e6:.0f} M nodes) at voxel_size {h} mm is too "
                          f"large (limit {C.EXTRACT_MAX_GRID_NODES / 1e6:.0f} M); raise voxel_size "
                          f"or check that M is in mm")
+    tell(0.02, "rasterizing M")
     occ = _rasterize(V, F, origin, h, shape)
     timings["rasterize"] = time.perf_counter() - t
     t = time.perf_counter()
+    tell(0.15, "dilating")
     fld = _field(occ, h, dilation, closing)
     del occ
     timings["dilate"] = time.perf_counter() - t
     t = time.perf_counter()
+    tell(0.35, "marching cubes")
     try:
         import mcubes                              # bundled wheel (requirements-bundle.txt)
     except ImportError:
@@ -496,18 +518,22 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
     timings["marching_cubes"] = time.perf_counter() - t
 
     t = time.perf_counter()
+    tell(0.45, "smoothing")
     SV = taubin_smooth(SV, SF, smooth_iterations)
     timings["smooth"] = time.perf_counter() - t
     t = time.perf_counter()
+    tell(0.5, "cutting at the base")
     top = float((V @ axis).max())
     SV, SF, info, org, drop = _cut_outer(SV, SF, axis, top, h, V)
     timings["cut"] = time.perf_counter() - t
     t = time.perf_counter()
+    tell(0.6, "remeshing")
     SV, SF = remesh_uniform(SV, SF, te, iterations=C.EXTRACT_REMESH_ITERATIONS,
                             pinned=boundary_mask(SF, len(SV)))
     timings["remesh"] = time.perf_counter() - t
 
     t = time.perf_counter()
+    tell(0.85, "checking that M lies inside S")
     rep = validate_surface(SV, SF)
     if not rep.is_valid_bounding_surface:
         raise ComputationError("the extracted surface is not a valid bounding surface:\n" + rep.summary())
@@ -522,6 +548,7 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
     E, _, _ = edge_topology(SF)
     L = np.linalg.norm(SV[E[:, 0]] - SV[E[:, 1]], axis=1)
     timings["total"] = time.perf_counter() - t_all
+    tell(1.0, "done")
     report = ExtractReport(
         voxel_size=h, dilation=float(dilation), closing=closing, grid_shape=shape,
         base_normal=axis, base_origin=org, plane_lowered=float(drop), n_vertices=len(SV),

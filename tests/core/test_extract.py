@@ -187,3 +187,18 @@ def test_real_surfaces_as_m(name):
     B = MV[loop] - MV[loop].mean(0)
     assert abs(np.linalg.svd(B)[2][-1] @ rep.base_normal) > 0.999      # rim plane normal
     assert rep.n_above_base < 0.1 * len(MV)      # the LV rim is not quite flat (RMS 1.7 mm)
+
+
+def test_progress_and_cancel():
+    from core.errors import Cancelled
+    V, F = syn.lv_ellipsoid(a=10, b=10, c=15, edge_length=2.0)
+    seen = []
+    bounding_surface(V, F, voxel_size=1.0, dilation=2.0, progress=lambda f, m: seen.append((f, m)))
+    fr = [f for f, _ in seen]
+    assert fr == sorted(fr) and fr[0] < 0.1 and fr[-1] == 1.0 and len(seen) >= 8
+
+    def stop(f, m):
+        if f > 0.4:
+            raise KeyboardInterrupt
+    with pytest.raises(Cancelled, match="smoothing"):
+        bounding_surface(V, F, voxel_size=1.0, dilation=2.0, progress=stop)
