@@ -117,7 +117,7 @@ class ExtractReport:
 # --------------------------------------------------------------------------------------------
 # long axis
 # --------------------------------------------------------------------------------------------
-def long_axis(V, F, base_normal=None, apex=None):
+def long_axis(V, F, base_normal=None, apex=None, points=None):
     """Unit long axis of a ventricle mesh, pointing from the apex to the base.
 
     Parameters
@@ -128,6 +128,9 @@ def long_axis(V, F, base_normal=None, apex=None):
         Given: it is only normalised.
     apex : int or (3,) float, optional
         Apex vertex index or point; orients the principal axis away from it.
+    points : (k, 3) float, mm, optional
+        Points whose convex hull shows the opening (default ``V``; :func:`bounding_surface`
+        passes the main piece of the extracted surface, so that debris does not tilt it).
 
     Returns
     -------
@@ -149,7 +152,7 @@ def long_axis(V, F, base_normal=None, apex=None):
         return n / np.linalg.norm(n)
     n = _planar_rim_normal(V, F)
     if n is None:
-        n = _opening_direction(V)
+        n = _opening_direction(V if points is None else np.asarray(points, float))
     if n is None:
         n = _principal_axis_wide_end(V, F)
     if apex is not None:
@@ -401,6 +404,19 @@ def _inside_below_plane(SV, SF, X, axis):
 
 
 # --------------------------------------------------------------------------------------------
+def _main_piece(SV, SF):
+    """Largest connected piece of the marching-cubes surface -> (V, F, number of other pieces)."""
+    n, lab = connected_components(SF, len(SV))
+    if n <= 1:
+        return SV, SF, 0
+    flab = lab[SF[:, 0]]
+    main = int(np.argmax(np.bincount(flab, minlength=n)))
+    used = np.flatnonzero(lab == main)
+    remap = np.full(len(SV), -1, np.int64)
+    remap[used] = np.arange(len(used))
+    return SV[used], remap[SF[flab == main]], n - 1
+
+
 def _reporter(progress):
     """progress(fraction, message) -> a callable that turns the caller's exception into Cancelled."""
     if progress is None:
@@ -484,8 +500,9 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
     te = float(target_edge) if target_edge is not None else C.EXTRACT_EDGE_FACTOR * h
     if not te > 0:
         raise InputError(f"target_edge must be > 0 mm, got {target_edge}")
-    axis = long_axis(V, F, base_normal, apex)
 
+    if base_normal is not None:
+        long_axis(V, F, base_normal)               # checks it before any work
     t = time.perf_counter()
     pad = dilation + (closing or 0.0) + 3 * h
     origin = V.min(0) - pad
@@ -515,6 +532,8 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
     del fld
     SV, SF = origin + np.asarray(mv, float) * h, np.asarray(mf, np.int64)
     n_mc = len(SV)
+    SV, SF, n_debris = _main_piece(SV, SF)
+    axis = long_axis(V, F, base_normal, apex, points=SV)
     timings["marching_cubes"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -559,6 +578,9 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
     if drop > 0:
         report.notes.append(f"the base plane was lowered {drop:.2f} mm below the top of M to "
                             f"separate the outer wall from the inner one")
+    if n_debris:
+        report.notes.append(f"{n_debris} small separate piece(s) of the extracted surface (parts of M "
+                            f"away from the rest) were left out; their vertices count as outside S")
     if len(outside):
         report.notes.append(f"{len(outside)} vertices of M lie outside S (report.outside_vertices): "
                             f"disconnected pieces or gaps; try a larger dilation or closing")

@@ -202,3 +202,21 @@ def test_progress_and_cancel():
             raise KeyboardInterrupt
     with pytest.raises(Cancelled, match="smoothing"):
         bounding_surface(V, F, voxel_size=1.0, dilation=2.0, progress=stop)
+
+
+def test_debris_is_reported_not_hidden():
+    """A detached blob of M far from the rest: left out of S, and its vertices counted outside."""
+    from core.repair import merge_duplicate_vertices
+    V, F = syn.lv_ellipsoid(a=15, b=13, c=30, edge_length=2.0)
+    MV, MF = syn.bumpy(V, F, amplitude=1.0), F
+    bV, bF = syn.lv_ellipsoid(a=2, b=2, c=2, base_height=0.0, edge_length=0.8)
+    BV, BF, _ = merge_duplicate_vertices(np.concatenate([bV, bV * [1, 1, -1]]),
+                                         np.concatenate([bF, bF[:, ::-1] + len(bV)]))
+    M2V = np.concatenate([MV, BV + [40, 0, -30]])
+    M2F = np.concatenate([MF, BF + len(MV)])
+    SV, SF, rep = bounding_surface(M2V, M2F, voxel_size=1.0, dilation=2.0)
+    assert validate_surface(SV, SF).is_valid_bounding_surface
+    assert np.array_equal(rep.outside_vertices, np.arange(len(MV), len(M2V)))
+    assert any("left out" in n for n in rep.notes) and f"outside S: {len(BV)}" in rep.summary()
+    with pytest.raises(InputError, match="base_normal"):
+        bounding_surface(M2V, M2F, voxel_size=1.0, dilation=2.0, base_normal=[0, 0, np.nan])
