@@ -17,9 +17,7 @@ streamlines live in the warped space; the flat map of S does not depend on it.
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
-
-from .landmarks import boundary_centroid, thin_plate_spline
+from .landmarks import boundary_centroid, thin_plate_spline_fit, thin_plate_spline_eval
 
 __all__ = ["BaseFrame", "base_frame"]
 
@@ -30,29 +28,28 @@ PLANAR_TOL = 1e-9       # mm: a rim flatter than this needs no warp
 class BaseFrame:
     """Rigid base frame plus the rim warp.
 
-    local = warp((world - origin) @ axes.T); ``warp_c`` is c on a 2-D grid (node (0,0) at
-    ``warp_lo``, spacing ``warp_h``), empty for a planar rim; ``warp_L`` the fade length, mm.
+    local = warp((world - origin) @ axes.T).  The warp's c(x, y) is a thin plate spline with
+    control points ``warp_ctrl`` (r, 2) and coefficients ``warp_coef`` (r + 3, 1), evaluated
+    exactly (so every rim vertex lands on z' = 0 to rounding); empty for a planar rim.
+    ``warp_L`` is the fade length, mm.
     """
     origin: np.ndarray
     axes: np.ndarray
     rim_deviation: float
-    warp_c: np.ndarray = None
-    warp_lo: np.ndarray = None
-    warp_h: float = 1.0
+    warp_ctrl: np.ndarray = None
+    warp_coef: np.ndarray = None
     warp_L: float = 1.0
 
     def __post_init__(self):
-        self.warp_c = np.zeros((0, 0)) if self.warp_c is None else np.asarray(self.warp_c, float)
-        self.warp_lo = np.zeros(2) if self.warp_lo is None else np.asarray(self.warp_lo, float)
-        self._coef = ndimage.spline_filter(self.warp_c, order=3, mode="nearest") if self.warp_c.size else None
+        self.warp_ctrl = np.zeros((0, 2)) if self.warp_ctrl is None else np.asarray(self.warp_ctrl, float)
+        self.warp_coef = np.zeros((0, 1)) if self.warp_coef is None else np.asarray(self.warp_coef, float)
 
     @property
     def warped(self):
-        return self._coef is not None
+        return len(self.warp_ctrl) > 0
 
     def _c(self, xy):
-        idx = ((xy - self.warp_lo) / self.warp_h).T
-        return ndimage.map_coordinates(self._coef, idx, order=3, prefilter=False, mode="nearest")
+        return thin_plate_spline_eval(self.warp_ctrl, self.warp_coef, xy)[:, 0]
 
     def to_local(self, P):
         """World points (k, 3) mm -> local (warped) coordinates (k, 3) mm."""
@@ -81,13 +78,12 @@ class BaseFrame:
         return X @ self.axes + self.origin
 
 
-def base_frame(V, loop, apex, h=0.5):
+def base_frame(V, loop, apex):
     """Base frame of S from its boundary loop and apex -> :class:`BaseFrame`.
 
     Parameters
     ----------
     V : (n, 3) float mm; loop : (b,) int ordered boundary; apex : int vertex index
-    h : float, spacing (mm) of the grid on which the rim warp is tabulated
     """
     c = boundary_centroid(V, loop)
     P = V[loop] - c
@@ -105,11 +101,6 @@ def base_frame(V, loop, apex, h=0.5):
         return BaseFrame(origin=c, axes=axes, rim_deviation=dev)
     L = max(15.0, 2.0 * dev)                        # z -> z' stays strictly increasing (|c| < 1.16 L)
     cr = zr / np.exp(-(zr / L) ** 2)                 # so that each rim vertex lands on z' = 0
-    tps = thin_plate_spline(X[loop, :2], cr[:, None])
-    lo = X[:, :2].min(axis=0) - 10.0
-    hi = X[:, :2].max(axis=0) + 10.0
-    n = np.ceil((hi - lo) / h).astype(int) + 1
-    gx, gy = lo[0] + h * np.arange(n[0]), lo[1] + h * np.arange(n[1])
-    Q = np.stack(np.meshgrid(gx, gy, indexing="ij"), axis=-1).reshape(-1, 2)
-    cgrid = tps(Q)[:, 0].reshape(n[0], n[1])
-    return BaseFrame(origin=c, axes=axes, rim_deviation=dev, warp_c=cgrid, warp_lo=lo, warp_h=h, warp_L=L)
+    ctrl = X[loop, :2]
+    coef = thin_plate_spline_fit(ctrl, cr[:, None])
+    return BaseFrame(origin=c, axes=axes, rim_deviation=dev, warp_ctrl=ctrl, warp_coef=coef, warp_L=L)

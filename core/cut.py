@@ -297,8 +297,9 @@ def _snap_to_plane(V, F, s, side, snap):
     """
     n = len(V)
     Vs, s = V.copy(), s.copy()
-    if snap <= 0:
-        return Vs, s, np.zeros(0, np.int64)
+    # even without snapping, a vertex within rounding of the plane is on it: splitting its edges
+    # there would make zero-area slivers and duplicate vertices
+    snap = max(float(snap), 1e-9)
     he = _half_edges(F)
     el = np.linalg.norm(V[he[:, 0]] - V[he[:, 1]], axis=1)
     deg = np.bincount(he.reshape(-1), minlength=n)

@@ -30,19 +30,26 @@ L1_TOL = 1e-8              # mm, convergence of the fixed-point iteration
 
 @dataclass
 class ArcLengthField:
-    """Cubic B-spline interpolant of L1 (arc length to H, mm) on a grid in the base frame."""
-    values: np.ndarray      # (nx, ny, nz) node values, mm
+    """L1 (arc length to H, mm) in the base frame: |x| - r_H plus a cubic B-spline of the rest.
+
+    Near H streamlines are radial, so the excess R = L1 - (|x| - r_H) is small and smooth and
+    vanishes on H: interpolating R instead of L1 keeps L1 exact at the hemisphere.
+    """
+    values: np.ndarray      # (nx, ny, nz) node values of R, mm
     lo: np.ndarray          # (3,) position of node (0,0,0), mm
     h: float                # spacing, mm
     info: dict
+    radius: float = 5.0     # r_H, mm
 
     def __post_init__(self):
         self.coef = ndimage.spline_filter(self.values, order=3, mode="nearest")
 
     def value(self, X):
         """L1 at local points X (k, 3) -> (k,) mm."""
-        idx = ((np.asarray(X, float) - self.lo) / self.h).T
-        return ndimage.map_coordinates(self.coef, idx, order=3, prefilter=False, mode="nearest")
+        X = np.asarray(X, float)
+        idx = ((X - self.lo) / self.h).T
+        R = ndimage.map_coordinates(self.coef, idx, order=3, prefilter=False, mode="nearest")
+        return R + np.linalg.norm(X, axis=1) - self.radius
 
 
 def arc_length_to_h(gfield, f, lo, h, nzd, radius, progress=None):
@@ -71,7 +78,7 @@ def arc_length_to_h(gfield, f, lo, h, nzd, radius, progress=None):
     known[:, :, :nzc] = known_f
     in_ball = (r < radius)
     in_ball[:, :, nzc:] = False
-    L = r - radius                                     # initial guess; exact inside H by definition
+    R = np.zeros(shape)                                # excess over |x| - r_H; 0 inside H
     nodes = np.argwhere(known & ~in_ball)
     P = X[tuple(nodes.T)]
     step = 2.0 * H
@@ -79,22 +86,24 @@ def arc_length_to_h(gfield, f, lo, h, nzd, radius, progress=None):
     fixed = res.stop == STOP_H
     free = res.stop == STOP_LENGTH
     stalled = ~(fixed | free)
-    L[tuple(nodes[fixed].T)] = res.length[fixed]
+    R[tuple(nodes[fixed].T)] = res.length[fixed] - (r[tuple(nodes[fixed].T)] - radius)
     foot = res.point[free]
     fn = tuple(nodes[free].T)
     base_known = known | in_ball
 
     def step_map(values):
         """One semi-Lagrangian sweep: L1 at each free node from L1 at its foot."""
-        L[fn] = values
-        Lg = extend_grid(np.where(base_known, L, np.nan), base_known, nzc, layers=4, mirror=mirror)
-        Lg = np.where(np.isfinite(Lg), Lg, r - radius)
-        coef = ndimage.spline_filter(Lg, order=3, mode="nearest")
-        return step + ndimage.map_coordinates(coef, ((foot - lo_c) / H).T, order=3, prefilter=False,
-                                              mode="nearest")
+        R[fn] = values
+        Rg = extend_grid(np.where(base_known, R, np.nan), base_known, nzc, layers=4, mirror=mirror)
+        Rg = np.where(np.isfinite(Rg), Rg, 0.0)
+        coef = ndimage.spline_filter(Rg, order=3, mode="nearest")
+        l_foot = ndimage.map_coordinates(coef, ((foot - lo_c) / H).T, order=3, prefilter=False,
+                                         mode="nearest") + np.linalg.norm(foot, axis=1) - radius
+        return step + l_foot - r_free
 
     # fixed-point iteration with Anderson acceleration (depth 6)
-    x = L[fn].copy()
+    r_free = r[fn] - radius
+    x = R[fn].copy()
     xs, gs = [], []
     change = np.inf
     it = 0
@@ -120,8 +129,8 @@ def arc_length_to_h(gfield, f, lo, h, nzd, radius, progress=None):
     else:
         raise ComputationError(f"the arc-length field did not converge (change {change:.2e} mm after "
                                f"{it} iterations)")
-    L[fn] = x
-    Lg = extend_grid(np.where(base_known, L, np.nan), base_known, nzc, layers=4, mirror=mirror)
-    Lg = np.where(np.isfinite(Lg), Lg, r - radius)
+    R[fn] = x
+    Rg = extend_grid(np.where(base_known, R, np.nan), base_known, nzc, layers=4, mirror=mirror)
+    Rg = np.where(np.isfinite(Rg), Rg, 0.0)
     info = dict(spacing=H, nodes=int(len(P)), iterations=it, stalled=int(stalled.sum()))
-    return ArcLengthField(values=Lg, lo=lo_c, h=H, info=info)
+    return ArcLengthField(values=Rg, lo=lo_c, h=H, info=info, radius=radius)

@@ -274,8 +274,8 @@ class Frame:
         np.savez_compressed(path, meta=np.array(json.dumps(meta)), vertices=self.vertices, faces=self.faces,
                             flat_vertices=self.flat_vertices, flat_faces=self.flat_faces,
                             flat_uv=self.flat_uv, origin=self.base.origin, axes=self.base.axes,
-                            rim_deviation=np.array(self.base.rim_deviation), warp_c=self.base.warp_c,
-                            warp_lo=self.base.warp_lo, warp_h=np.array(self.base.warp_h),
+                            rim_deviation=np.array(self.base.rim_deviation),
+                            warp_ctrl=self.base.warp_ctrl, warp_coef=self.base.warp_coef,
                             warp_L=np.array(self.base.warp_L), f=self.f, lo=self.lo,
                             l1=self._l1.values, l1_lo=self._l1.lo, l1_h=np.array(self._l1.h),
                             l1_info=np.array(json.dumps(self._l1.info)))
@@ -302,10 +302,11 @@ def load_frame(path):
                  landmarks=Landmarks(lm["left"], lm["right"], lm["apex"], lm["apex_automatic"],
                                      tuple(lm["snap_distances"])),
                  radial_exponent=meta["radial_exponent"],
-                 base=BaseFrame(a["origin"], a["axes"], float(a["rim_deviation"]), a["warp_c"], a["warp_lo"],
-                                float(a["warp_h"]), float(a["warp_L"])),
+                 base=BaseFrame(a["origin"], a["axes"], float(a["rim_deviation"]), a["warp_ctrl"],
+                                a["warp_coef"], float(a["warp_L"])),
                  f=a["f"], lo=a["lo"], h=meta["h"], radius=meta["radius"],
-                 l1=ArcLengthField(a["l1"], a["l1_lo"], float(a["l1_h"]), json.loads(str(a["l1_info"]))),
+                 l1=ArcLengthField(a["l1"], a["l1_lo"], float(a["l1_h"]), json.loads(str(a["l1_info"])),
+                                  float(meta["radius"])),
                  report=FrameReport(**rep), settings=meta["settings"])
 
 
@@ -349,7 +350,7 @@ def build_frame(vertices, faces, ventricle="LV", septal=None, apex=None, voxel_s
     am = align_flat_map(V, F, loop, ventricle, lm, septal_vertex)
     notes += am.notes
     timings["flatten"] = time.perf_counter() - t0
-    base = base_frame(V, loop, lm.apex, h=float(voxel_size))
+    base = base_frame(V, loop, lm.apex)
     if base.warped:
         notes.append(f"the basal rim deviates up to {base.rim_deviation:.2f} mm from its best-fitting "
                      f"plane: the field is solved in space warped smoothly along the long axis "

@@ -21,7 +21,8 @@ from .flatten import FlatMap, flatten_surface, harmonic_map, mean_value_weights
 from .geometry import signed_areas_2d
 
 __all__ = ["Landmarks", "boundary_centroid", "auto_apex", "snap_to_boundary", "resolve_landmarks",
-           "thin_plate_spline", "thin_plate_spline_warp", "radial_warp", "radial_unwarp", "align_flat_map", "AlignedMap"]
+           "thin_plate_spline", "thin_plate_spline_fit", "thin_plate_spline_eval",
+           "thin_plate_spline_warp", "radial_warp", "radial_unwarp", "align_flat_map", "AlignedMap"]
 
 
 @dataclass
@@ -92,8 +93,8 @@ def _tps_kernel(r2):
         return np.where(r2 > 0, 0.5 * r2 * np.log(r2), 0.0)
 
 
-def thin_plate_spline(controls, values):
-    """2-D thin plate spline (kernel r^2 log r) interpolating ``values`` at ``controls``.
+def thin_plate_spline_fit(controls, values):
+    """Coefficients of the 2-D thin plate spline (kernel r^2 log r) through ``values`` at ``controls``.
 
     Parameters
     ----------
@@ -101,7 +102,7 @@ def thin_plate_spline(controls, values):
 
     Returns
     -------
-    callable mapping (n, 2) points to (n, k) values (evaluated in bounded-memory chunks)
+    (c + 3, k) float: kernel weights, then the affine part (1, x, y).
     """
     controls = np.asarray(controls, float)
     values = np.asarray(values, float).reshape(len(controls), -1)
@@ -112,17 +113,26 @@ def thin_plate_spline(controls, values):
     A[:c, c:], A[c:, :c] = P, P.T
     rhs = np.zeros((c + 3, values.shape[1]))
     rhs[:c] = values
-    coef = np.linalg.solve(A, rhs)
+    return np.linalg.solve(A, rhs)
 
-    def evaluate(q):
-        q = np.asarray(q, float).reshape(-1, 2)
-        out = np.empty((len(q), values.shape[1]))
-        for s in range(0, len(q), 20000):
-            qq = q[s:s + 20000]
-            K = _tps_kernel(((qq[:, None, :] - controls[None, :, :]) ** 2).sum(-1))
-            out[s:s + 20000] = K @ coef[:c] + np.hstack([np.ones((len(qq), 1)), qq]) @ coef[c:]
-        return out
-    return evaluate
+
+def thin_plate_spline_eval(controls, coef, q):
+    """Evaluate a thin plate spline (see :func:`thin_plate_spline_fit`) at q (n, 2) -> (n, k)."""
+    c = len(controls)
+    q = np.asarray(q, float).reshape(-1, 2)
+    out = np.empty((len(q), coef.shape[1]))
+    for s in range(0, len(q), 20000):                  # bounded memory for many points
+        qq = q[s:s + 20000]
+        K = _tps_kernel(((qq[:, None, :] - controls[None, :, :]) ** 2).sum(-1))
+        out[s:s + 20000] = K @ coef[:c] + np.hstack([np.ones((len(qq), 1)), qq]) @ coef[c:]
+    return out
+
+
+def thin_plate_spline(controls, values):
+    """Thin plate spline through ``values`` (c, k) at ``controls`` (c, 2) -> callable (n, 2) -> (n, k)."""
+    controls = np.asarray(controls, float)
+    coef = thin_plate_spline_fit(controls, values)
+    return lambda q: thin_plate_spline_eval(controls, coef, q)
 
 
 def thin_plate_spline_warp(uv, controls, targets):

@@ -220,7 +220,7 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, dept
         if depth_stop is not None:
             dd, l1 = depth_stop[0][act], depth_stop[1]
             g1 = (1 - dd) * (sa + hs) - dd * l1.value(xr1)
-            cand = np.flatnonzero(ok & (g1 >= 0) & (stop_code < 0))
+            cand = np.flatnonzero(ok & (g1 >= 0))          # may come before an H crossing in this step
             if len(cand):
                 g0 = (1 - dd[cand]) * sa[cand] - dd[cand] * l1.value(xr0[cand])
                 tau = _depth_tau(xr0[cand], xr1[cand], vr0[cand], vr1[cand], hs[cand], sa[cand],

@@ -37,7 +37,7 @@ class _Region:
         self.base_clearance, self.h_radius = float(base_clearance), float(h_radius)
         # the frame's own base: real rims are not planar, and the field's basal boundary is the
         # warped plane z' = 0 of core.base (the identity for a planar rim)
-        self._base = base_frame(V, self.loop, self.apex, h=1.0)
+        self._base = base_frame(V, self.loop, self.apex)
         n = self.normal
         e1 = np.cross(n, [1.0, 0.0, 0.0])
         if np.linalg.norm(e1) < 0.5:
