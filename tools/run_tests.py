@@ -20,10 +20,12 @@ Extra pytest arguments go after ``--``: ``python tools/run_tests.py addon-5.0 --
 import argparse
 import hashlib
 import os
+import re
 import subprocess
 import sys
 import time
 import venv
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -43,6 +45,7 @@ RUNS = {  # name -> (environment, test folder, extra environment variables)
 }
 
 PYTEST_NO_TESTS = 5
+_SUMMARY = re.compile(r"^=*\s*(\d+ (passed|failed|errors?|skipped|deselected)\b.* in [\d.]+s|no tests ran)")
 
 
 def _requirements_digest(path):
@@ -105,8 +108,7 @@ def run_pytest(run, py, pytest_args):
     last = ""
     for line in proc.stdout:
         sys.stdout.write(line)
-        if line.strip().startswith("=") and ("passed" in line or "failed" in line
-                                             or "error" in line or "no tests ran" in line):
+        if _SUMMARY.search(line):
             last = line.strip().strip("= ").strip()
     code = proc.wait()
     return code, time.perf_counter() - t0, last
@@ -130,10 +132,15 @@ def main(argv=None):
 
     t_all = time.perf_counter()
     results = []
-    for run in runs:
-        py = ensure_env(RUNS[run][0], root)
-        code, seconds, summary = run_pytest(run, py, pytest_args)
-        results.append((run, code, seconds, summary))
+    # Environments are prepared in the background while the first runs test (pip mostly
+    # waits on the disk and the network); each run waits only for its own.
+    needed = list(dict.fromkeys(RUNS[run][0] for run in runs))
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        envs = {name: pool.submit(ensure_env, name, root) for name in needed}
+        for run in runs:
+            py = envs[RUNS[run][0]].result()
+            code, seconds, summary = run_pytest(run, py, pytest_args)
+            results.append((run, code, seconds, summary))
 
     print("\n[run_tests] summary")
     failed = False
