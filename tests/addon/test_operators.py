@@ -144,3 +144,36 @@ def test_flags_become_a_warning(addon, core, hearts, capfd):
     assert np.count_nonzero(flags) > 0
     out = capfd.readouterr()
     assert "could not be mapped cleanly" in out.out + out.err
+
+
+def _rv_surface(core):
+    from conftest import mesh_object, pick
+    V, F = core.synthetic.rv_crescent(a=10, b=16, c=28, base_height=3, edge_length=1.5)
+    left, right, _ = core.synthetic.rv_crescent_landmarks(V, F)
+    bpy.context.scene.unit_settings.scale_length = 0.001        # 1 unit = 1 mm
+    ob = mesh_object("RV", V, F)
+    ob.cardiomap.role, ob.cardiomap.ventricle = 'SURFACE', 'RV'
+    ob.cardiomap.voxel_size, ob.cardiomap.hemisphere_radius = 1.0, 2.0
+    assert pick(ob, int(left), "SEPTAL_LEFT") == {'FINISHED'}
+    assert pick(ob, int(right), "SEPTAL_RIGHT") == {'FINISHED'}
+    return ob, V, F, (int(left), int(right))
+
+
+def test_rv_surface_lies_flat_on_the_half_disk(addon, core):
+    ob, V, F, septal = _rv_surface(core)
+    activate(ob)
+    assert bpy.ops.cardiomap.flatten_surface() == {'FINISHED'}
+    coords, _ = _attrs(addon, _result("FLAT"))
+    direct = core.build_frame(V, F, "RV", septal, None, voxel_size=1.0, hemisphere_radius=2.0)
+    np.testing.assert_allclose(coords[:, :2], direct.surface_uv, atol=ATOL)
+    assert coords[:, 0].min() >= core.constants.RV_CENTER_UV[0] - 1e-6
+
+
+def test_transfer_between_ventricle_types_is_refused(core, hearts):
+    rv, *_ = _rv_surface(core)
+    bpy.context.scene.unit_settings.scale_length = 0.01
+    bpy.context.scene.cardiomap.target = rv
+    activate(hearts.M)
+    with pytest.raises(RuntimeError, match="same ventricle"):
+        bpy.ops.cardiomap.transfer()
+    assert not any(ob.cardiomap.result != 'NONE' for ob in bpy.data.objects)
