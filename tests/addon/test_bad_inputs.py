@@ -99,3 +99,10 @@ def test_transfer_needs_a_target_with_landmarks(core, capfd):
     _expect_error(capfd, bpy.ops.cardiomap.transfer, "T: the septal left landmark is not set")
     bpy.context.scene.cardiomap.target = None
     assert not bpy.ops.cardiomap.transfer.poll()
+
+
+def test_surface_that_is_not_a_bounding_surface(core):
+    hearts = Hearts(core)
+    hearts.S.cardiomap.role = 'NONE'            # the picker's filter is UI only
+    activate(hearts.M)
+    _expect_error(None, bpy.ops.cardiomap.map_to_reference, "S is not a bounding surface")
