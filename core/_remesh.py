@@ -269,13 +269,10 @@ def remesh_uniform(V, F, target_edge, iterations=4, pinned=None):
             pinned = pinned[keep]
             if np.all(keep):
                 break
-        for _ in range(2):
-            F, nf = _flip_pass(V, F, pinned)
-            if nf == 0:
-                break
+        F, _ = _flip_pass(V, F, pinned)
         for _ in range(2):
             V = _relax_pass(V, F, pinned)
-    for _ in range(3):
+    for _ in range(2):
         F, nf = _flip_pass(V, F, pinned)
         if nf == 0:
             break
