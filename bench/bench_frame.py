@@ -65,21 +65,9 @@ def bench_analytic(h, n):
     t = time.perf_counter()
     c, flags = fr.forward(P, return_flags=True)
     tf = time.perf_counter() - t
-    depth = np.abs(c[:, 2] - (30 - r) / 25)
-    Vr = np.linalg.norm(V, axis=1)
-    vth, vph = np.arccos(np.clip(-V[:, 2] / Vr, -1, 1)), np.arctan2(V[:, 1], V[:, 0])
-    vex = np.tan(vth / 2)[:, None] * np.stack([np.cos(vph), np.sin(vph)], 1)
-    best = None
-    for refl in (1, -1):
-        e = vex * [1, refl]
-        U, _, Vt = np.linalg.svd(fr.surface_uv.T @ e)
-        R = U @ Vt
-        err = np.linalg.norm(e @ R.T - fr.surface_uv, axis=1).mean()
-        if best is None or err < best[0]:
-            best = (err, refl, R)
-    _, refl, R = best
-    ex = (np.tan(th / 2)[:, None] * np.stack([np.cos(ph), np.sin(ph)], 1) * [1, refl]) @ R.T
-    disk = np.linalg.norm(c[:, :2] - ex, axis=1)
+    exact, _ = synthetic.hemisphere_exact_coords(P, V, fr.surface_uv)
+    depth = np.abs(c[:, 2] - exact[:, 2])
+    disk = np.linalg.norm(c[:, :2] - exact[:, :2], axis=1)
     return dict(voxel=h, points=n, build_s=f"{tb:.2f}", forward_s=f"{tf:.2f}", flagged=int(np.count_nonzero(flags)),
                 depth_mean=f"{depth.mean():.2e}", depth_max=f"{depth.max():.2e}",
                 disk_mean=f"{disk.mean():.2e}", disk_p95=f"{np.percentile(disk, 95):.2e}",

@@ -49,6 +49,28 @@ class FrameReport:
         return "\n".join(lines + self.notes)
 
 
+def _start(array, what):
+    """Common start of a mapping: (array, n, zero flags, NaN output, finite mask)."""
+    A = np.asarray(array, float)
+    if A.ndim != 2 or A.shape[1] != 3:
+        raise InputError(f"{what}, got shape {A.shape}")
+    flags = np.zeros(len(A), np.int32)
+    fin = np.all(np.isfinite(A), axis=1)
+    flags[~fin] |= C.FLAG_NONFINITE
+    return A, len(A), flags, np.full((len(A), 3), np.nan), fin
+
+
+def finish_mapping(out, flags, return_flags, what, stacklevel=3):
+    """Return ``(out, flags)``, or ``out`` with a :class:`MappingWarning` if any point is flagged."""
+    if return_flags:
+        return out, flags
+    if np.any(flags):
+        warnings.warn(f"{what}: {np.count_nonzero(flags)} of {len(flags)} points flagged "
+                      f"({C.describe_flags(flags)}); call with return_flags=True to get them",
+                      MappingWarning, stacklevel=stacklevel)
+    return out
+
+
 def _progress_wrapper(progress):
     if progress is None:
         return None
@@ -138,14 +160,7 @@ class Frame:
         With ``return_flags`` returns ``(coords, flags)``; otherwise flagged points raise a
         :class:`MappingWarning` saying how many and why.
         """
-        P = np.asarray(points, float)
-        if P.ndim != 2 or P.shape[1] != 3:
-            raise InputError(f"points must be an (n, 3) array, got shape {P.shape}")
-        n = len(P)
-        flags = np.zeros(n, np.int32)
-        out = np.full((n, 3), np.nan)
-        fin = np.all(np.isfinite(P), axis=1)
-        flags[~fin] |= C.FLAG_NONFINITE
+        P, n, flags, out, fin = _start(points, "points must be an (n, 3) array")
         X = self.base.to_local(np.where(fin[:, None], P, 0.0))
         above = fin & (X[:, 2] > 0)
         flags[above] |= C.FLAG_ABOVE_BASE
@@ -187,16 +202,7 @@ class Frame:
         uv = self._uv_of(tri[good], bary[good])
         out[good, :2] = radial_warp(uv, self.radial_exponent, self.centre)
         out[good, 2] = d[good]
-        return self._finish(out, flags, return_flags, "forward")
-
-    def _finish(self, out, flags, return_flags, what):
-        if return_flags:
-            return out, flags
-        if np.any(flags):
-            warnings.warn(f"{what} map: {np.count_nonzero(flags)} of {len(flags)} points flagged "
-                          f"({C.describe_flags(flags)}); call with return_flags=True to get them",
-                          MappingWarning, stacklevel=3)
-        return out
+        return finish_mapping(out, flags, return_flags, "forward map")
 
     def _into_domain(self, uv):
         """Move flat points onto the planar domain (closest point); returns (uv, moved mask)."""
@@ -234,14 +240,7 @@ class Frame:
         (x, y) outside the planar domain are moved onto its edge and d outside [0, 1] is
         clamped; both are flagged (see :meth:`forward` for ``return_flags``).
         """
-        Cc = np.asarray(coords, float)
-        if Cc.ndim != 2 or Cc.shape[1] != 3:
-            raise InputError(f"coords must be an (n, 3) array of (x, y, d), got shape {Cc.shape}")
-        n = len(Cc)
-        flags = np.zeros(n, np.int32)
-        out = np.full((n, 3), np.nan)
-        fin = np.all(np.isfinite(Cc), axis=1)
-        flags[~fin] |= C.FLAG_NONFINITE
+        Cc, n, flags, out, fin = _start(coords, "coords must be an (n, 3) array of (x, y, d)")
         f = np.flatnonzero(fin)
         d = Cc[f, 2]
         clamp = (d < 0) | (d > 1)
@@ -258,7 +257,7 @@ class Frame:
             bad = (part.stop != STOP_LENGTH) & ~((part.stop == STOP_H) & (d[deep] > 1 - 1e-6))
             flags[f[deep[bad]]] |= C.FLAG_STALLED
         out[f] = self.base.to_world(res)
-        return self._finish(out, flags, return_flags, "inverse")
+        return finish_mapping(out, flags, return_flags, "inverse map")
 
     # --- persistence ------------------------------------------------------------------
     def save(self, path):

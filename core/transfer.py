@@ -5,12 +5,10 @@ frame's inverse map takes them into the target's bounding surface.  The target c
 other S of the same ventricle type: another heart, a smooth model heart, a hemisphere.
 """
 
-import warnings
-
 import numpy as np
 
-from .constants import describe_flags
-from .errors import InputError, MappingWarning
+from .errors import InputError
+from .frame import finish_mapping
 
 __all__ = ["transfer"]
 
@@ -29,10 +27,4 @@ def transfer(points, source_frame, target_frame, return_flags=False):
     flags = f1 | f2
     bad = ~np.all(np.isfinite(coords), axis=1)
     moved[bad] = np.nan
-    if return_flags:
-        return moved, flags
-    if np.any(flags):
-        warnings.warn(f"transfer: {np.count_nonzero(flags)} of {len(flags)} points flagged "
-                      f"({describe_flags(flags)}); call with return_flags=True to get them",
-                      MappingWarning, stacklevel=2)
-    return moved
+    return finish_mapping(moved, flags, return_flags, "transfer")

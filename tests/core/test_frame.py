@@ -31,35 +31,18 @@ def hemi():
     return V, F, fr
 
 
-def _fit_rotation(fr, V):
-    """The exact disk map up to the landmark rotation/reflection, fitted on the vertices of S."""
-    r = np.linalg.norm(V, axis=1)
-    th = np.arccos(np.clip(-V[:, 2] / r, -1, 1))
-    ph = np.arctan2(V[:, 1], V[:, 0])
-    ex = np.tan(th / 2)[:, None] * np.stack([np.cos(ph), np.sin(ph)], 1)
-    best = None
-    for refl in (1, -1):
-        e = ex * [1, refl]
-        U, _, Vt = np.linalg.svd(fr.surface_uv.T @ e)
-        R = U @ Vt
-        err = np.linalg.norm(e @ R.T - fr.surface_uv, axis=1).mean()
-        if best is None or err < best[0]:
-            best = (err, refl, R)
-    return best
-
-
 def test_concentric_hemispheres_exact_map(hemi):
     """S radius 30, H radius 5: streamlines are radial, d = (30 - r) / 25, disk = tan(theta/2) e^(i phi)."""
     V, F, fr = hemi
     P, r, th, ph = _hemi_points(2000)
     coords, flags = fr.forward(P, return_flags=True)
     assert not flags.any()
-    depth_err = np.abs(coords[:, 2] - (30 - r) / 25)
-    assert depth_err.mean() <= 0.001
-    fit, refl, R = _fit_rotation(fr, V)
+    exact, fit = synthetic.hemisphere_exact_coords(P, V, fr.surface_uv)
+    np.testing.assert_allclose(exact[:, 2], (30 - r) / 25)
     assert fit < 1e-4
-    exact = (np.tan(th / 2)[:, None] * np.stack([np.cos(ph), np.sin(ph)], 1) * [1, refl]) @ R.T
-    disk_err = np.linalg.norm(coords[:, :2] - exact, axis=1)
+    depth_err = np.abs(coords[:, 2] - exact[:, 2])
+    assert depth_err.mean() <= 0.001
+    disk_err = np.linalg.norm(coords[:, :2] - exact[:, :2], axis=1)
     assert disk_err.mean() <= 0.003 and np.percentile(disk_err, 95) <= 0.008
 
 
