@@ -135,7 +135,7 @@ def _as_int(toks, path, what):
         _fail(path, f"{what} contain text that is not an integer")
 
 
-def _validate_arrays(V, F, point_data, path):
+def _validate_arrays(V, F, point_data, path, spaces=False):
     """Check arrays given to a writer; return (V float64 (n,3), F int64 (m,3), point_data dict)."""
     V = np.asarray(V, dtype=np.float64)
     F = np.asarray(F)
@@ -156,9 +156,11 @@ def _validate_arrays(V, F, point_data, path):
                              f"(or one row) per vertex, i.e. shape ({len(V)},) or ({len(V)}, k).")
         if not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
             raise InputError(f"{path}: point_data[{name!r}] has dtype {arr.dtype}; only numbers can be written.")
-        if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_.\-]*", str(name)):
+        word = r"[A-Za-z_][A-Za-z0-9_.\-]*"
+        if not re.fullmatch(rf"{word}( {word})*" if spaces else word, str(name)):
             raise InputError(f"{path}: point_data name {name!r} must be one word of letters, digits, "
-                             f"'_', '.', '-'; rename the array.")
+                             f"'_', '.', '-'{' (single spaces allowed)' if spaces else ''}; "
+                             f"rename the array.")
         pd[str(name)] = arr.astype(np.uint8) if arr.dtype == bool else arr
     return V, F, pd
 

@@ -428,7 +428,7 @@ def write_vtk(path, V, F, point_data=None, binary=True):
     binary : bool, optional
         BINARY (big-endian, default) or ASCII.
     """
-    V, F, pd = _validate_arrays(V, F, point_data, os.fspath(path))
+    V, F, pd = _validate_arrays(V, F, point_data, os.fspath(path), spaces=True)
     n = len(V)
 
     def block(arr, code):
@@ -449,7 +449,8 @@ def write_vtk(path, V, F, point_data=None, binary=True):
         for name, arr in pd.items():
             code = _vtk_code(arr)
             ncomp = 1 if arr.ndim == 1 else arr.shape[1]
-            out += [f"{name} {ncomp} {n} {_LEGACY_NAMES[code]}\n".encode(), block(arr, code)]
+            out += [f"{name.replace(' ', '%20')} {ncomp} {n} {_LEGACY_NAMES[code]}\n".encode(),
+                    block(arr, code)]
     _write_bytes(path, b"".join(out))
 
 
@@ -664,7 +665,7 @@ def write_vtp(path, V, F, point_data=None, binary=True, compress=True):
     compress : bool, optional
         zlib-compress the binary arrays (ignored for ascii).
     """
-    V, F, pd = _validate_arrays(V, F, point_data, os.fspath(path))
+    V, F, pd = _validate_arrays(V, F, point_data, os.fspath(path), spaces=True)
     zl = binary and compress
     appended, offset = [], 0
 

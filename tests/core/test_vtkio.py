@@ -322,7 +322,7 @@ def test_write_refuses_bad_point_data(tmp_path):
     with pytest.raises(InputError, match="one value"):
         write_vtk(tmp_path / "a.vtk", V, F, {"a": np.zeros(3)})
     with pytest.raises(InputError, match="one word"):
-        write_vtp(tmp_path / "a.vtp", V, F, {"a b": np.zeros(5)})
+        write_vtp(tmp_path / "a.vtp", V, F, {"a<b": np.zeros(5)})
 
 
 def test_read_mesh_warns_about_what_it_did_not_read(tmp_path):
@@ -332,3 +332,13 @@ def test_read_mesh_warns_about_what_it_did_not_read(tmp_path):
     with pytest.warns(UserWarning, match="line.*cell data q|cell data q"):
         V, F = read_mesh(p)
     assert F.tolist() == [[0, 1, 2]]
+
+
+def test_names_with_spaces_round_trip(tmp_path):
+    V, F, _ = _mesh()
+    pd = {"wall thickness": np.arange(5.0)}
+    for fun, name in ((write_vtk, "s.vtk"), (write_vtp, "s.vtp")):
+        fun(tmp_path / name, V, F, pd)
+        assert np.array_equal(read_vtk(tmp_path / name).point_data["wall thickness"], pd["wall thickness"])
+    with pytest.raises(InputError, match="one word"):
+        write_mesh(tmp_path / "s.ply", V, F, point_data=pd)          # PLY property names are words
