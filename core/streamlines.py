@@ -142,7 +142,8 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, dept
     act = np.arange(k)
     x = X0.copy()
     s = np.zeros(k)
-    step = np.full(k, 0.5 * h)
+    # first step: the inverse starts on S, where the extrapolated field is rough; others start inside
+    step = np.full(k, (2.0 if surface is not None else 0.5) * h)
     v, gn = vel(x)
     fval = field.value(x)
     out.stop[gn <= 1e-12] = STOP_STALLED
