@@ -137,6 +137,7 @@ def _render(objects, camera, path, samples, resolution):
     scene.cycles.samples = samples
     scene.cycles.use_denoising = True
     scene.cycles.transparent_max_bounces = 16
+    scene.cycles.max_bounces = 4              # diffuse scenes: more bounces only cost time
     scene.render.resolution_x, scene.render.resolution_y = resolution
     scene.render.resolution_percentage = 100
     scene.render.image_settings.file_format = 'PNG'
