@@ -164,7 +164,7 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, dept
         hs = np.minimum(np.minimum(ha, hmax), limit[act] - sa)
         # never step far beyond S or into H, where the field is only an extrapolation
         if surface is not None:
-            hs = np.minimum(hs, np.maximum(h, (fa + 1.0) / np.maximum(na, 1e-12) + h))
+            hs = np.minimum(hs, np.maximum(0.25 * h, (fa + 1.0) / np.maximum(na, 1e-12) + 0.25 * h))
         if radius is not None:
             hs = np.minimum(hs, np.maximum(h, np.linalg.norm(xa, axis=1) - radius + h))
         hs = np.maximum(hs, 1e-300)
