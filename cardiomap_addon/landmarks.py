@@ -8,7 +8,6 @@ automatic unless set. Checks raise the engine's ``InputError`` with the fix in t
 import numpy as np
 
 from ..core.errors import InputError
-from .props import LANDMARK_ATTR
 
 __all__ = ["landmark_indices", "check_landmark", "check_landmarks"]
 
@@ -53,10 +52,6 @@ def check_landmarks(ob, V, loop):
         if np.isin(apex, loop):
             raise InputError(f"{ob.name}: the apex (vertex {apex}) lies on the base edge; pick a "
                              "vertex far from the base, or turn Automatic Apex on")
-
-
-def landmark_attr(which):
-    return LANDMARK_ATTR[which]
 
 
 CLASSES = []

@@ -4,7 +4,7 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import Hearts, activate, pick
+from conftest import Hearts, activate
 
 
 class StubLayout:
