@@ -172,14 +172,17 @@ class CARDIOMAP_OT_build_frame(_SurfaceJobOperator, bpy.types.Operator):
 
         def compute(progress):
             t0 = time.perf_counter()
-            _, origin = req.get(progress)
-            return origin, time.perf_counter() - t0
+            frame, origin = req.get(progress)
+            return origin, time.perf_counter() - t0, list(frame.report.notes)
 
         def finish(context, result):
+            origin, seconds, notes = result
             ob = bpy.data.objects.get(req.name)
             if ob is not None:
                 ob.cardiomap.frame_key = req.key
-            self.report({'INFO'}, f"{req.name}: frame {_origin_text(*result)}")
+            self.report({'INFO'}, f"{req.name}: frame {_origin_text(origin, seconds)}")
+            for note in notes:                  # the engine's remarks on this surface
+                self.report({'WARNING'}, f"{req.name}: {note}")
             return {'FINISHED'}
 
         return worker.Job(compute, finish, f"Frame of {req.name}")
