@@ -319,8 +319,7 @@ def _read_ply(path, data):
     parsed = {}
     last = max(names.index("vertex"), names.index("face"))
     if fmt == "ascii":
-        lines = data[pos:].splitlines()
-        lines = [ln for ln in lines if ln.strip()] if any(not ln.strip() for ln in lines) else lines
+        lines = [ln for ln in data[pos:].splitlines() if ln.strip()]     # one row a line
         at = 0
         for name, count, props in elements[:last + 1]:
             parsed[name], at = _ply_ascii_element(lines, at, count, props, path, name)
