@@ -178,6 +178,7 @@ def solve_field(V, F, loop, frame, h, radius, rtol=SOLVER_RTOL, progress=None):
     uid[tuple(idx.T)] = np.arange(n)
     rows, cols = [], []
     d_idx, d_w, d_ub = [], [], []
+    g_q, g_p, g_p2, g_ok2, g_th, g_ub = [], [], [], [], [], []
     n_fallback = 0
     theta_min = 1e-6
     flat_p = np.ravel_multi_index(tuple(idx.T), shape)
@@ -227,6 +228,14 @@ def solve_field(V, F, loop, frame, h, radius, rtol=SOLVER_RTOL, progress=None):
             d_idx.append(bnd)
             d_w.append(np.where(dirichlet, 1.0 / theta, 0.0))
             d_ub.append(ub)
+            # ghost data: the node beyond the boundary, its boundary value and distance, and the
+            # second node inside along the same axis (to extrapolate through the boundary value)
+            g_q.append(qf[bnd][dirichlet])
+            g_p.append(flat_p[bnd][dirichlet])
+            g_p2.append((flat_p[bnd] - s * strides[a])[dirichlet])
+            g_ok2.append(((idx[bnd, a] - s >= 0) & (idx[bnd, a] - s < shape[a]))[dirichlet])
+            g_th.append(theta[dirichlet])
+            g_ub.append(ub[dirichlet])
     r = np.concatenate(rows)
     c = np.concatenate(cols)
     di, dw, dub = np.concatenate(d_idx), np.concatenate(d_w), np.concatenate(d_ub)
@@ -255,12 +264,36 @@ def solve_field(V, F, loop, frame, h, radius, rtol=SOLVER_RTOL, progress=None):
     report(0.85, "extending the field")
     f = np.full(shape, np.nan)
     f[tuple(idx.T)] = x
-    f = extend_grid(f, domain, nzd)
+    known = domain.copy()
+    _ghost_layer(f, known, *(np.concatenate(v) for v in (g_q, g_p, g_p2, g_ok2, g_th, g_ub)))
+    f = extend_grid(f, known, nzd, layers=EXTEND - 1)
     info = dict(unknowns=n, grid_shape=tuple(int(v) for v in shape), iterations=sinfo.iterations,
                 relative_residual=float(sinfo.relative_residual), solve_seconds=sinfo.solve_seconds,
                 setup_seconds=sinfo.setup_seconds, fallback_links=n_fallback, dropped_pockets=n_dropped,
                 rim_deviation=frame.rim_deviation)
     return LaplaceField(f=f, lo=lo, h=h, domain=domain, radius=radius, nzd=nzd, info=info)
+
+
+def _ghost_layer(f, known, q, p, p2, ok2, theta, ub):
+    """First layer beyond the Dirichlet boundaries, through the exact boundary values.
+
+    For a link p -> q crossing the boundary at distance theta (voxels) with value u_b, the line
+    through the second node p2 inside and the boundary point gives
+    u_q = u_b + (u_b - u_p2) (1 - theta) / (1 + theta); where p2 is not in the domain, the line
+    through p: u_q = u_p + (u_b - u_p) / theta (only for theta >= 1/4, else the node is skipped).
+    Each node takes the mean over its links.  Updates ``f`` and ``known`` in place.
+    """
+    ff, kf = f.reshape(-1), known.reshape(-1)
+    use2 = ok2 & kf[np.where(ok2, p2, 0)]
+    val = np.where(use2, ub + (ub - ff[np.where(use2, p2, 0)]) * (1 - theta) / (1 + theta),
+                   ff[p] + (ub - ff[p]) / np.maximum(theta, 1e-12))
+    good = (use2 | (theta >= 0.25)) & ~kf[q]
+    q, val = q[good], val[good]
+    acc = np.bincount(q, weights=val, minlength=ff.size)
+    cnt = np.bincount(q, minlength=ff.size)
+    new = np.flatnonzero(cnt)
+    ff[new] = acc[new] / cnt[new]
+    kf[new] = True
 
 
 def extend_grid(f, known, nzd, layers=EXTEND, mirror=MIRROR):
