@@ -243,7 +243,7 @@ def _relax_pass(V, F, pinned, step=0.5):
     return V
 
 
-def remesh_uniform(V, F, target_edge, iterations=4, pinned=None):
+def remesh_uniform(V, F, target_edge, iterations=4, pinned=None, max_collapse_passes=8):
     """Near-uniform remeshing: collapses of edges < 0.8 target, Delaunay flips, relaxation.
 
     Parameters
@@ -254,6 +254,9 @@ def remesh_uniform(V, F, target_edge, iterations=4, pinned=None):
     iterations : int
     pinned : (n,) bool, optional
         Vertices that must not move or disappear (default: the boundary vertices).
+    max_collapse_passes : int
+        Collapse passes per round at most (each collapses an independent set of short edges;
+        coarsening far below the input resolution needs several).
 
     Returns
     -------
@@ -264,10 +267,10 @@ def remesh_uniform(V, F, target_edge, iterations=4, pinned=None):
     if pinned is None:
         pinned = boundary_mask(F, len(V))
     for _ in range(int(iterations)):
-        for _ in range(2):
+        for _ in range(max_collapse_passes):            # until (nearly) no short edge is left
             V, F, keep = _collapse_pass(V, F, 0.8 * target_edge, 4.0 / 3.0 * target_edge, pinned)
             pinned = pinned[keep]
-            if np.all(keep):
+            if np.count_nonzero(~keep) <= 0.02 * len(keep):
                 break
         F, _ = _flip_pass(V, F, pinned)
         for _ in range(2):

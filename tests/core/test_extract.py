@@ -220,3 +220,14 @@ def test_debris_is_reported_not_hidden():
     assert any("left out" in n for n in rep.notes) and f"outside S: {len(BV)}" in rep.summary()
     with pytest.raises(InputError, match="base_normal"):
         bounding_surface(M2V, M2F, voxel_size=1.0, dilation=2.0, base_normal=[0, 0, np.nan])
+
+
+def test_remesh_coarsens_to_the_target():
+    V, F, h = _sphere_mc(n=50)
+    V2, F2 = remesh_uniform(taubin_smooth(V, F, 5), F, 2.0 * h)
+    from core.surface import edge_topology
+    E, _, _ = edge_topology(F2)
+    L = np.linalg.norm(V2[E[:, 0]] - V2[E[:, 1]], axis=1)
+    assert 1.6 * h < L.mean() < 2.4 * h and L.std() / L.mean() < 0.25
+    assert triangle_angles(V2, F2).min() > 20
+    assert validate_surface(V2, F2).n_components == 1
