@@ -168,7 +168,7 @@ def run_demo(out_dir, voxel_size=DEFAULT_VOXEL, samples=DEFAULT_SAMPLES,
     _surface_object(S, septal_S, voxel_size)
     log.add("S: import Cobiveco LV + landmarks", time.perf_counter() - t0,
             f"{len(VS)} vertices, {len(FS)} triangles; septal {septal_S[0]},{septal_S[1]} "
-            f"({info.distances.max():.1f} mm from the RV rays), apex automatic")
+            f"(snapped <= {info.distances.max():.1f} mm onto the base edge), apex automatic")
 
     # 2. M: the synthetic trabeculated LV inside S
     (VM, FM), seconds = _timed(core.synthetic.trabeculated_ventricle, VS, FS, seed=0,
