@@ -348,7 +348,7 @@ def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=0.01, max_steps
                 dv = V[cand] - V[a]
                 pick = np.unique([cand[np.argmax(dv @ e)] for e in _tangent_dirs(dv)])
                 for p in pick:
-                    worst = max(worst, float(np.abs(uv(i_l, i_r, int(p)) - base).max()))
+                    worst = max(worst, _moved(uv(i_l, i_r, int(p)), base))
                 far_mm = float(np.linalg.norm(V[pick] - V[a], axis=1).min())
             else:
                 k0 = pos[i_l if name == "left" else i_r]
@@ -360,7 +360,7 @@ def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=0.01, max_steps
                         continue
                     l, r = (moved, i_r) if name == "left" else (i_l, moved)
                     try:
-                        worst = max(worst, float(np.abs(uv(l, r, a) - base).max()))
+                        worst = max(worst, _moved(uv(l, r, a), base))
                     except InputError:
                         worst = np.inf
                     walked = (k0 + np.arange(s)) % b if sgn > 0 else (k0 - 1 - np.arange(s)) % b
@@ -371,6 +371,11 @@ def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=0.01, max_steps
             ok_steps, ok_mm = s, far_mm
         result.append(Sensitivity(name, ok_steps, float(ok_mm), changes))
     return result
+
+
+def _moved(uv, base):
+    """Largest displacement (Euclidean, flat units) of any vertex between two flat maps."""
+    return float(np.linalg.norm(uv - base, axis=1).max())
 
 
 def _ring(A, v, k):
