@@ -24,7 +24,8 @@ from scipy.spatial import cKDTree
 from . import constants as C
 from ._remesh import boundary_mask, remesh_uniform, taubin_smooth
 from .cut import cut_by_plane, triangle_min_angles
-from .errors import Cancelled, ComputationError, InputError
+from .errors import ComputationError, InputError
+from .progress import reporter
 from .geometry import points_inside_closed
 from .surface import check_arrays, connected_components, edge_topology, validate_surface
 
@@ -417,19 +418,6 @@ def _main_piece(SV, SF):
     return SV[used], remap[SF[flab == main]], n - 1
 
 
-def _reporter(progress):
-    """progress(fraction, message) -> a callable that turns the caller's exception into Cancelled."""
-    if progress is None:
-        return lambda fraction, message: None
-
-    def report(fraction, message):
-        try:
-            progress(float(min(max(fraction, 0.0), 1.0)), message)
-        except (Exception, KeyboardInterrupt) as exc:       # the caller's way to cancel
-            raise Cancelled(f"bounding surface extraction cancelled during: {message}") from exc
-    return report
-
-
 def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_DILATION, closing=None,
                      smooth_iterations=C.EXTRACT_SMOOTH_ITERATIONS, target_edge=None, base_normal=None,
                      apex=None, progress=None):
@@ -480,7 +468,7 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
     """
     t_all = time.perf_counter()
     timings = {}
-    tell = _reporter(progress)
+    tell = reporter(progress, "bounding surface extraction")
     V, F = check_arrays(V, F)
     if len(V) == 0 or len(F) == 0:
         raise InputError("M is empty; pass the detailed mesh's vertices and faces")

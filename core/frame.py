@@ -18,9 +18,10 @@ from dataclasses import dataclass, field as dc_field
 import numpy as np
 
 from . import constants as C
-from .errors import InputError, Cancelled, MappingWarning
+from .errors import InputError, MappingWarning
 from .base import BaseFrame, base_frame
 from .field import solve_field
+from .progress import reporter
 from .geometry import TriangleLocator2D, TriangleIndex3D, closest_points_on_triangles, points_inside_closed
 from .landmarks import Landmarks, resolve_landmarks, align_flat_map, radial_warp, radial_unwarp, domain_centre
 from .depth import ArcLengthField, arc_length_to_h
@@ -69,18 +70,6 @@ def finish_mapping(out, flags, return_flags, what, stacklevel=3):
                       f"({C.describe_flags(flags)}); call with return_flags=True to get them",
                       MappingWarning, stacklevel=stacklevel)
     return out
-
-
-def _progress_wrapper(progress):
-    if progress is None:
-        return None
-
-    def report(fraction, message):
-        try:
-            progress(float(min(max(fraction, 0.0), 1.0)), message)
-        except (Exception, KeyboardInterrupt) as exc:       # the caller's way to cancel
-            raise Cancelled(f"build_frame cancelled during: {message}") from exc
-    return report
 
 
 def _check_settings(ventricle, voxel_size, hemisphere_radius, radial_exponent):
@@ -330,7 +319,7 @@ def build_frame(vertices, faces, ventricle="LV", septal=None, apex=None, voxel_s
     -------
     Frame
     """
-    report = _progress_wrapper(progress) or (lambda f, m: None)
+    report = reporter(progress, "build_frame")
     n_exp = _check_settings(ventricle, voxel_size, hemisphere_radius, radial_exponent)
     if septal is None:
         raise InputError("septal landmarks are missing: pass septal=(i_left, i_right), two boundary "

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .constants import LV_APEX_UV, RV_APEX_UV, RV_CENTER_UV, LANDMARK_TOL, MIN_FLAT_AREA_REL
+from .constants import LV_APEX_UV, RV_APEX_UV, RV_CENTER_UV, MIN_FLAT_AREA_REL
 from .errors import InputError
 from .flatten import FlatMap, flatten_surface, harmonic_map, mean_value_weights
 from .geometry import signed_areas_2d
