@@ -166,6 +166,8 @@ def _sphere(n=12):
     ("memory", "use voxel_size="),
     ("hemisphere", "smaller hemisphere_radius"),
     ("components", "component"),
+    ("nonmanifold", "shared by more than two faces"),
+    ("zero_area", "zero area"),
 ])
 def test_bad_input(case, match):
     V, F = synthetic.hemisphere(30.0, 2.0)
@@ -193,6 +195,14 @@ def test_bad_input(case, match):
     elif case == "components":
         V = np.vstack([V, V + [100.0, 0, 0]])
         F = np.vstack([F, F + len(V) // 2])
+    elif case == "nonmanifold":                       # a third face on an interior edge
+        a, b = F[len(F) // 2, :2]
+        V = np.vstack([V, V[a] + [0.0, 0.0, 3.0]])
+        F = np.vstack([F, [a, b, len(V) - 1]])
+    elif case == "zero_area":                         # a sliver: one vertex moved onto an edge
+        V = V.copy()
+        a, b, c = F[len(F) // 3]
+        V[c] = 0.5 * (V[a] + V[b])
     with pytest.raises(InputError, match=match):
         core.build_frame(V, F, **kw)
 
