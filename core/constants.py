@@ -52,7 +52,7 @@ FLAG_NAMES = {
     FLAG_NONFINITE: "not finite",
 }
 
-FRAME_FORMAT_VERSION = 1
+FRAME_FORMAT_VERSION = 2       # 2: quadratic gradient interpolant (results differ from 1)
 
 # --- bounding surface extraction (core.extract, paper §4.2.3) -----------------------------
 EXTRACT_DILATION = 1.0            # mm between M and the extracted S (paper: 1.0 mm)
