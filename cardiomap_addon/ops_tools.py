@@ -15,7 +15,7 @@ from ..core import cut, extract, repair, surface
 from ..core.errors import CardioMapError
 from . import bridge, results, worker
 
-__all__ = ["CLASSES", "select_problems"]
+__all__ = ["CLASSES", "select_problems", "select_elements"]
 
 
 def _active_mesh(context):
@@ -44,6 +44,13 @@ def select_problems(ob, report):
             faces.update(tri_poly[idx[(idx >= 0) & (idx < len(tri_poly))]].tolist())
         else:
             verts.update(idx[(idx >= 0) & (idx < len(me.vertices))].tolist())
+    select_elements(ob, verts, faces)
+    return len(verts), len(faces)
+
+
+def select_elements(ob, verts, faces=()):
+    """Enter Edit Mode on the active object ``ob`` with just these vertices and faces selected."""
+    me = ob.data
     bpy.ops.object.mode_set(mode='EDIT')
     bpy.ops.mesh.select_all(action='DESELECT')
     bm = bmesh.from_edit_mesh(me)
@@ -55,7 +62,6 @@ def select_problems(ob, report):
         bm.faces[i].select_set(True)
     bm.select_flush_mode()
     bmesh.update_edit_mesh(me)
-    return len(verts), len(faces)
 
 
 class _MeshOperator:

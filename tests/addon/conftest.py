@@ -109,7 +109,84 @@ def snapshot(ob):
     return dict(name=ob.name, mesh=me.name, co=co, n_faces=len(me.polygons),
                 attrs=sorted(a.name for a in me.attributes), matrix=[tuple(r) for r in ob.matrix_world],
                 role=ob.cardiomap.role,
-                landmarks=(ob.cardiomap.septal_left, ob.cardiomap.septal_right, ob.cardiomap.apex))
+                landmarks=(ob.cardiomap.septal_left, ob.cardiomap.septal_right, ob.cardiomap.apex),
+                other_ventricle=getattr(ob.cardiomap.other_ventricle, "name", None),
+                sensitivity=ob.cardiomap.sensitivity)
+
+
+def scene_state():
+    """Snapshots of every mesh object and the names of all objects, meshes and collections."""
+    return ({ob.name: snapshot(ob) for ob in bpy.data.objects if ob.type == 'MESH'},
+            sorted(bpy.data.objects.keys()), sorted(bpy.data.meshes.keys()),
+            sorted(bpy.data.collections.keys()))
+
+
+def expect_error(op, *words):
+    """``op`` reports an ERROR (bpy.ops raises it as RuntimeError) and changes nothing.
+
+    Returns the error text (it contains every one of ``words``).
+    """
+    before = scene_state()
+    with pytest.raises(RuntimeError) as info:
+        op()
+    text = str(info.value)
+    assert text.startswith("Error:"), text
+    for w in words:
+        assert w in text, (w, text)
+    assert scene_state() == before
+    return text
+
+
+# --- panels drawn into a layout that records what they show --------------------------------
+class StubLayout:
+    """Records what a panel draws; checks every property and operator it names exists."""
+
+    def __init__(self, log):
+        self.log = log
+        self.enabled = True
+
+    def _sub(self, *_args, **_kw):
+        return StubLayout(self.log)
+
+    row = column = box = split = _sub
+
+    def label(self, text="", icon='NONE'):
+        self.log.append(("label", text))
+
+    def prop(self, data, name, **_kw):
+        assert name in data.bl_rna.properties, f"{data} has no property {name!r}"
+        self.log.append(("prop", name))
+
+    def operator(self, idname, **_kw):
+        group, name = idname.split(".")
+        assert hasattr(getattr(bpy.types, f"{group.upper()}_OT_{name}"), "bl_idname"), idname
+        self.log.append(("operator", idname))
+        return OperatorProps(idname)
+
+
+class OperatorProps:
+    """The properties of an operator button; checks that the panel sets existing ones."""
+
+    def __init__(self, idname):
+        group, name = idname.split(".")
+        object.__setattr__(self, "rna", getattr(getattr(bpy.ops, group), name).get_rna_type())
+
+    def __setattr__(self, name, value):
+        prop = self.rna.properties[name]
+        if prop.type == 'ENUM':
+            assert value in prop.enum_items.keys(), (name, value)
+        object.__setattr__(self, name, value)
+
+
+def draw(panel_name, context):
+    """What panel ``panel_name`` draws in ``context`` as a list of (kind, name); None if polled out."""
+    cls = getattr(bpy.types, panel_name)
+    if hasattr(cls, "poll") and not cls.poll(context):
+        return None
+    log = []
+    stub = type("PanelStub", (), {"layout": StubLayout(log)})()
+    cls.draw(stub, context)
+    return log
 
 
 # --- a small scene: surface S with landmarks, detailed mesh M inside it, target surface T ------

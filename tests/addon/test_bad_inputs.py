@@ -3,25 +3,7 @@
 import bpy
 import pytest
 
-from conftest import Hearts, activate, pick, snapshot
-
-
-def _state():
-    return ({ob.name: snapshot(ob) for ob in bpy.data.objects if ob.type == 'MESH'},
-            sorted(bpy.data.objects.keys()), sorted(bpy.data.meshes.keys()),
-            sorted(bpy.data.collections.keys()))
-
-
-def _expect_error(capfd, op, *words):
-    """``op`` reports an ERROR (bpy.ops raises it as RuntimeError) and changes nothing."""
-    before = _state()
-    with pytest.raises(RuntimeError) as info:
-        op()
-    text = str(info.value)
-    assert text.startswith("Error:"), text
-    for w in words:
-        assert w in text, (w, text)
-    assert _state() == before
+from conftest import Hearts, activate, expect_error, pick, snapshot
 
 
 def _surface_from_primitive(add):
@@ -32,26 +14,26 @@ def _surface_from_primitive(add):
     return ob
 
 
-def test_no_landmarks(core, capfd):
+def test_no_landmarks(core):
     hearts = Hearts(core, pick_landmarks=False)
     activate(hearts.S)
-    _expect_error(capfd, bpy.ops.cardiomap.build_frame, "landmark is not set")
+    expect_error(bpy.ops.cardiomap.build_frame, "landmark is not set")
     activate(hearts.M)
-    _expect_error(capfd, bpy.ops.cardiomap.map_to_reference, "landmark is not set")
+    expect_error(bpy.ops.cardiomap.map_to_reference, "landmark is not set")
 
 
-def test_closed_mesh(addon, capfd):
+def test_closed_mesh(addon):
     ob = _surface_from_primitive(lambda: bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=2))
     activate(ob)
-    _expect_error(capfd, bpy.ops.cardiomap.build_frame, "boundary")
-    _expect_error(capfd, bpy.ops.cardiomap.flatten_surface, "boundary")
+    expect_error(bpy.ops.cardiomap.build_frame, "boundary")
+    expect_error(bpy.ops.cardiomap.flatten_surface, "boundary")
 
 
-def test_several_boundary_loops(addon, capfd):
+def test_several_boundary_loops(addon):
     ob = _surface_from_primitive(lambda: bpy.ops.mesh.primitive_cylinder_add(
         vertices=16, end_fill_type='NOTHING'))
     activate(ob)
-    _expect_error(capfd, bpy.ops.cardiomap.build_frame, "2 boundary loop")
+    expect_error(bpy.ops.cardiomap.build_frame, "2 boundary loop")
 
 
 def test_landmark_not_on_boundary_or_not_distinct(core):
@@ -92,11 +74,11 @@ def test_wrong_object_types_are_greyed_out(core):
         bpy.ops.cardiomap.map_to_reference()
 
 
-def test_transfer_needs_a_target_with_landmarks(core, capfd):
+def test_transfer_needs_a_target_with_landmarks(core):
     hearts = Hearts(core)
     hearts.T.cardiomap.septal_left = -1
     activate(hearts.M)
-    _expect_error(capfd, bpy.ops.cardiomap.transfer, "T: the septal left landmark is not set")
+    expect_error(bpy.ops.cardiomap.transfer, "T: the septal left landmark is not set")
     bpy.context.scene.cardiomap.target = None
     assert not bpy.ops.cardiomap.transfer.poll()
 
@@ -105,4 +87,4 @@ def test_surface_that_is_not_a_bounding_surface(core):
     hearts = Hearts(core)
     hearts.S.cardiomap.role = 'NONE'            # the picker's filter is UI only
     activate(hearts.M)
-    _expect_error(None, bpy.ops.cardiomap.map_to_reference, "S is not a bounding surface")
+    expect_error(bpy.ops.cardiomap.map_to_reference, "S is not a bounding surface")

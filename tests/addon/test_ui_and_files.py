@@ -4,57 +4,7 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import Hearts, activate
-
-
-class StubLayout:
-    """Records what a panel draws; checks every property and operator it names exists."""
-
-    def __init__(self, log):
-        self.log = log
-        self.enabled = True
-
-    def _sub(self, *_args, **_kw):
-        return StubLayout(self.log)
-
-    row = column = box = split = _sub
-
-    def label(self, text="", icon='NONE'):
-        self.log.append(("label", text))
-
-    def prop(self, data, name, **_kw):
-        assert name in data.bl_rna.properties, f"{data} has no property {name!r}"
-        self.log.append(("prop", name))
-
-    def operator(self, idname, **_kw):
-        group, name = idname.split(".")
-        assert hasattr(getattr(bpy.types, f"{group.upper()}_OT_{name}"), "bl_idname"), idname
-        self.log.append(("operator", idname))
-        return OperatorProps(idname)
-
-
-class OperatorProps:
-    def __init__(self, idname):
-        group, name = idname.split(".")
-        object.__setattr__(self, "rna", getattr(getattr(bpy.ops, group), name).get_rna_type())
-
-    def __setattr__(self, name, value):
-        if True:
-            prop = self.rna.properties[name]
-            if prop.type == 'ENUM':
-                assert value in prop.enum_items.keys(), (name, value)
-        object.__setattr__(self, name, value)
-
-
-def draw(panel_name, context):
-    cls = getattr(bpy.types, panel_name)
-    if hasattr(cls, "poll") and not cls.poll(context):
-        return None
-    log = []
-    stub = type("PanelStub", (), {"layout": StubLayout(log)})()
-    cls.draw(stub, context)
-    return log
-
+from conftest import Hearts, activate, draw
 
 PANELS = ["CARDIOMAP_PT_main", "CARDIOMAP_PT_landmarks", "CARDIOMAP_PT_frame", "CARDIOMAP_PT_map",
           "CARDIOMAP_PT_prepare"]
