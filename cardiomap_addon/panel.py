@@ -78,6 +78,24 @@ class CARDIOMAP_PT_landmarks(_SurfacePanel, bpy.types.Panel):
         row = layout.row(align=True)
         row.prop(context.scene.cardiomap, "show_landmarks")
         row.operator("cardiomap.clear_landmarks", text="", icon='X')
+        _draw_automatic_landmarks(layout.box(), s)
+
+
+def _draw_automatic_landmarks(box, s):
+    """The "Automatic landmarks" box: from the other ventricle, and the sensitivity report."""
+    box.label(text="Automatic landmarks", icon='AUTO')
+    box.prop(s, "other_ventricle", text="RV" if s.ventricle == 'LV' else "LV")
+    if s.ventricle == 'RV':
+        box.operator("cardiomap.propose_rv_insertions", icon='SNAP_VERTEX')
+    else:
+        box.operator("cardiomap.lv_septal_from_rv", icon='SNAP_VERTEX')
+    row = box.row(align=True)
+    row.prop(s, "sensitivity_tolerance")
+    row.operator("cardiomap.landmark_sensitivity", text="Sensitivity", icon='VIEWZOOM')
+    if s.sensitivity:
+        col = box.column(align=True)
+        for line in s.sensitivity.split("; "):
+            col.label(text=line)
 
 
 class CARDIOMAP_PT_frame(_SurfacePanel, bpy.types.Panel):

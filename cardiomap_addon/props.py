@@ -78,6 +78,17 @@ class CardioMapObjectSettings(bpy.types.PropertyGroup):
     radial_exponent: FloatProperty(name="Radial Exponent", default=DEFAULT_RADIAL_EXPONENT["LV"],
                                    min=0.05, soft_max=3.0,
                                    description="Exponent of the radial stretch of the flat map")
+    other_ventricle: PointerProperty(name="Other Ventricle", type=bpy.types.Object,
+                                     **_SURFACE_POLL,
+                                     description="Bounding surface of the other ventricle of the "
+                                                 "same heart (the LV for an RV, the RV for an LV), "
+                                                 "used by the automatic landmarks")
+    sensitivity_tolerance: FloatProperty(name="Tolerance", default=0.01, min=1e-6, soft_max=0.2,
+                                         precision=3,
+                                         description="Largest acceptable change of the flat map "
+                                                     "(unit-disk units) for Landmark Sensitivity")
+    sensitivity: StringProperty(name="Sensitivity", default="",
+                                description="Result of the last Landmark Sensitivity run")
     cut_plane: PointerProperty(name="Cut Plane", type=bpy.types.Object,
                                description="Plane the base is cut at (its +Z away from the apex)")
     frame_key: StringProperty(name="Frame", default="",

@@ -1,0 +1,224 @@
+"""Automatic landmarks (issue 4): thin wrappers over ``core.autolandmarks``.
+
+- *Propose RV Insertions* (on an RV surface, with the LV of the same heart): the two ends of the
+  RV base edge's septal stretch become its septal landmarks, selected in Edit Mode so the user
+  can accept them or move them with the Septal Left / Right buttons;
+- *LV Septal from RV* (on an LV surface, with the RV whose septal landmarks are set): the LV's
+  septal landmarks from the RV ones (paper §3.1);
+- *Landmark Sensitivity* (on a surface with landmarks): how far each landmark can move before
+  the flat map changes by more than a tolerance; stored as text on the surface.
+
+The other ventricle is ``Object.cardiomap.other_ventricle``, else the one other selected surface
+of the other ventricle, else the one surface of the other ventricle that names this one. Only
+landmark properties (and the selection) change; no geometry is ever modified.
+"""
+
+import bpy
+
+from ..core import autolandmarks
+from ..core.errors import CardioMapError, InputError
+from ..core.surface import require_bounding_surface
+from . import bridge, worker
+from .landmarks import check_landmark, check_landmarks, landmark_indices
+from .ops_frame import frame_settings
+from .ops_tools import select_elements
+from .props import has_role
+
+__all__ = ["other_ventricle", "sensitivity_text", "CLASSES"]
+
+OTHER = {"LV": "RV", "RV": "LV"}
+
+
+def _surface_of(ob, ventricle):
+    return has_role(ob, 'SURFACE') and ob.cardiomap.ventricle == ventricle
+
+
+def other_ventricle(context, ob):
+    """The bounding surface of the other ventricle of ``ob``'s heart; raise InputError if none."""
+    want = OTHER[ob.cardiomap.ventricle]
+    named = ob.cardiomap.other_ventricle
+    if named is not None:
+        if not _surface_of(named, want):
+            raise InputError(f"{ob.name}: its Other Ventricle {named.name} is not a bounding "
+                             f"surface with Ventricle {want}; set its role and ventricle, or "
+                             f"pick the {want} surface")
+        return named
+    for pool in ([o for o in context.selected_objects if o is not ob],
+                 [o for o in context.scene.objects if o.cardiomap.other_ventricle == ob]):
+        found = [o for o in pool if _surface_of(o, want)]
+        if len(found) == 1:
+            return found[0]
+    raise InputError(f"{ob.name}: no {want} surface of the same heart; set Other Ventricle to "
+                     f"the {want} bounding surface (or select it too)")
+
+
+def _surface_arrays(ob, scene):
+    """World mm V, F and the base loop of surface ``ob``; InputError names the object."""
+    V, F = bridge.mesh_to_arrays(ob, scene)
+    try:
+        _, _, loop = require_bounding_surface(V, F)
+    except InputError as exc:
+        raise InputError(f"{ob.name}: {exc}") from None
+    return V, F, loop
+
+
+def _show_landmarks(context, ob, indices):
+    """Edit Mode on ``ob`` alone (others deselected) with the vertices ``indices`` selected.
+
+    Returns False when Blender cannot enter Edit Mode (e.g. ``ob`` is hidden).
+    """
+    try:
+        if context.mode != 'OBJECT':
+            bpy.ops.object.mode_set(mode='OBJECT')
+        for other in context.selected_objects:
+            if other is not ob:
+                other.select_set(False)
+        ob.select_set(True)
+        context.view_layer.objects.active = ob
+        context.tool_settings.mesh_select_mode = (True, False, False)
+        select_elements(ob, indices)
+    except RuntimeError:
+        return False
+    return True
+
+
+def _set_septal(ob, left, right):
+    s = ob.cardiomap
+    s.septal_left, s.septal_right = int(left), int(right)
+
+
+class _AutoLandmarkOperator:
+    """On the active bounding surface of ``ventricle``; CardioMapError -> ERROR, nothing changed."""
+
+    bl_options = {'REGISTER', 'UNDO'}
+    ventricle = None
+
+    @classmethod
+    def poll(cls, context):
+        return (_surface_of(context.active_object, cls.ventricle)
+                and context.mode in ('OBJECT', 'EDIT_MESH') and not worker.busy())
+
+    def execute(self, context):
+        ob = context.active_object
+        try:
+            other = other_ventricle(context, ob)
+            left, right, lines, notes = self.run(context, ob, other)
+        except CardioMapError as exc:
+            self.report({'ERROR'}, str(exc))
+            return {'CANCELLED'}
+        ob.cardiomap.other_ventricle = other
+        _set_septal(ob, left, right)
+        shown = ("selected in Edit Mode: keep them, or pick others with Septal Left / Right"
+                 if _show_landmarks(context, ob, (left, right)) else
+                 "could not enter Edit Mode to select them (is the object hidden?)")
+        self.report({'INFO'}, f"{ob.name}: septal left = vertex {left}, right = vertex {right} "
+                              f"({lines}); {shown}")
+        for note in notes:
+            self.report({'WARNING'}, f"{ob.name}: {note}")
+        return {'FINISHED'}
+
+
+class CARDIOMAP_OT_propose_rv_insertions(_AutoLandmarkOperator, bpy.types.Operator):
+    """Septal landmarks of the active RV surface: the ends of its base edge's stretch along the LV"""
+
+    bl_idname = "cardiomap.propose_rv_insertions"
+    bl_label = "Propose RV Insertions"
+    ventricle = "RV"
+
+    def run(self, context, rv, lv):
+        V_lv, F_lv, _ = _surface_arrays(lv, context.scene)
+        V_rv, F_rv, _ = _surface_arrays(rv, context.scene)
+        i, j, info = autolandmarks.propose_rv_insertions(V_lv, F_lv, V_rv, F_rv)
+        d = info.distances
+        text = (f"{d[0]:.1f} and {d[1]:.1f} mm from {lv.name}; {len(info.stretch)} base-edge "
+                f"vertices within {info.threshold:.1f} mm of it")
+        return i, j, text, []
+
+
+class CARDIOMAP_OT_lv_septal_from_rv(_AutoLandmarkOperator, bpy.types.Operator):
+    """Septal landmarks of the active LV surface from those of the RV of the same heart"""
+
+    bl_idname = "cardiomap.lv_septal_from_rv"
+    bl_label = "LV Septal from RV"
+    ventricle = "LV"
+
+    def run(self, context, lv, rv):
+        V_rv, _, loop_rv = _surface_arrays(rv, context.scene)
+        s = rv.cardiomap
+        check_landmark("SEPTAL_LEFT", s.septal_left, V_rv, loop_rv, rv.name)
+        check_landmark("SEPTAL_RIGHT", s.septal_right, V_rv, loop_rv, rv.name)
+        V_lv, F_lv, _ = _surface_arrays(lv, context.scene)
+        i, j, info = autolandmarks.lv_septal_from_rv(V_lv, F_lv,
+                                                     V_rv[[s.septal_left, s.septal_right]])
+        d = info.distances
+        text = (f"from {rv.name}'s vertices {s.septal_left}, {s.septal_right}; snapped "
+                f"{d[0]:.1f} and {d[1]:.1f} mm onto the base edge")
+        return i, j, text, list(info.notes)
+
+
+_UNITS = {"left": ("vertex", "vertices"), "right": ("vertex", "vertices"),
+          "apex": ("ring", "rings")}
+
+
+def sensitivity_text(results, tol, landmarks):
+    """One short line per landmark, e.g. ``left 644: 2 vertices / 2.3 mm``.
+
+    ``results``: ``core.autolandmarks.Sensitivity`` list; ``landmarks``: (left, right, apex or
+    None). "or more" when no move tried exceeded ``tol``; for 0 steps, the change of one step.
+    """
+    lines = []
+    for r, index in zip(results, landmarks):
+        one, many = _UNITS[r.name]
+        label = f"{r.name} {'auto' if index is None else index}"
+        if r.steps == 0:
+            first = r.changes.get(1, float("nan"))
+            lines.append(f"{label}: under 1 {one} (1 {one} changes the map by {first:.3f})")
+        else:
+            more = " or more" if all(c <= tol for c in r.changes.values()) else ""
+            unit = one if r.steps == 1 else many
+            lines.append(f"{label}: {r.steps} {unit}{more} / {r.distance_mm:.1f} mm")
+    return lines
+
+
+class CARDIOMAP_OT_landmark_sensitivity(worker.JobOperator, bpy.types.Operator):
+    """How far each landmark can move before the flat map changes by more than the tolerance"""
+
+    bl_idname = "cardiomap.landmark_sensitivity"
+    bl_label = "Landmark Sensitivity"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        return (has_role(context.active_object, 'SURFACE')
+                and context.mode in ('OBJECT', 'EDIT_MESH') and not worker.busy())
+
+    def prepare(self, context):
+        ob = context.active_object
+        V, F, loop = _surface_arrays(ob, context.scene)
+        check_landmarks(ob, V, loop)
+        left, right, apex = landmark_indices(ob)
+        settings = frame_settings(ob, (left, right), apex)
+        tol = float(ob.cardiomap.sensitivity_tolerance)
+        name = ob.name
+
+        def compute(progress):
+            progress(0.0, f"landmark sensitivity of {name}")
+            return autolandmarks.landmark_sensitivity(
+                V, F, settings["ventricle"], settings["septal"], apex=settings["apex"], tol=tol,
+                radial_exponent=settings["radial_exponent"])
+
+        def finish(context, results):
+            target = bpy.data.objects.get(name)
+            if target is None:
+                raise InputError(f"{name} was removed during the sensitivity analysis")
+            lines = sensitivity_text(results, tol, (left, right, apex))
+            target.cardiomap.sensitivity = "; ".join([f"Tolerance {tol:g}:", *lines])
+            self.report({'INFO'}, f"{name}: largest landmark moves with a flat-map change "
+                                  f"<= {tol:g}: " + "; ".join(lines))
+            return {'FINISHED'}
+
+        return worker.Job(compute, finish, f"Landmark sensitivity of {name}")
+
+
+CLASSES = [CARDIOMAP_OT_propose_rv_insertions, CARDIOMAP_OT_lv_septal_from_rv,
+           CARDIOMAP_OT_landmark_sensitivity]
