@@ -25,7 +25,8 @@ import numpy as np
 
 from . import bridge
 
-__all__ = ["main", "build_parser", "VERBS"]
+__all__ = ["main", "build_parser", "VERBS", "run_op", "activate", "import_mesh", "export_object",
+           "render_still", "render_png"]
 
 VERBS = ("transfer", "reference", "hemisphere", "flatten")
 _IMPORTERS = {".ply": ("ply_import", {}), ".stl": ("stl_import", {}),
@@ -107,7 +108,11 @@ def parse_args(argv, prog="cardiomap"):
     return args
 
 
-def _run_op(idname, **kw):
+def run_op(idname, **kw):
+    """Run operator ``idname`` (e.g. "cardiomap.build_frame"); return its seconds.
+
+    Raises HeadlessError unless it FINISHED (its ERROR report is printed by Blender).
+    """
     group, name = idname.split(".")
     t0 = time.perf_counter()
     result = getattr(getattr(bpy.ops, group), name)(**kw)
@@ -117,7 +122,8 @@ def _run_op(idname, **kw):
     return time.perf_counter() - t0
 
 
-def _activate(ob):
+def activate(ob):
+    """Make ``ob`` the active and only selected object (what operators run on)."""
     for other in bpy.context.view_layer.objects:
         other.select_set(False)
     ob.select_set(True)
@@ -130,7 +136,7 @@ def import_mesh(path):
         raise HeadlessError(f"{path}: no such file")
     op, kw = _IMPORTERS[os.path.splitext(path)[1].lower()]
     before = set(bpy.data.objects)
-    _run_op(f"wm.{op}", filepath=os.path.abspath(path), **kw)
+    run_op(f"wm.{op}", filepath=os.path.abspath(path), **kw)
     new = [ob for ob in bpy.data.objects if ob not in before and ob.type == 'MESH']
     if len(new) != 1:
         raise HeadlessError(f"{path}: expected one mesh, the importer made {len(new)}")
@@ -152,18 +158,43 @@ def _surface(path, septal, apex, args):
 def export_object(ob, path):
     op, kw = _EXPORTERS[os.path.splitext(path)[1].lower()]
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    _activate(ob)
-    _run_op(f"wm.{op}", filepath=os.path.abspath(path), **kw)
+    activate(ob)
+    run_op(f"wm.{op}", filepath=os.path.abspath(path), **kw)
 
 
-def render_png(objects, path, samples=16, resolution=(640, 480)):
-    """Render ``objects`` (the others hidden) with Cycles on the CPU into ``path``."""
-    from mathutils import Vector
+def render_still(objects, camera, path, samples=16, resolution=(640, 480)):
+    """Render ``objects`` seen by ``camera`` with Cycles on the CPU into the PNG ``path``.
+
+    Every other object of the scene is hidden from the render meanwhile (pass the lights to
+    keep among ``objects``). Other render settings (denoising, bounces, colour management)
+    are the caller's. Returns ``path``.
+    """
     scene = bpy.context.scene
-    shown = set(objects)
+    shown = set(objects) | {camera}
     hidden = [ob for ob in scene.objects if ob not in shown and not ob.hide_render]
     for ob in hidden:
         ob.hide_render = True
+    scene.camera = camera
+    scene.render.engine = 'CYCLES'
+    scene.cycles.device = 'CPU'
+    scene.cycles.samples = samples
+    scene.render.resolution_x, scene.render.resolution_y = resolution
+    scene.render.resolution_percentage = 100
+    scene.render.image_settings.file_format = 'PNG'
+    scene.render.filepath = os.path.abspath(path)
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    try:
+        bpy.ops.render.render(write_still=True)
+    finally:
+        for ob in hidden:
+            ob.hide_render = False
+    return path
+
+
+def render_png(objects, path, samples=16, resolution=(640, 480)):
+    """Render ``objects`` (the others hidden) into ``path``: a camera and a sun framing them."""
+    from mathutils import Vector
+    scene = bpy.context.scene
     P = np.vstack([bridge.vertex_positions(ob.data) @ np.array(ob.matrix_world)[:3, :3].T
                    + np.array(ob.matrix_world)[:3, 3] for ob in objects])
     P = P[np.all(np.isfinite(P), axis=1)]        # (bound_box is stale before an evaluation)
@@ -182,27 +213,13 @@ def render_png(objects, path, samples=16, resolution=(640, 480)):
     light.rotation_euler = (math.radians(40), math.radians(10), math.radians(30))
     for ob in (cam, light):
         scene.collection.objects.link(ob)
-    scene.camera = cam
-    scene.render.engine = 'CYCLES'
-    scene.cycles.device = 'CPU'
-    scene.cycles.samples = samples
-    scene.render.resolution_x, scene.render.resolution_y = resolution
-    scene.render.resolution_percentage = 100
-    scene.render.image_settings.file_format = 'PNG'
-    scene.render.filepath = os.path.abspath(path)
     if scene.world is None:
         scene.world = bpy.data.worlds.new("CardioMap world")
     scene.world.color = (0.8, 0.8, 0.8)
     background = scene.world.node_tree.nodes.get("Background") if scene.world.node_tree else None
     if background is not None:
         background.inputs["Color"].default_value = (0.8, 0.8, 0.8, 1.0)
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    try:
-        bpy.ops.render.render(write_still=True)
-    finally:
-        for ob in hidden:
-            ob.hide_render = False
-    return path
+    return render_still([*objects, light], cam, path, samples, resolution)
 
 
 def run(args):
@@ -222,16 +239,16 @@ def run(args):
         target = _surface(args.target, args.target_septal, args.target_apex, args)
         scene.cardiomap.target = target
     print(f"cardiomap: imported in {time.perf_counter() - t0:.1f} s")
-    _activate(surface)
-    print(f"cardiomap: frame of {surface.name} in {_run_op('cardiomap.build_frame'):.1f} s")
+    activate(surface)
+    print(f"cardiomap: frame of {surface.name} in {run_op('cardiomap.build_frame'):.1f} s")
     if args.verb == "transfer":
-        _activate(target)
-        print(f"cardiomap: frame of {target.name} in {_run_op('cardiomap.build_frame'):.1f} s")
+        activate(target)
+        print(f"cardiomap: frame of {target.name} in {run_op('cardiomap.build_frame'):.1f} s")
     before = set(bpy.data.objects)
     op = {"transfer": "cardiomap.transfer", "reference": "cardiomap.map_to_reference",
           "hemisphere": "cardiomap.map_to_hemisphere", "flatten": "cardiomap.flatten_surface"}
-    _activate(detailed if detailed is not None else surface)
-    print(f"cardiomap: {args.verb} in {_run_op(op[args.verb]):.1f} s")
+    activate(detailed if detailed is not None else surface)
+    print(f"cardiomap: {args.verb} in {run_op(op[args.verb]):.1f} s")
     result = next(ob for ob in bpy.data.objects if ob not in before)
     export_object(result, args.out)
     print(f"cardiomap: wrote {args.out} ({len(result.data.vertices)} vertices)")

@@ -100,7 +100,7 @@ def _world():
 
 
 def _key_light(direction, up):
-    """A sun from the upper left of the camera."""
+    """A sun from the upper left of the camera (the one "Demo key" object); returns it."""
     scene = bpy.context.scene
     data = bpy.data.lights.get("Demo key") or bpy.data.lights.new("Demo key", 'SUN')
     data.energy = KEY
@@ -110,6 +110,7 @@ def _key_light(direction, up):
     direction, up = Vector(direction), Vector(up)
     towards = (direction + 0.6 * up + 0.5 * up.cross(direction)).normalized()
     key.rotation_euler = towards.to_track_quat('Z', 'Y').to_euler()
+    return key
 
 
 def _depth_material(product):
@@ -125,32 +126,15 @@ def _depth_material(product):
     return mat
 
 
-def _render(objects, camera, path, samples, resolution):
+def _render_settings():
+    """The demo's own Cycles settings on top of ``headless.render_still``'s."""
     scene = bpy.context.scene
-    shown = set(objects) | {camera, bpy.data.objects["Demo key"]}
-    hidden = [ob for ob in scene.objects if ob not in shown and not ob.hide_render]
-    for ob in hidden:
-        ob.hide_render = True
-    scene.camera = camera
-    scene.render.engine = 'CYCLES'
-    scene.cycles.device = 'CPU'
-    scene.cycles.samples = samples
     scene.cycles.use_denoising = True
     scene.cycles.transparent_max_bounces = 16
     scene.cycles.max_bounces = 4              # diffuse scenes: more bounces only cost time
-    scene.render.resolution_x, scene.render.resolution_y = resolution
-    scene.render.resolution_percentage = 100
-    scene.render.image_settings.file_format = 'PNG'
     scene.render.image_settings.color_mode = 'RGB'
     scene.render.image_settings.compression = 100
-    scene.render.filepath = path
     scene.view_settings.view_transform = 'Standard'
-    try:
-        bpy.ops.render.render(write_still=True)
-    finally:
-        for ob in hidden:
-            ob.hide_render = False
-    return path
 
 
 def _load_rgb(path):
@@ -180,8 +164,12 @@ def _save_rgb(rgb, path):
     return path
 
 
-def render_views(core, bridge, objects, septal_S, septal_T, out, samples, resolution):
-    """Render the three views and their composite into folder ``out``; return their paths."""
+def render_views(core, addon, objects, septal_S, septal_T, out, samples, resolution):
+    """Render the three views and their composite into folder ``out``; return their paths.
+
+    ``addon``: the extension's ``cardiomap_addon`` package (its bridge and headless renderer).
+    """
+    bridge, headless = addon.bridge, addon.headless
     scene = bpy.context.scene
     S, M, T = objects["S"], objects["M"], objects["T"]
     ref, flat, moved = objects["reference"], objects["flat"], objects["transferred"]
@@ -207,6 +195,7 @@ def render_views(core, bridge, objects, septal_S, septal_T, out, samples, resolu
     cage.thickness = CAGE / bridge.mm_per_unit(scene)
 
     _world()
+    _render_settings()
     aspect = resolution[0] / resolution[1]
     VS, FS = bridge.mesh_to_arrays(S, scene)
     VT, FT = bridge.mesh_to_arrays(T, scene)
@@ -218,9 +207,9 @@ def render_views(core, bridge, objects, septal_S, septal_T, out, samples, resolu
         points = np.vstack([bridge.mesh_to_arrays(ob, scene, faces=False) for ob in shown])
         cam = _camera(f"Demo camera {name}", points / bridge.mm_per_unit(scene), direction, up,
                       aspect)
-        _key_light(direction, up)
-        files[f"{name}_png"] = _render(shown, cam, os.path.join(out, f"{name}.png"), samples,
-                                       resolution)
+        key = _key_light(direction, up)
+        files[f"{name}_png"] = headless.render_still(
+            [*shown, key], cam, os.path.join(out, f"{name}.png"), samples, resolution)
     pictures = [_load_rgb(files[f"{v}_png"]) for v in views]
     for view, rgb in zip(views, pictures):
         _save_rgb(rgb, files[f"{view}_png"])

@@ -115,9 +115,9 @@ def _new_object(bpy, bridge, name, V_mm, F):
 
 def _operator(bpy, headless, idname, ob):
     """Run CardioMap operator ``idname`` on ``ob``; return (new objects, seconds)."""
-    headless._activate(ob)
+    headless.activate(ob)
     before = set(bpy.data.objects)
-    seconds = headless._run_op(idname)
+    seconds = headless.run_op(idname)
     return [o for o in bpy.data.objects if o not in before], seconds
 
 
@@ -221,7 +221,7 @@ def run_demo(out_dir, voxel_size=DEFAULT_VOXEL, samples=DEFAULT_SAMPLES,
     log.add("PLY export", time.perf_counter() - t0, f"{len(objects)} meshes")
     t0 = time.perf_counter()
     from _demo_render import render_views     # tools/ (imports bpy: only here)
-    files.update(render_views(core, bridge, objects, septal_S, septal_T, out, samples,
+    files.update(render_views(core, addon, objects, septal_S, septal_T, out, samples,
                               resolution))
     log.add("renders (Cycles CPU)", time.perf_counter() - t0,
             f"{len(VIEWS)} views at {resolution[0]}x{resolution[1]}, {samples} samples")
