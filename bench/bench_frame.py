@@ -87,6 +87,11 @@ def bench_lv(h, n, seed=0):
     t = time.perf_counter()
     B, f2 = fr.inverse(c, return_flags=True)
     ti = time.perf_counter() - t
+    w = os.cpu_count() or 1
+    t = time.perf_counter()
+    cw = fr.forward(P, return_flags=True, workers=w)[0]
+    tfw = time.perf_counter() - t
+    assert np.array_equal(cw, c)
     err = np.linalg.norm(B - P, axis=1) * 1000.0
     MV, _ = synthetic.trabeculated_ventricle(V, F, seed=seed)
     t = time.perf_counter()
@@ -99,7 +104,7 @@ def bench_lv(h, n, seed=0):
                 flatten_s=round(rep.timings["flatten"], 2), field_s=round(rep.timings["field"], 2),
                 depth_s=round(rep.timings["depth"], 2), cg_iters=rep.field["iterations"],
                 residual=f"{rep.field['relative_residual']:.1e}", points=n, forward_s=round(tf, 2),
-                inverse_s=round(ti, 2), rt_mean_um=f"{err.mean():.4f}", rt_median_um=f"{np.median(err):.4f}",
+                inverse_s=round(ti, 2), **{f"forward_{w}proc_s": round(tfw, 2)}, rt_mean_um=f"{err.mean():.4f}", rt_median_um=f"{np.median(err):.4f}",
                 rt_p99_um=f"{np.percentile(err, 99):.3f}", rt_max_um=f"{err.max():.2f}",
                 flagged=int(np.count_nonzero(f1 | f2)), M_vertices=len(MV), M_forward_s=round(tm, 2),
                 M_flagged=int(np.count_nonzero(fm)), flipped=rep.flattening["flipped"],
@@ -137,6 +142,8 @@ def main():
     if a.only in (None, "lv"):
         print(f"## Real LV (Cobiveco geo2, 6309 vertices) at {h0} mm: build, {n} interior points "
               "forward and inverse, and a synthetic trabeculated M\n")
+        print("forward_Nproc_s: the same forward map with workers=os.cpu_count() (forked processes, "
+              "bit-identical result).\n")
         print("Targets: build <= 10 s, forward of 100k points <= 10 s, round trip mean <= 0.1 um, "
               "max <= 5 um (paper: 9 min 10 s per mesh; mean 1.40 um, max 35 um at 0.3 mm).\n")
         r = run_isolated(h0, n)

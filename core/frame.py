@@ -22,6 +22,7 @@ from .errors import InputError, MappingWarning
 from .base import BaseFrame, base_frame
 from .field import solve_field
 from .progress import reporter
+from .parallel import map_in_processes
 from .geometry import TriangleLocator2D, TriangleIndex3D, closest_points_on_triangles, points_inside_closed
 from .landmarks import Landmarks, resolve_landmarks, align_flat_map, radial_warp, radial_unwarp, domain_centre
 from .depth import ArcLengthField, arc_length_to_h
@@ -140,16 +141,21 @@ class Frame:
         tri[q[sel]], bary[q[sel]] = t[sel], bc[sel]
         return tri, bary
 
-    def forward(self, points, return_flags=False):
+    def forward(self, points, return_flags=False, workers=1):
         """Map points (n, 3) mm to reference coordinates (n, 3): x, y (flat domain), d in [0, 1].
 
         d = 0 on S, 1 on H.  Points that cannot be mapped cleanly are flagged (bit field, see
         ``core.constants.FLAG_*``) and mapped sensibly: outside S -> nearest point of S, d = 0;
         inside H -> d = 1; beyond the base plane -> projected onto it first.
         With ``return_flags`` returns ``(coords, flags)``; otherwise flagged points raise a
-        :class:`MappingWarning` saying how many and why.
+        :class:`MappingWarning` saying how many and why.  ``workers`` > 1 maps large point sets
+        in that many forked processes where that is safe (Linux, outside Blender; see
+        :mod:`core.parallel`): the same result, faster.
         """
         P, n, flags, out, fin = _start(points, "points must be an (n, 3) array")
+        par = map_in_processes(self, "forward", P, workers) if workers > 1 else None
+        if par is not None:
+            return finish_mapping(*par, return_flags, "forward map")
         X = self.base.to_local(np.where(fin[:, None], P, 0.0))
         above = fin & (X[:, 2] > 0)
         flags[above] |= C.FLAG_ABOVE_BASE
@@ -223,13 +229,16 @@ class Frame:
         bary /= bary.sum(axis=1)[:, None]
         return tri, bary, moved
 
-    def inverse(self, coords, return_flags=False):
+    def inverse(self, coords, return_flags=False, workers=1):
         """Map reference coordinates (n, 3) (x, y, d) back to points (n, 3) mm inside S.
 
         (x, y) outside the planar domain are moved onto its edge and d outside [0, 1] is
-        clamped; both are flagged (see :meth:`forward` for ``return_flags``).
+        clamped; both are flagged (see :meth:`forward` for ``return_flags`` and ``workers``).
         """
         Cc, n, flags, out, fin = _start(coords, "coords must be an (n, 3) array of (x, y, d)")
+        par = map_in_processes(self, "inverse", Cc, workers) if workers > 1 else None
+        if par is not None:
+            return finish_mapping(*par, return_flags, "inverse map")
         f = np.flatnonzero(fin)
         d = Cc[f, 2]
         clamp = (d < 0) | (d > 1)

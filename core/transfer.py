@@ -13,17 +13,18 @@ from .frame import finish_mapping
 __all__ = ["transfer"]
 
 
-def transfer(points, source_frame, target_frame, return_flags=False):
+def transfer(points, source_frame, target_frame, return_flags=False, workers=1):
     """Map points (n, 3) mm inside the source's S to the corresponding points inside the target's S.
 
     Returns (n, 3) mm; with ``return_flags`` also the OR of both maps' flags (n,) int.
+    ``workers``: processes for large point sets (see :meth:`core.Frame.forward`).
     """
     if source_frame.ventricle != target_frame.ventricle:
         raise InputError(f"cannot transfer from an {source_frame.ventricle} frame to an "
                          f"{target_frame.ventricle} frame: their planar domains differ (disk / half "
                          "disk); build the target frame with the same ventricle type")
-    coords, f1 = source_frame.forward(points, return_flags=True)
-    moved, f2 = target_frame.inverse(np.nan_to_num(coords, nan=0.0), return_flags=True)
+    coords, f1 = source_frame.forward(points, return_flags=True, workers=workers)
+    moved, f2 = target_frame.inverse(np.nan_to_num(coords, nan=0.0), return_flags=True, workers=workers)
     flags = f1 | f2
     bad = ~np.all(np.isfinite(coords), axis=1)
     moved[bad] = np.nan

@@ -280,3 +280,16 @@ def test_real_lv_surface():
     back = fr.inverse(c)
     err = np.linalg.norm(back - sub, axis=1)
     assert np.median(err) < 1e-3
+
+
+def test_parallel_mapping_is_bit_identical(hemi):
+    from core.parallel import can_fork
+    _, _, fr = hemi
+    P, *_ = _hemi_points(11000, seed=11)
+    a, fa = fr.forward(P, return_flags=True)
+    b, fb = fr.forward(P, return_flags=True, workers=2)
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(fa, fb)
+    np.testing.assert_array_equal(fr.inverse(a, workers=2), fr.inverse(a))
+    if not can_fork():
+        pytest.skip("no fork here: the serial path was compared with itself")
