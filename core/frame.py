@@ -27,7 +27,7 @@ from .geometry import TriangleLocator2D, TriangleIndex3D, closest_points_on_tria
 from .landmarks import Landmarks, resolve_landmarks, align_flat_map, radial_warp, radial_unwarp, domain_centre
 from .depth import ArcLengthField, arc_length_to_h
 from .streamlines import GradientField, trace, STOP_S, STOP_H, STOP_LENGTH, STOP_PASSED
-from .surface import require_bounding_surface
+from .surface import require_bounding_surface, boundary_loops
 
 __all__ = ["Frame", "FrameReport", "build_frame", "load_frame"]
 
@@ -111,7 +111,7 @@ class Frame:
     # --- properties -------------------------------------------------------------------
     @property
     def boundary(self):
-        from .surface import boundary_loops
+        """(b,) int, the ordered boundary loop of the flattened surface."""
         if not hasattr(self, "_loop"):
             self._loop = boundary_loops(self.flat_faces)[0]
         return self._loop
