@@ -19,7 +19,7 @@ from ..core import autolandmarks
 from ..core.errors import CardioMapError, InputError
 from ..core.surface import require_bounding_surface
 from . import bridge, worker
-from .landmarks import check_landmark, check_landmarks, landmark_indices
+from .landmarks import check_landmarks, landmark_indices
 from .ops_frame import frame_settings
 from .ops_tools import select_elements
 from .props import has_role
@@ -144,9 +144,8 @@ class CARDIOMAP_OT_lv_septal_from_rv(_AutoLandmarkOperator, bpy.types.Operator):
 
     def run(self, context, lv, rv):
         V_rv, _, loop_rv = _surface_arrays(rv, context.scene)
+        check_landmarks(rv, V_rv, loop_rv)
         s = rv.cardiomap
-        check_landmark("SEPTAL_LEFT", s.septal_left, V_rv, loop_rv, rv.name)
-        check_landmark("SEPTAL_RIGHT", s.septal_right, V_rv, loop_rv, rv.name)
         V_lv, F_lv, _ = _surface_arrays(lv, context.scene)
         i, j, info = autolandmarks.lv_septal_from_rv(V_lv, F_lv,
                                                      V_rv[[s.septal_left, s.septal_right]])
