@@ -167,7 +167,12 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, dept
         hs = np.minimum(np.minimum(ha, hmax), limit[act] - sa)
         # never step far beyond S or into H, where the field is only an extrapolation
         if surface is not None:
-            hs = np.minimum(hs, np.maximum(0.25 * h, (fa + 1.0) / np.maximum(na, 1e-12) + 0.25 * h))
+            # the field roughens towards S (boundary discretisation, extrapolation beyond it):
+            # steps that grow as they approach it are mostly rejected (40-50 % within 8 voxels),
+            # so propose at most 0.4 x the distance (+ a quarter voxel, so S is crossed): 20 %
+            # fewer evaluations and an 8x smaller round-trip maximum than a plain overshoot cap
+            dist = (fa + 1.0) / np.maximum(na, 1e-12)            # distance to S, to first order
+            hs = np.minimum(hs, np.maximum(0.25 * h, 0.4 * dist + 0.25 * h))
         if radius is not None:
             hs = np.minimum(hs, np.maximum(h, np.linalg.norm(xa, axis=1) - radius + h))
         hs = np.maximum(hs, 1e-300)

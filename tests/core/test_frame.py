@@ -237,7 +237,12 @@ def test_transfer_is_consistent(hemi, ellipsoid):
     assert not flags.any()
     c_src = src.forward(P)
     c_tgt = tgt.forward(moved)
-    np.testing.assert_allclose(c_tgt, c_src, atol=5e-4)
+    # compare before the target's radial warp rho -> rho^(1/3), which magnifies any difference
+    # near the centre of the disk without meaning anything
+    from core.landmarks import radial_unwarp
+    un = lambda c: radial_unwarp(c[:, :2], tgt.radial_exponent, tgt.centre)
+    np.testing.assert_allclose(un(c_tgt), un(c_src), atol=5e-4)
+    np.testing.assert_allclose(c_tgt[:, 2], c_src[:, 2], atol=5e-4)
     assert np.all(np.isfinite(moved))
 
 
