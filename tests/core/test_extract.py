@@ -170,7 +170,8 @@ def test_extracted_surface_frames_every_vertex_of_m():
     beyond = (flags & C.FLAG_ABOVE_BASE) != 0
     assert np.array_equal(np.flatnonzero(beyond), rep.above_base_vertices)
     assert np.all(flags[~beyond] == 0), C.describe_flags(flags[~beyond])
-    assert np.all((X[~beyond, 2] > 0) & (X[~beyond, 2] < 1))
+    assert np.all(flags[beyond] == C.FLAG_ABOVE_BASE)      # flagged, projected onto the base, mapped
+    assert np.all((X[:, 2] > 0) & (X[:, 2] < 1))
 
 
 @pytest.mark.parametrize("name", ["heart_endo_lv", "heart_endo_rv"])
