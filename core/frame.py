@@ -99,7 +99,6 @@ class Frame:
         self._field = gfield if gfield is not None else GradientField(f, lo, h)
         self._l1 = l1
         self._local = base.to_local(flat_vertices)
-        self._surface = (self._local, flat_faces)
         self._locator = TriangleLocator2D(flat_uv, flat_faces)
         self._index = TriangleIndex3D(self._local, flat_faces)
         loop = self.boundary
@@ -178,7 +177,7 @@ class Frame:
             d[o] = 0.0
         m = np.flatnonzero(fin & ~outside)
         if len(m):
-            to_s = trace(self._field, X[m], -1, surface=self._surface)
+            to_s = trace(self._field, X[m], -1, surface=self._index)   # S's k-d tree, built once
             hit = to_s.stop == STOP_S
             tri[m[hit]], bary[m[hit]] = to_s.tri[hit], to_s.bary[hit]
             miss = m[~hit]
@@ -193,10 +192,9 @@ class Frame:
                 lh = self._l1.value(X[mr])
                 with np.errstate(invalid="ignore", divide="ignore"):
                     d[mr] = np.where(ls + lh > 0, ls / (ls + lh), 0.0).clip(0.0, 1.0)
-        good = fin
-        uv = self._uv_of(tri[good], bary[good])
-        out[good, :2] = radial_warp(uv, self.radial_exponent, self.centre)
-        out[good, 2] = d[good]
+        uv = self._uv_of(tri[fin], bary[fin])
+        out[fin, :2] = radial_warp(uv, self.radial_exponent, self.centre)
+        out[fin, 2] = d[fin]
         return finish_mapping(out, flags, return_flags, "forward map")
 
     def _into_domain(self, uv):

@@ -114,7 +114,8 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, dept
     field : GradientField
     X0 : (k, 3) float, start points (local mm)
     direction : +1 (towards H, increasing f) or -1 (towards S)
-    surface : (V_local (n,3), F (m,3)) of S, to stop on S; None: S is no stop
+    surface : :class:`core.geometry.TriangleIndex3D` of S (local mm), or (V_local (n,3), F (m,3)),
+        to stop on S; None: S is no stop
     radius : float r_H to stop on H's sphere, or None
     max_length : (k,) float arc length at which to stop exactly, or None
     depth_stop : (d (k,) float, L1 :class:`core.depth.ArcLengthField`) or None: stop exactly where
@@ -134,7 +135,7 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, dept
                       tri=np.full(k, -1, np.int64), bary=np.full((k, 3), np.nan), steps=0)
     if k == 0:
         return out
-    index = TriangleIndex3D(*surface) if surface is not None else None
+    index = surface if isinstance(surface, TriangleIndex3D) or surface is None else TriangleIndex3D(*surface)
     limit = np.full(k, np.inf) if max_length is None else np.asarray(max_length, float).copy()
 
     def vel(X):
