@@ -1,4 +1,4 @@
-"""Benchmark of core.extract.bounding_surface (paper §4.2.3) on synthetic detailed meshes M.
+"""Benchmark of core.bounding_surface (paper §4.2.3) on synthetic detailed meshes M.
 
 M is core.synthetic.trabeculated_ventricle inside an LV-like ellipsoid (25 x 22 x 50 mm
 semi-axes, 1 mm edges): the paper's circumferential and longitudinal tubes (0.7 mm radius)
@@ -25,7 +25,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 from core import synthetic as syn  # noqa: E402
-from core.extract import bounding_surface  # noqa: E402
+from core import bounding_surface  # noqa: E402
 
 SIZES = {  # label -> trabeculated_ventricle settings
     "50k": dict(n_planes=8, angle_step=30.0, n_strands=100),

@@ -23,7 +23,6 @@ sys.path.insert(0, ROOT)
 
 import core                                            # noqa: E402
 from core import synthetic                             # noqa: E402
-from core.geometry import points_inside_closed         # noqa: E402
 
 LV_PATH = os.path.join(ROOT, "data", "cobiveco_geo2", "heart_endo_lv.ply")
 LV_SEPTAL = (717, 4468)        # Cobiveco geo2 LV: ends of the boundary stretch facing the RV
@@ -46,7 +45,7 @@ def interior_points(fr, n, seed=0, clearance=0.0):
         P = rng.uniform(V.min(0), V.max(0), (4 * n, 3))
         X = fr.base.to_local(P)
         ok = (X[:, 2] < 0) & (np.linalg.norm(X, axis=1) > fr.radius + clearance)
-        ok[ok] = points_inside_closed(fr._closed, X[ok])
+        ok[ok] = core.points_inside_closed(fr._closed, X[ok])
         out.append(P[ok])
     return np.concatenate(out)[:n]
 
@@ -99,7 +98,7 @@ def bench_lv(h, n, seed=0):
     tm = time.perf_counter() - t
     rep = fr.report
     uv = fr.surface_uv
-    loop = core.surface.boundary_loops(F)[0]
+    loop = core.boundary_loops(F)[0]
     return dict(voxel=h, unknowns=rep.field["unknowns"], build_s=round(tb, 2),
                 flatten_s=round(rep.timings["flatten"], 2), field_s=round(rep.timings["field"], 2),
                 depth_s=round(rep.timings["depth"], 2), cg_iters=rep.field["iterations"],

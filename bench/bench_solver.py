@@ -8,12 +8,12 @@ fractions; the matrix builder is tests/core/test_solver.py:gibou_system):
   z = 0 (zero flux through the plane: links dropped) minus a 5 mm ball centred on the plane
   (u = +1), u = -1 on the ellipsoid.  Its box is 60 x 60 x 90 mm.
 
-Solvers: ``amg`` = core.solver.LaplaceSolver (default settings: unsmoothed 2x2x2 aggregation,
+Solvers: ``amg`` = core.frame.solver.LaplaceSolver (default settings: unsmoothed 2x2x2 aggregation,
 W-cycle, coarse correction x1.5, damped Jacobi); variants of it: ``ua-v`` = plain V-cycle
 without over-correction, ``sa-v`` = classic smoothed aggregation V-cycle (prolongators smoothed
 on every level, Chebyshev degree 2), ``sa1-w`` = smoothed prolongator on the finest level only,
 W-cycle below;
-``jacobi`` = CG preconditioned by the diagonal (core.solver.conjugate_gradient); ``pyamg`` =
+``jacobi`` = CG preconditioned by the diagonal (core.frame.solver.conjugate_gradient); ``pyamg`` =
 pyamg.smoothed_aggregation_solver + CG (only if pyamg is installed; it is a bench-only
 comparison, core never imports it).  All stop at ||b - A x|| / ||b|| <= rtol (1e-10).
 
@@ -37,7 +37,7 @@ import scipy.sparse as sp
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-import core.solver as cs  # noqa: E402
+import core.frame.solver as cs  # noqa: E402
 from core.errors import ComputationError  # noqa: E402
 
 _spec = importlib.util.spec_from_file_location(

@@ -17,7 +17,6 @@ import bpy
 import numpy as np
 
 from .. import core
-from ..core.constants import FRAME_FORMAT_VERSION
 
 __all__ = ["frame_key", "frames_dir", "frame_path", "get_frame", "clear_memory", "clear_disk",
            "MEMORY"]
@@ -34,7 +33,7 @@ def frame_key(V, F, settings):
     h.update(np.ascontiguousarray(V, dtype=np.float32).tobytes())
     h.update(np.ascontiguousarray(F, dtype=np.int64).tobytes())
     h.update(json.dumps(settings, sort_keys=True).encode())
-    h.update(f"format={FRAME_FORMAT_VERSION}".encode())
+    h.update(f"format={core.constants.FRAME_FORMAT_VERSION}".encode())
     return h.hexdigest()[:32]
 
 

@@ -7,7 +7,7 @@ automatic unless set. Checks raise the engine's ``InputError`` with the fix in t
 
 import numpy as np
 
-from ..core.errors import InputError
+from ..core import InputError
 
 __all__ = ["landmark_indices", "check_landmark", "check_landmarks"]
 

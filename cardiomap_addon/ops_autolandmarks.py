@@ -1,4 +1,4 @@
-"""Automatic landmarks (issue 4): thin wrappers over ``core.autolandmarks``.
+"""Automatic landmarks: thin wrappers over the engine's automatic-landmark functions.
 
 - *Propose RV Insertions* (on an RV surface, with the LV of the same heart): the two ends of the
   RV base edge's septal stretch become its septal landmarks, selected in Edit Mode so the user
@@ -15,9 +15,8 @@ landmark properties (and the selection) change; no geometry is ever modified.
 
 import bpy
 
-from ..core import autolandmarks
-from ..core.errors import CardioMapError, InputError
-from ..core.surface import require_bounding_surface
+from .. import core
+from ..core import CardioMapError, InputError, require_bounding_surface
 from . import bridge, worker
 from .landmarks import check_landmarks, landmark_indices
 from .ops_frame import frame_settings
@@ -128,7 +127,7 @@ class CARDIOMAP_OT_propose_rv_insertions(_AutoLandmarkOperator, bpy.types.Operat
     def run(self, context, rv, lv):
         V_lv, F_lv, _ = _surface_arrays(lv, context.scene)
         V_rv, F_rv, _ = _surface_arrays(rv, context.scene)
-        i, j, info = autolandmarks.propose_rv_insertions(V_lv, F_lv, V_rv, F_rv)
+        i, j, info = core.propose_rv_insertions(V_lv, F_lv, V_rv, F_rv)
         d = info.distances
         text = (f"{d[0]:.1f} and {d[1]:.1f} mm from {lv.name}; {len(info.stretch)} base-edge "
                 f"vertices within {info.threshold:.1f} mm of it")
@@ -147,7 +146,7 @@ class CARDIOMAP_OT_lv_septal_from_rv(_AutoLandmarkOperator, bpy.types.Operator):
         check_landmarks(rv, V_rv, loop_rv)
         s = rv.cardiomap
         V_lv, F_lv, _ = _surface_arrays(lv, context.scene)
-        i, j, info = autolandmarks.lv_septal_from_rv(V_lv, F_lv,
+        i, j, info = core.lv_septal_from_rv(V_lv, F_lv,
                                                      V_rv[[s.septal_left, s.septal_right]])
         d = info.distances
         text = (f"from {rv.name}'s vertices {s.septal_left}, {s.septal_right}; snapped "
@@ -162,7 +161,7 @@ _UNITS = {"left": ("vertex", "vertices"), "right": ("vertex", "vertices"),
 def sensitivity_text(results, tol, landmarks):
     """One short line per landmark, e.g. ``left 644: 2 vertices / 2.3 mm``.
 
-    ``results``: ``core.autolandmarks.Sensitivity`` list; ``landmarks``: (left, right, apex or
+    ``results``: ``core.Sensitivity`` list; ``landmarks``: (left, right, apex or
     None). "or more" when no move tried exceeded ``tol``; for 0 steps, the change of one step.
     """
     lines = []
@@ -202,7 +201,7 @@ class CARDIOMAP_OT_landmark_sensitivity(worker.JobOperator, bpy.types.Operator):
 
         def compute(progress):
             progress(0.0, f"landmark sensitivity of {name}")
-            return autolandmarks.landmark_sensitivity(
+            return core.landmark_sensitivity(
                 V, F, settings["ventricle"], settings["septal"], apex=settings["apex"], tol=tol,
                 radial_exponent=settings["radial_exponent"])
 

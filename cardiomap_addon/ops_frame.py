@@ -8,8 +8,7 @@ import bpy
 import numpy as np
 from bpy.props import EnumProperty
 
-from ..core.errors import InputError
-from ..core.surface import require_bounding_surface
+from ..core import InputError, require_bounding_surface
 from . import bridge, cache, results, worker
 from .landmarks import check_landmark, check_landmarks, landmark_indices
 from .props import LANDMARK_ATTR, LANDMARKS, has_role

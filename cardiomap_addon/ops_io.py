@@ -1,4 +1,4 @@
-"""VTK / VTP import and export (File menus, drag-and-drop), through ``core.meshio``.
+"""VTK / VTP import and export (File menus, drag-and-drop), through ``core.read_mesh`` / ``core.write_mesh``.
 
 Point data become point attributes on import (an (n, k) array as ``name_0 .. name_{k-1}``);
 on export the mesh's point attributes (``cardiomap_*`` included) are written as point data.
@@ -12,8 +12,7 @@ import numpy as np
 from bpy.props import BoolProperty, CollectionProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
-from ..core.errors import InputError
-from ..core.meshio import read_mesh, write_mesh
+from ..core import InputError, read_mesh, write_mesh
 from . import bridge
 
 __all__ = ["CLASSES", "register_menus", "unregister_menus"]

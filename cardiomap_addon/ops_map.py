@@ -8,9 +8,8 @@ never changes M or the surfaces; points that could not be mapped cleanly are kep
 import bpy
 import numpy as np
 
-from ..core import synthetic
+from ..core import InputError, synthetic
 from ..core.constants import describe_flags
-from ..core.errors import InputError
 from . import bridge, cache, results, worker
 from .ops_frame import FrameRequest, _reference_positions, frame_request
 from .props import has_role

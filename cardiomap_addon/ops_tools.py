@@ -1,7 +1,7 @@
 """Preparing surfaces: validate (select what is wrong), repair, cut at the base, extract S from M.
 
-Each operator reads the active mesh in world mm, calls the engine (``core.surface``,
-``core.repair``, ``core.cut``, ``core.extract``) and, except for validation, adds a new object
+Each operator reads the active mesh in world mm, calls the engine (``core.validate_surface``,
+``core.repair_surface``, ``core.cut_by_plane``, ``core.bounding_surface``) and, except for validation, adds a new object
 to the "CardioMap" collection: the input is never changed.
 """
 
@@ -11,8 +11,8 @@ import numpy as np
 from bpy.props import BoolProperty, FloatProperty
 from mathutils import Matrix, Vector
 
-from ..core import cut, extract, repair, surface
-from ..core.errors import CardioMapError
+from .. import core
+from ..core import CardioMapError
 from . import bridge, results, worker
 
 __all__ = ["CLASSES", "select_problems", "select_elements"]
@@ -113,7 +113,7 @@ class CARDIOMAP_OT_validate_surface(bpy.types.Operator):
         if was_edit:
             bpy.ops.object.mode_set(mode='OBJECT')
         V, F = bridge.mesh_to_arrays(ob, context.scene)
-        report = surface.validate_surface(V, F)
+        report = core.validate_surface(V, F)
         if report.is_valid_bounding_surface:
             self.report({'INFO'}, f"{ob.name}: {report.summary()}")
             if was_edit:
@@ -139,7 +139,7 @@ class CARDIOMAP_OT_repair_surface(_MeshOperator, bpy.types.Operator):
                              description="Vertices closer than this are merged")
 
     def run(self, context, ob, V, F):
-        V2, F2, log = repair.repair_surface(V, F, tolerance=self.tolerance)
+        V2, F2, log = core.repair_surface(V, F, tolerance=self.tolerance)
         new = _new_surface_object(context, f"{ob.name} repaired", V2, F2, like=ob)
         self.report({'INFO'}, f"Added {new.name}: {log.summary()}".replace("\n", "; "))
         return {'FINISHED'}
@@ -161,7 +161,7 @@ class CARDIOMAP_OT_add_cut_plane(_MeshOperator, bpy.types.Operator):
                           description="Distance of the plane below the lowest valve-ring point")
 
     def run(self, context, ob, V, F):
-        origin, normal = cut.propose_base_plane(V, F, margin=self.margin)
+        origin, normal = core.propose_base_plane(V, F, margin=self.margin)
         size = max(ob.dimensions) * 0.75
         me = bridge.mesh_from_arrays(f"{ob.name} cut plane",
                                      [(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)],
@@ -191,7 +191,7 @@ class CARDIOMAP_OT_cut_at_plane(_MeshOperator, bpy.types.Operator):
     def run(self, context, ob, V, F):
         M = np.array(ob.cardiomap.cut_plane.matrix_world)
         origin = M[:3, 3] * bridge.mm_per_unit(context.scene)
-        V2, F2, info = cut.cut_by_plane(V, F, origin, M[:3, 2], keep="negative")
+        V2, F2, info = core.cut_by_plane(V, F, origin, M[:3, 2], keep="negative")
         new = _new_surface_object(context, f"{ob.name} cut", V2, F2, like=ob)
         new.cardiomap.role = 'SURFACE'
         self.report({'INFO'}, f"Added {new.name}: {len(V2)} vertices, "
@@ -222,7 +222,7 @@ class CARDIOMAP_OT_extract_surface(worker.JobOperator, bpy.types.Operator):
 
         def compute(progress):
             progress(0.0, "extracting the bounding surface")
-            return extract.bounding_surface(V, F, voxel_size=voxel, dilation=dilation)
+            return core.bounding_surface(V, F, voxel_size=voxel, dilation=dilation)
 
         def finish(context, result):
             SV, SF, _report = result

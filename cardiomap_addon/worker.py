@@ -15,7 +15,7 @@ import threading
 
 import bpy
 
-from ..core.errors import Cancelled, CardioMapError
+from ..core import Cancelled, CardioMapError
 
 __all__ = ["Job", "JobOperator", "busy"]
 

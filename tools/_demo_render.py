@@ -3,12 +3,11 @@
 Cycles on the CPU with orthographic cameras framed on the objects' bounding boxes. The
 bounding surfaces are drawn translucent, the detailed meshes with the add-on's *CardioMap
 Depth* material (depth 0 on S red -> 1 on H blue). The hearts are viewed from the side with
-the base up: the long axis is the normal of ``core.cut.propose_base_plane`` and the view
+the base up: the long axis is the normal of ``core.propose_base_plane`` and the view
 direction is at right angles to the septal direction, so both hearts are seen alike.
 """
 
 import os
-from importlib import import_module
 
 import bpy
 import numpy as np
@@ -50,8 +49,7 @@ def _shade_smooth(ob):
 
 def _heart_view(core, V, F, septal):
     """(view direction towards the camera, up) of a heart: side view, base up."""
-    cut = import_module(core.__name__ + ".cut")
-    origin, up = cut.propose_base_plane(V, F)
+    origin, up = core.propose_base_plane(V, F)
     up = Vector(up)
     septum = Vector((V[septal[0]] + V[septal[1]]) / 2 - origin)
     septum = (septum - septum.dot(up) * up).normalized()

@@ -10,12 +10,12 @@ itself there. Inside, it builds the extension zip (tools/build_extension.py), in
 a temporary Blender user folder (nothing in your home directory is touched) and then:
 
 1. imports the real Cobiveco LV endocardium (data/cobiveco_geo2) as the bounding surface S with
-   Blender's PLY importer; septal landmarks from the RV surface (``core.autolandmarks``), apex
+   Blender's PLY importer; septal landmarks from the RV surface (``core.propose_rv_insertions``, ``core.lv_septal_from_rv``), apex
    automatic;
 2. makes the detailed mesh M inside S: ``core.synthetic.trabeculated_ventricle`` (the paper's
    §4.1 tubes plus a random trabecular network, seed 0);
 3. takes a second, different heart as the target T: the biv-me patient LV (data/bivme_patient1,
-   frame 000) cut below its valves (``core.cut``), landmarks from its RV the same way;
+   frame 000) cut below its valves (``core.propose_base_plane``), landmarks from its RV the same way;
 4. builds both frames, flattens S, maps M to the reference frame and transfers M onto T with
    the add-on's operators (cardiomap.build_frame / flatten_surface / map_to_reference /
    transfer); the results carry cardiomap_x / _y / _depth / _flag;
@@ -79,22 +79,17 @@ def _timed(fn, *args, **kw):
 
 def _landmarks_from_rv(core, V_lv, F_lv, V_rv, F_rv):
     """LV septal landmarks (i_left, i_right) from the RV surface of the same heart."""
-    from importlib import import_module
-    auto = import_module(core.__name__ + ".autolandmarks")
-    i, j, _ = auto.propose_rv_insertions(V_lv, F_lv, V_rv, F_rv)
-    left, right, info = auto.lv_septal_from_rv(V_lv, F_lv, V_rv[[i, j]])
+    i, j, _ = core.propose_rv_insertions(V_lv, F_lv, V_rv, F_rv)
+    left, right, info = core.lv_septal_from_rv(V_lv, F_lv, V_rv[[i, j]])
     return (left, right), info
 
 
 def _cut_below_valves(core, V, F, repair=False):
-    """An endocardium cut at ``core.cut``'s proposed base plane (optionally repaired first)."""
-    from importlib import import_module
-    cut = import_module(core.__name__ + ".cut")
+    """An endocardium cut at ``core.propose_base_plane`` (optionally repaired first)."""
     if repair:      # the biv-me RV is two sheets: merge the seam so the cut leaves one loop
-        rep = import_module(core.__name__ + ".repair")
-        V, F, _ = rep.repair_surface(V, F, steps=("merge_duplicate_vertices",
+        V, F, _ = core.repair_surface(V, F, steps=("merge_duplicate_vertices",
                                                   "make_winding_consistent"))
-    V2, F2, info = cut.cut_by_plane(V, F, *cut.propose_base_plane(V, F))
+    V2, F2, info = core.cut_by_plane(V, F, *core.propose_base_plane(V, F))
     return V2, F2, info
 
 

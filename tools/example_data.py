@@ -3,9 +3,9 @@
     python tools/example_data.py [OUT_DIR]      # default out/example
 
 - S: the Cobiveco geo2 LV endocardium (data/cobiveco_geo2, already cut at the base); its septal
-  landmarks from the RV insertion points (core.autolandmarks, the RV endocardium of the same heart);
+  landmarks from the RV insertion points (core.propose_rv_insertions / core.lv_septal_from_rv, the RV endocardium of the same heart);
 - M: a synthetic trabeculated LV inside S (core.synthetic.trabeculated_ventricle);
-- T: a second heart, the biv-me patient1 LV (frame 000) cut below the valves (core.cut), its
+- T: a second heart, the biv-me patient1 LV (frame 000) cut below the valves (core.propose_base_plane, core.cut_by_plane), its
   septal landmarks from its own RV the same way.
 
 Needs only numpy + scipy (the engine); the printed command runs the example with the bpy wheel.
@@ -19,9 +19,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 from core import read_mesh, synthetic, write_mesh  # noqa: E402
-from core.autolandmarks import lv_septal_from_rv, propose_rv_insertions  # noqa: E402
-from core.cut import cut_by_plane, propose_base_plane  # noqa: E402
-from core.repair import repair_surface  # noqa: E402
+from core import (cut_by_plane, lv_septal_from_rv, propose_base_plane, propose_rv_insertions,  # noqa: E402
+                  repair_surface)
 
 
 def _data(*parts):

@@ -23,7 +23,7 @@ Detailed meshes M (work on any S, including real ones whose base plane is not z 
 
 from .shapes import (hemisphere, hemisphere_landmarks, lv_ellipsoid, lv_ellipsoid_landmarks,
                      rv_crescent, rv_crescent_landmarks, bumpy)
-from .slicing import slice_mesh, is_closed
+from ..mesh.slicing import slice_mesh, is_closed
 from .tubes import tube_mesh, circumferential_tubes, longitudinal_tubes
 from .network import Strand, trabecular_network, trabeculated_ventricle, PART_LABELS
 from .reference import hemisphere_exact_coords

@@ -6,24 +6,10 @@ Boundary loop, base plane, orientation, normals, merging.  Lengths in mm.
 import numpy as np
 
 from ..errors import InputError
-from ..landmarks import boundary_centroid
-from ..surface import boundary_loops, check_arrays, edge_topology
+from ..frame.align import boundary_centroid
+from ..mesh.surface import boundary_loops, edge_topology
 
 __all__ = []
-
-
-def _as_mesh(V, F, name="S"):
-    """Return ``V`` as (n, 3) float64 and ``F`` as (m, 3) int64, or raise InputError."""
-    V, F = check_arrays(V, F)
-    if len(V) < 3 or len(F) < 1:
-        raise InputError(f"{name} is empty ({len(V)} vertices, {len(F)} faces); pass a "
-                         "triangle mesh with at least one face.")
-    if F.min() < 0 or F.max() >= len(V):
-        raise InputError(f"{name}: face indices must lie in [0, {len(V) - 1}], got "
-                         f"[{F.min()}, {F.max()}]; remove faces that point past the vertex array.")
-    if not np.all(np.isfinite(V)):
-        raise InputError(f"{name}: vertices contain NaN or inf; remove or fix those vertices.")
-    return V, F
 
 
 def _boundary_loop(F, name="S"):

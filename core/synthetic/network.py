@@ -16,7 +16,8 @@ from scipy.spatial import cKDTree
 from ..constants import DEFAULT_HEMISPHERE_RADIUS
 from ..errors import InputError
 from ._inside import _Region
-from ._mesh import _as_mesh, _closed_volume, _merge, _vertex_normals
+from ..mesh.surface import as_mesh as _as_mesh
+from ._mesh import _closed_volume, _merge, _vertex_normals
 from .tubes import _reference_direction, circumferential_tubes, longitudinal_tubes, tube_mesh
 
 __all__ = ["Strand", "trabecular_network", "trabeculated_ventricle", "PART_LABELS"]

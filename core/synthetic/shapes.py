@@ -8,7 +8,8 @@ point out of the cavity.  Lengths in mm.
 import numpy as np
 
 from ..errors import InputError
-from ._mesh import _as_mesh, _base_plane, _boundary_loop, _orient_outward
+from ..mesh.surface import as_mesh as _as_mesh
+from ._mesh import _base_plane, _boundary_loop, _orient_outward
 from ._rings import _ring_mesh
 
 __all__ = ["hemisphere", "hemisphere_landmarks", "lv_ellipsoid", "lv_ellipsoid_landmarks",

@@ -52,7 +52,7 @@ def heart(addon):
 
 
 def _auto(core):
-    return core.autolandmarks
+    return core
 
 
 def _selected(ob):

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings, strategies as st
 
-from core.cut import cut_by_plane, propose_base_plane, triangle_min_angles
+from core.mesh.cut import cut_by_plane, propose_base_plane, triangle_min_angles
 from core.errors import InputError
-from core.meshio import read_mesh
-from core.repair import repair_surface
-from core.surface import face_areas, require_bounding_surface, validate_surface
+from core.io.meshio import read_mesh
+from core.mesh.repair import repair_surface
+from core.mesh.surface import face_areas, require_bounding_surface, validate_surface
 
 from surface_meshes import grid
 

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 from core import build_frame
 from core.constants import RV_CENTER_UV, RV_LEFT_UV, RV_RIGHT_UV
-from core.cut import cut_by_plane, propose_base_plane
-from core.meshio import read_mesh
-from core.repair import repair_surface
-from core.surface import connected_components
+from core.mesh.cut import cut_by_plane, propose_base_plane
+from core.io.meshio import read_mesh
+from core.mesh.repair import repair_surface
+from core.mesh.surface import connected_components
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "..", "data", "bivme_patient1")
 
@@ -73,7 +73,7 @@ def test_bivme_rv_frame(frame_id):
     assert uv.shape == (len(V), 2) and np.all(np.isfinite(uv))
     np.testing.assert_allclose(uv[ins], [RV_LEFT_UV, RV_RIGHT_UV], atol=1e-6)
     # the boundary lies on the half disk's edge: its arc or its diameter
-    from core.surface import boundary_loops
+    from core.mesh.surface import boundary_loops
     loop = boundary_loops(F)[0]
     on_arc = np.abs(np.linalg.norm(uv[loop] - RV_CENTER_UV, axis=1) - 1.0) < 1e-6
     on_diameter = np.abs(uv[loop, 0] - RV_CENTER_UV[0]) < 1e-6

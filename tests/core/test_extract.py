@@ -1,15 +1,15 @@
-"""Tests of core.extract (bounding surface from a detailed mesh) and core._remesh."""
+"""Tests of core.extract (bounding surface from a detailed mesh) and core.mesh.remesh."""
 
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
 from core import synthetic as syn
-from core._remesh import remesh_uniform, taubin_smooth, boundary_mask
-from core.cut import triangle_min_angles as triangle_angles
+from core.mesh.remesh import remesh_uniform, taubin_smooth, boundary_mask
+from core.mesh.cut import triangle_min_angles as triangle_angles
 from core.errors import InputError
-from core.extract import ExtractReport, bounding_surface, long_axis
-from core.surface import validate_surface
+from core.mesh.extract import ExtractReport, bounding_surface, long_axis
+from core.mesh.surface import validate_surface
 
 
 def _volume(V, F):
@@ -114,7 +114,7 @@ def test_closed_component_is_filled():
     loop_z = V[:, 2] >= -1e-9
     Vm = np.concatenate([V, V * [1, 1, -1]])
     Fm = np.concatenate([F, F[:, ::-1] + len(V)])
-    from core.repair import merge_duplicate_vertices
+    from core.mesh.repair import merge_duplicate_vertices
     MV, MF, _ = merge_duplicate_vertices(Vm, Fm)
     assert validate_surface(MV, MF).boundary_loops == []
     h, dil = 1.0, 2.0
@@ -157,7 +157,7 @@ def test_bad_input():
 def test_extracted_surface_frames_every_vertex_of_m():
     """Issue 4: synthetic M (tubes + network) -> extracted S -> frame -> M mapped with d in (0, 1)."""
     from core import constants as C
-    from core.frame import build_frame
+    from core.frame.build import build_frame
     V, F = syn.lv_ellipsoid(a=15, b=13, c=30, edge_length=2.0)
     MV, MF = syn.trabeculated_ventricle(V, F, n_planes=5, angle_step=45.0, n_strands=10, radius=0.8)
     SV, SF, rep = bounding_surface(MV, MF, voxel_size=1.0, dilation=2.0, closing=4.0)
@@ -178,7 +178,7 @@ def test_extracted_surface_frames_every_vertex_of_m():
 def test_real_surfaces_as_m(name):
     """The Cobiveco endocardia (flat-ish cut base) as M: the axis is the rim normal, S wraps them."""
     import os
-    from core.meshio import read_mesh
+    from core.io.meshio import read_mesh
     MV, MF = read_mesh(os.path.join(os.path.dirname(__file__), "..", "..", "data", "cobiveco_geo2",
                                     name + ".ply"))
     h, dil = 1.5, 3.0
@@ -207,7 +207,7 @@ def test_progress_and_cancel():
 
 def test_debris_is_reported_not_hidden():
     """A detached blob of M far from the rest: left out of S, and its vertices counted outside."""
-    from core.repair import merge_duplicate_vertices
+    from core.mesh.repair import merge_duplicate_vertices
     V, F = syn.lv_ellipsoid(a=15, b=13, c=30, edge_length=2.0)
     MV, MF = syn.bumpy(V, F, amplitude=1.0), F
     bV, bF = syn.lv_ellipsoid(a=2, b=2, c=2, base_height=0.0, edge_length=0.8)
@@ -226,7 +226,7 @@ def test_debris_is_reported_not_hidden():
 def test_remesh_coarsens_to_the_target():
     V, F, h = _sphere_mc(n=50)
     V2, F2 = remesh_uniform(taubin_smooth(V, F, 5), F, 2.0 * h)
-    from core.surface import edge_topology
+    from core.mesh.surface import edge_topology
     E, _, _ = edge_topology(F2)
     L = np.linalg.norm(V2[E[:, 0]] - V2[E[:, 1]], axis=1)
     assert 1.6 * h < L.mean() < 2.4 * h and L.std() / L.mean() < 0.25

@@ -6,10 +6,10 @@ import pytest
 from core import synthetic
 from core.constants import RV_APEX_UV, RV_LEFT_UV, RV_RIGHT_UV, RV_CENTER_UV
 from core.errors import InputError
-from core.flatten import mean_value_weights, harmonic_map, split_straight_edge_chords, flatten_surface
-from core.geometry import signed_areas_2d
-from core.landmarks import resolve_landmarks, align_flat_map, radial_warp, radial_unwarp
-from core.surface import require_bounding_surface, boundary_loops
+from core.frame.flatten import mean_value_weights, harmonic_map, split_straight_edge_chords, flatten_surface
+from core.common.geometry import signed_areas_2d
+from core.frame.align import resolve_landmarks, align_flat_map, radial_warp, radial_unwarp
+from core.mesh.surface import require_bounding_surface, boundary_loops
 
 
 @pytest.fixture(scope="module")

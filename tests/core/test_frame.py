@@ -57,7 +57,7 @@ def test_round_trip(hemi):
 def test_surface_uv_and_points_on_s(hemi):
     V, F, fr = hemi
     assert fr.surface_uv.shape == (len(V), 2)
-    loop = core.surface.boundary_loops(F)[0]
+    loop = core.boundary_loops(F)[0]
     np.testing.assert_allclose(np.linalg.norm(fr.surface_uv[loop], axis=1), 1.0, atol=1e-9)
     inner = V[np.linalg.norm(V[:, :2], axis=1) < 20] * 0.999           # just inside S
     c = fr.forward(inner)
@@ -144,7 +144,7 @@ def test_progress_and_cancel():
 
 def _sphere(n=12):
     V, F = synthetic.hemisphere(10.0, 2.0)
-    loop = core.surface.boundary_loops(F)[0]
+    loop = core.boundary_loops(F)[0]
     W = V * [1, 1, -1]
     m = len(V)
     F2 = np.vstack([F, F[:, ::-1] + m])
@@ -239,7 +239,7 @@ def test_transfer_is_consistent(hemi, ellipsoid):
     c_tgt = tgt.forward(moved)
     # compare before the target's radial warp rho -> rho^(1/3), which magnifies any difference
     # near the centre of the disk without meaning anything
-    from core.landmarks import radial_unwarp
+    from core.frame.align import radial_unwarp
     un = lambda c: radial_unwarp(c[:, :2], tgt.radial_exponent, tgt.centre)
     np.testing.assert_allclose(un(c_tgt), un(c_src), atol=5e-4)
     np.testing.assert_allclose(c_tgt[:, 2], c_src[:, 2], atol=5e-4)
@@ -288,7 +288,7 @@ def test_real_lv_surface():
 
 
 def test_parallel_mapping_is_bit_identical(hemi):
-    from core.parallel import can_fork
+    from core.common.parallel import can_fork
     _, _, fr = hemi
     P, *_ = _hemi_points(11000, seed=11)
     a, fa = fr.forward(P, return_flags=True)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from core.errors import InputError
-from core.meshio import read_mesh, write_mesh
+from core.io.meshio import read_mesh, write_mesh
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "..", "data")
 

@@ -1,6 +1,5 @@
 """core/ must run without Blender: importing every module with bpy/bmesh/mathutils blocked works."""
 
-import pkgutil
 import subprocess
 import sys
 from pathlib import Path
@@ -9,15 +8,15 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_every_core_module_imports_without_blender():
-    mods = ["core"] + [f"core.{m.name}" for m in pkgutil.walk_packages([str(ROOT / "core")], "")
-                       if not m.name.startswith("_")]
+    mods = sorted(".".join(p.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
+                  for p in (ROOT / "core").rglob("*.py"))
     code = ("import sys\n"
             "for b in ('bpy', 'bmesh', 'mathutils'): sys.modules[b] = None\n"
             f"import importlib\nfor m in {mods!r}: importlib.import_module(m)\n"
             "print(len(sys.modules))")
     r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    assert len(mods) > 10
+    assert len(mods) > 30
 
 
 def test_no_blender_import_statement_in_core():

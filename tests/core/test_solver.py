@@ -12,7 +12,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg  # noqa: F401  (sp.linalg)
 
 from core.errors import ComputationError, InputError
-from core.solver import LaplaceSolver, SolveInfo, solve_laplace
+from core.frame.solver import LaplaceSolver, SolveInfo, solve_laplace
 
 THETA_MIN = 1e-6   # crossing fractions are clipped here: diagonal <= ~1e6 / h^2
 

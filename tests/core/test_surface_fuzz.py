@@ -11,8 +11,8 @@ from hypothesis import given, settings, strategies as st
 
 from core.constants import ZERO_AREA_REL
 from core.errors import InputError
-from core.repair import repair_surface
-from core.surface import validate_surface
+from core.mesh.repair import repair_surface
+from core.mesh.surface import validate_surface
 
 from surface_meshes import grid
 

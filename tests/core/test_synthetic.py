@@ -4,16 +4,16 @@ import numpy as np
 import pytest
 
 from core.errors import InputError
-from core.surface import validate_surface, boundary_loops
+from core.mesh.surface import validate_surface, boundary_loops
 from core.synthetic import (hemisphere, hemisphere_landmarks, lv_ellipsoid,
                             lv_ellipsoid_landmarks, rv_crescent, rv_crescent_landmarks, bumpy,
                             slice_mesh, is_closed, tube_mesh, circumferential_tubes,
                             longitudinal_tubes, trabecular_network, trabeculated_ventricle,
                             PART_LABELS)
-from core.meshio import read_mesh
-from core.surface import edge_topology, connected_components
+from core.io.meshio import read_mesh
+from core.mesh.surface import edge_topology, connected_components
 from core.synthetic._inside import _Region
-from core.landmarks import boundary_centroid
+from core.frame.align import boundary_centroid
 from core.synthetic._mesh import _triangle_angles, _flip_to_delaunay
 
 

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from core.errors import InputError
-from core.meshio import read_mesh, write_mesh
-from core.vtkio import VtkMesh, read_vtk, write_vtk, write_vtp
+from core.io.meshio import read_mesh, write_mesh
+from core.io.vtk import VtkMesh, read_vtk, write_vtk, write_vtp
 
 
 def _mesh():

@@ -20,7 +20,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import breadth_first_order, connected_components as _cc
 from scipy.spatial import cKDTree
 
-from .errors import InputError
+from ..errors import InputError
 from .surface import (_group_rows, _half_edges, _list, check_arrays, connected_components,
                       degenerate_and_zero_area, edge_topology, nonmanifold_elements,
                       require_indices_in_range)

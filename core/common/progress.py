@@ -5,7 +5,7 @@ KeyboardInterrupt) is how a UI cancels: the computation stops with :class:`core.
 and keeps nothing.
 """
 
-from .errors import Cancelled
+from ..errors import Cancelled
 
 __all__ = ["reporter"]
 

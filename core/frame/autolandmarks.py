@@ -19,11 +19,11 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
-from .errors import InputError
-from .geometry import segment_triangle_intersections
-from .constants import DEFAULT_RADIAL_EXPONENT
-from .landmarks import Landmarks, align_flat_map, auto_apex, boundary_centroid, domain_centre, radial_warp
-from .surface import boundary_loops, check_arrays, edge_topology
+from ..errors import InputError
+from ..common.geometry import segment_triangle_intersections
+from ..constants import DEFAULT_RADIAL_EXPONENT
+from .align import Landmarks, align_flat_map, auto_apex, boundary_centroid, domain_centre, radial_warp
+from ..mesh.surface import boundary_loops, check_arrays, edge_topology
 
 __all__ = ["apex_auto", "lv_septal_from_rv", "propose_rv_insertions", "landmark_sensitivity",
            "LandmarkInfo", "Sensitivity"]

@@ -22,8 +22,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy import ndimage
 
-from .constants import BYTES_PER_GRID_NODE, MAX_GRID_BYTES_FRACTION, SOLVER_RTOL
-from .errors import InputError
+from ..constants import BYTES_PER_GRID_NODE, MAX_GRID_BYTES_FRACTION, SOLVER_RTOL
+from ..errors import InputError
 from .solver import LaplaceSolver
 
 __all__ = ["LaplaceField", "solve_field", "extend_grid", "available_memory"]

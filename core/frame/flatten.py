@@ -14,9 +14,9 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .constants import RV_CENTER_UV, RV_LEFT_UV, RV_RIGHT_UV, MIN_FLAT_AREA_REL
-from .errors import InputError
-from .geometry import signed_areas_2d
+from ..constants import RV_CENTER_UV, RV_LEFT_UV, RV_RIGHT_UV, MIN_FLAT_AREA_REL
+from ..errors import InputError
+from ..common.geometry import signed_areas_2d
 
 __all__ = ["FlatMap", "cotangent_weights", "mean_value_weights", "harmonic_map",
            "split_straight_edge_chords", "disk_boundary", "half_disk_boundary", "flatten_surface"]

@@ -5,8 +5,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from ..errors import InputError
-from ..surface import edge_topology
-from ._mesh import _as_mesh
+from .surface import as_mesh as _as_mesh, edge_topology
 
 __all__ = ["slice_mesh", "is_closed"]
 

@@ -15,14 +15,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .constants import LV_APEX_UV, RV_APEX_UV, RV_CENTER_UV, MIN_FLAT_AREA_REL
-from .errors import InputError
+from ..constants import LV_APEX_UV, RV_APEX_UV, RV_CENTER_UV, MIN_FLAT_AREA_REL
+from ..errors import InputError
 from .flatten import FlatMap, flatten_surface, harmonic_map, mean_value_weights
-from .geometry import signed_areas_2d
+from ..common.geometry import signed_areas_2d
+from .tps import thin_plate_spline_warp
 
 __all__ = ["Landmarks", "boundary_centroid", "auto_apex", "snap_to_boundary", "resolve_landmarks",
-           "thin_plate_spline", "thin_plate_spline_fit", "thin_plate_spline_eval",
-           "thin_plate_spline_warp", "radial_warp", "radial_unwarp", "align_flat_map", "AlignedMap"]
+           "radial_warp", "radial_unwarp", "align_flat_map", "AlignedMap"]
 
 
 @dataclass
@@ -86,58 +86,6 @@ def resolve_landmarks(V, loop, septal, apex=None):
         raise InputError(f"the apex landmark {apex} lies on the boundary of S; the apex must be an "
                          "interior vertex (or leave it automatic)")
     return Landmarks(lr[0], lr[1], apex, False, tuple(snaps))
-
-
-def _tps_kernel(r2):
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(r2 > 0, 0.5 * r2 * np.log(r2), 0.0)
-
-
-def thin_plate_spline_fit(controls, values):
-    """Coefficients of the 2-D thin plate spline (kernel r^2 log r) through ``values`` at ``controls``.
-
-    Parameters
-    ----------
-    controls : (c, 2) float; values : (c, k) float
-
-    Returns
-    -------
-    (c + 3, k) float: kernel weights, then the affine part (1, x, y).
-    """
-    controls = np.asarray(controls, float)
-    values = np.asarray(values, float).reshape(len(controls), -1)
-    c = len(controls)
-    P = np.hstack([np.ones((c, 1)), controls])
-    A = np.zeros((c + 3, c + 3))
-    A[:c, :c] = _tps_kernel(((controls[:, None, :] - controls[None, :, :]) ** 2).sum(-1))
-    A[:c, c:], A[c:, :c] = P, P.T
-    rhs = np.zeros((c + 3, values.shape[1]))
-    rhs[:c] = values
-    return np.linalg.solve(A, rhs)
-
-
-def thin_plate_spline_eval(controls, coef, q):
-    """Evaluate a thin plate spline (see :func:`thin_plate_spline_fit`) at q (n, 2) -> (n, k)."""
-    c = len(controls)
-    q = np.asarray(q, float).reshape(-1, 2)
-    out = np.empty((len(q), coef.shape[1]))
-    for s in range(0, len(q), 20000):                  # bounded memory for many points
-        qq = q[s:s + 20000]
-        K = _tps_kernel(((qq[:, None, :] - controls[None, :, :]) ** 2).sum(-1))
-        out[s:s + 20000] = K @ coef[:c] + np.hstack([np.ones((len(qq), 1)), qq]) @ coef[c:]
-    return out
-
-
-def thin_plate_spline(controls, values):
-    """Thin plate spline through ``values`` (c, k) at ``controls`` (c, 2) -> callable (n, 2) -> (n, k)."""
-    controls = np.asarray(controls, float)
-    coef = thin_plate_spline_fit(controls, values)
-    return lambda q: thin_plate_spline_eval(controls, coef, q)
-
-
-def thin_plate_spline_warp(uv, controls, targets):
-    """Thin plate spline moving ``controls`` (c, 2) onto ``targets`` (c, 2), applied to ``uv`` (n, 2)."""
-    return uv + thin_plate_spline(controls, targets - controls)(uv)
 
 
 def radial_warp(uv, n, centre):

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from .constants import TRACE_RTOL, TRACE_MAX_STEP, TRACE_MIN_STEP, TRACE_MAX_STEPS
-from .geometry import TriangleIndex3D, segment_triangle_intersections
+from ..constants import TRACE_RTOL, TRACE_MAX_STEP, TRACE_MIN_STEP, TRACE_MAX_STEPS
+from ..common.geometry import TriangleIndex3D, segment_triangle_intersections
 
 __all__ = ["GradientField", "TraceResult", "trace", "STOP_S", "STOP_H", "STOP_LENGTH", "STOP_STALLED",
            "STOP_PASSED"]

@@ -21,12 +21,12 @@ import numpy as np
 import scipy.ndimage as ndi
 from scipy.spatial import cKDTree
 
-from . import constants as C
-from ._remesh import boundary_mask, remesh_uniform, taubin_smooth
+from .. import constants as C
+from .remesh import boundary_mask, remesh_uniform, taubin_smooth
 from .cut import cut_by_plane, triangle_min_angles
-from .errors import ComputationError, InputError
-from .progress import reporter
-from .geometry import points_inside_closed
+from ..errors import ComputationError, InputError
+from ..common.progress import reporter
+from ..common.geometry import points_inside_closed
 from .surface import check_arrays, connected_components, edge_topology, validate_surface
 
 __all__ = ["ExtractReport", "bounding_surface", "long_axis"]

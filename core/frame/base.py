@@ -17,7 +17,8 @@ streamlines live in the warped space; the flat map of S does not depend on it.
 from dataclasses import dataclass
 
 import numpy as np
-from .landmarks import boundary_centroid, thin_plate_spline_fit, thin_plate_spline_eval
+from .align import boundary_centroid
+from .tps import thin_plate_spline_fit, thin_plate_spline_eval
 
 __all__ = ["BaseFrame", "base_frame"]
 

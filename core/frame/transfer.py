@@ -7,8 +7,8 @@ other S of the same ventricle type: another heart, a smooth model heart, a hemis
 
 import numpy as np
 
-from .errors import InputError
-from .frame import finish_mapping
+from ..errors import InputError
+from .build import finish_mapping
 
 __all__ = ["transfer"]
 

@@ -17,17 +17,17 @@ from dataclasses import dataclass, field as dc_field
 
 import numpy as np
 
-from . import constants as C
-from .errors import InputError, MappingWarning
+from .. import constants as C
+from ..errors import InputError, MappingWarning
 from .base import BaseFrame, base_frame
 from .field import solve_field
-from .progress import reporter
-from .parallel import map_in_processes
-from .geometry import TriangleLocator2D, TriangleIndex3D, closest_points_on_triangles, points_inside_closed
-from .landmarks import Landmarks, resolve_landmarks, align_flat_map, radial_warp, radial_unwarp, domain_centre
+from ..common.progress import reporter
+from ..common.parallel import map_in_processes
+from ..common.geometry import TriangleLocator2D, TriangleIndex3D, closest_points_on_triangles, points_inside_closed
+from .align import Landmarks, resolve_landmarks, align_flat_map, radial_warp, radial_unwarp, domain_centre
 from .depth import ArcLengthField, arc_length_to_h
 from .streamlines import GradientField, trace, STOP_S, STOP_H, STOP_LENGTH, STOP_PASSED
-from .surface import require_bounding_surface, boundary_loops
+from ..mesh.surface import require_bounding_surface, boundary_loops
 
 __all__ = ["Frame", "FrameReport", "build_frame", "load_frame"]
 

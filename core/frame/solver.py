@@ -28,8 +28,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .errors import ComputationError, InputError
-from .constants import SOLVER_RTOL
+from ..errors import ComputationError, InputError
+from ..constants import SOLVER_RTOL
 
 __all__ = ["LaplaceSolver", "SolveInfo", "solve_laplace", "conjugate_gradient"]
 

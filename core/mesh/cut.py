@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .constants import CUT_SNAP_REL
-from .errors import InputError
+from ..constants import CUT_SNAP_REL
+from ..errors import InputError
 from .surface import (_half_edges, _list, _walk_boundary, check_arrays, connected_components,
                       edge_topology, require_indices_in_range)
 

@@ -21,8 +21,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components as _cc
 
-from .constants import ZERO_AREA_REL
-from .errors import InputError
+from ..constants import ZERO_AREA_REL
+from ..errors import InputError
 
 __all__ = ["edge_topology", "boundary_loops", "connected_components", "face_areas",
            "face_normals", "Problem", "SurfaceReport", "validate_surface",
@@ -706,3 +706,17 @@ def require_bounding_surface(V, F):
         err.report = report
         raise err
     return V, F, report.boundary_loops[0]
+
+
+def as_mesh(V, F, name="S"):
+    """Checked, non-empty ``V``, ``F``: ``V`` as (n, 3) float64 and ``F`` as (m, 3) int64, or raise InputError."""
+    V, F = check_arrays(V, F)
+    if len(V) < 3 or len(F) < 1:
+        raise InputError(f"{name} is empty ({len(V)} vertices, {len(F)} faces); pass a "
+                         "triangle mesh with at least one face.")
+    if F.min() < 0 or F.max() >= len(V):
+        raise InputError(f"{name}: face indices must lie in [0, {len(V) - 1}], got "
+                         f"[{F.min()}, {F.max()}]; remove faces that point past the vertex array.")
+    if not np.all(np.isfinite(V)):
+        raise InputError(f"{name}: vertices contain NaN or inf; remove or fix those vertices.")
+    return V, F

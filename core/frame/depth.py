@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from .errors import ComputationError
+from ..errors import ComputationError
 from .field import extend_grid
 from .streamlines import trace, STOP_H, STOP_LENGTH
 

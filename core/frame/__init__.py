@@ -1,0 +1,23 @@
+"""The reference frame of one ventricle, stage by stage as in the paper (Paun et al. 2017 §3).
+
+- :mod:`.flatten`     harmonic map of S onto the unit disk (LV) / half disk (RV)
+- :mod:`.align`       landmarks: rotation/reflection and thin-plate warp fixing P_L, P_R, apex
+- :mod:`.tps`         thin plate splines in the plane
+- :mod:`.base`        the base plane and the exactly invertible rim warp of a non-planar rim
+- :mod:`.field`       Laplace's equation between S and the hemisphere H on a voxel grid
+- :mod:`.solver`      PCG with an aggregation-multigrid preconditioner
+- :mod:`.streamlines` gradient streamlines to S and H (Dormand-Prince 5(4))
+- :mod:`.depth`       arc length to H, the normalized depth d
+- :mod:`.build`       :func:`build_frame`, :class:`Frame` (forward / inverse), save / :func:`load_frame`
+- :mod:`.transfer`    points of one heart into another heart's frame
+- :mod:`.autolandmarks` apex, LV septal landmarks from the RV, RV insertions, sensitivity
+"""
+
+from .build import Frame, FrameReport, build_frame, load_frame
+from .transfer import transfer
+from .autolandmarks import (LandmarkInfo, Sensitivity, apex_auto, lv_septal_from_rv,
+                            propose_rv_insertions, landmark_sensitivity)
+
+__all__ = ["Frame", "FrameReport", "build_frame", "load_frame", "transfer", "LandmarkInfo",
+           "Sensitivity", "apex_auto", "lv_septal_from_rv", "propose_rv_insertions",
+           "landmark_sensitivity"]

@@ -1,0 +1,10 @@
+"""Mesh files: PLY, OBJ, STL (:mod:`.meshio`) and legacy VTK / VTK XML PolyData (:mod:`.vtk`).
+
+``read_mesh`` / ``write_mesh`` choose the format from the file extension; the readers share
+their checks and error messages (:mod:`._common`). Point-data arrays travel both ways.
+"""
+
+from .meshio import read_mesh, write_mesh, MESH_EXTENSIONS
+from .vtk import VtkMesh, read_vtk, write_vtk, write_vtp
+
+__all__ = ["read_mesh", "write_mesh", "MESH_EXTENSIONS", "VtkMesh", "read_vtk", "write_vtk", "write_vtp"]

@@ -1,0 +1,22 @@
+"""Mesh preparation: from a mesh as it comes to a valid bounding surface S.
+
+- :mod:`.surface`   array checks, topology (edges, boundary loops, components), validation
+- :mod:`.repair`    explicit, logged repairs (duplicates, degenerate faces, winding, components)
+- :mod:`.cut`       exact plane cuts and the proposed base plane below the valves
+- :mod:`.remesh`    Taubin smoothing and near-uniform remeshing
+- :mod:`.extract`   S from a detailed mesh M (paper §4.2.3: voxelize, dilate, marching cubes)
+- :mod:`.slicing`   plane sections of a mesh as ordered polylines
+"""
+
+from .surface import (check_arrays, edge_topology, boundary_loops, connected_components, face_areas,
+                      face_normals, Problem, SurfaceReport, validate_surface, require_bounding_surface,
+                      nonmanifold_elements)
+from .repair import RepairLog, repair_surface
+from .cut import CutInfo, cut_by_plane, propose_base_plane
+from .extract import ExtractReport, bounding_surface, long_axis
+from .slicing import slice_mesh, is_closed
+
+__all__ = ["check_arrays", "edge_topology", "boundary_loops", "connected_components", "face_areas",
+           "face_normals", "Problem", "SurfaceReport", "validate_surface", "require_bounding_surface",
+           "nonmanifold_elements", "RepairLog", "repair_surface", "CutInfo", "cut_by_plane",
+           "propose_base_plane", "ExtractReport", "bounding_surface", "long_axis", "slice_mesh", "is_closed"]
