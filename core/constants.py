@@ -18,6 +18,26 @@ RV_APEX_UV = np.array([1.75, 0.0])
 RV_LEFT_UV = np.array([1.25, -1.0])    # P_L, lower corner of the half disk
 RV_RIGHT_UV = np.array([1.25, 1.0])    # P_R, upper corner of the half disk
 
+# --- analysis in the reference frame (core.analysis) -----------------------------------
+# AHA 17 segments on the LV disk (Cerqueira et al. 2002): radii (in disk units, after the radial
+# warp) of the apex cap, of the apical/mid and of the mid/basal ring boundaries.  The standard
+# bull's-eye proportions: a cap of 0.2 and three rings of equal width.
+AHA_RING_RADII = (0.2, 0.2 + 0.8 / 3, 0.2 + 1.6 / 3)
+# Plane-based Cerqueira partition on S: the apex cap is the part of S within this fraction of
+# the long axis (apex -> centre of the base) from the apex; the rings split the rest in thirds.
+CERQUEIRA_CAP_FRACTION = 0.05
+# RV half disk: apical region = within this radius of the apex (1.75, 0); septal vs free wall at
+# this fraction of the way from the septal edge x = 1.25 to the arc.
+RV_APICAL_RADIUS = 0.4
+RV_SEPTAL_FRACTION = 0.5
+# transmural layers: number of equal bands of depth d
+LAYER_BANDS = 3
+# fractal dimension by 3-D box counting of M's surface: box edge lengths, mm
+BOX_SIZES_MM = (0.5, 1.0, 2.0, 4.0, 8.0)
+BOX_SAMPLES_PER_BOX = 4.0         # surface samples per smallest box edge (density of the sampling)
+VOLUME_VOXEL_MM = 0.5             # voxel edge for per-segment volumes of a closed M
+SURFACE_SAMPLE_LEVEL = 4          # triangles of S split into LEVEL^2 parts for area shares
+
 # --- tolerances ---------------------------------------------------------------------------
 LANDMARK_TOL = 1e-9               # landmarks / boundary placed this exactly in the flat map
 SOLVER_RTOL = 1e-10               # relative residual of the Laplace solve
