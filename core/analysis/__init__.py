@@ -5,6 +5,8 @@
 - :mod:`.sampling`  area-weighted samples of S with flat positions, area shares of regions
 - :mod:`.planes`    Cerqueira's plane-based partitions on the 3-D surface, agreement with the disk
 - :mod:`.measures`  per-segment and per-layer measures of a detailed mesh M (CSV table)
+- :mod:`.pictures`  bull's-eye plot, flat maps of S, M in the cylinder from above (PNG, numpy only,
+  drawn by :mod:`.raster`)
 """
 
 from .segments import (AHA_NAMES, RV_NAMES, Partition, PolarPartition, PolygonPartition, RVPartition,
@@ -14,10 +16,14 @@ from .segments import (AHA_NAMES, RV_NAMES, Partition, PolarPartition, PolygonPa
 from .sampling import SurfaceSamples, surface_samples, area_shares
 from .planes import long_axis, cerqueira_segments, agreement, disk_vs_planes
 from .measures import RegionTable, segment_measures, box_counting_dimension, is_closed_mesh
+from .pictures import Layout, bullseye, flat_map, cylinder_top
+from .raster import SEGMENT_COLOURS, colormap, write_png, read_png
 
 __all__ = ["AHA_NAMES", "RV_NAMES", "Partition", "PolarPartition", "PolygonPartition", "RVPartition",
            "aha_partition", "ring_sector_partition", "polygon_partition", "rv_partition",
            "septal_half_angle", "label_points", "aha_segments", "rv_segments", "surface_labels",
            "to_bullseye", "layers", "layers_mm", "SurfaceSamples", "surface_samples", "area_shares",
            "long_axis", "cerqueira_segments", "agreement", "disk_vs_planes",
-           "RegionTable", "segment_measures", "box_counting_dimension", "is_closed_mesh"]
+           "RegionTable", "segment_measures", "box_counting_dimension", "is_closed_mesh",
+           "Layout", "bullseye", "flat_map", "cylinder_top", "SEGMENT_COLOURS", "colormap", "write_png",
+           "read_png"]

@@ -7,7 +7,7 @@ import numpy as np
 from .. import constants as C
 from ..errors import InputError
 
-__all__ = ["SurfaceSamples", "surface_samples", "area_shares", "triangle_areas"]
+__all__ = ["SurfaceSamples", "warp", "surface_samples", "area_shares", "triangle_areas"]
 
 
 @dataclass
@@ -38,6 +38,19 @@ def _sub_barycentrics(level):
     return np.column_stack([1 - ab.sum(axis=1), ab])
 
 
+def warp(frame, uv):
+    """Aligned flat positions (k, 2) -> final flat positions, through the frame's radial warp."""
+    c = np.asarray(frame.centre, float)
+    n = float(frame.radial_exponent)
+    d = np.asarray(uv, float) - c
+    if n == 1.0:
+        return c + d
+    r = np.linalg.norm(d, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(r > 0, r ** (n - 1.0), 0.0)
+    return c + d * s[:, None]
+
+
 def surface_samples(frame, level=C.SURFACE_SAMPLE_LEVEL):
     """Split every triangle of S into ``level``^2 parts -> :class:`SurfaceSamples`.
 
@@ -49,14 +62,7 @@ def surface_samples(frame, level=C.SURFACE_SAMPLE_LEVEL):
     B = _sub_barycentrics(int(level))
     V, F, uv = frame.flat_vertices, frame.flat_faces, frame.flat_uv
     P = np.einsum("sk,mkd->msd", B, V[F]).reshape(-1, 3)
-    q = np.einsum("sk,mkd->msd", B, uv[F]).reshape(-1, 2)
-    c = np.asarray(frame.centre, float)
-    n = float(frame.radial_exponent)
-    d = q - c
-    r = np.linalg.norm(d, axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = np.where(r > 0, r ** (n - 1.0), 0.0) if n != 1.0 else np.ones_like(r)
-    xy = c + d * s[:, None]
+    xy = warp(frame, np.einsum("sk,mkd->msd", B, uv[F]).reshape(-1, 2))
     area = np.repeat(triangle_areas(V, F) / len(B), len(B))
     return SurfaceSamples(P, xy, area, np.repeat(np.arange(len(F)), len(B)))
 

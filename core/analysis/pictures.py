@@ -1,0 +1,218 @@
+"""Pictures of the analysis, headless and without matplotlib (paper Fig. 18, 21, 23).
+
+- :func:`bullseye`: the AHA bull's-eye of any per-segment value (seen from the apex: anterior
+  up, septum left, numbering 1..17 counter-clockwise from the anterior), colour bar, title,
+  units; returns where it drew (for sampling pixels).
+- :func:`flat_map`: S laid on its planar domain, coloured by any per-vertex value, with the
+  boundaries of a partition drawn.
+- :func:`cylinder_top`: M in the reference cylinder seen from above (points coloured by depth,
+  by label or by any value), with the boundaries of a partition drawn.
+
+All write PNG files through :mod:`core.analysis.raster` (numpy + zlib), the same in Blender.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .. import constants as C
+from ..errors import InputError
+from .raster import Canvas, colormap
+from .sampling import warp
+from .segments import aha_partition, to_bullseye
+
+__all__ = ["Layout", "bullseye", "flat_map", "cylinder_top"]
+
+
+@dataclass
+class Layout:
+    """Where a picture drew its domain: ``centre`` (x, y) px (y down), ``scale`` px per disk unit,
+    ``origin`` the domain point drawn at ``centre``, ``path`` of the PNG."""
+    centre: tuple
+    scale: float
+    origin: tuple
+    path: str
+
+    def pixel(self, xy):
+        """Pixel (column, row) of domain points (k, 2) in the picture's own orientation."""
+        xy = np.asarray(xy, float)
+        return np.column_stack([self.centre[0] + self.scale * (xy[:, 0] - self.origin[0]),
+                                self.centre[1] - self.scale * (xy[:, 1] - self.origin[1])])
+
+
+def _values_by_label(values, labels):
+    """Per-label values from a dict {label: value} or a sequence (label k at index k - 1)."""
+    if isinstance(values, dict):
+        return {int(k): float(v) for k, v in values.items()}
+    v = np.asarray(values, float).ravel()
+    if len(v) != len(labels):
+        raise InputError(f"one value per segment is needed ({len(labels)}), got {len(v)}; pass a "
+                         "dict {segment: value} to leave some out")
+    return {int(lab): float(x) for lab, x in zip(labels, v)}
+
+
+def _range(vals, vmin, vmax):
+    finite = np.asarray([v for v in vals if np.isfinite(v)], float)
+    lo = float(finite.min()) if vmin is None and len(finite) else (0.0 if vmin is None else float(vmin))
+    hi = float(finite.max()) if vmax is None and len(finite) else (1.0 if vmax is None else float(vmax))
+    return (lo, hi) if hi > lo else (lo - 0.5, hi + 0.5)
+
+
+def _header(cv, title, size):
+    if title:
+        cv.text(cv.width / 2, 14 + size, title, size, anchor="center")
+
+
+def _label_numbers(cv, lab, names):
+    X, Y = cv.grid()
+    for k in sorted(names):
+        m = lab == k
+        if m.any():
+            img = cv.img[m].mean(axis=0)
+            dark = img @ [0.3, 0.59, 0.11] < 0.45
+            cv.text(X[m].mean(), Y[m].mean(), str(k), 13, (1, 1, 1) if dark else (0, 0, 0),
+                    anchor="center", valign="middle")
+
+
+def bullseye(values, path, title="", units="", partition=None, vmin=None, vmax=None, cmap="viridis",
+             width=560, height=470, numbers=True):
+    """Write the bull's-eye plot of per-segment values as PNG -> :class:`Layout`.
+
+    Parameters
+    ----------
+    values : dict {segment: value} or 17 values (segment k at index k - 1); NaN = no data (grey)
+    path : str, .png file
+    title, units : str (units label the colour bar)
+    partition : PolarPartition of the disk or None (the standard AHA bull's-eye: 60 degree
+        sectors, ring radii ``constants.AHA_RING_RADII``)
+    vmin, vmax : colour range (default the values' range); cmap : "viridis" or "segments"
+    """
+    part = aha_partition(np.pi / 3) if partition is None else partition
+    vals = _values_by_label(values, sorted(part.names))
+    lo, hi = _range(vals.values(), vmin, vmax)
+    cv = Canvas(width, height)
+    top = 40 if title else 12
+    R = min(width - 130, height - top - 16) / 2
+    cx, cy = 16 + R, top + R
+    layout = Layout((cx, cy), R, (0.0, 0.0), str(path))
+    X, Y = cv.grid()
+    b = np.column_stack([((X - cx) / R).ravel(), ((cy - Y) / R).ravel()])
+    inside = (np.hypot(b[:, 0], b[:, 1]) <= 1.0).reshape(X.shape)
+    lab = np.zeros(X.shape, np.int64)
+    lab[inside] = part.labels(to_bullseye(b[inside.ravel()]))
+    v = np.array([vals.get(int(k), np.nan) for k in lab[inside]])
+    cv.paint(inside, colormap(v if cmap != "segments" else lab[inside], lo, hi, cmap))
+    cv.boundaries(np.where(inside, lab, -1), (0.15, 0.15, 0.15), 1.2)
+    if numbers:
+        _label_numbers(cv, np.where(inside, lab, 0), part.names)
+    _header(cv, title, 16)
+    if cmap != "segments":
+        cv.colourbar(width - 100, top + 0.1 * R, width - 80, top + 1.9 * R, lo, hi, units)
+    cv.save(path)
+    return layout
+
+
+def _domain_box(ventricle):
+    if ventricle == "LV":
+        return np.array([-1.0, -1.0]), np.array([1.0, 1.0])
+    c = C.RV_CENTER_UV
+    return np.array([c[0], -1.0]), np.array([c[0] + 1.0, 1.0])
+
+
+def _in_domain(xy, ventricle):
+    if ventricle == "LV":
+        return np.hypot(xy[:, 0], xy[:, 1]) <= 1.0
+    d = xy - C.RV_CENTER_UV
+    return (d[:, 0] >= 0) & (np.hypot(d[:, 0], d[:, 1]) <= 1.0)
+
+
+def _domain_canvas(ventricle, width, height, title):
+    cv = Canvas(width, height)
+    top = 40 if title else 12
+    lo, hi = _domain_box(ventricle)
+    scale = min((width - 130) / (hi - lo)[0], (height - top - 16) / (hi - lo)[1])
+    mid = (lo + hi) / 2
+    centre = (16 + scale * (hi - lo)[0] / 2, top + scale * (hi - lo)[1] / 2)
+    layout = Layout(centre, float(scale), tuple(mid), "")
+    X, Y = cv.grid()
+    xy = np.column_stack([mid[0] + (X.ravel() - centre[0]) / scale, mid[1] - (Y.ravel() - centre[1]) / scale])
+    inside = _in_domain(xy, ventricle).reshape(X.shape)
+    return cv, layout, xy, inside, top
+
+
+def _finish(cv, layout, xy, inside, partition, title, units, lo, hi, cmap, top, path):
+    if partition is not None:
+        lab = np.zeros(inside.shape, np.int64)
+        lab[inside] = partition.labels(xy[inside.ravel()])
+        cv.boundaries(np.where(inside, lab, -1), (0.1, 0.1, 0.1), 1.0)
+    else:
+        cv.boundaries(inside.astype(np.int64), (0.1, 0.1, 0.1), 1.0)
+    _header(cv, title, 16)
+    if cmap != "segments":
+        cv.colourbar(cv.width - 100, top + 20, cv.width - 80, cv.height - 30, lo, hi, units)
+    layout.path = str(path)
+    cv.save(path)
+    return layout
+
+
+def flat_map(frame, values, path, title="", units="", partition=None, vmin=None, vmax=None,
+             cmap="viridis", width=560, height=470):
+    """Write S on its planar domain coloured by a per-vertex value (PNG) -> :class:`Layout`.
+
+    ``values`` : (len(frame.vertices),) float (or labels with ``cmap="segments"``), interpolated
+    linearly inside the flat triangles; the boundaries of ``partition`` are drawn on top.
+    """
+    vals = np.asarray(values, float).ravel()
+    n = len(frame.vertices)
+    if len(vals) != n:
+        raise InputError(f"one value per vertex of S is needed ({n}), got {len(vals)}")
+    extra = len(frame.flat_vertices) - n
+    if extra > 0:                    # vertices added by the RV flattening: take the nearest of S
+        _, j = cKDTree(frame.vertices).query(frame.flat_vertices[n:])
+        vals = np.concatenate([vals, vals[j]])
+    lo, hi = _range(vals, vmin, vmax)
+    cv, layout, xy, inside, top = _domain_canvas(frame.ventricle, width, height, title)
+    mask, tri, bary = cv.triangles(layout.pixel(warp(frame, frame.flat_uv)), frame.flat_faces)
+    inside &= mask
+    tv, b = vals[frame.flat_faces[tri[inside]]], bary[inside]
+    if cmap == "segments":           # labels: the nearest corner's, no blending
+        v = tv[np.arange(len(tv)), np.argmax(b, axis=1)]
+    else:
+        v = np.einsum("ij,ij->i", b, tv)
+    cv.paint(inside, colormap(v, lo, hi, cmap))
+    return _finish(cv, layout, xy, inside, partition, title, units, lo, hi, cmap, top, path)
+
+
+def cylinder_top(coords, path, ventricle="LV", values=None, title="", units="", partition=None,
+                 vmin=None, vmax=None, cmap="viridis", width=560, height=470, point_size=1.5):
+    """Write M in the reference cylinder seen from above (PNG) -> :class:`Layout`.
+
+    Parameters
+    ----------
+    coords : (n, 3) float, M's reference coordinates (x, y, d)
+    values : (n,) float or None (colour by depth d); labels with ``cmap="segments"``
+    point_size : float, px, the size of each drawn point
+    Points nearer the top (larger d) are drawn over deeper ones.
+    """
+    Cc = np.asarray(coords, float)
+    if Cc.ndim != 2 or Cc.shape[1] != 3:
+        raise InputError(f"coords must be an (n, 3) array of (x, y, d), got shape {Cc.shape}")
+    vals = Cc[:, 2] if values is None else np.asarray(values, float).ravel()
+    if len(vals) != len(Cc):
+        raise InputError(f"one value per point is needed ({len(Cc)}), got {len(vals)}")
+    lo, hi = _range(vals, vmin, vmax)
+    cv, layout, xy, inside, top = _domain_canvas(ventricle, width, height, title)
+    cv.paint(inside, (0.96, 0.96, 0.96))
+    ok = np.all(np.isfinite(Cc), axis=1)
+    order = np.flatnonzero(ok)[np.argsort(Cc[ok, 2], kind="stable")]
+    px = layout.pixel(Cc[order, :2]) * cv.ss
+    col = colormap(vals[order], lo, hi, cmap)
+    H, W = cv.img.shape[:2]
+    r = max(int(round(point_size * cv.ss / 2)), 0)
+    for dy in range(-r, r + 1):
+        for dx in range(-r, r + 1):
+            ix = np.clip(np.floor(px[:, 0]).astype(np.int64) + dx, 0, W - 1)
+            iy = np.clip(np.floor(px[:, 1]).astype(np.int64) + dy, 0, H - 1)
+            cv.img[iy, ix] = col              # later (higher) points overwrite deeper ones
+    return _finish(cv, layout, xy, inside, partition, title, units, lo, hi, cmap, top, path)
