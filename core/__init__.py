@@ -10,6 +10,8 @@ mesh              -> preparation of S: validation, repair, base cut, remeshing, 
 frame             -> flatten, align, base, field, solver, streamlines, depth, build, transfer,
                      automatic landmarks
 synthetic         -> generators: hemisphere, LV/RV-like surfaces, tubes, trabecular networks
+analysis          -> AHA segments and other partitions of the disk, layers, per-segment measures,
+                     bull's-eye and flat-map pictures
 
 The public API is ``__all__`` below (documented in docs/api.md); the add-on, the tools and the
 benchmarks import only these names.
@@ -26,6 +28,11 @@ from .frame import (Frame, FrameReport, build_frame, load_frame, transfer, apex_
                     Sensitivity)
 from .common import points_inside_closed
 from . import synthetic
+from . import analysis
+from .analysis import (aha_segments, rv_segments, aha_partition, rv_partition, ring_sector_partition,
+                       polygon_partition, label_points, surface_labels, layers, layers_mm,
+                       cerqueira_segments, disk_vs_planes, area_shares, segment_measures, bullseye,
+                       flat_map, cylinder_top, AHA_NAMES, RV_NAMES)
 
 __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "MappingWarning",
            "constants", "synthetic",
@@ -35,4 +42,8 @@ __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "Map
            "bounding_surface", "ExtractReport",
            "Frame", "FrameReport", "build_frame", "load_frame", "transfer",
            "apex_auto", "lv_septal_from_rv", "propose_rv_insertions", "landmark_sensitivity",
-           "LandmarkInfo", "Sensitivity", "points_inside_closed"]
+           "LandmarkInfo", "Sensitivity", "points_inside_closed",
+           "analysis", "aha_segments", "rv_segments", "aha_partition", "rv_partition",
+           "ring_sector_partition", "polygon_partition", "label_points", "surface_labels", "layers",
+           "layers_mm", "cerqueira_segments", "disk_vs_planes", "area_shares", "segment_measures",
+           "bullseye", "flat_map", "cylinder_top", "AHA_NAMES", "RV_NAMES"]

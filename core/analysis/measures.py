@@ -25,7 +25,7 @@ from ..errors import InputError
 from ..common.geometry import points_inside_closed
 from ..common.progress import reporter
 from .sampling import triangle_areas
-from .segments import layers
+from .segments import layers, band_edges
 
 __all__ = ["RegionTable", "segment_measures", "box_counting_dimension", "is_closed_mesh", "COLUMNS"]
 
@@ -173,7 +173,7 @@ def segment_measures(frame, V, F, partition, layer_bands=C.LAYER_BANDS, coords=N
     seg = partition.labels(coords)
     edges = layer_bands
     lay = layers(coords[:, 2], edges)
-    nl = int(lay.max())
+    nl = len(band_edges(edges, "depth", upper=1.0)) + 1
     base = nl + 1
 
     def groups_of(s, la):

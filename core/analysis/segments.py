@@ -319,13 +319,13 @@ def layers(depth, bands=C.LAYER_BANDS):
     ``bands=(0.2, 0.5)`` gives 3 layers: d < 0.2, 0.2 <= d < 0.5, d >= 0.5.  NaN depth -> 0.
     """
     d = np.asarray(depth, float)
-    edges = _band_edges(bands, "depth", upper=1.0)
+    edges = band_edges(bands, "depth", upper=1.0)
     out = np.searchsorted(edges, d, side="right").astype(np.int64) + 1
     out[~np.isfinite(d)] = 0
     return out
 
 
-def _band_edges(bands, what, upper=None):
+def band_edges(bands, what, upper=None):
     if np.ndim(bands) == 0:
         k = int(bands)
         if k < 1 or upper is None:
@@ -347,7 +347,7 @@ def layers_mm(frame, points, edges_mm):
     """
     P = np.asarray(points, float)
     coords, _ = frame.forward(P, return_flags=True)
-    edges = _band_edges(edges_mm, "mm")
+    edges = band_edges(edges_mm, "mm")
     ls = arc_length_from_s(frame, P, coords[:, 2])
     out = np.searchsorted(edges, ls, side="right").astype(np.int64) + 1
     out[~np.isfinite(ls)] = 0
