@@ -5,14 +5,15 @@
 The engine draws pictures with numpy alone (also inside Blender, which has no matplotlib); this
 script is how its embedded data was made.
 """
-import os
 import base64
+import os
 import zlib
 
-import numpy as np
 import matplotlib
+import numpy as np
 from matplotlib import font_manager
 from matplotlib.ft2font import FT2Font, LoadFlags
+
 path = font_manager.findfont("DejaVu Sans")
 f = FT2Font(path)
 f.set_size(28, 72)
@@ -24,8 +25,6 @@ for ch in chars:
     f.set_text(ch, 0.0, flags=LoadFlags.DEFAULT)
     f.draw_glyphs_to_bitmap(antialiased=True)
     img = np.asarray(f.get_image())
-    xmin, ymin, xmax, ymax = f.get_bitmap_offset() + (0, 0)
-    w_adv = int(round(f.get_width_height()[0] / 64))
     g = f.load_char(ord(ch))
     advance = g.linearHoriAdvance / 65536
     top = g.horiBearingY / 64
@@ -33,7 +32,7 @@ for ch in chars:
     W = int(np.ceil(advance)) + 2
     cell = np.zeros((H, W), np.uint8)
     if img.size:
-        y0 = int(round(H_ASC - top)); x0 = max(int(round(left)), 0)
+        y0 = round(H_ASC - top); x0 = max(round(left), 0)
         h, w = img.shape
         hh = min(h, H - max(y0, 0)); ww = min(w, W - x0)
         cell[max(y0,0):max(y0,0)+hh, x0:x0+ww] = img[max(-y0,0):max(-y0,0)+hh, :ww]
@@ -61,5 +60,8 @@ lines.append('VIRIDIS = (')
 for i in range(0, len(lut), 96):
     lines.append(f'    "{lut[i:i+96]}"')
 lines.append(')')
-open(os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "core", "analysis", "_picture_data.py"), "w").write("\n".join(lines) + "\n")
+out = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "core", "analysis",
+                   "_picture_data.py")
+with open(out, "w") as fh:
+    fh.write("\n".join(lines) + "\n")
 print(atlas.shape, len(data), len(lut))

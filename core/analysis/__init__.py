@@ -9,21 +9,73 @@
   drawn by :mod:`.raster`)
 """
 
-from .segments import (AHA_NAMES, RV_NAMES, Partition, PolarPartition, PolygonPartition, RVPartition,
-                       aha_partition, ring_sector_partition, polygon_partition, rv_partition,
-                       septal_half_angle, label_points, aha_segments, rv_segments, surface_labels,
-                       to_bullseye, layers, layers_mm)
-from .sampling import SurfaceSamples, surface_samples, area_shares
-from .planes import long_axis, cerqueira_segments, agreement, disk_vs_planes
-from .measures import RegionTable, segment_measures, box_counting_dimension, is_closed_mesh
-from .pictures import Layout, bullseye, flat_map, cylinder_top
-from .raster import SEGMENT_COLOURS, colormap, write_png, read_png
+from .measures import (
+                       RegionTable,
+                       box_counting_dimension,
+                       is_closed_mesh,
+                       segment_measures,
+)
+from .pictures import Layout, bullseye, cylinder_top, flat_map
+from .planes import agreement, cerqueira_segments, disk_vs_planes, long_axis
+from .raster import SEGMENT_COLOURS, colormap, read_png, write_png
+from .sampling import SurfaceSamples, area_shares, surface_samples
+from .segments import (
+                       AHA_NAMES,
+                       RV_NAMES,
+                       Partition,
+                       PolarPartition,
+                       PolygonPartition,
+                       RVPartition,
+                       aha_partition,
+                       aha_segments,
+                       label_points,
+                       layers,
+                       layers_mm,
+                       polygon_partition,
+                       ring_sector_partition,
+                       rv_partition,
+                       rv_segments,
+                       septal_half_angle,
+                       surface_labels,
+                       to_bullseye,
+)
 
-__all__ = ["AHA_NAMES", "RV_NAMES", "Partition", "PolarPartition", "PolygonPartition", "RVPartition",
-           "aha_partition", "ring_sector_partition", "polygon_partition", "rv_partition",
-           "septal_half_angle", "label_points", "aha_segments", "rv_segments", "surface_labels",
-           "to_bullseye", "layers", "layers_mm", "SurfaceSamples", "surface_samples", "area_shares",
-           "long_axis", "cerqueira_segments", "agreement", "disk_vs_planes",
-           "RegionTable", "segment_measures", "box_counting_dimension", "is_closed_mesh",
-           "Layout", "bullseye", "flat_map", "cylinder_top", "SEGMENT_COLOURS", "colormap", "write_png",
-           "read_png"]
+__all__ = [
+                       "AHA_NAMES",
+                       "RV_NAMES",
+                       "SEGMENT_COLOURS",
+                       "Layout",
+                       "Partition",
+                       "PolarPartition",
+                       "PolygonPartition",
+                       "RVPartition",
+                       "RegionTable",
+                       "SurfaceSamples",
+                       "agreement",
+                       "aha_partition",
+                       "aha_segments",
+                       "area_shares",
+                       "box_counting_dimension",
+                       "bullseye",
+                       "cerqueira_segments",
+                       "colormap",
+                       "cylinder_top",
+                       "disk_vs_planes",
+                       "flat_map",
+                       "is_closed_mesh",
+                       "label_points",
+                       "layers",
+                       "layers_mm",
+                       "long_axis",
+                       "polygon_partition",
+                       "read_png",
+                       "ring_sector_partition",
+                       "rv_partition",
+                       "rv_segments",
+                       "segment_measures",
+                       "septal_half_angle",
+                       "surface_labels",
+                       "surface_samples",
+                       "to_bullseye",
+                       "write_png",
+]

@@ -17,17 +17,17 @@ import csv
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.sparse.csgraph import connected_components
 import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
 
 from .. import constants as C
-from ..errors import InputError
 from ..common.geometry import points_inside_closed
 from ..common.progress import reporter
+from ..errors import InputError
 from .sampling import triangle_areas
-from .segments import layers, band_edges
+from .segments import band_edges, layers
 
-__all__ = ["RegionTable", "segment_measures", "box_counting_dimension", "is_closed_mesh", "COLUMNS"]
+__all__ = ["COLUMNS", "RegionTable", "box_counting_dimension", "is_closed_mesh", "segment_measures"]
 
 COLUMNS = ("segment", "name", "layer", "vertices", "area_mm2", "volume_mm3", "depth_mean",
            "depth_p95", "fractal_dimension", "fd_r2")
@@ -54,8 +54,8 @@ class RegionTable:
 
     def summary(self, layer=0):
         """A fixed-width text table of one layer (what the add-on's panel shows)."""
-        lines = [f"{'seg':>3} {'name':<22} {'verts':>6} {'area mm2':>9} {'vol mm3':>8} "
-                 f"{'d mean':>6} {'d p95':>6} {'FD':>5}"]
+        lines = [(f"{'seg':>3} {'name':<22} {'verts':>6} {'area mm2':>9} {'vol mm3':>8} "
+                 f"{'d mean':>6} {'d p95':>6} {'FD':>5}")]
         for r in self.rows:
             if r["layer"] == layer:
                 lines.append(f"{r['segment']:>3} {r['name']:<22} {r['vertices']:>6} {r['area_mm2']:>9.1f} "
@@ -196,17 +196,17 @@ def segment_measures(frame, V, F, partition, layer_bands=C.LAYER_BANDS, coords=N
     else:
         notes.append("M is not closed (some edge is not shared by exactly two faces): no volumes")
     for s in sorted(partition.names):
-        for la in range(0, nl + 1):
+        for la in range(nl + 1):
             m = (seg == s) & ((lay == la) | (la == 0))
             d = coords[m, 2]
             g = groups_of(s, la)
             vv = vol.get(g, 0.0) if la else sum(v for k, v in vol.items() if k // base == s)
-            table[g] = dict(segment=int(s), name=partition.names[s], layer=la, vertices=int(m.sum()),
-                            area_mm2=float(varea[m].sum()),
-                            volume_mm3=float(vv) if vol else float("nan"),
-                            depth_mean=float(d.mean()) if len(d) else float("nan"),
-                            depth_p95=float(np.percentile(d, 95)) if len(d) else float("nan"),
-                            fractal_dimension=fd[g][0] if g in fd else float("nan"),
-                            fd_r2=fd[g][1] if g in fd else float("nan"))
+            table[g] = {"segment": int(s), "name": partition.names[s], "layer": la, "vertices": int(m.sum()),
+                            "area_mm2": float(varea[m].sum()),
+                            "volume_mm3": float(vv) if vol else float("nan"),
+                            "depth_mean": float(d.mean()) if len(d) else float("nan"),
+                            "depth_p95": float(np.percentile(d, 95)) if len(d) else float("nan"),
+                            "fractal_dimension": fd[g][0] if g in fd else float("nan"),
+                            "fd_r2": fd[g][1] if g in fd else float("nan")}
     report(1.0, "measures ready")
     return RegionTable(rows=list(table.values()), box_sizes=tuple(float(b) for b in box_sizes), notes=notes)

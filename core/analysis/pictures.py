@@ -22,7 +22,7 @@ from .raster import Canvas, colormap
 from .sampling import warp
 from .segments import aha_partition, to_bullseye
 
-__all__ = ["Layout", "bullseye", "flat_map", "cylinder_top"]
+__all__ = ["Layout", "bullseye", "cylinder_top", "flat_map"]
 
 
 @dataclass
@@ -209,7 +209,7 @@ def cylinder_top(coords, path, ventricle="LV", values=None, title="", units="", 
     px = layout.pixel(Cc[order, :2]) * cv.ss
     col = colormap(vals[order], lo, hi, cmap)
     H, W = cv.img.shape[:2]
-    r = max(int(round(point_size * cv.ss / 2)), 0)
+    r = max(round(point_size * cv.ss / 2), 0)
     for dy in range(-r, r + 1):
         for dx in range(-r, r + 1):
             ix = np.clip(np.floor(px[:, 0]).astype(np.int64) + dx, 0, W - 1)

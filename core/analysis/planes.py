@@ -22,10 +22,10 @@ from .. import constants as C
 from ..errors import InputError
 from ..frame.align import boundary_centroid
 from ..mesh.surface import boundary_loops
-from .segments import aha_partition
 from .sampling import surface_samples
+from .segments import aha_partition
 
-__all__ = ["long_axis", "cerqueira_segments", "agreement", "disk_vs_planes"]
+__all__ = ["agreement", "cerqueira_segments", "disk_vs_planes", "long_axis"]
 
 
 def long_axis(frame):

@@ -15,7 +15,7 @@ from scipy import ndimage
 from ..errors import InputError
 from . import _picture_data as D
 
-__all__ = ["Canvas", "colormap", "write_png", "read_png", "SEGMENT_COLOURS"]
+__all__ = ["SEGMENT_COLOURS", "Canvas", "colormap", "read_png", "write_png"]
 
 _ATLAS = np.frombuffer(zlib.decompress(base64.b64decode("".join(D.ATLAS))), np.uint8).reshape(D.HEIGHT, -1)
 _OFFSETS = np.concatenate([[0], np.cumsum(D.WIDTHS)])
@@ -71,18 +71,18 @@ class Canvas:
         edge = np.zeros(labels.shape, bool)
         edge[:, 1:] |= labels[:, 1:] != labels[:, :-1]
         edge[1:, :] |= labels[1:, :] != labels[:-1, :]
-        k = max(int(round(width * self.ss / 2)), 0)
+        k = max(round(width * self.ss / 2), 0)
         if k:
             edge = ndimage.binary_dilation(edge, iterations=k)
         self.img[edge] = colour
 
     def rectangle(self, x0, y0, x1, y1, colour, fill=True, width=1.0):
         s = self.ss
-        a, b, c, d = (int(round(v * s)) for v in (x0, y0, x1, y1))
+        a, b, c, d = (round(v * s) for v in (x0, y0, x1, y1))
         if fill:
             self.img[b:d, a:c] = colour
         else:
-            t = max(int(round(width * s)), 1)
+            t = max(round(width * s), 1)
             self.img[b:b + t, a:c] = colour
             self.img[d - t:d, a:c] = colour
             self.img[b:d, a:a + t] = colour
@@ -100,15 +100,15 @@ class Canvas:
         strip = np.zeros((D.HEIGHT, W))
         for g, p in zip(glyphs, pos):
             cell = _ATLAS[:, _OFFSETS[g]:_OFFSETS[g + 1]] / 255.0
-            x0 = int(round(p))
+            x0 = round(p)
             strip[:, x0:x0 + cell.shape[1]] = np.maximum(strip[:, x0:x0 + cell.shape[1]], cell)
         strip = strip[:, :int(np.ceil(pos[-1])) + 2]
         alpha = np.clip(ndimage.zoom(strip, scale, order=1), 0, 1)
-        h, w = alpha.shape
+        _h, w = alpha.shape
         px = x * self.ss - {"left": 0, "center": w / 2, "right": w}[anchor]
         base = D.ASCENT * scale
         py = y * self.ss - {"baseline": base, "middle": base * 0.62, "top": 0}[valign]
-        self._blend(int(round(px)), int(round(py)), alpha, colour)
+        self._blend(round(px), round(py), alpha, colour)
 
     def _blend(self, px, py, alpha, colour):
         H, W = self.img.shape[:2]

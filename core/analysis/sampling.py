@@ -7,7 +7,7 @@ import numpy as np
 from .. import constants as C
 from ..errors import InputError
 
-__all__ = ["SurfaceSamples", "warp", "surface_samples", "area_shares", "triangle_areas"]
+__all__ = ["SurfaceSamples", "area_shares", "surface_samples", "triangle_areas", "warp"]
 
 
 @dataclass

@@ -31,10 +31,26 @@ import numpy as np
 from .. import constants as C
 from ..errors import InputError
 
-__all__ = ["AHA_NAMES", "RV_NAMES", "Partition", "PolarPartition", "PolygonPartition", "RVPartition",
-           "aha_partition", "ring_sector_partition", "polygon_partition", "rv_partition",
-           "septal_half_angle", "label_points", "aha_segments", "rv_segments", "surface_labels",
-           "to_bullseye", "layers", "layers_mm"]
+__all__ = [
+    "AHA_NAMES",
+    "RV_NAMES",
+    "Partition",
+    "PolarPartition",
+    "PolygonPartition",
+    "RVPartition",
+    "aha_partition",
+    "aha_segments",
+    "label_points",
+    "layers",
+    "layers_mm",
+    "polygon_partition",
+    "ring_sector_partition",
+    "rv_partition",
+    "rv_segments",
+    "septal_half_angle",
+    "surface_labels",
+    "to_bullseye",
+]
 
 AHA_NAMES = {1: "basal anterior", 2: "basal anteroseptal", 3: "basal inferoseptal",
              4: "basal inferior", 5: "basal inferolateral", 6: "basal anterolateral",
@@ -51,7 +67,7 @@ class Partition:
     """Regions of a planar domain: ``labels(xy) -> (n,) int`` (0 = none), ``names``."""
 
     ventricle = "LV"
-    names: dict = {}
+    names: dict = None           # {label: name}, set by each partition
 
     def labels(self, xy):
         raise NotImplementedError

@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 
 import core
-from core import analysis as A, synthetic, constants as C
+from core import analysis as A
+from core import constants as C
+from core import synthetic
 from core.errors import InputError
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "..", "data")
