@@ -9,11 +9,11 @@ import atexit
 
 import bpy
 
-from . import (bridge, cache, cli, headless, landmarks, ops_autolandmarks, ops_frame, ops_io,
-               ops_map, ops_tools, overlay, panel, props, results, worker)
+from . import (bridge, cache, cli, headless, landmarks, ops_analysis, ops_autolandmarks, ops_frame,
+               ops_io, ops_map, ops_tools, overlay, panel, props, results, worker)
 
 _MODULES = (props, bridge, cache, worker, results, landmarks, ops_frame, ops_map, ops_tools,
-            ops_autolandmarks, ops_io, panel, overlay, headless, cli)
+            ops_autolandmarks, ops_io, panel, ops_analysis, overlay, headless, cli)
 CLASSES = [cls for module in _MODULES for cls in module.CLASSES]
 
 
@@ -34,6 +34,7 @@ def register():
     for cls in CLASSES:
         bpy.utils.register_class(cls)
     props.register_pointers()
+    ops_analysis.register_pointers()
     ops_io.register_menus()
     overlay.register_overlay()
     cli.register_cli()
@@ -47,6 +48,7 @@ def unregister():
     cli.unregister_cli()
     overlay.unregister_overlay()
     ops_io.unregister_menus()
+    ops_analysis.unregister_pointers()
     props.unregister_pointers()
     for cls in reversed(CLASSES):
         bpy.utils.unregister_class(cls)

@@ -29,10 +29,11 @@ from .frame import (Frame, FrameReport, build_frame, load_frame, transfer, apex_
 from .common import points_inside_closed
 from . import synthetic
 from . import analysis
-from .analysis import (aha_segments, rv_segments, aha_partition, rv_partition, ring_sector_partition,
-                       polygon_partition, label_points, surface_labels, layers, layers_mm,
-                       cerqueira_segments, disk_vs_planes, area_shares, segment_measures, bullseye,
-                       flat_map, cylinder_top, AHA_NAMES, RV_NAMES)
+from .analysis import (AHA_NAMES, RV_NAMES, aha_segments, rv_segments, frame_partition,
+                       aha_partition, rv_partition, ring_sector_partition, polygon_partition,
+                       label_points, surface_labels, layers, layers_mm, area_shares,
+                       cerqueira_segments, disk_vs_planes, segment_measures, bullseye, flat_map,
+                       cylinder_top)
 
 __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "MappingWarning",
            "constants", "synthetic",
@@ -43,7 +44,8 @@ __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "Map
            "Frame", "FrameReport", "build_frame", "load_frame", "transfer",
            "apex_auto", "lv_septal_from_rv", "propose_rv_insertions", "landmark_sensitivity",
            "LandmarkInfo", "Sensitivity", "points_inside_closed",
-           "analysis", "aha_segments", "rv_segments", "aha_partition", "rv_partition",
-           "ring_sector_partition", "polygon_partition", "label_points", "surface_labels", "layers",
-           "layers_mm", "cerqueira_segments", "disk_vs_planes", "area_shares", "segment_measures",
-           "bullseye", "flat_map", "cylinder_top", "AHA_NAMES", "RV_NAMES"]
+           "analysis", "AHA_NAMES", "RV_NAMES", "aha_segments", "rv_segments", "frame_partition",
+           "aha_partition", "rv_partition", "ring_sector_partition", "polygon_partition",
+           "label_points", "surface_labels", "layers", "layers_mm", "area_shares",
+           "cerqueira_segments", "disk_vs_planes", "segment_measures", "bullseye", "flat_map",
+           "cylinder_top"]

@@ -40,6 +40,7 @@ __all__ = [
     "RVPartition",
     "aha_partition",
     "aha_segments",
+    "frame_partition",
     "label_points",
     "layers",
     "layers_mm",
@@ -261,6 +262,13 @@ def polygon_partition(polygons, names=None, ventricle="LV"):
 def rv_partition(apical_radius=C.RV_APICAL_RADIUS, septal_fraction=C.RV_SEPTAL_FRACTION):
     """The 6-region RV partition of the half disk -> :class:`RVPartition`."""
     return RVPartition(apical_radius, septal_fraction)
+
+
+def frame_partition(frame, sectors="landmarks", radii=C.AHA_RING_RADII):
+    """The standard partition of a frame's domain: AHA 17 segments (LV) or the 6 RV regions."""
+    if frame.ventricle == "RV":
+        return rv_partition()
+    return aha_partition(septal_half_angle(frame), radii, sectors)
 
 
 def _check_ventricle(frame, partition):

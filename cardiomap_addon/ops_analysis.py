@@ -1,0 +1,315 @@
+"""Analysis in the reference frame: label segments and layers, per-segment measures, bull's-eye.
+
+- *Label Segments* (on S, on M, or on any result): integer point attributes
+  ``cardiomap_segment`` (AHA 1..17 on an LV, RV regions 1..6 on an RV) and ``cardiomap_layer``
+  (transmural band of depth, 1 at S), a colour attribute ``cardiomap_segment_color`` and the
+  material *CardioMap Segments* showing it, so a render shows the segments on the heart, on the
+  flat disk and in the cylinder.  S is labelled from its flat map, M through the forward map,
+  a result from its stored ``cardiomap_x`` / ``_y`` / ``_depth``.
+- *Segment Measures* (on M): the per-segment and per-layer table of ``core.segment_measures``
+  written as CSV and shown in the panel.
+- *Bull's-eye PNG* (on M, LV): one column of that table as a bull's-eye picture, drawn by the
+  engine with numpy (no matplotlib in Blender).
+"""
+
+import json
+import os
+
+import bpy
+import numpy as np
+from bpy.props import EnumProperty, IntProperty, PointerProperty, StringProperty
+
+from ..core import InputError, analysis, bullseye, frame_partition, layers, segment_measures
+from . import bridge, cache, worker
+from .ops_frame import frame_request
+from .props import has_role
+
+__all__ = ["CLASSES", "register_pointers", "unregister_pointers", "SEGMENT_MATERIAL"]
+
+SEGMENT_MATERIAL = "CardioMap Segments"
+SEGMENT_COLOR = "cardiomap_segment_color"
+MEASURES_KEY = "cardiomap_measures"          # ID property: JSON rows of the last measures
+SECTORS = [("landmarks", "Landmarks", "Basal and mid septum between the two septal landmarks "
+            "(Cerqueira's landmark rule)"),
+           ("equal", "Equal", "Six 60 degree sectors from the mid septum")]
+COLUMNS = [("vertices", "Vertices", "Vertex count of M", ""),
+           ("area_mm2", "Area", "Surface area of M", "mm²"),
+           ("volume_mm3", "Volume", "Trabeculated volume (closed M)", "mm³"),
+           ("depth_mean", "Mean Depth", "Mean depth d of M's vertices", "d"),
+           ("depth_p95", "Depth p95", "95th percentile of d (trabecular extent)", "d"),
+           ("fractal_dimension", "Fractal Dimension", "3-D box-counting dimension of M", "")]
+
+
+class CardioMapAnalysisSettings(bpy.types.PropertyGroup):
+    sectors: EnumProperty(name="Sectors", items=SECTORS, default="landmarks",
+                          description="How the basal and mid rings of the LV are cut into sectors")
+    layer_bands: IntProperty(name="Layers", default=3, min=1, max=20,
+                             description="Number of equal transmural bands of depth d")
+    column: EnumProperty(name="Value", items=[c[:3] for c in COLUMNS], default="fractal_dimension",
+                         description="The measure the bull's-eye shows")
+    directory: StringProperty(name="Folder", subtype='DIR_PATH', default="",
+                              description="Where tables and pictures are written (empty: next to "
+                                          "the .blend file, or the extension's user folder)")
+
+
+def _settings(context):
+    return context.scene.cardiomap_analysis
+
+
+def _output_dir(context):
+    d = bpy.path.abspath(_settings(context).directory) if _settings(context).directory else ""
+    if not d:
+        d = bpy.path.abspath("//") if bpy.data.filepath else \
+            bpy.utils.extension_path_user(cache.EXTENSION, path="analysis", create=True)
+    os.makedirs(d, exist_ok=True)
+    return d
+
+
+def _surface_of(context, ob):
+    """The bounding surface whose frame labels ``ob`` (S itself, M's surface, a result's source)."""
+    s = ob.cardiomap
+    if s.role == 'SURFACE' and s.result == 'NONE':
+        return ob
+    if s.role == 'DETAILED' and s.result == 'NONE':
+        if s.surface is None:
+            raise InputError(f"{ob.name}: choose the bounding surface it lies in (CardioMap panel, Surface)")
+        return s.surface
+    if s.result != 'NONE':
+        src = bpy.data.objects.get(s.source)
+        if src is None:
+            raise InputError(f"{ob.name} is a result of {s.source!r}, which is no longer in the file")
+        return _surface_of(context, src)
+    raise InputError(f"{ob.name}: set its CardioMap role (Bounding Surface or Detailed Mesh) first")
+
+
+def _labelable(ob):
+    return ob is not None and ob.type == 'MESH' and (
+        has_role(ob, 'SURFACE') or has_role(ob, 'DETAILED') or ob.cardiomap.result != 'NONE')
+
+
+def segment_material():
+    """The material showing ``cardiomap_segment_color`` (created once)."""
+    mat = bpy.data.materials.get(SEGMENT_MATERIAL)
+    if mat is not None:
+        return mat
+    mat = bpy.data.materials.new(SEGMENT_MATERIAL)
+    if bpy.app.version < (5, 0, 0):
+        mat.use_nodes = True
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    bsdf = next(n for n in nodes if n.type == 'BSDF_PRINCIPLED')
+    attr = nodes.new("ShaderNodeAttribute")
+    attr.attribute_type = 'GEOMETRY'
+    attr.attribute_name = SEGMENT_COLOR
+    attr.location = (-400, 300)
+    links.new(attr.outputs["Color"], bsdf.inputs["Base Color"])
+    return mat
+
+
+def _write_labels(ob, seg, lay):
+    me = ob.data
+    bridge.write_point_attribute(me, "cardiomap_segment", seg.astype(np.int32))
+    bridge.write_point_attribute(me, "cardiomap_layer", lay.astype(np.int32))
+    col = me.color_attributes.get(SEGMENT_COLOR) or me.color_attributes.new(SEGMENT_COLOR, 'FLOAT_COLOR', 'POINT')
+    rgba = np.column_stack([analysis.colormap(seg, 0, 0, "segments"), np.ones(len(seg))])
+    col.data.foreach_set("color", rgba.astype(np.float32).ravel())
+    me.materials.clear()
+    me.materials.append(segment_material())
+
+
+class CARDIOMAP_OT_label_segments(worker.JobOperator, bpy.types.Operator):
+    """Label each vertex with its segment (AHA 17 on an LV, 6 regions on an RV) and layer"""
+
+    bl_idname = "cardiomap.label_segments"
+    bl_label = "Label Segments"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        if not _labelable(context.active_object):
+            cls.poll_message_set("Select a bounding surface, a detailed mesh or a CardioMap result")
+            return False
+        return not worker.busy()
+
+    def prepare(self, context):
+        ob = context.active_object
+        req = frame_request(context, _surface_of(context, ob))
+        st = _settings(context)
+        sectors, bands = st.sectors, int(st.layer_bands)
+        s = ob.cardiomap
+        me = ob.data
+        if s.result != 'NONE':
+            missing = [n for n in ("cardiomap_x", "cardiomap_y", "cardiomap_depth") if n not in me.attributes]
+            if missing:
+                raise InputError(f"{ob.name} has no {', '.join(missing)}: map it again")
+            coords = np.column_stack([bridge.read_point_attribute(me, n).astype(np.float64)
+                                      for n in ("cardiomap_x", "cardiomap_y", "cardiomap_depth")])
+            points = None
+        elif s.role == 'SURFACE':
+            coords, points = None, None
+        else:
+            coords, points = None, bridge.mesh_to_arrays(ob, context.scene, faces=False)
+        name, n = ob.name, len(me.vertices)
+
+        def compute(progress):
+            frame, _ = req.get(progress)
+            part = frame_partition(frame, sectors)
+            c = coords
+            if c is None and points is None:
+                if len(frame.vertices) != n:
+                    raise InputError(f"{name} changed since its frame was built: build it again")
+                c = np.column_stack([frame.surface_uv, np.zeros(n)])
+            elif c is None:
+                progress(0.3, "mapping the vertices")
+                c = frame.forward(points, return_flags=True)[0]
+            return part.labels(c), layers(c[:, 2], bands), part.names
+
+        def finish(context, result):
+            seg, lay, names = result
+            target = bpy.data.objects.get(name)
+            if target is None:
+                raise InputError(f"{name} was removed while it was being labelled")
+            _write_labels(target, seg, lay)
+            target["cardiomap_segments"] = json.dumps({str(k): v for k, v in names.items()})
+            found = len(set(seg.tolist()) - {0})
+            self.report({'INFO'}, f"{name}: {found} of {len(names)} segments and "
+                                  f"{len(set(lay.tolist()) - {0})} layers labelled")
+            return {'FINISHED'}
+
+        return worker.Job(compute, finish, f"{self.bl_label}: {name}")
+
+
+class CARDIOMAP_OT_segment_measures(worker.JobOperator, bpy.types.Operator):
+    """Measure the detailed mesh per segment and layer (vertices, area, volume, depth, fractal dimension) and write a CSV table"""
+
+    bl_idname = "cardiomap.segment_measures"
+    bl_label = "Segment Measures"
+    bl_options = {'REGISTER'}
+
+    @classmethod
+    def poll(cls, context):
+        ob = context.active_object
+        if not (has_role(ob, 'DETAILED') and ob.cardiomap.result == 'NONE' and ob.cardiomap.surface):
+            cls.poll_message_set("Select a detailed mesh with its bounding surface set")
+            return False
+        return not worker.busy()
+
+    def prepare(self, context):
+        ob = context.active_object
+        req = frame_request(context, _surface_of(context, ob))
+        V, F = bridge.mesh_to_arrays(ob, context.scene)
+        st = _settings(context)
+        sectors, bands = st.sectors, int(st.layer_bands)
+        path = os.path.join(_output_dir(context), f"{bpy.path.clean_name(ob.name)}_segments.csv")
+        name = ob.name
+
+        def compute(progress):
+            frame, _ = req.get(lambda f, m: progress(0.3 * f, m))
+            table = segment_measures(frame, V, F, frame_partition(frame, sectors), bands,
+                                     progress=lambda f, m: progress(0.3 + 0.7 * f, m))
+            table.to_csv(path)
+            return table
+
+        def finish(context, table):
+            target = bpy.data.objects.get(name)
+            if target is None:
+                raise InputError(f"{name} was removed while it was being measured")
+            target[MEASURES_KEY] = json.dumps(dict(path=path, box_sizes=table.box_sizes, rows=table.rows))
+            self.report({'INFO'}, f"{name}: measures of {len(table.rows)} regions written to {path}")
+            for note in table.notes:
+                self.report({'WARNING'}, note)
+            return {'FINISHED'}
+
+        return worker.Job(compute, finish, f"{self.bl_label}: {name}")
+
+
+def stored_measures(ob):
+    """The last Segment Measures of ``ob`` (dict with path, box_sizes, rows) or None."""
+    raw = ob.get(MEASURES_KEY) if ob is not None else None
+    return json.loads(raw) if raw else None
+
+
+class CARDIOMAP_OT_bullseye(bpy.types.Operator):
+    """Write the bull's-eye plot (PNG) of one per-segment measure of the detailed mesh"""
+
+    bl_idname = "cardiomap.bullseye"
+    bl_label = "Bull's-eye PNG"
+    bl_options = {'REGISTER'}
+
+    @classmethod
+    def poll(cls, context):
+        if stored_measures(context.active_object) is None:
+            cls.poll_message_set("Press Segment Measures first")
+            return False
+        return True
+
+    def execute(self, context):
+        ob = context.active_object
+        data = stored_measures(ob)
+        st = _settings(context)
+        label, units = next((c[1], c[3]) for c in COLUMNS if c[0] == st.column)
+        rows = [r for r in data["rows"] if r["layer"] == 0]
+        if len(rows) != 17:
+            self.report({'ERROR'}, f"{ob.name}: the bull's-eye shows the 17 AHA segments of an LV; "
+                                   f"this table has {len(rows)} regions (see its CSV)")
+            return {'CANCELLED'}
+        values = {r["segment"]: float(r[st.column]) for r in rows}
+        path = os.path.join(_output_dir(context), f"{bpy.path.clean_name(ob.name)}_{st.column}.png")
+        try:
+            bullseye(values, path, title=f"{ob.name}: {label}", units=units)
+        except (InputError, OSError) as exc:
+            self.report({'ERROR'}, f"cannot write {path}: {exc}")
+            return {'CANCELLED'}
+        ob["cardiomap_bullseye"] = path
+        self.report({'INFO'}, f"Wrote {path}")
+        return {'FINISHED'}
+
+
+class CARDIOMAP_PT_analysis(bpy.types.Panel):
+    """Segments, layers and per-segment measures in the reference frame"""
+
+    bl_label = "Analysis"
+    bl_space_type = 'VIEW_3D'
+    bl_region_type = 'UI'
+    bl_category = "CardioMap"
+    bl_parent_id = "CARDIOMAP_PT_main"
+    bl_options = {'DEFAULT_CLOSED'}
+
+    @classmethod
+    def poll(cls, context):
+        return _labelable(context.active_object)
+
+    def draw(self, context):
+        layout = self.layout
+        st = _settings(context)
+        ob = context.active_object
+        row = layout.row(align=True)
+        row.prop(st, "sectors", text="")
+        row.prop(st, "layer_bands")
+        layout.operator("cardiomap.label_segments", icon='MESH_CIRCLE')
+        if has_role(ob, 'DETAILED') and ob.cardiomap.result == 'NONE':
+            layout.prop(st, "directory")
+            layout.operator("cardiomap.segment_measures", icon='SPREADSHEET')
+            data = stored_measures(ob)
+            if data is not None:
+                row = layout.row(align=True)
+                row.prop(st, "column", text="")
+                row.operator("cardiomap.bullseye", text="Bull's-eye", icon='IMAGE_DATA')
+                col = layout.column(align=True)
+                col.label(text="seg  verts  area  d p95  FD")
+                for r in data["rows"]:
+                    if r["layer"] == 0:
+                        col.label(text=f"{r['segment']:>2} {r['name'][:18]}: {r['vertices']}  "
+                                       f"{r['area_mm2']:.0f}  {r['depth_p95']:.2f}  "
+                                       f"{r['fractal_dimension']:.2f}")
+
+
+def register_pointers():
+    bpy.types.Scene.cardiomap_analysis = PointerProperty(type=CardioMapAnalysisSettings)
+
+
+def unregister_pointers():
+    del bpy.types.Scene.cardiomap_analysis
+
+
+CLASSES = [CardioMapAnalysisSettings, CARDIOMAP_OT_label_segments, CARDIOMAP_OT_segment_measures,
+           CARDIOMAP_OT_bullseye, CARDIOMAP_PT_analysis]
