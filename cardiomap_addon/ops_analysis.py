@@ -19,18 +19,25 @@ import bpy
 import numpy as np
 from bpy.props import EnumProperty, IntProperty, PointerProperty, StringProperty
 
-from ..core import InputError, analysis, bullseye, frame_partition, layers, segment_measures
+from ..core import (
+    InputError,
+    analysis,
+    bullseye,
+    frame_partition,
+    layers,
+    segment_measures,
+)
 from . import bridge, cache, worker
 from .ops_frame import frame_request
 from .props import has_role
 
-__all__ = ["CLASSES", "register_pointers", "unregister_pointers", "SEGMENT_MATERIAL"]
+__all__ = ["CLASSES", "SEGMENT_MATERIAL", "register_pointers", "unregister_pointers"]
 
 SEGMENT_MATERIAL = "CardioMap Segments"
 SEGMENT_COLOR = "cardiomap_segment_color"
 MEASURES_KEY = "cardiomap_measures"          # ID property: JSON rows of the last measures
-SECTORS = [("landmarks", "Landmarks", "Basal and mid septum between the two septal landmarks "
-            "(Cerqueira's landmark rule)"),
+SECTORS = [("landmarks", "Landmarks",
+             "Basal and mid septum between the two septal landmarks (Cerqueira's landmark rule)"),
            ("equal", "Equal", "Six 60 degree sectors from the mid septum")]
 COLUMNS = [("vertices", "Vertices", "Vertex count of M", ""),
            ("area_mm2", "Area", "Surface area of M", "mm²"),
@@ -213,7 +220,7 @@ class CARDIOMAP_OT_segment_measures(worker.JobOperator, bpy.types.Operator):
             target = bpy.data.objects.get(name)
             if target is None:
                 raise InputError(f"{name} was removed while it was being measured")
-            target[MEASURES_KEY] = json.dumps(dict(path=path, box_sizes=table.box_sizes, rows=table.rows))
+            target[MEASURES_KEY] = json.dumps({"path": path, "box_sizes": table.box_sizes, "rows": table.rows})
             self.report({'INFO'}, f"{name}: measures of {len(table.rows)} regions written to {path}")
             for note in table.notes:
                 self.report({'WARNING'}, note)

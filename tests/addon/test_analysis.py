@@ -5,7 +5,6 @@ import os
 
 import bpy
 import numpy as np
-
 from conftest import activate, draw, world_mm
 
 
