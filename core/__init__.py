@@ -33,7 +33,7 @@ from .analysis import (AHA_NAMES, RV_NAMES, aha_segments, rv_segments, frame_par
                        aha_partition, rv_partition, ring_sector_partition, polygon_partition,
                        label_points, surface_labels, layers, layers_mm, area_shares,
                        cerqueira_segments, disk_vs_planes, segment_measures, bullseye, flat_map,
-                       cylinder_top)
+                       cylinder_top, surface_view)
 
 __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "MappingWarning",
            "constants", "synthetic",
@@ -48,4 +48,4 @@ __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "Map
            "aha_partition", "rv_partition", "ring_sector_partition", "polygon_partition",
            "label_points", "surface_labels", "layers", "layers_mm", "area_shares",
            "cerqueira_segments", "disk_vs_planes", "segment_measures", "bullseye", "flat_map",
-           "cylinder_top"]
+           "cylinder_top", "surface_view"]

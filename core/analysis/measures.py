@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
+from scipy import ndimage
 from scipy.sparse.csgraph import connected_components
 
 from .. import constants as C
@@ -103,9 +104,11 @@ def box_counting_dimension(points, groups, box_sizes=C.BOX_SIZES_MM):
     ids, inv = np.unique(g, return_inverse=True)
     counts = np.zeros((len(ids), len(s)))
     for j, size in enumerate(s):
-        key = np.floor((P - lo) / size).astype(np.int64)
-        occ = np.unique(np.column_stack([inv, key]), axis=0)
-        counts[:, j] = np.bincount(occ[:, 0], minlength=len(ids))
+        I = np.floor((P - lo) / size).astype(np.int64)
+        n = I.max(axis=0) + 1
+        cells = int(n.prod())                         # one int64 key per (group, box)
+        occ = np.unique(inv * cells + (I[:, 0] * n[1] + I[:, 1]) * n[2] + I[:, 2])
+        counts[:, j] = np.bincount(occ // cells, minlength=len(ids))
     out = {}
     x = np.log(s)
     for i, gid in enumerate(ids):
@@ -128,19 +131,22 @@ def _volumes(frame, V, F, partition, edges, voxel, groups_of):
     adj = sp.coo_matrix((np.ones(3 * len(F)), (np.repeat(F[:, 0], 3), F.ravel())), shape=(n, n))
     _, comp = connected_components(adj, directed=False)
     fcomp = comp[F[:, 0]]
-    g0 = V.min(axis=0)
-    inside = []
+    g0 = V.min(axis=0) - voxel
+    shape = np.ceil((V.max(axis=0) + voxel - g0) / voxel).astype(np.int64) + 1
+    S, _ = _sample_surface(V, F, voxel / 4)
+    occ = np.zeros(shape, bool)
+    occ[tuple(np.floor((S - g0) / voxel).astype(np.int64).T)] = True
+    cand = np.argwhere(ndimage.binary_fill_holes(ndimage.binary_dilation(occ)))
+    inside = np.zeros(len(cand), bool)
     for c in np.unique(fcomp):                        # components one by one: overlaps are a union
         T = V[F[fcomp == c]]
-        i0 = np.floor((T.reshape(-1, 3).min(0) - g0) / voxel).astype(np.int64)
-        i1 = np.ceil((T.reshape(-1, 3).max(0) - g0) / voxel).astype(np.int64)
-        I = np.stack(np.meshgrid(*[np.arange(a, b) for a, b in zip(i0, i1)], indexing="ij"),
-                     axis=-1).reshape(-1, 3)
-        if len(I):
-            inside.append(I[points_inside_closed(T, g0 + (I + 0.5) * voxel)])
-    if not inside:
+        lo, hi = (T.reshape(-1, 3).min(0) - g0) / voxel - 1, (T.reshape(-1, 3).max(0) - g0) / voxel
+        near = np.flatnonzero(np.all((cand >= lo) & (cand <= hi), axis=1) & ~inside)
+        if len(near):
+            inside[near] = points_inside_closed(T, g0 + (cand[near] + 0.5) * voxel)
+    if not inside.any():
         return {}
-    X = g0 + (np.unique(np.concatenate(inside), axis=0) + 0.5) * voxel
+    X = g0 + (cand[inside] + 0.5) * voxel
     coords, _ = frame.forward(X, return_flags=True)
     g = groups_of(partition.labels(coords), layers(coords[:, 2], edges))
     return {k: float(v) * voxel ** 3 for k, v in zip(*np.unique(g, return_counts=True))}

@@ -7,6 +7,8 @@
   boundaries of a partition drawn.
 - :func:`cylinder_top`: M in the reference cylinder seen from above (points coloured by depth,
   by label or by any value), with the boundaries of a partition drawn.
+- :func:`surface_view`: a shaded orthographic view of a triangle mesh in 3-D coloured by a
+  per-vertex value or label (e.g. the segments on the heart), several meshes overlaid.
 
 All write PNG files through :mod:`core.analysis.raster` (numpy + zlib), the same in Blender.
 """
@@ -22,7 +24,7 @@ from .raster import Canvas, colormap
 from .sampling import warp
 from .segments import aha_partition, to_bullseye
 
-__all__ = ["Layout", "bullseye", "cylinder_top", "flat_map"]
+__all__ = ["Layout", "bullseye", "cylinder_top", "flat_map", "surface_view"]
 
 
 @dataclass
@@ -216,3 +218,69 @@ def cylinder_top(coords, path, ventricle="LV", values=None, title="", units="", 
             iy = np.clip(np.floor(px[:, 1]).astype(np.int64) + dy, 0, H - 1)
             cv.img[iy, ix] = col              # later (higher) points overwrite deeper ones
     return _finish(cv, layout, xy, inside, partition, title, units, lo, hi, cmap, top, path)
+
+
+def _view_basis(direction, up):
+    d = np.asarray(direction, float)
+    d = d / np.linalg.norm(d)
+    u = np.asarray(up, float) - (np.asarray(up, float) @ d) * d
+    if np.linalg.norm(u) < 1e-9:
+        raise InputError("the up vector of the view must not be parallel to its direction")
+    u /= np.linalg.norm(u)
+    return np.cross(d, u), u, d                   # right, up, forward
+
+
+def surface_view(meshes, path, direction=(0.0, 1.0, 0.0), up=(0.0, 0.0, 1.0), title="", units="",
+                 vmin=None, vmax=None, cmap="viridis", width=560, height=470):
+    """Write a shaded orthographic view of meshes (PNG) -> :class:`Layout` (of the first mesh).
+
+    Parameters
+    ----------
+    meshes : list of (V (n, 3) mm, F (m, 3) int, values (n,) or None, colour or None): a mesh
+        is coloured by its values through ``cmap`` (labels with "segments"), else by ``colour``
+        (RGB in [0, 1], default light grey); nearer triangles hide farther ones
+    direction, up : the viewing direction (from the eye into the scene) and the screen's up
+    """
+    right, upv, fwd = _view_basis(direction, up)
+    allV = np.concatenate([np.asarray(m[0], float) for m in meshes])
+    vals = [np.asarray(m[2], float) for m in meshes if m[2] is not None]
+    lo, hi = _range(np.concatenate(vals) if vals else [0.0, 1.0], vmin, vmax)
+    cv = Canvas(width, height)
+    top = 40 if title else 12
+    P2 = np.column_stack([allV @ right, allV @ upv])
+    pmin, pmax = P2.min(axis=0), P2.max(axis=0)
+    avail = np.array([width - (130 if vals and cmap != "segments" else 32), height - top - 16])
+    scale = float(np.min(avail / np.maximum(pmax - pmin, 1e-9)))
+    mid = (pmin + pmax) / 2
+    layout = Layout((16 + avail[0] / 2, top + avail[1] / 2), scale, tuple(mid), str(path))
+    tris, cols, depth = [], [], []
+    for V, F, values, colour in meshes:
+        V, F = np.asarray(V, float), np.asarray(F, np.int64)
+        T = V[F]
+        n = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
+        n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
+        shade = 0.35 + 0.65 * np.abs(n @ fwd)     # two-sided Lambert light from the eye
+        if values is not None:
+            v = np.asarray(values, float)[F]
+            if cmap == "segments":
+                v = np.where((v[:, 0] == v[:, 1]) | (v[:, 0] == v[:, 2]), v[:, 0], v[:, 1])
+            else:
+                v = v.mean(axis=1)
+            base = colormap(v, lo, hi, cmap)
+        else:
+            base = np.broadcast_to(np.asarray(colour if colour is not None else (0.8, 0.8, 0.8), float),
+                                   (len(F), 3))
+        tris.append(T)
+        cols.append(base * shade[:, None])
+        depth.append(T.mean(axis=1) @ fwd)
+    T = np.concatenate(tris)
+    order = np.argsort(-np.concatenate(depth), kind="stable")        # far to near
+    T, col = T[order], np.concatenate(cols)[order]
+    pix = layout.pixel(np.column_stack([T.reshape(-1, 3) @ right, T.reshape(-1, 3) @ upv]))
+    mask, tri, _ = cv.triangles(pix, np.arange(len(pix)).reshape(-1, 3))
+    cv.paint(mask, col[tri[mask]])
+    _header(cv, title, 16)
+    if vals and cmap != "segments":
+        cv.colourbar(width - 100, top + 20, width - 80, height - 30, lo, hi, units)
+    cv.save(path)
+    return layout
