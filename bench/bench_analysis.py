@@ -36,8 +36,8 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-import core                                            # noqa: E402
-from core import analysis, synthetic                   # noqa: E402
+import core  # noqa: E402
+from core import analysis, synthetic  # noqa: E402
 
 LV_SEPTAL = (717, 4468)        # Cobiveco geo2 LV (bench/bench_frame.py)
 TURQUOISE, GREY = (0.10, 0.75, 0.75), (0.80, 0.80, 0.80)
@@ -198,13 +198,7 @@ def _schemes(fr, mm):
     pos = {int(v): i for i, v in enumerate(loop)}
     gap = (pos[lm.right] - pos[lm.left]) % len(loop)
     towards = 1 if gap < len(loop) / 2 else -1          # loop direction from P_L to P_R, septal side
-    apex, axis, _ = analysis.long_axis(fr)
-    R = V[[lm.left, lm.right]] - apex
-    mid = R.sum(0) - (R.sum(0) @ axis) * axis
-    mid /= np.linalg.norm(mid)
-    ant = np.cross(axis, mid)
-    if (V[lm.right] - apex) @ ant < 0:
-        ant = -ant
+    _, _, mid, ant = analysis.septal_directions(fr)
     out = {"P_L moved": ((_walk(V, loop, lm.left, mm, -towards), lm.right), lm.apex),
            "P_R moved": ((lm.left, _walk(V, loop, lm.right, mm, towards)), lm.apex),
            "both towards": ((_walk(V, loop, lm.left, mm, towards), _walk(V, loop, lm.right, mm, -towards)), lm.apex),
@@ -256,7 +250,7 @@ def exp_overlap(args, H):
                      "outside target": int(np.count_nonzero(flags & core.constants.FLAG_OUTSIDE_S)),
                      "depth kept (mean abs)": f"{np.abs(cb[:, 2] - ca[:, 2]).mean():.2e}",
                      "disk kept (mean)": f"{np.linalg.norm(cb[:, :2] - ca[:, :2], axis=1).mean():.2e}"})
-        apex, axis, _ = analysis.long_axis(frb)
+        _, axis, _ = analysis.long_axis(frb)
         side = np.cross(axis, [1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.cross(axis, [0.0, 1.0, 0.0])
         path = os.path.join(args.out, f"_ov_{len(pics)}.png")
         core.surface_view([(Sb[0], Sb[1], None, GREY), (moved, MF, None, TURQUOISE)], path,
@@ -269,14 +263,9 @@ def exp_overlap(args, H):
 
 # --- §5.5.4 partitions and measures -----------------------------------------------------------
 def _views(fr):
-    apex, axis, _ = analysis.long_axis(fr)
-    R = fr.vertices[[fr.landmarks.left, fr.landmarks.right]] - apex
-    mid = R.sum(0) - (R.sum(0) @ axis) * axis
-    mid /= np.linalg.norm(mid)
-    ant = np.cross(axis, mid)
-    if (fr.vertices[fr.landmarks.right] - apex) @ ant < 0:
-        ant = -ant
-    return -ant, axis                                   # seen from the anterior side
+    """Viewing direction and up vector: the heart seen from its anterior side, base up."""
+    _, axis, _, ant = analysis.septal_directions(fr)
+    return -ant, axis
 
 
 def exp_partitions(args, H):

@@ -89,6 +89,13 @@ def _surface_of(context, ob):
     raise InputError(f"{ob.name}: set its CardioMap role (Bounding Surface or Detailed Mesh) first")
 
 
+def _request(context):
+    """(active object, FrameRequest of its surface, sectors, layer bands); main thread."""
+    ob = context.active_object
+    st = _settings(context)
+    return ob, frame_request(context, _surface_of(context, ob)), st.sectors, int(st.layer_bands)
+
+
 def _labelable(ob):
     return ob is not None and ob.type == 'MESH' and (
         has_role(ob, 'SURFACE') or has_role(ob, 'DETAILED') or ob.cardiomap.result != 'NONE')
@@ -138,10 +145,7 @@ class CARDIOMAP_OT_label_segments(worker.JobOperator, bpy.types.Operator):
         return not worker.busy()
 
     def prepare(self, context):
-        ob = context.active_object
-        req = frame_request(context, _surface_of(context, ob))
-        st = _settings(context)
-        sectors, bands = st.sectors, int(st.layer_bands)
+        ob, req, sectors, bands = _request(context)
         s = ob.cardiomap
         me = ob.data
         if s.result != 'NONE':
@@ -201,11 +205,8 @@ class CARDIOMAP_OT_segment_measures(worker.JobOperator, bpy.types.Operator):
         return not worker.busy()
 
     def prepare(self, context):
-        ob = context.active_object
-        req = frame_request(context, _surface_of(context, ob))
+        ob, req, sectors, bands = _request(context)
         V, F = bridge.mesh_to_arrays(ob, context.scene)
-        st = _settings(context)
-        sectors, bands = st.sectors, int(st.layer_bands)
         path = os.path.join(_output_dir(context), f"{bpy.path.clean_name(ob.name)}_segments.csv")
         name = ob.name
 

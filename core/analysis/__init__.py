@@ -16,7 +16,13 @@ from .measures import (
     segment_measures,
 )
 from .pictures import Layout, bullseye, cylinder_top, flat_map, surface_view
-from .planes import agreement, cerqueira_segments, disk_vs_planes, long_axis
+from .planes import (
+    agreement,
+    cerqueira_segments,
+    disk_vs_planes,
+    long_axis,
+    septal_directions,
+)
 from .raster import SEGMENT_COLOURS, colormap, read_png, write_png
 from .sampling import SurfaceSamples, area_shares, surface_samples
 from .segments import (
@@ -47,5 +53,5 @@ __all__ = ["AHA_NAMES", "RV_NAMES", "SEGMENT_COLOURS", "Layout", "Partition", "P
            "cerqueira_segments", "colormap", "cylinder_top", "disk_vs_planes", "flat_map",
            "frame_partition", "is_closed_mesh", "label_points", "layers", "layers_mm", "long_axis",
            "polygon_partition", "read_png", "ring_sector_partition", "rv_partition", "rv_segments",
-           "segment_measures", "septal_half_angle", "surface_labels", "surface_samples", "surface_view",
+           "segment_measures", "septal_directions", "septal_half_angle", "surface_labels", "surface_samples", "surface_view",
            "to_bullseye", "write_png"]

@@ -25,7 +25,7 @@ from ..mesh.surface import boundary_loops
 from .sampling import surface_samples
 from .segments import aha_partition
 
-__all__ = ["agreement", "cerqueira_segments", "disk_vs_planes", "long_axis"]
+__all__ = ["agreement", "cerqueira_segments", "disk_vs_planes", "long_axis", "septal_directions"]
 
 
 def long_axis(frame):
@@ -38,27 +38,36 @@ def long_axis(frame):
     return apex, axis / length, length
 
 
+def _radial(X, apex, axis):
+    R = np.asarray(X, float) - apex
+    return R - np.outer(R @ axis, axis)
+
+
+def septal_directions(frame):
+    """The heart's axes from its landmarks -> (apex, long axis, mid septum, anterior), unit (3,).
+
+    The mid septum bisects the directions (perpendicular to the long axis) to P_L and P_R;
+    anterior = long axis x mid septum, signed towards P_R (the anterior RV insertion).
+    """
+    apex, axis, _ = long_axis(frame)
+    ins = _radial(frame.vertices[[frame.landmarks.left, frame.landmarks.right]], apex, axis)
+    ins /= np.linalg.norm(ins, axis=1)[:, None]
+    mid = ins.sum(axis=0)
+    if np.linalg.norm(mid) < 1e-9:
+        raise InputError("the septal landmarks are opposite each other about the long axis; the mid "
+                         "septum is undefined: check P_L and P_R")
+    mid /= np.linalg.norm(mid)
+    ant = np.cross(axis, mid)
+    return apex, axis, mid, (ant if ins[1] @ ant >= 0 else -ant)
+
+
 def _axial_polar(frame, P):
     """Height fraction along the long axis (0 apex, 1 base) and azimuth from the mid septum."""
     apex, axis, length = long_axis(frame)
-    V = frame.vertices
-
-    def radial(X):
-        R = X - apex
-        return R - np.outer(R @ axis, axis)
-
-    ins = radial(V[[frame.landmarks.left, frame.landmarks.right]])
-    ins /= np.linalg.norm(ins, axis=1)[:, None]
-    e1 = ins.sum(axis=0)
-    if np.linalg.norm(e1) < 1e-9:
-        raise InputError("the septal landmarks are opposite each other about the long axis; the mid "
-                         "septum is undefined: check P_L and P_R")
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(axis, e1)
-    if ins[1] @ e2 < 0:                               # P_R (anterior) at a positive azimuth
-        e2 = -e2
-    half = float(np.arctan2(ins[1] @ e2, ins[1] @ e1))
-    R = radial(np.asarray(P, float))
+    _, _, e1, e2 = septal_directions(frame)
+    r = _radial(frame.vertices[frame.landmarks.right], apex, axis)[0]
+    half = float(np.arctan2(r @ e2, r @ e1))
+    R = _radial(P, apex, axis)
     h = np.clip((np.asarray(P, float) - apex) @ axis / length, 0.0, 1.0)
     return h, np.arctan2(R @ e2, R @ e1), half
 
