@@ -3,6 +3,7 @@
     python bench/bench_analysis.py                 # all experiments, 1 mm voxels (~4 min, 2 cores)
     python bench/bench_analysis.py --only distortion partitions --out out/paper
     python bench/bench_analysis.py --voxel-size 0.75 --points 4000
+    python bench/bench_analysis.py --only partitions --readme-images   # docs/images/{bullseye,segments}.png
 
 Experiments (``--only`` names):
 
@@ -20,7 +21,7 @@ Experiments (``--only`` names):
 - ``partitions`` (§5.5.4, Fig. 22-23): the equal-thirds and landmark Cerqueira partitions and
   the disk partition side by side on two hearts, in 3-D and on the disk, with their agreement
   (fraction of S's area with the same label); and the per-segment measures of M (CSV) with
-  their bull's-eye.
+  their bull's-eye; the segments on the heart, on the disk and (M) in the cylinder.
 
 Times are wall and process CPU seconds (the machine is shared).  Markdown tables go to stdout
 and to ``OUT/tables.md``; pictures and CSV files to ``OUT`` (default ``out/paper``).
@@ -28,6 +29,7 @@ and to ``OUT/tables.md``; pictures and CSV files to ``OUT`` (default ``out/paper
 
 import argparse
 import os
+import shutil
 import sys
 import time
 
@@ -250,11 +252,12 @@ def exp_overlap(args, H):
                      "outside target": int(np.count_nonzero(flags & core.constants.FLAG_OUTSIDE_S)),
                      "depth kept (mean abs)": f"{np.abs(cb[:, 2] - ca[:, 2]).mean():.2e}",
                      "disk kept (mean)": f"{np.linalg.norm(cb[:, :2] - ca[:, :2], axis=1).mean():.2e}"})
-        _, axis, _ = analysis.long_axis(frb)
-        side = np.cross(axis, [1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.cross(axis, [0.0, 1.0, 0.0])
+        side, up = _views(frb)
+        VB, FB = Sb[0], Sb[1]
+        far = VB[FB].mean(axis=1) @ side > VB.mean(axis=0) @ side     # cut away the near half of S
         path = os.path.join(args.out, f"_ov_{len(pics)}.png")
-        core.surface_view([(Sb[0], Sb[1], None, GREY), (moved, MF, None, TURQUOISE)], path,
-                          direction=side, up=axis, title=f"M of {na} in {nb}")
+        core.surface_view([(VB, FB[far], None, GREY), (moved, MF, None, TURQUOISE)], path,
+                          direction=side, up=up, title=f"M of {na} in {nb} (near half of S cut away)")
         pics.append(path)
     grid_png(pics, 2, os.path.join(args.out, "overlap.png"))
     table(rows, ["M of", "into", "vertices", "outside target", "depth kept (mean abs)", "disk kept (mean)"],
@@ -302,8 +305,20 @@ def exp_measures(args, H):
     fr = build(V, F, "LV", septal, args)
     MV, MF = synthetic.trabeculated_ventricle(V, F, seed=0)
     clock = Clock()
-    tab = core.segment_measures(fr, MV, MF, core.frame_partition(fr))
+    part = core.frame_partition(fr)
+    coords = fr.forward(MV, return_flags=True)[0]
+    tab = core.segment_measures(fr, MV, MF, part, coords=coords)
     tab.to_csv(os.path.join(args.out, "measures_cobiveco_lv.csv"))
+    seg = core.surface_labels(fr, part)
+    d, up = _views(fr)
+    pics = [os.path.join(args.out, f"_seg_{k}.png") for k in range(3)]
+    core.surface_view([(V, F, seg, None)], pics[0], direction=d, up=up, title="on the heart (S)",
+                      cmap="segments", width=360, height=340)
+    core.flat_map(fr, seg, pics[1], "on the flat disk (S)", partition=part, cmap="segments",
+                  width=360, height=340)
+    core.cylinder_top(coords, pics[2], values=part.labels(coords), partition=part, cmap="segments",
+                      title="M in the cylinder, from above", width=360, height=340, point_size=1.0)
+    grid_png(pics, 3, os.path.join(args.out, "segments.png"))
     emit(f"### Per-segment measures of the synthetic M of the Cobiveco LV ({len(MV)} vertices; "
          f"box sizes {tab.box_sizes} mm; {clock})\n\n```\n{tab.summary()}\n```\n")
     core.bullseye(tab.value("fractal_dimension"), os.path.join(args.out, "bullseye_fd.png"),
@@ -326,6 +341,8 @@ def main(argv=None):
     ap.add_argument("--points", type=int, default=2000, help="points of M per map (default 2000)")
     ap.add_argument("--distances", type=float, nargs="+", default=[1.0, 3.0, 5.0],
                     help="landmark moves, mm (default 1 3 5)")
+    ap.add_argument("--readme-images", action="store_true",
+                    help="also copy the bull's-eye and the segment pictures to docs/images/")
     args = ap.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
     clock = Clock()
@@ -335,6 +352,9 @@ def main(argv=None):
         c = Clock()
         EXPERIMENTS[name](args, H)
         emit(f"_{name}: {c}_\n")
+    if args.readme_images and "partitions" in args.only:
+        for src, dst in (("bullseye_fd.png", "bullseye.png"), ("segments.png", "segments.png")):
+            shutil.copyfile(os.path.join(args.out, src), os.path.join(ROOT, "docs", "images", dst))
     emit(f"_total: {clock}_")
     with open(os.path.join(args.out, "tables.md"), "w") as fh:
         fh.write("\n".join(_LINES) + "\n")
