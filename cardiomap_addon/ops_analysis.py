@@ -2,7 +2,8 @@
 
 - *Label Segments* (on S, on M, or on any result): integer point attributes
   ``cardiomap_segment`` (AHA 1..17 on an LV, RV regions 1..6 on an RV) and ``cardiomap_layer``
-  (transmural band of depth, 1 at S), a colour attribute ``cardiomap_segment_color`` and the
+  (transmural band of depth, 1 at S), a face-corner colour attribute ``cardiomap_segment_color``
+  (each face in the colour of its most frequent segment, so boundaries stay crisp) and the
   material *CardioMap Segments* showing it, so a render shows the segments on the heart, on the
   flat disk and in the cylinder.  S is labelled from its flat map, M through the forward map,
   a result from its stored ``cardiomap_x`` / ``_y`` / ``_depth``.
@@ -116,15 +117,40 @@ def segment_material():
     attr.attribute_name = SEGMENT_COLOR
     attr.location = (-400, 300)
     links.new(attr.outputs["Color"], bsdf.inputs["Base Color"])
+    bsdf.inputs["Roughness"].default_value = 1.0          # matte: the colours read as they are
+    if "Specular IOR Level" in bsdf.inputs:
+        bsdf.inputs["Specular IOR Level"].default_value = 0.0
     return mat
+
+
+def _face_labels(me, seg):
+    """Per face corner, the most frequent vertex label of its face (crisp segment colours)."""
+    n_loops = len(me.loops)
+    verts = np.empty(n_loops, np.int32)
+    me.loops.foreach_get("vertex_index", verts)
+    total = np.empty(len(me.polygons), np.int32)
+    me.polygons.foreach_get("loop_total", total)
+    poly = np.repeat(np.arange(len(total)), total)
+    k = int(seg.max()) + 1
+    keys, counts = np.unique(poly.astype(np.int64) * k + seg[verts], return_counts=True)
+    order = np.lexsort((-counts, keys // k))             # per face: the largest count first
+    first = np.ones(len(order), bool)
+    first[1:] = (keys[order] // k)[1:] != (keys[order] // k)[:-1]
+    face = np.zeros(len(total), np.int64)
+    face[keys[order][first] // k] = keys[order][first] % k
+    return face[poly]
 
 
 def _write_labels(ob, seg, lay):
     me = ob.data
     bridge.write_point_attribute(me, "cardiomap_segment", seg.astype(np.int32))
     bridge.write_point_attribute(me, "cardiomap_layer", lay.astype(np.int32))
-    col = me.color_attributes.get(SEGMENT_COLOR) or me.color_attributes.new(SEGMENT_COLOR, 'FLOAT_COLOR', 'POINT')
-    rgba = np.column_stack([analysis.colormap(seg, 0, 0, "segments"), np.ones(len(seg))])
+    old = me.color_attributes.get(SEGMENT_COLOR)
+    if old is not None:
+        me.color_attributes.remove(old)
+    col = me.color_attributes.new(SEGMENT_COLOR, 'FLOAT_COLOR', 'CORNER')
+    corner = _face_labels(me, seg)
+    rgba = np.column_stack([analysis.colormap(corner, 0, 0, "segments"), np.ones(len(corner))])
     col.data.foreach_set("color", rgba.astype(np.float32).ravel())
     me.materials.clear()
     me.materials.append(segment_material())

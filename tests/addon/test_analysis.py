@@ -25,10 +25,16 @@ def test_label_segments_on_s_m_and_a_result(addon, core, hearts, tmp_path):
     assert mat.name == "CardioMap Segments"
     assert any(n.type == 'ATTRIBUTE' and n.attribute_name == "cardiomap_segment_color"
                for n in mat.node_tree.nodes)
-    rgba = np.empty(4 * len(seg_s), np.float32)
-    hearts.S.data.color_attributes["cardiomap_segment_color"].data.foreach_get("color", rgba)
+    me = hearts.S.data
+    rgba = np.empty(4 * len(me.loops), np.float32)
+    me.color_attributes["cardiomap_segment_color"].data.foreach_get("color", rgba)
+    def mode(labels):                          # the most frequent label of a face, ties: the smallest
+        vals, counts = np.unique(labels, return_counts=True)
+        return vals[np.argmax(counts)]
+
+    major = np.array([mode(seg_s[list(p.vertices)]) for p in me.polygons])      # triangles: 3 corners
     np.testing.assert_allclose(rgba.reshape(-1, 4)[:, :3],
-                               core.analysis.colormap(seg_s, 0, 0, "segments"), atol=1e-6)
+                               core.analysis.colormap(np.repeat(major, 3), 0, 0, "segments"), atol=1e-6)
 
     activate(hearts.M)
     assert bpy.ops.cardiomap.label_segments() == {'FINISHED'}
@@ -80,3 +86,57 @@ def test_label_segments_needs_a_role(addon):
     activate(ob)
     assert not bpy.ops.cardiomap.label_segments.poll()
     assert draw("CARDIOMAP_PT_analysis", bpy.context) is None
+
+
+def _render_from_above(ob, half_width, size=48):
+    """A Cycles render (CPU, few samples, Standard view) of ``ob`` seen from +Z -> (size, size, 3)."""
+    scene = bpy.context.scene
+    for other in scene.objects:
+        other.hide_render = other is not ob
+    cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
+    cam.data.type, cam.data.ortho_scale = 'ORTHO', 2 * half_width
+    cam.location = (0.0, 0.0, 10.0)
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    scene.world = scene.world or bpy.data.worlds.new("w")
+    scene.world.color = (1.0, 1.0, 1.0)
+    if scene.world.node_tree is not None:
+        bg = next((n for n in scene.world.node_tree.nodes if n.type == 'BACKGROUND'), None)
+        if bg is not None:
+            bg.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    scene.render.engine = 'CYCLES'
+    scene.cycles.device, scene.cycles.samples = 'CPU', 4
+    scene.render.resolution_x = scene.render.resolution_y = size
+    scene.render.resolution_percentage = 100
+    scene.view_settings.view_transform = 'Standard'
+    bpy.ops.render.render()
+    img = bpy.data.images["Render Result"]
+    path = os.path.join(bpy.app.tempdir or "/tmp", "cardiomap_segments_render.png")
+    img.save_render(path)
+    loaded = bpy.data.images.load(path)
+    px = np.array(loaded.pixels[:], dtype=np.float32).reshape(size, size, -1)[::-1, :, :3]
+    return px                                            # row 0 at the top
+
+
+def test_segment_material_renders_the_segments_on_the_disk(addon, core, hearts):
+    activate(hearts.S)
+    assert bpy.ops.cardiomap.flatten_surface() == {'FINISHED'}
+    flat = next(ob for ob in bpy.data.collections["CardioMap"].objects if ob.cardiomap.result == 'FLAT')
+    activate(flat)
+    assert bpy.ops.cardiomap.label_segments() == {'FINISHED'}
+    radius = bpy.context.scene.cardiomap.reference_size / 10.0       # Blender units (1 unit = 10 mm)
+    size = 48
+    px = _render_from_above(flat, 1.1 * radius, size)
+    lin = core.analysis.SEGMENT_COLOURS[1:18]
+    palette = np.where(lin <= 0.0031308, 12.92 * lin, 1.055 * lin ** (1 / 2.4) - 0.055)   # as sRGB
+    chroma = palette / palette.sum(axis=1, keepdims=True)
+    a = core.analysis.septal_half_angle(hearts.frame(core, "S"))
+    # (segment 17 is a handful of faces on this coarse S: its faces take the apical colours)
+    for seg, (r, ang) in {2: (0.87, a / 2), 3: (0.87, -a / 2), 1: (0.87, np.pi / 2),
+                          4: (0.87, -np.pi / 2), 8: (0.6, a / 2), 16: (0.33, np.pi)}.items():
+        x, y = r * radius * np.cos(ang), r * radius * np.sin(ang)
+        col = round((x / (2.2 * radius) + 0.5) * size - 0.5)
+        row = round((0.5 - y / (2.2 * radius)) * size - 0.5)
+        c = px[row, col]
+        nearest = 1 + int(np.argmin(np.linalg.norm(chroma - c / max(c.sum(), 1e-6), axis=1)))
+        assert nearest == seg, (seg, c)
