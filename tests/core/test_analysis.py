@@ -245,3 +245,34 @@ def test_bad_inputs(lv):
         core.cerqueira_segments(lv, lv.vertices, "thirds")
     with pytest.raises(InputError, match="one value per segment"):
         core.bullseye([1.0, 2.0], "/nonexistent/x.png")
+
+
+def test_surface_view_colours_the_nearest_surface(tmp_path):
+    # two unit squares facing the viewer (looking along -z): the nearer one (z = 1) hides the other
+    V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    F = np.array([[0, 1, 2], [0, 2, 3]])
+    lay = core.surface_view([(V, F, np.full(4, 3), None), (V + [0.25, 0.25, 1.0], F, np.full(4, 8), None)],
+                            str(tmp_path / "v.png"), direction=(0, 0, -1), up=(0, 1, 0), cmap="segments")
+    img = A.read_png(tmp_path / "v.png").astype(int)
+    front, back = np.round(lay.pixel(np.array([[0.9, 0.9], [0.1, 0.1]]))).astype(int)
+    col = A.SEGMENT_COLOURS * 255
+    assert np.argmin(np.abs(col - img[front[1], front[0]]).sum(axis=1)) == 8     # shaded by 1.0 head-on
+    assert np.argmin(np.abs(col - img[back[1], back[0]]).sum(axis=1)) == 3
+    with pytest.raises(InputError, match="parallel"):
+        core.surface_view([(V, F, None, None)], str(tmp_path / "x.png"), direction=(0, 1, 0), up=(0, 2, 0))
+
+
+def test_real_lv_segments_have_the_anatomical_orientation(lv):
+    """Cobiveco LV in patient LPS coordinates (+x left, +y posterior, +z superior): with P_R the
+    anterior RV insertion, the anterior wall (1, 7) lies anterior-superior of the inferior wall
+    (4, 10) and the septum (2, 3, 8, 9) right-anterior of the lateral wall (5, 6, 11, 12)."""
+    seg = core.surface_labels(lv, core.frame_partition(lv))
+    V = lv.vertices
+
+    def centre(labels):
+        return V[np.isin(seg, labels)].mean(axis=0)
+
+    ant_inf = centre((1, 7)) - centre((4, 10))
+    sep_lat = centre((2, 3, 8, 9)) - centre((5, 6, 11, 12))
+    assert ant_inf @ np.array([0.0, -1.0, 1.0]) > 30.0             # mm, anterior-superior
+    assert sep_lat @ np.array([-1.0, -1.0, 0.0]) > 30.0            # mm, right-anterior
