@@ -24,6 +24,7 @@ SOLVER_RTOL = 1e-10               # relative residual of the Laplace solve
 ZERO_AREA_REL = 1e-12             # triangle area below this * (mean edge length)^2 is zero
 CUT_SNAP_REL = 0.2                # cut_by_plane: snap vertices this close to the plane onto it (x mean edge length)
 MIN_FLAT_AREA_REL = 1e-14         # flat triangle of smaller signed area (rel. to domain) counts as failed
+RIM_DEVIATION_WARN = 0.5          # mm: a basal rim this far off its best plane is worth a warning
 MAX_GRID_BYTES_FRACTION = 0.6     # a grid may use at most this fraction of available memory
 BYTES_PER_GRID_NODE = 160         # estimated bytes per voxel node, all arrays of a build
 
@@ -32,6 +33,12 @@ TRACE_RTOL = 1e-6                 # local error per step, relative to the voxel 
 TRACE_MAX_STEP = 8.0              # voxels
 TRACE_MIN_STEP = 1e-4             # voxels; smaller means the streamline stalls
 TRACE_MAX_STEPS = 5000
+
+# --- progress of the point maps (forward / inverse / transfer with a progress callback) --------
+MAP_CHUNK_POINTS = 1024           # points in the first chunk; later chunks are sized by their time
+MAP_CHUNK_SECONDS = 0.2           # aim of each chunk's duration (progress and cancel latency)
+MAP_CHUNK_MAX_POINTS = 32768      # no chunk is larger (memory of one trace batch)
+MAP_CHUNK_MIN_POINTS = 256        # nor smaller (each trace call has a fixed cost per step)
 
 # --- flags of mapped points (bit field, 0 = mapped cleanly) -------------------------------
 FLAG_OK = 0

@@ -14,6 +14,7 @@ import numpy as np
 __all__ = ["can_fork", "map_in_processes"]
 
 MIN_POINTS_PER_WORKER = 5000
+PROGRESS_PIECES_PER_WORKER = 16   # with a progress callback: pieces per worker (a few per second)
 _FRAME = None            # the frame the forked workers inherit
 
 
@@ -28,12 +29,15 @@ def _run(job):
     return getattr(_FRAME, method)(chunk, return_flags=True, workers=1)
 
 
-def map_in_processes(frame, method, A, workers):
+def map_in_processes(frame, method, A, workers, progress=None):
     """``frame.<method>(A, return_flags=True)`` computed by ``workers`` forked processes.
 
     Parameters
     ----------
     frame : core.Frame; method : "forward" or "inverse"; A : (n, 3) float; workers : int
+    progress : callable(fraction, message) or None
+        With a callback the points go out in ``PROGRESS_PIECES_PER_WORKER`` pieces per worker
+        and ``progress`` runs as each comes back; raising from it terminates the workers.
 
     Returns
     -------
@@ -47,10 +51,18 @@ def map_in_processes(frame, method, A, workers):
     # contiguous pieces of a spatial order: each worker's batch stays coherent in memory
     key = np.nan_to_num(np.asarray(A, float), nan=0.0)
     order = np.lexsort((key[:, 2], key[:, 1], key[:, 0]))
-    parts = np.array_split(order, workers)
+    parts = np.array_split(order, workers if progress is None else
+                           min(workers * PROGRESS_PIECES_PER_WORKER, len(A)))
     try:
-        with mp.get_context("fork").Pool(workers) as pool:
-            results = pool.map(_run, [(method, A[p]) for p in parts])
+        with mp.get_context("fork").Pool(workers) as pool:     # leaving it terminates the workers
+            if progress is None:
+                results = pool.map(_run, [(method, A[p]) for p in parts])
+            else:
+                results = []
+                for res in pool.imap(_run, [(method, A[p]) for p in parts]):
+                    results.append(res)
+                    progress(len(results) / len(parts),
+                             f"{method} map: {len(results)} of {len(parts)} pieces")
     finally:
         _FRAME = None
     out = np.empty((len(A), 3))

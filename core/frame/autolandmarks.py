@@ -21,6 +21,7 @@ from scipy.spatial import cKDTree
 
 from ..errors import InputError
 from ..common.geometry import segment_triangle_intersections
+from ..common.progress import reporter
 from ..constants import DEFAULT_RADIAL_EXPONENT
 from .align import Landmarks, align_flat_map, auto_apex, boundary_centroid, domain_centre, radial_warp
 from ..mesh.surface import boundary_loops, check_arrays, edge_topology
@@ -276,7 +277,7 @@ class Sensitivity:
 
 
 def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=0.01, max_steps=16,
-                         radial_exponent=None):
+                         radial_exponent=None, progress=None):
     """Sensitivity of the flat map of S to each landmark.
 
     Each landmark is moved 1, 2, 4, ... vertices (both ways along ∂S for the septal ones;
@@ -301,6 +302,9 @@ def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=0.01, max_steps
         Largest move tried.
     radial_exponent : float, optional
         As in ``build_frame`` (default LV 1/3, RV 1).
+    progress : callable(fraction, message), optional
+        As in ``build_frame``: called before each of the flat maps tried (a fraction of a second
+        each on a few thousand vertices); raising from it stops with :class:`core.Cancelled`.
 
     Returns
     -------
@@ -324,7 +328,12 @@ def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=0.01, max_steps
     expo = DEFAULT_RADIAL_EXPONENT[ventricle] if radial_exponent is None else float(radial_exponent)
     centre = domain_centre(ventricle)
 
+    tell = reporter(progress, "landmark sensitivity")
+    steps_tried = [s for s in (1, 2, 4, 8, 16, 32, 64) if s <= max_steps]
+    where = {"fraction": 0.0}
+
     def uv(l, r, ap):
+        tell(where["fraction"], f"flat map with landmarks {l}, {r}, apex {ap}")
         flat = align_flat_map(V, F, loop, ventricle, Landmarks(l, r, ap, apex is None)).uv[:n]
         return radial_warp(flat, expo, centre)
 
@@ -334,11 +343,11 @@ def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=0.01, max_steps
     A = sp.coo_matrix((np.ones(2 * len(E)), (E.ravel(), E[:, ::-1].ravel())), shape=(n, n)).tocsr()
     onb = np.zeros(n, bool)
     onb[loop] = True
-    steps_tried = [s for s in (1, 2, 4, 8, 16, 32, 64) if s <= max_steps]
     result = []
-    for name in ("left", "right", "apex"):
+    for i_name, name in enumerate(("left", "right", "apex")):
         changes, ok_steps, ok_mm = {}, 0, 0.0
-        for s in steps_tried:
+        for i_step, s in enumerate(steps_tried):
+            where["fraction"] = (i_name + i_step / len(steps_tried)) / 3
             worst, far_mm = 0.0, np.inf
             if name == "apex":
                 ring = _ring(A, a, s) & ~onb
@@ -370,6 +379,7 @@ def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=0.01, max_steps
                 break
             ok_steps, ok_mm = s, far_mm
         result.append(Sensitivity(name, ok_steps, float(ok_mm), changes))
+    tell(1.0, "landmark sensitivity done")
     return result
 
 

@@ -23,6 +23,7 @@ from .base import BaseFrame, base_frame
 from .field import solve_field
 from ..common.progress import reporter
 from ..common.parallel import map_in_processes
+from .chunked import map_in_chunks
 from ..common.geometry import TriangleLocator2D, TriangleIndex3D, closest_points_on_triangles, points_inside_closed
 from .align import Landmarks, resolve_landmarks, align_flat_map, radial_warp, radial_unwarp, domain_centre
 from .depth import ArcLengthField, arc_length_to_h
@@ -34,11 +35,17 @@ __all__ = ["Frame", "FrameReport", "build_frame", "load_frame"]
 
 @dataclass
 class FrameReport:
-    """What build_frame did: timings (s), solver numbers, flattening notes."""
+    """What build_frame did: timings (s), solver numbers, flattening notes.
+
+    ``notes`` are all remarks on the surface (each says what the engine did about it);
+    ``warnings`` are those among them that need the user's attention (a landmark moved, a
+    basal rim at least ``RIM_DEVIATION_WARN`` mm off its plane); the others are information.
+    """
     timings: dict = dc_field(default_factory=dict)
     field: dict = dc_field(default_factory=dict)
     flattening: dict = dc_field(default_factory=dict)
     notes: list = dc_field(default_factory=list)
+    warnings: list = dc_field(default_factory=list)
 
     def summary(self):
         t = ", ".join(f"{k} {v:.2f} s" for k, v in self.timings.items())
@@ -140,7 +147,7 @@ class Frame:
         tri[q[sel]], bary[q[sel]] = t[sel], bc[sel]
         return tri, bary
 
-    def forward(self, points, return_flags=False, workers=1):
+    def forward(self, points, return_flags=False, workers=1, progress=None):
         """Map points (n, 3) mm to reference coordinates (n, 3): x, y (flat domain), d in [0, 1].
 
         d = 0 on S, 1 on H.  Points that cannot be mapped cleanly are flagged (bit field, see
@@ -149,8 +156,12 @@ class Frame:
         With ``return_flags`` returns ``(coords, flags)``; otherwise flagged points raise a
         :class:`MappingWarning` saying how many and why.  ``workers`` > 1 maps large point sets
         in that many forked processes where that is safe (Linux, outside Blender; see
-        :mod:`core.parallel`): the same result, faster.
+        :mod:`core.parallel`): the same result, faster. ``progress(fraction, message)``, as in
+        :func:`build_frame`, is called several times a second (the points are mapped in chunks,
+        with the same result); raising from it stops with :class:`core.Cancelled`.
         """
+        if progress is not None:
+            return self._chunked("forward", points, return_flags, workers, progress)
         P, n, flags, out, fin = _start(points, "points must be an (n, 3) array")
         par = map_in_processes(self, "forward", P, workers) if workers > 1 else None
         if par is not None:
@@ -227,12 +238,15 @@ class Frame:
         bary /= bary.sum(axis=1)[:, None]
         return tri, bary, moved
 
-    def inverse(self, coords, return_flags=False, workers=1):
+    def inverse(self, coords, return_flags=False, workers=1, progress=None):
         """Map reference coordinates (n, 3) (x, y, d) back to points (n, 3) mm inside S.
 
         (x, y) outside the planar domain are moved onto its edge and d outside [0, 1] is
-        clamped; both are flagged (see :meth:`forward` for ``return_flags`` and ``workers``).
+        clamped; both are flagged (see :meth:`forward` for ``return_flags``, ``workers`` and
+        ``progress``).
         """
+        if progress is not None:
+            return self._chunked("inverse", coords, return_flags, workers, progress)
         Cc, n, flags, out, fin = _start(coords, "coords must be an (n, 3) array of (x, y, d)")
         par = map_in_processes(self, "inverse", Cc, workers) if workers > 1 else None
         if par is not None:
@@ -255,6 +269,17 @@ class Frame:
         out[f] = self.base.to_world(res)
         return finish_mapping(out, flags, return_flags, "inverse map")
 
+    def _chunked(self, method, A, return_flags, workers, progress):
+        """``forward`` / ``inverse`` of A in chunks, reporting to ``progress`` after each one."""
+        what = {"forward": "mapping to the reference frame",
+                "inverse": "mapping back from the reference frame"}[method]
+        report = reporter(progress, f"{method} map")
+        par = map_in_processes(self, method, A, workers, progress=report) if workers > 1 else None
+        if par is None:
+            fn = getattr(self, method)
+            par = map_in_chunks(lambda chunk: fn(chunk, return_flags=True), A, report, what)
+        return finish_mapping(*par, return_flags, f"{method} map")
+
     # --- persistence ------------------------------------------------------------------
     def save(self, path):
         """Write the frame to one ``.npz`` file (no pickle; loads with allow_pickle=False)."""
@@ -265,7 +290,8 @@ class Frame:
                                    snap_distances=list(self.landmarks.snap_distances)),
                     settings=self.settings,
                     report=dict(timings=self.report.timings, field=self.report.field,
-                                flattening=self.report.flattening, notes=self.report.notes))
+                                flattening=self.report.flattening, notes=self.report.notes,
+                                warnings=self.report.warnings))
         np.savez_compressed(path, meta=np.array(json.dumps(meta)), vertices=self.vertices, faces=self.faces,
                             flat_vertices=self.flat_vertices, flat_faces=self.flat_faces,
                             flat_uv=self.flat_uv, origin=self.base.origin, axes=self.base.axes,
@@ -336,11 +362,12 @@ def build_frame(vertices, faces, ventricle="LV", septal=None, apex=None, voxel_s
     report(0.0, "checking the bounding surface")
     V, F, loop = require_bounding_surface(vertices, faces)
     lm = resolve_landmarks(V, loop, septal, apex)
-    notes = []
+    notes, attention = [], []
     for name, dist in zip(("left", "right"), lm.snap_distances):
         if dist > 0:
-            notes.append(f"the {name} septal landmark was not on the boundary: snapped {dist:.3f} mm "
-                         "to the nearest boundary vertex")
+            attention.append(f"the {name} septal landmark was not on the boundary: snapped "
+                             f"{dist:.3f} mm to the nearest boundary vertex")
+    notes += attention
     report(0.02, "flattening S")
     am = align_flat_map(V, F, loop, ventricle, lm, septal_vertex)
     notes += am.notes
@@ -350,6 +377,8 @@ def build_frame(vertices, faces, ventricle="LV", septal=None, apex=None, voxel_s
         notes.append(f"the basal rim deviates up to {base.rim_deviation:.2f} mm from its best-fitting "
                      f"plane: the field is solved in space warped smoothly along the long axis "
                      f"(fade length {base.warp_L:.1f} mm) so that the rim is planar")
+        if base.rim_deviation >= C.RIM_DEVIATION_WARN:
+            attention.append(notes[-1])
     Xl = base.to_local(V)
     clearance = np.linalg.norm(Xl, axis=1).min()
     if clearance <= hemisphere_radius + voxel_size:
@@ -374,7 +403,7 @@ def build_frame(vertices, faces, ventricle="LV", septal=None, apex=None, voxel_s
                                      flattening=dict(weights=am.flat.weights, flipped=am.flat.n_flipped,
                                                      degenerate=am.flat.n_degenerate,
                                                      reflected=am.reflected),
-                                     notes=notes),
+                                     notes=notes, warnings=attention),
                   settings=dict(voxel_size=float(voxel_size), hemisphere_radius=float(hemisphere_radius),
                                 radial_exponent=n_exp, septal=[int(septal[0]), int(septal[1])],
                                 apex=None if apex is None else int(apex),

@@ -445,7 +445,8 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
     apex : int or (3,) float, optional
         Apex of M (vertex index or point), used to orient the default long axis.
     progress : callable(fraction, message), optional
-        Called before each stage; if it raises, the extraction stops with
+        Called before each stage and after each remeshing pass (a few tenths of a second apart
+        for M of 50 k vertices at 0.5 mm); if it raises, the extraction stops with
         :class:`core.errors.Cancelled`.
 
     Returns
@@ -536,7 +537,8 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
     t = time.perf_counter()
     tell(0.6, "remeshing")
     SV, SF = remesh_uniform(SV, SF, te, iterations=C.EXTRACT_REMESH_ITERATIONS,
-                            pinned=boundary_mask(SF, len(SV)))
+                            pinned=boundary_mask(SF, len(SV)),
+                            progress=lambda f, m: tell(0.6 + 0.25 * f, m))
     timings["remesh"] = time.perf_counter() - t
 
     t = time.perf_counter()

@@ -243,7 +243,8 @@ def _relax_pass(V, F, pinned, step=0.5):
     return V
 
 
-def remesh_uniform(V, F, target_edge, iterations=4, pinned=None, max_collapse_passes=8):
+def remesh_uniform(V, F, target_edge, iterations=4, pinned=None, max_collapse_passes=8,
+                   progress=None):
     """Near-uniform remeshing: collapses of edges < 0.8 target, Delaunay flips, relaxation.
 
     Parameters
@@ -257,6 +258,8 @@ def remesh_uniform(V, F, target_edge, iterations=4, pinned=None, max_collapse_pa
     max_collapse_passes : int
         Collapse passes per round at most (each collapses an independent set of short edges;
         coarsening far below the input resolution needs several).
+    progress : callable(fraction, message), optional
+        Called after every pass (collapse, flip, relaxation); raising from it stops here.
 
     Returns
     -------
@@ -266,15 +269,20 @@ def remesh_uniform(V, F, target_edge, iterations=4, pinned=None, max_collapse_pa
     V, F = np.asarray(V, float), np.asarray(F, np.int64)
     if pinned is None:
         pinned = boundary_mask(F, len(V))
-    for _ in range(int(iterations)):
+    tell = progress or (lambda fraction, message: None)
+    rounds = int(iterations)
+    for it in range(rounds):
         for _ in range(max_collapse_passes):            # until (nearly) no short edge is left
             V, F, keep = _collapse_pass(V, F, 0.8 * target_edge, 4.0 / 3.0 * target_edge, pinned)
             pinned = pinned[keep]
+            tell((it + 0.3) / (rounds + 1), f"remeshing: round {it + 1}, {len(V)} vertices")
             if np.count_nonzero(~keep) <= 0.02 * len(keep):
                 break
         F, _ = _flip_pass(V, F, pinned)
+        tell((it + 0.6) / (rounds + 1), f"remeshing: round {it + 1}, edge flips")
         for _ in range(2):
             V = _relax_pass(V, F, pinned)
+        tell((it + 1) / (rounds + 1), f"remeshing: round {it + 1}, relaxation")
     for _ in range(2):
         F, nf = _flip_pass(V, F, pinned)
         if nf == 0:

@@ -1,0 +1,64 @@
+"""Point maps in chunks, so that a long forward / inverse / transfer reports progress and cancels.
+
+Every point's streamline is traced independently of the others, so mapping a point set in
+pieces gives exactly (bit for bit) the result of one call. The first chunk has
+``MAP_CHUNK_POINTS`` points; each later one is sized from the measured speed to take about
+``MAP_CHUNK_SECONDS``, so the caller's ``progress`` runs several times a second and raising from
+it stops the work within one chunk.
+"""
+
+import time
+
+import numpy as np
+
+from .. import constants as C
+from ..errors import InputError
+
+__all__ = ["map_in_chunks"]
+
+
+def _next_size(size, n_done, seconds):
+    """Points for the next chunk: ~MAP_CHUNK_SECONDS at the speed just measured."""
+    if seconds <= 0:
+        return min(2 * size, C.MAP_CHUNK_MAX_POINTS)
+    want = int(n_done * C.MAP_CHUNK_SECONDS / seconds)
+    return int(np.clip(want, C.MAP_CHUNK_MIN_POINTS, min(2 * size, C.MAP_CHUNK_MAX_POINTS)))
+
+
+def map_in_chunks(fn, A, report, what, lo=0.0, hi=1.0):
+    """``fn(chunk) -> (out (k, 3), flags (k,))`` over consecutive chunks of ``A`` (n, 3).
+
+    Parameters
+    ----------
+    fn : callable
+        The unchunked map of one chunk, returning its output and flags.
+    A : (n, 3) float
+        Points (or reference coordinates).
+    report : callable(fraction, message)
+        A :func:`core.common.progress.reporter` (raising from it stops with ``Cancelled``).
+    what : str
+        Verb for the messages ("mapping to the reference frame", ...).
+    lo, hi : float
+        Fractions of the caller's progress this map spans.
+
+    Returns
+    -------
+    out : (n, 3) float64
+    flags : (n,) int32
+    """
+    A = np.asarray(A, float)
+    if A.ndim != 2 or A.shape[1] != 3:
+        raise InputError(f"{what}: expected an (n, 3) array, got shape {A.shape}")
+    n = len(A)
+    out = np.empty((n, 3))
+    flags = np.zeros(n, np.int32)
+    start, size = 0, C.MAP_CHUNK_POINTS
+    report(lo, f"{what}: 0 of {n} points")
+    while start < n:
+        stop = min(start + size, n)
+        t0 = time.perf_counter()
+        out[start:stop], flags[start:stop] = fn(A[start:stop])
+        size = _next_size(size, stop - start, time.perf_counter() - t0)
+        start = stop
+        report(lo + (hi - lo) * start / max(n, 1), f"{what}: {start} of {n} points")
+    return out, flags
