@@ -44,7 +44,7 @@ def interior_points(fr, n, seed=0, clearance=0.0):
     while sum(len(o) for o in out) < n:
         P = rng.uniform(V.min(0), V.max(0), (4 * n, 3))
         X = fr.base.to_local(P)
-        ok = (X[:, 2] < 0) & (np.linalg.norm(X, axis=1) > fr.radius + clearance)
+        ok = (X[:, 2] < 0) & (np.linalg.norm(X, axis=1) > fr.hemisphere_radius + clearance)
         ok[ok] = core.points_inside_closed(fr._closed, X[ok])
         out.append(P[ok])
     return np.concatenate(out)[:n]

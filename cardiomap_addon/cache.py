@@ -1,20 +1,17 @@
 """Cache of built frames, keyed by everything that determines a frame.
 
-The key hashes the surface's world-space geometry (mm, float32), its triangles, the ventricle,
-the landmarks and the frame settings, plus the engine's frame format version. Frames live in
+The key is the engine's (``core.FrameSettings.cache_key``): the surface's world-space geometry
+(mm), its triangles, the landmarks, every frame setting and the engine's frame format version. Frames live in
 memory for the session and on disk in the extension's user directory
 (``bpy.utils.extension_path_user(<extension>, path="frames")``), written and read with the
 engine's ``Frame.save`` / ``load_frame``; so reopening a .blend or mapping a second mesh does
 not re-solve. Only :func:`frames_dir` touches ``bpy``: the rest runs in worker threads.
 """
 
-import hashlib
-import json
 import os
 from collections import OrderedDict
 
 import bpy
-import numpy as np
 
 from .. import core
 
@@ -28,13 +25,15 @@ SUFFIX = ".npz"
 
 
 def frame_key(V, F, settings):
-    """Hex digest identifying the frame of surface (V mm, F) built with ``settings`` (a dict)."""
-    h = hashlib.sha256()
-    h.update(np.ascontiguousarray(V, dtype=np.float32).tobytes())
-    h.update(np.ascontiguousarray(F, dtype=np.int64).tobytes())
-    h.update(json.dumps(settings, sort_keys=True).encode())
-    h.update(f"format={core.constants.FRAME_FORMAT_VERSION}".encode())
-    return h.hexdigest()[:32]
+    """Key of the frame of surface (V mm, F) built with ``settings`` (``build_frame`` keywords).
+
+    Computed by the engine (``core.FrameSettings.cache_key``), so a change of an engine default
+    or of the frame format gives a new key.
+    """
+    s = dict(settings)
+    marks = dict(septal=s.pop("septal", None), apex=s.pop("apex", None),
+                 septal_vertex=s.pop("septal_vertex", None))
+    return core.FrameSettings.from_dict(s).cache_key(V, F, **marks)
 
 
 def frames_dir():

@@ -52,7 +52,8 @@ FLAG_NAMES = {
     FLAG_NONFINITE: "not finite",
 }
 
-FRAME_FORMAT_VERSION = 2       # 2: quadratic gradient interpolant (results differ from 1)
+FRAME_FORMAT_VERSION = 3       # 2: quadratic gradient interpolant (results differ from 1); 3: FrameSettings saved
+FRAME_FORMATS_READ = (2, 3)    # versions load_frame reads (2 and 3 give identical frames)
 
 # --- bounding surface extraction (core.extract, paper §4.2.3) -----------------------------
 EXTRACT_DILATION = 1.0            # mm between M and the extracted S (paper: 1.0 mm)

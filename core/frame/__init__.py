@@ -8,16 +8,18 @@
 - :mod:`.solver`      PCG with an aggregation-multigrid preconditioner
 - :mod:`.streamlines` gradient streamlines to S and H (Dormand-Prince 5(4))
 - :mod:`.depth`       arc length to H, the normalized depth d
+- :mod:`.settings`    :class:`FrameSettings`: validated, immutable, defaults from constants, cache key
 - :mod:`.build`       :func:`build_frame`, :class:`Frame` (forward / inverse), save / :func:`load_frame`
 - :mod:`.transfer`    points of one heart into another heart's frame
 - :mod:`.autolandmarks` apex, LV septal landmarks from the RV, RV insertions, sensitivity
 """
 
-from .build import Frame, FrameReport, build_frame, load_frame
+from .settings import FrameSettings
+from .build import Frame, FrameReport, SolvedField, build_frame, load_frame
 from .transfer import transfer
 from .autolandmarks import (LandmarkInfo, Sensitivity, apex_auto, lv_septal_from_rv,
                             propose_rv_insertions, landmark_sensitivity)
 
-__all__ = ["Frame", "FrameReport", "build_frame", "load_frame", "transfer", "LandmarkInfo",
-           "Sensitivity", "apex_auto", "lv_septal_from_rv", "propose_rv_insertions",
+__all__ = ["FrameSettings", "Frame", "FrameReport", "SolvedField", "build_frame", "load_frame", "transfer",
+           "LandmarkInfo", "Sensitivity", "apex_auto", "lv_septal_from_rv", "propose_rv_insertions",
            "landmark_sensitivity"]

@@ -20,16 +20,18 @@ import numpy as np
 from .. import constants as C
 from ..errors import InputError, MappingWarning
 from .base import BaseFrame, base_frame
+from .settings import FrameSettings
 from .field import solve_field
 from ..common.progress import reporter
 from ..common.parallel import map_in_processes
-from ..common.geometry import TriangleLocator2D, TriangleIndex3D, closest_points_on_triangles, points_inside_closed
+from ..common.geometry import (TriangleLocator2D, TriangleIndex3D, closest_points_on_triangles,
+                               points_inside_closed)
 from .align import Landmarks, resolve_landmarks, align_flat_map, radial_warp, radial_unwarp, domain_centre
 from .depth import ArcLengthField, arc_length_to_h
 from .streamlines import GradientField, trace, STOP_S, STOP_H, STOP_LENGTH, STOP_PASSED
 from ..mesh.surface import require_bounding_surface, boundary_loops
 
-__all__ = ["Frame", "FrameReport", "build_frame", "load_frame"]
+__all__ = ["Frame", "FrameReport", "SolvedField", "build_frame", "load_frame"]
 
 
 @dataclass
@@ -73,31 +75,35 @@ def finish_mapping(out, flags, return_flags, what, stacklevel=3):
     return out
 
 
-def _check_settings(ventricle, voxel_size, hemisphere_radius, radial_exponent):
-    if ventricle not in C.VENTRICLES:
-        raise InputError(f"ventricle must be 'LV' or 'RV', got {ventricle!r}")
-    for name, val in (("voxel_size", voxel_size), ("hemisphere_radius", hemisphere_radius)):
-        if not (isinstance(val, (int, float, np.floating, np.integer)) and np.isfinite(val) and val > 0):
-            raise InputError(f"{name} must be a positive number of millimetres, got {val!r}")
-    n = C.DEFAULT_RADIAL_EXPONENT[ventricle] if radial_exponent is None else radial_exponent
-    if not (np.isfinite(n) and n > 0):
-        raise InputError(f"radial_exponent must be a positive number (1 = no warp), got {radial_exponent!r}")
-    return float(n)
+@dataclass(eq=False)
+class SolvedField:
+    """The solved Laplace field f on its voxel grid (base frame) and its gradient interpolant.
+
+    values : (nx, ny, nz) float, f extended a few layers beyond the domain (NaN further out)
+    lo : (3,) float, local position of node (0, 0, 0), mm; voxel_size : float, mm
+    gradient : :class:`~core.frame.streamlines.GradientField` of ``values`` (built if not given)
+    """
+    values: np.ndarray
+    lo: np.ndarray
+    voxel_size: float
+    gradient: GradientField = None
+
+    def __post_init__(self):
+        if self.gradient is None:
+            self.gradient = GradientField(self.values, self.lo, self.voxel_size)
 
 
 class Frame:
     """A built reference frame (see :func:`build_frame`); cheap to query many times."""
 
-    def __init__(self, *, vertices, faces, flat_vertices, flat_faces, flat_uv, ventricle, landmarks,
-                 radial_exponent, base, f, lo, h, radius, l1, report, settings, gfield=None):
+    def __init__(self, *, vertices, faces, flat_vertices, flat_faces, flat_uv, landmarks, base, field,
+                 arc_length, report, settings, septal_vertex=None):
         self.vertices, self.faces = vertices, faces
         self.flat_vertices, self.flat_faces, self.flat_uv = flat_vertices, flat_faces, flat_uv
-        self.ventricle, self.landmarks, self.radial_exponent = ventricle, landmarks, radial_exponent
-        self.base, self.f, self.lo, self.h, self.radius = base, f, lo, h, radius
+        self.landmarks, self.septal_vertex, self.base = landmarks, septal_vertex, base
+        self.field, self.arc_length = field, arc_length
         self.report, self.settings = report, settings
-        self.centre = domain_centre(ventricle)
-        self._field = gfield if gfield is not None else GradientField(f, lo, h)
-        self._l1 = l1
+        self.centre = domain_centre(self.ventricle)
         self._local = base.to_local(flat_vertices)
         self._locator = TriangleLocator2D(flat_uv, flat_faces)
         self._index = TriangleIndex3D(self._local, flat_faces)
@@ -108,6 +114,26 @@ class Frame:
         self._closed = np.concatenate([self._local[flat_faces], cap])
 
     # --- properties -------------------------------------------------------------------
+    @property
+    def ventricle(self):
+        """"LV" or "RV" (``settings.ventricle``)."""
+        return self.settings.ventricle
+
+    @property
+    def voxel_size(self):
+        """Spacing of the Laplace grid, mm (``settings.voxel_size``)."""
+        return self.settings.voxel_size
+
+    @property
+    def hemisphere_radius(self):
+        """Radius of the inner hemisphere H, mm (``settings.hemisphere_radius``)."""
+        return self.settings.hemisphere_radius
+
+    @property
+    def radial_exponent(self):
+        """The radial exponent in effect (``settings.exponent``)."""
+        return self.settings.exponent
+
     @property
     def boundary(self):
         """(b,) int, the ordered boundary loop of the flattened surface."""
@@ -158,12 +184,13 @@ class Frame:
         X = self.base.to_local(np.where(fin[:, None], P, 0.0))
         above = fin & (X[:, 2] > 0)
         flags[above] |= C.FLAG_ABOVE_BASE
-        X[above, 2] = -1e-9 * self.h
+        X[above, 2] = -1e-9 * self.voxel_size
         r = np.linalg.norm(X, axis=1)
-        in_h = fin & (r < self.radius)
+        in_h = fin & (r < self.hemisphere_radius)
         flags[in_h] |= C.FLAG_INSIDE_H
         safe = np.where(r[:, None] > 1e-12, X, np.array([0.0, 0.0, -1.0]))
-        X[in_h] = safe[in_h] / np.linalg.norm(safe[in_h], axis=1)[:, None] * self.radius * (1 + 1e-12)
+        unit = safe[in_h] / np.linalg.norm(safe[in_h], axis=1)[:, None]
+        X[in_h] = unit * self.hemisphere_radius * (1 + 1e-12)
         inside = np.zeros(n, bool)
         inside[fin] = points_inside_closed(self._closed, X[fin])
         outside = fin & ~inside & ~in_h
@@ -177,7 +204,7 @@ class Frame:
             d[o] = 0.0
         m = np.flatnonzero(fin & ~outside)
         if len(m):
-            to_s = trace(self._field, X[m], -1, surface=self._index)   # S's k-d tree, built once
+            to_s = trace(self.field.gradient, X[m], -1, surface=self._index)   # S's k-d tree, built once
             hit = to_s.stop == STOP_S
             tri[m[hit]], bary[m[hit]] = to_s.tri[hit], to_s.bary[hit]
             miss = m[~hit]
@@ -189,7 +216,7 @@ class Frame:
             mr = m[regular]
             if len(mr):
                 ls = to_s.length[regular]
-                lh = self._l1.value(X[mr])
+                lh = self.arc_length.value(X[mr])
                 with np.errstate(invalid="ignore", divide="ignore"):
                     d[mr] = np.where(ls + lh > 0, ls / (ls + lh), 0.0).clip(0.0, 1.0)
         uv = self._uv_of(tri[fin], bary[fin])
@@ -248,7 +275,8 @@ class Frame:
         res = S.copy()
         deep = np.flatnonzero(d > 0)
         if len(deep):
-            part = trace(self._field, S[deep], +1, radius=self.radius, depth_stop=(d[deep], self._l1))
+            part = trace(self.field.gradient, S[deep], +1, radius=self.hemisphere_radius,
+                         depth_stop=(d[deep], self.arc_length))
             res[deep] = part.point
             bad = (part.stop != STOP_LENGTH) & ~((part.stop == STOP_H) & (d[deep] > 1 - 1e-6))
             flags[f[deep[bad]]] |= C.FLAG_STALLED
@@ -258,22 +286,31 @@ class Frame:
     # --- persistence ------------------------------------------------------------------
     def save(self, path):
         """Write the frame to one ``.npz`` file (no pickle; loads with allow_pickle=False)."""
-        meta = dict(format_version=C.FRAME_FORMAT_VERSION, ventricle=self.ventricle,
-                    radial_exponent=self.radial_exponent, h=self.h, radius=self.radius,
-                    landmarks=dict(left=self.landmarks.left, right=self.landmarks.right,
-                                   apex=self.landmarks.apex, apex_automatic=self.landmarks.apex_automatic,
-                                   snap_distances=list(self.landmarks.snap_distances)),
-                    settings=self.settings,
+        lm = self.landmarks
+        meta = dict(format_version=C.FRAME_FORMAT_VERSION, settings=self.settings.to_dict(),
+                    landmarks=dict(left=lm.left, right=lm.right, apex=lm.apex,
+                                   apex_automatic=lm.apex_automatic,
+                                   snap_distances=list(lm.snap_distances), septal_vertex=self.septal_vertex),
                     report=dict(timings=self.report.timings, field=self.report.field,
                                 flattening=self.report.flattening, notes=self.report.notes))
+        al = self.arc_length
         np.savez_compressed(path, meta=np.array(json.dumps(meta)), vertices=self.vertices, faces=self.faces,
                             flat_vertices=self.flat_vertices, flat_faces=self.flat_faces,
                             flat_uv=self.flat_uv, origin=self.base.origin, axes=self.base.axes,
                             rim_deviation=np.array(self.base.rim_deviation),
                             warp_ctrl=self.base.warp_ctrl, warp_coef=self.base.warp_coef,
-                            warp_L=np.array(self.base.warp_L), f=self.f, lo=self.lo,
-                            l1=self._l1.values, l1_lo=self._l1.lo, l1_h=np.array(self._l1.h),
-                            l1_info=np.array(json.dumps(self._l1.info)))
+                            warp_L=np.array(self.base.warp_L), f=self.field.values, lo=self.field.lo,
+                            l1=al.values, l1_lo=al.lo, l1_h=np.array(al.h),
+                            l1_info=np.array(json.dumps(al.info)))
+
+
+def _saved_settings(meta):
+    """FrameSettings and septal-arc vertex of a file's metadata (format 2 kept them apart)."""
+    if meta["format_version"] >= 3:
+        return FrameSettings.from_dict(meta["settings"]), meta["landmarks"]["septal_vertex"]
+    old = meta["settings"]
+    return (FrameSettings(ventricle=meta["ventricle"], voxel_size=meta["h"], hemisphere_radius=meta["radius"],
+                          radial_exponent=meta["radial_exponent"]), old.get("septal_vertex"))
 
 
 def load_frame(path):
@@ -286,48 +323,66 @@ def load_frame(path):
         if "meta" not in z.files:
             raise InputError(f"{path} is not a CardioMap frame file (no metadata)")
         meta = json.loads(str(z["meta"]))
-        if meta.get("format_version") != C.FRAME_FORMAT_VERSION:
+        if meta.get("format_version") not in C.FRAME_FORMATS_READ:
             raise InputError(f"{path} has frame format version {meta.get('format_version')}, this "
                              f"CardioMap reads version {C.FRAME_FORMAT_VERSION}: rebuild the frame")
         a = {k: z[k] for k in z.files if k != "meta"}
     lm = meta["landmarks"]
-    rep = meta["report"]
+    settings, septal_vertex = _saved_settings(meta)
     return Frame(vertices=a["vertices"], faces=a["faces"], flat_vertices=a["flat_vertices"],
-                 flat_faces=a["flat_faces"], flat_uv=a["flat_uv"], ventricle=meta["ventricle"],
+                 flat_faces=a["flat_faces"], flat_uv=a["flat_uv"],
                  landmarks=Landmarks(lm["left"], lm["right"], lm["apex"], lm["apex_automatic"],
                                      tuple(lm["snap_distances"])),
-                 radial_exponent=meta["radial_exponent"],
                  base=BaseFrame(a["origin"], a["axes"], float(a["rim_deviation"]), a["warp_ctrl"],
                                 a["warp_coef"], float(a["warp_L"])),
-                 f=a["f"], lo=a["lo"], h=meta["h"], radius=meta["radius"],
-                 l1=ArcLengthField(a["l1"], a["l1_lo"], float(a["l1_h"]), json.loads(str(a["l1_info"])),
-                                  float(meta["radius"])),
-                 report=FrameReport(**rep), settings=meta["settings"])
+                 field=SolvedField(a["f"], a["lo"], settings.voxel_size),
+                 arc_length=ArcLengthField(a["l1"], a["l1_lo"], float(a["l1_h"]),
+                                           json.loads(str(a["l1_info"])), settings.hemisphere_radius),
+                 report=FrameReport(**meta["report"]), settings=settings, septal_vertex=septal_vertex)
 
 
-def build_frame(vertices, faces, ventricle="LV", septal=None, apex=None, voxel_size=C.DEFAULT_VOXEL_SIZE,
-                hemisphere_radius=C.DEFAULT_HEMISPHERE_RADIUS, radial_exponent=None, progress=None,
-                septal_vertex=None):
+def _settings_of(settings, keywords):
+    """One FrameSettings from ``settings=`` or the convenience keywords (not both)."""
+    given = {k: v for k, v in keywords.items() if v is not None}
+    if settings is None:
+        return FrameSettings(**given)
+    if not isinstance(settings, FrameSettings):
+        raise InputError(f"settings must be a core.FrameSettings, got {type(settings).__name__}; "
+                         "build it with FrameSettings(...) or FrameSettings.from_dict(d)")
+    if given:
+        raise InputError(f"pass the frame settings either as settings= or as keywords, not both "
+                         f"(got settings= and {', '.join(sorted(given))}); use "
+                         f"settings.replace({next(iter(sorted(given)))}=...) to change one")
+    return settings
+
+
+def build_frame(vertices, faces, ventricle=None, septal=None, apex=None, voxel_size=None,
+                hemisphere_radius=None, radial_exponent=None, progress=None, septal_vertex=None, *,
+                settings=None):
     """Build the reference frame of a bounding surface S.
 
     Parameters
     ----------
     vertices : (n, 3) float, mm -- S, open, one boundary loop (the base)
     faces : (m, 3) int
-    ventricle : "LV" (unit disk) or "RV" (half disk)
     septal : (i_left, i_right) vertex indices of P_L, P_R (snapped to the boundary if needed)
     apex : vertex index or None (automatic: furthest from the centroid of the boundary)
-    voxel_size : float, mm; hemisphere_radius : float, mm
-    radial_exponent : float or None (LV 1/3, RV 1): rho -> rho**n in the flat domain
+    settings : :class:`FrameSettings` (ventricle, voxel size, hemisphere radius, radial exponent);
+        default ``FrameSettings()`` -- or, as a convenience, its fields as keywords:
+    ventricle : "LV" (unit disk) or "RV" (half disk); voxel_size : float, mm;
+    hemisphere_radius : float, mm; radial_exponent : float or None (LV 1/3, RV 1)
     progress : callable(fraction, message) or None; raising from it cancels (core.Cancelled)
     septal_vertex : RV only: any boundary vertex on the septal arc (default: the shorter arc)
 
     Returns
     -------
-    Frame
+    Frame, with ``frame.settings`` the :class:`FrameSettings` used
     """
     report = reporter(progress, "build_frame")
-    n_exp = _check_settings(ventricle, voxel_size, hemisphere_radius, radial_exponent)
+    settings = _settings_of(settings, dict(ventricle=ventricle, voxel_size=voxel_size,
+                                           hemisphere_radius=hemisphere_radius,
+                                           radial_exponent=radial_exponent))
+    ventricle, h, radius = settings.ventricle, settings.voxel_size, settings.hemisphere_radius
     if septal is None:
         raise InputError("septal landmarks are missing: pass septal=(i_left, i_right), two boundary "
                          "vertices of S where the septum meets the free wall")
@@ -352,33 +407,28 @@ def build_frame(vertices, faces, ventricle="LV", septal=None, apex=None, voxel_s
                      f"(fade length {base.warp_L:.1f} mm) so that the rim is planar")
     Xl = base.to_local(V)
     clearance = np.linalg.norm(Xl, axis=1).min()
-    if clearance <= hemisphere_radius + voxel_size:
-        raise InputError(f"the hemisphere H (radius {hemisphere_radius:g} mm, at the centre of the base) "
+    if clearance <= radius + h:
+        raise InputError(f"the hemisphere H (radius {radius:g} mm, at the centre of the base) "
                          f"reaches S, whose nearest vertex is {clearance:.2f} mm from that centre; use a "
-                         f"smaller hemisphere_radius (< {max(clearance - voxel_size, 0):.2f} mm)")
+                         f"smaller hemisphere_radius (< {max(clearance - h, 0):.2f} mm)")
     t1 = time.perf_counter()
-    fld = solve_field(V, F, loop, base, float(voxel_size), float(hemisphere_radius),
-                      progress=lambda f, m: report(0.05 + 0.75 * f, m))
+    fld = solve_field(V, F, loop, base, h, radius, progress=lambda f, m: report(0.05 + 0.75 * f, m))
     timings["field"] = time.perf_counter() - t1
     t2 = time.perf_counter()
     report(0.80, "preparing the streamline field")
-    gfield = GradientField(fld.f, fld.lo, float(voxel_size))
-    l1 = arc_length_to_h(gfield, fld.f, fld.lo, float(voxel_size), fld.nzd, float(hemisphere_radius),
+    field = SolvedField(fld.f, fld.lo, h)
+    l1 = arc_length_to_h(field.gradient, fld.f, fld.lo, h, fld.nzd, radius,
                          progress=lambda f, m: report(0.82 + 0.16 * f, m))
     timings["depth"] = time.perf_counter() - t2
     t2 = time.perf_counter()
     frame = Frame(vertices=V, faces=F, flat_vertices=am.flat.V, flat_faces=am.flat.F, flat_uv=am.uv,
-                  ventricle=ventricle, landmarks=lm, radial_exponent=n_exp, base=base, f=fld.f,
-                  lo=fld.lo, h=float(voxel_size), radius=float(hemisphere_radius), l1=l1, gfield=gfield,
+                  landmarks=lm, base=base, field=field, arc_length=l1, settings=settings,
+                  septal_vertex=None if septal_vertex is None else int(septal_vertex),
                   report=FrameReport(timings=timings, field=dict(fld.info, depth=l1.info),
                                      flattening=dict(weights=am.flat.weights, flipped=am.flat.n_flipped,
                                                      degenerate=am.flat.n_degenerate,
                                                      reflected=am.reflected),
-                                     notes=notes),
-                  settings=dict(voxel_size=float(voxel_size), hemisphere_radius=float(hemisphere_radius),
-                                radial_exponent=n_exp, septal=[int(septal[0]), int(septal[1])],
-                                apex=None if apex is None else int(apex),
-                                septal_vertex=None if septal_vertex is None else int(septal_vertex)))
+                                     notes=notes))
     timings["interpolant"] = time.perf_counter() - t2
     timings["total"] = time.perf_counter() - t0
     report(1.0, "frame ready")
