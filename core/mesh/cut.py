@@ -173,6 +173,43 @@ def cut_by_plane(V, F, origin, normal, keep="negative", keep_point=None, snap=CU
     >>> V2, F2, info = cut_by_plane(V, F, *propose_base_plane(V, F))   # doctest: +SKIP
     """
     V, F = _checked(V, F)
+    org, nrm, side = _plane(origin, normal, keep)
+    n = len(V)
+    s = (V - org) @ side                                  # signed distance, mm
+    Vs, s, snapped = _snap_to_plane(V, F, s, side, snap)
+    sg = np.sign(s).astype(np.int8)[F]                    # (m, 3) in {-1, 0, 1}
+    whole, cross = _classify_faces(F, sg)
+    if not whole.any() and not cross.any():
+        _refuse_empty(V, org, side, snap)
+    cf = np.flatnonzero(cross)
+    keys, t, newpos, tris, origin_face = _split_crossing_faces(F[cf], sg[cf], s, Vs, n)
+    tris, origin_face = [F[whole]] + tris, [np.flatnonzero(whole)] + [cf[o] for o in origin_face]
+    Vall = np.concatenate([Vs, newpos])
+    V2, F2, forig, used, remap, ncomp = _keep_one_piece(Vall, np.concatenate(tris),
+                                                       np.concatenate(origin_face), keep_point)
+    ea, eb = keys // n, keys % n
+    new_kept = np.flatnonzero(used[n:])
+    loops, _ = _walk_boundary(F2, len(V2))
+    sn = snapped[used[snapped]]
+    on_cut = np.zeros(len(V2), bool)
+    on_cut[remap[n + new_kept]] = True
+    on_cut[remap[sn]] = True
+    touch = on_cut[F2].any(axis=1)
+    min_ang = float(triangle_min_angles(V2, F2[touch]).min()) if touch.any() else float("nan")
+    info = CutInfo(origin=org, normal=nrm, n_new_vertices=len(new_kept),
+                   new_vertices=remap[n + new_kept],
+                   new_vertex_edges=np.stack([ea[new_kept], eb[new_kept]], 1),
+                   new_vertex_t=t[new_kept], vertex_map=remap[:n], face_origin=forig,
+                   snapped_vertices=sn,
+                   max_snap_distance=float(np.abs(((V - org) @ side)[sn]).max()) if len(sn)
+                   else 0.0,
+                   boundary_loops=loops, min_angle_deg=min_ang,
+                   n_dropped_components=int(ncomp - 1))
+    return V2, F2, info
+
+
+def _plane(origin, normal, keep):
+    """Checked plane: (origin, unit normal, unit normal pointing to the removed side)."""
     nrm = _unit(normal)
     org = np.asarray(origin, dtype=np.float64).reshape(-1)
     if org.shape != (3,) or not np.all(np.isfinite(org)):
@@ -180,37 +217,52 @@ def cut_by_plane(V, F, origin, normal, keep="negative", keep_point=None, snap=CU
                          f"{np.asarray(origin).tolist()}")
     if keep not in ("negative", "positive"):
         raise InputError(f"keep must be 'negative' or 'positive', got {keep!r}")
-    side = nrm if keep == "negative" else -nrm
-    n = len(V)
-    s = (V - org) @ side                                  # signed distance, mm
-    Vs, s, snapped = _snap_to_plane(V, F, s, side, snap)
-    sg = np.sign(s).astype(np.int8)[F]                    # (m, 3) in {-1, 0, 1}
+    return org, nrm, nrm if keep == "negative" else -nrm
+
+
+def _classify_faces(F, sg):
+    """Faces kept whole and faces crossing the plane, from the corner signs ``sg`` (m, 3).
+
+    A face lying in the plane is kept where it fills a gap (two of its edges are shared with
+    kept or crossing faces).
+    """
     smin, smax = sg.min(axis=1), sg.max(axis=1)
     whole = (smax <= 0) & (smin < 0)
     cross = (smin < 0) & (smax > 0)
     flat = (smin == 0) & (smax == 0)                      # lying in the plane
-    if flat.any():                                        # keep it where it fills a gap
+    if flat.any():
         _, _, fe = edge_topology(F)
         kept_per_edge = np.bincount(fe[whole | cross].reshape(-1), minlength=fe.max() + 1)
         whole |= flat & (kept_per_edge[fe].sum(axis=1) >= 2)
-    if not whole.any() and not cross.any():
-        s0 = (V - org) @ side
-        if np.any(s0 < 0):
-            raise InputError(f"the plane keeps nothing: the {int(np.sum(s0 < 0))} vertices on "
-                             f"the kept side all lie within snap = {snap} x their edge length "
-                             f"of the plane and were snapped onto it; move the plane towards "
-                             f"the apex or use a smaller snap")
-        raise InputError(f"the plane keeps nothing: every vertex is on the other side (signed "
-                         f"distances {s0.min():.3g} to {s0.max():.3g} mm); move the plane "
-                         f"towards the apex or flip its normal")
-    cf = np.flatnonzero(cross)
-    sc = sg[cf]
+    return whole, cross
+
+
+def _refuse_empty(V, org, side, snap):
+    """Raise the InputError of a plane that keeps no face, saying why."""
+    s0 = (V - org) @ side
+    if np.any(s0 < 0):
+        raise InputError(f"the plane keeps nothing: the {int(np.sum(s0 < 0))} vertices on "
+                         f"the kept side all lie within snap = {snap} x their edge length "
+                         f"of the plane and were snapped onto it; move the plane towards "
+                         f"the apex or use a smaller snap")
+    raise InputError(f"the plane keeps nothing: every vertex is on the other side (signed "
+                     f"distances {s0.min():.3g} to {s0.max():.3g} mm); move the plane "
+                     f"towards the apex or flip its normal")
+
+
+def _split_crossing_faces(Fc, sc, s, Vs, n):
+    """Split the faces ``Fc`` that cross the plane (corner signs ``sc``); keep their negative parts.
+
+    Returns ``(keys, t, newpos, tris, origin)``: the cut edges as sorted keys ``lo * n + hi``,
+    the new vertices' positions ``t`` along them and coordinates, the kept triangles (lists of
+    (k, 3) arrays, new vertex j numbered n + j) and, per list, the row in ``Fc`` of each triangle.
+    """
     nneg = (sc < 0).sum(axis=1)
     nzero = (sc == 0).sum(axis=1)
     # rotate each crossing face so that its odd corner comes first (winding preserved)
     odd_val = np.where(nzero == 1, 0, np.where(nneg == 1, -1, 1))
     k = np.argmax(sc == odd_val[:, None], axis=1)
-    Fr = F[cf][np.arange(len(cf))[:, None], (k[:, None] + np.arange(3)) % 3]
+    Fr = Fc[np.arange(len(Fc))[:, None], (k[:, None] + np.arange(3)) % 3]
     a, b, c = Fr[:, 0], Fr[:, 1], Fr[:, 2]
     # new vertices on crossing edges: (a,b) and (a,c) for 1-vs-2 faces, (b,c) with a zero
     one_zero = nzero == 1
@@ -226,7 +278,8 @@ def cut_by_plane(V, F, origin, normal, keep="negative", keep_point=None, snap=CU
         lo, hi = np.minimum(p, q), np.maximum(p, q)
         return n + np.searchsorted(keys, lo * n + hi)
 
-    tris, origin_face = [F[whole]], [np.flatnonzero(whole)]
+    rows = np.arange(len(Fc))
+    tris, origin = [], []
     # one zero corner a, b and c on opposite sides: keep the half with the negative corner
     z = one_zero
     if z.any():
@@ -234,12 +287,12 @@ def cut_by_plane(V, F, origin, normal, keep="negative", keep_point=None, snap=CU
         x = nv(bz, cz)
         b_neg = s[bz] < 0
         tris.append(np.where(b_neg[:, None], np.stack([az, bz, x], 1), np.stack([az, x, cz], 1)))
-        origin_face.append(cf[z])
+        origin.append(rows[z])
     # a negative, b and c positive: keep the corner triangle
     q = ~z & (odd_val == -1)
     if q.any():
         tris.append(np.stack([a[q], nv(a[q], b[q]), nv(a[q], c[q])], 1))
-        origin_face.append(cf[q])
+        origin.append(rows[q])
     # a positive, b and c negative: keep the quad (x1, b, c, x2), split on its shorter diagonal
     q = ~z & (odd_val == 1)
     if q.any():
@@ -251,11 +304,16 @@ def cut_by_plane(V, F, origin, normal, keep="negative", keep_point=None, snap=CU
         t1 = np.where(use1, np.stack([x1, bq, cq], 1), np.stack([x1, bq, x2], 1))
         t2 = np.where(use1, np.stack([x1, cq, x2], 1), np.stack([bq, cq, x2], 1))
         tris += [t1, t2]
-        origin_face += [cf[q], cf[q]]
-    Fall = np.concatenate(tris)
-    forig = np.concatenate(origin_face)
-    Vall = np.concatenate([Vs, newpos])
-    # keep one connected piece
+        origin += [rows[q], rows[q]]
+    return keys, t, newpos, tris, origin
+
+
+def _keep_one_piece(Vall, Fall, forig, keep_point):
+    """Keep the connected piece nearest ``keep_point`` (default: piece 0, the largest).
+
+    Returns ``(V2, F2, face_origin, used, remap, n_components)`` with ``used`` / ``remap`` over
+    the rows of ``Vall``.
+    """
     ncomp, lab = connected_components(Fall, len(Vall))
     piece = 0
     if keep_point is not None:
@@ -268,25 +326,7 @@ def cut_by_plane(V, F, origin, normal, keep="negative", keep_point=None, snap=CU
     used[Fall.reshape(-1)] = True
     remap = np.full(len(Vall), -1, np.int64)
     remap[used] = np.arange(np.count_nonzero(used))
-    V2, F2 = Vall[used], remap[Fall]
-    new_kept = np.flatnonzero(used[n:])
-    loops, _ = _walk_boundary(F2, len(V2))
-    on_cut = np.zeros(len(V2), bool)
-    on_cut[remap[n + new_kept]] = True
-    sn = snapped[used[snapped]]
-    on_cut[remap[sn]] = True
-    touch = on_cut[F2].any(axis=1)
-    min_ang = float(triangle_min_angles(V2, F2[touch]).min()) if touch.any() else float("nan")
-    info = CutInfo(origin=org, normal=nrm, n_new_vertices=len(new_kept),
-                   new_vertices=remap[n + new_kept],
-                   new_vertex_edges=np.stack([ea[new_kept], eb[new_kept]], 1),
-                   new_vertex_t=t[new_kept], vertex_map=remap[:n], face_origin=forig,
-                   snapped_vertices=sn,
-                   max_snap_distance=float(np.abs(((V - org) @ side)[sn]).max()) if len(sn)
-                   else 0.0,
-                   boundary_loops=loops, min_angle_deg=min_ang,
-                   n_dropped_components=int(ncomp - 1))
-    return V2, F2, info
+    return Vall[used], remap[Fall], forig, used, remap, ncomp
 
 
 def _snap_to_plane(V, F, s, side, snap):

@@ -469,37 +469,9 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
     t_all = time.perf_counter()
     timings = {}
     tell = reporter(progress, "bounding surface extraction")
-    V, F = check_arrays(V, F)
-    if len(V) == 0 or len(F) == 0:
-        raise InputError("M is empty; pass the detailed mesh's vertices and faces")
-    if not np.all(np.isfinite(V)):
-        raise InputError(f"M has {int((~np.isfinite(V)).any(1).sum())} vertices with NaN/inf "
-                         f"coordinates; remove or fix them first")
-    if F.min() < 0 or F.max() >= len(V):
-        raise InputError(f"M's faces refer to vertices outside 0..{len(V) - 1}; fix the face indices")
-    h = float(voxel_size)
-    if not h > 0:
-        raise InputError(f"voxel_size must be > 0 mm, got {voxel_size}")
-    if not dilation >= h:
-        raise InputError(f"dilation ({dilation} mm) must be at least voxel_size ({h} mm), or the "
-                         f"rasterized M has holes; raise dilation or lower voxel_size")
-    if closing is not None and not closing > 0:
-        raise InputError(f"closing must be a radius > 0 mm or None, got {closing}")
-    te = float(target_edge) if target_edge is not None else C.EXTRACT_EDGE_FACTOR * h
-    if not te > 0:
-        raise InputError(f"target_edge must be > 0 mm, got {target_edge}")
-
-    if base_normal is not None:
-        long_axis(V, F, base_normal)               # checks it before any work
+    V, F, h, te = _checked_inputs(V, F, voxel_size, dilation, closing, target_edge, base_normal)
     t = time.perf_counter()
-    pad = dilation + (closing or 0.0) + 3 * h
-    origin = V.min(0) - pad
-    shape = tuple(int(s) for s in np.ceil((V.max(0) + pad - origin) / h).astype(np.int64) + 1)
-    nodes = int(np.prod(shape))
-    if nodes > C.EXTRACT_MAX_GRID_NODES:
-        raise InputError(f"a {shape} grid ({nodes / 1e6:.0f} M nodes) at voxel_size {h} mm is too "
-                         f"large (limit {C.EXTRACT_MAX_GRID_NODES / 1e6:.0f} M); raise voxel_size "
-                         f"or check that M is in mm")
+    origin, shape = _grid(V, h, dilation, closing)
     tell(0.02, "rasterizing M")
     occ = _rasterize(V, F, origin, h, shape)
     timings["rasterize"] = time.perf_counter() - t
@@ -510,15 +482,8 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
     timings["dilate"] = time.perf_counter() - t
     t = time.perf_counter()
     tell(0.35, "marching cubes")
-    try:
-        import mcubes                              # bundled wheel (requirements-bundle.txt)
-    except ImportError:
-        raise ComputationError("marching cubes needs the PyMCubes package (import name 'mcubes'), "
-                               "which ships inside the CardioMap extension; outside Blender install "
-                               "it with: pip install PyMCubes==0.1.6") from None
-    mv, mf = mcubes.marching_cubes(fld, 0.0)          # float32 field, no copy
+    SV, SF = _marching_cubes(fld, origin, h)
     del fld
-    SV, SF = origin + np.asarray(mv, float) * h, np.asarray(mf, np.int64)
     n_mc = len(SV)
     SV, SF, n_debris = _main_piece(SV, SF)
     axis = long_axis(V, F, base_normal, apex, points=SV)
@@ -544,32 +509,96 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
     rep = validate_surface(SV, SF)
     if not rep.is_valid_bounding_surface:
         raise ComputationError("the extracted surface is not a valid bounding surface:\n" + rep.summary())
-    hM = (V - org) @ axis
-    above = np.flatnonzero(hM > 1e-9)
-    below = np.flatnonzero(hM <= 1e-9)
-    # points on the plane are tested a hair below it (a ray in the plane grazes the base loop)
-    X = V[below] - np.maximum(hM[below] + 1e-3 * h, 0.0)[:, None] * axis
-    outside = below[~_inside_below_plane(SV, SF, X, axis)]
+    above, outside = _m_outside_s(SV, SF, V, org, axis, h)
     timings["inside_check"] = time.perf_counter() - t
-    ang = triangle_min_angles(SV, SF)
-    E, _, _ = edge_topology(SF)
-    L = np.linalg.norm(SV[E[:, 0]] - SV[E[:, 1]], axis=1)
-    timings["total"] = time.perf_counter() - t_all
-    tell(1.0, "done")
-    report = ExtractReport(
-        voxel_size=h, dilation=float(dilation), closing=closing, grid_shape=shape,
-        base_normal=axis, base_origin=org, plane_lowered=float(drop), n_vertices=len(SV),
-        n_faces=len(SF), n_marching_cubes_vertices=n_mc, min_angle_deg=float(ang.min()),
-        angle_p1_deg=float(np.percentile(ang, 1)), edge_mean=float(L.mean()),
-        edge_min=float(L.min()), edge_max=float(L.max()), edge_spread=float(L.std() / L.mean()),
-        outside_vertices=outside, above_base_vertices=above, surface=rep, timings=timings)
-    if drop > 0:
-        report.notes.append(f"the base plane was lowered {drop:.2f} mm below the top of M to "
-                            f"separate the outer wall from the inner one")
+    report = _extract_report(SV, SF, rep, timings, voxel_size=h, dilation=float(dilation), closing=closing,
+                             grid_shape=shape, base_normal=axis, base_origin=org, plane_lowered=float(drop),
+                             n_marching_cubes_vertices=n_mc, outside_vertices=outside,
+                             above_base_vertices=above)
     if n_debris:
         report.notes.append(f"{n_debris} small separate piece(s) of the extracted surface (parts of M "
                             f"away from the rest) were left out; their vertices count as outside S")
     if len(outside):
         report.notes.append(f"{len(outside)} vertices of M lie outside S (report.outside_vertices): "
                             f"disconnected pieces or gaps; try a larger dilation or closing")
+    timings["total"] = time.perf_counter() - t_all
+    tell(1.0, "done")
     return SV, SF, report
+
+
+def _checked_inputs(V, F, voxel_size, dilation, closing, target_edge, base_normal):
+    """Check M and the settings of :func:`bounding_surface` -> (V, F, voxel size, target edge)."""
+    V, F = check_arrays(V, F)
+    if len(V) == 0 or len(F) == 0:
+        raise InputError("M is empty; pass the detailed mesh's vertices and faces")
+    if not np.all(np.isfinite(V)):
+        raise InputError(f"M has {int((~np.isfinite(V)).any(1).sum())} vertices with NaN/inf "
+                         f"coordinates; remove or fix them first")
+    if F.min() < 0 or F.max() >= len(V):
+        raise InputError(f"M's faces refer to vertices outside 0..{len(V) - 1}; fix the face indices")
+    h = float(voxel_size)
+    if not h > 0:
+        raise InputError(f"voxel_size must be > 0 mm, got {voxel_size}")
+    if not dilation >= h:
+        raise InputError(f"dilation ({dilation} mm) must be at least voxel_size ({h} mm), or the "
+                         f"rasterized M has holes; raise dilation or lower voxel_size")
+    if closing is not None and not closing > 0:
+        raise InputError(f"closing must be a radius > 0 mm or None, got {closing}")
+    te = float(target_edge) if target_edge is not None else C.EXTRACT_EDGE_FACTOR * h
+    if not te > 0:
+        raise InputError(f"target_edge must be > 0 mm, got {target_edge}")
+    if base_normal is not None:
+        long_axis(V, F, base_normal)               # checks it before any work
+    return V, F, h, te
+
+
+def _grid(V, h, dilation, closing):
+    """Origin and shape of the voxel grid around M, refused beyond EXTRACT_MAX_GRID_NODES."""
+    pad = dilation + (closing or 0.0) + 3 * h
+    origin = V.min(0) - pad
+    shape = tuple(int(s) for s in np.ceil((V.max(0) + pad - origin) / h).astype(np.int64) + 1)
+    nodes = int(np.prod(shape))
+    if nodes > C.EXTRACT_MAX_GRID_NODES:
+        raise InputError(f"a {shape} grid ({nodes / 1e6:.0f} M nodes) at voxel_size {h} mm is too "
+                         f"large (limit {C.EXTRACT_MAX_GRID_NODES / 1e6:.0f} M); raise voxel_size "
+                         f"or check that M is in mm")
+    return origin, shape
+
+
+def _marching_cubes(fld, origin, h):
+    """Zero level set of the grid field ``fld`` -> (SV mm, SF)."""
+    try:
+        import mcubes                              # bundled wheel (requirements-bundle.txt)
+    except ImportError:
+        raise ComputationError("marching cubes needs the PyMCubes package (import name 'mcubes'), "
+                               "which ships inside the CardioMap extension; outside Blender install "
+                               "it with: pip install PyMCubes==0.1.6") from None
+    mv, mf = mcubes.marching_cubes(fld, 0.0)          # float32 field, no copy
+    return origin + np.asarray(mv, float) * h, np.asarray(mf, np.int64)
+
+
+def _m_outside_s(SV, SF, V, org, axis, h):
+    """Vertices of M beyond the base plane, and those below it that lie outside S."""
+    hM = (V - org) @ axis
+    above = np.flatnonzero(hM > 1e-9)
+    below = np.flatnonzero(hM <= 1e-9)
+    # points on the plane are tested a hair below it (a ray in the plane grazes the base loop)
+    X = V[below] - np.maximum(hM[below] + 1e-3 * h, 0.0)[:, None] * axis
+    return above, below[~_inside_below_plane(SV, SF, X, axis)]
+
+
+def _extract_report(SV, SF, rep, timings, **fields):
+    """ExtractReport with S's quality numbers (angles, edge lengths) and the base-plane note."""
+    ang = triangle_min_angles(SV, SF)
+    E, _, _ = edge_topology(SF)
+    L = np.linalg.norm(SV[E[:, 0]] - SV[E[:, 1]], axis=1)
+    report = ExtractReport(
+        n_vertices=len(SV), n_faces=len(SF), min_angle_deg=float(ang.min()),
+        angle_p1_deg=float(np.percentile(ang, 1)), edge_mean=float(L.mean()),
+        edge_min=float(L.min()), edge_max=float(L.max()), edge_spread=float(L.std() / L.mean()),
+        surface=rep, timings=timings, **fields)
+    drop = fields["plane_lowered"]
+    if drop > 0:
+        report.notes.append(f"the base plane was lowered {drop:.2f} mm below the top of M to "
+                            f"separate the outer wall from the inner one")
+    return report
