@@ -9,11 +9,13 @@ import atexit
 
 import bpy
 
-from . import (bridge, cache, cli, headless, landmarks, ops_autolandmarks, ops_frame, ops_io,
-               ops_map, ops_tools, overlay, panel, props, results, worker)
+from . import (bridge, cache, cli, frame_requests, headless, landmarks, ops_autolandmarks,
+               ops_frame, ops_io, ops_map, ops_tools, overlay, panel, preferences, props, render,
+               results, selection, worker)
 
-_MODULES = (props, bridge, cache, worker, results, landmarks, ops_frame, ops_map, ops_tools,
-            ops_autolandmarks, ops_io, panel, overlay, headless, cli)
+_MODULES = (preferences, props, bridge, cache, worker, selection, results, render, landmarks,
+            frame_requests, ops_frame, ops_map, ops_tools, ops_autolandmarks, ops_io, panel,
+            overlay, headless, cli)
 CLASSES = [cls for module in _MODULES for cls in module.CLASSES]
 
 
@@ -34,6 +36,7 @@ def register():
     for cls in CLASSES:
         bpy.utils.register_class(cls)
     props.register_pointers()
+    worker.register_handlers()
     ops_io.register_menus()
     overlay.register_overlay()
     cli.register_cli()
@@ -47,6 +50,7 @@ def unregister():
     cli.unregister_cli()
     overlay.unregister_overlay()
     ops_io.unregister_menus()
+    worker.unregister_handlers()        # ends a running job: no busy state outlives the add-on
     props.unregister_pointers()
     for cls in reversed(CLASSES):
         bpy.utils.unregister_class(cls)

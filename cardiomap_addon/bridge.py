@@ -11,7 +11,7 @@ import numpy as np
 
 __all__ = ["mm_per_unit", "mesh_to_arrays", "vertex_positions", "triangles", "set_positions",
            "write_point_attribute", "read_point_attribute", "positions_from_mm",
-           "mesh_from_arrays"]
+           "reference_positions", "mesh_from_arrays"]
 
 
 def mm_per_unit(scene):
@@ -66,6 +66,12 @@ def mesh_to_arrays(ob, scene, faces=True):
 def positions_from_mm(V_mm, scene):
     """World-space mm -> Blender units (for an object with the identity transform)."""
     return np.asarray(V_mm, dtype=np.float64) / mm_per_unit(scene)
+
+
+def reference_positions(coords, scene):
+    """Reference coordinates (x, y, depth), dimensionless -> Blender units at Reference Size."""
+    size_mm = float(scene.cardiomap.reference_size)
+    return positions_from_mm(np.asarray(coords, dtype=np.float64) * size_mm, scene)
 
 
 def set_positions(me, positions):

@@ -3,30 +3,36 @@
 Verbs (``transfer`` is the default when the first argument is an option)::
 
     transfer   --detailed M --surface S --septal I,J [--apex K] --target T --target-septal I,J
-               [--target-apex K] --ventricle LV|RV [--voxel-size 0.5] --out OUT.(ply|obj)
+               [--target-apex K] --ventricle LV|RV [--voxel-size MM] --out OUT.(ply|obj)
                [--blend OUT.blend] [--render OUT.png]
     reference  --detailed M --surface S --septal I,J [--apex K] --ventricle LV|RV --out OUT ...
     hemisphere --detailed M --surface S --septal I,J [--apex K] --ventricle LV|RV --out OUT ...
     flatten    --surface S --septal I,J [--apex K] --ventricle LV|RV --out OUT ...
 
 Meshes are read with Blender's own importers (PLY, OBJ, STL; coordinates in mm, axes kept as
-in the file), the CardioMap operators do the work, the result is exported with Blender's
-exporter (PLY keeps the ``cardiomap_*`` attributes). Landmark indices are vertex indices in the
-order Blender imports the file (the file's order for PLY and OBJ).
+in the file) into an empty scene, every input (files, landmark indices, the cut state of source
+and target) is checked before any frame is built, the CardioMap operators do the work, the
+result is exported with Blender's exporter (PLY keeps the ``cardiomap_*`` attributes; results
+in reference units are written in those units, without their placement beside the source).
+Landmark indices are vertex indices in the order Blender imports the file (the file's order for
+PLY and OBJ). Every error is one line on stderr and exit code 1.
 """
 
 import argparse
-import math
 import os
+import sys
 import time
+from contextlib import contextmanager
 
 import bpy
-import numpy as np
 
-from . import bridge
+from ..core import CardioMapError
+from ..core.constants import DEFAULT_VOXEL_SIZE
+from . import render, selection
+from .frame_requests import frame_request
 
 __all__ = ["main", "build_parser", "VERBS", "run_op", "activate", "import_mesh", "export_object",
-           "render_still", "render_png"]
+           "HeadlessError"]
 
 VERBS = ("transfer", "reference", "hemisphere", "flatten")
 _IMPORTERS = {".ply": ("ply_import", {}), ".stl": ("stl_import", {}),
@@ -39,10 +45,18 @@ _EXPORTERS = {".ply": ("ply_export", {"export_selected_objects": True, "apply_mo
                                       "forward_axis": 'Y', "up_axis": 'Z',
                                       "export_materials": False, "export_uv": False,
                                       "export_normals": False})}
+_IN_REFERENCE_UNITS = ('FLAT', 'REFERENCE', 'HEMISPHERE')
 
 
 class HeadlessError(Exception):
     """A headless run cannot go on; the message says why."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse whose errors are a HeadlessError (one line), not usage text and exit 2."""
+
+    def error(self, message):
+        raise HeadlessError(f"{message} (see {self.prog} --help)")
 
 
 def _pair(text):
@@ -68,10 +82,10 @@ def _mesh_path(text):
 
 
 def build_parser(prog="cardiomap"):
-    parser = argparse.ArgumentParser(prog=prog, description="CardioMap headless mapping")
-    sub = parser.add_subparsers(dest="verb", required=True)
+    parser = _Parser(prog=prog, description="CardioMap headless mapping")
+    sub = parser.add_subparsers(dest="verb", required=True, parser_class=_Parser)
     for verb in VERBS:
-        p = sub.add_parser(verb)
+        p = sub.add_parser(verb, prog=f"{prog} {verb}")
         if verb != "flatten":
             p.add_argument("--detailed", type=_mesh_path, required=True,
                            help="detailed mesh M (.ply/.obj/.stl, mm)")
@@ -86,12 +100,15 @@ def build_parser(prog="cardiomap"):
             p.add_argument("--target-septal", type=_pair, required=True, metavar="I,J")
             p.add_argument("--target-apex", type=int)
         p.add_argument("--ventricle", choices=("LV", "RV"), required=True)
-        p.add_argument("--voxel-size", type=float, default=None, help="mm (default 0.5)")
+        p.add_argument("--voxel-size", type=float, default=None,
+                       help=f"mm (default: the Preferences' Default Voxel Size, out of the box "
+                            f"{DEFAULT_VOXEL_SIZE:g})")
         p.add_argument("--reference-size", type=float, default=None,
                        help="mm given to the unit reference frame (reference/hemisphere/flatten)")
         p.add_argument("--out", required=True, help="result mesh, .ply (with attributes) or .obj")
         p.add_argument("--blend", help="also save the scene as this .blend")
-        p.add_argument("--render", help="also render the result to this .png (Cycles, CPU)")
+        p.add_argument("--render", help="also render the result to this .png (Cycles, CPU; "
+                                        "a transfer inside the translucent target)")
         p.add_argument("--samples", type=int, default=16, help="Cycles samples for --render")
         p.add_argument("--resolution", type=_size, default=(640, 480), metavar="WxH",
                        help="pixels of the --render image (default 640x480)")
@@ -111,23 +128,25 @@ def parse_args(argv, prog="cardiomap"):
 def run_op(idname, **kw):
     """Run operator ``idname`` (e.g. "cardiomap.build_frame"); return its seconds.
 
-    Raises HeadlessError unless it FINISHED (its ERROR report is printed by Blender).
+    Raises HeadlessError with the operator's error unless it FINISHED.
     """
     group, name = idname.split(".")
     t0 = time.perf_counter()
-    result = getattr(getattr(bpy.ops, group), name)(**kw)
+    try:
+        result = getattr(getattr(bpy.ops, group), name)(**kw)
+    except RuntimeError as exc:              # the operator's ERROR report, or a failed poll
+        text = str(exc).strip()
+        for prefix in ("Error: ", "Operator bpy.ops."):
+            text = text[len(prefix):] if text.startswith(prefix) else text
+        raise HeadlessError(f"{idname}: {text.splitlines()[0] if text else 'failed'}") from None
     if result != {'FINISHED'}:
-        raise HeadlessError(f"{idname} did not finish ({', '.join(sorted(result))}); "
-                            "its error is printed above")
+        raise HeadlessError(f"{idname} did not finish ({', '.join(sorted(result))})")
     return time.perf_counter() - t0
 
 
 def activate(ob):
     """Make ``ob`` the active and only selected object (what operators run on)."""
-    for other in bpy.context.view_layer.objects:
-        other.select_set(False)
-    ob.select_set(True)
-    bpy.context.view_layer.objects.active = ob
+    selection.activate(bpy.context, ob)
 
 
 def import_mesh(path):
@@ -137,7 +156,7 @@ def import_mesh(path):
     op, kw = _IMPORTERS[os.path.splitext(path)[1].lower()]
     before = set(bpy.data.objects)
     run_op(f"wm.{op}", filepath=os.path.abspath(path), **kw)
-    new = [ob for ob in bpy.data.objects if ob not in before and ob.type == 'MESH']
+    new = [ob for ob in bpy.data.objects if ob not in before and selection.is_mesh(ob)]
     if len(new) != 1:
         raise HeadlessError(f"{path}: expected one mesh, the importer made {len(new)}")
     return new[0]
@@ -155,93 +174,79 @@ def _surface(path, septal, apex, args):
     return ob
 
 
+@contextmanager
+def _at_origin(ob):
+    """``ob`` at the identity transform meanwhile (results in reference units are exported so)."""
+    saved = ob.matrix_world.copy()
+    if ob.cardiomap.result in _IN_REFERENCE_UNITS:
+        ob.matrix_world.identity()
+    try:
+        yield ob
+    finally:
+        ob.matrix_world = saved
+
+
 def export_object(ob, path):
     op, kw = _EXPORTERS[os.path.splitext(path)[1].lower()]
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     activate(ob)
-    run_op(f"wm.{op}", filepath=os.path.abspath(path), **kw)
+    with _at_origin(ob):
+        run_op(f"wm.{op}", filepath=os.path.abspath(path), **kw)
 
 
-def render_still(objects, camera, path, samples=16, resolution=(640, 480)):
-    """Render ``objects`` seen by ``camera`` with Cycles on the CPU into the PNG ``path``.
-
-    Every other object of the scene is hidden from the render meanwhile (pass the lights to
-    keep among ``objects``). Other render settings (denoising, bounces, colour management)
-    are the caller's. Returns ``path``.
-    """
-    scene = bpy.context.scene
-    shown = set(objects) | {camera}
-    hidden = [ob for ob in scene.objects if ob not in shown and not ob.hide_render]
-    for ob in hidden:
-        ob.hide_render = True
-    scene.camera = camera
-    scene.render.engine = 'CYCLES'
-    scene.cycles.device = 'CPU'
-    scene.cycles.samples = samples
-    scene.render.resolution_x, scene.render.resolution_y = resolution
-    scene.render.resolution_percentage = 100
-    scene.render.image_settings.file_format = 'PNG'
-    scene.render.filepath = os.path.abspath(path)
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    try:
-        bpy.ops.render.render(write_still=True)
-    finally:
-        for ob in hidden:
-            ob.hide_render = False
-    return path
+def _check_inputs(args):
+    """Every input file exists and has a mesh extension we read, before anything is imported."""
+    paths = [("--surface", args.surface)]
+    if args.verb != "flatten":
+        paths.append(("--detailed", args.detailed))
+    if args.verb == "transfer":
+        paths.append(("--target", args.target))
+    for option, path in paths:
+        if not os.path.isfile(path):
+            raise HeadlessError(f"{option} {path}: no such file")
+    for option, path in (("--blend", args.blend), ("--render", args.render)):
+        if path and os.path.splitext(path)[1].lower() != {"--blend": ".blend",
+                                                            "--render": ".png"}[option]:
+            raise HeadlessError(f"{option} {path}: use a {option[2:]} file name ending in "
+                                f"{'.blend' if option == '--blend' else '.png'}")
 
 
-def render_png(objects, path, samples=16, resolution=(640, 480)):
-    """Render ``objects`` (the others hidden) into ``path``: a camera and a sun framing them."""
-    from mathutils import Vector
-    scene = bpy.context.scene
-    P = np.vstack([bridge.vertex_positions(ob.data) @ np.array(ob.matrix_world)[:3, :3].T
-                   + np.array(ob.matrix_world)[:3, 3] for ob in objects])
-    P = P[np.all(np.isfinite(P), axis=1)]        # (bound_box is stale before an evaluation)
-    lo, hi = Vector(P.min(axis=0)), Vector(P.max(axis=0))
-    center, radius = (lo + hi) / 2, max((hi - lo).length / 2, 1e-6)
-    cam_data = bpy.data.cameras.new("CardioMap camera")
-    cam_data.lens = 50.0
-    cam_data.clip_end = radius * 100
-    cam = bpy.data.objects.new("CardioMap camera", cam_data)
-    direction = Vector((1.0, -1.2, 0.8)).normalized()
-    cam.location = center + direction * radius * 3.2
-    cam.rotation_euler = (-direction).to_track_quat('-Z', 'Y').to_euler()
-    light_data = bpy.data.lights.new("CardioMap light", 'SUN')
-    light_data.energy = 3.0
-    light = bpy.data.objects.new("CardioMap light", light_data)
-    light.rotation_euler = (math.radians(40), math.radians(10), math.radians(30))
-    for ob in (cam, light):
-        scene.collection.objects.link(ob)
-    if scene.world is None:
-        scene.world = bpy.data.worlds.new("CardioMap world")
-    scene.world.color = (0.8, 0.8, 0.8)
-    background = scene.world.node_tree.nodes.get("Background") if scene.world.node_tree else None
-    if background is not None:
-        background.inputs["Color"].default_value = (0.8, 0.8, 0.8, 1.0)
-    return render_still([*objects, light], cam, path, samples, resolution)
+def _import_scene(args):
+    """Import S (and M, T) into the empty scene; return (surface, detailed, target)."""
+    surface = _surface(args.surface, args.septal, args.apex, args)
+    detailed = target = None
+    if args.verb != "flatten":
+        detailed = import_mesh(args.detailed)
+        if len(detailed.data.vertices) == 0:
+            raise HeadlessError(f"--detailed {args.detailed}: the mesh has no vertices")
+        detailed.cardiomap.role = 'DETAILED'
+        detailed.cardiomap.surface = surface
+    if args.verb == "transfer":
+        target = _surface(args.target, args.target_septal, args.target_apex, args)
+        bpy.context.scene.cardiomap.target = target
+    for option, ob in (("--surface", surface), ("--target", target)):
+        if ob is not None:              # cut state, landmarks: before any frame is built
+            try:
+                frame_request(bpy.context, ob)
+            except CardioMapError as exc:
+                raise HeadlessError(f"{option}: {exc}") from None
+    return surface, detailed, target
 
 
 def run(args):
     """Run one verb; return the result object. Prints what it did with timings."""
+    _check_inputs(args)
+    bpy.ops.wm.read_homefile(use_empty=True)        # no factory cube, camera or light
     scene = bpy.context.scene
     scene.cardiomap.units = 'MILLIMETRE'
     if args.reference_size is not None:
         scene.cardiomap.reference_size = args.reference_size
     t0 = time.perf_counter()
-    surface = _surface(args.surface, args.septal, args.apex, args)
-    detailed = None
-    if args.verb != "flatten":
-        detailed = import_mesh(args.detailed)
-        detailed.cardiomap.role = 'DETAILED'
-        detailed.cardiomap.surface = surface
-    if args.verb == "transfer":
-        target = _surface(args.target, args.target_septal, args.target_apex, args)
-        scene.cardiomap.target = target
-    print(f"cardiomap: imported in {time.perf_counter() - t0:.1f} s")
+    surface, detailed, target = _import_scene(args)
+    print(f"cardiomap: imported and checked in {time.perf_counter() - t0:.1f} s")
     activate(surface)
     print(f"cardiomap: frame of {surface.name} in {run_op('cardiomap.build_frame'):.1f} s")
-    if args.verb == "transfer":
+    if target is not None:
         activate(target)
         print(f"cardiomap: frame of {target.name} in {run_op('cardiomap.build_frame'):.1f} s")
     before = set(bpy.data.objects)
@@ -252,24 +257,26 @@ def run(args):
     result = next(ob for ob in bpy.data.objects if ob not in before)
     export_object(result, args.out)
     print(f"cardiomap: wrote {args.out} ({len(result.data.vertices)} vertices)")
+    if args.render:
+        t1 = time.perf_counter()
+        render.render_png([result], args.render, samples=args.samples,
+                          resolution=args.resolution,
+                          translucent=[target] if target is not None else [])
+        print(f"cardiomap: rendered {args.render} in {time.perf_counter() - t1:.1f} s")
     if args.blend:
         os.makedirs(os.path.dirname(os.path.abspath(args.blend)), exist_ok=True)
         bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(args.blend), check_existing=False)
         print(f"cardiomap: wrote {args.blend}")
-    if args.render:
-        t1 = time.perf_counter()
-        render_png([result], args.render, samples=args.samples, resolution=args.resolution)
-        print(f"cardiomap: rendered {args.render} in {time.perf_counter() - t1:.1f} s")
     print(f"cardiomap: done in {time.perf_counter() - t0:.1f} s")
     return result
 
 
 def main(argv, prog="cardiomap"):
-    """Parse ``argv`` and run; return an exit code (errors are printed, not raised)."""
+    """Parse ``argv`` and run; return an exit code. Errors: one line on stderr, code 1."""
     try:
         run(parse_args(argv, prog))
-    except HeadlessError as exc:
-        print(f"cardiomap: error: {exc}")
+    except (HeadlessError, CardioMapError, OSError) as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
         return 1
     return 0
 

@@ -17,9 +17,9 @@ import bpy
 
 from .. import core
 from ..core import CardioMapError, InputError, require_bounding_surface
-from . import bridge, worker
-from .landmarks import check_landmarks, landmark_indices
-from .ops_frame import frame_settings
+from . import bridge, selection, worker
+from .frame_requests import frame_settings
+from .landmarks import check_landmarks, follow_landmarks, landmark_indices, record_position
 from .ops_tools import select_elements
 from .props import has_role
 
@@ -69,11 +69,7 @@ def _show_landmarks(context, ob, indices):
     try:
         if context.mode != 'OBJECT':
             bpy.ops.object.mode_set(mode='OBJECT')
-        for other in context.selected_objects:
-            if other is not ob:
-                other.select_set(False)
-        ob.select_set(True)
-        context.view_layer.objects.active = ob
+        selection.activate(context, ob)
         context.tool_settings.mesh_select_mode = (True, False, False)
         select_elements(ob, indices)
     except RuntimeError:
@@ -84,6 +80,8 @@ def _show_landmarks(context, ob, indices):
 def _set_septal(ob, left, right):
     s = ob.cardiomap
     s.septal_left, s.septal_right = int(left), int(right)
+    record_position(s, "septal_left")
+    record_position(s, "septal_right")
 
 
 class _AutoLandmarkOperator:
@@ -94,8 +92,12 @@ class _AutoLandmarkOperator:
 
     @classmethod
     def poll(cls, context):
-        return (_surface_of(context.active_object, cls.ventricle)
-                and context.mode in ('OBJECT', 'EDIT_MESH') and not worker.busy())
+        why = selection.why_not(context, role='SURFACE', modes=('OBJECT', 'EDIT_MESH'),
+                                idle=True)
+        if not why and context.active_object.cardiomap.ventricle != cls.ventricle:
+            why = (f"Works on an {cls.ventricle} surface: {context.active_object.name} is "
+                   f"{context.active_object.cardiomap.ventricle}")
+        return selection.poll(cls, context, why)
 
     def execute(self, context):
         ob = context.active_object
@@ -112,8 +114,8 @@ class _AutoLandmarkOperator:
                  "could not enter Edit Mode to select them (is the object hidden?)")
         self.report({'INFO'}, f"{ob.name}: septal left = vertex {left}, right = vertex {right} "
                               f"({lines}); {shown}")
-        for note in notes:
-            self.report({'WARNING'}, f"{ob.name}: {note}")
+        for level, note in notes:
+            self.report({level}, f"{ob.name}: {note}")
         return {'FINISHED'}
 
 
@@ -131,7 +133,7 @@ class CARDIOMAP_OT_propose_rv_insertions(_AutoLandmarkOperator, bpy.types.Operat
         d = info.distances
         text = (f"{d[0]:.1f} and {d[1]:.1f} mm from {lv.name}; {len(info.stretch)} base-edge "
                 f"vertices within {info.threshold:.1f} mm of it")
-        return i, j, text, []
+        return i, j, text, [('INFO', note) for note in info.notes]
 
 
 class CARDIOMAP_OT_lv_septal_from_rv(_AutoLandmarkOperator, bpy.types.Operator):
@@ -142,6 +144,7 @@ class CARDIOMAP_OT_lv_septal_from_rv(_AutoLandmarkOperator, bpy.types.Operator):
     ventricle = "LV"
 
     def run(self, context, lv, rv):
+        followed = follow_landmarks(rv)
         V_rv, _, loop_rv = _surface_arrays(rv, context.scene)
         check_landmarks(rv, V_rv, loop_rv)
         s = rv.cardiomap
@@ -151,7 +154,8 @@ class CARDIOMAP_OT_lv_septal_from_rv(_AutoLandmarkOperator, bpy.types.Operator):
         d = info.distances
         text = (f"from {rv.name}'s vertices {s.septal_left}, {s.septal_right}; snapped "
                 f"{d[0]:.1f} and {d[1]:.1f} mm onto the base edge")
-        return i, j, text, list(info.notes)
+        return i, j, text, ([('INFO', note) for note in followed]
+                            + [('WARNING', note) for note in info.notes])
 
 
 _UNITS = {"left": ("vertex", "vertices"), "right": ("vertex", "vertices"),
@@ -187,23 +191,24 @@ class CARDIOMAP_OT_landmark_sensitivity(worker.JobOperator, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return (has_role(context.active_object, 'SURFACE')
-                and context.mode in ('OBJECT', 'EDIT_MESH') and not worker.busy())
+        return selection.poll(cls, context, selection.why_not(
+            context, role='SURFACE', modes=('OBJECT', 'EDIT_MESH'), idle=True))
 
     def prepare(self, context):
         ob = context.active_object
+        for note in follow_landmarks(ob):
+            self.report({'INFO'}, note)
         V, F, loop = _surface_arrays(ob, context.scene)
         check_landmarks(ob, V, loop)
         left, right, apex = landmark_indices(ob)
-        settings = frame_settings(ob, (left, right), apex)
+        settings = frame_settings(ob)
         tol = float(ob.cardiomap.sensitivity_tolerance)
         name = ob.name
 
         def compute(progress):
-            progress(0.0, f"landmark sensitivity of {name}")
             return core.landmark_sensitivity(
-                V, F, settings["ventricle"], settings["septal"], apex=settings["apex"], tol=tol,
-                radial_exponent=settings["radial_exponent"])
+                V, F, settings.ventricle, (left, right), apex=apex, tol=tol,
+                radial_exponent=settings.radial_exponent, progress=progress)
 
         def finish(context, results):
             target = bpy.data.objects.get(name)
@@ -213,6 +218,10 @@ class CARDIOMAP_OT_landmark_sensitivity(worker.JobOperator, bpy.types.Operator):
             target.cardiomap.sensitivity = "; ".join([f"Tolerance {tol:g}:", *lines])
             self.report({'INFO'}, f"{name}: largest landmark moves with a flat-map change "
                                   f"<= {tol:g}: " + "; ".join(lines))
+            for r, line in zip(results, lines):
+                if r.steps == 0:          # even the smallest move changes the map too much
+                    self.report({'WARNING'}, f"{name}: {line}: place this landmark carefully "
+                                             f"(or raise the Tolerance above {tol:g})")
             return {'FINISHED'}
 
         return worker.Job(compute, finish, f"Landmark sensitivity of {name}")

@@ -1,7 +1,6 @@
 """Operators on the bounding surface S: landmarks, build the frame, lay S flat."""
 
 import time
-from dataclasses import dataclass
 
 import bmesh
 import bpy
@@ -9,59 +8,23 @@ import numpy as np
 from bpy.props import EnumProperty
 
 from ..core import InputError, require_bounding_surface
-from . import bridge, cache, results, worker
-from .landmarks import check_landmark, check_landmarks, landmark_indices
-from .props import LANDMARK_ATTR, LANDMARKS, has_role
+from . import bridge, cache, results, selection, worker
+from .frame_requests import frame_request, record_frame
+from .landmarks import LANDMARK_ATTR, check_landmark, record_position
+from .props import LANDMARKS
 
-__all__ = ["FrameRequest", "frame_request", "CLASSES"]
-
-
-@dataclass
-class FrameRequest:
-    """Everything a worker needs to get one frame (no Blender data)."""
-
-    name: str
-    key: str
-    path: str
-    V: np.ndarray
-    F: np.ndarray
-    settings: dict
-
-    def get(self, progress=None):
-        return cache.get_frame(self.key, self.path, self.V, self.F, self.settings, progress)
+__all__ = ["CLASSES", "frame_notes"]
 
 
-def frame_settings(ob, septal, apex):
-    """``build_frame`` keyword arguments from the settings stored on surface ``ob``."""
-    s = ob.cardiomap
-    return dict(ventricle=s.ventricle, septal=(int(septal[0]), int(septal[1])),
-                apex=None if apex is None else int(apex), voxel_size=float(s.voxel_size),
-                hemisphere_radius=float(s.hemisphere_radius),
-                radial_exponent=None if s.radial_exponent_auto else float(s.radial_exponent))
+def frame_notes(frame, name):
+    """``[(level, text)]`` of a frame's remarks: WARNING for those needing attention, else INFO."""
+    attention = set(frame.report.warnings)
+    return [({'WARNING'} if note in attention else {'INFO'}, f"{name}: {note}")
+            for note in frame.report.notes]
 
 
-def frame_request(context, ob):
-    """Read and check surface ``ob`` (landmarks included); main thread. Raises InputError."""
-    if ob is None or ob.type != 'MESH':
-        raise InputError("select a mesh object with the role Bounding Surface")
-    if ob.cardiomap.role != 'SURFACE':
-        raise InputError(f"{ob.name} is not a bounding surface: set its CardioMap role to "
-                         "Bounding Surface")
-    V, F = bridge.mesh_to_arrays(ob, context.scene)
-    try:
-        _, _, loop = require_bounding_surface(V, F)
-    except InputError as exc:
-        raise InputError(f"{ob.name}: {exc}") from None
-    check_landmarks(ob, V, loop)
-    left, right, apex = landmark_indices(ob)
-    settings = frame_settings(ob, (left, right), apex)
-    key = cache.frame_key(V, F, settings)
-    return FrameRequest(ob.name, key, cache.frame_path(key), V, F, settings)
-
-
-def _active_surface(context):
-    ob = context.active_object
-    return ob if has_role(ob, 'SURFACE') else None
+def _surface_why_not(context, idle=True):
+    return selection.why_not(context, role='SURFACE', idle=idle)
 
 
 class CARDIOMAP_OT_set_landmark(bpy.types.Operator):
@@ -75,7 +38,8 @@ class CARDIOMAP_OT_set_landmark(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return has_role(context.edit_object, 'SURFACE')
+        return selection.poll(cls, context, selection.why_not(context, role='SURFACE',
+                                                              modes=('EDIT_MESH',)))
 
     def execute(self, context):
         ob = context.edit_object
@@ -101,6 +65,7 @@ class CARDIOMAP_OT_set_landmark(bpy.types.Operator):
                                    " landmark; landmarks must be distinct vertices")
             return {'CANCELLED'}
         setattr(s, LANDMARK_ATTR[self.landmark], index)
+        record_position(s, LANDMARK_ATTR[self.landmark])
         if self.landmark == "APEX":
             s.apex_auto = False
         self.report({'INFO'}, f"{ob.name}: {self.landmark.replace('_', ' ').lower()} = vertex {index}")
@@ -116,7 +81,7 @@ class CARDIOMAP_OT_clear_landmarks(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return _active_surface(context) is not None
+        return selection.poll(cls, context, _surface_why_not(context, idle=False))
 
     def execute(self, context):
         s = context.active_object.cardiomap
@@ -135,19 +100,20 @@ class CARDIOMAP_OT_clear_frame_cache(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return not worker.busy()
+        return selection.poll(cls, context, worker.BUSY_MESSAGE if worker.busy() else "")
 
     def execute(self, context):
         cache.clear_memory()
-        n = cache.clear_disk(cache.frames_dir())
-        for ob in bpy.data.objects:
-            ob.cardiomap.frame_key = ""
-        self.report({'INFO'}, f"Deleted {n} cached frame(s)")
+        n = cache.clear_disk(cache.frames_dir(context))
+        self.report({'INFO'}, f"Deleted {n} cached frame(s); surfaces show their frames as not "
+                              "cached until built again")
         return {'FINISHED'}
 
 
 def _origin_text(origin, seconds):
-    return {"memory": "reused (cached)", "disk": "loaded from the cache",
+    return {"memory": "reused: the same surface, landmarks and settings were built before",
+            "disk": "loaded from the cache (built before with the same surface, landmarks and "
+                    "settings)",
             "built": f"built in {seconds:.1f} s"}[origin]
 
 
@@ -156,7 +122,7 @@ class _SurfaceJobOperator(worker.JobOperator):
 
     @classmethod
     def poll(cls, context):
-        return _active_surface(context) is not None and not worker.busy()
+        return selection.poll(cls, context, _surface_why_not(context))
 
 
 class CARDIOMAP_OT_build_frame(_SurfaceJobOperator, bpy.types.Operator):
@@ -168,29 +134,26 @@ class CARDIOMAP_OT_build_frame(_SurfaceJobOperator, bpy.types.Operator):
 
     def prepare(self, context):
         req = frame_request(context, context.active_object)
+        for note in req.notes:
+            self.report({'INFO'}, note)
 
         def compute(progress):
             t0 = time.perf_counter()
             frame, origin = req.get(progress)
-            return origin, time.perf_counter() - t0, list(frame.report.notes)
+            return origin, time.perf_counter() - t0, frame_notes(frame, req.name)
 
         def finish(context, result):
             origin, seconds, notes = result
             ob = bpy.data.objects.get(req.name)
             if ob is not None:
-                ob.cardiomap.frame_key = req.key
+                record_frame(ob, req, origin, seconds)
             self.report({'INFO'}, f"{req.name}: frame {_origin_text(origin, seconds)}")
-            for note in notes:                  # the engine's remarks on this surface
-                self.report({'WARNING'}, f"{req.name}: {note}")
+            if origin == "built":             # the remarks were made when it was built
+                for level, text in notes:
+                    self.report(level, text)
             return {'FINISHED'}
 
         return worker.Job(compute, finish, f"Frame of {req.name}")
-
-
-def _reference_positions(coords, context):
-    """Reference coordinates (x, y, depth), dimensionless -> Blender units at Reference Size."""
-    return bridge.positions_from_mm(np.asarray(coords) * context.scene.cardiomap.reference_size,
-                                    context.scene)
 
 
 class CARDIOMAP_OT_flatten_surface(_SurfaceJobOperator, bpy.types.Operator):
@@ -214,10 +177,11 @@ class CARDIOMAP_OT_flatten_surface(_SurfaceJobOperator, bpy.types.Operator):
                 raise InputError(f"{req.name} was removed while its frame was being built")
             me = src.data.copy()
             me.name = f"{req.name} flat"
-            bridge.set_positions(me, _reference_positions(coords, context))
+            bridge.set_positions(me, bridge.reference_positions(coords, context.scene))
+            beside = results.world_bounds(bridge.positions_from_mm(req.V, context.scene))
             ob = results.new_result_object(context, me.name, me, "FLAT", req.name, coords,
-                                           np.zeros(len(coords), np.int32))
-            self.report({'INFO'}, f"Added {ob.name}: {req.name} laid flat")
+                                           np.zeros(len(coords), np.int32), beside=beside)
+            self.report({'INFO'}, f"Added {ob.name} beside {req.name}: {req.name} laid flat")
             return {'FINISHED'}
 
         return worker.Job(compute, finish, f"Flatten {req.name}")

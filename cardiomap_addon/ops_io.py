@@ -13,7 +13,7 @@ from bpy.props import BoolProperty, CollectionProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
 from ..core import InputError, read_mesh, write_mesh
-from . import bridge
+from . import bridge, selection
 
 __all__ = ["CLASSES", "register_menus", "unregister_menus"]
 
@@ -89,8 +89,7 @@ class CARDIOMAP_OT_export_vtk(bpy.types.Operator, ExportHelper):
 
     @classmethod
     def poll(cls, context):
-        ob = context.active_object
-        return ob is not None and ob.type == 'MESH'
+        return selection.poll(cls, context, selection.why_not(context))
 
     def execute(self, context):
         ob = context.active_object

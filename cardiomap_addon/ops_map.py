@@ -2,32 +2,26 @@
 
 Each adds a new object (M's mesh copied, vertices moved) to the "CardioMap" collection and
 never changes M or the surfaces; points that could not be mapped cleanly are kept, flagged in
-``cardiomap_flag`` and counted in a WARNING report.
+``cardiomap_flag`` and counted in a WARNING report. The engine does the mapping
+(``Frame.forward``, ``core.transfer``), with progress and ESC to cancel.
 """
 
 import bpy
 import numpy as np
 
-from ..core import InputError, synthetic
+from .. import core
+from ..core import InputError
 from ..core.constants import describe_flags
-from . import bridge, cache, results, worker
-from .ops_frame import FrameRequest, _reference_positions, frame_request
-from .props import has_role
+from . import bridge, preferences, results, selection, worker
+from .frame_requests import frame_request, hemisphere_request
 
-__all__ = ["CLASSES", "hemisphere_request"]
-
-HEMISPHERE_EDGES_PER_RADIUS = 24   # target edge length of the hemisphere = radius / this
-
-
-def _active_detailed(context):
-    ob = context.active_object
-    return ob if has_role(ob, 'DETAILED') else None
+__all__ = ["CLASSES", "map_job"]
 
 
 def _detailed_request(context):
     """(M's name, M's world vertices in mm, the FrameRequest of its surface); main thread."""
     ob = context.active_object
-    if ob is None or ob.type != 'MESH':
+    if not selection.is_mesh(ob):
         raise InputError("select the detailed mesh (a mesh object with the role Detailed Mesh)")
     if ob.cardiomap.role != 'DETAILED':
         raise InputError(f"{ob.name} is not a detailed mesh: set its CardioMap role to "
@@ -42,65 +36,93 @@ def _detailed_request(context):
     return ob.name, V, frame_request(context, surface)
 
 
-def hemisphere_request(context, surface_req):
-    """FrameRequest of a hemisphere of radius Reference Size, with the source's settings."""
-    radius = float(context.scene.cardiomap.reference_size)
-    V, F = synthetic.hemisphere(radius, radius / HEMISPHERE_EDGES_PER_RADIUS)
-    left, right, apex = synthetic.hemisphere_landmarks(V, F)
-    settings = dict(surface_req.settings, septal=(left, right), apex=apex)
-    key = cache.frame_key(V, F, settings)
-    return FrameRequest(f"hemisphere {radius:g} mm", key, cache.frame_path(key), V, F, settings)
+def _target_request(context, kind, src):
+    if kind == "REFERENCE":
+        return None
+    if kind == "HEMISPHERE":
+        return hemisphere_request(context, src)
+    target = context.scene.cardiomap.target
+    if target is None:
+        raise InputError("choose a Target surface (CardioMap panel) to transfer onto")
+    req = frame_request(context, target)
+    if req.settings.ventricle != src.settings.ventricle:
+        raise InputError(f"{target.name} is a {req.settings.ventricle} surface but {src.name} is "
+                         f"{src.settings.ventricle}: choose a target of the same ventricle")
+    return req
+
+
+_VERB = {"REFERENCE": "reference", "TRANSFER": "transferred", "HEMISPHERE": "hemisphere"}
+
+
+def map_job(context, kind, report):
+    """The :class:`worker.Job` mapping the active detailed mesh (``kind``: 'REFERENCE',
+    'TRANSFER' or 'HEMISPHERE'); ``report(level, text)`` is the operator's. Main thread."""
+    name, V, src = _detailed_request(context)
+    dst = _target_request(context, kind, src)
+    workers = int(preferences.get(context).workers)
+    for note in src.notes + (dst.notes if dst is not None else []):
+        report({'INFO'}, note)
+
+    def compute(progress):
+        build_to = 0.3 if dst is None else 0.2
+        frame, _ = src.get(worker.span(progress, 0.0, build_to))
+        if dst is None:
+            coords, flags = frame.forward(V, return_flags=True, workers=workers,
+                                          progress=worker.span(progress, build_to, 1.0))
+            return coords, flags, None
+        target, _ = dst.get(worker.span(progress, build_to, 2 * build_to))
+        coords, moved, flags = core.transfer(V, frame, target, return_flags=True,
+                                             return_coords=True, workers=workers,
+                                             progress=worker.span(progress, 2 * build_to, 1.0))
+        return coords, flags, moved
+
+    def finish(context, result):
+        coords, flags, moved = result
+        src_ob = bpy.data.objects.get(name)
+        if src_ob is None:
+            raise InputError(f"{name} was removed while it was being mapped")
+        me = src_ob.data.copy()
+        me.name = f"{name} {_VERB[kind]}"
+        if moved is None:            # reference units, placed beside M
+            bridge.set_positions(me, bridge.reference_positions(coords, context.scene))
+        else:
+            bridge.set_positions(me, bridge.positions_from_mm(moved, context.scene))
+        beside = (results.world_bounds(bridge.positions_from_mm(V, context.scene))
+                  if kind != "TRANSFER" else None)       # a transfer lies inside its target
+        ob = results.new_result_object(context, me.name, me, kind, name, coords, flags,
+                                       beside=beside)
+        where = "inside the target" if kind == "TRANSFER" else f"beside {name}"
+        report({'INFO'}, f"Added {ob.name} ({where}): {len(coords)} vertices of {name} mapped")
+        n_bad = int(np.count_nonzero(flags))
+        if n_bad:
+            report({'WARNING'}, f"{n_bad} of {len(flags)} vertices could not be mapped cleanly "
+                                f"({describe_flags(flags)}); they are kept and flagged in the "
+                                "cardiomap_flag attribute")
+        return {'FINISHED'}
+
+    label = {"REFERENCE": "Map to Reference", "TRANSFER": "Transfer to Target",
+             "HEMISPHERE": "Map to Hemisphere"}[kind]
+    return worker.Job(compute, finish, f"{label}: {name}")
 
 
 class _MapOperator(worker.JobOperator):
-    """Shared prepare/finish of the operators that map a detailed mesh."""
+    """Shared poll/prepare of the operators that map a detailed mesh."""
 
     kind = ""
-    verb = ""
+
+    @classmethod
+    def why_not(cls, context):
+        why = selection.why_not(context, role='DETAILED', idle=True)
+        if not why and context.active_object.cardiomap.surface is None:
+            why = "Choose the Surface this detailed mesh lies in (CardioMap panel)"
+        return why
 
     @classmethod
     def poll(cls, context):
-        ob = _active_detailed(context)
-        return ob is not None and ob.cardiomap.surface is not None and not worker.busy()
-
-    def target_request(self, context, surface_req):
-        return None
-
-    def positions(self, context, coords, moved):
-        raise NotImplementedError
+        return selection.poll(cls, context, cls.why_not(context))
 
     def prepare(self, context):
-        name, V, src = _detailed_request(context)
-        dst = self.target_request(context, src)
-
-        def compute(progress):
-            frame, _ = src.get(progress)
-            coords, flags = frame.forward(V, return_flags=True)
-            moved = None
-            if dst is not None:
-                target, _ = dst.get(progress)
-                moved, flags_back = target.inverse(coords, return_flags=True)
-                flags = np.asarray(flags) | np.asarray(flags_back)
-            return np.asarray(coords), np.asarray(flags), moved
-
-        def finish(context, result):
-            coords, flags, moved = result
-            src_ob = bpy.data.objects.get(name)
-            if src_ob is None:
-                raise InputError(f"{name} was removed while it was being mapped")
-            me = src_ob.data.copy()
-            me.name = f"{name} {self.verb}"
-            bridge.set_positions(me, self.positions(context, coords, moved))
-            ob = results.new_result_object(context, me.name, me, self.kind, name, coords, flags)
-            self.report({'INFO'}, f"Added {ob.name}: {len(coords)} vertices of {name} mapped")
-            n_bad = int(np.count_nonzero(flags))
-            if n_bad:
-                self.report({'WARNING'}, f"{n_bad} of {len(flags)} vertices could not be mapped "
-                                         f"cleanly ({describe_flags(flags)}); they are kept and "
-                                         "flagged in the cardiomap_flag attribute")
-            return {'FINISHED'}
-
-        return worker.Job(compute, finish, f"{self.bl_label}: {name}")
+        return map_job(context, self.kind, self.report)
 
 
 class CARDIOMAP_OT_map_to_reference(_MapOperator, bpy.types.Operator):
@@ -109,10 +131,7 @@ class CARDIOMAP_OT_map_to_reference(_MapOperator, bpy.types.Operator):
     bl_idname = "cardiomap.map_to_reference"
     bl_label = "Map to Reference"
     bl_options = {'REGISTER', 'UNDO'}
-    kind, verb = "REFERENCE", "reference"
-
-    def positions(self, context, coords, moved):
-        return _reference_positions(coords, context)
+    kind = "REFERENCE"
 
 
 class CARDIOMAP_OT_transfer(_MapOperator, bpy.types.Operator):
@@ -121,25 +140,14 @@ class CARDIOMAP_OT_transfer(_MapOperator, bpy.types.Operator):
     bl_idname = "cardiomap.transfer"
     bl_label = "Transfer to Target"
     bl_options = {'REGISTER', 'UNDO'}
-    kind, verb = "TRANSFER", "transferred"
+    kind = "TRANSFER"
 
     @classmethod
-    def poll(cls, context):
-        return super().poll(context) and context.scene.cardiomap.target is not None
-
-    def target_request(self, context, surface_req):
-        target = context.scene.cardiomap.target
-        if target is None:
-            raise InputError("choose a Target surface (CardioMap panel) to transfer onto")
-        req = frame_request(context, target)
-        if req.settings["ventricle"] != surface_req.settings["ventricle"]:
-            raise InputError(f"{target.name} is a {req.settings['ventricle']} surface but "
-                             f"{surface_req.name} is {surface_req.settings['ventricle']}: "
-                             "choose a target of the same ventricle")
-        return req
-
-    def positions(self, context, coords, moved):
-        return bridge.positions_from_mm(moved, context.scene)
+    def why_not(cls, context):
+        why = super().why_not(context)
+        if not why and context.scene.cardiomap.target is None:
+            why = "Choose a Target surface to transfer onto (CardioMap panel, Map)"
+        return why
 
 
 class CARDIOMAP_OT_map_to_hemisphere(_MapOperator, bpy.types.Operator):
@@ -148,13 +156,7 @@ class CARDIOMAP_OT_map_to_hemisphere(_MapOperator, bpy.types.Operator):
     bl_idname = "cardiomap.map_to_hemisphere"
     bl_label = "Map to Hemisphere"
     bl_options = {'REGISTER', 'UNDO'}
-    kind, verb = "HEMISPHERE", "hemisphere"
-
-    def target_request(self, context, surface_req):
-        return hemisphere_request(context, surface_req)
-
-    def positions(self, context, coords, moved):
-        return bridge.positions_from_mm(moved, context.scene)
+    kind = "HEMISPHERE"
 
 
 CLASSES = [CARDIOMAP_OT_map_to_reference, CARDIOMAP_OT_transfer, CARDIOMAP_OT_map_to_hemisphere]

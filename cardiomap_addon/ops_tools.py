@@ -13,14 +13,11 @@ from mathutils import Matrix, Vector
 
 from .. import core
 from ..core import CardioMapError
-from . import bridge, results, worker
+from ..core.constants import (BASE_PLANE_MARGIN, DEFAULT_VOXEL_SIZE, EXTRACT_DILATION,
+                              REPAIR_MERGE_TOLERANCE)
+from . import bridge, results, selection, worker
 
-__all__ = ["CLASSES", "select_problems", "select_elements"]
-
-
-def _active_mesh(context):
-    ob = context.active_object
-    return ob if ob is not None and ob.type == 'MESH' else None
+__all__ = ["CLASSES", "select_problems", "select_elements", "extract_notes"]
 
 
 def _polygon_of_triangle(me):
@@ -69,7 +66,7 @@ class _MeshOperator:
 
     @classmethod
     def poll(cls, context):
-        return _active_mesh(context) is not None and context.mode == 'OBJECT'
+        return selection.poll(cls, context, selection.why_not(context, modes=('OBJECT',)))
 
     def execute(self, context):
         ob = context.active_object
@@ -83,13 +80,12 @@ class _MeshOperator:
 
 def _new_surface_object(context, name, V_mm, F, like=None):
     me = bridge.mesh_from_arrays(name, bridge.positions_from_mm(V_mm, context.scene), F)
-    ob = bpy.data.objects.new(name, me)
+    ob = results.add_object(context, name, me)
     if like is not None:
         ob.cardiomap.role = like.cardiomap.role
         ob.cardiomap.ventricle = like.cardiomap.ventricle
         ob.cardiomap.voxel_size = like.cardiomap.voxel_size
         ob.cardiomap.hemisphere_radius = like.cardiomap.hemisphere_radius
-    results.result_collection(context).objects.link(ob)
     return ob
 
 
@@ -105,7 +101,7 @@ class CARDIOMAP_OT_validate_surface(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return _active_mesh(context) is not None
+        return selection.poll(cls, context, selection.why_not(context))
 
     def execute(self, context):
         ob = context.active_object
@@ -135,7 +131,7 @@ class CARDIOMAP_OT_repair_surface(_MeshOperator, bpy.types.Operator):
     bl_label = "Repair Surface"
     bl_options = {'REGISTER', 'UNDO'}
 
-    tolerance: FloatProperty(name="Merge Distance (mm)", default=0.0, min=0.0,
+    tolerance: FloatProperty(name="Merge Distance (mm)", default=REPAIR_MERGE_TOLERANCE, min=0.0,
                              description="Vertices closer than this are merged")
 
     def run(self, context, ob, V, F):
@@ -157,7 +153,7 @@ class CARDIOMAP_OT_add_cut_plane(_MeshOperator, bpy.types.Operator):
     bl_label = "Add Cut Plane"
     bl_options = {'REGISTER', 'UNDO'}
 
-    margin: FloatProperty(name="Margin (mm)", default=2.0, min=0.0,
+    margin: FloatProperty(name="Margin (mm)", default=BASE_PLANE_MARGIN, min=0.0,
                           description="Distance of the plane below the lowest valve-ring point")
 
     def run(self, context, ob, V, F):
@@ -186,7 +182,10 @@ class CARDIOMAP_OT_cut_at_plane(_MeshOperator, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return super().poll(context) and context.active_object.cardiomap.cut_plane is not None
+        why = selection.why_not(context, modes=('OBJECT',))
+        if not why and context.active_object.cardiomap.cut_plane is None:
+            why = "Add a cut plane first (Add Cut Plane), or pick one as Plane"
+        return selection.poll(cls, context, why)
 
     def run(self, context, ob, V, F):
         M = np.array(ob.cardiomap.cut_plane.matrix_world)
@@ -206,33 +205,43 @@ class CARDIOMAP_OT_extract_surface(worker.JobOperator, bpy.types.Operator):
     bl_label = "Extract Bounding Surface"
     bl_options = {'REGISTER', 'UNDO'}
 
-    voxel_size: FloatProperty(name="Voxel Size (mm)", default=0.5, min=0.05)
-    dilation: FloatProperty(name="Dilation (mm)", default=1.0, min=0.0,
-                            description="Distance between the detailed mesh and the surface")
+    voxel_size: FloatProperty(name="Voxel Size (mm)", default=DEFAULT_VOXEL_SIZE, min=0.05)
+    dilation: FloatProperty(name="Dilation (mm)", default=EXTRACT_DILATION, min=0.0,
+                            description="Distance between the detailed mesh and the surface "
+                                        "(at least the voxel size)")
 
     @classmethod
     def poll(cls, context):
-        return _active_mesh(context) is not None and context.mode == 'OBJECT' and not worker.busy()
+        return selection.poll(cls, context, selection.why_not(context, modes=('OBJECT',),
+                                                              idle=True))
 
     def prepare(self, context):
         ob = context.active_object
         name = ob.name
         V, F = bridge.mesh_to_arrays(ob, context.scene)
-        voxel, dilation = self.voxel_size, max(self.dilation, self.voxel_size)
+        voxel, dilation = self.voxel_size, self.dilation      # the engine checks them
 
         def compute(progress):
-            progress(0.0, "extracting the bounding surface")
-            return core.bounding_surface(V, F, voxel_size=voxel, dilation=dilation)
+            return core.bounding_surface(V, F, voxel_size=voxel, dilation=dilation,
+                                         progress=progress)
 
         def finish(context, result):
-            SV, SF, _report = result
+            SV, SF, report = result
             new = _new_surface_object(context, f"{name} surface", SV, SF)
             new.cardiomap.role = 'SURFACE'
             self.report({'INFO'}, f"Added {new.name}: {len(SV)} vertices; pick its landmarks, "
                                   f"then set it as the Surface of {name}")
+            for level, text in extract_notes(report, name):
+                self.report(level, text)
             return {'FINISHED'}
 
         return worker.Job(compute, finish, f"Bounding surface of {name}")
+
+
+def extract_notes(report, name):
+    """``[(level, text)]`` of an extraction's notes: WARNING when vertices of M lie outside S."""
+    return [({'WARNING'} if report.n_outside and "outside S" in note else {'INFO'},
+             f"{name}: {note}") for note in report.notes]
 
 
 CLASSES = [CARDIOMAP_OT_validate_surface, CARDIOMAP_OT_repair_surface, CARDIOMAP_OT_add_cut_plane,

@@ -5,6 +5,8 @@ Does nothing in background mode: the handler is only added when Blender has a UI
 
 import bpy
 
+from .props import has_role
+
 __all__ = ["register_overlay", "unregister_overlay", "landmark_points"]
 
 COLORS = {"septal_left": (0.95, 0.2, 0.2, 1.0), "septal_right": (0.2, 0.85, 0.3, 1.0),
@@ -17,7 +19,7 @@ def landmark_points(scene):
     """{color: [world positions]} of the set landmarks of visible surfaces of ``scene``."""
     out = {}
     for ob in scene.objects:
-        if ob.type != 'MESH' or ob.cardiomap.role != 'SURFACE' or not ob.visible_get():
+        if not has_role(ob, 'SURFACE') or not ob.visible_get():
             continue
         s, verts, mw = ob.cardiomap, ob.data.vertices, ob.matrix_world
         for attr, color in COLORS.items():

@@ -3,7 +3,9 @@
 import bpy
 
 from . import bridge, worker
-from .props import has_role
+from .frame_requests import frame_status
+from .props import has_role, voxel_size
+from .selection import active_mesh
 
 __all__ = ["CLASSES"]
 
@@ -37,7 +39,8 @@ class CARDIOMAP_PT_main(_Panel, bpy.types.Panel):
         layout = self.layout
         ob = context.active_object
         scene_settings = context.scene.cardiomap
-        if ob is None or ob.type != 'MESH':
+        _draw_job(layout)
+        if active_mesh(context) is None:
             layout.label(text="Select a mesh object", icon='INFO')
             return
         s = ob.cardiomap
@@ -51,8 +54,17 @@ class CARDIOMAP_PT_main(_Panel, bpy.types.Panel):
         col = layout.column(align=True)
         col.prop(scene_settings, "units")
         col.label(text=f"1 unit = {bridge.mm_per_unit(context.scene):g} mm")
-        if worker.busy():
-            layout.label(text="Computing... (ESC cancels)", icon='TIME')
+
+
+def _draw_job(layout):
+    """The job in flight: what it does, how far it is, how to stop it."""
+    job = worker.current()
+    if job is None:
+        return
+    box = layout.box()
+    box.label(text=f"{job.label}: {100 * job.fraction:.0f} %", icon='TIME')
+    box.label(text=job.message)
+    box.label(text="ESC in the 3D Viewport cancels" if not job.cancelled else "cancelling...")
 
 
 class CARDIOMAP_PT_landmarks(_SurfacePanel, bpy.types.Panel):
@@ -108,6 +120,9 @@ class CARDIOMAP_PT_frame(_SurfacePanel, bpy.types.Panel):
         s = context.active_object.cardiomap
         col = layout.column(align=True)
         col.prop(s, "voxel_size")
+        if not s.is_property_set("voxel_size"):
+            col.label(text=f"Not set: the Preferences' {voxel_size(context.active_object):g} mm "
+                           "applies")
         col.prop(s, "hemisphere_radius")
         col.prop(s, "radial_exponent_auto")
         sub = col.row()
@@ -116,10 +131,14 @@ class CARDIOMAP_PT_frame(_SurfacePanel, bpy.types.Panel):
         col = layout.column(align=True)
         col.operator("cardiomap.build_frame", icon='MOD_LATTICE')
         col.operator("cardiomap.flatten_surface", icon='MESH_CIRCLE')
-        row = layout.row(align=True)
-        row.label(text=f"Frame {s.frame_key[:8]} (cached)" if s.frame_key else "No frame yet",
-                  icon='FILE_CACHE')
+        lines, ok = frame_status(context, context.active_object)
+        box = layout.box()
+        row = box.row(align=True)
+        row.label(text=lines[0], icon='CHECKMARK' if ok else 'FILE_CACHE')
         row.operator("cardiomap.clear_frame_cache", text="", icon='TRASH')
+        col = box.column(align=True)
+        for line in lines[1:]:
+            col.label(text=line)
 
 
 class CARDIOMAP_PT_map(_Panel, bpy.types.Panel):
@@ -152,8 +171,7 @@ class CARDIOMAP_PT_prepare(_Panel, bpy.types.Panel):
 
     @classmethod
     def poll(cls, context):
-        ob = context.active_object
-        return ob is not None and ob.type == 'MESH'
+        return active_mesh(context) is not None
 
     def draw(self, context):
         layout = self.layout

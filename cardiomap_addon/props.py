@@ -1,15 +1,19 @@
 """Properties stored on objects (``Object.cardiomap``) and scenes (``Scene.cardiomap``).
 
-Everything here is saved in the .blend: roles, landmarks (vertex indices of the surface S) and
-frame settings (on the surface, in mm).
+Everything here is saved in the .blend: roles, landmarks (vertex indices of the surface S, each
+with its vertex's position, see :mod:`.landmarks`), frame settings (on the surface, in mm) and
+what frame was last built. Defaults come from ``core.constants``; a surface whose Voxel Size
+was never set uses the Preferences' Default Voxel Size (:func:`voxel_size`).
 """
 
 import bpy
-from bpy.props import (BoolProperty, EnumProperty, FloatProperty, IntProperty,
-                       PointerProperty, StringProperty)
+from bpy.props import (BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty,
+                       IntProperty, PointerProperty, StringProperty)
 
 from ..core.constants import (DEFAULT_HEMISPHERE_RADIUS, DEFAULT_RADIAL_EXPONENT,
-                              DEFAULT_VOXEL_SIZE)
+                              DEFAULT_VOXEL_SIZE, SENSITIVITY_TOL)
+from . import preferences
+from .selection import is_mesh
 
 ROLES = [
     ("NONE", "None", "Not used by CardioMap"),
@@ -32,16 +36,33 @@ LANDMARKS = [
     ("SEPTAL_RIGHT", "Septal Right", "Right septal landmark P_R on the base edge"),
     ("APEX", "Apex", "Apex landmark (automatic unless set)"),
 ]
-LANDMARK_ATTR = {"SEPTAL_LEFT": "septal_left", "SEPTAL_RIGHT": "septal_right", "APEX": "apex"}
+
+
+def voxel_size(ob, context=None):
+    """The voxel size (mm) of surface ``ob``: its own once set, else the Preferences' default."""
+    s = ob.cardiomap
+    return float(s.voxel_size if s.is_property_set("voxel_size")
+                 else preferences.get(context).default_voxel_size)
 
 
 def has_role(ob, role):
     """True for a mesh object whose CardioMap role is ``role`` ('SURFACE', 'DETAILED')."""
-    return ob is not None and ob.type == 'MESH' and ob.cardiomap.role == role
+    return is_mesh(ob) and ob.cardiomap.role == role
 
 
 def _is_surface(_self, ob):
     return has_role(ob, 'SURFACE')
+
+
+def _landmark_position(attr):
+    return FloatVectorProperty(name=f"{attr} position", size=3, options={'HIDDEN'},
+                               description="Local position of the landmark's vertex when it "
+                                           "was set (to find it again after an edit)")
+
+
+def _landmark_recorded(attr):
+    return IntProperty(name=f"{attr} recorded", default=-1, options={'HIDDEN'},
+                       description="The landmark index its recorded position belongs to")
 
 
 # The Surface / Target pickers list bounding surfaces only. bpy 4.2 as a Python module (the
@@ -64,12 +85,19 @@ class CardioMapObjectSettings(bpy.types.PropertyGroup):
                               description="Vertex index of P_R on the base edge (-1: not set)")
     apex: IntProperty(name="Apex", default=-1, min=-1,
                       description="Vertex index of the apex (used when Automatic Apex is off)")
+    septal_left_at: _landmark_position("septal_left")
+    septal_right_at: _landmark_position("septal_right")
+    apex_at: _landmark_position("apex")
+    septal_left_recorded: _landmark_recorded("septal_left")
+    septal_right_recorded: _landmark_recorded("septal_right")
+    apex_recorded: _landmark_recorded("apex")
     apex_auto: BoolProperty(name="Automatic Apex", default=True,
                             description="Find the apex as the point farthest from the base")
     voxel_size: FloatProperty(name="Voxel Size (mm)", default=DEFAULT_VOXEL_SIZE, min=0.05,
                               soft_max=5.0, precision=2,
                               description="Grid spacing of the Laplace solve, in mm; "
-                                          "smaller is more accurate and slower")
+                                          "smaller is more accurate and slower (until set here, "
+                                          "the Preferences' Default Voxel Size applies)")
     hemisphere_radius: FloatProperty(name="Hemisphere Radius (mm)",
                                      default=DEFAULT_HEMISPHERE_RADIUS, min=0.1, soft_max=20.0,
                                      description="Radius of the inner hemisphere H, in mm")
@@ -83,7 +111,8 @@ class CardioMapObjectSettings(bpy.types.PropertyGroup):
                                      description="Bounding surface of the other ventricle of the "
                                                  "same heart (the LV for an RV, the RV for an LV), "
                                                  "used by the automatic landmarks")
-    sensitivity_tolerance: FloatProperty(name="Tolerance", default=0.01, min=1e-6, soft_max=0.2,
+    sensitivity_tolerance: FloatProperty(name="Tolerance", default=SENSITIVITY_TOL, min=1e-6,
+                                         soft_max=0.2,
                                          precision=3,
                                          description="Largest acceptable change of the flat map "
                                                      "(unit-disk units) for Landmark Sensitivity")
@@ -93,6 +122,10 @@ class CardioMapObjectSettings(bpy.types.PropertyGroup):
                                description="Plane the base is cut at (its +Z away from the apex)")
     frame_key: StringProperty(name="Frame", default="",
                               description="Cache key of the frame last built for this surface")
+    frame_info: StringProperty(name="Frame Settings", default="",
+                               description="Ventricle, voxel size and hemisphere of that frame")
+    frame_built: StringProperty(name="Frame Built", default="",
+                                description="When that frame was built (or loaded)")
     result: EnumProperty(name="Result", items=RESULTS, default="NONE",
                          description="What kind of CardioMap result this object is")
     source: StringProperty(name="Source", default="",

@@ -5,15 +5,22 @@ with point attributes ``cardiomap_x``, ``cardiomap_y``, ``cardiomap_depth`` (ref
 coordinates) and ``cardiomap_flag`` (0 = mapped cleanly, else ``core.constants.FLAG_*`` bits),
 and a material colouring ``cardiomap_depth`` through an Attribute node and a colour ramp
 (Cycles and EEVEE; Workbench shows it with Color = Attribute via ``cardiomap_depth_color``).
+
+A new result becomes the active and only selected object. Results in reference units (flat,
+reference, hemisphere) are placed beside their source: the offset is the object's location,
+so the mesh data stays in reference units.
 """
 
 import bpy
 import numpy as np
 
 from . import bridge
+from .selection import activate
 
 __all__ = ["COLLECTION", "MATERIAL", "ATTRIBUTES", "result_collection", "depth_material",
-           "new_result_object"]
+           "new_result_object", "add_object", "world_bounds", "place_beside", "GAP_FRACTION"]
+
+GAP_FRACTION = 0.25      # space between a result placed beside its source and the source (x its size)
 
 COLLECTION = "CardioMap"
 MATERIAL = "CardioMap Depth"
@@ -68,10 +75,43 @@ def _depth_colors(depth):
     return np.stack([np.interp(d, pos, cols[:, k]) for k in range(4)], axis=1)
 
 
-def new_result_object(context, name, mesh, kind, source, coords, flags):
-    """Link a new object for ``mesh`` into the CardioMap collection, with attributes.
+def world_bounds(V):
+    """(lo, hi) corners of the finite points of V (n, 3), or None if there are none."""
+    V = np.asarray(V, dtype=np.float64)
+    V = V[np.all(np.isfinite(V), axis=1)]
+    return (V.min(axis=0), V.max(axis=0)) if len(V) else None
 
-    ``coords`` (n, 3): reference x, y, depth of each vertex; ``flags`` (n,) int.
+
+def place_beside(ob, source_bounds):
+    """Put ``ob`` (identity rotation/scale) on the +X side of ``source_bounds`` (lo, hi, units).
+
+    Centred on the source in Y and Z, a gap of ``GAP_FRACTION`` x the source's size between.
+    """
+    own = world_bounds(bridge.vertex_positions(ob.data))
+    if own is None or source_bounds is None:
+        return
+    (slo, shi), (olo, ohi) = source_bounds, own
+    gap = GAP_FRACTION * float(np.max(shi - slo))
+    centre = lambda lo, hi: (lo + hi) / 2
+    ob.location = (float(shi[0] + gap - olo[0]),
+                   float(centre(slo[1], shi[1]) - centre(olo[1], ohi[1])),
+                   float(centre(slo[2], shi[2]) - centre(olo[2], ohi[2])))
+
+
+def add_object(context, name, mesh):
+    """A new object for ``mesh`` in the CardioMap collection, made the active and only selected."""
+    ob = bpy.data.objects.new(name, mesh)
+    result_collection(context).objects.link(ob)
+    activate(context, ob)
+    return ob
+
+
+def new_result_object(context, name, mesh, kind, source, coords, flags, beside=None):
+    """Add a result object for ``mesh`` (selected, active) with the reference attributes.
+
+    ``coords`` (n, 3): reference x, y, depth of each vertex; ``flags`` (n,) int; ``beside``:
+    world bounds (lo, hi) in Blender units of the source to place the result next to, or None
+    to leave it where its vertices are.
     """
     coords = np.asarray(coords)
     for attr_name, values in zip(ATTRIBUTES[:3], coords.T):
@@ -82,10 +122,11 @@ def new_result_object(context, name, mesh, kind, source, coords, flags):
     col.data.foreach_set("color", _depth_colors(coords[:, 2]).astype(np.float32).ravel())
     mesh.materials.clear()
     mesh.materials.append(depth_material())
-    ob = bpy.data.objects.new(name, mesh)
+    ob = add_object(context, name, mesh)
     ob.cardiomap.result = kind
     ob.cardiomap.source = source
-    result_collection(context).objects.link(ob)
+    if beside is not None:
+        place_beside(ob, beside)
     return ob
 
 

@@ -9,15 +9,24 @@ An operator using :class:`JobOperator` splits its work in three:
 - ``finish(context, result)`` (main thread): creates the new objects and reports.
 
 Nothing is created before ``finish``, so a cancelled or failed job leaves nothing half-made.
+The busy state never outlives its job: the modal operator's ``cancel()`` (Blender dropped the
+handler: window closed, File > New / Open), the ``load_pre`` handler and ``unregister`` all end a
+running job with :func:`end_all`.
 """
 
 import threading
 
 import bpy
+from bpy.app.handlers import persistent
 
 from ..core import Cancelled, CardioMapError
 
-__all__ = ["Job", "JobOperator", "busy"]
+__all__ = ["Job", "JobOperator", "busy", "current", "begin", "end", "end_all", "span",
+           "register_handlers", "unregister_handlers", "STATUS_SECONDS", "BUSY_MESSAGE"]
+
+STATUS_SECONDS = 0.2      # how often the modal operator refreshes progress (status bar, panel)
+JOIN_SECONDS = 1.0        # how long end_all waits for a cancelled job's thread to stop
+BUSY_MESSAGE = "a CardioMap job is running: wait for it or press ESC in the 3D Viewport"
 
 _running = []   # the job in flight (at most one)
 
@@ -25,6 +34,16 @@ _running = []   # the job in flight (at most one)
 def busy():
     """True while a CardioMap job runs in the background."""
     return bool(_running)
+
+
+def current():
+    """The job in flight, or None."""
+    return _running[0] if _running else None
+
+
+def span(progress, lo, hi):
+    """``progress`` seen through a sub-range: fraction f of a step -> lo + (hi - lo) * f."""
+    return lambda fraction, message="": progress(lo + (hi - lo) * fraction, message)
 
 
 class Job:
@@ -80,7 +99,61 @@ class Job:
         return self._thread is not None and not self._thread.is_alive()
 
     def join(self, timeout=None):
-        self._thread.join(timeout)
+        if self._thread is not None:
+            self._thread.join(timeout)
+
+
+def begin(job):
+    """Start ``job`` in its thread as the one job in flight (what the modal operator does)."""
+    if busy():
+        raise RuntimeError(BUSY_MESSAGE)
+    _running.append(job)
+    job.start()
+
+
+def end(job):
+    """Forget ``job`` as the job in flight (no-op if it is not)."""
+    if job in _running:
+        _running.remove(job)
+
+
+def end_all(why):
+    """Cancel every job in flight, wait briefly for its thread, clear the busy state.
+
+    Returns the jobs ended. Their results are dropped: nothing is created.
+    """
+    ended = list(_running)
+    for job in ended:
+        job.cancel()
+    for job in ended:
+        job.join(JOIN_SECONDS)
+        end(job)
+        job.error = job.error if isinstance(job.error, Cancelled) else Cancelled(
+            f"{job.label}: cancelled because {why}")
+    return ended
+
+
+@persistent
+def _end_jobs_before_load(*_args):
+    end_all("another file is being loaded")
+
+
+def register_handlers():
+    if _end_jobs_before_load not in bpy.app.handlers.load_pre:
+        bpy.app.handlers.load_pre.append(_end_jobs_before_load)
+
+
+def unregister_handlers():
+    while _end_jobs_before_load in bpy.app.handlers.load_pre:
+        bpy.app.handlers.load_pre.remove(_end_jobs_before_load)
+    end_all("the CardioMap extension is being disabled")
+
+
+def _tag_redraw(context):
+    screen = getattr(context, "screen", None)
+    for area in (screen.areas if screen is not None else ()):
+        if area.type == 'VIEW_3D':
+            area.tag_redraw()
 
 
 class JobOperator:
@@ -91,7 +164,7 @@ class JobOperator:
 
     def _finish(self, context, job):
         if isinstance(job.error, Cancelled):
-            self.report({'WARNING'}, f"{job.label} cancelled; nothing was changed")
+            self.report({'INFO'}, f"{job.label} cancelled; nothing was changed")
             return {'CANCELLED'}
         if isinstance(job.error, CardioMapError):
             self.report({'ERROR'}, str(job.error))
@@ -126,42 +199,61 @@ class JobOperator:
     def start_modal(self, context):
         """Prepare, start the job in a thread and keep Blender responsive until it ends."""
         if busy():
-            self.report({'ERROR'}, "Another CardioMap job is running: wait for it or press ESC")
+            self.report({'ERROR'}, BUSY_MESSAGE)
             return {'CANCELLED'}
         job = self._prepare(context)
         if job is None:
             return {'CANCELLED'}
         self._job = job
         wm = context.window_manager
-        self._timer = wm.event_timer_add(0.2, window=context.window)
+        self._timer = wm.event_timer_add(STATUS_SECONDS, window=context.window)
         wm.modal_handler_add(self)
         wm.progress_begin(0, 100)
-        _running.append(job)
-        job.start()
+        begin(job)
         return {'RUNNING_MODAL'}
 
     def _status(self, context, text):
         if context.workspace is not None:
             context.workspace.status_text_set(text)
 
+    def _stop_ui(self, context):
+        """Remove the timer, progress and status text of this operator (idempotent)."""
+        timer = getattr(self, "_timer", None)
+        if timer is not None:
+            context.window_manager.event_timer_remove(timer)
+            self._timer = None
+            context.window_manager.progress_end()
+            self._status(context, None)
+            _tag_redraw(context)
+
+    def cancel(self, context):
+        """Blender dropped the modal handler (window closed, another file loaded): end the job."""
+        job = getattr(self, "_job", None)
+        if job is not None:
+            job.cancel()
+            job.join(JOIN_SECONDS)
+            end(job)
+        self._stop_ui(context)
+
     def modal(self, context, event):
         job = self._job
+        if job not in _running:                  # ended from outside (load_pre, unregister)
+            self._stop_ui(context)
+            return self._finish(context, job) if job.done else {'CANCELLED'}
         if event.type == 'ESC' and event.value == 'PRESS':
             job.cancel()
             self._status(context, f"{job.label}: cancelling...")
             return {'RUNNING_MODAL'}
         if event.type != 'TIMER':
             return {'PASS_THROUGH'}
-        wm = context.window_manager
         if not job.done:
-            wm.progress_update(int(100 * job.fraction))
+            context.window_manager.progress_update(int(100 * job.fraction))
             self._status(context, f"CardioMap: {job.message} ({100 * job.fraction:.0f} %) "
                                   f"- ESC to cancel")
+            _tag_redraw(context)
             return {'RUNNING_MODAL'}
-        wm.event_timer_remove(self._timer)
-        wm.progress_end()
-        self._status(context, None)
-        _running.remove(job)
+        self._stop_ui(context)
+        end(job)
         return self._finish(context, job)
 
 

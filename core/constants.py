@@ -24,7 +24,8 @@ SOLVER_RTOL = 1e-10               # relative residual of the Laplace solve
 ZERO_AREA_REL = 1e-12             # triangle area below this * (mean edge length)^2 is zero
 CUT_SNAP_REL = 0.2                # cut_by_plane: snap vertices this close to the plane onto it (x mean edge length)
 MIN_FLAT_AREA_REL = 1e-14         # flat triangle of smaller signed area (rel. to domain) counts as failed
-RIM_DEVIATION_WARN = 0.5          # mm: a basal rim this far off its best plane is worth a warning
+RIM_DEVIATION_WARN_REL = 0.15     # a basal rim off its plane by this x the apex depth is worth a warning
+                                  # (real rims span several mm and are handled: Cobiveco LV 5.2 mm)
 MAX_GRID_BYTES_FRACTION = 0.6     # a grid may use at most this fraction of available memory
 BYTES_PER_GRID_NODE = 160         # estimated bytes per voxel node, all arrays of a build
 
@@ -61,6 +62,11 @@ FLAG_NAMES = {
 
 FRAME_FORMAT_VERSION = 3       # 2: quadratic gradient interpolant (results differ from 1); 3: FrameSettings saved
 FRAME_FORMATS_READ = (2, 3)    # versions load_frame reads (2 and 3 give identical frames)
+
+# --- preparing and checking a surface ------------------------------------------------------
+BASE_PLANE_MARGIN = 2.0           # mm: propose_base_plane puts the base this far below the valve rings
+REPAIR_MERGE_TOLERANCE = 0.0      # mm: repair_surface merges vertices closer than this (0: coincident only)
+SENSITIVITY_TOL = 0.01            # largest acceptable change of the flat map (unit-disk units)
 
 # --- bounding surface extraction (core.extract, paper §4.2.3) -----------------------------
 EXTRACT_DILATION = 1.0            # mm between M and the extracted S (paper: 1.0 mm)

@@ -125,7 +125,7 @@ def _depth_material(product):
 
 
 def _render_settings():
-    """The demo's own Cycles settings on top of ``headless.render_still``'s."""
+    """The demo's own Cycles settings on top of ``render.render_still``'s."""
     scene = bpy.context.scene
     scene.cycles.use_denoising = True
     scene.cycles.transparent_max_bounces = 16
@@ -165,12 +165,14 @@ def _save_rgb(rgb, path):
 def render_views(core, addon, objects, septal_S, septal_T, out, samples, resolution):
     """Render the three views and their composite into folder ``out``; return their paths.
 
-    ``addon``: the extension's ``cardiomap_addon`` package (its bridge and headless renderer).
+    ``addon``: the extension's ``cardiomap_addon`` package (its bridge and renderer).
     """
-    bridge, headless = addon.bridge, addon.headless
+    bridge = addon.bridge
     scene = bpy.context.scene
     S, M, T = objects["S"], objects["M"], objects["T"]
     ref, flat, moved = objects["reference"], objects["flat"], objects["transferred"]
+    for ob in (ref, flat):     # one picture with the unit cylinder: all at the reference origin
+        ob.location = (0.0, 0.0, 0.0)
     depth_mat = _depth_material(ref.data.materials[0])
     # M coloured by its own depth: the reference result holds it, vertex for vertex
     bridge.write_point_attribute(M.data, "cardiomap_depth",
@@ -206,7 +208,7 @@ def render_views(core, addon, objects, septal_S, septal_T, out, samples, resolut
         cam = _camera(f"Demo camera {name}", points / bridge.mm_per_unit(scene), direction, up,
                       aspect)
         key = _key_light(direction, up)
-        files[f"{name}_png"] = headless.render_still(
+        files[f"{name}_png"] = addon.render.render_still(
             [*shown, key], cam, os.path.join(out, f"{name}.png"), samples, resolution)
     pictures = [_load_rgb(files[f"{v}_png"]) for v in views]
     for view, rgb in zip(views, pictures):

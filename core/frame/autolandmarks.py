@@ -22,7 +22,7 @@ from scipy.spatial import cKDTree
 from ..errors import InputError
 from ..common.geometry import segment_triangle_intersections
 from ..common.progress import reporter
-from ..constants import DEFAULT_RADIAL_EXPONENT
+from ..constants import DEFAULT_RADIAL_EXPONENT, SENSITIVITY_TOL
 from .align import Landmarks, align_flat_map, auto_apex, boundary_centroid, domain_centre, radial_warp
 from ..mesh.surface import boundary_loops, check_arrays, edge_topology
 
@@ -276,7 +276,7 @@ class Sensitivity:
     changes: dict = field(default_factory=dict)
 
 
-def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=0.01, max_steps=16,
+def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=SENSITIVITY_TOL, max_steps=16,
                          radial_exponent=None, progress=None):
     """Sensitivity of the flat map of S to each landmark.
 

@@ -41,7 +41,8 @@ class FrameReport:
 
     ``notes`` are all remarks on the surface (each says what the engine did about it);
     ``warnings`` are those among them that need the user's attention (a landmark moved, a
-    basal rim at least ``RIM_DEVIATION_WARN`` mm off its plane); the others are information.
+    basal rim off its plane by ``RIM_DEVIATION_WARN_REL`` of the apex depth or more); the others
+    are information.
     """
     timings: dict = dc_field(default_factory=dict)
     field: dict = dc_field(default_factory=dict)
@@ -432,9 +433,11 @@ def build_frame(vertices, faces, ventricle=None, septal=None, apex=None, voxel_s
         notes.append(f"the basal rim deviates up to {base.rim_deviation:.2f} mm from its best-fitting "
                      f"plane: the field is solved in space warped smoothly along the long axis "
                      f"(fade length {base.warp_L:.1f} mm) so that the rim is planar")
-        if base.rim_deviation >= C.RIM_DEVIATION_WARN:
-            attention.append(notes[-1])
     Xl = base.to_local(V)
+    if base.warped and base.rim_deviation >= C.RIM_DEVIATION_WARN_REL * abs(Xl[lm.apex, 2]):
+        attention.append(notes[-1] + "; a rim this uneven for the ventricle's length suggests "
+                         "a ragged base cut: check it (Prepare: Add Cut Plane, Cut at Plane)")
+        notes[-1] = attention[-1]
     clearance = np.linalg.norm(Xl, axis=1).min()
     if clearance <= radius + h:
         raise InputError(f"the hemisphere H (radius {radius:g} mm, at the centre of the base) "

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..constants import CUT_SNAP_REL
+from ..constants import BASE_PLANE_MARGIN, CUT_SNAP_REL
 from ..errors import InputError
 from .surface import (_half_edges, _list, _walk_boundary, check_arrays, connected_components,
                       edge_topology, require_indices_in_range)
@@ -350,7 +350,7 @@ def _snap_to_plane(V, F, s, side, snap):
     return Vs, s, near
 
 
-def propose_base_plane(V, F, apex=None, margin=2.0):
+def propose_base_plane(V, F, apex=None, margin=BASE_PLANE_MARGIN):
     """Propose a base plane: orthogonal to the apex -> base axis, below all valve rings.
 
     The axis runs from the apex to the centroid of all boundary-loop vertices (the valve

@@ -20,6 +20,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import breadth_first_order, connected_components as _cc
 from scipy.spatial import cKDTree
 
+from ..constants import REPAIR_MERGE_TOLERANCE
 from ..errors import InputError
 from .surface import (_group_rows, _half_edges, _list, check_arrays, connected_components,
                       degenerate_and_zero_area, edge_topology, nonmanifold_elements,
@@ -450,7 +451,7 @@ DEFAULT_STEPS = ("merge_duplicate_vertices", "remove_degenerate_faces",
                  "remove_unreferenced_vertices")
 
 
-def repair_surface(V, F, steps=DEFAULT_STEPS, tolerance=0.0):
+def repair_surface(V, F, steps=DEFAULT_STEPS, tolerance=REPAIR_MERGE_TOLERANCE):
     """Apply the chosen safe repairs in order and report what changed.
 
     Parameters

@@ -55,9 +55,10 @@ def test_cli_pipeline_writes_mesh_blend_and_png(addon, core, mesh_files, tmp_pat
 def test_cli_rejects_bad_arguments(addon, mesh_files, tmp_path, capsys):
     args, paths, _ = mesh_files
     assert addon.cardiomap_addon.cli._command([*args, "--out", str(tmp_path / "x.stl")]) == 1
-    assert "use .ply" in capsys.readouterr().out
-    with pytest.raises(SystemExit):
-        addon.cardiomap_addon.cli._command(["transfer", "--surface", paths["S"]])
+    assert "use .ply" in capsys.readouterr().err
+    assert addon.cardiomap_addon.cli._command(["transfer", "--surface", paths["S"]]) == 1
+    err = capsys.readouterr().err
+    assert "required" in err and len(err.strip().splitlines()) == 1
 
 
 def test_example_script_with_the_bpy_wheel(installed, mesh_files, tmp_path):

@@ -41,7 +41,7 @@ def _check_result_basics(ob, source):
 
 def test_build_frame_caches_in_memory_and_on_disk(addon, hearts):
     cache = addon.cardiomap_addon.cache
-    request = addon.cardiomap_addon.ops_frame.frame_request
+    request = addon.cardiomap_addon.frame_requests.frame_request
     key = request(bpy.context, hearts.S).key
     path = os.path.join(bpy.utils.extension_path_user(addon.__name__, path="frames"), key + ".npz")
     cache.clear_memory()
@@ -50,17 +50,17 @@ def test_build_frame_caches_in_memory_and_on_disk(addon, hearts):
     activate(hearts.S)
     assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
     assert hearts.S.cardiomap.frame_key == key and os.path.isfile(path)
-    frame, stamp = cache.MEMORY[key], os.stat(path).st_mtime_ns
+    frame, size = cache.MEMORY[key], os.path.getsize(path)
     assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
     assert cache.MEMORY[key] is frame                      # memory hit: the same object
     cache.clear_memory()
     assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
     assert cache.MEMORY[key] is not frame                  # loaded from disk, not rebuilt
-    assert os.stat(path).st_mtime_ns == stamp
+    assert cache.MEMORY[key].report.timings == frame.report.timings
+    assert os.path.getsize(path) == size
     np.testing.assert_array_equal(cache.MEMORY[key].surface_uv, frame.surface_uv)
     assert bpy.ops.cardiomap.clear_frame_cache() == {'FINISHED'}
     assert not os.path.exists(path) and key not in cache.MEMORY
-    assert hearts.S.cardiomap.frame_key == ""
     hearts.S.location.x += 0.1                              # what determines a frame -> new key
     bpy.context.view_layer.update()
     moved = request(bpy.context, hearts.S).key

@@ -193,5 +193,5 @@ def test_modal_job_escape_cancels_and_keeps_nothing(addon, core):
     op = _modal_operator(worker, compute, finished)
     result = _run_modal(op, context, events=[_Event('ESC', 'PRESS')])
     assert result == {'CANCELLED'} and finished == []
-    assert any('WARNING' in kind and "cancelled" in text for kind, text in op.reports)
+    assert any('INFO' in kind and "cancelled" in text for kind, text in op.reports)
     assert isinstance(op._job.error, core.Cancelled) and not worker.busy()

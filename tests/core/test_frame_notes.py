@@ -25,12 +25,12 @@ def test_rim_deviation_below_threshold_is_a_note_only():
     il, ir, ap = synthetic.hemisphere_landmarks(V, F)
     loop = core.boundary_loops(F)[0]
     V = V.copy()
-    V[loop[::2], 2] += 0.4 * C.RIM_DEVIATION_WARN          # a rim off its plane by < the threshold
+    limit = C.RIM_DEVIATION_WARN_REL * 30.0                  # mm: the apex is 30 mm deep
+    V[loop[::2], 2] += 0.4 * limit                          # a rim off its plane by < the limit
     fr = core.build_frame(V, F, "LV", (il, ir), apex=ap, voxel_size=1.5)
-    rim = [n for n in fr.report.notes if "basal rim" in n]
-    if rim:                                                 # warped: informational only
-        assert fr.base.rim_deviation < C.RIM_DEVIATION_WARN
+    assert any("basal rim" in n for n in fr.report.notes)   # warped: said, as information
+    assert fr.base.rim_deviation < limit
     assert not any("basal rim" in w for w in fr.report.warnings)
-    V[loop[::2], 2] += 2.0 * C.RIM_DEVIATION_WARN
+    V[loop[::2], 2] += 2.0 * limit
     fr = core.build_frame(V, F, "LV", (il, ir), apex=ap, voxel_size=1.5)
     assert any("basal rim" in w for w in fr.report.warnings)

@@ -1,0 +1,64 @@
+"""Add-on Preferences: where frames are cached and how much disk they may take, default voxel
+size of new bounding surfaces, worker processes for large point sets.
+
+:func:`get` returns them (or their defaults where the add-on's preferences are not reachable,
+e.g. while it registers).
+"""
+
+import os
+from types import SimpleNamespace
+
+import bpy
+from bpy.props import FloatProperty, IntProperty, StringProperty
+
+from ..core.constants import DEFAULT_VOXEL_SIZE
+
+__all__ = ["EXTENSION", "CardioMapPreferences", "get", "CACHE_LIMIT_MB", "CLASSES"]
+
+EXTENSION = __package__.rpartition(".")[0]   # bl_ext.<repo>.cardiomap: the extension's module
+CACHE_LIMIT_MB = 2000                        # default disk budget of the frame cache
+MAX_WORKERS = max(1, os.cpu_count() or 1)
+
+
+class CardioMapPreferences(bpy.types.AddonPreferences):
+    bl_idname = EXTENSION
+
+    cache_folder: StringProperty(
+        name="Frame Cache Folder", subtype='DIR_PATH', default="",
+        description="Where built frames are kept between sessions (empty: the extension's own "
+                    "user folder)")
+    cache_limit_mb: IntProperty(
+        name="Cache Size Limit (MB)", default=CACHE_LIMIT_MB, min=50, soft_max=100000,
+        description="When the cached frames take more disk than this, the least recently used "
+                    "ones are deleted (they are rebuilt when needed)")
+    default_voxel_size: FloatProperty(
+        name="Default Voxel Size (mm)", default=DEFAULT_VOXEL_SIZE, min=0.05, soft_max=5.0,
+        precision=2,
+        description="Voxel size given to a mesh when it becomes a bounding surface")
+    workers: IntProperty(
+        name="Worker Processes", default=1, min=1, max=MAX_WORKERS,
+        description="Processes that map large point sets (tens of thousands of vertices) where "
+                    "the engine can fork safely (Python outside Blender on Linux, e.g. the "
+                    "engine's own scripts); inside Blender the mapping runs in one worker thread")
+
+    def draw(self, _context):
+        layout = self.layout
+        col = layout.column()
+        col.prop(self, "cache_folder")
+        col.prop(self, "cache_limit_mb")
+        col.prop(self, "default_voxel_size")
+        col.prop(self, "workers")
+
+
+_DEFAULTS = SimpleNamespace(cache_folder="", cache_limit_mb=CACHE_LIMIT_MB,
+                            default_voxel_size=DEFAULT_VOXEL_SIZE, workers=1)
+
+
+def get(context=None):
+    """The CardioMap preferences (defaults if the add-on's entry is not there)."""
+    prefs = (context or bpy.context).preferences
+    addon = prefs.addons.get(EXTENSION) if prefs is not None else None
+    return addon.preferences if addon is not None and addon.preferences is not None else _DEFAULTS
+
+
+CLASSES = [CardioMapPreferences]
