@@ -16,7 +16,7 @@ import numpy as np
 from ..core import InputError
 from . import bridge
 
-__all__ = ["LANDMARK_ATTR", "landmark_indices", "record_position", "follow_landmarks",
+__all__ = ["LANDMARK_ATTR", "landmark_indices", "record_position", "still_there", "follow_landmarks",
            "check_landmark", "check_landmarks", "FOLLOW_TOL_REL"]
 
 LANDMARK_ATTR = {"SEPTAL_LEFT": "septal_left", "SEPTAL_RIGHT": "septal_right", "APEX": "apex"}
@@ -48,6 +48,18 @@ def record_position(settings, attr):
         setattr(settings, attr + "_recorded", index)
     else:
         setattr(settings, attr + "_recorded", -1)
+
+
+def still_there(settings, attr, co):
+    """False when landmark ``attr``'s recorded vertex is no longer at its index (mesh edited).
+
+    ``co``: the vertex's current local position. True for a landmark without a recorded
+    position (nothing to compare with).
+    """
+    if getattr(settings, attr + "_recorded") != getattr(settings, attr):
+        return True
+    at = getattr(settings, attr + "_at")
+    return max(abs(a - b) for a, b in zip(at, co)) <= FOLLOW_TOL_REL * max(1.0, *map(abs, at))
 
 
 def _used(ob):

@@ -5,6 +5,7 @@ Does nothing in background mode: the handler is only added when Blender has a UI
 
 import bpy
 
+from .landmarks import still_there
 from .props import has_role
 
 __all__ = ["register_overlay", "unregister_overlay", "landmark_points"]
@@ -16,7 +17,11 @@ _handle = []
 
 
 def landmark_points(scene):
-    """{color: [world positions]} of the set landmarks of visible surfaces of ``scene``."""
+    """{color: [world positions]} of the set landmarks of visible surfaces of ``scene``.
+
+    A landmark whose vertex was renumbered by an edit is not drawn (at another vertex) until
+    an operator follows it (see :func:`.landmarks.follow_landmarks`).
+    """
     out = {}
     for ob in scene.objects:
         if not has_role(ob, 'SURFACE') or not ob.visible_get():
@@ -26,7 +31,7 @@ def landmark_points(scene):
             if attr == "apex" and s.apex_auto:
                 continue
             i = getattr(s, attr)
-            if 0 <= i < len(verts):
+            if 0 <= i < len(verts) and still_there(s, attr, verts[i].co):  # not a moved index
                 out.setdefault(color, []).append(tuple(mw @ verts[i].co))
     return out
 

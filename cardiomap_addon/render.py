@@ -13,6 +13,7 @@ import bpy
 import numpy as np
 
 from . import bridge
+from .results import node_material
 
 __all__ = ["render_still", "render_png", "translucent_material", "TRANSLUCENT_RGBA"]
 
@@ -25,10 +26,7 @@ def translucent_material():
     mat = bpy.data.materials.get(TRANSLUCENT)
     if mat is not None:
         return mat
-    mat = bpy.data.materials.new(TRANSLUCENT)
-    if bpy.app.version < (5, 0, 0):   # always on (and deprecated) from Blender 5.0
-        mat.use_nodes = True
-    bsdf = next(n for n in mat.node_tree.nodes if n.type == 'BSDF_PRINCIPLED')
+    mat, bsdf = node_material(TRANSLUCENT)
     bsdf.inputs["Base Color"].default_value = TRANSLUCENT_RGBA
     bsdf.inputs["Alpha"].default_value = TRANSLUCENT_RGBA[3]
     mat.diffuse_color = TRANSLUCENT_RGBA

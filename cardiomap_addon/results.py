@@ -18,7 +18,8 @@ from . import bridge
 from .selection import activate
 
 __all__ = ["COLLECTION", "MATERIAL", "ATTRIBUTES", "result_collection", "depth_material",
-           "new_result_object", "add_object", "world_bounds", "place_beside", "GAP_FRACTION"]
+           "node_material", "new_result_object", "add_object", "world_bounds", "place_beside",
+           "GAP_FRACTION"]
 
 GAP_FRACTION = 0.25      # space between a result placed beside its source and the source (x its size)
 
@@ -40,16 +41,21 @@ def result_collection(context):
     return coll
 
 
+def node_material(name):
+    """A new node material ``name`` (nodes on in every version) and its Principled BSDF node."""
+    mat = bpy.data.materials.new(name)
+    if bpy.app.version < (5, 0, 0):   # always on (and deprecated) from Blender 5.0
+        mat.use_nodes = True
+    return mat, next(n for n in mat.node_tree.nodes if n.type == 'BSDF_PRINCIPLED')
+
+
 def depth_material():
     """The material rendering ``cardiomap_depth`` as a colour ramp (created once)."""
     mat = bpy.data.materials.get(MATERIAL)
     if mat is not None:
         return mat
-    mat = bpy.data.materials.new(MATERIAL)
-    if bpy.app.version < (5, 0, 0):   # always on (and deprecated) from Blender 5.0
-        mat.use_nodes = True
+    mat, bsdf = node_material(MATERIAL)
     nodes, links = mat.node_tree.nodes, mat.node_tree.links
-    bsdf = next(n for n in nodes if n.type == 'BSDF_PRINCIPLED')
     attr = nodes.new("ShaderNodeAttribute")
     attr.attribute_type = 'GEOMETRY'
     attr.attribute_name = "cardiomap_depth"

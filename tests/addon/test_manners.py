@@ -305,6 +305,9 @@ def test_deleting_vertices_never_moves_a_landmark_silently(addon, core, capfd):
     victim = int(min(v for v in loop if v < min(left, right) and abs(int(v) - left) > 3
                      and abs(int(v) - right) > 3))
     _delete_vertex(S, victim)                   # renumbers every later vertex
+    overlay = addon.cardiomap_addon.overlay
+    wrong = tuple(S.matrix_world @ S.data.vertices[left].co)     # another vertex now
+    assert wrong not in overlay.landmark_points(bpy.context.scene)[overlay.COLORS["septal_left"]]
     activate(S)
     capfd.readouterr()
     assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
@@ -429,3 +432,22 @@ def test_preferences_voxel_size_and_cache_eviction(addon, core, tmp_path):
         assert os.listdir(tmp_path / "elsewhere") == [hearts.S.cardiomap.frame_key + ".npz"]
     finally:
         prefs.cache_folder = ""
+
+
+# --- extraction: the engine decides, its notes are reported ------------------------------------
+def test_extract_lets_the_engine_refuse_a_small_dilation_and_reports_notes(core, capfd):
+    V, F = core.synthetic.lv_ellipsoid(a=15, b=13, c=30, edge_length=1.5)
+    M = mesh_object("cup", core.synthetic.bumpy(V, F, amplitude=1.5), F)
+    bpy.context.scene.unit_settings.scale_length = 0.001
+    activate(M)
+    with pytest.raises(RuntimeError, match="dilation .* must be at least voxel_size"):
+        bpy.ops.cardiomap.extract_surface(voxel_size=1.0, dilation=0.5)
+    assert "cup surface" not in bpy.data.objects            # not silently raised to 1.0 mm
+    M2 = mesh_object("open cup", core.synthetic.bumpy(V, F, amplitude=1.5) + (0, 0, 8.0), F)
+    activate(M2)
+    capfd.readouterr()
+    assert bpy.ops.cardiomap.extract_surface(voxel_size=1.0, dilation=2.0) == {'FINISHED'}
+    new = bpy.context.view_layer.objects.active
+    assert new.name == "open cup surface" and list(bpy.context.selected_objects) == [new]
+    out = capfd.readouterr().out
+    assert "Info: Added open cup surface" in out

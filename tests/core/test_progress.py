@@ -111,3 +111,18 @@ def test_landmark_sensitivity_progress_and_cancel(hemi):
     with pytest.raises(Cancelled):
         core.landmark_sensitivity(V, F, "LV", (il, ir), apex=ap, max_steps=2,
                                   progress=Recorder(cancel_at=0.3))
+
+
+@pytest.mark.skipif(not core.common.can_fork(), reason="process parallelism needs fork (Linux)")
+def test_parallel_maps_report_progress_and_match(hemi):
+    *_, fr = hemi
+    P = _points(12000, seed=3)
+    plain, flags = fr.forward(P, return_flags=True)
+    rec = Recorder()
+    par, flags_p = fr.forward(P, return_flags=True, workers=2, progress=rec)
+    np.testing.assert_array_equal(par, plain)
+    np.testing.assert_array_equal(flags_p, flags)
+    fractions = [f for _, f, _ in rec.calls]
+    assert len(fractions) >= 8 and fractions == sorted(fractions) and fractions[-1] == 1.0
+    with pytest.raises(Cancelled):
+        fr.forward(P, workers=2, progress=Recorder(cancel_at=0.2))
