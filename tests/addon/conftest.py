@@ -14,6 +14,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 _USER = tempfile.mkdtemp(prefix="cardiomap-blender-user-")
@@ -135,6 +136,42 @@ def expect_error(op, *words):
         assert w in text, (w, text)
     assert scene_state() == before
     return text
+
+
+# --- a modal operator driven without a window --------------------------------------------------
+class FakeWindowManager:
+    """The window manager a modal operator talks to, recording the calls (background mode has
+    no window)."""
+
+    def __init__(self):
+        self.calls = []
+
+    def event_timer_add(self, step, window=None):
+        self.calls.append("timer_add")
+        return "timer"
+
+    def event_timer_remove(self, timer):
+        self.calls.append("timer_remove")
+
+    def modal_handler_add(self, op):
+        self.calls.append("modal")
+
+    def progress_begin(self, lo, hi):
+        self.calls.append("progress_begin")
+
+    def progress_update(self, value):
+        self.calls.append(("progress", value))
+
+    def progress_end(self):
+        self.calls.append("progress_end")
+
+
+class Event:
+    """An input event for ``modal()``: TIMER, ESC, ..."""
+
+    def __init__(self, type, value='NOTHING'):
+        self.type, self.value = type, value
+
 
 
 # --- panels drawn into a layout that records what they show --------------------------------
@@ -272,3 +309,23 @@ class Hearts:
 @pytest.fixture
 def hearts(core):
     return Hearts(core)
+
+
+@pytest.fixture
+def heart_files(core, tmp_path):
+    """The scene's S, M, T as PLY files in mm (and a closed tetrahedron, an uncut surface).
+
+    Returns (paths by name, "I,J" septal landmarks of S, of T, vertices of S, of M).
+    """
+    syn = core.synthetic
+    VS, FS = syn.lv_ellipsoid(12.0, 11.0, 25.0, 5.0, 1.5)
+    VM, FM = syn.lv_ellipsoid(9.0, 8.0, 20.0, 4.0, 2.0)
+    VT, FT = syn.lv_ellipsoid(14.0, 12.0, 30.0, 6.0, 1.5)
+    closed = (np.array([(0, 0, 0), (10, 0, 0), (0, 10, 0), (0, 0, 10)], float),
+              np.array([(0, 2, 1), (0, 1, 3), (0, 3, 2), (1, 2, 3)]))
+    paths = {}
+    for name, (V, F) in (("S", (VS, FS)), ("M", (VM, FM)), ("T", (VT, FT)), ("closed", closed)):
+        paths[name] = str(tmp_path / f"{name}.ply")
+        core.write_mesh(paths[name], V, F)
+    ls, lt = syn.lv_ellipsoid_landmarks(VS, FS), syn.lv_ellipsoid_landmarks(VT, FT)
+    return paths, f"{ls[0]},{ls[1]}", f"{lt[0]},{lt[1]}", len(VS), len(VM)

@@ -12,21 +12,13 @@ from conftest import FRAME, ROOT
 
 
 @pytest.fixture
-def mesh_files(core, tmp_path):
+def mesh_files(heart_files):
     """S, M, T as PLY files in mm, and the landmark arguments."""
-    syn = core.synthetic
-    VS, FS = syn.lv_ellipsoid(12.0, 11.0, 25.0, 5.0, 1.5)
-    VM, FM = syn.lv_ellipsoid(9.0, 8.0, 20.0, 4.0, 2.0)
-    VT, FT = syn.lv_ellipsoid(14.0, 12.0, 30.0, 6.0, 1.5)
-    paths = {}
-    for name, V, F in (("S", VS, FS), ("M", VM, FM), ("T", VT, FT)):
-        paths[name] = str(tmp_path / f"{name}.ply")
-        core.write_mesh(paths[name], V, F)
-    ls, lt = syn.lv_ellipsoid_landmarks(VS, FS), syn.lv_ellipsoid_landmarks(VT, FT)
-    args = ["--detailed", paths["M"], "--surface", paths["S"], "--septal", f"{ls[0]},{ls[1]}",
-            "--target", paths["T"], "--target-septal", f"{lt[0]},{lt[1]}", "--ventricle", "LV",
+    paths, septal_s, septal_t, _, n_m = heart_files
+    args = ["--detailed", paths["M"], "--surface", paths["S"], "--septal", septal_s,
+            "--target", paths["T"], "--target-septal", septal_t, "--ventricle", "LV",
             "--voxel-size", str(FRAME["voxel_size"])]
-    return args, paths, len(VM)
+    return args, paths, n_m
 
 
 def test_cli_pipeline_writes_mesh_blend_and_png(addon, core, mesh_files, tmp_path):

@@ -13,7 +13,8 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import MM_PER_UNIT, ROOT, Hearts, activate, draw, mesh_object, scene_state
+from conftest import (MM_PER_UNIT, ROOT, Event, FakeWindowManager, Hearts, activate,
+                      draw, mesh_object, scene_state)
 
 N_BIG = 55_000                  # vertices of the large detailed mesh (the issue: >= 50 k)
 CANCEL_SECONDS = 0.5
@@ -39,34 +40,6 @@ def _big_detailed(hearts, n=N_BIG, seed=0):
     return ob
 
 
-class _FakeWindowManager:
-    def __init__(self):
-        self.calls = []
-
-    def event_timer_add(self, step, window=None):
-        return "timer"
-
-    def event_timer_remove(self, timer):
-        self.calls.append("timer_remove")
-
-    def modal_handler_add(self, op):
-        self.calls.append("modal")
-
-    def progress_begin(self, lo, hi):
-        pass
-
-    def progress_update(self, value):
-        self.calls.append(("progress", value))
-
-    def progress_end(self):
-        self.calls.append("progress_end")
-
-
-class _Event:
-    def __init__(self, type, value='NOTHING'):
-        self.type, self.value = type, value
-
-
 def _transfer_operator(addon):
     """A modal job operator whose job is the real Transfer to Target job of the add-on."""
     worker, ops_map = addon.cardiomap_addon.worker, addon.cardiomap_addon.ops_map
@@ -86,7 +59,7 @@ def _transfer_operator(addon):
 def _modal_context():
     """What a modal operator sees: a window (faked: background mode has none) and the scene."""
     c = bpy.context
-    return types.SimpleNamespace(window=object(), window_manager=_FakeWindowManager(),
+    return types.SimpleNamespace(window=object(), window_manager=FakeWindowManager(),
                                  workspace=None, scene=c.scene, view_layer=c.view_layer,
                                  preferences=c.preferences)
 
@@ -108,7 +81,7 @@ def test_transfer_progress_advances_and_esc_cancels_fast(addon, core):
     assert op.start_modal(context) == {'RUNNING_MODAL'} and worker.busy()
     samples, t0 = [], time.perf_counter()
     while True:
-        result = op.modal(context, _Event('TIMER'))
+        result = op.modal(context, Event('TIMER'))
         samples.append((time.perf_counter(), op._job.fraction))
         if result != {'RUNNING_MODAL'}:
             break
@@ -133,30 +106,36 @@ def test_transfer_progress_advances_and_esc_cancels_fast(addon, core):
     while op._job.fraction < 0.5:
         assert not op._job.done, op._job.error
         time.sleep(0.01)
-    assert op.modal(context, _Event('ESC', 'PRESS')) == {'RUNNING_MODAL'}
+    assert op.modal(context, Event('ESC', 'PRESS')) == {'RUNNING_MODAL'}
     t_esc = time.perf_counter()
     op._job.join(10)
     assert time.perf_counter() - t_esc < CANCEL_SECONDS
-    assert op.modal(context, _Event('TIMER')) == {'CANCELLED'}
+    assert op.modal(context, Event('TIMER')) == {'CANCELLED'}
     assert isinstance(op._job.error, core.Cancelled) and not worker.busy()
     assert scene_state() == before
     assert any("cancelled" in text for _, text in op.reports)
 
 
-def test_file_new_during_a_job_clears_the_busy_state(addon, core):
+def _running_transfer(addon, core, until=0.0):
+    """A modal Transfer job on a 20 k-vertex mesh, started and past fraction ``until``."""
     hearts = Hearts(core)
     _build_frames(hearts)
     activate(_big_detailed(hearts, n=20_000))
-    worker = addon.cardiomap_addon.worker
     op, context = _transfer_operator(addon), _modal_context()
     assert op.start_modal(context) == {'RUNNING_MODAL'}
-    while op._job.fraction < 0.3:
+    while op._job.fraction < until:
         assert not op._job.done, op._job.error
         time.sleep(0.01)
+    return op, context
+
+
+def test_file_new_during_a_job_clears_the_busy_state(addon, core):
+    worker = addon.cardiomap_addon.worker
+    op, context = _running_transfer(addon, core, until=0.3)
     assert worker.busy() and bpy.ops.cardiomap.build_frame.poll() is False
     bpy.ops.wm.read_homefile(use_empty=True)            # File > New: the load_pre handler runs
     assert not worker.busy() and op._job.cancelled and op._job.done
-    assert op.modal(context, _Event('TIMER')) == {'CANCELLED'}   # if Blender kept the handler
+    assert op.modal(context, Event('TIMER')) == {'CANCELLED'}   # if Blender kept the handler
     assert "timer_remove" in context.window_manager.calls
     hearts = Hearts(core)
     activate(hearts.S)
@@ -165,12 +144,8 @@ def test_file_new_during_a_job_clears_the_busy_state(addon, core):
 
 def test_cancel_callback_ends_the_job(addon, core):
     """Blender calls cancel() when it drops a modal handler (window closed)."""
-    hearts = Hearts(core)
-    _build_frames(hearts)
-    activate(_big_detailed(hearts, n=20_000))
     worker = addon.cardiomap_addon.worker
-    op, context = _transfer_operator(addon), _modal_context()
-    assert op.start_modal(context) == {'RUNNING_MODAL'}
+    op, context = _running_transfer(addon, core)
     t0 = time.perf_counter()
     op.cancel(context)
     assert time.perf_counter() - t0 < 1.5
@@ -325,21 +300,11 @@ def test_deleting_vertices_never_moves_a_landmark_silently(addon, core, capfd):
 
 # --- headless: clean errors, inputs checked first, render, no factory objects ----------------
 @pytest.fixture
-def headless_files(core, tmp_path):
-    syn = core.synthetic
-    VS, FS = syn.lv_ellipsoid(12.0, 11.0, 25.0, 5.0, 1.5)
-    VM, FM = syn.lv_ellipsoid(9.0, 8.0, 20.0, 4.0, 2.0)
-    VT, FT = syn.lv_ellipsoid(14.0, 12.0, 30.0, 6.0, 1.5)
-    closed_V = np.array([(0, 0, 0), (10, 0, 0), (0, 10, 0), (0, 0, 10)], float)
-    closed_F = np.array([(0, 2, 1), (0, 1, 3), (0, 3, 2), (1, 2, 3)])
-    paths = {}
-    for name, V, F in (("S", VS, FS), ("M", VM, FM), ("T", VT, FT), ("closed", closed_V, closed_F)):
-        paths[name] = str(tmp_path / f"{name}.ply")
-        core.write_mesh(paths[name], V, F)
-    ls, lt = syn.lv_ellipsoid_landmarks(VS, FS), syn.lv_ellipsoid_landmarks(VT, FT)
-    args = dict(detailed=paths["M"], surface=paths["S"], septal=f"{ls[0]},{ls[1]}",
-                target=paths["T"], target_septal=f"{lt[0]},{lt[1]}")
-    return args, paths, len(VS)
+def headless_files(heart_files):
+    paths, septal_s, septal_t, n_s, _ = heart_files
+    args = dict(detailed=paths["M"], surface=paths["S"], septal=septal_s, target=paths["T"],
+                target_septal=septal_t)
+    return args, paths, n_s
 
 
 def _argv(args, out, **changes):

@@ -4,7 +4,7 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import Hearts, activate, draw
+from conftest import Event, FakeWindowManager, Hearts, activate, draw
 
 PANELS = ["CARDIOMAP_PT_main", "CARDIOMAP_PT_landmarks", "CARDIOMAP_PT_frame", "CARDIOMAP_PT_map",
           "CARDIOMAP_PT_prepare"]
@@ -93,35 +93,6 @@ def test_job_cancel_stops_build_and_keeps_nothing(addon, core):
     assert job2.result == 42 and job2.error is None
 
 
-class _FakeWindowManager:
-    def __init__(self):
-        self.calls = []
-
-    def event_timer_add(self, step, window=None):
-        self.calls.append("timer_add")
-        return "timer"
-
-    def event_timer_remove(self, timer):
-        self.calls.append("timer_remove")
-
-    def modal_handler_add(self, op):
-        self.calls.append("modal")
-
-    def progress_begin(self, lo, hi):
-        self.calls.append("progress_begin")
-
-    def progress_update(self, value):
-        self.calls.append(("progress", value))
-
-    def progress_end(self):
-        self.calls.append("progress_end")
-
-
-class _Event:
-    def __init__(self, type, value='NOTHING'):
-        self.type, self.value = type, value
-
-
 def _modal_operator(worker, compute, finished):
     class Op(worker.JobOperator):
         reports = []
@@ -140,7 +111,7 @@ def _run_modal(op, context, events=()):
     for event in events:
         op.modal(context, event)
     for _ in range(600):
-        result = op.modal(context, _Event('TIMER'))
+        result = op.modal(context, Event('TIMER'))
         if result != {'RUNNING_MODAL'}:
             return result
         op._job.join(0.05)
@@ -158,7 +129,7 @@ def test_modal_job_reports_progress_and_finishes(addon):
         gate.wait(10)
         return 7
 
-    wm = _FakeWindowManager()
+    wm = FakeWindowManager()
     context = types.SimpleNamespace(window=object(), window_manager=wm, workspace=None)
     op = _modal_operator(worker, compute, finished)
     assert op.start_modal(context) == {'RUNNING_MODAL'}
@@ -167,12 +138,12 @@ def test_modal_job_reports_progress_and_finishes(addon):
         if op._job.fraction == 0.5:
             break
         op._job.join(0.02)
-    assert op.modal(context, _Event('TIMER')) == {'RUNNING_MODAL'}
+    assert op.modal(context, Event('TIMER')) == {'RUNNING_MODAL'}
     assert ("progress", 50) in wm.calls
-    assert op.modal(context, _Event('MOUSEMOVE')) == {'PASS_THROUGH'}
+    assert op.modal(context, Event('MOUSEMOVE')) == {'PASS_THROUGH'}
     gate.set()
     op._job.join(10)
-    assert op.modal(context, _Event('TIMER')) == {'FINISHED'}
+    assert op.modal(context, Event('TIMER')) == {'FINISHED'}
     assert finished == [7] and not worker.busy()
     assert wm.calls[-2:] == ["timer_remove", "progress_end"]
 
@@ -188,10 +159,10 @@ def test_modal_job_escape_cancels_and_keeps_nothing(addon, core):
         return core.build_frame(V, F, "LV", (left, right), voxel_size=1.0,
                                 hemisphere_radius=3.0, progress=progress)
 
-    context = types.SimpleNamespace(window=object(), window_manager=_FakeWindowManager(),
+    context = types.SimpleNamespace(window=object(), window_manager=FakeWindowManager(),
                                     workspace=None)
     op = _modal_operator(worker, compute, finished)
-    result = _run_modal(op, context, events=[_Event('ESC', 'PRESS')])
+    result = _run_modal(op, context, events=[Event('ESC', 'PRESS')])
     assert result == {'CANCELLED'} and finished == []
     assert any('INFO' in kind and "cancelled" in text for kind, text in op.reports)
     assert isinstance(op._job.error, core.Cancelled) and not worker.busy()
