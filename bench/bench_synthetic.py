@@ -17,9 +17,8 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from core import read_mesh  # noqa: E402
+from core import read_mesh, triangle_min_angles  # noqa: E402
 from core import synthetic as syn  # noqa: E402
-from core.synthetic._mesh import _triangle_angles  # noqa: E402
 
 
 def _timed(fn, *a, **kw):
@@ -40,7 +39,7 @@ def main():
         for h in edges:
             (V, F), w, c = _timed(fn, edge_length=h)
             print(f"{name + f' edge {h} mm':44s} {w:7.2f} {c:7.2f} {len(V):9d} {len(F):9d} "
-                  f"{_triangle_angles(V, F).min():8.1f}°")
+                  f"{triangle_min_angles(V, F).min():8.1f}°")
     surfaces = [("ellipsoid", syn.lv_ellipsoid())]
     if not args.quick:
         for part in ("lv", "rv"):

@@ -24,7 +24,7 @@ from .mesh import (validate_surface, require_bounding_surface, SurfaceReport, bo
 from .frame import (FrameSettings, Frame, FrameReport, build_frame, load_frame, transfer, apex_auto,
                     lv_septal_from_rv, propose_rv_insertions, landmark_sensitivity, LandmarkInfo,
                     Sensitivity)
-from .common import points_inside_closed
+from .common import points_inside_closed, triangle_min_angles
 from . import synthetic
 
 __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "MappingWarning",
@@ -35,4 +35,4 @@ __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "Map
            "bounding_surface", "ExtractReport",
            "FrameSettings", "Frame", "FrameReport", "build_frame", "load_frame", "transfer",
            "apex_auto", "lv_septal_from_rv", "propose_rv_insertions", "landmark_sensitivity",
-           "LandmarkInfo", "Sensitivity", "points_inside_closed"]
+           "LandmarkInfo", "Sensitivity", "points_inside_closed", "triangle_min_angles"]

@@ -60,6 +60,7 @@ EXTRACT_DILATION = 1.0            # mm between M and the extracted S (paper: 1.0
 EXTRACT_SMOOTH_ITERATIONS = 10    # Taubin lambda|mu pairs on the marching-cubes surface
 EXTRACT_EDGE_FACTOR = 2.0         # default target edge length of S, in voxel sizes (flattening cost grows with S)
 EXTRACT_REMESH_ITERATIONS = 3     # collapse / flip / relax rounds
+REMESH_FLIP_MAX_DIHEDRAL_COS = 0.9   # remeshing flips an edge only between nearly coplanar triangles
 EXTRACT_MAX_GRID_NODES = 150_000_000   # about 3 GB of working arrays
 EXTRACT_RIM_FLATNESS = 0.03        # M's boundary is a flat base rim if its RMS off-plane < this x M's extent
 

@@ -6,8 +6,94 @@ Every function works on whole arrays at once: no Python loop over points.
 import numpy as np
 from scipy.spatial import cKDTree
 
-__all__ = ["signed_areas_2d", "barycentric_2d", "TriangleLocator2D",
-           "segment_triangle_intersections", "TriangleIndex3D", "closest_points_on_triangles"]
+__all__ = ["cross_rows", "face_normals", "face_areas", "vertex_normals", "corner_angles",
+           "triangle_angles", "triangle_min_angles", "signed_areas_2d", "barycentric_2d",
+           "TriangleLocator2D", "segment_triangle_intersections", "TriangleIndex3D",
+           "closest_points_on_triangles", "points_inside_closed"]
+
+
+# --- triangle meshes: normals, areas, angles ---------------------------------------------
+def cross_rows(u, v):
+    """Row-wise cross product of (k, 3) arrays (the same numbers as np.cross, less overhead)."""
+    out = np.empty_like(u)
+    out[:, 0] = u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1]
+    out[:, 1] = u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2]
+    out[:, 2] = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+    return out
+
+
+def _vf(V, F):
+    return np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64).reshape(-1, 3)
+
+
+def face_normals(V, F, unit=True):
+    """Normal of each triangle (right-hand rule over the winding).
+
+    Parameters
+    ----------
+    V : (n, 3) float, mm
+    F : (m, 3) int
+    unit : bool
+        True: unit vectors, ``(0, 0, 0)`` for triangles of zero area; False: the raw cross
+        product of two edges (length = twice the area, mm^2).
+
+    Returns
+    -------
+    normals : (m, 3) float64
+    """
+    V, F = _vf(V, F)
+    p0 = V[F[:, 0]]
+    c = cross_rows(V[F[:, 1]] - p0, V[F[:, 2]] - p0)
+    if not unit:
+        return c
+    norm = np.sqrt(np.einsum("ij,ij->i", c, c))
+    out = np.zeros_like(c)
+    nz = norm > 0
+    out[nz] = c[nz] / norm[nz, None]
+    return out
+
+
+def face_areas(V, F):
+    """Area of each triangle, (m,) float64 mm^2."""
+    c = face_normals(V, F, unit=False)
+    return 0.5 * np.sqrt(np.einsum("ij,ij->i", c, c))
+
+
+def vertex_normals(V, F):
+    """Area-weighted unit vertex normals (n, 3) following the faces' winding; 0 where undefined."""
+    V, F = _vf(V, F)
+    fn = face_normals(V, F, unit=False)
+    idx = F.reshape(-1)
+    rep = np.repeat(fn, 3, axis=0)
+    vn = np.stack([np.bincount(idx, rep[:, j], minlength=len(V)) for j in range(3)], axis=1)
+    ln = np.linalg.norm(vn, axis=1, keepdims=True)
+    return np.divide(vn, ln, out=np.zeros_like(vn), where=ln > 0)
+
+
+def corner_angles(p, q, r):
+    """Angle in degrees at ``p`` of triangles (p, q, r), row-wise (k, 3) each; 0 if degenerate."""
+    a, b = q - p, r - p
+    num = np.einsum("ij,ij->i", a, b)
+    den = np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ang = np.degrees(np.arccos(np.clip(num / den, -1.0, 1.0)))
+    return np.where(np.isfinite(ang), ang, 0.0)
+
+
+def triangle_angles(V, F):
+    """Interior angles of every triangle, (m, 3) degrees, column k at corner k; 0 if degenerate."""
+    V, F = _vf(V, F)
+    P = V[F]
+    return np.stack([corner_angles(P[:, k], P[:, (k + 1) % 3], P[:, (k + 2) % 3]) for k in range(3)],
+                    axis=1).reshape(len(F), 3)
+
+
+def triangle_min_angles(V, F):
+    """Smallest interior angle of each triangle, (m,) degrees; 0 for degenerate triangles."""
+    return triangle_angles(V, F).min(axis=1) if len(np.asarray(F).reshape(-1, 3)) else np.zeros(0)
+
+
+# --- planar triangulations ---------------------------------------------------------------
 
 
 def signed_areas_2d(uv, F):

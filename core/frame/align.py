@@ -19,9 +19,10 @@ from ..constants import LV_APEX_UV, RV_APEX_UV, RV_CENTER_UV, MIN_FLAT_AREA_REL
 from ..errors import InputError
 from .flatten import FlatMap, flatten_surface, harmonic_map, mean_value_weights
 from ..common.geometry import signed_areas_2d
+from ..mesh.surface import boundary_loops, check_arrays
 from .tps import thin_plate_spline_warp
 
-__all__ = ["Landmarks", "boundary_centroid", "auto_apex", "snap_to_boundary", "resolve_landmarks",
+__all__ = ["Landmarks", "boundary_centroid", "apex_auto", "surface_loop", "snap_to_boundary", "resolve_landmarks",
            "radial_warp", "radial_unwarp", "align_flat_map", "AlignedMap"]
 
 
@@ -43,8 +44,41 @@ def boundary_centroid(V, loop):
     return ((P + Q) * 0.5 * w[:, None]).sum(axis=0) / w.sum()
 
 
-def auto_apex(V, loop):
-    """The vertex of S furthest from the centroid of its boundary (paper §3.1) -> int."""
+def surface_loop(V, F, name="S"):
+    """Checked (V, F) of a surface with exactly one boundary loop -> (V, F, loop); InputError otherwise."""
+    V, F = check_arrays(V, F)
+    if len(F) == 0:
+        raise InputError(f"{name} has no faces; pass a triangle surface")
+    if F.min() < 0 or F.max() >= len(V) or not np.all(np.isfinite(V)):
+        raise InputError(f"{name} has out-of-range face indices or NaN vertices; validate it first "
+                         f"(core.surface.validate_surface)")
+    loops = boundary_loops(F)
+    if len(loops) != 1:
+        raise InputError(f"{name} must have exactly one boundary loop (the base), it has {len(loops)}; "
+                         f"cut it at the base first (core.cut.cut_by_plane)")
+    return V, F, loops[0]
+
+
+def apex_auto(V, F=None, *, loop=None):
+    """The apex rule (paper §3.1): the vertex of S furthest from the centroid of its boundary loop.
+
+    Parameters
+    ----------
+    V : (n, 3) float, mm
+    F : (m, 3) int
+        A bounding surface with one boundary loop (checked).
+    loop : (k,) int, optional
+        S's boundary loop when the caller already has it; then F is not needed.
+
+    Returns
+    -------
+    int
+        Vertex index.
+    """
+    if loop is None:
+        if F is None:
+            raise InputError("apex_auto needs the faces F of S (or its boundary loop, loop=)")
+        V, F, loop = surface_loop(V, F, "S")
     return int(np.argmax(np.linalg.norm(V - boundary_centroid(V, loop), axis=1)))
 
 
@@ -80,7 +114,7 @@ def resolve_landmarks(V, loop, septal, apex=None):
                          f"{', after snapping to the boundary' if any(snaps) else ''}); pick two "
                          "distinct vertices on the boundary of S where the septum meets the free wall")
     if apex is None:
-        return Landmarks(lr[0], lr[1], auto_apex(V, loop), True, tuple(snaps))
+        return Landmarks(lr[0], lr[1], apex_auto(V, loop=loop), True, tuple(snaps))
     apex = int(apex)
     if apex in on_b:
         raise InputError(f"the apex landmark {apex} lies on the boundary of S; the apex must be an "

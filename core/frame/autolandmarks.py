@@ -22,8 +22,9 @@ from scipy.spatial import cKDTree
 from ..errors import InputError
 from ..common.geometry import segment_triangle_intersections
 from ..constants import DEFAULT_RADIAL_EXPONENT
-from .align import Landmarks, align_flat_map, auto_apex, boundary_centroid, domain_centre, radial_warp
-from ..mesh.surface import boundary_loops, check_arrays, edge_topology
+from .align import (Landmarks, align_flat_map, apex_auto, boundary_centroid, domain_centre, radial_warp,
+                    surface_loop)
+from ..mesh.surface import boundary_loops, edge_topology
 
 __all__ = ["apex_auto", "lv_septal_from_rv", "propose_rv_insertions", "landmark_sensitivity",
            "LandmarkInfo", "Sensitivity"]
@@ -57,42 +58,10 @@ class LandmarkInfo:
     notes: list = field(default_factory=list)
 
 
-def _surface_loop(V, F, name):
-    V, F = check_arrays(V, F)
-    if len(F) == 0:
-        raise InputError(f"{name} has no faces; pass a triangle surface")
-    if F.min() < 0 or F.max() >= len(V) or not np.all(np.isfinite(V)):
-        raise InputError(f"{name} has out-of-range face indices or NaN vertices; validate it first "
-                         f"(core.surface.validate_surface)")
-    loops = boundary_loops(F)
-    if len(loops) != 1:
-        raise InputError(f"{name} must have exactly one boundary loop (the base), it has {len(loops)}; "
-                         f"cut it at the base first (core.cut.cut_by_plane)")
-    return V, F, loops[0]
-
-
-def apex_auto(V, F):
-    """The apex: the vertex of S furthest from the centroid of its boundary loop.
-
-    Parameters
-    ----------
-    V : (n, 3) float, mm
-    F : (m, 3) int
-        A bounding surface with one boundary loop.
-
-    Returns
-    -------
-    int
-        Vertex index.
-    """
-    V, F, loop = _surface_loop(V, F, "S")
-    return auto_apex(V, loop)
-
-
 def _lateral(V_lv, loop_lv, towards):
     """Unit vector a x s (a: LV long axis apex->base, s: from the LV base centre to ``towards``)."""
     c = boundary_centroid(V_lv, loop_lv)
-    a = c - V_lv[auto_apex(V_lv, loop_lv)]
+    a = c - V_lv[apex_auto(V_lv, loop=loop_lv)]
     a /= np.linalg.norm(a)
     s = towards - c
     s -= (s @ a) * a
@@ -128,7 +97,7 @@ def lv_septal_from_rv(V, F, rv_landmark_points):
     InputError
         Bad surface (not one loop), bad points, or both rays landing on one boundary vertex.
     """
-    V, F, loop = _surface_loop(V, F, "S_LV")
+    V, F, loop = surface_loop(V, F, "S_LV")
     P = np.asarray(rv_landmark_points, float)
     if P.shape != (2, 3) or not np.all(np.isfinite(P)):
         raise InputError(f"rv_landmark_points must be a finite (2, 3) array (left, right), got shape {P.shape}")
@@ -226,8 +195,8 @@ def propose_rv_insertions(V_lv, F_lv, V_rv, F_rv):
     InputError
         Bad surfaces, or no clear septal stretch (the RV boundary is nowhere near the LV).
     """
-    V_lv, F_lv, loop_lv = _surface_loop(V_lv, F_lv, "S_LV")
-    V_rv, F_rv, loop_rv = _surface_loop(V_rv, F_rv, "S_RV")
+    V_lv, F_lv, loop_lv = surface_loop(V_lv, F_lv, "S_LV")
+    V_rv, F_rv, loop_rv = surface_loop(V_rv, F_rv, "S_RV")
     d, _ = cKDTree(V_lv).query(V_rv[loop_rv])
     thr = _septal_threshold(d)
     near = d <= thr
@@ -307,7 +276,7 @@ def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=0.01, max_steps
     list of Sensitivity
         For "left", "right", "apex".
     """
-    V, F, loop = _surface_loop(V, F, "S")
+    V, F, loop = surface_loop(V, F, "S")
     if ventricle not in ("LV", "RV"):
         raise InputError(f"ventricle must be 'LV' or 'RV', got {ventricle!r}")
     if not tol > 0:

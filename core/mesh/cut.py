@@ -12,12 +12,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..common.geometry import triangle_min_angles
 from ..constants import CUT_SNAP_REL
 from ..errors import InputError
 from .surface import (_half_edges, _list, _walk_boundary, check_arrays, connected_components,
                       edge_topology, require_indices_in_range)
 
-__all__ = ["CutInfo", "cut_by_plane", "propose_base_plane", "triangle_min_angles"]
+__all__ = ["CutInfo", "cut_by_plane", "propose_base_plane"]
 
 
 
@@ -82,33 +83,6 @@ class CutInfo:
                 f"{loops}, min angle at the cut {self.min_angle_deg:.1f} deg"
                 + (f", {self.n_dropped_components} other pieces dropped"
                    if self.n_dropped_components else ""))
-
-
-def triangle_min_angles(V, F):
-    """Smallest interior angle of each triangle.
-
-    Parameters
-    ----------
-    V : (n, 3) float, mm
-    F : (m, 3) int
-
-    Returns
-    -------
-    angles : (m,) float64, degrees
-        ``0`` for degenerate triangles.
-    """
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64).reshape(-1, 3)
-    P = V[F]                                             # (m, 3, 3)
-    e1 = np.roll(P, -1, axis=1) - P                       # corner k -> k+1
-    e2 = np.roll(P, 1, axis=1) - P                        # corner k -> k-1
-    num = np.einsum("mkj,mkj->mk", e1, e2)
-    den = np.linalg.norm(e1, axis=2) * np.linalg.norm(e2, axis=2)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        cos = np.clip(num / den, -1.0, 1.0)
-    ang = np.degrees(np.arccos(cos))
-    ang = np.where(np.isfinite(ang), ang, 0.0)
-    return ang.min(axis=1) if len(F) else np.zeros(0)
 
 
 def _checked(V, F):

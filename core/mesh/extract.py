@@ -23,10 +23,10 @@ from scipy.spatial import cKDTree
 
 from .. import constants as C
 from .remesh import boundary_mask, remesh_uniform, taubin_smooth
-from .cut import cut_by_plane, triangle_min_angles
+from .cut import cut_by_plane
 from ..errors import ComputationError, InputError
 from ..common.progress import reporter
-from ..common.geometry import points_inside_closed
+from ..common.geometry import points_inside_closed, triangle_min_angles
 from .surface import check_arrays, connected_components, edge_topology, validate_surface
 
 __all__ = ["ExtractReport", "bounding_surface", "long_axis"]

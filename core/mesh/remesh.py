@@ -11,9 +11,11 @@ collapse to their midpoints (exact for the planar base loop of a cut surface).
 import numpy as np
 import scipy.sparse as sp
 
+from ..constants import REMESH_FLIP_MAX_DIHEDRAL_COS
+from ..common.geometry import corner_angles, cross_rows, face_normals, vertex_normals
 from .surface import edge_topology as _edges
 
-__all__ = []
+__all__ = ["flip_pass", "flip_to_delaunay", "remesh_uniform", "taubin_smooth", "boundary_mask"]
 
 
 def _adjacency(E, n):
@@ -23,28 +25,6 @@ def _adjacency(E, n):
     return A
 
 
-def _cross(u, v):
-    """Row-wise cross product (faster than np.cross for (k, 3) arrays)."""
-    out = np.empty_like(u)
-    out[:, 0] = u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1]
-    out[:, 1] = u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2]
-    out[:, 2] = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
-    return out
-
-
-def _face_normals(V, F):
-    """(m, 3) face normals scaled by twice the area."""
-    p0 = V[F[:, 0]]
-    return _cross(V[F[:, 1]] - p0, V[F[:, 2]] - p0)
-
-
-def _angle_at(p, q, r):
-    """Angle in degrees at ``p`` of triangles (p, q, r), row-wise."""
-    a, b = q - p, r - p
-    c = np.einsum("ij,ij->i", a, b) / np.maximum(np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
-    return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
-
-
 def _scatter_add(F, values, n):
     """Sum per-face values (m,) or (m, d) onto the three corners' vertices -> (n,) or (n, d)."""
     idx = F.reshape(-1)
@@ -52,12 +32,6 @@ def _scatter_add(F, values, n):
         return np.bincount(idx, np.repeat(values, 3), minlength=n)
     rep = np.repeat(values, 3, axis=0)
     return np.stack([np.bincount(idx, rep[:, j], minlength=n) for j in range(values.shape[1])], axis=1)
-
-
-def _vertex_normals(V, F):
-    vn = _scatter_add(F, _face_normals(V, F), len(V))
-    ln = np.linalg.norm(vn, axis=1, keepdims=True)
-    return np.divide(vn, ln, out=np.zeros_like(vn), where=ln > 0)
 
 
 def boundary_mask(F, n):
@@ -159,8 +133,8 @@ def _collapse_pass(V, F, lmin, lmax, pinned):
     newV = V[F[fid]].copy()
     moved = fo[fid] >= 0
     newV[moved] = mid[fo[fid][moved]]
-    n_old = _face_normals(V, F[fid])
-    n_new = _cross(newV[:, 1] - newV[:, 0], newV[:, 2] - newV[:, 0])
+    n_old = face_normals(V, F[fid], unit=False)
+    n_new = cross_rows(newV[:, 1] - newV[:, 0], newV[:, 2] - newV[:, 0])
     both = np.sum(moved, axis=1) == 2              # the two faces that vanish
     dot = np.einsum("ij,ij->i", n_old, n_new)
     flip = ~both & (dot <= 0.2 * np.linalg.norm(n_old, axis=1) * np.linalg.norm(n_new, axis=1))
@@ -182,8 +156,15 @@ def _collapse_pass(V, F, lmin, lmax, pinned):
     return V[keep], new_index[F], keep
 
 
-def _flip_pass(V, F, pinned, max_dihedral_cos=0.9):
-    """Flip an independent set of non-Delaunay interior edges (angle sum > 180 degrees)."""
+def flip_pass(V, F, max_dihedral_cos=None, min_degree=3):
+    """Flip an independent set of non-Delaunay interior edges (opposite angles sum > 180 degrees).
+
+    An edge flips only if the new edge does not exist yet, both new triangles keep the winding
+    of both old ones, each end keeps at least ``min_degree`` edges and, with
+    ``max_dihedral_cos``, the two old triangles are that flat (cosine of their normals above
+    it). At most one flip per face, the worst edges first; vertices never move, boundary edges
+    never flip. Returns ``(F, number of flips)`` (``F`` itself when nothing flips).
+    """
     n = len(V)
     E, cnt, FE = _edges(F)
     order = np.argsort(FE.reshape(-1), kind="stable")
@@ -195,21 +176,25 @@ def _flip_pass(V, F, pinned, max_dihedral_cos=0.9):
     a, b = F[f1, k1], F[f1, (k1 + 1) % 3]
     c, d = F[f1, (k1 + 2) % 3], F[f2, (k2 + 2) % 3]
     Va, Vb, Vc, Vd = V[a], V[b], V[c], V[d]
-    s = _angle_at(Vc, Va, Vb) + _angle_at(Vd, Va, Vb)
-    n1, n2 = _cross(Vb - Va, Vc - Va), _cross(Va - Vb, Vd - Vb)
-    cosd = np.einsum("ij,ij->i", n1, n2) / np.maximum(np.linalg.norm(n1, axis=1) * np.linalg.norm(n2, axis=1), 1e-300)
+    s = corner_angles(Vc, Va, Vb) + corner_angles(Vd, Va, Vb)
+    n1, n2 = cross_rows(Vb - Va, Vc - Va), cross_rows(Va - Vb, Vd - Vb)
     deg = np.bincount(E.reshape(-1), minlength=n)
-    cand = (s > 180.0 + 1e-6) & (cosd > max_dihedral_cos) & (c != d) & (deg[a] > 3) & (deg[b] > 3)
+    cand = (s > 180.0 + 1e-6) & (c != d) & (deg[a] > min_degree) & (deg[b] > min_degree)
+    if max_dihedral_cos is not None:
+        cosd = np.einsum("ij,ij->i", n1, n2) / np.maximum(np.linalg.norm(n1, axis=1)
+                                                          * np.linalg.norm(n2, axis=1), 1e-300)
+        cand &= cosd > max_dihedral_cos
     # the new edge c-d must not exist yet
     keys = E[:, 0] * n + E[:, 1]                  # sorted (np.unique order)
     lo, hi = np.minimum(c, d), np.maximum(c, d)
     q = lo * n + hi
     pos = np.minimum(np.searchsorted(keys, q), len(keys) - 1)
     cand &= keys[pos] != q
-    # the new faces must keep the orientation
+    # the new faces must keep the orientation of both old ones
     ta, tb = np.stack([a, d, c], 1), np.stack([d, b, c], 1)
-    na, nb_ = _cross(Vd - Va, Vc - Va), _cross(Vb - Vd, Vc - Vd)
-    cand &= (np.einsum("ij,ij->i", na, n1) > 0) & (np.einsum("ij,ij->i", nb_, n1) > 0)
+    na, nb_ = cross_rows(Vd - Va, Vc - Va), cross_rows(Vb - Vd, Vc - Vd)
+    for old in (n1, n2):
+        cand &= (np.einsum("ij,ij->i", na, old) > 0) & (np.einsum("ij,ij->i", nb_, old) > 0)
     if not np.any(cand):
         return F, 0
     prio = np.where(cand, s + 1e-9 * np.arange(len(s)) / len(s), -np.inf)
@@ -227,15 +212,25 @@ def _flip_pass(V, F, pinned, max_dihedral_cos=0.9):
     return F, len(sel_idx)
 
 
+def flip_to_delaunay(V, F, max_rounds=30, max_dihedral_cos=None, min_degree=2):
+    """Edge flips (:func:`flip_pass`) until none applies or ``max_rounds`` passes -> new F (m, 3)."""
+    F = np.array(F, dtype=np.int64)
+    for _ in range(int(max_rounds)):
+        F, nf = flip_pass(V, F, max_dihedral_cos, min_degree)
+        if nf == 0:
+            break
+    return F
+
+
 def _relax_pass(V, F, pinned, step=0.5):
     """Move free vertices toward the area-weighted centroid of their faces, in the tangent plane."""
     P = V[F]
-    area = 0.5 * np.linalg.norm(_face_normals(V, F), axis=1)
+    area = 0.5 * np.linalg.norm(face_normals(V, F, unit=False), axis=1)
     acc = _scatter_add(F, P.mean(axis=1) * area[:, None], len(V))
     wsum = _scatter_add(F, area, len(V))
     free = ~pinned & (wsum > 0)
     target = acc[free] / wsum[free, None]
-    nrm = _vertex_normals(V, F)[free]
+    nrm = vertex_normals(V, F)[free]
     delta = target - V[free]
     delta -= np.einsum("ij,ij->i", delta, nrm)[:, None] * nrm
     V = V.copy()
@@ -272,11 +267,8 @@ def remesh_uniform(V, F, target_edge, iterations=4, pinned=None, max_collapse_pa
             pinned = pinned[keep]
             if np.count_nonzero(~keep) <= 0.02 * len(keep):
                 break
-        F, _ = _flip_pass(V, F, pinned)
+        F, _ = flip_pass(V, F, REMESH_FLIP_MAX_DIHEDRAL_COS)
         for _ in range(2):
             V = _relax_pass(V, F, pinned)
-    for _ in range(2):
-        F, nf = _flip_pass(V, F, pinned)
-        if nf == 0:
-            break
+    F = flip_to_delaunay(V, F, max_rounds=2, max_dihedral_cos=REMESH_FLIP_MAX_DIHEDRAL_COS, min_degree=3)
     return V, F

@@ -21,6 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components as _cc
 
+from ..common.geometry import face_areas, face_normals
 from ..constants import ZERO_AREA_REL
 from ..errors import InputError
 
@@ -322,54 +323,6 @@ def connected_components(F, n_vertices):
     remap[uniq] = rank
     labels[used] = remap[lab[used]]
     return len(uniq), labels
-
-
-def face_areas(V, F):
-    """Area of each triangle.
-
-    Parameters
-    ----------
-    V : (n, 3) float, mm
-    F : (m, 3) int
-
-    Returns
-    -------
-    areas : (m,) float64, mm^2
-    """
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64).reshape(-1, 3)
-    c = _cross(V, F)
-    return 0.5 * np.sqrt(np.einsum("ij,ij->i", c, c))
-
-
-def face_normals(V, F):
-    """Unit normal of each triangle (right-hand rule over the winding).
-
-    Parameters
-    ----------
-    V : (n, 3) float, mm
-    F : (m, 3) int
-
-    Returns
-    -------
-    normals : (m, 3) float64
-        Unit vectors; ``(0, 0, 0)`` for triangles of zero area.
-    """
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64).reshape(-1, 3)
-    c = _cross(V, F)
-    norm = np.sqrt(np.einsum("ij,ij->i", c, c))
-    out = np.zeros_like(c)
-    nz = norm > 0
-    out[nz] = c[nz] / norm[nz, None]
-    return out
-
-
-def _cross(V, F):
-    if len(F) == 0:
-        return np.zeros((0, 3))
-    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-    return np.cross(b - a, c - a)
 
 
 # ------------------------------------------------------------------------------------------

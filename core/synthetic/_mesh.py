@@ -1,13 +1,13 @@
 """Small mesh helpers shared by the synthetic generators (private).
 
-Boundary loop, base plane, orientation, normals, merging.  Lengths in mm.
+Boundary loop, base plane, orientation, merging (normals and angles: core.common.geometry).  Lengths in mm.
 """
 
 import numpy as np
 
 from ..errors import InputError
 from ..frame.align import boundary_centroid
-from ..mesh.surface import boundary_loops, edge_topology
+from ..mesh.surface import boundary_loops
 
 __all__ = []
 
@@ -67,21 +67,6 @@ def _base_plane(V, loop, apex=None):
     return c, n, int(apex)
 
 
-def _face_normals(V, F):
-    """Unnormalised face normals (length = twice the area), (m, 3)."""
-    return np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-
-
-def _vertex_normals(V, F):
-    """Area-weighted unit vertex normals, (n, 3), following the faces' winding."""
-    N = np.zeros_like(V)
-    fn = _face_normals(V, F)
-    for k in range(3):
-        np.add.at(N, F[:, k], fn)
-    L = np.linalg.norm(N, axis=1, keepdims=True)
-    return N / np.where(L > 0, L, 1.0)
-
-
 def _closed_volume(V, F, loop):
     """Signed volume (mm^3) of S closed by a fan over its boundary loop (positive: outward)."""
     c = V[loop].mean(0)
@@ -107,75 +92,3 @@ def _merge(meshes):
         Fs.append(np.asarray(F, dtype=np.int64) + off)
         off += len(V)
     return np.concatenate(Vs), np.concatenate(Fs)
-
-
-def _triangle_angles(V, F):
-    """Interior angles of every triangle in degrees, (m, 3)."""
-    P = V[F]
-    out = np.empty((len(F), 3))
-    for k in range(3):
-        u = P[:, (k + 1) % 3] - P[:, k]
-        v = P[:, (k + 2) % 3] - P[:, k]
-        cosang = np.einsum("ij,ij->i", u, v) / (np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1))
-        out[:, k] = np.degrees(np.arccos(np.clip(cosang, -1, 1)))
-    return out
-
-
-def _flip_to_delaunay(V, F, max_rounds=30):
-    """Improve a triangulation by edge flips until it is intrinsically Delaunay.
-
-    An interior edge is flipped when the two angles facing it sum to more than 180 degrees
-    (and the flip neither creates an existing edge nor folds the surface: both new normals
-    agree with the old ones).  Each round flips an independent set of edges (no face twice),
-    chosen by largest excess, all at once.  Vertices never move; boundary edges never flip;
-    winding is kept.
-
-    Returns
-    -------
-    F : (m, 3) int64
-        New faces (a new array).
-    """
-    F = F.copy()
-    n = len(V)
-    for _ in range(max_rounds):
-        edges, cnt, fe = edge_topology(F)
-        he = fe.ravel()                                  # edge id of half-edge 3 f + k
-        order = np.argsort(he, kind="stable")
-        inner = np.flatnonzero(cnt == 2)
-        first = np.searchsorted(he[order], inner)
-        h1, h2 = order[first], order[first + 1]          # the two half-edges of each edge
-        f1, k1, f2, k2 = h1 // 3, h1 % 3, h2 // 3, h2 % 3
-        a, b = F[f1, k1], F[f1, (k1 + 1) % 3]
-        c, d = F[f1, (k1 + 2) % 3], F[f2, (k2 + 2) % 3]
-
-        def angle(p, q, r):                              # angle at p in triangle p, q, r
-            u, w = V[q] - V[p], V[r] - V[p]
-            return np.arctan2(np.linalg.norm(np.cross(u, w), axis=1), np.einsum("ij,ij->i", u, w))
-        excess = angle(c, a, b) + angle(d, b, a) - np.pi
-        cand = np.flatnonzero(excess > 1e-9)
-        if len(cand) == 0:
-            break
-        key = np.minimum(c, d) * n + np.maximum(c, d)
-        exists = np.isin(key[cand], edges[:, 0] * n + edges[:, 1])
-        n_old1 = np.cross(V[b] - V[a], V[c] - V[a])[cand]
-        n_old2 = np.cross(V[a] - V[b], V[d] - V[b])[cand]
-        n_new1 = np.cross(V[d] - V[a], V[c] - V[a])[cand]
-        n_new2 = np.cross(V[b] - V[d], V[c] - V[d])[cand]
-        ok = ~exists
-        for nn in (n_new1, n_new2):
-            for no in (n_old1, n_old2):
-                ok &= np.einsum("ij,ij->i", nn, no) > 0
-        cand = cand[ok]
-        if len(cand) == 0:
-            break
-        cand = cand[np.argsort(-excess[cand], kind="stable")]
-        rank = np.arange(len(cand))
-        best = np.full(len(F), len(cand))
-        np.minimum.at(best, f1[cand], rank)
-        np.minimum.at(best, f2[cand], rank)
-        sel = cand[(best[f1[cand]] == rank) & (best[f2[cand]] == rank)]
-        _, uniq = np.unique(key[sel], return_index=True)
-        sel = sel[uniq]
-        F[f1[sel]] = np.column_stack([a[sel], d[sel], c[sel]])
-        F[f2[sel]] = np.column_stack([d[sel], b[sel], c[sel]])
-    return F

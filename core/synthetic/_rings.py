@@ -11,7 +11,7 @@ perimeter), so that near-equilateral 3-D triangles stay near-equilateral in the 
 import numpy as np
 from scipy.spatial import Delaunay
 
-from ._mesh import _flip_to_delaunay
+from ..mesh.remesh import flip_to_delaunay
 
 __all__ = []
 
@@ -83,4 +83,4 @@ def _ring_mesh(point, t_base, edge_length, base_multiple=1, n_fine=(513, 512)):
     a, b, c = X[F[:, 0]], X[F[:, 1]], X[F[:, 2]]
     cw = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]) < 0
     F[cw] = F[cw][:, ::-1]
-    return V, _flip_to_delaunay(V, F), base
+    return V, flip_to_delaunay(V, F), base

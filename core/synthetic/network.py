@@ -17,7 +17,8 @@ from ..constants import DEFAULT_HEMISPHERE_RADIUS
 from ..errors import InputError
 from ._inside import _Region
 from ..mesh.surface import as_mesh as _as_mesh
-from ._mesh import _closed_volume, _merge, _vertex_normals
+from ..common.geometry import vertex_normals
+from ._mesh import _closed_volume, _merge
 from .tubes import _reference_direction, circumferential_tubes, longitudinal_tubes, tube_mesh
 
 __all__ = ["Strand", "trabecular_network", "trabeculated_ventricle", "PART_LABELS"]
@@ -62,7 +63,7 @@ class _Wall:
 
     def __init__(self, V, F, region, rng, margin):
         self.V, self.region, self.rng = V, region, rng
-        vn = _vertex_normals(V, F)
+        vn = vertex_normals(V, F)
         self.inward = -vn if _closed_volume(V, F, region.loop) > 0 else vn
         self.tree = cKDTree(V)
         cen = V[F].mean(1)

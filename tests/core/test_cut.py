@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings, strategies as st
 
-from core.mesh.cut import cut_by_plane, propose_base_plane, triangle_min_angles
+from core.common.geometry import triangle_min_angles
+from core.mesh.cut import cut_by_plane, propose_base_plane
 from core.errors import InputError
 from core.io.meshio import read_mesh
 from core.mesh.repair import repair_surface

@@ -6,7 +6,7 @@ from scipy.spatial import cKDTree
 
 from core import synthetic as syn
 from core.mesh.remesh import remesh_uniform, taubin_smooth, boundary_mask
-from core.mesh.cut import triangle_min_angles as triangle_angles
+from core.common.geometry import triangle_min_angles as triangle_angles
 from core.errors import InputError
 from core.mesh.extract import ExtractReport, bounding_surface, long_axis
 from core.mesh.surface import validate_surface

@@ -14,7 +14,8 @@ from core.io.meshio import read_mesh
 from core.mesh.surface import edge_topology, connected_components
 from core.synthetic._inside import _Region
 from core.frame.align import boundary_centroid
-from core.synthetic._mesh import _triangle_angles, _flip_to_delaunay
+from core.common.geometry import triangle_angles as _triangle_angles
+from core.mesh.remesh import flip_to_delaunay as _flip_to_delaunay
 
 
 @pytest.fixture(scope="module")
