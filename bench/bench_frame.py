@@ -67,7 +67,8 @@ def bench_analytic(h, n):
     exact, _ = synthetic.hemisphere_exact_coords(P, V, fr.surface_uv)
     depth = np.abs(c[:, 2] - exact[:, 2])
     disk = np.linalg.norm(c[:, :2] - exact[:, :2], axis=1)
-    return dict(voxel=h, points=n, build_s=f"{tb:.2f}", forward_s=f"{tf:.2f}", flagged=int(np.count_nonzero(flags)),
+    return dict(voxel=h, points=n, build_s=f"{tb:.2f}", forward_s=f"{tf:.2f}",
+                flagged=int(np.count_nonzero(flags)),
                 depth_mean=f"{depth.mean():.2e}", depth_max=f"{depth.max():.2e}",
                 disk_mean=f"{disk.mean():.2e}", disk_p95=f"{np.percentile(disk, 95):.2e}",
                 disk_max=f"{disk.max():.2e}")
@@ -103,7 +104,8 @@ def bench_lv(h, n, seed=0):
                 flatten_s=round(rep.timings["flatten"], 2), field_s=round(rep.timings["field"], 2),
                 depth_s=round(rep.timings["depth"], 2), cg_iters=rep.field["iterations"],
                 residual=f"{rep.field['relative_residual']:.1e}", points=n, forward_s=round(tf, 2),
-                inverse_s=round(ti, 2), **{f"forward_{w}proc_s": round(tfw, 2)}, rt_mean_um=f"{err.mean():.4f}", rt_median_um=f"{np.median(err):.4f}",
+                inverse_s=round(ti, 2), **{f"forward_{w}proc_s": round(tfw, 2)},
+                rt_mean_um=f"{err.mean():.4f}", rt_median_um=f"{np.median(err):.4f}",
                 rt_p99_um=f"{np.percentile(err, 99):.3f}", rt_max_um=f"{err.max():.2f}",
                 flagged=int(np.count_nonzero(f1 | f2)), M_vertices=len(MV), M_forward_s=round(tm, 2),
                 M_flagged=int(np.count_nonzero(fm)), flipped=rep.flattening["flipped"],
@@ -113,7 +115,8 @@ def bench_lv(h, n, seed=0):
 
 def run_isolated(h, n):
     """bench_lv in a child process; adds its peak memory."""
-    code = (f"import sys, json; sys.path.insert(0, {ROOT!r}); sys.path.insert(0, {os.path.join(ROOT, 'bench')!r});"
+    code = (f"import sys, json; sys.path.insert(0, {ROOT!r}); "
+            f"sys.path.insert(0, {os.path.join(ROOT, 'bench')!r});"
             f"import bench_frame as b; print('RESULT' + json.dumps(b.bench_lv({h}, {n})))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     if r.returncode != 0:

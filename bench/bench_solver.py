@@ -32,7 +32,6 @@ import sys
 import time
 
 import numpy as np
-import scipy.sparse as sp
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)

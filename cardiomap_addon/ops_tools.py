@@ -1,8 +1,8 @@
 """Preparing surfaces: validate (select what is wrong), repair, cut at the base, extract S from M.
 
 Each operator reads the active mesh in world mm, calls the engine (``core.validate_surface``,
-``core.repair_surface``, ``core.cut_by_plane``, ``core.bounding_surface``) and, except for validation, adds a new object
-to the "CardioMap" collection: the input is never changed.
+``core.repair_surface``, ``core.cut_by_plane``, ``core.bounding_surface``) and, except for
+validation, adds a new object to the "CardioMap" collection: the input is never changed.
 """
 
 import bmesh

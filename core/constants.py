@@ -22,7 +22,8 @@ RV_RIGHT_UV = np.array([1.25, 1.0])    # P_R, upper corner of the half disk
 LANDMARK_TOL = 1e-9               # landmarks / boundary placed this exactly in the flat map
 SOLVER_RTOL = 1e-10               # relative residual of the Laplace solve
 ZERO_AREA_REL = 1e-12             # triangle area below this * (mean edge length)^2 is zero
-CUT_SNAP_REL = 0.2                # cut_by_plane: snap vertices this close to the plane onto it (x mean edge length)
+CUT_SNAP_REL = 0.2                # cut_by_plane: snap vertices this close to the plane onto it
+                                  # (x mean edge length)
 MIN_FLAT_AREA_REL = 1e-14         # flat triangle of smaller signed area (rel. to domain) counts as failed
 MAX_GRID_BYTES_FRACTION = 0.6     # a grid may use at most this fraction of available memory
 BYTES_PER_GRID_NODE = 160         # estimated bytes per voxel node, all arrays of a build
@@ -52,13 +53,15 @@ FLAG_NAMES = {
     FLAG_NONFINITE: "not finite",
 }
 
-FRAME_FORMAT_VERSION = 3       # 2: quadratic gradient interpolant (results differ from 1); 3: FrameSettings saved
+FRAME_FORMAT_VERSION = 3       # 2: quadratic gradient interpolant (results differ from 1); 3: settings saved
+                               # as FrameSettings
 FRAME_FORMATS_READ = (2, 3)    # versions load_frame reads (2 and 3 give identical frames)
 
 # --- bounding surface extraction (core.extract, paper §4.2.3) -----------------------------
 EXTRACT_DILATION = 1.0            # mm between M and the extracted S (paper: 1.0 mm)
 EXTRACT_SMOOTH_ITERATIONS = 10    # Taubin lambda|mu pairs on the marching-cubes surface
-EXTRACT_EDGE_FACTOR = 2.0         # default target edge length of S, in voxel sizes (flattening cost grows with S)
+EXTRACT_EDGE_FACTOR = 2.0         # default target edge length of S, in voxel sizes (flattening cost
+                                  # grows with S)
 EXTRACT_REMESH_ITERATIONS = 3     # collapse / flip / relax rounds
 REMESH_FLIP_MAX_DIHEDRAL_COS = 0.9   # remeshing flips an edge only between nearly coplanar triangles
 EXTRACT_MAX_GRID_NODES = 150_000_000   # about 3 GB of working arrays

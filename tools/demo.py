@@ -10,8 +10,8 @@ itself there. Inside, it builds the extension zip (tools/build_extension.py), in
 a temporary Blender user folder (nothing in your home directory is touched) and then:
 
 1. imports the real Cobiveco LV endocardium (data/cobiveco_geo2) as the bounding surface S with
-   Blender's PLY importer; septal landmarks from the RV surface (``core.propose_rv_insertions``, ``core.lv_septal_from_rv``), apex
-   automatic;
+   Blender's PLY importer; septal landmarks from the RV surface (``core.propose_rv_insertions``,
+   ``core.lv_septal_from_rv``), apex automatic;
 2. makes the detailed mesh M inside S: ``core.synthetic.trabeculated_ventricle`` (the paper's
    §4.1 tubes plus a random trabecular network, seed 0);
 3. takes a second, different heart as the target T: the biv-me patient LV (data/bivme_patient1,

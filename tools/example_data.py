@@ -3,10 +3,11 @@
     python tools/example_data.py [OUT_DIR]      # default out/example
 
 - S: the Cobiveco geo2 LV endocardium (data/cobiveco_geo2, already cut at the base); its septal
-  landmarks from the RV insertion points (core.propose_rv_insertions / core.lv_septal_from_rv, the RV endocardium of the same heart);
+  landmarks from the RV insertion points (core.propose_rv_insertions / core.lv_septal_from_rv, the
+  RV endocardium of the same heart);
 - M: a synthetic trabeculated LV inside S (core.synthetic.trabeculated_ventricle);
-- T: a second heart, the biv-me patient1 LV (frame 000) cut below the valves (core.propose_base_plane, core.cut_by_plane), its
-  septal landmarks from its own RV the same way.
+- T: a second heart, the biv-me patient1 LV (frame 000) cut below the valves (core.propose_base_plane,
+  core.cut_by_plane), its septal landmarks from its own RV the same way.
 
 Needs only numpy + scipy (the engine); the printed command runs the example with the bpy wheel.
 """

@@ -13,7 +13,9 @@ requirements change. Then it runs:
 - ``addon-5.0``  tests/addon on Blender 5.0.1 (bpy wheel, built zip installed)
 - ``addon-4.2``  tests/addon on Blender 4.2.23 LTS
 
-and prints a summary. It fails when any run fails OR collects no test (pytest exit 5).
+Before the tests it lints the whole tree with ``ruff check`` (rules in pyproject.toml); a lint
+error fails the command (its ruff output is printed) but the tests still run. It prints a
+summary and fails when the lint or any run fails OR a run collects no test (pytest exit 5).
 Extra pytest arguments go after ``--``: ``python tools/run_tests.py addon-5.0 -- -k cache``.
 """
 
@@ -114,6 +116,16 @@ def run_pytest(run, py, pytest_args):
     return code, time.perf_counter() - t0, last
 
 
+def run_lint(py):
+    """``ruff check`` of the whole tree with the environment's ruff; return (exit code, seconds)."""
+    cmd = [str(py), "-m", "ruff", "check", "--no-cache", "."]
+    print(f"\n[run_tests] === lint: {' '.join(cmd[1:])}", flush=True)
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    sys.stdout.write(proc.stdout)
+    return proc.returncode, time.perf_counter() - t0
+
+
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     pytest_args = []
@@ -137,13 +149,17 @@ def main(argv=None):
     needed = list(dict.fromkeys(RUNS[run][0] for run in runs))
     with ThreadPoolExecutor(max_workers=2) as pool:
         envs = {name: pool.submit(ensure_env, name, root) for name in needed}
+        code, seconds = run_lint(envs[needed[0]].result())
+        lint = (code, seconds, "ruff: all checks passed" if code == 0 else "ruff found problems (above)")
         for run in runs:
             py = envs[RUNS[run][0]].result()
             code, seconds, summary = run_pytest(run, py, pytest_args)
             results.append((run, code, seconds, summary))
 
     print("\n[run_tests] summary")
-    failed = False
+    failed = lint[0] != 0
+    print(f"  {'lint':<10} {'ok' if not failed else f'FAILED (ruff exit {lint[0]})':<28} "
+          f"{lint[1]:6.1f} s  {lint[2]}")
     for run, code, seconds, summary in results:
         if code == 0:
             verdict = "ok"

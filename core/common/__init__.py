@@ -1,19 +1,21 @@
 """Kernels and plumbing every room uses: geometry on triangle meshes, progress/cancel, processes.
 
-- :mod:`.geometry`  face normals / areas, vertex normals, triangle angles, signed areas, barycentrics, point location in the flat map, segment-triangle
-  intersections, closest points on triangles, inside/outside of a closed surface
+- :mod:`.geometry`  face normals and areas, vertex normals, triangle angles, signed areas,
+  barycentrics, point location in the flat map, segment-triangle intersections, closest points
+  on triangles, inside/outside of a closed surface
 - :mod:`.progress`  the one progress/cancel wrapper (:func:`reporter`)
 - :mod:`.parallel`  fork-based process parallelism for large point sets
 """
 
 from .geometry import (cross_rows, face_normals, face_areas, vertex_normals, corner_angles,
-                       triangle_angles, triangle_min_angles, signed_areas_2d, barycentric_2d, TriangleLocator2D, TriangleIndex3D,
-                       segment_triangle_intersections, closest_points_on_triangles,
-                       points_inside_closed)
+                       triangle_angles, triangle_min_angles, signed_areas_2d, barycentric_2d,
+                       TriangleLocator2D, TriangleIndex3D, segment_triangle_intersections,
+                       closest_points_on_triangles, points_inside_closed)
 from .progress import reporter
 from .parallel import can_fork, map_in_processes
 
 __all__ = ["cross_rows", "face_normals", "face_areas", "vertex_normals", "corner_angles",
-           "triangle_angles", "triangle_min_angles", "signed_areas_2d", "barycentric_2d", "TriangleLocator2D", "TriangleIndex3D",
-           "segment_triangle_intersections", "closest_points_on_triangles", "points_inside_closed",
-           "reporter", "can_fork", "map_in_processes"]
+           "triangle_angles", "triangle_min_angles", "signed_areas_2d", "barycentric_2d",
+           "TriangleLocator2D", "TriangleIndex3D", "segment_triangle_intersections",
+           "closest_points_on_triangles", "points_inside_closed", "reporter", "can_fork",
+           "map_in_processes"]

@@ -259,7 +259,8 @@ def segment_triangle_intersections(p0, p1, tri, eps=1e-9):
         qv = np.cross(tv, e1)
         v = np.einsum("ij,ij->i", d, qv) * inv
         t = np.einsum("ij,ij->i", e2, qv) * inv
-    hit = (np.abs(det) > 1e-300) & (u >= -eps) & (v >= -eps) & (u + v <= 1 + eps) & (t >= -eps) & (t <= 1 + eps)
+    hit = ((np.abs(det) > 1e-300) & (u >= -eps) & (v >= -eps) & (u + v <= 1 + eps)
+           & (t >= -eps) & (t <= 1 + eps))
     return hit, t, np.stack([1 - u - v, u, v], axis=1)
 
 
@@ -273,7 +274,10 @@ def closest_points_on_triangles(p, tri):
     """
     a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
     ab, ac, ap = b - a, c - a, p - a
-    dot = lambda x, y: np.einsum("ij,ij->i", x, y)
+
+    def dot(x, y):
+        return np.einsum("ij,ij->i", x, y)
+
     d1, d2 = dot(ab, ap), dot(ac, ap)
     bp = p - b
     d3, d4 = dot(ab, bp), dot(ac, bp)

@@ -22,8 +22,8 @@ from ..common.geometry import signed_areas_2d
 from ..mesh.surface import boundary_loops, check_arrays
 from .tps import thin_plate_spline_warp
 
-__all__ = ["Landmarks", "boundary_centroid", "apex_auto", "surface_loop", "snap_to_boundary", "resolve_landmarks",
-           "radial_warp", "radial_unwarp", "align_flat_map", "AlignedMap"]
+__all__ = ["Landmarks", "boundary_centroid", "apex_auto", "surface_loop", "snap_to_boundary",
+           "resolve_landmarks", "radial_warp", "radial_unwarp", "align_flat_map", "AlignedMap"]
 
 
 @dataclass
@@ -99,7 +99,8 @@ def resolve_landmarks(V, loop, septal, apex=None):
         i_left, i_right = (int(septal[0]), int(septal[1]))
     except (TypeError, ValueError, IndexError):
         raise InputError(f"septal must be two vertex indices (i_left, i_right), got {septal!r}") from None
-    for name, i in (("left septal", i_left), ("right septal", i_right)) + ((("apex", int(apex)),) if apex is not None else ()):
+    named = (("left septal", i_left), ("right septal", i_right))
+    for name, i in named + ((("apex", int(apex)),) if apex is not None else ()):
         if not 0 <= i < n:
             raise InputError(f"the {name} landmark {i} is not a vertex of S (it has {n} vertices, "
                              f"indices 0..{n - 1}); pick a vertex of the bounding surface")

@@ -24,7 +24,7 @@ from ..common.geometry import segment_triangle_intersections
 from ..constants import DEFAULT_RADIAL_EXPONENT
 from .align import (Landmarks, align_flat_map, apex_auto, boundary_centroid, domain_centre, radial_warp,
                     surface_loop)
-from ..mesh.surface import boundary_loops, edge_topology
+from ..mesh.surface import edge_topology
 
 __all__ = ["apex_auto", "lv_septal_from_rv", "propose_rv_insertions", "landmark_sensitivity",
            "LandmarkInfo", "Sensitivity"]
@@ -100,7 +100,8 @@ def lv_septal_from_rv(V, F, rv_landmark_points):
     V, F, loop = surface_loop(V, F, "S_LV")
     P = np.asarray(rv_landmark_points, float)
     if P.shape != (2, 3) or not np.all(np.isfinite(P)):
-        raise InputError(f"rv_landmark_points must be a finite (2, 3) array (left, right), got shape {P.shape}")
+        raise InputError(f"rv_landmark_points must be a finite (2, 3) array (left, right), "
+                         f"got shape {P.shape}")
     c = boundary_centroid(V, loop)
     reach = 4.0 * float(np.ptp(V, axis=0).max()) + float(np.linalg.norm(P - c, axis=1).max())
     tri = V[F]

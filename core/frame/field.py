@@ -210,7 +210,10 @@ def solve_field(V, F, loop, frame, h, radius, rtol=SOLVER_RTOL, progress=None):
             keys, coords, _ = cross[a]
             ln, cp = _line_and_coord(p, shape, a)
             kp = _frac_key(ln, cp, shape, a)
-            j = np.searchsorted(keys, kp, side="right") if s > 0 else np.searchsorted(keys, kp, side="left") - 1
+            if s > 0:
+                j = np.searchsorted(keys, kp, side="right")
+            else:
+                j = np.searchsorted(keys, kp, side="left") - 1
             jc = j.clip(0, len(keys) - 1)
             same = (j >= 0) & (j < len(keys)) & (np.floor(keys[jc] / 2.0) == ln)
             tS = np.where(same, np.abs(coords[jc] - cp), np.inf)
@@ -259,7 +262,10 @@ def solve_field(V, F, loop, frame, h, radius, rtol=SOLVER_RTOL, progress=None):
         n = len(sel)
     A = (off + sp.diags(diag)).tocsr()
     solver = LaplaceSolver(A, idx, rtol=rtol)
-    sub = lambda f, m: report(0.25 + 0.6 * f, m)
+
+    def sub(f, m):
+        return report(0.25 + 0.6 * f, m)
+
     x, sinfo = solver.solve(rhs, progress=sub if progress else None)
     report(0.85, "extending the field")
     f = np.full(shape, np.nan)

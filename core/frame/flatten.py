@@ -65,7 +65,8 @@ def cotangent_weights(V, F):
     i = np.concatenate([F[:, (c + 1) % 3] for c in range(3)])
     j = np.concatenate([F[:, (c + 2) % 3] for c in range(3)])
     w = 0.5 * np.concatenate([cots[:, c] for c in range(3)])
-    W = sp.coo_matrix((np.concatenate([w, w]), (np.concatenate([i, j]), np.concatenate([j, i]))), shape=(n, n))
+    W = sp.coo_matrix((np.concatenate([w, w]), (np.concatenate([i, j]), np.concatenate([j, i]))),
+                      shape=(n, n))
     return W.tocsr()
 
 
@@ -85,7 +86,8 @@ def mean_value_weights(V, F):
         rows += [i, i]
         cols += [j, k]
         vals += [t / np.maximum(lu, 1e-300), t / np.maximum(lw, 1e-300)]
-    return sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)).tocsr()
+    ij = (np.concatenate(rows), np.concatenate(cols))
+    return sp.coo_matrix((np.concatenate(vals), ij), shape=(n, n)).tocsr()
 
 
 def harmonic_map(W, fixed, fixed_uv):
@@ -148,7 +150,10 @@ def half_disk_boundary(V, loop, i_left, i_right, septal_arc):
         septal, lateral = fwd, bwd                                 # P_L -> P_R, P_R -> P_L
     else:
         septal, lateral = bwd[::-1], fwd[::-1]                     # re-ordered the same way
-    seg_len = lambda path: np.linalg.norm(np.diff(V[path], axis=0), axis=1)
+
+    def seg_len(path):
+        return np.linalg.norm(np.diff(V[path], axis=0), axis=1)
+
     s_sep = np.concatenate([[0.0], np.cumsum(seg_len(septal))]) / seg_len(septal).sum()
     s_lat = np.concatenate([[0.0], np.cumsum(seg_len(lateral))]) / seg_len(lateral).sum()
     uv[septal] = RV_LEFT_UV + s_sep[:, None] * (RV_RIGHT_UV - RV_LEFT_UV)
@@ -258,7 +263,9 @@ def flatten_surface(V, F, loop, ventricle, i_left, i_right, septal_vertex=None):
                                  "name a boundary vertex between the two septal landmarks")
             arc = "forward" if septal_vertex in set(fwd.tolist()) else "backward"
         else:
-            length = lambda path: np.linalg.norm(np.diff(V[path], axis=0), axis=1).sum()
+            def length(path):
+                return np.linalg.norm(np.diff(V[path], axis=0), axis=1).sum()
+
             arc = "forward" if length(fwd) <= length(bwd) else "backward"
         buv, septal = half_disk_boundary(V, loop, i_left, i_right, arc)
         on_line = np.zeros(len(V), bool)

@@ -2,8 +2,9 @@
 
 The field's gradient is sampled at the grid nodes (derivative of the cubic B-spline of f) and
 interpolated with quadratic B-splines: a C1 vector field (27 coefficients a point instead of
-64; measured as accurate as cubic interpolation on the analytic case and 25 % faster).  Streamlines are parametrised by arc length (unit speed), so the ODE's
-"time" is the arc length d needs.  Dormand-Prince 5(4) with per-point step control in voxel
+64; measured as accurate as cubic interpolation on the analytic case and 25 % faster).
+Streamlines are parametrised by arc length (unit speed), so the ODE's "time" is the arc length
+d needs.  Dormand-Prince 5(4) with per-point step control in voxel
 units; every point advances in one vectorized batch, finished points leave the batch.
 
 Stops (exact, on the interpolating cubic Hermite of the accepted step):
@@ -191,7 +192,8 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, dept
         fac = np.clip(0.85 * (tol / np.maximum(err, 1e-300)) ** 0.2, 0.2, 2.5)
         # a step forced through at the minimum size means the field is not smooth there (beyond its
         # extension): the streamline stalls rather than crawl
-        stalled = (g_new <= 1e-12) | (np.min(np.stack(kn), axis=0) <= 1e-12) | ((err > tol) & (hs <= 10 * hmin))
+        stalled = ((g_new <= 1e-12) | (np.min(np.stack(kn), axis=0) <= 1e-12)
+                   | ((err > tol) & (hs <= 10 * hmin)))
         # the field is mirror-symmetric about the base plane, so a step that strays across it
         # follows the image of a true streamline: events are tested on the reflected step
         xr0, xr1 = _reflect(xa, va), _reflect(x_new, v_new)

@@ -127,7 +127,8 @@ def _validate_arrays(V, F, point_data, path, spaces=False):
             raise InputError(f"{path}: point_data[{name!r}] has shape {arr.shape}; it needs one value "
                              f"(or one row) per vertex, i.e. shape ({len(V)},) or ({len(V)}, k).")
         if not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
-            raise InputError(f"{path}: point_data[{name!r}] has dtype {arr.dtype}; only numbers can be written.")
+            raise InputError(f"{path}: point_data[{name!r}] has dtype {arr.dtype}; only numbers can be "
+                             "written.")
         word = r"[A-Za-z_][A-Za-z0-9_.\-]*"
         if not re.fullmatch(rf"{word}( {word})*" if spaces else word, str(name)):
             raise InputError(f"{path}: point_data name {name!r} must be one word of letters, digits, "

@@ -169,7 +169,8 @@ def _ply_ascii_element(lines, start, count, props, path, name):
         nscal = len(props) - 1
         if np.any(k < 0) or np.any(ntok != k + 1 + nscal):
             bad = int(np.flatnonzero((k < 0) | (ntok != k + 1 + nscal))[0])
-            _fail(path, f"row {bad} of element '{name}' does not hold the {max(k[bad], 0)} indices it declares")
+            _fail(path, f"row {bad} of element '{name}' does not hold the {max(k[bad], 0)} indices it "
+                        "declares")
         keep = np.ones(vals.size, bool)
         keep[rowstart] = False
         scal_mask = np.zeros(vals.size, bool)
@@ -427,7 +428,8 @@ def read_mesh(path, return_point_data=False):
             with open(path, "rb") as fh:
                 data = fh.read()
         except OSError as exc:
-            raise InputError(f"{os.fspath(path)}: cannot be opened ({exc.strerror}); check the path.") from None
+            raise InputError(f"{os.fspath(path)}: cannot be opened ({exc.strerror}); "
+                             "check the path.") from None
         reader = {".ply": _read_ply, ".obj": _read_obj, ".stl": _read_stl}[ext]
         V, F, pd = _parse_guarded(path, reader, data)
         V = np.ascontiguousarray(V, dtype=np.float64)

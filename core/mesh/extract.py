@@ -149,7 +149,8 @@ def long_axis(V, F, base_normal=None, apex=None, points=None):
     if base_normal is not None:
         n = np.asarray(base_normal, float).reshape(-1)
         if n.shape != (3,) or not np.all(np.isfinite(n)) or np.linalg.norm(n) == 0:
-            raise InputError(f"base_normal must be a non-zero 3-vector, got {np.asarray(base_normal).tolist()}")
+            raise InputError(f"base_normal must be a non-zero 3-vector, got "
+                             f"{np.asarray(base_normal).tolist()}")
         return n / np.linalg.norm(n)
     n = _planar_rim_normal(V, F)
     if n is None:
@@ -279,7 +280,8 @@ def _fill_cavities(inside):
     lab, nlab = ndi.label(~inside)
     if nlab <= 1:
         return inside
-    border = np.unique(np.concatenate([lab[[0, -1]].ravel(), lab[:, [0, -1]].ravel(), lab[:, :, [0, -1]].ravel()]))
+    faces = [lab[[0, -1]].ravel(), lab[:, [0, -1]].ravel(), lab[:, :, [0, -1]].ravel()]
+    border = np.unique(np.concatenate(faces))
     enclosed = ~np.isin(lab, border) & (lab > 0)
     return inside | enclosed
 

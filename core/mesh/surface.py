@@ -662,7 +662,7 @@ def require_bounding_surface(V, F):
 
 
 def as_mesh(V, F, name="S"):
-    """Checked, non-empty ``V``, ``F``: ``V`` as (n, 3) float64 and ``F`` as (m, 3) int64, or raise InputError."""
+    """Checked, non-empty ``V``, ``F``: ``V`` as (n, 3) float64, ``F`` as (m, 3) int64; else InputError."""
     V, F = check_arrays(V, F)
     if len(V) < 3 or len(F) < 1:
         raise InputError(f"{name} is empty ({len(V)} vertices, {len(F)} faces); pass a "

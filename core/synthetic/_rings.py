@@ -4,8 +4,9 @@ A surface is given by ``point(t, phi)``: ``t`` in [0, t_base] runs from the apex
 point) to the base ring (t = t_base), ``phi`` in [0, 2 pi) goes once around.  Rings of
 vertices are placed at equal mean meridian arc length, each ring sampled at equal arc length,
 and the triangulation is the planar Delaunay triangulation of the rings drawn in a
-conformal-like polar chart, made intrinsically Delaunay in 3-D by edge flips (radius ``rho(s)`` with ``d log(rho) = 2 pi ds / P(s)``, P the ring
-perimeter), so that near-equilateral 3-D triangles stay near-equilateral in the chart.
+conformal-like polar chart (radius ``rho(s)`` with ``d log(rho) = 2 pi ds / P(s)``, P the ring
+perimeter), so that near-equilateral 3-D triangles stay near-equilateral in the chart, then
+made intrinsically Delaunay in 3-D by edge flips (:func:`core.mesh.remesh.flip_to_delaunay`).
 """
 
 import numpy as np

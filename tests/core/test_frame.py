@@ -1,7 +1,6 @@
 """The frame: analytic check, round trip, flags, persistence, bad input, transfer."""
 
 import os
-import warnings
 
 import numpy as np
 import pytest
@@ -240,7 +239,10 @@ def test_transfer_is_consistent(hemi, ellipsoid):
     # compare before the target's radial warp rho -> rho^(1/3), which magnifies any difference
     # near the centre of the disk without meaning anything
     from core.frame.align import radial_unwarp
-    un = lambda c: radial_unwarp(c[:, :2], tgt.radial_exponent, tgt.centre)
+
+    def un(c):
+        return radial_unwarp(c[:, :2], tgt.radial_exponent, tgt.centre)
+
     np.testing.assert_allclose(un(c_tgt), un(c_src), atol=5e-4)
     np.testing.assert_allclose(c_tgt[:, 2], c_src[:, 2], atol=5e-4)
     assert np.all(np.isfinite(moved))

@@ -71,7 +71,7 @@ def gibou_system(h, outer, inners=(), plane_z=None, offset=(0.5, 0.5, 0.5), thet
     grid_index = np.argwhere(inside).astype(np.int64) + lo
     points = P[inside]
 
-    rows, cols, vals = [], [], []
+    rows, cols = [], []
     diag = np.zeros(n)
     b = np.zeros(n)
     for d in range(3):
