@@ -19,10 +19,10 @@ from ..constants import LV_APEX_UV, RV_APEX_UV, RV_CENTER_UV, MIN_FLAT_AREA_REL
 from ..errors import InputError
 from .flatten import FlatMap, flatten_surface, harmonic_map, mean_value_weights
 from ..common.geometry import signed_areas_2d
-from ..mesh.surface import boundary_loops, check_arrays
+from ..mesh.surface import surface_loop
 from .tps import thin_plate_spline_warp
 
-__all__ = ["Landmarks", "boundary_centroid", "apex_auto", "surface_loop", "snap_to_boundary",
+__all__ = ["Landmarks", "boundary_centroid", "apex_auto", "snap_to_boundary",
            "resolve_landmarks", "radial_warp", "radial_unwarp", "align_flat_map", "AlignedMap"]
 
 
@@ -42,21 +42,6 @@ def boundary_centroid(V, loop):
     Q = np.roll(P, -1, axis=0)
     w = np.linalg.norm(Q - P, axis=1)
     return ((P + Q) * 0.5 * w[:, None]).sum(axis=0) / w.sum()
-
-
-def surface_loop(V, F, name="S"):
-    """Checked (V, F) of a surface with exactly one boundary loop -> (V, F, loop); InputError otherwise."""
-    V, F = check_arrays(V, F)
-    if len(F) == 0:
-        raise InputError(f"{name} has no faces; pass a triangle surface")
-    if F.min() < 0 or F.max() >= len(V) or not np.all(np.isfinite(V)):
-        raise InputError(f"{name} has out-of-range face indices or NaN vertices; validate it first "
-                         f"(core.surface.validate_surface)")
-    loops = boundary_loops(F)
-    if len(loops) != 1:
-        raise InputError(f"{name} must have exactly one boundary loop (the base), it has {len(loops)}; "
-                         f"cut it at the base first (core.cut.cut_by_plane)")
-    return V, F, loops[0]
 
 
 def apex_auto(V, F=None, *, loop=None):

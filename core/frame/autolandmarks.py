@@ -22,9 +22,8 @@ from scipy.spatial import cKDTree
 from ..errors import InputError
 from ..common.geometry import segment_triangle_intersections
 from ..constants import DEFAULT_RADIAL_EXPONENT
-from .align import (Landmarks, align_flat_map, apex_auto, boundary_centroid, domain_centre, radial_warp,
-                    surface_loop)
-from ..mesh.surface import edge_topology
+from .align import Landmarks, align_flat_map, apex_auto, boundary_centroid, domain_centre, radial_warp
+from ..mesh.surface import edge_topology, surface_loop
 
 __all__ = ["apex_auto", "lv_septal_from_rv", "propose_rv_insertions", "landmark_sensitivity",
            "LandmarkInfo", "Sensitivity"]

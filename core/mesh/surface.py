@@ -26,7 +26,7 @@ from ..constants import ZERO_AREA_REL
 from ..errors import InputError
 
 __all__ = ["edge_topology", "boundary_loops", "connected_components", "face_areas",
-           "face_normals", "Problem", "SurfaceReport", "validate_surface",
+           "face_normals", "Problem", "SurfaceReport", "validate_surface", "surface_loop",
            "require_bounding_surface", "check_arrays", "require_indices_in_range",
            "degenerate_and_zero_area", "nonmanifold_elements"]
 
@@ -673,3 +673,13 @@ def as_mesh(V, F, name="S"):
     if not np.all(np.isfinite(V)):
         raise InputError(f"{name}: vertices contain NaN or inf; remove or fix those vertices.")
     return V, F
+
+
+def surface_loop(V, F, name="S"):
+    """:func:`as_mesh` of a surface with exactly one boundary loop -> (V, F, loop); else InputError."""
+    V, F = as_mesh(V, F, name)
+    loops = boundary_loops(F)
+    if len(loops) != 1:
+        raise InputError(f"{name} must have exactly one boundary loop (the base), it has {len(loops)}; "
+                         f"cut it at the base first (core.cut_by_plane)")
+    return V, F, loops[0]

@@ -186,6 +186,8 @@ def test_cut_invariants_on_random_cups(k, rings, height, tilt, azimuth, snap):
     s = (V - o) @ nrm
     # apex below (beyond the snapping band), whole rim above
     assume(s[0] < -snap * 10.0 and np.all(s[-k:] > 0))
+    # unsnapped, a vertex a hair off the plane leaves a sliver (as documented for snap=0)
+    assume(snap > 0 or np.abs(s).min() > 1e-6)
     V2, F2, info = cut_by_plane(V, F, o, nrm, snap=snap)
     r = validate_surface(V2, F2)
     assert r.is_valid_bounding_surface, r.summary()
