@@ -34,15 +34,14 @@ from pathlib import Path
 TOOLS = Path(__file__).resolve().parent
 ROOT = TOOLS.parent
 ENV = "blender-5.0"
-PKG = "bl_ext.user_default.cardiomap"
-REPO = "user_default"
 SOURCE_LV = ROOT / "data" / "cobiveco_geo2" / "heart_endo_lv.ply"
 SOURCE_RV = ROOT / "data" / "cobiveco_geo2" / "heart_endo_rv.ply"
 TARGET_LV = ROOT / "data" / "bivme_patient1" / "patient1_LV_ENDOCARDIAL_000.obj"
 TARGET_RV = ROOT / "data" / "bivme_patient1" / "patient1_RV_ENDOCARDIAL_000.obj"
 DEFAULT_VOXEL, QUICK_VOXEL = 0.5, 1.0
-if str(TOOLS) not in sys.path:       # run_tests and _demo_render, also when imported by a test
+if str(TOOLS) not in sys.path:       # run_tests, blender_install, _demo_render (also from a test)
     sys.path.insert(0, str(TOOLS))
+from blender_install import PKG, InstallError, build_zip, install, use_temporary_user_folder  # noqa: E402
 REFERENCE_SIZE = 40.0          # mm given to the unit reference frame (cylinder radius and height)
 VIEWS = ("source", "reference", "target")
 DEFAULT_SAMPLES, DEFAULT_RESOLUTION = 8, (640, 480)    # Cycles samples (denoised), pixels
@@ -229,25 +228,6 @@ def run_demo(out_dir, voxel_size=DEFAULT_VOXEL, samples=DEFAULT_SAMPLES,
 
 
 # --- setting up: the environment, the extension ---------------------------------------------
-def install_extension(bpy, dist_dir):
-    """Build the linux-x64/host zip with tools/build_extension.py and install + enable it."""
-    platform = {"linux": "linux-x64", "win32": "windows-x64"}.get(sys.platform)
-    if platform is None:
-        import platform as _p
-        platform = "macos-arm64" if _p.machine() == "arm64" else "macos-x64"
-    proc = subprocess.run([sys.executable, str(TOOLS / "build_extension.py"), "--platform",
-                           platform, "--output-dir", str(dist_dir)], capture_output=True,
-                          text=True)
-    zips = sorted(Path(dist_dir).glob("cardiomap-*.zip"))
-    if proc.returncode != 0 or len(zips) != 1:
-        raise DemoError(f"building the extension failed:\n{proc.stdout[-2000:]}"
-                        f"{proc.stderr[-2000:]}")
-    bpy.ops.extensions.package_install_files(filepath=str(zips[0]), repo=REPO,
-                                             enable_on_install=True)
-    if PKG not in bpy.context.preferences.addons:     # a refused install still says FINISHED
-        raise DemoError(f"Blender refused to install {zips[0].name}; see the messages above")
-
-
 def parse_args(argv):
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--out", default=str(ROOT / "out" / "demo"), metavar="DIR",
@@ -290,15 +270,13 @@ def _relaunch(argv):
 
 
 def _inner(args):
-    import atexit
-    import shutil
-    import tempfile
-    user = tempfile.mkdtemp(prefix="cardiomap-demo-")
-    atexit.register(shutil.rmtree, user, ignore_errors=True)
-    os.environ["BLENDER_USER_RESOURCES"] = user      # before import bpy: a fresh user folder
+    user = use_temporary_user_folder("cardiomap-demo-")     # before import bpy: a fresh user folder
     t0 = time.perf_counter()
     import bpy
-    install_extension(bpy, os.path.join(user, "dist"))
+    try:
+        install(build_zip(os.path.join(user, "dist")))
+    except InstallError as exc:
+        raise DemoError(str(exc)) from None
     print(f"demo: extension built and installed in {time.perf_counter() - t0:.1f} s "
           f"(Blender {bpy.app.version_string}, temporary user folder)")
     core = sys.modules[PKG + ".core"]

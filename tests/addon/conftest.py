@@ -1,57 +1,30 @@
 """Test harness of the Blender extension: a temp Blender user dir, the built zip installed.
 
-At import time (before ``import bpy``) BLENDER_USER_RESOURCES points at a temp dir, so nothing
-touches the home directory. The session fixture builds the linux-x64 zip with
-tools/build_extension.py (Blender's own blender_ext.py, validated) and installs + enables it;
-each test starts from an empty factory file (the extension stays enabled).
+At import time (before ``import bpy``) Blender's user folder is a fresh temporary one, so
+nothing touches the home directory. The session fixture builds the linux-x64 zip and installs
++ enables it (tools/blender_install.py, shared with the demo); each test starts from an empty
+factory file (the extension stays enabled).
 """
 
-import atexit
-import os
-import shutil
-import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 import pytest
 
-_USER = tempfile.mkdtemp(prefix="cardiomap-blender-user-")
-os.environ["BLENDER_USER_RESOURCES"] = _USER
-atexit.register(shutil.rmtree, _USER, ignore_errors=True)
-
-import bpy  # noqa: E402  (must come after BLENDER_USER_RESOURCES)
-
 ROOT = Path(__file__).resolve().parents[2]
-PKG = "bl_ext.user_default.cardiomap"
-REPO = "user_default"
+if str(ROOT / "tools") not in sys.path:
+    sys.path.insert(0, str(ROOT / "tools"))
 
+from blender_install import PKG, build_zip, install, uninstall, use_temporary_user_folder  # noqa: E402
 
-def build_zip(out_dir):
-    """Build the linux-x64 extension zip into ``out_dir``; return its path."""
-    subprocess.run([sys.executable, str(ROOT / "tools" / "build_extension.py"),
-                    "--platform", "linux-x64", "--output-dir", str(out_dir)],
-                   check=True, stdout=subprocess.DEVNULL)
-    zips = sorted(Path(out_dir).glob("cardiomap-*-linux_x64.zip"))
-    assert len(zips) == 1, zips
-    return zips[0]
+_USER = use_temporary_user_folder("cardiomap-blender-user-")
 
-
-def install(zip_path):
-    bpy.ops.extensions.package_install_files(filepath=str(zip_path), repo=REPO,
-                                             enable_on_install=True)
-    # A refused install still returns FINISHED: check that it is enabled.
-    assert PKG in bpy.context.preferences.addons, "extension did not install/enable"
-
-
-def uninstall():
-    bpy.ops.extensions.package_uninstall(
-        repo_directory=bpy.utils.user_resource("EXTENSIONS", path=REPO), pkg_id="cardiomap")
+import bpy  # noqa: E402  (must come after the user folder is set)
 
 
 @pytest.fixture(scope="session")
 def extension_zip(tmp_path_factory):
-    return build_zip(tmp_path_factory.mktemp("dist"))
+    return build_zip(tmp_path_factory.mktemp("dist"), "linux-x64")
 
 
 @pytest.fixture(scope="session")
