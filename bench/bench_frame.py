@@ -1,4 +1,4 @@
-"""Benchmarks of the frame (issue 2's 'must show'): accuracy, round trip, speed, voxel sweep.
+"""Benchmarks of the frame: accuracy, round trip, speed, voxel sweep.
 
     python bench/bench_frame.py            # everything (several minutes on 2 cores)
     python bench/bench_frame.py --quick    # 1 mm, fewer points (a minute)

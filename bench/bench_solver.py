@@ -1,4 +1,4 @@
-"""Benchmark of core.solver on the voxel Laplace systems of the field stage.
+"""Benchmark of core.frame.solver on the voxel Laplace systems of the field stage.
 
 Domains (7-point stencil, sub-voxel Dirichlet boundaries after Gibou et al. 2002, exact crossing
 fractions; the matrix builder is tests/core/test_solver.py:gibou_system):

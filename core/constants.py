@@ -57,7 +57,7 @@ FRAME_FORMAT_VERSION = 3       # 2: quadratic gradient interpolant (results diff
                                # as FrameSettings
 FRAME_FORMATS_READ = (2, 3)    # versions load_frame reads (2 and 3 give identical frames)
 
-# --- bounding surface extraction (core.extract, paper §4.2.3) -----------------------------
+# --- bounding surface extraction (core.mesh.extract, paper §4.2.3) -----------------------------
 EXTRACT_DILATION = 1.0            # mm between M and the extracted S (paper: 1.0 mm)
 EXTRACT_SMOOTH_ITERATIONS = 10    # Taubin lambda|mu pairs on the marching-cubes surface
 EXTRACT_EDGE_FACTOR = 2.0         # default target edge length of S, in voxel sizes (flattening cost

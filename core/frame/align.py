@@ -6,7 +6,7 @@ never from face winding: after alignment P_L lies at y < 0 and P_R at y > 0.
 - LV: rotate so that the bisector of the directions to P_L and P_R points along +x, reflect
   if P_L is above the x axis, then thin plate splines move the apex to (0, 0) with every
   boundary vertex held fixed.
-- RV: the boundary is already placed by the landmarks (see :mod:`core.flatten`); thin plate
+- RV: the boundary is already placed by the landmarks (see :mod:`core.frame.flatten`); thin plate
   splines move the apex to (1.75, 0).
 - Optional radial warp (eq. 11): radius rho -> rho**n about the domain centre, angle kept.
 """

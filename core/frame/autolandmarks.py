@@ -250,7 +250,7 @@ def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=0.01, max_steps
 
     Each landmark is moved 1, 2, 4, ... vertices (both ways along ∂S for the septal ones;
     to the farthest vertices of the k-th ring of neighbours for the apex) and the flat map
-    (:func:`core.landmarks.align_flat_map`, then the radial warp, as ``Frame.surface_uv``)
+    (:func:`core.frame.align.align_flat_map`, then the radial warp, as ``Frame.surface_uv``)
     is recomputed; the change is the largest displacement of any vertex of S in the flat
     domain.
 
@@ -287,7 +287,7 @@ def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=0.01, max_steps
     for name, i in (("left", i_l), ("right", i_r)):
         if i not in pos:
             raise InputError(f"the {name} septal landmark {i} is not on the boundary of S; pick a "
-                             f"boundary vertex (core.landmarks.snap_to_boundary)")
+                             f"boundary vertex (core.frame.align.snap_to_boundary)")
     n, b = len(V), len(loop)
 
     expo = DEFAULT_RADIAL_EXPONENT[ventricle] if radial_exponent is None else float(radial_exponent)

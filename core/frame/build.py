@@ -175,7 +175,7 @@ class Frame:
         With ``return_flags`` returns ``(coords, flags)``; otherwise flagged points raise a
         :class:`MappingWarning` saying how many and why.  ``workers`` > 1 maps large point sets
         in that many forked processes where that is safe (Linux, outside Blender; see
-        :mod:`core.parallel`): the same result, faster.
+        :mod:`core.common.parallel`): the same result, faster.
         """
         P, n, flags, out, fin = _start(points, "points must be an (n, 3) array")
         par = map_in_processes(self, "forward", P, workers) if workers > 1 else None

@@ -57,7 +57,7 @@ def arc_length_to_h(gfield, f, lo, h, nzd, radius, progress=None):
 
     Parameters
     ----------
-    gfield : core.streamlines.GradientField; f : (nx, ny, nz) extended field (NaN = undefined)
+    gfield : core.frame.streamlines.GradientField; f : (nx, ny, nz) extended field (NaN = undefined)
     lo : (3,) node (0,0,0) of f, mm; h : voxel size, mm; nzd : layers of f below the base plane
     radius : r_H, mm
     """

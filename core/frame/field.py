@@ -10,9 +10,10 @@ f = -1 on S, f = +1 on H (radius r_H, centred at the origin, z <= 0).  Dirichlet
 treated at sub-voxel precision with the symmetric second-order scheme of Gibou et al. (2002),
 using the exact crossing distances of each grid link with the triangles of S (ray casting along
 the three grid axes) and with the sphere of H.  The system is solved by multigrid-preconditioned
-conjugate gradients (:mod:`core.solver`) to a stated relative residual.  f is then extended a
+conjugate gradients (:mod:`core.frame.solver`) to a stated relative residual.  f is then extended a
 few layers beyond the domain (through S, into H) so that its interpolant is smooth across the
-boundaries, and cubic B-spline coefficients of its gradient are prepared for the streamlines.
+boundaries; the streamlines interpolate its gradient with quadratic B-splines (f itself: cubic),
+see :class:`core.frame.streamlines.GradientField`.
 """
 
 import os
@@ -132,7 +133,7 @@ def solve_field(V, F, loop, frame, h, radius, rtol=SOLVER_RTOL, progress=None):
     Parameters
     ----------
     V : (n, 3) float mm; F : (m, 3) int; loop : (b,) int boundary of S
-    frame : :class:`core.base.BaseFrame`; h : voxel size mm; radius : r_H mm
+    frame : :class:`core.frame.base.BaseFrame`; h : voxel size mm; radius : r_H mm
     progress : callable(fraction, message) or None (fractions 0..1 of this stage)
     """
     report = progress or (lambda f, m: None)

@@ -244,7 +244,7 @@ def flatten_surface(V, F, loop, ventricle, i_left, i_right, septal_vertex=None):
 
     Returns
     -------
-    FlatMap (for the LV not yet rotated: see :mod:`core.landmarks`).
+    FlatMap (for the LV not yet rotated: see :mod:`core.frame.align`).
     """
     notes = []
     if ventricle == "LV":

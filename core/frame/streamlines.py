@@ -115,11 +115,11 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, dept
     field : GradientField
     X0 : (k, 3) float, start points (local mm)
     direction : +1 (towards H, increasing f) or -1 (towards S)
-    surface : :class:`core.geometry.TriangleIndex3D` of S (local mm), or (V_local (n,3), F (m,3)),
+    surface : :class:`core.common.geometry.TriangleIndex3D` of S (local mm), or (V_local (n,3), F (m,3)),
         to stop on S; None: S is no stop
     radius : float r_H to stop on H's sphere, or None
     max_length : (k,) float arc length at which to stop exactly, or None
-    depth_stop : (d (k,) float, L1 :class:`core.depth.ArcLengthField`) or None: stop exactly where
+    depth_stop : (d (k,) float, L1 :class:`core.frame.depth.ArcLengthField`) or None: stop exactly where
         s / (s + L1(x)) = d, s the arc length travelled (the inverse map's stop)
     rtol : local error per step relative to the voxel size
 

@@ -1,4 +1,4 @@
-"""Cut a surface at the base with a plane, keeping the apex side (issue 4).
+"""Cut a surface at the base with a plane, keeping the apex side.
 
 :func:`propose_base_plane` proposes a plane orthogonal to the apex -> base axis, a margin
 below the lowest point of all valve rings (boundary loops); :func:`cut_by_plane` splits the

@@ -65,7 +65,7 @@ class ExtractReport:
         Vertices of M (below the cut plane) that are not inside S closed by its base plane.
     above_base_vertices : (j,) int64
         Vertices of M beyond the cut plane (the frame flags these as beyond the base).
-    surface : core.surface.SurfaceReport
+    surface : core.SurfaceReport
         Validation of S.
     timings : dict[str, float]
         Seconds per stage.

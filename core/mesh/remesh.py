@@ -1,4 +1,4 @@
-"""Vectorized surface smoothing and isotropic remeshing for :mod:`core.extract` (private).
+"""Vectorized surface smoothing and isotropic remeshing for :mod:`core.mesh.extract` (private).
 
 Taubin lambda|mu smoothing with a sparse umbrella operator, and a remeshing loop in the style
 of Botsch & Kobbelt (2004) without splits: short-edge collapses (an independent set of edges

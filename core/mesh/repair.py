@@ -200,7 +200,7 @@ def remove_degenerate_faces(V, F):
     """Remove faces that repeat a vertex index or have zero area.
 
     Zero area: area at most ``core.constants.ZERO_AREA_REL * (mean edge length)^2`` (the
-    test of :func:`core.surface.validate_surface`), applied until no such face is left.
+    test of :func:`core.validate_surface`), applied until no such face is left.
     Vertices that no longer belong to any face are removed too.
 
     Parameters
@@ -359,7 +359,7 @@ def make_winding_consistent(V, F):
     if len(dup):
         raise InputError(f"make_winding_consistent refused: {len(dup)} duplicate faces (faces "
                          f"{_list(dup)}); remove them first with "
-                         f"core.repair.remove_duplicate_faces")
+                         f"core.mesh.repair.remove_duplicate_faces")
     _refuse_nonmanifold(V, F, "make_winding_consistent refused")
     m = len(F)
     flip = np.zeros(m, bool)

@@ -87,7 +87,7 @@ def slice_mesh(V, F, origin, normal):
     if len(np.unique(src)) != len(src) or len(np.unique(dst)) != len(dst):
         raise InputError("the faces are not consistently wound (or the mesh is non-manifold), "
                          "so the section cannot be chained into polylines; fix the winding "
-                         "first (core.repair).")
+                         "first (core.repair_surface).")
     succ = np.arange(k)
     succ[src] = dst
     pred = np.arange(k)

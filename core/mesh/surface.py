@@ -4,8 +4,8 @@ A bounding surface S (paper §3) is one connected, manifold, consistently wound 
 with exactly one boundary loop (the base).  :func:`validate_surface` reports everything that
 stops a mesh from being such a surface without ever raising for bad geometry;
 :func:`require_bounding_surface` turns that report into one :class:`~core.errors.InputError`
-whose message names each problem and the repair to call (see :mod:`core.repair`,
-:mod:`core.cut`).
+whose message names each problem and the repair to call (see :mod:`core.mesh.repair`,
+:mod:`core.mesh.cut`).
 
 Everything is vectorized: edges are found with ``np.unique`` on integer edge keys, components
 with :func:`scipy.sparse.csgraph.connected_components`; only the walk along boundary loops is
@@ -435,21 +435,21 @@ def _problems(r):
         f"{_list(r.nonfinite_vertices)}): fix or delete them before building a frame")
     add("degenerate_faces", r.degenerate_faces, "face",
         f"{len(r.degenerate_faces)} faces repeat a vertex index (faces "
-        f"{_list(r.degenerate_faces)}): remove them with core.repair.remove_degenerate_faces")
+        f"{_list(r.degenerate_faces)}): remove them with core.mesh.repair.remove_degenerate_faces")
     add("zero_area_faces", r.zero_area_faces, "face",
         f"{len(r.zero_area_faces)} faces have zero area (faces {_list(r.zero_area_faces)}): "
-        f"remove them with core.repair.remove_degenerate_faces")
+        f"remove them with core.mesh.repair.remove_degenerate_faces")
     add("duplicate_faces", r.duplicate_faces, "face",
         f"{len(r.duplicate_faces)} faces duplicate an earlier face (faces "
-        f"{_list(r.duplicate_faces)}): remove them with core.repair.remove_duplicate_faces")
+        f"{_list(r.duplicate_faces)}): remove them with core.mesh.repair.remove_duplicate_faces")
     add("duplicate_vertices", r.duplicate_vertices, "vertex",
         f"{len(r.duplicate_vertices)} vertices sit at the same position as an earlier one "
         f"(pairs {_list(r.duplicate_vertices)}): merge them with "
-        f"core.repair.merge_duplicate_vertices")
+        f"core.mesh.repair.merge_duplicate_vertices")
     add("unreferenced_vertices", r.unreferenced_vertices, "vertex",
         f"{len(r.unreferenced_vertices)} vertices belong to no face (vertices "
         f"{_list(r.unreferenced_vertices)}): remove them with "
-        f"core.repair.remove_unreferenced_vertices")
+        f"core.mesh.repair.remove_unreferenced_vertices")
     add("nonmanifold_edges", r.nonmanifold_edges, "edge",
         f"{len(r.nonmanifold_edges)} edges are shared by more than two faces (edges "
         f"{_list(r.nonmanifold_edges)}): S must be a manifold surface; delete the extra "
@@ -461,25 +461,25 @@ def _problems(r):
     add("inconsistent_winding", r.inconsistent_winding_edges, "edge",
         f"{len(r.inconsistent_winding_edges)} edges are used twice in the same direction "
         f"(edges {_list(r.inconsistent_winding_edges)}): the winding flips there; fix it with "
-        f"core.repair.make_winding_consistent")
+        f"core.mesh.repair.make_winding_consistent")
     seam = (" (merge the duplicate vertices first: they may be a seam that joins them)"
             if len(r.duplicate_vertices) else "")
     if r.n_components > 1:
         sizes = ", ".join(str(s) for s in r.component_sizes[:_MAX_LISTED].tolist())
         P.append(Problem("components",
                          f"S has {r.n_components} separate components (faces per component: "
-                         f"{sizes}); keep the largest with core.repair.keep_largest_component"
+                         f"{sizes}); keep the largest with core.mesh.repair.keep_largest_component"
                          + seam, np.flatnonzero(r.component_labels > 0), "vertex"))
     nl = len(r.boundary_loops)
     if nl == 0 and not len(r.nonmanifold_vertices) and not len(r.nonmanifold_edges):
         P.append(Problem("closed", "S is closed (no boundary loop); cut it at the base with "
-                         "core.cut.cut_by_plane", np.zeros(0, np.int64), "vertex"))
+                         "core.cut_by_plane", np.zeros(0, np.int64), "vertex"))
     elif nl > 1:
         sizes = ", ".join(str(len(lp)) for lp in r.boundary_loops[:_MAX_LISTED])
         P.append(Problem("boundary_loops",
                          f"S has {nl} boundary loops (sizes {sizes} vertices); a bounding "
                          f"surface has exactly one, at the base: cut below the valve rings "
-                         f"with core.cut.cut_by_plane (core.cut.propose_base_plane proposes "
+                         f"with core.cut_by_plane (core.propose_base_plane proposes "
                          f"the plane)" + seam,
                          np.concatenate(r.boundary_loops[1:]), "vertex"))
     return P

@@ -1,6 +1,6 @@
 """Where synthetic structures may go: inside S, below its base, outside H (private).
 
-The inside test is ray parity (:func:`core.geometry.points_inside_closed`) against S closed
+The inside test is ray parity (:func:`core.common.geometry.points_inside_closed`) against S closed
 by a fan over its boundary loop, cast along a slightly tilted direction (coordinates are
 rotated first) so that rays do not run along the base cap or through mesh edges.
 """
@@ -57,7 +57,7 @@ class _Region:
     def signed_base_distance(self, P):
         """Signed height above the base (negative on the cavity side), (k,) mm.
 
-        The height z' of :class:`core.base.BaseFrame`: the distance to the base plane for a planar
+        The height z' of :class:`core.frame.base.BaseFrame`: the distance to the base plane for a planar
         rim, else the height above the smooth surface through the rim that bounds the field."""
         return self._base.to_local(np.asarray(P, dtype=np.float64).reshape(-1, 3))[:, 2]
 

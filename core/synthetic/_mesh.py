@@ -18,7 +18,7 @@ def _boundary_loop(F, name="S"):
     if len(loops) != 1:
         raise InputError(f"{name} has {len(loops)} boundary loops; a bounding surface needs "
                          "exactly one (the base): fill the holes or cut off the other openings "
-                         "(core.repair, core.cut).")
+                         "(core.repair_surface, core.cut_by_plane).")
     return loops[0]
 
 

@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[2]
 ROOMS = ["errors", "constants", "common", "io", "mesh", "frame", "synthetic", "analysis", "cohort"]
 RANK = {room: max(0, i - 1) for i, room in enumerate(ROOMS)}        # errors and constants share 0
 MAX_FUNCTION_LINES = 120
-# functions in the files of the speed work (issue 9), which splits them; nobody else's
+# functions in the files of the speed work, which splits them; nobody else's
 LONG_ALLOWED_FOR_NOW = {("core/frame/streamlines.py", "trace"), ("core/frame/field.py", "solve_field")}
 # files of the speed work that still reach into the engine's internals (solver variants)
 INTERNALS_FOR_NOW = {"bench/bench_solver.py"}
@@ -227,3 +227,12 @@ def test_no_long_functions_in_the_speed_work():
     long = [f"{p}::{name} ({n} lines)" for p, name, n in _long_functions()
             if (p, name) in LONG_ALLOWED_FOR_NOW]
     assert not long, ", ".join(long)
+
+
+def test_every_public_name_is_documented():
+    text = (ROOT / "docs" / "api.md").read_text(encoding="utf-8")
+    documented = {line.split("`")[1] for line in text.splitlines() if line.startswith("| `")}
+    missing = sorted(_core_all() - documented)
+    assert not missing, f"names of core.__all__ missing from docs/api.md: {', '.join(missing)}"
+    stale = sorted(documented - _core_all())
+    assert not stale, f"docs/api.md documents names that are not in core.__all__: {', '.join(stale)}"

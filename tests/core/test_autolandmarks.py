@@ -1,4 +1,4 @@
-"""Tests of core.autolandmarks on synthetic surfaces and the real Cobiveco LV/RV (one heart)."""
+"""Tests of core.frame.autolandmarks on synthetic surfaces and the real Cobiveco LV/RV (one heart)."""
 
 import os
 

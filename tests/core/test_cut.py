@@ -1,4 +1,4 @@
-"""Tests of core.cut: exact plane cuts, one clean boundary loop, the proposed base plane."""
+"""Tests of core.mesh.cut: exact plane cuts, one clean boundary loop, the proposed base plane."""
 
 import os
 

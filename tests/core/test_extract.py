@@ -155,7 +155,7 @@ def test_bad_input():
 
 
 def test_extracted_surface_frames_every_vertex_of_m():
-    """Issue 4: synthetic M (tubes + network) -> extracted S -> frame -> M mapped with d in (0, 1)."""
+    """Synthetic M (tubes + network) -> extracted S -> frame -> M mapped with d in (0, 1)."""
     from core import constants as C
     from core.frame.build import build_frame
     V, F = syn.lv_ellipsoid(a=15, b=13, c=30, edge_length=2.0)

@@ -1,4 +1,4 @@
-"""Tests of core.meshio: PLY / OBJ / STL reading and writing."""
+"""Tests of core.io.meshio: PLY / OBJ / STL reading and writing."""
 
 import os
 import struct

@@ -1,4 +1,4 @@
-"""Tests of core.repair: each repair does what its log says, never touches the input."""
+"""Tests of core.mesh.repair: each repair does what its log says, never touches the input."""
 
 import numpy as np
 import pytest

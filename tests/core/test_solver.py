@@ -1,4 +1,4 @@
-"""Tests of core.solver on the kind of matrix the field stage builds.
+"""Tests of core.frame.solver on the kind of matrix the field stage builds.
 
 The helper :func:`gibou_system` makes the 7-point Laplacian on a voxel grid for a domain
 bounded by axis-aligned ellipsoids (Dirichlet, sub-voxel crossing fractions after Gibou et al.

@@ -1,4 +1,4 @@
-"""Tests of core.surface: topology and validation on tiny hand-checked meshes."""
+"""Tests of core.mesh.surface: topology and validation on tiny hand-checked meshes."""
 
 import numpy as np
 import pytest

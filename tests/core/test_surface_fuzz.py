@@ -1,7 +1,7 @@
 """Fuzz test: random corrupted meshes against an independent brute-force checker.
 
 validate_surface must never crash, must agree with the brute-force checker below (written
-with plain Python sets and dicts, sharing no code with core.surface) on validity and on each
+with plain Python sets and dicts, sharing no code with core.mesh.surface) on validity and on each
 problem list, and repair_surface must either refuse with indices or return a mesh free of
 every problem it claims to fix.
 """

@@ -1,4 +1,4 @@
-"""Tests of core.vtkio: legacy VTK and VTK XML PolyData."""
+"""Tests of core.io.vtk: legacy VTK and VTK XML PolyData."""
 
 import base64
 import zlib
@@ -191,7 +191,7 @@ SC = np.array([1.5, 2.5, 3.5, 4.5], "<f8")
 
 
 def _inline_b64(arr, header, compressed, separate):
-    """Encode one array as VTK does in format="binary" (independently of core.vtkio)."""
+    """Encode one array as VTK does in format="binary" (independently of core.io.vtk)."""
     raw = arr.tobytes()
     h = np.dtype("<u4" if header == "UInt32" else "<u8")
     if compressed:
