@@ -3,7 +3,7 @@
 - the import graph of core/ and cardiomap_addon/ has no circle;
 - no module of core/ imports from a room above its own (errors, constants < common < io <
   mesh < frame < synthetic < analysis < cohort);
-- the add-on, tools/ and bench/ use the engine only through the names of ``core.__all__``;
+- the add-on, tools/, bench/ and examples/ use the engine only through the names of ``core.__all__``;
 - no function in core/ or cardiomap_addon/ is longer than 120 lines.
 """
 
@@ -187,7 +187,7 @@ def _engine_uses(path, tree, public):
     return bad
 
 
-OUTSIDE = [p for p in _sources("cardiomap_addon", "tools", "bench")]
+OUTSIDE = [p for p in _sources("cardiomap_addon", "tools", "bench", "examples")]
 
 
 @pytest.mark.parametrize("path", [
