@@ -53,7 +53,7 @@ class FrameSettings:
     ventricle: str = "LV"
     voxel_size: float = C.DEFAULT_VOXEL_SIZE
     hemisphere_radius: float = C.DEFAULT_HEMISPHERE_RADIUS
-    radial_exponent: float = None
+    radial_exponent: float | None = None
 
     def __post_init__(self):
         if self.ventricle not in C.VENTRICLES:
