@@ -1,4 +1,4 @@
-"""Benchmark of core.solver on the voxel Laplace systems of the field stage.
+"""Benchmark of core.frame.solver on the voxel Laplace systems of the field stage.
 
 Domains (7-point stencil, sub-voxel Dirichlet boundaries after Gibou et al. 2002, exact crossing
 fractions; the matrix builder is tests/core/test_solver.py:gibou_system):
@@ -32,7 +32,6 @@ import sys
 import time
 
 import numpy as np
-import scipy.sparse as sp
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)

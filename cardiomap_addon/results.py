@@ -98,10 +98,9 @@ def place_beside(ob, source_bounds):
         return
     (slo, shi), (olo, ohi) = source_bounds, own
     gap = GAP_FRACTION * float(np.max(shi - slo))
-    centre = lambda lo, hi: (lo + hi) / 2
-    ob.location = (float(shi[0] + gap - olo[0]),
-                   float(centre(slo[1], shi[1]) - centre(olo[1], ohi[1])),
-                   float(centre(slo[2], shi[2]) - centre(olo[2], ohi[2])))
+    shift = (slo + shi) / 2 - (olo + ohi) / 2          # centred on the source ...
+    shift[0] = shi[0] + gap - olo[0]                   # ... and beside it along +X
+    ob.location = tuple(float(c) for c in shift)
 
 
 def add_object(context, name, mesh):

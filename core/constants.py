@@ -22,7 +22,8 @@ RV_RIGHT_UV = np.array([1.25, 1.0])    # P_R, upper corner of the half disk
 LANDMARK_TOL = 1e-9               # landmarks / boundary placed this exactly in the flat map
 SOLVER_RTOL = 1e-10               # relative residual of the Laplace solve
 ZERO_AREA_REL = 1e-12             # triangle area below this * (mean edge length)^2 is zero
-CUT_SNAP_REL = 0.2                # cut_by_plane: snap vertices this close to the plane onto it (x mean edge length)
+CUT_SNAP_REL = 0.2                # cut_by_plane: snap vertices this close to the plane onto it
+                                  # (x mean edge length)
 MIN_FLAT_AREA_REL = 1e-14         # flat triangle of smaller signed area (rel. to domain) counts as failed
 RIM_DEVIATION_WARN_REL = 0.15     # a basal rim off its plane by this x the apex depth is worth a warning
                                   # (real rims span several mm and are handled: Cobiveco LV 5.2 mm)
@@ -60,7 +61,8 @@ FLAG_NAMES = {
     FLAG_NONFINITE: "not finite",
 }
 
-FRAME_FORMAT_VERSION = 3       # 2: quadratic gradient interpolant (results differ from 1); 3: FrameSettings saved
+FRAME_FORMAT_VERSION = 3       # 2: quadratic gradient interpolant (results differ from 1); 3: settings saved
+                               # as FrameSettings
 FRAME_FORMATS_READ = (2, 3)    # versions load_frame reads (2 and 3 give identical frames)
 
 # --- preparing and checking a surface ------------------------------------------------------
@@ -68,11 +70,13 @@ BASE_PLANE_MARGIN = 2.0           # mm: propose_base_plane puts the base this fa
 REPAIR_MERGE_TOLERANCE = 0.0      # mm: repair_surface merges vertices closer than this (0: coincident only)
 SENSITIVITY_TOL = 0.01            # largest acceptable change of the flat map (unit-disk units)
 
-# --- bounding surface extraction (core.extract, paper §4.2.3) -----------------------------
+# --- bounding surface extraction (core.mesh.extract, paper §4.2.3) -----------------------------
 EXTRACT_DILATION = 1.0            # mm between M and the extracted S (paper: 1.0 mm)
 EXTRACT_SMOOTH_ITERATIONS = 10    # Taubin lambda|mu pairs on the marching-cubes surface
-EXTRACT_EDGE_FACTOR = 2.0         # default target edge length of S, in voxel sizes (flattening cost grows with S)
+EXTRACT_EDGE_FACTOR = 2.0         # default target edge length of S, in voxel sizes (flattening cost
+                                  # grows with S)
 EXTRACT_REMESH_ITERATIONS = 3     # collapse / flip / relax rounds
+REMESH_FLIP_MAX_DIHEDRAL_COS = 0.9   # remeshing flips an edge only between nearly coplanar triangles
 EXTRACT_MAX_GRID_NODES = 150_000_000   # about 3 GB of working arrays
 EXTRACT_RIM_FLATNESS = 0.03        # M's boundary is a flat base rim if its RMS off-plane < this x M's extent
 
