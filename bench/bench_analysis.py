@@ -179,7 +179,8 @@ def exp_reconstruction(args, H):
                          "max mm": f"{e.max():.2e}", "time": str(clock)})
     table(rows, ["heart", "ventricle", "S vertices", "points", "flagged", "mean mm", "sd mm", "p95 mm",
                  "max mm", "time", "note"],
-          f"Reconstruction error |inverse(forward(p)) - p| of synthetic trabeculae (voxel {args.voxel_size} mm)")
+          "Reconstruction error |inverse(forward(p)) - p| of synthetic trabeculae "
+          f"(voxel {args.voxel_size} mm)")
 
 
 # --- §5.4 landmark sensitivity ----------------------------------------------------------------
@@ -201,10 +202,10 @@ def _schemes(fr, mm):
     gap = (pos[lm.right] - pos[lm.left]) % len(loop)
     towards = 1 if gap < len(loop) / 2 else -1          # loop direction from P_L to P_R, septal side
     _, _, mid, ant = analysis.septal_directions(fr)
-    out = {"P_L moved": ((_walk(V, loop, lm.left, mm, -towards), lm.right), lm.apex),
-           "P_R moved": ((lm.left, _walk(V, loop, lm.right, mm, towards)), lm.apex),
-           "both towards": ((_walk(V, loop, lm.left, mm, towards), _walk(V, loop, lm.right, mm, -towards)), lm.apex),
-           "both away": ((_walk(V, loop, lm.left, mm, -towards), _walk(V, loop, lm.right, mm, towards)), lm.apex)}
+    left_out, left_in = (_walk(V, loop, lm.left, mm, s) for s in (-towards, towards))
+    right_out, right_in = (_walk(V, loop, lm.right, mm, s) for s in (towards, -towards))
+    out = {"P_L moved": ((left_out, lm.right), lm.apex), "P_R moved": ((lm.left, right_out), lm.apex),
+           "both towards": ((left_in, right_in), lm.apex), "both away": ((left_out, right_out), lm.apex)}
     for name, d in (("septal", mid), ("lateral", -mid), ("anterior", ant), ("inferior", -ant)):
         target = V[lm.apex] + mm * d
         out[f"apex {name}"] = ((lm.left, lm.right), int(np.argmin(np.linalg.norm(V - target, axis=1))))
@@ -294,8 +295,10 @@ def exp_partitions(args, H):
             core.flat_map(fr, lab, p2, title, partition=part, cmap="segments", width=420, height=400)
             pics.append((p3, p2))
         slug = name.split()[0].lower().replace("-", "")
-        grid_png([p for p, _ in pics] + [q for _, q in pics], 3, os.path.join(args.out, f"partitions_{slug}.png"))
-    table(rows, ["heart", "disk vs equal thirds", "disk vs landmark planes", "apex cap share (disk / planes)"],
+        grid_png([p for p, _ in pics] + [q for _, q in pics], 3,
+                 os.path.join(args.out, f"partitions_{slug}.png"))
+    table(rows, ["heart", "disk vs equal thirds", "disk vs landmark planes",
+                 "apex cap share (disk / planes)"],
           "Agreement of the disk partition with Cerqueira's plane partitions (fraction of S's area)")
     exp_measures(args, H)
 

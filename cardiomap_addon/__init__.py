@@ -9,11 +9,13 @@ import atexit
 
 import bpy
 
-from . import (bridge, cache, cli, headless, landmarks, ops_analysis, ops_autolandmarks, ops_frame,
-               ops_io, ops_map, ops_tools, overlay, panel, props, results, worker)
+from . import (bridge, cache, cli, frame_requests, headless, landmarks, ops_analysis,
+               ops_autolandmarks, ops_frame, ops_io, ops_map, ops_tools, overlay, panel, preferences,
+               props, render, results, selection, worker)
 
-_MODULES = (props, bridge, cache, worker, results, landmarks, ops_frame, ops_map, ops_tools,
-            ops_autolandmarks, ops_io, panel, ops_analysis, overlay, headless, cli)
+_MODULES = (preferences, props, bridge, cache, worker, selection, results, render, landmarks,
+            frame_requests, ops_frame, ops_map, ops_tools, ops_autolandmarks, ops_io, panel,
+            ops_analysis, overlay, headless, cli)
 CLASSES = [cls for module in _MODULES for cls in module.CLASSES]
 
 
@@ -35,6 +37,7 @@ def register():
         bpy.utils.register_class(cls)
     props.register_pointers()
     ops_analysis.register_pointers()
+    worker.register_handlers()
     ops_io.register_menus()
     overlay.register_overlay()
     cli.register_cli()
@@ -48,6 +51,7 @@ def unregister():
     cli.unregister_cli()
     overlay.unregister_overlay()
     ops_io.unregister_menus()
+    worker.unregister_handlers()        # ends a running job: no busy state outlives the add-on
     ops_analysis.unregister_pointers()
     props.unregister_pointers()
     for cls in reversed(CLASSES):

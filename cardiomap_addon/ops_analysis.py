@@ -28,8 +28,8 @@ from ..core import (
     layers,
     segment_measures,
 )
-from . import bridge, cache, worker
-from .ops_frame import frame_request
+from . import bridge, preferences, results, selection, worker
+from .frame_requests import frame_request
 from .props import has_role
 
 __all__ = ["CLASSES", "SEGMENT_MATERIAL", "register_pointers", "unregister_pointers"]
@@ -68,7 +68,7 @@ def _output_dir(context):
     d = bpy.path.abspath(_settings(context).directory) if _settings(context).directory else ""
     if not d:
         d = bpy.path.abspath("//") if bpy.data.filepath else \
-            bpy.utils.extension_path_user(cache.EXTENSION, path="analysis", create=True)
+            bpy.utils.extension_path_user(preferences.EXTENSION, path="analysis", create=True)
     os.makedirs(d, exist_ok=True)
     return d
 
@@ -107,11 +107,8 @@ def segment_material():
     mat = bpy.data.materials.get(SEGMENT_MATERIAL)
     if mat is not None:
         return mat
-    mat = bpy.data.materials.new(SEGMENT_MATERIAL)
-    if bpy.app.version < (5, 0, 0):
-        mat.use_nodes = True
+    mat, bsdf = results.node_material(SEGMENT_MATERIAL)
     nodes, links = mat.node_tree.nodes, mat.node_tree.links
-    bsdf = next(n for n in nodes if n.type == 'BSDF_PRINCIPLED')
     attr = nodes.new("ShaderNodeAttribute")
     attr.attribute_type = 'GEOMETRY'
     attr.attribute_name = SEGMENT_COLOR
@@ -165,10 +162,10 @@ class CARDIOMAP_OT_label_segments(worker.JobOperator, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not _labelable(context.active_object):
-            cls.poll_message_set("Select a bounding surface, a detailed mesh or a CardioMap result")
-            return False
-        return not worker.busy()
+        reason = selection.why_not(context, idle=True)
+        if not reason and not _labelable(context.active_object):
+            reason = "Select a bounding surface, a detailed mesh or a CardioMap result"
+        return selection.poll(cls, context, reason)
 
     def prepare(self, context):
         ob, req, sectors, bands = _request(context)
@@ -188,7 +185,7 @@ class CARDIOMAP_OT_label_segments(worker.JobOperator, bpy.types.Operator):
         name, n = ob.name, len(me.vertices)
 
         def compute(progress):
-            frame, _ = req.get(progress)
+            frame, _ = req.get(worker.span(progress, 0.0, 0.3))
             part = frame_partition(frame, sectors)
             c = coords
             if c is None and points is None:
@@ -196,8 +193,7 @@ class CARDIOMAP_OT_label_segments(worker.JobOperator, bpy.types.Operator):
                     raise InputError(f"{name} changed since its frame was built: build it again")
                 c = np.column_stack([frame.surface_uv, np.zeros(n)])
             elif c is None:
-                progress(0.3, "mapping the vertices")
-                c = frame.forward(points, return_flags=True)[0]
+                c = frame.forward(points, return_flags=True, progress=worker.span(progress, 0.3, 1.0))[0]
             return part.labels(c), layers(c[:, 2], bands), part.names
 
         def finish(context, result):
@@ -216,7 +212,7 @@ class CARDIOMAP_OT_label_segments(worker.JobOperator, bpy.types.Operator):
 
 
 class CARDIOMAP_OT_segment_measures(worker.JobOperator, bpy.types.Operator):
-    """Measure the detailed mesh per segment and layer (vertices, area, volume, depth, fractal dimension) and write a CSV table"""
+    """Measure the detailed mesh per segment and layer and write a CSV table (see the panel)"""
 
     bl_idname = "cardiomap.segment_measures"
     bl_label = "Segment Measures"
@@ -224,11 +220,10 @@ class CARDIOMAP_OT_segment_measures(worker.JobOperator, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        ob = context.active_object
-        if not (has_role(ob, 'DETAILED') and ob.cardiomap.result == 'NONE' and ob.cardiomap.surface):
-            cls.poll_message_set("Select a detailed mesh with its bounding surface set")
-            return False
-        return not worker.busy()
+        reason = selection.why_not(context, role='DETAILED', idle=True)
+        if not reason and context.active_object.cardiomap.surface is None:
+            reason = "Choose the bounding surface of this detailed mesh (CardioMap panel, Surface)"
+        return selection.poll(cls, context, reason)
 
     def prepare(self, context):
         ob, req, sectors, bands = _request(context)
@@ -237,9 +232,9 @@ class CARDIOMAP_OT_segment_measures(worker.JobOperator, bpy.types.Operator):
         name = ob.name
 
         def compute(progress):
-            frame, _ = req.get(lambda f, m: progress(0.3 * f, m))
+            frame, _ = req.get(worker.span(progress, 0.0, 0.3))
             table = segment_measures(frame, V, F, frame_partition(frame, sectors), bands,
-                                     progress=lambda f, m: progress(0.3 + 0.7 * f, m))
+                                     progress=worker.span(progress, 0.3, 1.0))
             table.to_csv(path)
             return table
 
@@ -247,7 +242,8 @@ class CARDIOMAP_OT_segment_measures(worker.JobOperator, bpy.types.Operator):
             target = bpy.data.objects.get(name)
             if target is None:
                 raise InputError(f"{name} was removed while it was being measured")
-            target[MEASURES_KEY] = json.dumps({"path": path, "box_sizes": table.box_sizes, "rows": table.rows})
+            target[MEASURES_KEY] = json.dumps({"path": path, "box_sizes": table.box_sizes,
+                                               "rows": table.rows})
             self.report({'INFO'}, f"{name}: measures of {len(table.rows)} regions written to {path}")
             for note in table.notes:
                 self.report({'WARNING'}, note)

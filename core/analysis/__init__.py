@@ -53,5 +53,5 @@ __all__ = ["AHA_NAMES", "RV_NAMES", "SEGMENT_COLOURS", "Layout", "Partition", "P
            "cerqueira_segments", "colormap", "cylinder_top", "disk_vs_planes", "flat_map",
            "frame_partition", "is_closed_mesh", "label_points", "layers", "layers_mm", "long_axis",
            "polygon_partition", "read_png", "ring_sector_partition", "rv_partition", "rv_segments",
-           "segment_measures", "septal_directions", "septal_half_angle", "surface_labels", "surface_samples", "surface_view",
-           "to_bullseye", "write_png"]
+           "segment_measures", "septal_directions", "septal_half_angle", "surface_labels",
+           "surface_samples", "surface_view", "to_bullseye", "write_png"]

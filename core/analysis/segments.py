@@ -380,7 +380,7 @@ def layers_mm(frame, points, edges_mm):
 
 def arc_length_from_s(frame, points, depth):
     """Arc length (mm) from S along the streamline of each point, given its depth d."""
-    lh = frame._l1.value(frame.base.to_local(np.asarray(points, float)))
+    lh = frame.arc_length.value(frame.base.to_local(np.asarray(points, float)))
     d = np.asarray(depth, float)
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(d < 1.0, d / (1.0 - d) * lh, np.inf)

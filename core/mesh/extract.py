@@ -23,10 +23,10 @@ from scipy.spatial import cKDTree
 
 from .. import constants as C
 from .remesh import boundary_mask, remesh_uniform, taubin_smooth
-from .cut import cut_by_plane, triangle_min_angles
+from .cut import cut_by_plane
 from ..errors import ComputationError, InputError
 from ..common.progress import reporter
-from ..common.geometry import points_inside_closed
+from ..common.geometry import points_inside_closed, triangle_min_angles
 from .surface import check_arrays, connected_components, edge_topology, validate_surface
 
 __all__ = ["ExtractReport", "bounding_surface", "long_axis"]
@@ -65,7 +65,7 @@ class ExtractReport:
         Vertices of M (below the cut plane) that are not inside S closed by its base plane.
     above_base_vertices : (j,) int64
         Vertices of M beyond the cut plane (the frame flags these as beyond the base).
-    surface : core.surface.SurfaceReport
+    surface : core.SurfaceReport
         Validation of S.
     timings : dict[str, float]
         Seconds per stage.
@@ -149,7 +149,8 @@ def long_axis(V, F, base_normal=None, apex=None, points=None):
     if base_normal is not None:
         n = np.asarray(base_normal, float).reshape(-1)
         if n.shape != (3,) or not np.all(np.isfinite(n)) or np.linalg.norm(n) == 0:
-            raise InputError(f"base_normal must be a non-zero 3-vector, got {np.asarray(base_normal).tolist()}")
+            raise InputError(f"base_normal must be a non-zero 3-vector, got "
+                             f"{np.asarray(base_normal).tolist()}")
         return n / np.linalg.norm(n)
     n = _planar_rim_normal(V, F)
     if n is None:
@@ -279,7 +280,8 @@ def _fill_cavities(inside):
     lab, nlab = ndi.label(~inside)
     if nlab <= 1:
         return inside
-    border = np.unique(np.concatenate([lab[[0, -1]].ravel(), lab[:, [0, -1]].ravel(), lab[:, :, [0, -1]].ravel()]))
+    faces = [lab[[0, -1]].ravel(), lab[:, [0, -1]].ravel(), lab[:, :, [0, -1]].ravel()]
+    border = np.unique(np.concatenate(faces))
     enclosed = ~np.isin(lab, border) & (lab > 0)
     return inside | enclosed
 
@@ -445,7 +447,8 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
     apex : int or (3,) float, optional
         Apex of M (vertex index or point), used to orient the default long axis.
     progress : callable(fraction, message), optional
-        Called before each stage; if it raises, the extraction stops with
+        Called before each stage and after each remeshing pass (a few tenths of a second apart
+        for M of 50 k vertices at 0.5 mm); if it raises, the extraction stops with
         :class:`core.errors.Cancelled`.
 
     Returns
@@ -469,6 +472,66 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
     t_all = time.perf_counter()
     timings = {}
     tell = reporter(progress, "bounding surface extraction")
+    V, F, h, te = _checked_inputs(V, F, voxel_size, dilation, closing, target_edge, base_normal)
+    t = time.perf_counter()
+    origin, shape = _grid(V, h, dilation, closing)
+    tell(0.02, "rasterizing M")
+    occ = _rasterize(V, F, origin, h, shape)
+    timings["rasterize"] = time.perf_counter() - t
+    t = time.perf_counter()
+    tell(0.15, "dilating")
+    fld = _field(occ, h, dilation, closing)
+    del occ
+    timings["dilate"] = time.perf_counter() - t
+    t = time.perf_counter()
+    tell(0.35, "marching cubes")
+    SV, SF = _marching_cubes(fld, origin, h)
+    del fld
+    n_mc = len(SV)
+    SV, SF, n_debris = _main_piece(SV, SF)
+    axis = long_axis(V, F, base_normal, apex, points=SV)
+    timings["marching_cubes"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    tell(0.45, "smoothing")
+    SV = taubin_smooth(SV, SF, smooth_iterations)
+    timings["smooth"] = time.perf_counter() - t
+    t = time.perf_counter()
+    tell(0.5, "cutting at the base")
+    top = float((V @ axis).max())
+    SV, SF, info, org, drop = _cut_outer(SV, SF, axis, top, h, V)
+    timings["cut"] = time.perf_counter() - t
+    t = time.perf_counter()
+    tell(0.6, "remeshing")
+    SV, SF = remesh_uniform(SV, SF, te, iterations=C.EXTRACT_REMESH_ITERATIONS,
+                            pinned=boundary_mask(SF, len(SV)),
+                            progress=lambda f, m: tell(0.6 + 0.25 * f, m))
+    timings["remesh"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    tell(0.85, "checking that M lies inside S")
+    rep = validate_surface(SV, SF)
+    if not rep.is_valid_bounding_surface:
+        raise ComputationError("the extracted surface is not a valid bounding surface:\n" + rep.summary())
+    above, outside = _m_outside_s(SV, SF, V, org, axis, h)
+    timings["inside_check"] = time.perf_counter() - t
+    report = _extract_report(SV, SF, rep, timings, voxel_size=h, dilation=float(dilation), closing=closing,
+                             grid_shape=shape, base_normal=axis, base_origin=org, plane_lowered=float(drop),
+                             n_marching_cubes_vertices=n_mc, outside_vertices=outside,
+                             above_base_vertices=above)
+    if n_debris:
+        report.notes.append(f"{n_debris} small separate piece(s) of the extracted surface (parts of M "
+                            f"away from the rest) were left out; their vertices count as outside S")
+    if len(outside):
+        report.notes.append(f"{len(outside)} vertices of M lie outside S (report.outside_vertices): "
+                            f"disconnected pieces or gaps; try a larger dilation or closing")
+    timings["total"] = time.perf_counter() - t_all
+    tell(1.0, "done")
+    return SV, SF, report
+
+
+def _checked_inputs(V, F, voxel_size, dilation, closing, target_edge, base_normal):
+    """Check M and the settings of :func:`bounding_surface` -> (V, F, voxel size, target edge)."""
     V, F = check_arrays(V, F)
     if len(V) == 0 or len(F) == 0:
         raise InputError("M is empty; pass the detailed mesh's vertices and faces")
@@ -488,10 +551,13 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
     te = float(target_edge) if target_edge is not None else C.EXTRACT_EDGE_FACTOR * h
     if not te > 0:
         raise InputError(f"target_edge must be > 0 mm, got {target_edge}")
-
     if base_normal is not None:
         long_axis(V, F, base_normal)               # checks it before any work
-    t = time.perf_counter()
+    return V, F, h, te
+
+
+def _grid(V, h, dilation, closing):
+    """Origin and shape of the voxel grid around M, refused beyond EXTRACT_MAX_GRID_NODES."""
     pad = dilation + (closing or 0.0) + 3 * h
     origin = V.min(0) - pad
     shape = tuple(int(s) for s in np.ceil((V.max(0) + pad - origin) / h).astype(np.int64) + 1)
@@ -500,16 +566,11 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
         raise InputError(f"a {shape} grid ({nodes / 1e6:.0f} M nodes) at voxel_size {h} mm is too "
                          f"large (limit {C.EXTRACT_MAX_GRID_NODES / 1e6:.0f} M); raise voxel_size "
                          f"or check that M is in mm")
-    tell(0.02, "rasterizing M")
-    occ = _rasterize(V, F, origin, h, shape)
-    timings["rasterize"] = time.perf_counter() - t
-    t = time.perf_counter()
-    tell(0.15, "dilating")
-    fld = _field(occ, h, dilation, closing)
-    del occ
-    timings["dilate"] = time.perf_counter() - t
-    t = time.perf_counter()
-    tell(0.35, "marching cubes")
+    return origin, shape
+
+
+def _marching_cubes(fld, origin, h):
+    """Zero level set of the grid field ``fld`` -> (SV mm, SF)."""
     try:
         import mcubes                              # bundled wheel (requirements-bundle.txt)
     except ImportError:
@@ -517,59 +578,31 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
                                "which ships inside the CardioMap extension; outside Blender install "
                                "it with: pip install PyMCubes==0.1.6") from None
     mv, mf = mcubes.marching_cubes(fld, 0.0)          # float32 field, no copy
-    del fld
-    SV, SF = origin + np.asarray(mv, float) * h, np.asarray(mf, np.int64)
-    n_mc = len(SV)
-    SV, SF, n_debris = _main_piece(SV, SF)
-    axis = long_axis(V, F, base_normal, apex, points=SV)
-    timings["marching_cubes"] = time.perf_counter() - t
+    return origin + np.asarray(mv, float) * h, np.asarray(mf, np.int64)
 
-    t = time.perf_counter()
-    tell(0.45, "smoothing")
-    SV = taubin_smooth(SV, SF, smooth_iterations)
-    timings["smooth"] = time.perf_counter() - t
-    t = time.perf_counter()
-    tell(0.5, "cutting at the base")
-    top = float((V @ axis).max())
-    SV, SF, info, org, drop = _cut_outer(SV, SF, axis, top, h, V)
-    timings["cut"] = time.perf_counter() - t
-    t = time.perf_counter()
-    tell(0.6, "remeshing")
-    SV, SF = remesh_uniform(SV, SF, te, iterations=C.EXTRACT_REMESH_ITERATIONS,
-                            pinned=boundary_mask(SF, len(SV)))
-    timings["remesh"] = time.perf_counter() - t
 
-    t = time.perf_counter()
-    tell(0.85, "checking that M lies inside S")
-    rep = validate_surface(SV, SF)
-    if not rep.is_valid_bounding_surface:
-        raise ComputationError("the extracted surface is not a valid bounding surface:\n" + rep.summary())
+def _m_outside_s(SV, SF, V, org, axis, h):
+    """Vertices of M beyond the base plane, and those below it that lie outside S."""
     hM = (V - org) @ axis
     above = np.flatnonzero(hM > 1e-9)
     below = np.flatnonzero(hM <= 1e-9)
     # points on the plane are tested a hair below it (a ray in the plane grazes the base loop)
     X = V[below] - np.maximum(hM[below] + 1e-3 * h, 0.0)[:, None] * axis
-    outside = below[~_inside_below_plane(SV, SF, X, axis)]
-    timings["inside_check"] = time.perf_counter() - t
+    return above, below[~_inside_below_plane(SV, SF, X, axis)]
+
+
+def _extract_report(SV, SF, rep, timings, **fields):
+    """ExtractReport with S's quality numbers (angles, edge lengths) and the base-plane note."""
     ang = triangle_min_angles(SV, SF)
     E, _, _ = edge_topology(SF)
     L = np.linalg.norm(SV[E[:, 0]] - SV[E[:, 1]], axis=1)
-    timings["total"] = time.perf_counter() - t_all
-    tell(1.0, "done")
     report = ExtractReport(
-        voxel_size=h, dilation=float(dilation), closing=closing, grid_shape=shape,
-        base_normal=axis, base_origin=org, plane_lowered=float(drop), n_vertices=len(SV),
-        n_faces=len(SF), n_marching_cubes_vertices=n_mc, min_angle_deg=float(ang.min()),
+        n_vertices=len(SV), n_faces=len(SF), min_angle_deg=float(ang.min()),
         angle_p1_deg=float(np.percentile(ang, 1)), edge_mean=float(L.mean()),
         edge_min=float(L.min()), edge_max=float(L.max()), edge_spread=float(L.std() / L.mean()),
-        outside_vertices=outside, above_base_vertices=above, surface=rep, timings=timings)
+        surface=rep, timings=timings, **fields)
+    drop = fields["plane_lowered"]
     if drop > 0:
         report.notes.append(f"the base plane was lowered {drop:.2f} mm below the top of M to "
                             f"separate the outer wall from the inner one")
-    if n_debris:
-        report.notes.append(f"{n_debris} small separate piece(s) of the extracted surface (parts of M "
-                            f"away from the rest) were left out; their vertices count as outside S")
-    if len(outside):
-        report.notes.append(f"{len(outside)} vertices of M lie outside S (report.outside_vertices): "
-                            f"disconnected pieces or gaps; try a larger dilation or closing")
-    return SV, SF, report
+    return report

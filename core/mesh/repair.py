@@ -20,6 +20,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import breadth_first_order, connected_components as _cc
 from scipy.spatial import cKDTree
 
+from ..constants import REPAIR_MERGE_TOLERANCE
 from ..errors import InputError
 from .surface import (_group_rows, _half_edges, _list, check_arrays, connected_components,
                       degenerate_and_zero_area, edge_topology, nonmanifold_elements,
@@ -200,7 +201,7 @@ def remove_degenerate_faces(V, F):
     """Remove faces that repeat a vertex index or have zero area.
 
     Zero area: area at most ``core.constants.ZERO_AREA_REL * (mean edge length)^2`` (the
-    test of :func:`core.surface.validate_surface`), applied until no such face is left.
+    test of :func:`core.validate_surface`), applied until no such face is left.
     Vertices that no longer belong to any face are removed too.
 
     Parameters
@@ -359,7 +360,7 @@ def make_winding_consistent(V, F):
     if len(dup):
         raise InputError(f"make_winding_consistent refused: {len(dup)} duplicate faces (faces "
                          f"{_list(dup)}); remove them first with "
-                         f"core.repair.remove_duplicate_faces")
+                         f"core.mesh.repair.remove_duplicate_faces")
     _refuse_nonmanifold(V, F, "make_winding_consistent refused")
     m = len(F)
     flip = np.zeros(m, bool)
@@ -450,7 +451,7 @@ DEFAULT_STEPS = ("merge_duplicate_vertices", "remove_degenerate_faces",
                  "remove_unreferenced_vertices")
 
 
-def repair_surface(V, F, steps=DEFAULT_STEPS, tolerance=0.0):
+def repair_surface(V, F, steps=DEFAULT_STEPS, tolerance=REPAIR_MERGE_TOLERANCE):
     """Apply the chosen safe repairs in order and report what changed.
 
     Parameters

@@ -48,8 +48,9 @@ def test_label_segments_on_s_m_and_a_result(addon, core, hearts, tmp_path):
     ref = next(ob for ob in bpy.data.collections["CardioMap"].objects if ob.cardiomap.result == 'REFERENCE')
     activate(ref)
     assert bpy.ops.cardiomap.label_segments() == {'FINISHED'}
-    stored = np.column_stack([_read(addon, ref, n) for n in ("cardiomap_x", "cardiomap_y", "cardiomap_depth")])
-    np.testing.assert_array_equal(_read(addon, ref, "cardiomap_segment"), part.labels(stored.astype(np.float64)))
+    names = ("cardiomap_x", "cardiomap_y", "cardiomap_depth")
+    stored = np.column_stack([_read(addon, ref, n) for n in names]).astype(np.float64)
+    np.testing.assert_array_equal(_read(addon, ref, "cardiomap_segment"), part.labels(stored))
 
 
 def test_measures_table_and_bullseye(addon, core, hearts, tmp_path):
@@ -88,14 +89,14 @@ def test_label_segments_needs_a_role(addon):
     assert draw("CARDIOMAP_PT_analysis", bpy.context) is None
 
 
-def _render_from_above(ob, half_width, size=48):
+def _render_from_above(ob, centre, half_width, size=48):
     """A Cycles render (CPU, few samples, Standard view) of ``ob`` seen from +Z -> (size, size, 3)."""
     scene = bpy.context.scene
     for other in scene.objects:
         other.hide_render = other is not ob
     cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
     cam.data.type, cam.data.ortho_scale = 'ORTHO', 2 * half_width
-    cam.location = (0.0, 0.0, 10.0)
+    cam.location = (centre[0], centre[1], centre[2] + 10.0)
     scene.collection.objects.link(cam)
     scene.camera = cam
     scene.world = scene.world or bpy.data.worlds.new("w")
@@ -124,9 +125,12 @@ def test_segment_material_renders_the_segments_on_the_disk(addon, core, hearts):
     flat = next(ob for ob in bpy.data.collections["CardioMap"].objects if ob.cardiomap.result == 'FLAT')
     activate(flat)
     assert bpy.ops.cardiomap.label_segments() == {'FINISHED'}
-    radius = bpy.context.scene.cardiomap.reference_size / 10.0       # Blender units (1 unit = 10 mm)
+    co = np.array([tuple(v.co) for v in flat.data.vertices]) @ np.array(flat.matrix_world)[:3, :3].T \
+        + np.array(flat.matrix_world)[:3, 3]                          # world, Blender units
+    centre = (co.min(axis=0) + co.max(axis=0)) / 2
+    radius = float(np.ptp(co[:, 0])) / 2
     size = 48
-    px = _render_from_above(flat, 1.1 * radius, size)
+    px = _render_from_above(flat, centre, 1.1 * radius, size)
     lin = core.analysis.SEGMENT_COLOURS[1:18]
     palette = np.where(lin <= 0.0031308, 12.92 * lin, 1.055 * lin ** (1 / 2.4) - 0.055)   # as sRGB
     chroma = palette / palette.sum(axis=1, keepdims=True)

@@ -6,7 +6,7 @@ from scipy.spatial import cKDTree
 
 from core import synthetic as syn
 from core.mesh.remesh import remesh_uniform, taubin_smooth, boundary_mask
-from core.mesh.cut import triangle_min_angles as triangle_angles
+from core.common.geometry import triangle_min_angles as triangle_angles
 from core.errors import InputError
 from core.mesh.extract import ExtractReport, bounding_surface, long_axis
 from core.mesh.surface import validate_surface
@@ -155,7 +155,7 @@ def test_bad_input():
 
 
 def test_extracted_surface_frames_every_vertex_of_m():
-    """Issue 4: synthetic M (tubes + network) -> extracted S -> frame -> M mapped with d in (0, 1)."""
+    """Synthetic M (tubes + network) -> extracted S -> frame -> M mapped with d in (0, 1)."""
     from core import constants as C
     from core.frame.build import build_frame
     V, F = syn.lv_ellipsoid(a=15, b=13, c=30, edge_length=2.0)

@@ -1,4 +1,4 @@
-"""Tests of core.solver on the kind of matrix the field stage builds.
+"""Tests of core.frame.solver on the kind of matrix the field stage builds.
 
 The helper :func:`gibou_system` makes the 7-point Laplacian on a voxel grid for a domain
 bounded by axis-aligned ellipsoids (Dirichlet, sub-voxel crossing fractions after Gibou et al.
@@ -71,7 +71,7 @@ def gibou_system(h, outer, inners=(), plane_z=None, offset=(0.5, 0.5, 0.5), thet
     grid_index = np.argwhere(inside).astype(np.int64) + lo
     points = P[inside]
 
-    rows, cols, vals = [], [], []
+    rows, cols = [], []
     diag = np.zeros(n)
     b = np.zeros(n)
     for d in range(3):
