@@ -69,3 +69,11 @@ def describe_flags(flags):
     parts = [f"{int(np.count_nonzero(flags & bit))} {name}"
              for bit, name in FLAG_NAMES.items() if np.any(flags & bit)]
     return ", ".join(parts)
+
+# --- landmark warps of the flat domain (core.frame.warp, issue 13) ---------------------------
+WARP_RIM_TOL = 1e-9               # a flat point this close to the domain's edge lies on it
+WARP_RIM_SAMPLES = 128            # samples of the edge in the warp's triangulation (LV; RV: half)
+WARP_MIN_SEPARATION = 1e-6        # two landmark points closer than this (flat units) coincide
+WARP_MIN_AREA_REL = 1e-9          # a warped triangle keeping less of its area than this is folded
+WARP_MIRROR_REL = 0.05            # three landmarks mirrored beyond this (area / edge^2) cross
+WARP_STEP_COUNTS = (2, 4, 8, 16, 32, 64)   # steps tried when one piecewise-linear step would fold
