@@ -36,3 +36,9 @@ __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "Map
            "FrameSettings", "Frame", "FrameReport", "build_frame", "load_frame", "transfer",
            "apex_auto", "lv_septal_from_rv", "propose_rv_insertions", "landmark_sensitivity",
            "LandmarkInfo", "Sensitivity", "points_inside_closed"]
+
+# correspondence (issue 13): landmark-steered transfer, flat-domain warps, nearest surface point
+from .frame import FlatWarp, landmark_warp, correspondence_warp, landmark_pairs   # noqa: E402
+from .common import nearest_on_surface                                          # noqa: E402
+
+__all__ += ["FlatWarp", "landmark_warp", "correspondence_warp", "landmark_pairs", "nearest_on_surface"]

@@ -10,7 +10,8 @@
 - :mod:`.depth`       arc length to H, the normalized depth d
 - :mod:`.settings`    :class:`FrameSettings`: validated, immutable, defaults from constants, cache key
 - :mod:`.build`       :func:`build_frame`, :class:`Frame` (forward / inverse), save / :func:`load_frame`
-- :mod:`.transfer`    points of one heart into another heart's frame
+- :mod:`.transfer`    points of one heart into another heart's frame (optionally landmark-steered)
+- :mod:`.warp`        fold-free warps of the flat domain honouring landmark pairs exactly
 - :mod:`.autolandmarks` apex, LV septal landmarks from the RV, RV insertions, sensitivity
 """
 
@@ -23,3 +24,8 @@ from .autolandmarks import (LandmarkInfo, Sensitivity, apex_auto, lv_septal_from
 __all__ = ["FrameSettings", "Frame", "FrameReport", "SolvedField", "build_frame", "load_frame", "transfer",
            "LandmarkInfo", "Sensitivity", "apex_auto", "lv_septal_from_rv", "propose_rv_insertions",
            "landmark_sensitivity"]
+
+from .warp import FlatWarp, landmark_warp                                      # noqa: E402 (issue 13)
+from .transfer import correspondence_warp, landmark_pairs                      # noqa: E402
+
+__all__ += ["FlatWarp", "landmark_warp", "correspondence_warp", "landmark_pairs"]

@@ -21,6 +21,7 @@ from .. import constants as C
 from ..errors import InputError, MappingWarning
 from .base import BaseFrame, base_frame
 from .settings import FrameSettings
+from .warp import check_named_landmarks
 from .field import solve_field
 from ..common.progress import reporter
 from ..common.parallel import map_in_processes
@@ -97,10 +98,11 @@ class Frame:
     """A built reference frame (see :func:`build_frame`); cheap to query many times."""
 
     def __init__(self, *, vertices, faces, flat_vertices, flat_faces, flat_uv, landmarks, base, field,
-                 arc_length, report, settings, septal_vertex=None):
+                 arc_length, report, settings, septal_vertex=None, named_landmarks=None):
         self.vertices, self.faces = vertices, faces
         self.flat_vertices, self.flat_faces, self.flat_uv = flat_vertices, flat_faces, flat_uv
         self.landmarks, self.septal_vertex, self.base = landmarks, septal_vertex, base
+        self.named_landmarks = named_landmarks
         self.field, self.arc_length = field, arc_length
         self.report, self.settings = report, settings
         self.centre = domain_centre(self.ventricle)
@@ -133,6 +135,15 @@ class Frame:
     def radial_exponent(self):
         """The radial exponent in effect (``settings.exponent``)."""
         return self.settings.exponent
+
+    @property
+    def named_landmarks(self):
+        """dict name -> vertex of S: landmarks that :func:`core.transfer` matches by name."""
+        return self._named_landmarks
+
+    @named_landmarks.setter
+    def named_landmarks(self, named):
+        self._named_landmarks = check_named_landmarks(named, len(self.vertices))
 
     @property
     def boundary(self):
@@ -290,7 +301,8 @@ class Frame:
         meta = dict(format_version=C.FRAME_FORMAT_VERSION, settings=self.settings.to_dict(),
                     landmarks=dict(left=lm.left, right=lm.right, apex=lm.apex,
                                    apex_automatic=lm.apex_automatic,
-                                   snap_distances=list(lm.snap_distances), septal_vertex=self.septal_vertex),
+                                   snap_distances=list(lm.snap_distances), septal_vertex=self.septal_vertex,
+                                   named=self.named_landmarks),
                     report=dict(timings=self.report.timings, field=self.report.field,
                                 flattening=self.report.flattening, notes=self.report.notes))
         al = self.arc_length
@@ -338,7 +350,8 @@ def load_frame(path):
                  field=SolvedField(a["f"], a["lo"], settings.voxel_size),
                  arc_length=ArcLengthField(a["l1"], a["l1_lo"], float(a["l1_h"]),
                                            json.loads(str(a["l1_info"])), settings.hemisphere_radius),
-                 report=FrameReport(**meta["report"]), settings=settings, septal_vertex=septal_vertex)
+                 report=FrameReport(**meta["report"]), settings=settings, septal_vertex=septal_vertex,
+                 named_landmarks=lm.get("named"))
 
 
 def _settings_of(settings, keywords):
@@ -358,7 +371,7 @@ def _settings_of(settings, keywords):
 
 def build_frame(vertices, faces, ventricle=None, septal=None, apex=None, voxel_size=None,
                 hemisphere_radius=None, radial_exponent=None, progress=None, septal_vertex=None, *,
-                settings=None):
+                settings=None, named_landmarks=None):
     """Build the reference frame of a bounding surface S.
 
     Parameters
@@ -373,6 +386,8 @@ def build_frame(vertices, faces, ventricle=None, septal=None, apex=None, voxel_s
     hemisphere_radius : float, mm; radial_exponent : float or None (LV 1/3, RV 1)
     progress : callable(fraction, message) or None; raising from it cancels (core.Cancelled)
     septal_vertex : RV only: any boundary vertex on the septal arc (default: the shorter arc)
+    named_landmarks : dict name -> vertex of S, or None: extra landmarks (papillary roots, RV
+        insertions...) that :func:`core.transfer` pairs by name with another frame's (saved with it)
 
     Returns
     -------
@@ -424,6 +439,7 @@ def build_frame(vertices, faces, ventricle=None, septal=None, apex=None, voxel_s
     frame = Frame(vertices=V, faces=F, flat_vertices=am.flat.V, flat_faces=am.flat.F, flat_uv=am.uv,
                   landmarks=lm, base=base, field=field, arc_length=l1, settings=settings,
                   septal_vertex=None if septal_vertex is None else int(septal_vertex),
+                  named_landmarks=named_landmarks,
                   report=FrameReport(timings=timings, field=dict(fld.info, depth=l1.info),
                                      flattening=dict(weights=am.flat.weights, flipped=am.flat.n_flipped,
                                                      degenerate=am.flat.n_degenerate,

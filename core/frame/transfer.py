@@ -1,31 +1,130 @@
-"""Mapping points from one heart's frame into another's (paper §3.5).
+"""Mapping points from one heart's frame into another's (paper §3.5), optionally steered by landmarks.
 
 The source frame's forward map takes points to reference coordinates (x, y, d); the target
 frame's inverse map takes them into the target's bounding surface.  The target can be any
 other S of the same ventricle type: another heart, a smooth model heart, a hemisphere.
+
+With ``landmarks`` (pairs of corresponding vertices of the two surfaces, or ``"named"`` for
+the frames' named landmarks), the flat domain is warped in between by a fold-free
+piecewise-linear warp (:mod:`.warp`) that puts every source landmark exactly onto its target
+counterpart; for the LV the two septal landmarks are paired too (the rim is otherwise fixed).
 """
 
 import numpy as np
 
 from ..errors import InputError
 from .build import finish_mapping
+from .warp import check_named_landmarks, landmark_warp, rim_parameter, rim_point
 
-__all__ = ["transfer"]
+__all__ = ["transfer", "correspondence_warp", "landmark_pairs"]
 
 
-def transfer(points, source_frame, target_frame, return_flags=False, workers=1):
+def transfer(points, source_frame, target_frame, return_flags=False, workers=1, landmarks=None):
     """Map points (n, 3) mm inside the source's S to the corresponding points inside the target's S.
 
-    Returns (n, 3) mm; with ``return_flags`` also the OR of both maps' flags (n,) int.
-    ``workers``: processes for large point sets (see :meth:`core.Frame.forward`).
+    Parameters
+    ----------
+    points : (n, 3) float, mm
+    source_frame, target_frame : :class:`core.Frame` of the same ventricle type
+    return_flags : also return the OR of both maps' flags (n,) int
+    workers : processes for large point sets (see :meth:`core.Frame.forward`)
+    landmarks : None (the plain map), a (k, 2) int array of matching landmark pairs (vertex of
+        the source's S, vertex of the target's S), or ``"named"``: the named landmarks the two
+        frames share (:attr:`core.Frame.named_landmarks`).  Each pair's source vertex lands
+        exactly on its target vertex; see :func:`correspondence_warp`.
+
+    Returns
+    -------
+    (n, 3) float mm; with ``return_flags`` also the flags (n,) int
     """
     if source_frame.ventricle != target_frame.ventricle:
         raise InputError(f"cannot transfer from an {source_frame.ventricle} frame to an "
                          f"{target_frame.ventricle} frame: their planar domains differ (disk / half "
                          "disk); build the target frame with the same ventricle type")
+    warp = None if landmarks is None else correspondence_warp(source_frame, target_frame, landmarks)
     coords, f1 = source_frame.forward(points, return_flags=True, workers=workers)
+    if warp is not None:
+        ok = np.all(np.isfinite(coords), axis=1)
+        coords[ok, :2] = warp(coords[ok, :2])
     moved, f2 = target_frame.inverse(np.nan_to_num(coords, nan=0.0), return_flags=True, workers=workers)
     flags = f1 | f2
     bad = ~np.all(np.isfinite(coords), axis=1)
     moved[bad] = np.nan
     return finish_mapping(moved, flags, return_flags, "transfer")
+
+
+def landmark_pairs(source_frame, target_frame, landmarks):
+    """Checked landmark pairs -> ((k, 2) int64 array, k labels for messages).
+
+    ``landmarks``: a (k, 2) int array (source vertex, target vertex), or ``"named"`` (the names
+    both frames carry, in the source's order).
+    """
+    ns, nt = len(source_frame.vertices), len(target_frame.vertices)
+    if isinstance(landmarks, str):
+        if landmarks != "named":
+            raise InputError(f"landmarks must be a (k, 2) array of vertex pairs or 'named', got {landmarks!r}")
+        a = check_named_landmarks(source_frame.named_landmarks, ns)
+        b = check_named_landmarks(target_frame.named_landmarks, nt)
+        common = [n for n in a if n in b]
+        if not common:
+            raise InputError("landmarks='named', but the two frames share no landmark name (source: "
+                             f"{sorted(a) or 'none'}; target: {sorted(b) or 'none'}); name the same "
+                             "points on both surfaces")
+        return np.array([[a[n], b[n]] for n in common], np.int64), common
+    arr = np.asarray(landmarks)
+    if arr.size == 0:
+        arr = arr.reshape(0, 2)
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise InputError(f"landmarks must be a (k, 2) array of (source vertex, target vertex) pairs, "
+                         f"got shape {arr.shape}")
+    if arr.size and not np.issubdtype(arr.dtype, np.integer):
+        raise InputError(f"landmarks must hold vertex indices (integers), got dtype {arr.dtype}")
+    arr = arr.astype(np.int64)
+    labels = [f"{k} ({i} -> {j})" for k, (i, j) in enumerate(arr.tolist())]
+    for col, n, side in ((0, ns, "source"), (1, nt, "target")):
+        out = np.flatnonzero((arr[:, col] < 0) | (arr[:, col] >= n))
+        if len(out):
+            raise InputError(f"landmark pair {labels[out[0]]}: {arr[out[0], col]} is not a vertex of the "
+                             f"{side}'s S (it has {n} vertices, indices 0..{n - 1})")
+        u, first, cnt = np.unique(arr[:, col], return_index=True, return_counts=True)
+        if np.any(cnt > 1):
+            v = u[cnt > 1][0]
+            who = np.flatnonzero(arr[:, col] == v)
+            raise InputError(f"landmark pairs {labels[who[0]]} and {labels[who[1]]} share the {side} "
+                             f"vertex {v}; each vertex can be paired once")
+    return arr, labels
+
+
+def correspondence_warp(source_frame, target_frame, landmarks):
+    """The warp of the flat domain that :func:`transfer` applies for these landmark pairs -> FlatWarp.
+
+    Source positions are where the source frame's forward map puts the source vertices,
+    target positions the target vertices' flat positions, so each pair lands exactly.  A pair on
+    the base rim of one surface must be on the rim of the other (it slides along the rim).
+    For the LV the septal landmarks P_L, P_R of the two frames are paired as well; for the RV
+    they are the fixed corners of the half disk.  Raises InputError naming pairs that cross.
+    """
+    v = source_frame.ventricle
+    pairs, labels = landmark_pairs(source_frame, target_frame, landmarks)
+    rim_s = np.isin(pairs[:, 0], source_frame.boundary)
+    rim_t = np.isin(pairs[:, 1], target_frame.boundary)
+    mixed = np.flatnonzero(rim_s != rim_t)
+    if len(mixed):
+        k = mixed[0]
+        on, off = ("source", "target") if rim_s[k] else ("target", "source")
+        raise InputError(f"landmark pair {labels[k]}: the {on} vertex lies on the base rim of S and the "
+                         f"{off} vertex does not; a rim point can only correspond to a rim point")
+    if v == "LV":
+        ls, lt = source_frame.landmarks, target_frame.landmarks
+        septal = np.array([[ls.left, lt.left], [ls.right, lt.right]], np.int64)
+        same = [np.all(pairs == p, axis=1) for p in septal]
+        keep = ~np.logical_or.reduce(same) if len(pairs) else np.zeros(0, bool)
+        pairs = np.vstack([septal, pairs[keep]])
+        labels = ["P_L (septal)", "P_R (septal)"] + [lab for lab, k in zip(labels, keep) if k]
+        rim_s = np.concatenate([[True, True], rim_s[keep]])
+    src = source_frame.forward(source_frame.vertices[pairs[:, 0]], return_flags=True)[0][:, :2]
+    tgt = target_frame.surface_uv[pairs[:, 1]]
+    if rim_s.any():                                  # exactly on the rim (forward is within 1e-10)
+        src[rim_s] = rim_point(v, rim_parameter(v, src[rim_s]))
+        tgt[rim_s] = rim_point(v, rim_parameter(v, tgt[rim_s]))
+    return landmark_warp(v, src, tgt, names=labels)

@@ -28,7 +28,7 @@ from .. import constants as C
 from ..errors import InputError
 from ..common.geometry import TriangleLocator2D, signed_areas_2d
 
-__all__ = ["FlatWarp", "landmark_warp", "rim_parameter", "rim_point", "on_rim"]
+__all__ = ["FlatWarp", "landmark_warp", "rim_parameter", "rim_point", "on_rim", "check_named_landmarks"]
 
 
 # --- the edge of the planar domain ("rim"), parametrised by s in [0, 1) ------------------------
@@ -417,3 +417,22 @@ def _refuse_mirrored(step, n_rim, bad, names):
             raise InputError(f"the landmark pairs {a}, {b} and {c} cross: the three points run "
                              "anticlockwise on the source and clockwise on the target (mirror image); "
                              "check that each pair names corresponding points")
+
+
+def check_named_landmarks(named, n_vertices):
+    """Validate named landmarks (dict name -> vertex index of S) -> a new plain dict (str -> int)."""
+    if named is None:
+        return {}
+    if not isinstance(named, dict):
+        raise InputError(f"named landmarks must be a dict name -> vertex index, got {type(named).__name__}")
+    out = {}
+    for name, v in named.items():
+        if not isinstance(name, str) or not name.strip():
+            raise InputError(f"a landmark name must be a non-empty string, got {name!r}")
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
+            raise InputError(f"landmark {name!r} must be a vertex index (an integer), got {v!r}")
+        if not 0 <= int(v) < n_vertices:
+            raise InputError(f"landmark {name!r} is vertex {int(v)}, but S has {n_vertices} vertices "
+                             f"(indices 0..{n_vertices - 1}); pick a vertex of the bounding surface")
+        out[name] = int(v)
+    return out
