@@ -24,6 +24,7 @@ from .settings import FrameSettings
 from .warp import check_named_landmarks
 from .field import solve_field
 from ..common.progress import reporter
+from ..common.nearest import nearest_on_surface
 from ..common.parallel import map_in_processes
 from ..common.geometry import (TriangleLocator2D, TriangleIndex3D, closest_points_on_triangles,
                                points_inside_closed)
@@ -261,9 +262,21 @@ class Frame:
         if miss.any():                      # on the very edge of the domain: nearest flat triangle
             shrink = self.centre + (uv[miss] - self.centre) * (1 - 1e-9)
             tri[miss], bary[miss] = self._locator.locate(shrink, tol=1e-6)
+        miss = np.flatnonzero(tri < 0)
+        if len(miss):                       # between the rim polygon and the circle (issue 13)
+            tri[miss], bary[miss] = self._nearest_flat(uv[miss])
         bary = np.clip(bary, 0, None)
         bary /= bary.sum(axis=1)[:, None]
         return tri, bary, moved
+
+    def _nearest_flat(self, uv):
+        """Nearest flat triangle and barycentrics of flat points (k, 2) outside the flat mesh."""
+        if not hasattr(self, "_flat_index"):
+            self._flat3 = np.column_stack([self.flat_uv, np.zeros(len(self.flat_uv))])
+            self._flat_index = TriangleIndex3D(self._flat3, self.flat_faces)
+        _, tri, bary = nearest_on_surface(self._flat3, self.flat_faces,
+                                          np.column_stack([uv, np.zeros(len(uv))]), index=self._flat_index)
+        return tri, bary
 
     def inverse(self, coords, return_flags=False, workers=1):
         """Map reference coordinates (n, 3) (x, y, d) back to points (n, 3) mm inside S.

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..constants import CUT_SNAP_REL
+from ..constants import BASE_CUT_DEPTH, BASE_CUT_FRACTION, CUT_SNAP_REL
 from ..errors import InputError
 from .surface import (_half_edges, _list, _walk_boundary, check_arrays, connected_components,
                       edge_topology, require_indices_in_range)
@@ -350,12 +350,25 @@ def _snap_to_plane(V, F, s, side, snap):
     return Vs, s, near
 
 
-def propose_base_plane(V, F, apex=None, margin=2.0):
+def propose_base_plane(V, F, apex=None, margin=2.0, *, rule="valves", fraction=None, depth=None):
     """Propose a base plane: orthogonal to the apex -> base axis, below all valve rings.
 
     The axis runs from the apex to the centroid of all boundary-loop vertices (the valve
-    rings); the plane is orthogonal to it, ``margin`` mm below (towards the apex) the
-    boundary vertex lowest along the axis.
+    rings, "the annulus"); the plane is orthogonal to it.  Where along the axis, ``rule``:
+
+    - ``"valves"`` (default): ``margin`` mm below (towards the apex) the boundary vertex lowest
+      along the axis.  Keeps as much of S as the valves allow; the height of the cut then
+      depends on the shape of each heart's rings.  Use it for one heart on its own.
+    - ``"fraction"``: at ``fraction`` of the apex-to-annulus distance (default
+      ``constants.BASE_CUT_FRACTION``).  The same anatomical height on every heart, whatever
+      its size or phase: use it for hearts whose maps are compared or transferred (a study,
+      the frames of one heart over the cycle), with one fraction for all of them.
+    - ``"annulus"``: ``depth`` mm below the annulus (default ``constants.BASE_CUT_DEPTH``).
+      The same distance from the valves on every heart: for hearts of similar size where the
+      basal rim must keep a fixed length of wall.
+
+    The consistent rules refuse a plane that would cross a valve ring (less than ``margin``
+    below the lowest ring point) and say which fraction / depth fits.
 
     Parameters
     ----------
@@ -365,7 +378,10 @@ def propose_base_plane(V, F, apex=None, margin=2.0):
         Apex vertex index or position; default: the vertex furthest from the centroid of the
         boundary-loop vertices.
     margin : float, mm
-        Distance of the plane below the lowest boundary point.
+        Distance of the plane below the lowest boundary point (rule "valves"), or the least
+        such distance (the other rules).
+    rule : {"valves", "fraction", "annulus"}
+    fraction : float in (0, 1), rule "fraction"; depth : float, mm, rule "annulus"
 
     Returns
     -------
@@ -377,10 +393,12 @@ def propose_base_plane(V, F, apex=None, margin=2.0):
     Raises
     ------
     InputError
-        No boundary (a closed surface: give the plane yourself), or a margin that puts the
-        plane beyond the apex.
+        No boundary (a closed surface: give the plane yourself), a margin that puts the
+        plane beyond the apex, or a fraction / depth that crosses a valve ring.
     """
     V, F = _checked(V, F)
+    if rule not in ("valves", "fraction", "annulus"):
+        raise InputError(f"rule must be 'valves', 'fraction' or 'annulus', got {rule!r}")
     loops, bad = _walk_boundary(F, len(V))
     ring = np.concatenate(loops + [bad]) if (loops or len(bad)) else np.zeros(0, np.int64)
     if len(ring) == 0:
@@ -408,4 +426,30 @@ def propose_base_plane(V, F, apex=None, margin=2.0):
         raise InputError(f"the lowest valve-ring point is {low:.3g} mm above the apex along "
                          f"the axis; a margin of {margin} mm puts the plane beyond the apex: "
                          f"use a smaller margin")
-    return apex_pos + (low - margin) * axis, axis
+    if rule == "valves":
+        return apex_pos + (low - margin) * axis, axis
+    return apex_pos + _consistent_height(rule, fraction, depth, length, low, margin) * axis, axis
+
+
+def _consistent_height(rule, fraction, depth, length, low, margin):
+    """Height of a consistent base plane above the apex (mm), checked against the valve rings."""
+    top = low - margin                                   # highest plane that clears the rings
+    if rule == "fraction":
+        f = BASE_CUT_FRACTION if fraction is None else fraction
+        if not (isinstance(f, (int, float, np.floating)) and 0 < f < 1):
+            raise InputError(f"fraction must be a number in (0, 1) (of the apex-to-annulus distance), "
+                             f"got {f!r}")
+        if f * length > top:
+            raise InputError(f"a cut at fraction {f:g} of the apex-to-annulus distance ({length:.1f} mm) "
+                             f"crosses a valve ring (the lowest ring point is at {low / length:.3f} of it, "
+                             f"margin {margin:g} mm): use fraction <= {top / length:.3f}, the same for "
+                             "every heart you compare")
+        return f * length
+    d = BASE_CUT_DEPTH if depth is None else depth
+    if not (isinstance(d, (int, float, np.floating)) and 0 < d < length):
+        raise InputError(f"depth must be a distance in (0, {length:.1f}) mm below the annulus, got {d!r}")
+    if length - d > top:
+        raise InputError(f"a cut {d:g} mm below the annulus crosses a valve ring (the lowest ring point "
+                         f"is {length - low:.1f} mm below it, margin {margin:g} mm): use depth >= "
+                         f"{length - top:.1f} mm, the same for every heart you compare")
+    return length - d
