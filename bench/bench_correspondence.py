@@ -151,7 +151,7 @@ def main():
     ap.add_argument("--voxel-size", type=float, default=1.0, help="mm (default 1.0)")
     ap.add_argument("--cut", choices=("fraction", "valves"), default="fraction",
                     help="base cut rule of propose_base_plane (default: fraction, the consistent one)")
-    ap.add_argument("--fraction-lv", type=float, default=0.8, help="LV cut fraction (default 0.8)")
+    ap.add_argument("--fraction-lv", type=float, default=0.75, help="LV cut fraction (default 0.75)")
     ap.add_argument("--fraction-rv", type=float, default=0.7, help="RV cut fraction (default 0.7)")
     ap.add_argument("--pairs", type=int, nargs="+", default=[0, 4, 8, 16])
     args = ap.parse_args()

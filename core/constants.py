@@ -78,7 +78,10 @@ WARP_MIN_SEPARATION = 1e-6        # two landmark points closer than this (flat u
 WARP_MIN_AREA_REL = 1e-9          # a warped triangle keeping less of its area than this is folded
 WARP_MIRROR_REL = 0.05            # three landmarks mirrored beyond this (area / edge^2) cross
 WARP_STEP_COUNTS = (2, 4, 8, 16, 32, 64)   # steps tried when one piecewise-linear step would fold
+WARP_MESH_SNAP = 1e-8             # a landmark this close (flat units) to a flat-mesh vertex is that vertex
+WARP_RIM_FOLLOW = 0.2             # landmarks this close to the rim (flat units) make it slide with them
+WARP_RELAX_RINGS = 12             # rings of vertices re-placed around folded flat triangles, at most
 
 # --- consistent base cuts (core.propose_base_plane rule="fraction" / "annulus", issue 13) -----
-BASE_CUT_FRACTION = 0.75          # of the apex-to-annulus distance
+BASE_CUT_FRACTION = 0.7           # of the apex-to-annulus distance
 BASE_CUT_DEPTH = 20.0             # mm below the annulus

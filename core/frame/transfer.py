@@ -13,6 +13,7 @@ counterpart; for the LV the two septal landmarks are paired too (the rim is othe
 import numpy as np
 
 from ..errors import InputError
+from .align import radial_warp
 from .build import finish_mapping
 from .warp import check_named_landmarks, landmark_warp, rim_parameter, rim_point
 
@@ -98,8 +99,9 @@ def landmark_pairs(source_frame, target_frame, landmarks):
 def correspondence_warp(source_frame, target_frame, landmarks):
     """The warp of the flat domain that :func:`transfer` applies for these landmark pairs -> FlatWarp.
 
-    Source positions are where the source frame's forward map puts the source vertices,
-    target positions the target vertices' flat positions, so each pair lands exactly.  A pair on
+    The warp is piecewise linear on the source's flat map (:func:`.warp.mesh_warp`): its
+    landmark vertices go exactly to the target vertices' flat positions, and no triangle of the
+    flat map folds.  A pair on
     the base rim of one surface must be on the rim of the other (it slides along the rim).
     For the LV the septal landmarks P_L, P_R of the two frames are paired as well; for the RV
     they are the fixed corners of the half disk.  Raises InputError naming pairs that cross.
@@ -122,9 +124,10 @@ def correspondence_warp(source_frame, target_frame, landmarks):
         pairs = np.vstack([septal, pairs[keep]])
         labels = ["P_L (septal)", "P_R (septal)"] + [lab for lab, k in zip(labels, keep) if k]
         rim_s = np.concatenate([[True, True], rim_s[keep]])
-    src = source_frame.forward(source_frame.vertices[pairs[:, 0]], return_flags=True)[0][:, :2]
+    flat = radial_warp(source_frame.flat_uv, source_frame.radial_exponent, source_frame.centre)
+    src = flat[pairs[:, 0]]
     tgt = target_frame.surface_uv[pairs[:, 1]]
-    if rim_s.any():                                  # exactly on the rim (forward is within 1e-10)
-        src[rim_s] = rim_point(v, rim_parameter(v, src[rim_s]))
+    if rim_s.any():                                  # exactly on the rim
+        src[rim_s] = flat[pairs[rim_s, 0]] = rim_point(v, rim_parameter(v, src[rim_s]))
         tgt[rim_s] = rim_point(v, rim_parameter(v, tgt[rim_s]))
-    return landmark_warp(v, src, tgt, names=labels)
+    return landmark_warp(v, src, tgt, names=labels, mesh=(flat, source_frame.flat_faces))

@@ -22,11 +22,12 @@ fold are refused with an :class:`InputError` naming the pairs.
 """
 
 import numpy as np
-from scipy.spatial import Delaunay
+from scipy.spatial import Delaunay, cKDTree
 
 from .. import constants as C
 from ..errors import InputError
 from ..common.geometry import TriangleLocator2D, signed_areas_2d
+from .flatten import harmonic_map, mean_value_weights
 
 __all__ = ["FlatWarp", "landmark_warp", "rim_parameter", "rim_point", "on_rim", "check_named_landmarks"]
 
@@ -114,6 +115,36 @@ def _rim_knots(ventricle, s_src, s_tgt, names):
                          "P_L) differs between the source and the target; a septal-edge point must "
                          "correspond to a septal-edge point and keep its order")
     return xs, ys
+
+
+def _nearest_rim(ventricle, xy):
+    """Nearest point of the domain's edge: (arc parameter, distance, part: 0 straight / 1 curved)."""
+    c = _centre(ventricle)
+    d = xy - c
+    r = np.linalg.norm(d, axis=1)
+    s, dist, part = _arc_parameter(ventricle, xy), 1.0 - r, np.ones(len(xy), int)
+    if ventricle == "RV":
+        straight = d[:, 0] < dist
+        s = np.where(straight, (np.clip(d[:, 1], -1, 1) + 1) / 4, s)
+        dist = np.where(straight, d[:, 0], dist)
+        part = np.where(straight, 0, 1)
+    return s, dist, part
+
+
+def _rim_follow(ventricle, P, Q):
+    """Extra knots of the edge map: interior landmarks within ``WARP_RIM_FOLLOW`` of the edge drag
+    the edge along with them (fully up to half that distance, fading to nothing at it), so that
+    a landmark moving along the rim does not shear the thin strip between it and the rim."""
+    if not len(P):
+        return np.zeros(0), np.zeros(0)
+    sp, dp, pp = _nearest_rim(ventricle, P)
+    sq, dq, pq = _nearest_rim(ventricle, Q)
+    w = np.clip(2.0 - 2.0 * np.maximum(dp, dq) / C.WARP_RIM_FOLLOW, 0.0, 1.0)
+    ok = (w > 0) & (pp == pq)
+    ds = sq - sp
+    if ventricle == "LV":
+        ds = np.mod(ds + 0.5, 1.0) - 0.5
+    return sp[ok], np.mod(sp[ok] + w[ok] * ds[ok], 1.0) if ventricle == "LV" else sp[ok] + w[ok] * ds[ok]
 
 
 def _rim_map(ventricle, xs, ys, s):
@@ -215,16 +246,20 @@ def _folded(Y, T, X):
     return np.flatnonzero(a <= np.maximum(C.WARP_MIN_AREA_REL * a_src, 1e-14))
 
 
+def _arc(ventricle, s0):
+    arc = np.arange(len(s0))
+    if ventricle == "RV":
+        arc = arc[s0 >= 0.5 - 1e-15]
+        arc = np.append(arc, 0)                  # ... back to P_L (s = 0 == 1)
+    return arc
+
+
 def _make_step(ventricle, s0, s1, P0, P1):
     """Step moving edge samples s0 -> s1 and interior controls P0 -> P1; (step, folded triangles)."""
     X = np.vstack([rim_point(ventricle, s0), P0])
     Y = np.vstack([rim_point(ventricle, s1), P1])
     T = _triangulate(X)
-    arc = np.arange(len(s0))
-    if ventricle == "RV":
-        arc = arc[s0 >= 0.5 - 1e-15]
-        arc = np.append(arc, 0)                  # ... back to P_L (s = 0 == 1)
-    return _Step(ventricle, X, Y, T, arc), _folded(Y, T, X)
+    return _Step(ventricle, X, Y, T, _arc(ventricle, s0)), _folded(Y, T, X)
 
 
 # --- the warp -----------------------------------------------------------------------------------
@@ -289,7 +324,7 @@ def _inside(ventricle, xy, tol):
     return ok
 
 
-def landmark_warp(ventricle, sources, targets, names=None):
+def landmark_warp(ventricle, sources, targets, names=None, mesh=None):
     """Fold-free warp of the planar domain moving each source point exactly onto its target.
 
     Parameters
@@ -300,6 +335,10 @@ def landmark_warp(ventricle, sources, targets, names=None):
         edge (it slides along it), an interior point to an interior point.  The domain centre
         (the apex) is held fixed; so are the RV corners P_L, P_R.
     names : k labels used in messages (default "0", "1", ...).
+    mesh : (xy (n, 2), F (m, 3)) or None -- a flat mesh covering the domain (a frame's flat map)
+        whose vertices include the sources: the warp is then piecewise linear on that mesh, so
+        none of its triangles folds (checked; triangles a coarser warp would fold are relaxed
+        locally with the landmarks and the rim held), see :func:`mesh_warp`.
 
     Returns
     -------
@@ -312,6 +351,12 @@ def landmark_warp(ventricle, sources, targets, names=None):
         pairs sharing a point, edge pairs out of order along the edge, pairs arranged in mirror
         image (crossing), or a correspondence that cannot be followed without a fold.
     """
+    warp = _coarse_warp(ventricle, sources, targets, names)
+    return warp if mesh is None else mesh_warp(warp, *mesh)
+
+
+def _coarse_warp(ventricle, sources, targets, names):
+    """The warp on a triangulation of the landmarks, the apex and edge samples."""
     if ventricle not in C.VENTRICLES:
         raise InputError(f"ventricle must be 'LV' or 'RV', got {ventricle!r}")
     P, Q = _check_xy("sources", sources), _check_xy("targets", targets)
@@ -356,6 +401,14 @@ def landmark_warp(ventricle, sources, targets, names=None):
     s_src, s_tgt = rim_parameter(ventricle, P_[rp_]), rim_parameter(ventricle, Q_[rp_])
     rim_names = [names_[i] for i in np.flatnonzero(rp_)]
     xs, ys = _rim_knots(ventricle, s_src, s_tgt, rim_names)
+    fs, ft = _rim_follow(ventricle, P_[~rp_], Q_[~rp_])
+    if len(fs):                                    # the rim follows landmarks close to it
+        try:
+            xs, ys = _rim_knots(ventricle, np.concatenate([s_src, fs]), np.concatenate([s_tgt, ft]),
+                                rim_names + [f"near-rim {i}" for i in range(len(fs))])
+        except InputError:
+            notes.append("landmarks near the rim disagree on how it slides: the rim follows only "
+                         "the landmark pairs on it")
     base = _rim_samples(ventricle)
     near = np.zeros(len(base), bool)
     for x in s_src:                                # drop samples next to a rim landmark
@@ -398,7 +451,6 @@ def landmark_warp(ventricle, sources, targets, names=None):
 
 
 def _close_pairs(A, tol):
-    from scipy.spatial import cKDTree
     return sorted(cKDTree(A).query_pairs(tol))
 
 
@@ -436,3 +488,114 @@ def check_named_landmarks(named, n_vertices):
                              f"(indices 0..{n_vertices - 1}); pick a vertex of the bounding surface")
         out[name] = int(v)
     return out
+
+
+def _rim_order(ventricle, X, rim):
+    """Rim vertices of a flat mesh in order along the curved edge (RV: the semicircle, P_R to P_L)."""
+    s = _arc_parameter(ventricle, X[rim])
+    if ventricle == "LV":
+        return rim[np.argsort(s, kind="stable")]
+    arc = rim[(X[rim, 0] - C.RV_CENTER_UV[0] > C.WARP_RIM_TOL) | (np.abs(X[rim, 1]) >= 1.0 - C.WARP_RIM_TOL)]
+    return arc[np.argsort(_arc_parameter(ventricle, X[arc]), kind="stable")]
+
+
+def mesh_warp(warp, xy, F):
+    """Re-express a :class:`FlatWarp` as a piecewise-linear map on a flat mesh -> FlatWarp.
+
+    Vertices of the mesh (xy (n, 2), F (m, 3), covering the domain) go where ``warp`` takes them;
+    its landmark vertices exactly onto their targets, its rim vertices onto the rim.  Triangles
+    that this folds (a coarse warp bends inside a mesh triangle) are relaxed: the free vertices
+    around them are re-placed by a mean-value harmonic map with everything else held, in growing
+    rings until no triangle folds.  Raises InputError if none of that unfolds them.
+    """
+    v = warp.ventricle
+    X = np.asarray(xy, float)
+    F = np.array(F, np.int64)
+    neg = signed_areas_2d(X, F) < 0
+    F[neg] = F[neg][:, [0, 2, 1]]                      # anticlockwise, as the warp's own triangles
+    Y = warp(X)
+    tree = cKDTree(X)
+    d, lm = tree.query(warp.sources)
+    far = np.flatnonzero(d > C.WARP_MESH_SNAP)
+    if len(far):
+        raise InputError(f"landmark {far[0]} at {warp.sources[far[0]].round(6).tolist()} is not a vertex "
+                         "of the flat mesh; pass landmarks that are vertices of S")
+    Y[lm] = warp.targets
+    rim = np.unique(_boundary_vertices(F))
+    Y[rim] = rim_point(v, rim_parameter(v, Y[rim]))
+    pinned = np.zeros(len(X), bool)
+    pinned[lm] = pinned[rim] = True
+    notes = list(warp.notes)
+    bad = _folded(Y, F, X)
+    if len(bad):
+        n0 = len(bad)
+        Y, bad = _relax(X, Y, F, pinned, bad)
+        if len(bad):
+            Y, bad, m = _continuation(v, X, F, pinned, Y)
+            if len(bad):
+                raise InputError(f"the landmark pairs fold {len(bad)} triangle(s) of the flat map however "
+                                 "the rest of it is moved: pairs close together (or close to the rim) "
+                                 "move far apart or past each other; check the pairs near "
+                                 f"{X[F[bad[0]]].mean(axis=0).round(3).tolist()} of the flat domain")
+            notes.append(f"moved the landmarks in {m} steps, re-placing the flat map harmonically "
+                         f"after each, so that none of its triangles folds")
+        else:
+            notes.append(f"relaxed the flat map around {n0} triangle(s) that the coarse warp folded")
+    arc = _rim_order(v, X, rim)
+    step = _Step(v, X, Y, F, arc)
+    return FlatWarp(v, warp.sources, warp.targets, [step], notes)
+
+
+def _boundary_vertices(F):
+    e = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
+    u, c = np.unique(e, axis=0, return_counts=True)
+    return u[c == 1].ravel()
+
+
+def _mv(X, F):
+    return mean_value_weights(np.column_stack([X, np.zeros(len(X))]), F)
+
+
+def _continuation(ventricle, X, F, pinned, Y_end):
+    """Move the pinned vertices from X to Y_end in m small steps; after each, re-place the free ones
+    by the mean-value harmonic map of the previous positions (which reproduces them exactly, so
+    small steps keep the map embedded) -> (Y, folded triangles, m)."""
+    fixed = np.flatnonzero(pinned)
+    rim_s0 = rim_parameter(ventricle, X[fixed])
+    rim_s1 = rim_parameter(ventricle, Y_end[fixed])
+    if ventricle == "LV":                               # the shorter way round
+        rim_s1 = rim_s0 + (np.mod(rim_s1 - rim_s0 + 0.5, 1.0) - 0.5)
+    on = on_rim(ventricle, X[fixed])
+    for m in C.WARP_STEP_COUNTS[2:]:
+        Y = X.copy()
+        for k in range(1, m + 1):
+            t = k / m
+            pos = (1 - t) * X[fixed] + t * Y_end[fixed]
+            pos[on] = rim_point(ventricle, (1 - t) * rim_s0[on] + t * rim_s1[on])
+            if k == m:
+                pos = Y_end[fixed]
+            Y = harmonic_map(_mv(Y, F), fixed, pos)
+            bad = _folded(Y, F, X)
+            if len(bad):
+                break
+        if not len(bad):
+            return Y, bad, m
+    return Y, bad, m
+
+
+def _relax(X, Y, F, pinned, bad):
+    """Re-place free vertices around folded triangles harmonically, in growing rings."""
+    n = len(X)
+    W = _mv(X, F)
+    A = ((W + W.T) > 0).astype(np.int8)
+    region = np.zeros(n, bool)
+    region[F[bad].ravel()] = True
+    for _ in range(C.WARP_RELAX_RINGS):
+        region = region | (A @ region.astype(np.int8) > 0)
+        free = region & ~pinned
+        fixed = np.flatnonzero(~free)
+        Y2 = harmonic_map(W, fixed, Y[fixed])
+        bad2 = _folded(Y2, F, X)
+        if not len(bad2):
+            return Y2, bad2
+    return Y, bad
