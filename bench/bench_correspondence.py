@@ -109,8 +109,8 @@ def run(args):
     for fr in FRAMES:
         for v in ("LV", "RV"):
             V, F, tmpl, septal = data[fr][v]
-            frames[fr, v] = (core.build_frame(V, F, settings=core.FrameSettings(ventricle=v, voxel_size=args.voxel_size),
-                                              septal=septal), tmpl)
+            settings = core.FrameSettings(ventricle=v, voxel_size=args.voxel_size)
+            frames[fr, v] = (core.build_frame(V, F, settings=settings, septal=septal), tmpl)
     t_build, c_build = time.perf_counter() - t0, time.process_time() - c0
     rows, checks = [], []
     t1, c1 = time.perf_counter(), time.process_time()
@@ -137,9 +137,11 @@ def run(args):
                     row[k] = stats(np.linalg.norm(moved - Q, axis=1))
                     if lm is not None:
                         w = core.correspondence_warp(src, tgt, lm)
-                        own = core.transfer(src.vertices[lm[:, 0]], src, tgt, landmarks=lm, return_flags=True)[0]
+                        own = core.transfer(src.vertices[lm[:, 0]], src, tgt, landmarks=lm,
+                                            return_flags=True)[0]
+                        land = np.linalg.norm(own - tgt.vertices[lm[:, 1]], axis=1).max()
                         checks.append(dict(ventricle=v, pair=row["pair"], k=k, steps=w.n_steps,
-                                           land=float(np.linalg.norm(own - tgt.vertices[lm[:, 1]], axis=1).max()),
+                                           land=float(land), notes=w.notes,
                                            flipped=len(w.folded_triangles(src.surface_uv, src.faces))))
                 rows.append(row)
     t_map, c_map = time.perf_counter() - t1, time.process_time() - c1
@@ -168,7 +170,8 @@ def main():
         vals = [r["ventricle"], r["pair"], str(r["n"]), fmt(r["none"]), fmt(r["nearest"])]
         vals += [fmt(r[k]) for k in args.pairs]
         print("| " + " | ".join(vals) + " |")
-    print("\nratio of the mean to nearest point's (must show: 0 pairs <= 1, 8 pairs <= 0.8, 16 pairs <= 0.6)\n")
+    print("\nratio of the mean to nearest point's (must show: 0 pairs <= 1, 8 pairs <= 0.8, "
+          "16 pairs <= 0.6)\n")
     print("| ventricle | pair | " + " | ".join(f"{k} pairs" for k in args.pairs) + " | monotone |")
     print("|" + "---|" * (len(args.pairs) + 3))
     for r in rows:

@@ -63,7 +63,8 @@ def landmark_pairs(source_frame, target_frame, landmarks):
     ns, nt = len(source_frame.vertices), len(target_frame.vertices)
     if isinstance(landmarks, str):
         if landmarks != "named":
-            raise InputError(f"landmarks must be a (k, 2) array of vertex pairs or 'named', got {landmarks!r}")
+            raise InputError(f"landmarks must be a (k, 2) array of vertex pairs or 'named', "
+                             f"got {landmarks!r}")
         a = check_named_landmarks(source_frame.named_landmarks, ns)
         b = check_named_landmarks(target_frame.named_landmarks, nt)
         common = [n for n in a if n in b]
@@ -87,7 +88,7 @@ def landmark_pairs(source_frame, target_frame, landmarks):
         if len(out):
             raise InputError(f"landmark pair {labels[out[0]]}: {arr[out[0], col]} is not a vertex of the "
                              f"{side}'s S (it has {n} vertices, indices 0..{n - 1})")
-        u, first, cnt = np.unique(arr[:, col], return_index=True, return_counts=True)
+        u, cnt = np.unique(arr[:, col], return_counts=True)
         if np.any(cnt > 1):
             v = u[cnt > 1][0]
             who = np.flatnonzero(arr[:, col] == v)

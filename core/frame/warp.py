@@ -109,7 +109,9 @@ def _rim_knots(ventricle, s_src, s_tgt, names):
     bad = np.flatnonzero(np.diff(ys) <= C.WARP_RIM_TOL)
     if len(bad):
         a, b = who[bad[0]], who[bad[0] + 1]
-        label = lambda w: names[w] if w >= 0 else ("P_L" if w in (-1, -3) else "P_R")
+
+        def label(w):
+            return names[w] if w >= 0 else ("P_L" if w in (-1, -3) else "P_R")
         raise InputError(f"the landmark pairs {label(a)} and {label(b)} on the rim of the RV cross: their "
                          "order along the rim (septal edge from P_L to P_R, then the free wall back to "
                          "P_L) differs between the source and the target; a septal-edge point must "
@@ -220,9 +222,8 @@ class _Step:
         r = np.linalg.norm(u, axis=1)
         u = u / np.maximum(r, 1e-300)[:, None]
         Pa, Pb = A[ia] - c, A[ib] - c
-        cross = lambda a, b: a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-        den = cross(Pb - Pa, u)
-        t = np.clip(np.where(np.abs(den) > 1e-300, -cross(Pa, u) / np.where(den == 0, 1, den), 0.0), 0, 1)
+        den = _cross(Pb - Pa, u)
+        t = np.clip(np.where(np.abs(den) > 1e-300, -_cross(Pa, u) / np.where(den == 0, 1, den), 0.0), 0, 1)
         chord = Pa + t[:, None] * (Pb - Pa)
         rc = np.linalg.norm(chord, axis=1)
         lam = np.where(1.0 - rc > 1e-15, (r - rc) / np.maximum(1.0 - rc, 1e-15), 0.0)
@@ -230,6 +231,10 @@ class _Step:
         chord2 = Qa + t[:, None] * (Qb - Qa)
         e2 = chord2 / np.linalg.norm(chord2, axis=1)[:, None]
         return c + chord2 + lam[:, None] * (e2 - chord2)
+
+
+def _cross(a, b):
+    return a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
 
 
 def _triangulate(X):
