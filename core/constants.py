@@ -84,6 +84,7 @@ WARP_MIRROR_REL = 0.05            # three landmarks mirrored beyond this (area /
 WARP_STEP_COUNTS = (2, 4, 8, 16, 32, 64)   # steps tried when one piecewise-linear step would fold
 WARP_MESH_SNAP = 1e-8             # a landmark this close (flat units) to a flat-mesh vertex is that vertex
 WARP_RIM_FOLLOW = 0.2             # landmarks this close to the rim (flat units) make it slide with them
+WARP_UNTANGLE_ROUNDS = 8          # rounds of moving vertices of folded flat triangles into their kernels
 WARP_RELAX_RINGS = 12             # rings of vertices re-placed around folded flat triangles, at most
 
 # --- consistent base cuts (core.propose_base_plane rule="fraction" / "annulus", issue 13) -----

@@ -534,8 +534,14 @@ def mesh_warp(warp, xy, F):
     bad = _folded(Y, F, X)
     if len(bad):
         n0 = len(bad)
-        Y, bad = _relax(X, Y, F, pinned, bad)
-        if len(bad):
+        for fix in (_untangle, _relax):
+            Y2, bad2 = fix(X, Y, F, pinned, bad)
+            if not len(bad2):
+                notes.append(f"re-placed the flat-map vertices around {n0} triangle(s) that the coarse "
+                             "warp folded")
+                Y, bad = Y2, bad2
+                break
+        else:
             Y, bad, m = _continuation(v, X, F, pinned, Y)
             if len(bad):
                 raise InputError(f"the landmark pairs fold {len(bad)} triangle(s) of the flat map however "
@@ -544,8 +550,6 @@ def mesh_warp(warp, xy, F):
                                  f"{X[F[bad[0]]].mean(axis=0).round(3).tolist()} of the flat domain")
             notes.append(f"moved the landmarks in {m} steps, re-placing the flat map harmonically "
                          f"after each, so that none of its triangles folds")
-        else:
-            notes.append(f"relaxed the flat map around {n0} triangle(s) that the coarse warp folded")
     arc = _rim_order(v, X, rim)
     step = _Step(v, X, Y, F, arc)
     return FlatWarp(v, warp.sources, warp.targets, [step], notes)
@@ -588,11 +592,52 @@ def _continuation(ventricle, X, F, pinned, Y_end):
     return Y, bad, m
 
 
+def _untangle(X, Y, F, pinned, bad):
+    """Move free vertices of folded triangles into their kernels (where all their triangles are
+    anticlockwise: the Chebyshev centre of a few half-planes), in growing rings -> (Y, folded)."""
+    from scipy.optimize import linprog
+    Y = Y.copy()
+    n = len(X)
+    corner_v = F.ravel()
+    order = np.argsort(corner_v, kind="stable")
+    starts = np.searchsorted(corner_v[order], np.arange(n + 1))
+    A = _adjacency(F, n)
+    region = np.zeros(n, bool)
+    region[F[bad].ravel()] = True
+    for _ in range(C.WARP_UNTANGLE_ROUNDS):
+        for vtx in np.flatnonzero(region & ~pinned):
+            rows = order[starts[vtx]:starts[vtx + 1]]
+            f, c = rows // 3, rows % 3
+            a, b = Y[F[f, (c + 1) % 3]], Y[F[f, (c + 2) % 3]]      # vtx must lie left of a -> b
+            nrm = np.column_stack([a[:, 1] - b[:, 1], b[:, 0] - a[:, 0]])
+            ln = np.linalg.norm(nrm, axis=1)
+            ok = ln > 0
+            # maximise t: nrm . x - t |nrm| >= nrm . a   (x = (x, y), t free above 0)
+            res = linprog([0.0, 0.0, -1.0], A_ub=np.column_stack([-nrm[ok], ln[ok]]),
+                          b_ub=-(nrm[ok] * a[ok]).sum(axis=1), bounds=[(None, None), (None, None), (0, 1)],
+                          method="highs")
+            if res.status == 0 and res.x[2] > 0:
+                Y[vtx] = res.x[:2]
+        bad = _folded(Y, F, X)
+        if not len(bad):
+            return Y, bad
+        region = region | (A @ region.astype(np.int8) > 0)
+    return Y, bad
+
+
+def _adjacency(F, n):
+    import scipy.sparse as sp
+    i = np.concatenate([F[:, 0], F[:, 1], F[:, 2]])
+    j = np.concatenate([F[:, 1], F[:, 2], F[:, 0]])
+    A = sp.coo_matrix((np.ones(len(i), np.int8), (i, j)), shape=(n, n)).tocsr()
+    return ((A + A.T) > 0).astype(np.int8)
+
+
 def _relax(X, Y, F, pinned, bad):
     """Re-place free vertices around folded triangles harmonically, in growing rings."""
     n = len(X)
     W = _mv(X, F)
-    A = ((W + W.T) > 0).astype(np.int8)
+    A = _adjacency(F, n)
     region = np.zeros(n, bool)
     region[F[bad].ravel()] = True
     for _ in range(C.WARP_RELAX_RINGS):
