@@ -13,6 +13,7 @@ counterpart; for the LV the two septal landmarks are paired too (the rim is othe
 import numpy as np
 
 from ..errors import InputError
+from ..common.progress import reporter
 from .align import radial_warp
 from .build import finish_mapping
 from .warp import check_named_landmarks, landmark_warp, rim_parameter, rim_point
@@ -20,7 +21,8 @@ from .warp import check_named_landmarks, landmark_warp, rim_parameter, rim_point
 __all__ = ["transfer", "correspondence_warp", "landmark_pairs"]
 
 
-def transfer(points, source_frame, target_frame, return_flags=False, workers=1, landmarks=None):
+def transfer(points, source_frame, target_frame, return_flags=False, workers=1, landmarks=None,
+             progress=None, return_coords=False):
     """Map points (n, 3) mm inside the source's S to the corresponding points inside the target's S.
 
     Parameters
@@ -33,25 +35,41 @@ def transfer(points, source_frame, target_frame, return_flags=False, workers=1, 
         the source's S, vertex of the target's S), or ``"named"``: the named landmarks the two
         frames share (:attr:`core.Frame.named_landmarks`).  Each pair's source vertex lands
         exactly on its target vertex; see :func:`correspondence_warp`.
+    progress : callable(fraction, message) or None, as in :func:`core.build_frame`: called
+        several times a second (forward map 0-0.5, inverse map 0.5-1); raising from it stops
+        with ``Cancelled``.
+    return_coords : also return (first) the source's reference coordinates (n, 3) the points
+        passed through (before any landmark warp).
 
     Returns
     -------
-    (n, 3) float mm; with ``return_flags`` also the flags (n,) int
+    (n, 3) float mm; with ``return_flags`` also the flags (n,) int.  Points the source cannot
+    map (NaN input) come out NaN, flagged.
     """
     if source_frame.ventricle != target_frame.ventricle:
         raise InputError(f"cannot transfer from an {source_frame.ventricle} frame to an "
                          f"{target_frame.ventricle} frame: their planar domains differ (disk / half "
                          "disk); build the target frame with the same ventricle type")
     warp = None if landmarks is None else correspondence_warp(source_frame, target_frame, landmarks)
-    coords, f1 = source_frame.forward(points, return_flags=True, workers=workers)
+    report = reporter(progress, "transfer")
+    halves = (None, None) if progress is None else (lambda f, m: report(0.5 * f, m),
+                                                    lambda f, m: report(0.5 + 0.5 * f, m))
+    coords, f1 = source_frame.forward(points, return_flags=True, workers=workers,
+                                      progress=halves[0])
+    through = coords
     if warp is not None:
         ok = np.all(np.isfinite(coords), axis=1)
+        through = coords.copy()
         coords[ok, :2] = warp(coords[ok, :2])
-    moved, f2 = target_frame.inverse(np.nan_to_num(coords, nan=0.0), return_flags=True, workers=workers)
+    moved, f2 = target_frame.inverse(np.nan_to_num(coords, nan=0.0), return_flags=True,
+                                     workers=workers, progress=halves[1])
     flags = f1 | f2
     bad = ~np.all(np.isfinite(coords), axis=1)
     moved[bad] = np.nan
-    return finish_mapping(moved, flags, return_flags, "transfer")
+    result = finish_mapping(moved, flags, return_flags, "transfer")
+    if not return_coords:
+        return result
+    return (through, *result) if return_flags else (through, result)
 
 
 def landmark_pairs(source_frame, target_frame, landmarks):
