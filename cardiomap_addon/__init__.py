@@ -9,10 +9,10 @@ import atexit
 
 import bpy
 
-from . import (bridge, cache, cli, headless, landmarks, ops_autolandmarks, ops_frame, ops_io,
-               ops_map, ops_tools, overlay, panel, props, results, worker)
+from . import (bridge, cache, cli, headless, landmarks, named_landmarks, ops_autolandmarks, ops_frame,
+               ops_io, ops_map, ops_tools, overlay, panel, props, results, worker)
 
-_MODULES = (props, bridge, cache, worker, results, landmarks, ops_frame, ops_map, ops_tools,
+_MODULES = (named_landmarks, props, bridge, cache, worker, results, landmarks, ops_frame, ops_map, ops_tools,
             ops_autolandmarks, ops_io, panel, overlay, headless, cli)
 CLASSES = [cls for module in _MODULES for cls in module.CLASSES]
 

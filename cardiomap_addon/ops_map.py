@@ -9,8 +9,9 @@ import bpy
 import numpy as np
 
 from ..core import InputError, synthetic
+from ..core import transfer as core_transfer
 from ..core.constants import describe_flags
-from . import bridge, cache, results, worker
+from . import bridge, cache, named_landmarks, results, worker
 from .ops_frame import FrameRequest, _reference_positions, frame_request
 from .props import has_role
 
@@ -66,15 +67,24 @@ class _MapOperator(worker.JobOperator):
     def target_request(self, context, surface_req):
         return None
 
+    def landmark_pairs(self, context):
+        return None
+
     def positions(self, context, coords, moved):
         raise NotImplementedError
 
     def prepare(self, context):
         name, V, src = _detailed_request(context)
         dst = self.target_request(context, src)
+        pairs = self.landmark_pairs(context)
 
         def compute(progress):
             frame, _ = src.get(progress)
+            if pairs is not None:                # named landmarks on both surfaces (issue 13)
+                target, _ = dst.get(progress)
+                coords, moved, flags = core_transfer(V, frame, target, landmarks=pairs,
+                                                     return_flags=True, return_coords=True)
+                return np.asarray(coords), np.asarray(flags), moved
             coords, flags = frame.forward(V, return_flags=True)
             moved = None
             if dst is not None:
@@ -137,6 +147,10 @@ class CARDIOMAP_OT_transfer(_MapOperator, bpy.types.Operator):
                              f"{surface_req.name} is {surface_req.settings['ventricle']}: "
                              "choose a target of the same ventricle")
         return req
+
+    def landmark_pairs(self, context):
+        return named_landmarks.landmark_pairs(context.active_object.cardiomap.surface,
+                                              context.scene.cardiomap.target)
 
     def positions(self, context, coords, moved):
         return bridge.positions_from_mm(moved, context.scene)

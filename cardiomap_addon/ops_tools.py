@@ -8,7 +8,7 @@ validation, adds a new object to the "CardioMap" collection: the input is never 
 import bmesh
 import bpy
 import numpy as np
-from bpy.props import BoolProperty, FloatProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty
 from mathutils import Matrix, Vector
 
 from .. import core
@@ -159,9 +159,27 @@ class CARDIOMAP_OT_add_cut_plane(_MeshOperator, bpy.types.Operator):
 
     margin: FloatProperty(name="Margin (mm)", default=2.0, min=0.0,
                           description="Distance of the plane below the lowest valve-ring point")
+    rule: EnumProperty(
+        name="Rule", default="valves",
+        items=[("valves", "Below the Valves", "Margin below the lowest valve-ring point: keeps "
+                "the most wall; for one heart on its own"),
+               ("fraction", "Fraction of the Axis", "At a fixed fraction of the apex-to-annulus "
+                "distance: the same anatomical height on every heart (hearts you compare or "
+                "transfer between)"),
+               ("annulus", "Below the Annulus", "A fixed distance below the annulus: the same "
+                "length of basal wall on hearts of similar size")],
+        description="Where along the long axis the plane goes (use one rule for all hearts you "
+                    "compare)")
+    fraction: FloatProperty(name="Fraction", default=core.constants.BASE_CUT_FRACTION, min=0.05,
+                            max=0.99, description="Rule Fraction: height of the plane as a "
+                                                  "fraction of the apex-to-annulus distance")
+    depth: FloatProperty(name="Depth (mm)", default=core.constants.BASE_CUT_DEPTH, min=0.1,
+                         description="Rule Below the Annulus: distance of the plane below the "
+                                     "annulus, in mm")
 
     def run(self, context, ob, V, F):
-        origin, normal = core.propose_base_plane(V, F, margin=self.margin)
+        origin, normal = core.propose_base_plane(V, F, margin=self.margin, rule=self.rule,
+                                                 fraction=self.fraction, depth=self.depth)
         size = max(ob.dimensions) * 0.75
         me = bridge.mesh_from_arrays(f"{ob.name} cut plane",
                                      [(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)],

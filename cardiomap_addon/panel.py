@@ -2,7 +2,7 @@
 
 import bpy
 
-from . import bridge, worker
+from . import bridge, named_landmarks, worker
 from .props import has_role
 
 __all__ = ["CLASSES"]
@@ -79,6 +79,7 @@ class CARDIOMAP_PT_landmarks(_SurfacePanel, bpy.types.Panel):
         row.prop(context.scene.cardiomap, "show_landmarks")
         row.operator("cardiomap.clear_landmarks", text="", icon='X')
         _draw_automatic_landmarks(layout.box(), s)
+        named_landmarks.draw(layout, context, context.active_object)
 
 
 def _draw_automatic_landmarks(box, s):

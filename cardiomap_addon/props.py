@@ -5,11 +5,12 @@ frame settings (on the surface, in mm).
 """
 
 import bpy
-from bpy.props import (BoolProperty, EnumProperty, FloatProperty, IntProperty,
+from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty,
                        PointerProperty, StringProperty)
 
 from ..core.constants import (DEFAULT_HEMISPHERE_RADIUS, DEFAULT_RADIAL_EXPONENT,
                               DEFAULT_VOXEL_SIZE)
+from .named_landmarks import CardioMapNamedLandmark
 
 ROLES = [
     ("NONE", "None", "Not used by CardioMap"),
@@ -66,6 +67,8 @@ class CardioMapObjectSettings(bpy.types.PropertyGroup):
                       description="Vertex index of the apex (used when Automatic Apex is off)")
     apex_auto: BoolProperty(name="Automatic Apex", default=True,
                             description="Find the apex as the point farthest from the base")
+    named_landmarks: CollectionProperty(type=CardioMapNamedLandmark, name="Named Landmarks",
+                                        description="Extra landmarks that Transfer matches by name")
     voxel_size: FloatProperty(name="Voxel Size (mm)", default=DEFAULT_VOXEL_SIZE, min=0.05,
                               soft_max=5.0, precision=2,
                               description="Grid spacing of the Laplace solve, in mm; "

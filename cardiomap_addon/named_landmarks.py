@@ -1,0 +1,139 @@
+"""Named landmarks of a bounding surface, picked in Edit Mode; Transfer pairs them by name.
+
+Besides the septal pair and the apex, a surface can carry any number of named landmarks
+(papillary muscle roots, the RV insertion points, a mark on the anterior wall...), stored on
+``Object.cardiomap.named_landmarks`` as (name, vertex index). When the detailed mesh's surface
+and the Target both carry landmarks of the same name, Transfer to Target moves each one exactly
+onto its namesake (``core.transfer(..., landmarks=pairs)``: a fold-free warp of the flat
+domain); names only one of them has are ignored.
+"""
+
+import bmesh
+import bpy
+import numpy as np
+from bpy.props import IntProperty, StringProperty
+
+from ..core import InputError
+
+__all__ = ["CLASSES", "CardioMapNamedLandmark", "named_landmarks", "landmark_pairs", "draw"]
+
+
+class CardioMapNamedLandmark(bpy.types.PropertyGroup):
+    """One named landmark: ``name`` (the PropertyGroup's own) and a vertex of the surface."""
+
+    vertex: IntProperty(name="Vertex", default=-1, min=-1,
+                        description="Vertex index of this landmark on the bounding surface")
+
+
+def named_landmarks(ob):
+    """dict name -> vertex index of surface ``ob`` (checked: names set and unique, vertices valid)."""
+    out = {}
+    n = len(ob.data.vertices)
+    for item in ob.cardiomap.named_landmarks:
+        name = item.name.strip()
+        if not name:
+            raise InputError(f"{ob.name}: a named landmark has no name; name it or remove it "
+                             "(CardioMap panel, Landmarks)")
+        if name in out:
+            raise InputError(f"{ob.name}: two named landmarks are called {name!r}; rename one")
+        if not 0 <= item.vertex < n:
+            raise InputError(f"{ob.name}: landmark {name!r} is vertex {item.vertex} but the mesh has "
+                             f"{n} vertices (was it edited?); pick it again")
+        out[name] = int(item.vertex)
+    return out
+
+
+def landmark_pairs(source_ob, target_ob):
+    """(k, 2) int array of (source vertex, target vertex) for the names both surfaces carry,
+    or None when they share none; main thread. Raises InputError for bad landmarks."""
+    a, b = named_landmarks(source_ob), named_landmarks(target_ob)
+    common = [name for name in a if name in b]
+    if not common:
+        return None
+    return np.array([[a[name], b[name]] for name in common], np.int64)
+
+
+def _surface_in_edit_mode(context):
+    ob = context.edit_object
+    return ob is not None and ob.type == 'MESH' and ob.cardiomap.role == 'SURFACE'
+
+
+class CARDIOMAP_OT_add_named_landmark(bpy.types.Operator):
+    """Name the one selected vertex as a landmark (a vertex of that name moves to it)"""
+
+    bl_idname = "cardiomap.add_named_landmark"
+    bl_label = "Add Named Landmark"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    name: StringProperty(name="Name", default="landmark",
+                         description="Name shared by the corresponding landmark on other surfaces")
+
+    @classmethod
+    def poll(cls, context):
+        return _surface_in_edit_mode(context)
+
+    def invoke(self, context, event):
+        return context.window_manager.invoke_props_dialog(self)
+
+    def execute(self, context):
+        ob = context.edit_object
+        name = self.name.strip()
+        if not name:
+            self.report({'ERROR'}, "Give the landmark a name")
+            return {'CANCELLED'}
+        bm = bmesh.from_edit_mesh(ob.data)
+        bm.verts.index_update()
+        picked = [v.index for v in bm.verts if v.select]
+        if len(picked) != 1:
+            self.report({'ERROR'}, f"Select exactly one vertex ({len(picked)} selected)")
+            return {'CANCELLED'}
+        items = ob.cardiomap.named_landmarks
+        item = next((it for it in items if it.name.strip() == name), None)
+        if item is None:
+            item = items.add()
+            item.name = name
+        item.vertex = picked[0]
+        self.report({'INFO'}, f"{ob.name}: landmark {name!r} = vertex {picked[0]}")
+        return {'FINISHED'}
+
+
+class CARDIOMAP_OT_remove_named_landmark(bpy.types.Operator):
+    """Remove this named landmark of the bounding surface"""
+
+    bl_idname = "cardiomap.remove_named_landmark"
+    bl_label = "Remove Named Landmark"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    index: IntProperty(name="Index", default=0, min=0)
+
+    @classmethod
+    def poll(cls, context):
+        ob = context.active_object
+        return ob is not None and ob.type == 'MESH' and ob.cardiomap.role == 'SURFACE'
+
+    def execute(self, context):
+        items = context.active_object.cardiomap.named_landmarks
+        if self.index >= len(items):
+            self.report({'ERROR'}, f"There is no named landmark {self.index}")
+            return {'CANCELLED'}
+        items.remove(self.index)
+        return {'FINISHED'}
+
+
+def draw(layout, context, ob):
+    """The named landmarks of surface ``ob`` (a hook of the Landmarks panel)."""
+    box = layout.box()
+    box.label(text="Named landmarks (matched by name on Transfer)", icon='BOOKMARKS')
+    col = box.column(align=True)
+    for k, item in enumerate(ob.cardiomap.named_landmarks):
+        row = col.row(align=True)
+        row.prop(item, "name", text="")
+        row.label(text=f"vertex {item.vertex}" if item.vertex >= 0 else "not set")
+        row.operator("cardiomap.remove_named_landmark", text="", icon='X').index = k
+    if context.mode == 'EDIT_MESH':
+        box.operator("cardiomap.add_named_landmark", icon='ADD')
+    else:
+        box.label(text="Edit Mode: select one vertex, then Add Named Landmark", icon='INFO')
+
+
+CLASSES = [CardioMapNamedLandmark, CARDIOMAP_OT_add_named_landmark, CARDIOMAP_OT_remove_named_landmark]

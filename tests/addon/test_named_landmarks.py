@@ -1,0 +1,115 @@
+"""Named landmarks picked in Edit Mode steer Transfer; Add Cut Plane offers the consistent rules."""
+
+import bmesh
+import bpy
+import numpy as np
+import pytest
+
+from conftest import MM_PER_UNIT, Hearts, activate, draw, world_mm
+
+
+def _name_vertex(ob, index, name):
+    """Select vertex ``index`` alone in Edit Mode and add it as the named landmark ``name``."""
+    activate(ob)
+    bpy.ops.object.mode_set(mode='EDIT')
+    try:
+        bm = bmesh.from_edit_mesh(ob.data)
+        bm.verts.ensure_lookup_table()
+        for v in bm.verts:
+            v.select_set(False)
+        for i in ([index] if isinstance(index, int) else index):
+            bm.verts[i].select_set(True)
+        bm.select_flush_mode()
+        bmesh.update_edit_mesh(ob.data)
+        return bpy.ops.cardiomap.add_named_landmark('EXEC_DEFAULT', name=name)
+    finally:
+        bpy.ops.object.mode_set(mode='OBJECT')
+
+
+def _interior(core, ob, k):
+    """k interior vertices of a surface, spread out (farthest from its boundary first)."""
+    F = np.array([tuple(p.vertices) for p in ob.data.polygons])
+    V = world_mm(ob)
+    rim = np.concatenate(core.boundary_loops(F))
+    d = np.min(np.linalg.norm(V[:, None] - V[rim][None], axis=2), axis=1)
+    return [int(i) for i in np.argsort(-d)[5:5 + 40:40 // k][:k]]
+
+
+def _transferred(kind="TRANSFER"):
+    obs = [ob for ob in bpy.data.collections["CardioMap"].objects if ob.cardiomap.result == kind]
+    assert len(obs) == 1
+    return np.array([tuple(v.co) for v in obs[0].data.vertices]) * MM_PER_UNIT
+
+
+def test_named_landmarks_steer_transfer(core, hearts):
+    s_idx, t_idx = _interior(core, hearts.S, 2), _interior(core, hearts.T, 2)
+    for name, i, j in zip(("pm anterior", "pm posterior"), s_idx, t_idx):
+        assert _name_vertex(hearts.S, i, name) == {'FINISHED'}
+        assert _name_vertex(hearts.T, j, name) == {'FINISHED'}
+    assert _name_vertex(hearts.T, 3, "only on the target") == {'FINISHED'}
+    assert [(it.name, it.vertex) for it in hearts.S.cardiomap.named_landmarks] == \
+        [("pm anterior", s_idx[0]), ("pm posterior", s_idx[1])]
+    assert _name_vertex(hearts.S, s_idx[1], "pm anterior") == {'FINISHED'}   # same name: moved
+    assert _name_vertex(hearts.S, s_idx[0], "pm posterior") == {'FINISHED'}
+    assert len(hearts.S.cardiomap.named_landmarks) == 2
+    activate(hearts.M)
+    assert bpy.ops.cardiomap.transfer() == {'FINISHED'}
+    pairs = np.array([[s_idx[1], t_idx[0]], [s_idx[0], t_idx[1]]])
+    S, T = hearts.frame(core, "S"), hearts.frame(core, "T")
+    expected = core.transfer(world_mm(hearts.M), S, T, landmarks=pairs, return_flags=True)[0]
+    np.testing.assert_allclose(_transferred(), expected, atol=1e-3)
+    plain = core.transfer(world_mm(hearts.M), S, T, return_flags=True)[0]
+    assert np.abs(expected - plain).max() > 0.05          # the landmarks did change the result
+    lands = core.transfer(S.vertices[pairs[:, 0]], S, T, landmarks=pairs, return_flags=True)[0]
+    np.testing.assert_allclose(lands, T.vertices[pairs[:, 1]], atol=1e-6)
+
+
+def test_transfer_without_shared_names_is_the_plain_transfer(core, hearts):
+    assert _name_vertex(hearts.S, _interior(core, hearts.S, 1)[0], "only on S") == {'FINISHED'}
+    activate(hearts.M)
+    assert bpy.ops.cardiomap.transfer() == {'FINISHED'}
+    plain = core.transfer(world_mm(hearts.M), hearts.frame(core, "S"), hearts.frame(core, "T"),
+                          return_flags=True)[0]
+    np.testing.assert_allclose(_transferred(), plain, atol=1e-3)
+
+
+def test_add_named_landmark_needs_one_vertex_and_a_name(core, hearts):
+    with pytest.raises(RuntimeError, match="exactly one vertex"):
+        _name_vertex(hearts.S, [1, 2], "two")
+    with pytest.raises(RuntimeError, match="name"):
+        _name_vertex(hearts.S, 1, "  ")
+    assert len(hearts.S.cardiomap.named_landmarks) == 0
+
+
+def test_named_landmark_on_the_rim_paired_with_an_interior_one_is_refused(core, hearts):
+    F = np.array([tuple(p.vertices) for p in hearts.S.data.polygons])
+    rim = int(core.boundary_loops(F)[0][0])
+    assert _name_vertex(hearts.S, rim, "mark") == {'FINISHED'}
+    assert _name_vertex(hearts.T, _interior(core, hearts.T, 1)[0], "mark") == {'FINISHED'}
+    activate(hearts.M)
+    with pytest.raises(RuntimeError, match="rim point can only correspond to a rim point"):
+        bpy.ops.cardiomap.transfer()
+
+
+def test_landmarks_panel_lists_and_removes_named_landmarks(core, hearts):
+    assert _name_vertex(hearts.S, 5, "mark") == {'FINISHED'}
+    activate(hearts.S)
+    shown = draw("CARDIOMAP_PT_landmarks", bpy.context)
+    assert ("label", "vertex 5") in shown and ("operator", "cardiomap.remove_named_landmark") in shown
+    assert bpy.ops.cardiomap.remove_named_landmark(index=0) == {'FINISHED'}
+    assert len(hearts.S.cardiomap.named_landmarks) == 0
+
+
+@pytest.mark.parametrize("rule,kw", [("fraction", {"fraction": 0.6}), ("annulus", {"depth": 8.0})])
+def test_add_cut_plane_offers_the_consistent_rules(core, rule, kw):
+    hearts = Hearts(core, pick_landmarks=False)
+    activate(hearts.S)
+    assert bpy.ops.cardiomap.add_cut_plane(rule=rule, **kw) == {'FINISHED'}
+    plane = hearts.S.cardiomap.cut_plane
+    M = np.array(plane.matrix_world)
+    mm = bpy.context.scene.unit_settings.scale_length * 1000.0
+    V = world_mm(hearts.S)
+    F = np.array([tuple(p.vertices) for p in hearts.S.data.polygons])
+    origin, normal = core.propose_base_plane(V, F, rule=rule, **kw)
+    np.testing.assert_allclose(M[:3, 3] * mm, origin, atol=1e-3)
+    np.testing.assert_allclose(M[:3, 2] / np.linalg.norm(M[:3, 2]), normal, atol=1e-5)
