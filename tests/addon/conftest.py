@@ -206,6 +206,11 @@ def world_mm(ob):
 
 def pick(ob, index, landmark):
     """Select vertex ``index`` alone in Edit Mode and press the landmark button."""
+    return in_edit_mode(ob, index, lambda: bpy.ops.cardiomap.set_landmark(landmark=landmark))
+
+
+def in_edit_mode(ob, index, op):
+    """Select vertex ``index`` (or a list) alone in Edit Mode, run ``op()``, back to Object Mode."""
     import bmesh
     activate(ob)
     bpy.ops.object.mode_set(mode='EDIT')
@@ -218,7 +223,7 @@ def pick(ob, index, landmark):
             bm.verts[i].select_set(True)
         bm.select_flush_mode()
         bmesh.update_edit_mesh(ob.data)
-        return bpy.ops.cardiomap.set_landmark(landmark=landmark)
+        return op()
     finally:
         bpy.ops.object.mode_set(mode='OBJECT')
 

@@ -1,29 +1,15 @@
 """Named landmarks picked in Edit Mode steer Transfer; Add Cut Plane offers the consistent rules."""
 
-import bmesh
 import bpy
 import numpy as np
 import pytest
 
-from conftest import MM_PER_UNIT, Hearts, activate, draw, world_mm
+from conftest import MM_PER_UNIT, Hearts, activate, draw, in_edit_mode, world_mm
 
 
 def _name_vertex(ob, index, name):
     """Select vertex ``index`` alone in Edit Mode and add it as the named landmark ``name``."""
-    activate(ob)
-    bpy.ops.object.mode_set(mode='EDIT')
-    try:
-        bm = bmesh.from_edit_mesh(ob.data)
-        bm.verts.ensure_lookup_table()
-        for v in bm.verts:
-            v.select_set(False)
-        for i in ([index] if isinstance(index, int) else index):
-            bm.verts[i].select_set(True)
-        bm.select_flush_mode()
-        bmesh.update_edit_mesh(ob.data)
-        return bpy.ops.cardiomap.add_named_landmark('EXEC_DEFAULT', name=name)
-    finally:
-        bpy.ops.object.mode_set(mode='OBJECT')
+    return in_edit_mode(ob, index, lambda: bpy.ops.cardiomap.add_named_landmark('EXEC_DEFAULT', name=name))
 
 
 def _interior(core, ob, k):
