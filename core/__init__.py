@@ -38,7 +38,9 @@ __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "Map
            "LandmarkInfo", "Sensitivity", "points_inside_closed", "triangle_min_angles"]
 
 # correspondence (issue 13): landmark-steered transfer, flat-domain warps, nearest surface point
-from .frame import FlatWarp, landmark_warp, correspondence_warp, landmark_pairs   # noqa: E402
+from .frame import (FlatWarp, landmark_warp, correspondence_warp, landmark_pairs,  # noqa: E402
+                    landmark_reference, reference_warp)
 from .common import nearest_on_surface                                          # noqa: E402
 
-__all__ += ["FlatWarp", "landmark_warp", "correspondence_warp", "landmark_pairs", "nearest_on_surface"]
+__all__ += ["FlatWarp", "landmark_warp", "correspondence_warp", "landmark_pairs", "landmark_reference",
+            "reference_warp", "nearest_on_surface"]

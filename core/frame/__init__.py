@@ -26,6 +26,8 @@ __all__ = ["FrameSettings", "Frame", "FrameReport", "SolvedField", "build_frame"
            "landmark_sensitivity"]
 
 from .warp import FlatWarp, landmark_warp                                      # noqa: E402 (issue 13)
-from .transfer import correspondence_warp, landmark_pairs                      # noqa: E402
+from .transfer import (correspondence_warp, landmark_pairs, landmark_reference,  # noqa: E402
+                       reference_warp)
 
-__all__ += ["FlatWarp", "landmark_warp", "correspondence_warp", "landmark_pairs"]
+__all__ += ["FlatWarp", "landmark_warp", "correspondence_warp", "landmark_pairs", "landmark_reference",
+            "reference_warp"]

@@ -18,7 +18,7 @@ from .align import radial_warp
 from .build import finish_mapping
 from .warp import check_named_landmarks, landmark_warp, rim_parameter, rim_point
 
-__all__ = ["transfer", "correspondence_warp", "landmark_pairs"]
+__all__ = ["transfer", "correspondence_warp", "landmark_pairs", "landmark_reference", "reference_warp"]
 
 
 def transfer(points, source_frame, target_frame, return_flags=False, workers=1, landmarks=None,
@@ -150,3 +150,81 @@ def correspondence_warp(source_frame, target_frame, landmarks):
         src[rim_s] = flat[pairs[rim_s, 0]] = rim_point(v, rim_parameter(v, src[rim_s]))
         tgt[rim_s] = rim_point(v, rim_parameter(v, tgt[rim_s]))
     return landmark_warp(v, src, tgt, names=labels, mesh=(flat, source_frame.flat_faces))
+
+
+def landmark_reference(frames, names=None):
+    """Study reference positions of named landmarks: dict name -> (2,) flat position.
+
+    For each name (default: every name carried by all ``frames``) the mean of its flat
+    positions over the frames (rim landmarks: the mean position along the rim, so they stay on
+    it).  Warping every heart onto these with :func:`reference_warp` puts each named landmark at
+    the same place of the reference frame on every heart, keeping the frame patient independent.
+    """
+    frames = list(frames)
+    if not frames:
+        raise InputError("landmark_reference needs at least one frame")
+    v = frames[0].ventricle
+    if any(f.ventricle != v for f in frames):
+        raise InputError("landmark_reference: the frames mix LV and RV; use frames of one ventricle type")
+    named = [check_named_landmarks(f.named_landmarks, len(f.vertices)) for f in frames]
+    if names is None:
+        names = [n for n in named[0] if all(n in d for d in named[1:])]
+    missing = [(n, k) for n in names for k, d in enumerate(named) if n not in d]
+    if missing:
+        n, k = missing[0]
+        raise InputError(f"landmark {n!r} is not named on frame {k} of the study; name it on every "
+                         "heart or leave it out of names=")
+    if not names:
+        raise InputError("the frames share no named landmark; name the same points on every heart")
+    out = {}
+    for n in names:
+        xy = np.array([f.surface_uv[d[n]] for f, d in zip(frames, named)])
+        rim = [np.isin(d[n], f.boundary) for f, d in zip(frames, named)]
+        if all(rim):
+            s = rim_parameter(v, xy)
+            if v == "LV":                              # circular mean of the rim parameter
+                ang = 2 * np.pi * s
+                s = np.array([np.arctan2(np.sin(ang).mean(), np.cos(ang).mean()) / (2 * np.pi)])
+            else:
+                s = np.array([s.mean()])
+            out[n] = rim_point(v, s)[0]
+        elif any(rim):
+            raise InputError(f"landmark {n!r} is on the base rim of some hearts and not of others; "
+                             "a rim point can only correspond to a rim point")
+        else:
+            out[n] = xy.mean(axis=0)
+    return out
+
+
+def reference_warp(frame, reference):
+    """Warp of ``frame``'s flat domain putting its named landmarks at the study ``reference``
+    positions (dict name -> (x, y), e.g. from :func:`landmark_reference`) -> FlatWarp.
+
+    >>> w = reference_warp(frame, ref)
+    >>> c = frame.forward(P); c[:, :2] = w(c[:, :2])          # study-normalized coordinates
+    >>> c[:, :2] = w.inverse(c[:, :2]); P2 = frame.inverse(c)  # and back
+
+    Names the frame does not carry are ignored; the septal landmarks and the apex keep their
+    places (they already sit at the frame's reference positions).
+    """
+    v = frame.ventricle
+    named = check_named_landmarks(frame.named_landmarks, len(frame.vertices))
+    names = [n for n in reference if n in named]
+    if not names:
+        raise InputError(f"the frame carries none of the reference landmarks ({sorted(reference)}); "
+                         "name them on this heart")
+    idx = np.array([named[n] for n in names], np.int64)
+    flat = radial_warp(frame.flat_uv, frame.radial_exponent, frame.centre)
+    src = flat[idx]
+    tgt = np.array([np.asarray(reference[n], float).reshape(2) for n in names])
+    if v == "LV":                                    # the septal landmarks stay where they are
+        keep = ~np.isin(idx, [frame.landmarks.left, frame.landmarks.right])
+        sept = np.array([frame.landmarks.left, frame.landmarks.right], np.int64)
+        idx, tgt = np.concatenate([sept, idx[keep]]), np.vstack([flat[sept], tgt[keep]])
+        names = ["P_L (septal)", "P_R (septal)"] + [n for n, k in zip(names, keep) if k]
+        src = flat[idx]
+    rim = np.isin(idx, frame.boundary)
+    if rim.any():
+        src[rim] = flat[idx[rim]] = rim_point(v, rim_parameter(v, src[rim]))
+        tgt[rim] = rim_point(v, rim_parameter(v, tgt[rim]))
+    return landmark_warp(v, src, tgt, names=names, mesh=(flat, frame.flat_faces))

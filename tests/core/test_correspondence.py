@@ -211,3 +211,31 @@ def test_consistent_rules_refuse_crossing_a_valve_ring_and_say_what_fits():
         core.propose_base_plane(V, F, rule="middle")
     with pytest.raises(InputError, match=r"fraction must be a number in \(0, 1\)"):
         core.propose_base_plane(V, F, rule="fraction", fraction=1.5)
+
+
+def test_study_reference_puts_named_landmarks_at_the_same_place_on_every_heart(hearts):
+    (a, ta), (b, tb) = hearts["000", "LV"], hearts["010", "LV"]
+    p = _pairs(a, ta, b, tb, 6)
+    names = [f"mark {k}" for k in range(len(p))]
+    a.named_landmarks = dict(zip(names, p[:, 0].tolist()))
+    b.named_landmarks = dict(zip(names, p[:, 1].tolist()))
+    ref = core.landmark_reference([a, b])
+    assert sorted(ref) == sorted(names)
+    wa, wb = core.reference_warp(a, ref), core.reference_warp(b, ref)
+    for f, w, col in ((a, wa, 0), (b, wb, 1)):
+        np.testing.assert_allclose(w(f.surface_uv[p[:, col]]), np.array([ref[n] for n in names]),
+                                   atol=1e-12)
+        np.testing.assert_allclose(w.inverse(w(f.surface_uv)), f.surface_uv, atol=1e-10)
+        assert len(w.folded_triangles(f.surface_uv, f.faces)) == 0
+        sept = [f.landmarks.left, f.landmarks.right]
+        np.testing.assert_allclose(w(f.surface_uv[sept]), f.surface_uv[sept], atol=1e-12)
+    # through the study reference: a's landmark vertices land on b's
+    c = a.forward(a.vertices[p[:, 0]], return_flags=True)[0]
+    c[:, :2] = wb.inverse(wa(c[:, :2]))
+    moved = b.inverse(c, return_flags=True)[0]
+    assert np.linalg.norm(moved - b.vertices[p[:, 1]], axis=1).max() < 1e-6
+    b.named_landmarks = {}
+    with pytest.raises(InputError, match="not named on frame 1"):
+        core.landmark_reference([a, b], names=names)
+    with pytest.raises(InputError, match="carries none of the reference landmarks"):
+        core.reference_warp(b, ref)
