@@ -527,6 +527,10 @@ def mesh_warp(warp, xy, F):
                          "of the flat mesh; pass landmarks that are vertices of S")
     Y[lm] = warp.targets
     rim = np.unique(_boundary_vertices(F))
+    if not on_rim(v, X[rim]).all():                   # holes (inner openings): keep the coarse warp
+        warp.notes.append("the flat map has holes (inner openings): the warp is the coarse "
+                          "piecewise-linear one, which covers the whole domain")
+        return warp
     Y[rim] = rim_point(v, rim_parameter(v, Y[rim]))
     pinned = np.zeros(len(X), bool)
     pinned[lm] = pinned[rim] = True

@@ -157,3 +157,14 @@ def test_mesh_without_the_landmark_vertex_is_refused():
     X, T = _domain_mesh("LV")
     with pytest.raises(InputError, match="not a vertex of the flat mesh"):
         core.landmark_warp("LV", np.array([[0.1234567, 0.2]]), np.array([[0.12, 0.21]]), mesh=(X, T))
+
+
+def test_mesh_with_a_hole_keeps_the_coarse_warp():
+    X, T = _domain_mesh("LV")
+    hole = np.linalg.norm(X[T].mean(axis=1) - [0.4, 0.0], axis=1) < 0.08
+    P, Q = np.array([[-0.3, 0.2]]), np.array([[-0.25, 0.22]])
+    i = int(np.argmin(np.linalg.norm(X - P, axis=1)))
+    w = core.landmark_warp("LV", X[[i]], Q, mesh=(X, T[~hole]))
+    assert "holes" in " ".join(w.notes)
+    np.testing.assert_allclose(w(X[[i]]), Q, atol=1e-12)
+    np.testing.assert_allclose(w.inverse(w(X)), X, atol=1e-12)
