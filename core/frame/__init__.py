@@ -12,6 +12,7 @@
 - :mod:`.build`       :func:`build_frame`, :class:`Frame` (forward / inverse), save / :func:`load_frame`
 - :mod:`.transfer`    points of one heart into another heart's frame (optionally landmark-steered)
 - :mod:`.warp`        fold-free warps of the flat domain honouring landmark pairs exactly
+- :mod:`.warp_mesh`   such a warp re-expressed on a frame's flat mesh (none of its triangles folds)
 - :mod:`.autolandmarks` apex, LV septal landmarks from the RV, RV insertions, sensitivity
 """
 
