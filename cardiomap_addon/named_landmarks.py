@@ -14,6 +14,7 @@ import numpy as np
 from bpy.props import IntProperty, StringProperty
 
 from ..core import InputError
+from . import selection
 
 __all__ = ["CLASSES", "CardioMapNamedLandmark", "named_landmarks", "landmark_pairs", "draw"]
 
@@ -53,11 +54,6 @@ def landmark_pairs(source_ob, target_ob):
     return np.array([[a[name], b[name]] for name in common], np.int64)
 
 
-def _surface_in_edit_mode(context):
-    ob = context.edit_object
-    return ob is not None and ob.type == 'MESH' and ob.cardiomap.role == 'SURFACE'
-
-
 class CARDIOMAP_OT_add_named_landmark(bpy.types.Operator):
     """Name the one selected vertex as a landmark (a vertex of that name moves to it)"""
 
@@ -70,7 +66,8 @@ class CARDIOMAP_OT_add_named_landmark(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return _surface_in_edit_mode(context)
+        return selection.poll(cls, context, selection.why_not(context, role='SURFACE',
+                                                              modes=('EDIT_MESH',)))
 
     def invoke(self, context, event):
         return context.window_manager.invoke_props_dialog(self)
@@ -108,8 +105,7 @@ class CARDIOMAP_OT_remove_named_landmark(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        ob = context.active_object
-        return ob is not None and ob.type == 'MESH' and ob.cardiomap.role == 'SURFACE'
+        return selection.poll(cls, context, selection.why_not(context, role='SURFACE'))
 
     def execute(self, context):
         items = context.active_object.cardiomap.named_landmarks

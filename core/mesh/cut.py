@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..common.geometry import triangle_min_angles
-from ..constants import BASE_CUT_DEPTH, BASE_CUT_FRACTION, CUT_SNAP_REL
+from ..constants import BASE_CUT_DEPTH, BASE_CUT_FRACTION, BASE_PLANE_MARGIN, CUT_SNAP_REL
 from ..errors import InputError
 from .surface import (_half_edges, _list, _walk_boundary, check_arrays, connected_components,
                       edge_topology, require_indices_in_range)
@@ -324,7 +324,8 @@ def _snap_to_plane(V, F, s, side, snap):
     return Vs, s, near
 
 
-def propose_base_plane(V, F, apex=None, margin=2.0, *, rule="valves", fraction=None, depth=None):
+def propose_base_plane(V, F, apex=None, margin=BASE_PLANE_MARGIN, *, rule="valves", fraction=None,
+                       depth=None):
     """Propose a base plane: orthogonal to the apex -> base axis, below all valve rings.
 
     The axis runs from the apex to the centroid of all boundary-loop vertices (the valve
