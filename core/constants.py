@@ -70,7 +70,7 @@ BASE_PLANE_MARGIN = 2.0           # mm: propose_base_plane puts the base this fa
 REPAIR_MERGE_TOLERANCE = 0.0      # mm: repair_surface merges vertices closer than this (0: coincident only)
 SENSITIVITY_TOL = 0.01            # largest acceptable change of the flat map (unit-disk units)
 
-# --- bounding surface extraction (core.extract, paper §4.2.3) -----------------------------
+# --- bounding surface extraction (core.mesh.extract, paper §4.2.3) -----------------------------
 EXTRACT_DILATION = 1.0            # mm between M and the extracted S (paper: 1.0 mm)
 EXTRACT_SMOOTH_ITERATIONS = 10    # Taubin lambda|mu pairs on the marching-cubes surface
 EXTRACT_EDGE_FACTOR = 2.0         # default target edge length of S, in voxel sizes (flattening cost

@@ -12,23 +12,21 @@
 - :mod:`.build`       :func:`build_frame`, :class:`Frame` (forward / inverse), save / :func:`load_frame`
 - :mod:`.transfer`    points of one heart into another heart's frame (optionally landmark-steered)
 - :mod:`.warp`        fold-free warps of the flat domain honouring landmark pairs exactly
+- :mod:`.warp_coarse` that warp on a triangulation of the landmarks, the apex and rim samples
 - :mod:`.warp_mesh`   such a warp re-expressed on a frame's flat mesh (none of its triangles folds)
 - :mod:`.autolandmarks` apex, LV septal landmarks from the RV, RV insertions, sensitivity
 """
 
 from .settings import FrameSettings
 from .build import Frame, FrameReport, SolvedField, build_frame, load_frame
-from .transfer import transfer
+from .transfer import (transfer, correspondence_warp, landmark_pairs, landmark_reference,
+                       reference_warp)
+from .warp import FlatWarp, landmark_warp
 from .autolandmarks import (LandmarkInfo, Sensitivity, apex_auto, lv_septal_from_rv,
                             propose_rv_insertions, landmark_sensitivity)
 
 __all__ = ["FrameSettings", "Frame", "FrameReport", "SolvedField", "build_frame", "load_frame", "transfer",
            "LandmarkInfo", "Sensitivity", "apex_auto", "lv_septal_from_rv", "propose_rv_insertions",
-           "landmark_sensitivity"]
+           "landmark_sensitivity", "FlatWarp", "landmark_warp", "correspondence_warp", "landmark_pairs",
+           "landmark_reference", "reference_warp"]
 
-from .warp import FlatWarp, landmark_warp                                      # noqa: E402 (issue 13)
-from .transfer import (correspondence_warp, landmark_pairs, landmark_reference,  # noqa: E402
-                       reference_warp)
-
-__all__ += ["FlatWarp", "landmark_warp", "correspondence_warp", "landmark_pairs", "landmark_reference",
-            "reference_warp"]

@@ -6,7 +6,7 @@ never from face winding: after alignment P_L lies at y < 0 and P_R at y > 0.
 - LV: rotate so that the bisector of the directions to P_L and P_R points along +x, reflect
   if P_L is above the x axis, then thin plate splines move the apex to (0, 0) with every
   boundary vertex held fixed.
-- RV: the boundary is already placed by the landmarks (see :mod:`core.flatten`); thin plate
+- RV: the boundary is already placed by the landmarks (see :mod:`core.frame.flatten`); thin plate
   splines move the apex to (1.75, 0).
 - Optional radial warp (eq. 11): radius rho -> rho**n about the domain centre, angle kept.
 """
@@ -19,10 +19,10 @@ from ..constants import LV_APEX_UV, RV_APEX_UV, RV_CENTER_UV, MIN_FLAT_AREA_REL
 from ..errors import InputError
 from .flatten import FlatMap, flatten_surface, harmonic_map, mean_value_weights
 from ..common.geometry import signed_areas_2d
-from ..mesh.surface import boundary_loops, check_arrays
+from ..mesh.surface import surface_loop
 from .tps import thin_plate_spline_warp
 
-__all__ = ["Landmarks", "boundary_centroid", "apex_auto", "surface_loop", "snap_to_boundary",
+__all__ = ["Landmarks", "boundary_centroid", "apex_auto", "snap_to_boundary",
            "resolve_landmarks", "radial_warp", "radial_unwarp", "align_flat_map", "AlignedMap"]
 
 
@@ -42,21 +42,6 @@ def boundary_centroid(V, loop):
     Q = np.roll(P, -1, axis=0)
     w = np.linalg.norm(Q - P, axis=1)
     return ((P + Q) * 0.5 * w[:, None]).sum(axis=0) / w.sum()
-
-
-def surface_loop(V, F, name="S"):
-    """Checked (V, F) of a surface with exactly one boundary loop -> (V, F, loop); InputError otherwise."""
-    V, F = check_arrays(V, F)
-    if len(F) == 0:
-        raise InputError(f"{name} has no faces; pass a triangle surface")
-    if F.min() < 0 or F.max() >= len(V) or not np.all(np.isfinite(V)):
-        raise InputError(f"{name} has out-of-range face indices or NaN vertices; validate it first "
-                         f"(core.surface.validate_surface)")
-    loops = boundary_loops(F)
-    if len(loops) != 1:
-        raise InputError(f"{name} must have exactly one boundary loop (the base), it has {len(loops)}; "
-                         f"cut it at the base first (core.cut.cut_by_plane)")
-    return V, F, loops[0]
 
 
 def apex_auto(V, F=None, *, loop=None):

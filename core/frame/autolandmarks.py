@@ -23,9 +23,8 @@ from ..errors import InputError
 from ..common.geometry import segment_triangle_intersections
 from ..common.progress import reporter
 from ..constants import DEFAULT_RADIAL_EXPONENT, SENSITIVITY_TOL
-from .align import (Landmarks, align_flat_map, apex_auto, boundary_centroid, domain_centre, radial_warp,
-                    surface_loop)
-from ..mesh.surface import edge_topology
+from .align import Landmarks, align_flat_map, apex_auto, boundary_centroid, domain_centre, radial_warp
+from ..mesh.surface import edge_topology, surface_loop
 
 __all__ = ["apex_auto", "lv_septal_from_rv", "propose_rv_insertions", "landmark_sensitivity",
            "LandmarkInfo", "Sensitivity"]
@@ -252,7 +251,7 @@ def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=SENSITIVITY_TOL
 
     Each landmark is moved 1, 2, 4, ... vertices (both ways along ∂S for the septal ones;
     to the farthest vertices of the k-th ring of neighbours for the apex) and the flat map
-    (:func:`core.landmarks.align_flat_map`, then the radial warp, as ``Frame.surface_uv``)
+    (:func:`core.frame.align.align_flat_map`, then the radial warp, as ``Frame.surface_uv``)
     is recomputed; the change is the largest displacement of any vertex of S in the flat
     domain.
 
@@ -292,7 +291,7 @@ def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=SENSITIVITY_TOL
     for name, i in (("left", i_l), ("right", i_r)):
         if i not in pos:
             raise InputError(f"the {name} septal landmark {i} is not on the boundary of S; pick a "
-                             f"boundary vertex (core.landmarks.snap_to_boundary)")
+                             f"boundary vertex (core.frame.align.snap_to_boundary)")
     n, b = len(V), len(loop)
 
     expo = DEFAULT_RADIAL_EXPONENT[ventricle] if radial_exponent is None else float(radial_exponent)

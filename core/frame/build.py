@@ -195,7 +195,7 @@ class Frame:
         With ``return_flags`` returns ``(coords, flags)``; otherwise flagged points raise a
         :class:`MappingWarning` saying how many and why.  ``workers`` > 1 maps large point sets
         in that many forked processes where that is safe (Linux, outside Blender; see
-        :mod:`core.parallel`): the same result, faster. ``progress(fraction, message)``, as in
+        :mod:`core.common.parallel`): the same result, faster. ``progress(fraction, message)``, as in
         :func:`build_frame`, is called several times a second (the points are mapped in chunks,
         with the same result); raising from it stops with :class:`core.Cancelled`.
         """
