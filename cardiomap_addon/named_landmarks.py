@@ -8,7 +8,6 @@ onto its namesake (``core.transfer(..., landmarks=pairs)``: a fold-free warp of 
 domain); names only one of them has are ignored.
 """
 
-import bmesh
 import bpy
 import numpy as np
 from bpy.props import IntProperty, StringProperty
@@ -78,19 +77,16 @@ class CARDIOMAP_OT_add_named_landmark(bpy.types.Operator):
         if not name:
             self.report({'ERROR'}, "Give the landmark a name")
             return {'CANCELLED'}
-        bm = bmesh.from_edit_mesh(ob.data)
-        bm.verts.index_update()
-        picked = [v.index for v in bm.verts if v.select]
-        if len(picked) != 1:
-            self.report({'ERROR'}, f"Select exactly one vertex ({len(picked)} selected)")
+        index = selection.one_selected_vertex(self, ob)
+        if index is None:
             return {'CANCELLED'}
         items = ob.cardiomap.named_landmarks
         item = next((it for it in items if it.name.strip() == name), None)
         if item is None:
             item = items.add()
             item.name = name
-        item.vertex = picked[0]
-        self.report({'INFO'}, f"{ob.name}: landmark {name!r} = vertex {picked[0]}")
+        item.vertex = index
+        self.report({'INFO'}, f"{ob.name}: landmark {name!r} = vertex {index}")
         return {'FINISHED'}
 
 

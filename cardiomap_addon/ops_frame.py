@@ -2,7 +2,6 @@
 
 import time
 
-import bmesh
 import bpy
 import numpy as np
 from bpy.props import EnumProperty
@@ -43,13 +42,9 @@ class CARDIOMAP_OT_set_landmark(bpy.types.Operator):
 
     def execute(self, context):
         ob = context.edit_object
-        bm = bmesh.from_edit_mesh(ob.data)
-        bm.verts.index_update()
-        picked = [v.index for v in bm.verts if v.select]
-        if len(picked) != 1:
-            self.report({'ERROR'}, f"Select exactly one vertex ({len(picked)} selected)")
+        index = selection.one_selected_vertex(self, ob)
+        if index is None:
             return {'CANCELLED'}
-        index = picked[0]
         V, F = bridge.mesh_to_arrays(ob, context.scene)
         try:
             _, _, loop = require_bounding_surface(V, F)

@@ -6,9 +6,12 @@ run now (no mesh active, wrong role, wrong mode, a job running); :func:`poll` tu
 and only selected one (what operators and new results use).
 """
 
+import bmesh
+
 from . import worker
 
-__all__ = ["is_mesh", "active_mesh", "why_not", "poll", "activate", "ROLE_NAMES"]
+__all__ = ["is_mesh", "active_mesh", "why_not", "poll", "activate", "one_selected_vertex",
+           "ROLE_NAMES"]
 
 ROLE_NAMES = {"SURFACE": "Bounding Surface", "DETAILED": "Detailed Mesh"}
 _MODES = {"OBJECT": "Object Mode", "EDIT_MESH": "Edit Mode"}
@@ -62,3 +65,15 @@ def activate(context, ob):
 
 
 CLASSES = []
+
+
+def one_selected_vertex(op, ob):
+    """The index of the one vertex selected in Edit Mode on ``ob``, or None after reporting an
+    ERROR on operator ``op`` (none or several selected)."""
+    bm = bmesh.from_edit_mesh(ob.data)
+    bm.verts.index_update()
+    picked = [v.index for v in bm.verts if v.select]
+    if len(picked) != 1:
+        op.report({'ERROR'}, f"Select exactly one vertex ({len(picked)} selected)")
+        return None
+    return picked[0]
