@@ -9,11 +9,11 @@ import atexit
 
 import bpy
 
-from . import (bridge, cache, cli, frame_requests, headless, landmarks, ops_analysis,
+from . import (bridge, cache, cli, frame_requests, headless, landmarks, named_landmarks, ops_analysis,
                ops_autolandmarks, ops_frame, ops_io, ops_map, ops_tools, overlay, panel, preferences,
                props, render, results, selection, worker)
 
-_MODULES = (preferences, props, bridge, cache, worker, selection, results, render, landmarks,
+_MODULES = (preferences, named_landmarks, props, bridge, cache, worker, selection, results, render, landmarks,
             frame_requests, ops_frame, ops_map, ops_tools, ops_autolandmarks, ops_io, panel,
             ops_analysis, overlay, headless, cli)
 CLASSES = [cls for module in _MODULES for cls in module.CLASSES]

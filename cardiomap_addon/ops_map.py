@@ -12,7 +12,7 @@ import numpy as np
 from .. import core
 from ..core import InputError
 from ..core.constants import describe_flags
-from . import bridge, preferences, results, selection, worker
+from . import bridge, named_landmarks, preferences, results, selection, worker
 from .frame_requests import frame_request, hemisphere_request
 
 __all__ = ["CLASSES", "map_job"]
@@ -60,6 +60,9 @@ def map_job(context, kind, report):
     name, V, src = _detailed_request(context)
     dst = _target_request(context, kind, src)
     workers = int(preferences.get(context).workers)
+    pairs = (named_landmarks.landmark_pairs(context.active_object.cardiomap.surface,
+                                            context.scene.cardiomap.target)
+             if kind == "TRANSFER" else None)       # names both surfaces carry (issue 13)
     for note in src.notes + (dst.notes if dst is not None else []):
         report({'INFO'}, note)
 
@@ -71,7 +74,7 @@ def map_job(context, kind, report):
                                           progress=worker.span(progress, build_to, 1.0))
             return coords, flags, None
         target, _ = dst.get(worker.span(progress, build_to, 2 * build_to))
-        coords, moved, flags = core.transfer(V, frame, target, return_flags=True,
+        coords, moved, flags = core.transfer(V, frame, target, return_flags=True, landmarks=pairs,
                                              return_coords=True, workers=workers,
                                              progress=worker.span(progress, 2 * build_to, 1.0))
         return coords, flags, moved

@@ -2,7 +2,7 @@
 
 import bpy
 
-from . import bridge, worker
+from . import bridge, named_landmarks, worker
 from .frame_requests import frame_status
 from .props import has_role, voxel_size
 from .selection import active_mesh
@@ -91,6 +91,7 @@ class CARDIOMAP_PT_landmarks(_SurfacePanel, bpy.types.Panel):
         row.prop(context.scene.cardiomap, "show_landmarks")
         row.operator("cardiomap.clear_landmarks", text="", icon='X')
         _draw_automatic_landmarks(layout.box(), s)
+        named_landmarks.draw(layout, context, context.active_object)
 
 
 def _draw_automatic_landmarks(box, s):

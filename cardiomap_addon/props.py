@@ -7,12 +7,13 @@ was never set uses the Preferences' Default Voxel Size (:func:`voxel_size`).
 """
 
 import bpy
-from bpy.props import (BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty,
-                       IntProperty, PointerProperty, StringProperty)
+from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty,
+                       FloatVectorProperty, IntProperty, PointerProperty, StringProperty)
 
 from ..core.constants import (DEFAULT_HEMISPHERE_RADIUS, DEFAULT_RADIAL_EXPONENT,
                               DEFAULT_VOXEL_SIZE, SENSITIVITY_TOL)
 from . import preferences
+from .named_landmarks import CardioMapNamedLandmark
 from .selection import is_mesh
 
 ROLES = [
@@ -93,6 +94,8 @@ class CardioMapObjectSettings(bpy.types.PropertyGroup):
     apex_recorded: _landmark_recorded("apex")
     apex_auto: BoolProperty(name="Automatic Apex", default=True,
                             description="Find the apex as the point farthest from the base")
+    named_landmarks: CollectionProperty(type=CardioMapNamedLandmark, name="Named Landmarks",
+                                        description="Extra landmarks that Transfer matches by name")
     voxel_size: FloatProperty(name="Voxel Size (mm)", default=DEFAULT_VOXEL_SIZE, min=0.05,
                               soft_max=5.0, precision=2,
                               description="Grid spacing of the Laplace solve, in mm; "

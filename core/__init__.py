@@ -26,7 +26,9 @@ from .mesh import (validate_surface, require_bounding_surface, SurfaceReport, bo
 from .frame import (FrameSettings, Frame, FrameReport, build_frame, load_frame, transfer, apex_auto,
                     lv_septal_from_rv, propose_rv_insertions, landmark_sensitivity, LandmarkInfo,
                     Sensitivity)
-from .common import points_inside_closed, triangle_min_angles
+from .frame import (FlatWarp, landmark_warp, correspondence_warp, landmark_pairs, landmark_reference,
+                    reference_warp)
+from .common import points_inside_closed, triangle_min_angles, nearest_on_surface
 from . import synthetic
 from . import analysis
 from .analysis import (AHA_NAMES, RV_NAMES, aha_segments, rv_segments, frame_partition,
@@ -48,4 +50,7 @@ __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "Map
            "aha_partition", "rv_partition", "ring_sector_partition", "polygon_partition",
            "label_points", "surface_labels", "layers", "layers_mm", "area_shares",
            "cerqueira_segments", "disk_vs_planes", "segment_measures", "bullseye", "flat_map",
-           "cylinder_top", "surface_view"]
+           "cylinder_top", "surface_view",
+           "FlatWarp", "landmark_warp", "correspondence_warp", "landmark_pairs", "landmark_reference",
+           "reference_warp", "nearest_on_surface"]
+

@@ -21,8 +21,10 @@ from .. import constants as C
 from ..errors import InputError, MappingWarning
 from .base import BaseFrame, base_frame
 from .settings import FrameSettings
+from .warp import check_named_landmarks
 from .field import solve_field
 from ..common.progress import reporter
+from ..common.nearest import nearest_on_surface
 from ..common.parallel import map_in_processes
 from .chunked import map_in_chunks
 from ..common.geometry import (TriangleLocator2D, TriangleIndex3D, closest_points_on_triangles,
@@ -105,10 +107,11 @@ class Frame:
     """A built reference frame (see :func:`build_frame`); cheap to query many times."""
 
     def __init__(self, *, vertices, faces, flat_vertices, flat_faces, flat_uv, landmarks, base, field,
-                 arc_length, report, settings, septal_vertex=None):
+                 arc_length, report, settings, septal_vertex=None, named_landmarks=None):
         self.vertices, self.faces = vertices, faces
         self.flat_vertices, self.flat_faces, self.flat_uv = flat_vertices, flat_faces, flat_uv
         self.landmarks, self.septal_vertex, self.base = landmarks, septal_vertex, base
+        self.named_landmarks = named_landmarks
         self.field, self.arc_length = field, arc_length
         self.report, self.settings = report, settings
         self.centre = domain_centre(self.ventricle)
@@ -141,6 +144,15 @@ class Frame:
     def radial_exponent(self):
         """The radial exponent in effect (``settings.exponent``)."""
         return self.settings.exponent
+
+    @property
+    def named_landmarks(self):
+        """dict name -> vertex of S: landmarks that :func:`core.transfer` matches by name."""
+        return self._named_landmarks
+
+    @named_landmarks.setter
+    def named_landmarks(self, named):
+        self._named_landmarks = check_named_landmarks(named, len(self.vertices))
 
     @property
     def boundary(self):
@@ -262,9 +274,21 @@ class Frame:
         if miss.any():                      # on the very edge of the domain: nearest flat triangle
             shrink = self.centre + (uv[miss] - self.centre) * (1 - 1e-9)
             tri[miss], bary[miss] = self._locator.locate(shrink, tol=1e-6)
+        miss = np.flatnonzero(tri < 0)
+        if len(miss):                       # between the rim polygon and the circle (issue 13)
+            tri[miss], bary[miss] = self._nearest_flat(uv[miss])
         bary = np.clip(bary, 0, None)
         bary /= bary.sum(axis=1)[:, None]
         return tri, bary, moved
+
+    def _nearest_flat(self, uv):
+        """Nearest flat triangle and barycentrics of flat points (k, 2) outside the flat mesh."""
+        if not hasattr(self, "_flat_index"):
+            self._flat3 = np.column_stack([self.flat_uv, np.zeros(len(self.flat_uv))])
+            self._flat_index = TriangleIndex3D(self._flat3, self.flat_faces)
+        _, tri, bary = nearest_on_surface(self._flat3, self.flat_faces,
+                                          np.column_stack([uv, np.zeros(len(uv))]), index=self._flat_index)
+        return tri, bary
 
     def inverse(self, coords, return_flags=False, workers=1, progress=None):
         """Map reference coordinates (n, 3) (x, y, d) back to points (n, 3) mm inside S.
@@ -316,7 +340,8 @@ class Frame:
         meta = dict(format_version=C.FRAME_FORMAT_VERSION, settings=self.settings.to_dict(),
                     landmarks=dict(left=lm.left, right=lm.right, apex=lm.apex,
                                    apex_automatic=lm.apex_automatic,
-                                   snap_distances=list(lm.snap_distances), septal_vertex=self.septal_vertex),
+                                   snap_distances=list(lm.snap_distances), septal_vertex=self.septal_vertex,
+                                   named=self.named_landmarks),
                     report=dict(timings=self.report.timings, field=self.report.field,
                                 flattening=self.report.flattening, notes=self.report.notes,
                                 warnings=self.report.warnings))
@@ -365,7 +390,8 @@ def load_frame(path):
                  field=SolvedField(a["f"], a["lo"], settings.voxel_size),
                  arc_length=ArcLengthField(a["l1"], a["l1_lo"], float(a["l1_h"]),
                                            json.loads(str(a["l1_info"])), settings.hemisphere_radius),
-                 report=FrameReport(**meta["report"]), settings=settings, septal_vertex=septal_vertex)
+                 report=FrameReport(**meta["report"]), settings=settings, septal_vertex=septal_vertex,
+                 named_landmarks=lm.get("named"))
 
 
 def _settings_of(settings, keywords):
@@ -385,7 +411,7 @@ def _settings_of(settings, keywords):
 
 def build_frame(vertices, faces, ventricle=None, septal=None, apex=None, voxel_size=None,
                 hemisphere_radius=None, radial_exponent=None, progress=None, septal_vertex=None, *,
-                settings=None):
+                settings=None, named_landmarks=None):
     """Build the reference frame of a bounding surface S.
 
     Parameters
@@ -400,6 +426,8 @@ def build_frame(vertices, faces, ventricle=None, septal=None, apex=None, voxel_s
     hemisphere_radius : float, mm; radial_exponent : float or None (LV 1/3, RV 1)
     progress : callable(fraction, message) or None; raising from it cancels (core.Cancelled)
     septal_vertex : RV only: any boundary vertex on the septal arc (default: the shorter arc)
+    named_landmarks : dict name -> vertex of S, or None: extra landmarks (papillary roots, RV
+        insertions...) that :func:`core.transfer` pairs by name with another frame's (saved with it)
 
     Returns
     -------
@@ -456,6 +484,7 @@ def build_frame(vertices, faces, ventricle=None, septal=None, apex=None, voxel_s
     frame = Frame(vertices=V, faces=F, flat_vertices=am.flat.V, flat_faces=am.flat.F, flat_uv=am.uv,
                   landmarks=lm, base=base, field=field, arc_length=l1, settings=settings,
                   septal_vertex=None if septal_vertex is None else int(septal_vertex),
+                  named_landmarks=named_landmarks,
                   report=FrameReport(timings=timings, field=dict(fld.info, depth=l1.info),
                                      flattening=dict(weights=am.flat.weights, flipped=am.flat.n_flipped,
                                                      degenerate=am.flat.n_degenerate,
