@@ -20,7 +20,8 @@ from . import constants
 from .io import read_mesh, write_mesh, read_vtk, write_vtk, write_vtp, VtkMesh, MESH_EXTENSIONS
 from .mesh import (validate_surface, require_bounding_surface, SurfaceReport, boundary_loops,
                    repair_surface, RepairLog, cut_by_plane, propose_base_plane, CutInfo,
-                   bounding_surface, ExtractReport)
+                   bounding_surface, ExtractReport, prepare_surface, PrepareReport,
+                   check_heart_size)
 from .frame import (Frame, FrameReport, build_frame, load_frame, transfer, apex_auto,
                     lv_septal_from_rv, propose_rv_insertions, landmark_sensitivity, LandmarkInfo,
                     Sensitivity)
@@ -32,7 +33,7 @@ __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "Map
            "read_mesh", "write_mesh", "read_vtk", "write_vtk", "write_vtp", "VtkMesh", "MESH_EXTENSIONS",
            "validate_surface", "require_bounding_surface", "SurfaceReport", "boundary_loops",
            "repair_surface", "RepairLog", "cut_by_plane", "propose_base_plane", "CutInfo",
-           "bounding_surface", "ExtractReport",
+           "bounding_surface", "ExtractReport", "prepare_surface", "PrepareReport", "check_heart_size",
            "Frame", "FrameReport", "build_frame", "load_frame", "transfer",
            "apex_auto", "lv_septal_from_rv", "propose_rv_insertions", "landmark_sensitivity",
            "LandmarkInfo", "Sensitivity", "points_inside_closed"]

@@ -69,3 +69,11 @@ def describe_flags(flags):
     parts = [f"{int(np.count_nonzero(flags & bit))} {name}"
              for bit, name in FLAG_NAMES.items() if np.any(flags & bit)]
     return ", ".join(parts)
+
+# --- preparing raw meshes (core.prepare_surface) ------------------------------------------
+HEART_SIZE_MM = (20.0, 300.0)     # plausible extent (largest bounding-box side) of a ventricle, mm
+HOLE_MAX_PERIMETER_REL = 0.3      # a boundary loop shorter than this x sqrt(area of S) is a hole, else an opening
+PREPARE_MERGE_TOL_REL = 1e-6      # vertices closer than this x the bounding-box diagonal are one (seams)
+PREPARE_MAX_AREA_REMOVED = 0.05   # prepare_surface refuses to remove more than this fraction of the area
+PREPARE_MAX_NONMANIFOLD_ROUNDS = 6   # rounds of removing the faces at non-manifold elements
+AREA_CHANGE_NOTICE = 0.01         # a change of more than this fraction of the area is said first

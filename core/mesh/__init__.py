@@ -2,6 +2,8 @@
 
 - :mod:`.surface`   array checks, topology (edges, boundary loops, components), validation
 - :mod:`.repair`    explicit, logged repairs (duplicates, degenerate faces, winding, components)
+- :mod:`.holes`     fair filling of small holes (Liepa: minimum-weight triangulation, refine, fair)
+- :mod:`.prepare`   one step from a raw exported mesh to a valid S (openings kept, report)
 - :mod:`.cut`       exact plane cuts and the proposed base plane below the valves
 - :mod:`.remesh`    Taubin smoothing and near-uniform remeshing
 - :mod:`.extract`   S from a detailed mesh M (paper §4.2.3: voxelize, dilate, marching cubes)
@@ -12,6 +14,8 @@ from .surface import (check_arrays, edge_topology, boundary_loops, connected_com
                       face_normals, Problem, SurfaceReport, validate_surface, require_bounding_surface,
                       nonmanifold_elements)
 from .repair import RepairLog, repair_surface
+from .holes import fill_hole, loop_perimeter
+from .prepare import Opening, PrepareReport, check_heart_size, prepare_surface
 from .cut import CutInfo, cut_by_plane, propose_base_plane
 from .extract import ExtractReport, bounding_surface, long_axis
 from .slicing import slice_mesh, is_closed
@@ -19,4 +23,5 @@ from .slicing import slice_mesh, is_closed
 __all__ = ["check_arrays", "edge_topology", "boundary_loops", "connected_components", "face_areas",
            "face_normals", "Problem", "SurfaceReport", "validate_surface", "require_bounding_surface",
            "nonmanifold_elements", "RepairLog", "repair_surface", "CutInfo", "cut_by_plane",
-           "propose_base_plane", "ExtractReport", "bounding_surface", "long_axis", "slice_mesh", "is_closed"]
+           "propose_base_plane", "fill_hole", "loop_perimeter", "Opening", "PrepareReport",
+           "check_heart_size", "prepare_surface", "ExtractReport", "bounding_surface", "long_axis", "slice_mesh", "is_closed"]

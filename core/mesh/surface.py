@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components as _cc
+from scipy.sparse.csgraph import breadth_first_order, connected_components as _cc
 
 from ..constants import ZERO_AREA_REL
 from ..errors import InputError
@@ -666,6 +666,69 @@ def _fan_nonmanifold_vertices(F, he, fe, count):
     keys = np.unique(vert * (int(lab.max()) + 1) + lab)
     nfans = np.bincount(keys // (int(lab.max()) + 1))
     return np.flatnonzero(nfans > 1)
+
+
+def _orientation_flips(V, F):
+    """Bool mask of faces to flip; faces with a repeated index are never flipped."""
+    degen = degenerate_and_zero_area(V, F)[0]
+    fid = np.flatnonzero(~degen)
+    flip = np.zeros(len(F), bool)
+    if len(fid):
+        flip[fid] = _orient_clean(V, F[fid], fid)
+    return flip
+
+
+def _orient_clean(V, F, fid):
+    m = len(F)
+    he = _half_edges(F)
+    _, count, fe = edge_topology(F)
+    fe = fe.reshape(-1)
+    h = np.flatnonzero(count[fe] == 2)
+    h = h[np.argsort(fe[h], kind="stable")].reshape(-1, 2)
+    f1, f2 = h[:, 0] // 3, h[:, 1] // 3
+    same = (he[h[:, 0], 0] == he[h[:, 1], 0]).astype(np.int8)   # 1: relative flip needed
+    # one BFS from a virtual root (node m) joined to one face of every component
+    ncomp, lab = _cc(sp.coo_matrix((np.ones(len(h)), (f1, f2)), shape=(m, m)), directed=False)
+    roots = np.full(ncomp, m, np.int64)
+    np.minimum.at(roots, lab, np.arange(m))
+    rows = np.concatenate([f1, f2, np.full(ncomp, m)])
+    cols = np.concatenate([f2, f1, roots])
+    data = np.concatenate([same, same, np.zeros(ncomp, np.int8)]).astype(np.int64) + 1
+    G = sp.csr_matrix((data, (rows, cols)), shape=(m + 1, m + 1))
+    _, pred = breadth_first_order(G, m, directed=True, return_predecessors=True)
+    P = pred[:m].astype(np.int64)
+    isroot = P == m
+    P[isroot] = np.flatnonzero(isroot)          # component roots point at themselves
+    par = np.zeros(m, np.int64)
+    nr = np.flatnonzero(~isroot)
+    keys = np.concatenate([f1 * (m + 1) + f2, f2 * (m + 1) + f1])
+    order = np.argsort(keys)
+    pos = order[np.searchsorted(keys[order], nr * (m + 1) + P[nr])]
+    par[nr] = np.concatenate([same, same])[pos]
+    while np.any(P != P[P]):                    # pointer jumping: parity up to the root
+        par = par ^ par[P]
+        P = P[P]
+    bad = (par[f1] ^ par[f2]) != same           # an adjacency the tree could not satisfy
+    if bad.any():
+        faces = fid[np.unique(np.concatenate([f1[bad], f2[bad]]))]
+        err = InputError(f"make_winding_consistent refused: the surface is not orientable "
+                         f"(a Moebius-like strip) near faces {_list(faces)}; cut it there")
+        err.indices, err.element = faces, "face"
+        raise err
+    flip = par.astype(bool)
+    # overall orientation of each component: outward if closed, else the majority's
+    open_face = (count[fe] == 1).reshape(-1, 3).any(axis=1)
+    closed = np.ones(ncomp, bool)
+    closed[lab[open_face]] = False
+    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    with np.errstate(invalid="ignore", over="ignore"):
+        vol = np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
+    vol = np.where(np.isfinite(vol), vol, 0.0) * np.where(flip, -1.0, 1.0)
+    comp_vol = np.bincount(lab, weights=vol, minlength=ncomp)
+    nflip = np.bincount(lab, weights=flip, minlength=ncomp)
+    size = np.bincount(lab, minlength=ncomp)
+    invert = np.where(closed, comp_vol < 0, nflip > size - nflip)
+    return flip ^ invert[lab]
 
 
 def require_bounding_surface(V, F):

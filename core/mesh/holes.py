@@ -1,0 +1,215 @@
+"""Fair filling of small holes (Liepa 2003, "Filling holes in meshes").
+
+Each hole (a boundary loop) is closed in three steps:
+
+1. **triangulate**: the minimum-weight triangulation of the loop by dynamic programming over
+   its sub-polygons, the weight of a triangulation being (largest dihedral angle with its
+   neighbours, total area), compared in that order;
+2. **refine**: triangles of the patch are split at their centroid until their size matches
+   the edge lengths around the hole (Liepa's density rule, factor sqrt(2)), with Delaunay
+   edge flips inside the patch after each round;
+3. **fair**: the new vertices solve a bi-Laplacian system (uniform weights) with the rest of
+   the mesh fixed, so the patch continues the surrounding surface smoothly.
+
+The dynamic programme is vectorized over the split vertex of each sub-polygon (a Python loop
+over the O(k^2) sub-polygons of a k-vertex loop; holes are small), refinement and fairing over
+whole arrays.
+"""
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from ..errors import InputError
+from .remesh import _flip_pass
+from .surface import _half_edges, edge_topology
+
+__all__ = ["fill_hole", "loop_perimeter"]
+
+_SPLIT_FACTOR = np.sqrt(2.0)      # Liepa's density factor alpha
+_MAX_REFINE_ROUNDS = 12
+_MAX_HOLE_VERTICES = 400          # the dynamic programme is O(k^3) in time, O(k^2) in memory
+
+
+def loop_perimeter(V, loop):
+    """Length of a closed polyline ``V[loop]`` (mm)."""
+    P = V[np.asarray(loop, np.int64)]
+    return float(np.linalg.norm(P - np.roll(P, -1, axis=0), axis=1).sum())
+
+
+def _unit_normals(a, b, c):
+    n = np.cross(b - a, c - a)
+    ln = np.linalg.norm(n, axis=-1, keepdims=True)
+    return np.divide(n, ln, out=np.zeros_like(n), where=ln > 0), 0.5 * ln[..., 0]
+
+
+def _outer_normals(V, F, loop):
+    """Unit normal of the mesh face across each boundary edge ``loop[t] -> loop[t+1]``."""
+    he = _half_edges(F)
+    k = len(loop)
+    n = int(max(F.max(), loop.max())) + 1
+    keys = he[:, 0] * n + he[:, 1]
+    order = np.argsort(keys)
+    q = loop * n + np.roll(loop, -1)
+    pos = order[np.minimum(np.searchsorted(keys[order], q), len(keys) - 1)]
+    found = keys[pos] == q
+    if not found.all():
+        raise InputError("fill_hole: the loop is not a boundary loop of the faces (an edge of it is "
+                         "in no face in the loop's direction); pass a loop from boundary_loops(F)")
+    f = pos // 3
+    nrm, _ = _unit_normals(V[F[f, 0]], V[F[f, 1]], V[F[f, 2]])
+    return nrm
+
+
+def _triangulate(V, F, loop):
+    """Minimum-weight triangulation of the hole; returns (t, 3) faces wound like the mesh."""
+    R = loop[::-1]                                 # fill faces run against the mesh's boundary
+    k = len(R)
+    P = V[R]
+    outer = _outer_normals(V, F, loop)[::-1]       # face across edge R[t+1] -> R[t] (t = 0..k-2)
+    # normal across edge (R[i], R[i+1]) of the reversed loop: the mesh face on loop edge
+    # loop[k-2-i] -> loop[k-1-i], which is outer[i+1] after the reversal above
+    edge_nrm = np.roll(outer, -1, axis=0)           # edge_nrm[i]: across (R[i], R[i+1]); [k-1]: (R[k-1], R[0])
+    ang = np.full((k, k), np.inf)
+    area = np.full((k, k), np.inf)
+    best = np.full((k, k), -1, np.int64)
+    nrm_of = np.zeros((k, k, 3))                   # normal of the triangle chosen on (i, j)
+    for i in range(k - 1):
+        ang[i, i + 1] = 0.0
+        area[i, i + 1] = 0.0
+        nrm_of[i, i + 1] = edge_nrm[i]
+    for span in range(2, k):
+        for i in range(k - span):
+            j = i + span
+            m = np.arange(i + 1, j)
+            n_t, a_t = _unit_normals(P[i], P[m], P[j])
+            cos_l = np.einsum("ij,ij->i", n_t, nrm_of[i, m])
+            cos_r = np.einsum("ij,ij->i", n_t, nrm_of[m, j])
+            worst = np.degrees(np.arccos(np.clip(np.minimum(cos_l, cos_r), -1.0, 1.0)))
+            if span == k - 1:                      # the last triangle also meets edge (R[k-1], R[0])
+                c_o = n_t @ edge_nrm[k - 1]
+                worst = np.maximum(worst, np.degrees(np.arccos(np.clip(c_o, -1.0, 1.0))))
+            w_ang = np.maximum(worst, np.maximum(ang[i, m], ang[m, j]))
+            w_area = a_t + area[i, m] + area[m, j]
+            # lexicographic (angle, area), angles equal within 1e-6 degrees
+            pick = np.lexsort((w_area, np.round(w_ang, 6)))[0]
+            best[i, j] = m[pick]
+            ang[i, j], area[i, j] = w_ang[pick], w_area[pick]
+            nrm_of[i, j] = n_t[pick]
+    tris = []
+    stack = [(0, k - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j - i < 2:
+            continue
+        m = best[i, j]
+        tris.append((R[i], R[m], R[j]))
+        stack += [(i, m), (m, j)]
+    return np.asarray(tris, np.int64).reshape(-1, 3)
+
+
+def _vertex_scale(V, F, loop):
+    """Mean length of the mesh edges at each loop vertex (Liepa's sigma)."""
+    E, _, _ = edge_topology(F)
+    ln = np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1)
+    n = len(V)
+    s = np.bincount(E.reshape(-1), np.repeat(ln, 2), minlength=n)
+    c = np.bincount(E.reshape(-1), minlength=n)
+    return s[loop] / np.maximum(c[loop], 1)
+
+
+def _refine(V, patch, sigma, pinned):
+    """Centroid splits (Liepa's rule) and Delaunay flips inside the patch.
+
+    ``sigma``: (len(V),) scale of every vertex (only those of the patch are read).
+    Returns (V, patch, sigma) with the new vertices appended.
+    """
+    for _ in range(_MAX_REFINE_ROUNDS):
+        P = V[patch]
+        c = P.mean(axis=1)
+        sc = sigma[patch].mean(axis=1)
+        dist = np.linalg.norm(P - c[:, None], axis=2)
+        split = np.all(_SPLIT_FACTOR * dist > np.maximum(sc[:, None], sigma[patch]), axis=1)
+        if not split.any():
+            break
+        s = np.flatnonzero(split)
+        new = len(V) + np.arange(len(s))
+        V = np.concatenate([V, c[s]])
+        sigma = np.concatenate([sigma, sc[s]])
+        pinned = np.concatenate([pinned, np.zeros(len(s), bool)])
+        a, b, cc = patch[s, 0], patch[s, 1], patch[s, 2]
+        patch = np.concatenate([patch[~split], np.stack([a, b, new], 1), np.stack([b, cc, new], 1),
+                                np.stack([cc, a, new], 1)])
+        for _ in range(4):
+            patch, nflip = _flip_pass(V, patch, pinned, max_dihedral_cos=0.0)
+            if not nflip:
+                break
+    return V, patch, sigma
+
+
+def _fair(V, F_all, free):
+    """Bi-Laplacian (uniform) fairing of the vertices ``free`` with all others fixed."""
+    n = len(V)
+    E, _, _ = edge_topology(F_all)
+    A = sp.coo_matrix((np.ones(2 * len(E)), (E.reshape(-1), E[:, ::-1].reshape(-1))),
+                      shape=(n, n)).tocsr()
+    deg = np.asarray(A.sum(axis=1)).ravel()
+    L = sp.diags(1.0 / np.maximum(deg, 1)) @ A - sp.identity(n)
+    L2 = (L @ L).tocsr()
+    fixed = np.ones(n, bool)
+    fixed[free] = False
+    Auu = L2[free][:, free].tocsc()
+    rhs = -(L2[free][:, np.flatnonzero(fixed)] @ V[fixed])
+    X = spla.splu(Auu).solve(rhs)
+    V = V.copy()
+    if np.all(np.isfinite(X)):
+        V[free] = X
+    return V
+
+
+def fill_hole(V, F, loop, fair=True):
+    """Close one boundary loop with a fair patch (Liepa's method).
+
+    Parameters
+    ----------
+    V : (n, 3) float, mm
+    F : (m, 3) int
+        A manifold, consistently wound mesh.
+    loop : (k,) int
+        A boundary loop as returned by :func:`core.surface.boundary_loops` (oriented like the
+        faces' winding), ``3 <= k <= 400``.
+    fair : bool
+        Refine and fair the patch (default); ``False`` keeps the bare triangulation.
+
+    Returns
+    -------
+    V2 : (n + j, 3) float64, mm
+        ``V`` followed by the ``j`` new interior vertices of the patch.
+    F2 : (m + t, 3) int64
+        ``F`` followed by the ``t`` patch faces, wound like the mesh.
+    n_new_faces : int
+        ``t``.
+
+    Raises
+    ------
+    InputError
+        A loop of fewer than 3 or more than 400 vertices, or one that is not a boundary loop
+        of ``F``.
+    """
+    V = np.asarray(V, np.float64)
+    F = np.asarray(F, np.int64)
+    loop = np.asarray(loop, np.int64)
+    k = len(loop)
+    if not 3 <= k <= _MAX_HOLE_VERTICES:
+        raise InputError(f"fill_hole: a hole of {k} boundary vertices cannot be filled (3 to "
+                         f"{_MAX_HOLE_VERTICES}); larger loops are openings: keep them or cut them")
+    patch = _triangulate(V, F, loop)
+    if fair and k > 3:
+        sigma = np.zeros(len(V))
+        sigma[loop] = _vertex_scale(V, F, loop)
+        pinned = np.ones(len(V), bool)
+        V2, patch, _ = _refine(V, patch, sigma, pinned)
+        if len(V2) > len(V):
+            V2 = _fair(V2, np.concatenate([F, patch]), np.arange(len(V), len(V2)))
+        V = V2
+    return V, np.concatenate([F, patch]), len(patch)
