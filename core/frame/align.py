@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import constants as C
 from ..constants import LV_APEX_UV, RV_APEX_UV, RV_CENTER_UV, MIN_FLAT_AREA_REL
 from ..errors import InputError
 from .flatten import FlatMap, flatten_surface, harmonic_map, mean_value_weights
@@ -55,10 +56,22 @@ def snap_to_boundary(V, loop, index):
     return int(loop[k]), float(d[k])
 
 
+def septal_snap_tolerance(V, loop):
+    """Farthest a septal landmark may lie from the base loop and still be snapped onto it (mm).
+
+    ``core.constants.SEPTAL_SNAP_MAX_EDGES`` x the mean edge length of the loop; the engine and
+    the add-on apply the same rule.
+    """
+    P = V[np.asarray(loop, np.int64)]
+    return C.SEPTAL_SNAP_MAX_EDGES * float(np.linalg.norm(P - np.roll(P, -1, axis=0), axis=1).mean())
+
+
 def resolve_landmarks(V, loop, septal, apex=None):
     """Check and complete the landmarks -> :class:`Landmarks`.
 
-    Raises InputError for indices out of range, or both septal landmarks on one vertex.
+    Septal landmarks off the base loop are snapped to its nearest vertex if they lie within
+    :func:`septal_snap_tolerance` of it.  Raises InputError for indices out of range, a
+    septal landmark farther from the base loop than that, or both septal landmarks on one vertex.
     """
     n = len(V)
     try:
@@ -72,9 +85,16 @@ def resolve_landmarks(V, loop, septal, apex=None):
     on_b = set(np.asarray(loop).tolist())
     snaps = [0.0, 0.0]
     lr = [i_left, i_right]
-    for k in range(2):
+    tol = septal_snap_tolerance(V, loop)
+    for k, name in enumerate(("left", "right")):
         if lr[k] not in on_b:
-            lr[k], snaps[k] = snap_to_boundary(V, loop, lr[k])
+            near, dist = snap_to_boundary(V, loop, lr[k])
+            if dist > tol:
+                raise InputError(f"the {name} septal landmark (vertex {lr[k]}) is {dist:.1f} mm from the base "
+                                 f"edge, farther than the {tol:.1f} mm ({C.SEPTAL_SNAP_MAX_EDGES:g} boundary "
+                                 f"edge lengths) a landmark is snapped: pick a vertex on the base edge, e.g. "
+                                 f"vertex {near}, the nearest one")
+            lr[k], snaps[k] = near, dist
     if lr[0] == lr[1]:
         raise InputError(f"both septal landmarks are the same boundary vertex ({lr[0]}"
                          f"{', after snapping to the boundary' if any(snaps) else ''}); pick two "

@@ -140,6 +140,24 @@ class Frame:
         tri[q[sel]], bary[q[sel]] = t[sel], bc[sel]
         return tri, bary
 
+    def _on_s(self, X):
+        """Points within ``ON_SURFACE_EXACT_REL`` x voxel size of S -> (mask, tri, bary) of those."""
+        tol = C.ON_SURFACE_EXACT_REL * self.h
+        dv, _ = self._index.tree.query(X, distance_upper_bound=self._index.radius + tol)
+        cand = np.flatnonzero(np.isfinite(dv))
+        mask = np.zeros(len(X), bool)
+        if len(cand) == 0:
+            return mask, np.zeros(0, np.int64), np.zeros((0, 3))
+        tri, bary = self._nearest_on_s(X[cand])
+        ok = self._distance_to_s(X[cand], tri, bary) <= tol
+        mask[cand[ok]] = True
+        return mask, tri[ok], bary[ok]
+
+    def _distance_to_s(self, X, tri, bary):
+        """Distance (mm) of local points X to their nearest points (tri, bary) on S."""
+        P = np.einsum("ij,ijk->ik", bary, self._local[self.flat_faces[tri]])
+        return np.linalg.norm(P - X, axis=1)
+
     def forward(self, points, return_flags=False, workers=1):
         """Map points (n, 3) mm to reference coordinates (n, 3): x, y (flat domain), d in [0, 1].
 
@@ -157,7 +175,7 @@ class Frame:
             return finish_mapping(*par, return_flags, "forward map")
         X = self.base.to_local(np.where(fin[:, None], P, 0.0))
         above = fin & (X[:, 2] > 0)
-        flags[above] |= C.FLAG_ABOVE_BASE
+        flags[above & (X[:, 2] > C.ON_SURFACE_TOL_REL * self.h)] |= C.FLAG_ABOVE_BASE   # else on the rim
         X[above, 2] = -1e-9 * self.h
         r = np.linalg.norm(X, axis=1)
         in_h = fin & (r < self.radius)
@@ -175,7 +193,13 @@ class Frame:
             o = np.flatnonzero(outside)
             tri[o], bary[o] = self._nearest_on_s(X[o])
             d[o] = 0.0
+            on_s = self._distance_to_s(X[o], tri[o], bary[o]) <= C.ON_SURFACE_TOL_REL * self.h
+            flags[o[on_s]] &= ~C.FLAG_OUTSIDE_S             # on S (within rounding): d = 0, clean
         m = np.flatnonzero(fin & ~outside)
+        if len(m):                          # on S (within rounding): d = 0 at that point, not traced
+            on, tri_on, bary_on = self._on_s(X[m])
+            tri[m[on]], bary[m[on]], d[m[on]] = tri_on, bary_on, 0.0
+            m = m[~on]
         if len(m):
             to_s = trace(self._field, X[m], -1, surface=self._index)   # S's k-d tree, built once
             hit = to_s.stop == STOP_S

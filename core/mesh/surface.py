@@ -419,6 +419,10 @@ class SurfaceReport:
     zero_area_faces: np.ndarray = _i()
     degenerate_faces: np.ndarray = _i()
     inconsistent_winding_edges: np.ndarray = _i((0, 2))
+    miswound_faces: np.ndarray = _i()
+    """Faces wound against their neighbours: the smaller side of each mis-wound region (the
+    faces :func:`core.repair.make_winding_consistent` flips); empty where that cannot be told
+    (non-manifold or non-orientable meshes: see ``inconsistent_winding_edges``)."""
     nonfinite_vertices: np.ndarray = _i()
     out_of_range_faces: np.ndarray = _i()
     unreferenced_vertices: np.ndarray = _i()
@@ -505,10 +509,15 @@ def _problems(r):
         f"{len(r.nonmanifold_vertices)} vertices join separate fans of faces, e.g. a bowtie "
         f"(vertices {_list(r.nonmanifold_vertices)}): S must be a manifold surface; split or "
         f"delete the faces there (not repaired automatically)")
-    add("inconsistent_winding", r.inconsistent_winding_edges, "edge",
-        f"{len(r.inconsistent_winding_edges)} edges are used twice in the same direction "
-        f"(edges {_list(r.inconsistent_winding_edges)}): the winding flips there; fix it with "
-        f"core.repair.make_winding_consistent")
+    if len(r.miswound_faces):
+        add("inconsistent_winding", r.miswound_faces, "face",
+            f"{len(r.miswound_faces)} faces wound against their neighbours (faces "
+            f"{_list(r.miswound_faces)}): fix it with core.repair.make_winding_consistent")
+    else:
+        add("inconsistent_winding", r.inconsistent_winding_edges, "edge",
+            f"{len(r.inconsistent_winding_edges)} edges are used twice in the same direction "
+            f"(edges {_list(r.inconsistent_winding_edges)}): the winding flips there; fix it with "
+            f"core.repair.make_winding_consistent")
     seam = (" (merge the duplicate vertices first: they may be a seam that joins them)"
             if len(r.duplicate_vertices) else "")
     if r.n_components > 1:
@@ -595,8 +604,14 @@ def validate_surface(V, F):
     r.component_labels = labels
     r.component_sizes = np.bincount(labels[Fi[:, 0]], minlength=r.n_components)
     # manifold / winding / boundary on the clean faces
+    clean = ~degen & ~dupf
     (r.nonmanifold_edges, r.nonmanifold_vertices, r.inconsistent_winding_edges,
-     r.boundary_loops) = _manifold_checks(Fi[~degen & ~dupf], n)
+     r.boundary_loops) = _manifold_checks(Fi[clean], n)
+    if len(r.inconsistent_winding_edges) and not (len(r.nonmanifold_edges) or len(r.nonmanifold_vertices)):
+        try:
+            r.miswound_faces = fid[np.flatnonzero(clean)[_orientation_flips(V, Fi[clean])]]
+        except InputError:                    # not orientable: the edges say where
+            pass
     return r
 
 
