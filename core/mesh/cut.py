@@ -12,10 +12,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..constants import CUT_SNAP_REL
+from ..constants import CUT_REMOVED_NOTICE, CUT_SNAP_REL
 from ..errors import InputError
-from .surface import (_half_edges, _list, _walk_boundary, check_arrays, connected_components,
-                      edge_topology, require_indices_in_range)
+from .holes import classify_loops
+from .surface import (_group_rows, _half_edges, _list, _walk_boundary, check_arrays,
+                      connected_components, edge_topology, face_areas, require_indices_in_range)
 
 __all__ = ["CutInfo", "cut_by_plane", "propose_base_plane", "triangle_min_angles"]
 
@@ -54,6 +55,10 @@ class CutInfo:
         Smallest triangle angle (degrees) among output faces touching the cut.
     n_dropped_components : int
         Pieces on the kept side that were not kept.
+    n_removed_vertices : int
+        Input vertices cut away (``vertex_map == -1``).
+    area_removed : float
+        Share (0...1) of the input's area cut away.
     """
 
     origin: np.ndarray
@@ -69,15 +74,22 @@ class CutInfo:
     boundary_loops: list = field(default_factory=list)
     min_angle_deg: float = float("nan")
     n_dropped_components: int = 0
+    n_removed_vertices: int = 0
+    area_removed: float = 0.0
 
     @property
     def boundary_loop(self):
         return self.boundary_loops[0] if self.boundary_loops else np.zeros(0, np.int64)
 
     def summary(self):
-        """One line for a user."""
+        """One line for a user: what the cut removed first (loudly above CUT_REMOVED_NOTICE)."""
         loops = ", ".join(str(len(lp)) for lp in self.boundary_loops) or "none"
-        return (f"cut: {self.n_new_vertices} new vertices, {len(self.snapped_vertices)} snapped "
+        removed = (f"removed {self.n_removed_vertices} vertices ({100 * self.area_removed:.1f} % of "
+                   f"the area), {len(self.boundary_loops)} boundary loop(s) left")
+        if self.area_removed > CUT_REMOVED_NOTICE:
+            removed = (f"WARNING: the cut removed {100 * self.area_removed:.1f} % of the area (more "
+                       f"than {100 * CUT_REMOVED_NOTICE:g} %): {removed}; check the plane")
+        return (f"{removed}; cut: {self.n_new_vertices} new vertices, {len(self.snapped_vertices)} snapped "
                 f"onto the plane (at most {self.max_snap_distance:.3g} mm), boundary loops: "
                 f"{loops}, min angle at the cut {self.min_angle_deg:.1f} deg"
                 + (f", {self.n_dropped_components} other pieces dropped"
@@ -205,6 +217,9 @@ def cut_by_plane(V, F, origin, normal, keep="negative", keep_point=None, snap=CU
                    else 0.0,
                    boundary_loops=loops, min_angle_deg=min_ang,
                    n_dropped_components=int(ncomp - 1))
+    info.n_removed_vertices = int(np.count_nonzero(info.vertex_map < 0))
+    a_in = float(face_areas(V, F).sum())
+    info.area_removed = max(0.0, 1.0 - float(face_areas(V2, F2).sum()) / a_in) if a_in > 0 else 0.0
     return V2, F2, info
 
 
@@ -350,12 +365,48 @@ def _snap_to_plane(V, F, s, side, snap):
     return Vs, s, near
 
 
+def _base_rings(V, F):
+    """Boundary vertices of the openings (valve rings), and a note on the holes left out.
+
+    Refuses boundaries that are no valve rings: pinch points, or a seam of duplicated vertices.
+    """
+    loops, bad = _walk_boundary(F, len(V))
+    if len(bad):
+        raise InputError(f"the boundary has {len(bad)} pinch points (vertices {_list(bad)}), so its "
+                         f"loops are not valve rings: press Prepare Surface first (Python: "
+                         f"core.prepare_surface), then propose the plane")
+    if not loops:
+        raise InputError("the surface is closed (no boundary loop, no valve ring): the base "
+                         "plane cannot be proposed; give origin and normal to cut_by_plane "
+                         "yourself")
+    ring = np.concatenate(loops)
+    group, first = _group_rows(V[ring])
+    seam = first[group] != np.arange(len(ring))
+    if seam.any():
+        raise InputError(f"{int(seam.sum())} boundary vertices sit on other boundary vertices: the "
+                         f"boundary is a seam of duplicated vertices, not valve rings; press Prepare "
+                         f"Surface (or Repair Surface) first (Python: core.prepare_surface), then "
+                         f"propose the plane")
+    is_open, per = classify_loops(V, F, loops)
+    if not is_open.any():
+        is_open[:] = True
+    notes = []
+    if not is_open.all():
+        notes.append(f"{int((~is_open).sum())} small boundary loop(s) (perimeters "
+                     f"{', '.join(f'{p:.1f}' for p in per[~is_open])} mm) are holes, not valve rings: "
+                     f"left out of the plane (Prepare Surface fills them)")
+    return np.concatenate([lp for lp, o in zip(loops, is_open) if o]), notes
+
+
 def propose_base_plane(V, F, apex=None, margin=2.0):
     """Propose a base plane: orthogonal to the apex -> base axis, below all valve rings.
 
-    The axis runs from the apex to the centroid of all boundary-loop vertices (the valve
-    rings); the plane is orthogonal to it, ``margin`` mm below (towards the apex) the
-    boundary vertex lowest along the axis.
+    The valve rings are the boundary loops that are openings (a perimeter of at least
+    ``HOLE_MAX_PERIMETER_REL`` x sqrt(area)); small loops are holes in the wall and are left
+    out (fill them with :func:`core.prepare_surface`).  The axis runs from the apex to the
+    centroid of the rings' vertices; the plane is orthogonal to it, ``margin`` mm below
+    (towards the apex) the ring vertex lowest along the axis.  To cut each opening on its own
+    (paper Fig. 20) use :func:`core.mesh.openings.propose_annulus_planes`.
 
     Parameters
     ----------
@@ -377,16 +428,13 @@ def propose_base_plane(V, F, apex=None, margin=2.0):
     Raises
     ------
     InputError
-        No boundary (a closed surface: give the plane yourself), or a margin that puts the
-        plane beyond the apex.
+        No boundary (a closed surface: give the plane yourself), a boundary that is no set of
+        valve rings (pinch points, a seam of duplicated vertices, loops reaching the apex: the
+        message says to prepare the surface first), or a margin that puts the plane beyond the
+        apex (the message gives the largest margin that works).
     """
     V, F = _checked(V, F)
-    loops, bad = _walk_boundary(F, len(V))
-    ring = np.concatenate(loops + [bad]) if (loops or len(bad)) else np.zeros(0, np.int64)
-    if len(ring) == 0:
-        raise InputError("the surface is closed (no boundary loop, no valve ring): the base "
-                         "plane cannot be proposed; give origin and normal to cut_by_plane "
-                         "yourself")
+    ring, notes = _base_rings(V, F)
     centre = V[ring].mean(axis=0)
     if apex is None:
         used = np.unique(F)
@@ -404,8 +452,12 @@ def propose_base_plane(V, F, apex=None, margin=2.0):
                          "apex-to-base axis; give the apex explicitly")
     axis /= length
     low = float(((V[ring] - apex_pos) @ axis).min())
+    if low <= 0.1 * length:
+        raise InputError(f"the boundary reaches down to the apex (its lowest point is {low:.3g} mm above "
+                         f"the apex, the valve rings' centre {length:.3g} mm): these loops are not only "
+                         f"valve rings (a seam, a tear or a cut through the wall?); press Prepare "
+                         f"Surface first (Python: core.prepare_surface) or place the plane yourself")
     if low - margin <= 0:
-        raise InputError(f"the lowest valve-ring point is {low:.3g} mm above the apex along "
-                         f"the axis; a margin of {margin} mm puts the plane beyond the apex: "
-                         f"use a smaller margin")
+        raise InputError(f"a margin of {margin:g} mm puts the plane beyond the apex (the lowest valve-ring "
+                         f"point is {low:.3g} mm above it along the axis): use a margin below {low:.3g} mm")
     return apex_pos + (low - margin) * axis, axis

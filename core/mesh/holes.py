@@ -20,11 +20,12 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from .. import constants as C
 from ..errors import InputError
 from .remesh import _flip_pass
-from .surface import _half_edges, edge_topology
+from .surface import _half_edges, edge_topology, face_areas
 
-__all__ = ["fill_hole", "loop_perimeter"]
+__all__ = ["fill_hole", "loop_perimeter", "hole_perimeter_limit", "classify_loops"]
 
 _SPLIT_FACTOR = np.sqrt(2.0)      # Liepa's density factor alpha
 _MAX_REFINE_ROUNDS = 12
@@ -213,3 +214,34 @@ def fill_hole(V, F, loop, fair=True):
             V2 = _fair(V2, np.concatenate([F, patch]), np.arange(len(V), len(V2)))
         V = V2
     return V, np.concatenate([F, patch]), len(patch)
+
+
+def hole_perimeter_limit(V, F):
+    """Perimeter (mm) below which a boundary loop of (V, F) is a hole, not an opening.
+
+    ``core.constants.HOLE_MAX_PERIMETER_REL`` x sqrt(area of the mesh): a valve annulus or an
+    outflow tract is a large share of the ventricle's size, a hole in the wall is a few edges.
+    """
+    return C.HOLE_MAX_PERIMETER_REL * float(np.sqrt(face_areas(V, F).sum()))
+
+
+def classify_loops(V, F, loops, max_hole_perimeter=None):
+    """Tell openings from holes among boundary loops by their perimeter.
+
+    Parameters
+    ----------
+    V : (n, 3) float, mm
+    F : (m, 3) int
+    loops : list of (k_i,) int
+        Boundary loops, e.g. ``boundary_loops(F)``.
+    max_hole_perimeter : float, mm, optional
+        Default :func:`hole_perimeter_limit`.
+
+    Returns
+    -------
+    is_opening : (len(loops),) bool
+    perimeters : (len(loops),) float64, mm
+    """
+    limit = hole_perimeter_limit(V, F) if max_hole_perimeter is None else float(max_hole_perimeter)
+    per = np.array([loop_perimeter(V, lp) for lp in loops], float)
+    return per >= limit, per

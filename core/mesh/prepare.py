@@ -17,7 +17,7 @@ import numpy as np
 
 from .. import constants as C
 from ..errors import InputError
-from .holes import _MAX_HOLE_VERTICES, fill_hole, loop_perimeter
+from .holes import _MAX_HOLE_VERTICES, fill_hole, hole_perimeter_limit, loop_perimeter
 from .repair import (RepairLog, _compose, _drop_faces, keep_largest_component, make_winding_consistent,
                      merge_duplicate_vertices, remove_degenerate_faces, remove_duplicate_faces,
                      remove_unreferenced_vertices)
@@ -309,9 +309,7 @@ def prepare_surface(V, F, max_hole_perimeter=None, fill_holes=True, check_size=T
         raise InputError(f"prepare_surface refused: cleaning would remove {100 * (1 - area_kept):.1f} % "
                          f"of the area (more than {100 * max_area_removed:g} %): "
                          + "; ".join(changes) + "; " + _EXTRACT_HINT)
-    area_s = float(face_areas(V, F).sum())
-    limit = (C.HOLE_MAX_PERIMETER_REL * np.sqrt(area_s) if max_hole_perimeter is None
-             else float(max_hole_perimeter))
+    limit = hole_perimeter_limit(V, F) if max_hole_perimeter is None else float(max_hole_perimeter)
     filled = []
     if fill_holes:
         m_clean = len(F)

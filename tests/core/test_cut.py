@@ -126,7 +126,7 @@ def test_propose_base_plane_errors():
     F = np.array([[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]])
     with pytest.raises(InputError, match="closed"):
         propose_base_plane(V, F)
-    with pytest.raises(InputError, match="smaller margin"):
+    with pytest.raises(InputError, match="use a margin below"):
         propose_base_plane(*cup(), margin=50.0)
 
 
