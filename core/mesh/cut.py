@@ -11,6 +11,8 @@ it (along the normal), so that no new vertex is closer than that to an existing 
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components as _cc
 
 from ..constants import CUT_REMOVED_NOTICE, CUT_SNAP_REL
 from ..errors import InputError
@@ -143,7 +145,7 @@ def _unit(normal):
     return n / np.linalg.norm(n)
 
 
-def cut_by_plane(V, F, origin, normal, keep="negative", keep_point=None, snap=CUT_SNAP_REL):
+def cut_by_plane(V, F, origin, normal, keep="negative", keep_point=None, snap=CUT_SNAP_REL, region=None):
     """Cut a triangle mesh by a plane and keep one connected piece of one side.
 
     Parameters
@@ -164,6 +166,10 @@ def cut_by_plane(V, F, origin, normal, keep="negative", keep_point=None, snap=CU
         onto it (along the normal) first, so the cut creates no slivers: no new vertex lies
         closer to an old one than that.  Default ``core.constants.CUT_SNAP_REL``; ``0``
         disables snapping (exact splitting, possibly with slivers).
+    region : (k,) int, optional
+        Cut only locally: remove just the pieces beyond the plane that hold one of these
+        vertices (e.g. the loop of the opening the plane is for); the rest of the mesh beyond
+        the plane is kept unchanged.  Default: everything beyond the plane.
 
     Returns
     -------
@@ -188,9 +194,14 @@ def cut_by_plane(V, F, origin, normal, keep="negative", keep_point=None, snap=CU
     org, nrm, side = _plane(origin, normal, keep)
     n = len(V)
     s = (V - org) @ side                                  # signed distance, mm
-    Vs, s, snapped = _snap_to_plane(V, F, s, side, snap)
+    local = None if region is None else _beyond_pieces_at(F, s, region, n)
+    Vs, s, snapped = _snap_to_plane(V, F, s, side, snap,
+                                    None if local is None else np.isin(np.arange(n), F[local]))
     sg = np.sign(s).astype(np.int8)[F]                    # (m, 3) in {-1, 0, 1}
     whole, cross = _classify_faces(F, sg)
+    if local is not None:                                 # beyond the plane elsewhere: kept as is
+        whole |= ~local
+        cross &= local
     if not whole.any() and not cross.any():
         _refuse_empty(V, org, side, snap)
     cf = np.flatnonzero(cross)
@@ -344,7 +355,19 @@ def _keep_one_piece(Vall, Fall, forig, keep_point):
     return Vall[used], remap[Fall], forig, used, remap, ncomp
 
 
-def _snap_to_plane(V, F, s, side, snap):
+def _beyond_pieces_at(F, s, seeds, n):
+    """(m,) bool: faces with a corner beyond the plane (s > 0) in a beyond-piece holding a seed."""
+    pos = s > 0
+    seeds = np.asarray(seeds, np.int64).reshape(-1)
+    E = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    E = E[pos[E].all(axis=1)]
+    _, lab = _cc(sp.coo_matrix((np.ones(len(E)), (E[:, 0], E[:, 1])), shape=(n, n)), directed=False)
+    hit = np.zeros(lab.max() + 1, bool)
+    hit[lab[seeds[pos[seeds]]]] = True
+    return (pos[F] & hit[lab[F]]).any(axis=1)
+
+
+def _snap_to_plane(V, F, s, side, snap, allowed=None):
     """Move vertices closer to the plane than ``snap`` x (mean length of their edges) onto it.
 
     The move is along the plane normal (for a base cut: along the long axis, i.e. mostly
@@ -359,7 +382,8 @@ def _snap_to_plane(V, F, s, side, snap):
     el = np.linalg.norm(V[he[:, 0]] - V[he[:, 1]], axis=1)
     deg = np.bincount(he.reshape(-1), minlength=n)
     h = np.bincount(he.reshape(-1), weights=np.repeat(el, 2), minlength=n) / np.maximum(deg, 1)
-    near = np.flatnonzero((np.abs(s) < snap * h) & (s != 0) & (deg > 0))
+    near = (np.abs(s) < snap * h) & (s != 0) & (deg > 0)
+    near = np.flatnonzero(near if allowed is None else near & allowed)
     Vs[near] -= s[near, None] * side
     s[near] = 0.0
     return Vs, s, near

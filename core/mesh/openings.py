@@ -76,8 +76,10 @@ def cut_openings(V, F, apex=None, margin=2.0, planes=None):
         from the openings' centroid.
     margin : float, mm
         For :func:`propose_annulus_planes`.
-    planes : list of (origin, normal), optional
-        The planes to cut with (default: proposed).
+    planes : list of (origin, normal) or (origin, normal, loop), optional
+        The planes to cut with (default: :func:`propose_annulus_planes`).  With a loop (vertex
+        indices of the input), the cut is local: only what lies beyond the plane at that loop
+        is removed.
 
     Returns
     -------
@@ -89,7 +91,7 @@ def cut_openings(V, F, apex=None, margin=2.0, planes=None):
     """
     V, F = _checked(V, F)
     if planes is None:
-        planes = [(o, n) for o, n, _ in propose_annulus_planes(V, F, margin)]
+        planes = propose_annulus_planes(V, F, margin)
     if apex is None:
         loops, _ = _walk_boundary(F, len(V))
         ring = np.concatenate(loops) if loops else np.unique(F)
@@ -100,7 +102,14 @@ def cut_openings(V, F, apex=None, margin=2.0, planes=None):
     else:
         apex_pos = np.asarray(apex, float).reshape(3)
     infos = []
-    for origin, normal, *_ in planes:
-        V, F, info = cut_by_plane(V, F, origin, normal, keep_point=apex_pos)
+    cur = np.arange(len(V))                 # current index of each input vertex (-1: cut away)
+    for origin, normal, *loop in planes:
+        region = None
+        if loop:                            # a local cut: only beyond the plane at this opening
+            region = cur[np.asarray(loop[0], np.int64)]
+            region = region[region >= 0]
+        V, F, info = cut_by_plane(V, F, origin, normal, keep_point=apex_pos, region=region)
+        ok = cur >= 0
+        cur[ok] = info.vertex_map[cur[ok]]
         infos.append(info)
     return V, F, infos
