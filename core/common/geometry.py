@@ -7,7 +7,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 __all__ = ["signed_areas_2d", "barycentric_2d", "TriangleLocator2D",
-           "segment_triangle_intersections", "TriangleIndex3D", "closest_points_on_triangles"]
+           "segment_triangle_intersections", "TriangleIndex3D", "closest_points_on_triangles",
+           "grid_line_crossings", "grid_line_key", "InsideGrid"]
 
 
 def signed_areas_2d(uv, F):
@@ -53,7 +54,15 @@ class TriangleLocator2D:
         self.origin = lo.min(axis=0) - 1e-9
         extent = hi.max(axis=0) + 1e-9 - self.origin
         m = len(self.F)
-        self.nb = max(1, int(np.sqrt(m / 2.0)))                   # ~2 triangles per bucket side
+        # buckets as small as the small triangles (flat maps are dense near their rim and, after
+        # the radial unwarp, queries crowd there too), coarsened only if the big triangles would
+        # fill more than ~32 buckets each on average
+        size = (hi - lo).max(axis=1)
+        cell = float(np.percentile(size, 10)) if m else 1.0
+        cell = max(cell, float(extent.max()) / 2048, 1e-12)
+        while m and np.prod(np.floor(size[:, None] / cell) + 2, axis=1).sum() > 32 * m:
+            cell *= 1.5
+        self.nb = max(1, int(np.ceil(extent.max() / cell)))
         self.cell = extent / self.nb
         i0 = np.floor((lo - self.origin) / self.cell).astype(np.int64).clip(0, self.nb - 1)
         i1 = np.floor((hi - self.origin) / self.cell).astype(np.int64).clip(0, self.nb - 1)
@@ -92,12 +101,15 @@ class TriangleLocator2D:
         score = np.where(np.isfinite(score), score, -np.inf)
         tri = np.full(k, -1, np.int64)
         best = np.full(k, -np.inf)
-        order = np.lexsort((score, q))              # last entry of each q is its best score
-        last = np.ones(len(order), bool)
-        last[:-1] = q[order][1:] != q[order][:-1]
-        sel = order[last]
-        best[q[sel]] = score[sel]
-        tri[q[sel]] = cand[sel]
+        # q is sorted (candidates come point by point): per-point maximum by reduceat, then the
+        # first candidate reaching it
+        has = np.flatnonzero(cnt)
+        if len(has):
+            first = np.cumsum(cnt) - cnt
+            best[has] = np.maximum.reduceat(score, first[has])
+            win = np.flatnonzero(score == best[q])
+            win = win[np.r_[True, q[win][1:] != q[win][:-1]]]
+            tri[q[win]] = cand[win]
         tri[best < -tol] = -1
         bary = np.full((k, 3), np.nan)
         hit = tri >= 0
@@ -221,6 +233,50 @@ def closest_points_on_triangles(p, tri):
     return q, bary
 
 
+def grid_line_key(line, coord, shape, axis):
+    """Sort key of a position ``coord`` (grid units) on grid line ``line`` (see
+    :func:`grid_line_crossings`): every line owns the key interval [2 line, 2 line + 1)."""
+    return 2.0 * line + (coord + 1.0) / (shape[axis] + 2.0)
+
+
+def grid_line_crossings(T, lo, h, shape, axis):
+    """All crossings of the grid lines parallel to ``axis`` with triangles T (m, 3, 3).
+
+    The grid has node (0, 0, 0) at ``lo``, spacing ``h`` and ``shape`` nodes; line number
+    ``i_b * shape[c] + i_c`` for the two other axes b < c.  Returns ``(keys, coords, tri)``
+    sorted by key: ``keys`` = :func:`grid_line_key` of each crossing, ``coords`` its position
+    along the line in grid units, ``tri`` the triangle crossed.
+    """
+    b, c = [a for a in range(3) if a != axis]
+    P = (T - lo) / h                                   # grid units
+    pb, pc = P[:, :, b], P[:, :, c]
+    i0 = np.ceil(pb.min(1)).astype(np.int64).clip(0, shape[b] - 1)
+    i1 = np.floor(pb.max(1)).astype(np.int64).clip(-1, shape[b] - 1)
+    j0 = np.ceil(pc.min(1)).astype(np.int64).clip(0, shape[c] - 1)
+    j1 = np.floor(pc.max(1)).astype(np.int64).clip(-1, shape[c] - 1)
+    nb, nc = np.maximum(i1 - i0 + 1, 0), np.maximum(j1 - j0 + 1, 0)
+    cnt = nb * nc
+    t = np.repeat(np.arange(len(T)), cnt)
+    r = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    gb = i0[t] + r % np.maximum(nb[t], 1)
+    gc = j0[t] + r // np.maximum(nb[t], 1)
+    # 2-D barycentric coordinates of the line in the projected triangle
+    ab, ac = pb[t], pc[t]
+    den = (ab[:, 1] - ab[:, 0]) * (ac[:, 2] - ac[:, 0]) - (ab[:, 2] - ab[:, 0]) * (ac[:, 1] - ac[:, 0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        l1 = ((gb - ab[:, 0]) * (ac[:, 2] - ac[:, 0]) - (ab[:, 2] - ab[:, 0]) * (gc - ac[:, 0])) / den
+        l2 = ((ab[:, 1] - ab[:, 0]) * (gc - ac[:, 0]) - (gb - ab[:, 0]) * (ac[:, 1] - ac[:, 0])) / den
+        l0 = 1 - l1 - l2
+    ok = (den != 0) & (l0 >= 0) & (l1 >= 0) & (l2 >= 0)
+    pa = P[t, :, axis]
+    coord = l0 * pa[:, 0] + l1 * pa[:, 1] + l2 * pa[:, 2]      # grid units along the axis
+    line = gb * shape[c] + gc
+    line, coord, tri = line[ok], coord[ok], t[ok]
+    key = grid_line_key(line, coord, shape, axis)
+    order = np.argsort(key)
+    return key[order], coord[order], tri[order]
+
+
 def points_inside_closed(T, X, cell=None):
     """Inside test of points against a closed triangle soup by ray parity (along a tilted axis).
 
@@ -270,3 +326,61 @@ def points_inside_closed(T, X, cell=None):
     above = inside2d & (z > X[q, 2])
     count = np.bincount(q[above], minlength=len(X))
     return count % 2 == 1
+
+
+class InsideGrid:
+    """Fast inside test against one closed triangle soup, for many queries.
+
+    Ray parity is evaluated once at the nodes of a voxel grid (crossings of the grid's z lines,
+    sorted: O(log m) per node).  A query point whose grid cell meets no triangle's bounding box
+    lies on the same side as the cell's nodes; only the points in the thin band of cells that S
+    passes through get the exact test (:func:`points_inside_closed`).  Same answer as
+    :func:`points_inside_closed`, at a fraction of its cost when most queries are away from S.
+
+    Parameters
+    ----------
+    T : (m, 3, 3) float, triangles of a closed surface
+    spacing : float, grid spacing (about the size of a triangle or the voxel size)
+    """
+
+    def __init__(self, T, spacing):
+        self.T = np.asarray(T, float)
+        h = self.h = float(spacing)
+        lo = self.T.reshape(-1, 3).min(axis=0) - 2 * h
+        hi = self.T.reshape(-1, 3).max(axis=0) + 2 * h
+        # an irrational shift: no node on a vertex, edge or face of a regular pattern
+        self.lo = lo + h * np.array([1.23456789e-4 * np.sqrt(2), 0.98765432e-4 * np.sqrt(3), 0.5 * np.sqrt(5) * 1e-4])
+        self.shape = np.ceil((hi - self.lo) / h).astype(np.int64) + 1
+        self.zkeys = grid_line_crossings(self.T, self.lo, h, self.shape, 2)[0]
+        # cells (named by their lowest node) that a triangle's bounding box reaches
+        P = (self.T - self.lo) / h
+        c0 = np.floor(P.min(axis=1)).astype(np.int64)
+        c1 = np.floor(P.max(axis=1)).astype(np.int64)
+        n = c1 - c0 + 1
+        cnt = n.prod(axis=1)
+        t = np.repeat(np.arange(len(P)), cnt)
+        r = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+        ci = c0[t, 0] + r % n[t, 0]
+        cj = c0[t, 1] + (r // n[t, 0]) % n[t, 1]
+        ck = c0[t, 2] + r // (n[t, 0] * n[t, 1])
+        self.band = np.unique((ci * self.shape[1] + cj) * self.shape[2] + ck)
+
+    def contains(self, X):
+        """(k,) bool: which points X (k, 3) lie inside the closed surface."""
+        X = np.asarray(X, float).reshape(-1, 3)
+        g = (X - self.lo) / self.h
+        cell = np.floor(g).astype(np.int64)
+        inbox = np.all((cell >= 0) & (cell < self.shape - 1), axis=1)
+        cell = np.where(inbox[:, None], cell, 0)
+        flat = (cell[:, 0] * self.shape[1] + cell[:, 1]) * self.shape[2] + cell[:, 2]
+        j = np.searchsorted(self.band, flat).clip(0, max(len(self.band) - 1, 0))
+        near = inbox & (len(self.band) > 0) & (self.band[j] == flat)
+        line = cell[:, 0] * self.shape[1] + cell[:, 1]
+        keys = self.zkeys
+        above = (np.searchsorted(keys, 2.0 * line + 1.0)
+                 - np.searchsorted(keys, grid_line_key(line, cell[:, 2].astype(float), self.shape, 2), side="right"))
+        out = inbox & (above % 2 == 1)
+        nb = np.flatnonzero(near)
+        if len(nb):
+            out[nb] = points_inside_closed(self.T, X[nb])
+        return out

@@ -23,7 +23,7 @@ from .base import BaseFrame, base_frame
 from .field import solve_field
 from ..common.progress import reporter
 from ..common.parallel import map_in_processes
-from ..common.geometry import TriangleLocator2D, TriangleIndex3D, closest_points_on_triangles, points_inside_closed
+from ..common.geometry import TriangleLocator2D, TriangleIndex3D, closest_points_on_triangles, InsideGrid
 from .align import Landmarks, resolve_landmarks, align_flat_map, radial_warp, radial_unwarp, domain_centre
 from .depth import ArcLengthField, arc_length_to_h
 from .streamlines import GradientField, trace, STOP_S, STOP_H, STOP_LENGTH, STOP_PASSED
@@ -116,6 +116,13 @@ class Frame:
         return self._loop
 
     @property
+    def _inside(self):
+        """Inside test against S closed by its cap (built on first use, voxel-sized cells)."""
+        if not hasattr(self, "_inside_grid"):
+            self._inside_grid = InsideGrid(self._closed, self.h)
+        return self._inside_grid
+
+    @property
     def surface_uv(self):
         """(len(vertices), 2) final flat position of each vertex of S (radial warp included)."""
         return radial_warp(self.flat_uv[: len(self.vertices)], self.radial_exponent, self.centre)
@@ -165,7 +172,7 @@ class Frame:
         safe = np.where(r[:, None] > 1e-12, X, np.array([0.0, 0.0, -1.0]))
         X[in_h] = safe[in_h] / np.linalg.norm(safe[in_h], axis=1)[:, None] * self.radius * (1 + 1e-12)
         inside = np.zeros(n, bool)
-        inside[fin] = points_inside_closed(self._closed, X[fin])
+        inside[fin] = self._inside.contains(X[fin])
         outside = fin & ~inside & ~in_h
         flags[outside] |= C.FLAG_OUTSIDE_S
         tri = np.full(n, -1, np.int64)

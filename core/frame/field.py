@@ -24,6 +24,7 @@ from scipy import ndimage
 
 from ..constants import BYTES_PER_GRID_NODE, MAX_GRID_BYTES_FRACTION, SOLVER_RTOL
 from ..errors import InputError
+from ..common.geometry import grid_line_crossings, grid_line_key
 from .solver import LaplaceSolver
 
 __all__ = ["LaplaceField", "solve_field", "extend_grid", "available_memory"]
@@ -82,48 +83,9 @@ def _grid_geometry(X, h, radius):
     return lo, np.array([n_xy[0], n_xy[1], nz]), nzd
 
 
-def _crossings(T, lo, h, shape, axis):
-    """All crossings of grid lines parallel to ``axis`` with triangles T (m, 3, 3) (local mm).
-
-    Returns sorted keys (2 * line + fraction along the line) and the crossing coordinates.
-    """
-    b, c = [a for a in range(3) if a != axis]
-    P = (T - lo) / h                                   # grid units
-    pb, pc = P[:, :, b], P[:, :, c]
-    i0 = np.ceil(pb.min(1)).astype(np.int64).clip(0, shape[b] - 1)
-    i1 = np.floor(pb.max(1)).astype(np.int64).clip(-1, shape[b] - 1)
-    j0 = np.ceil(pc.min(1)).astype(np.int64).clip(0, shape[c] - 1)
-    j1 = np.floor(pc.max(1)).astype(np.int64).clip(-1, shape[c] - 1)
-    nb, nc = np.maximum(i1 - i0 + 1, 0), np.maximum(j1 - j0 + 1, 0)
-    cnt = nb * nc
-    t = np.repeat(np.arange(len(T)), cnt)
-    r = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-    gb = i0[t] + r % np.maximum(nb[t], 1)
-    gc = j0[t] + r // np.maximum(nb[t], 1)
-    # 2-D barycentric coordinates of the line in the projected triangle
-    ab, ac = pb[t], pc[t]
-    den = (ab[:, 1] - ab[:, 0]) * (ac[:, 2] - ac[:, 0]) - (ab[:, 2] - ab[:, 0]) * (ac[:, 1] - ac[:, 0])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        l1 = ((gb - ab[:, 0]) * (ac[:, 2] - ac[:, 0]) - (ab[:, 2] - ab[:, 0]) * (gc - ac[:, 0])) / den
-        l2 = ((ab[:, 1] - ab[:, 0]) * (gc - ac[:, 0]) - (gb - ab[:, 0]) * (ac[:, 1] - ac[:, 0])) / den
-        l0 = 1 - l1 - l2
-    ok = (den != 0) & (l0 >= 0) & (l1 >= 0) & (l2 >= 0)
-    pa = P[t, :, axis]
-    coord = l0 * pa[:, 0] + l1 * pa[:, 1] + l2 * pa[:, 2]      # grid units along the axis
-    line = gb * shape[c] + gc
-    line, coord, tri = line[ok], coord[ok], t[ok]
-    key = 2.0 * line + (coord + 1.0) / (shape[axis] + 2.0)
-    order = np.argsort(key)
-    return key[order], coord[order], tri[order]
-
-
 def _line_and_coord(idx, shape, axis):
     b, c = [a for a in range(3) if a != axis]
     return idx[:, b] * shape[c] + idx[:, c], idx[:, axis].astype(float)
-
-
-def _frac_key(line, coord, shape, axis):
-    return 2.0 * line + (coord + 1.0) / (shape[axis] + 2.0)
 
 
 def solve_field(V, F, loop, frame, h, radius, rtol=SOLVER_RTOL, progress=None):
@@ -154,13 +116,13 @@ def solve_field(V, F, loop, frame, h, radius, rtol=SOLVER_RTOL, progress=None):
     T = np.concatenate([X[F], cap])
     n_s = len(F)
     # inside test: parity of crossings above each node on its z line
-    cross = [_crossings(T, lo, h, shape, a) for a in range(3)]
+    cross = [grid_line_crossings(T, lo, h, shape, a) for a in range(3)]
     is_s = [cr[2] < n_s for cr in cross]          # crossings of S itself (not of the cap)
     report(0.1, "inside test")
     I, J, K = np.meshgrid(np.arange(shape[0]), np.arange(shape[1]), np.arange(nzd), indexing="ij")
     zkey = cross[2][0]
     line = (I * shape[1] + J).ravel()
-    key_node = _frac_key(line, K.ravel().astype(float), shape, 2)
+    key_node = grid_line_key(line, K.ravel().astype(float), shape, 2)
     above = np.searchsorted(zkey, 2.0 * line + 1.0) - np.searchsorted(zkey, key_node, side="right")
     inside = np.zeros(shape, bool)
     inside[:, :, :nzd] = (above % 2 == 1).reshape(I.shape)
@@ -209,7 +171,7 @@ def solve_field(V, F, loop, frame, h, radius, rtol=SOLVER_RTOL, progress=None):
             # S / cap crossing along the link (ray casting keys)
             keys, coords, _ = cross[a]
             ln, cp = _line_and_coord(p, shape, a)
-            kp = _frac_key(ln, cp, shape, a)
+            kp = grid_line_key(ln, cp, shape, a)
             j = np.searchsorted(keys, kp, side="right") if s > 0 else np.searchsorted(keys, kp, side="left") - 1
             jc = j.clip(0, len(keys) - 1)
             same = (j >= 0) & (j < len(keys)) & (np.floor(keys[jc] / 2.0) == ln)
