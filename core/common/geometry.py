@@ -163,6 +163,54 @@ class TriangleIndex3D:
             todo, k = redo, min(4 * k, len(self.centroids))
         return np.concatenate(q_all), np.concatenate(t_all)
 
+    def _buckets(self):
+        """Uniform grid of cells about one triangle wide, each listing the triangles whose
+        bounding box reaches it (sorted occupied-cell keys + CSR lists), built on first use."""
+        if not hasattr(self, "_cells"):
+            tri = self.V[self.F]
+            lo, hi = tri.min(axis=1), tri.max(axis=1)
+            cell = max(float(np.median((hi - lo).max(axis=1))), 1e-12)
+            origin = lo.min(axis=0) - cell
+            n = np.floor((hi.max(axis=0) - origin) / cell).astype(np.int64) + 2
+            c0 = np.floor((lo - origin) / cell).astype(np.int64)
+            span = np.floor((hi - origin) / cell).astype(np.int64) - c0 + 1
+            cnt = span.prod(axis=1)
+            t = np.repeat(np.arange(len(tri)), cnt)
+            r = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+            ijk = c0[t] + np.stack([r % span[t, 0], (r // span[t, 0]) % span[t, 1],
+                                    r // (span[t, 0] * span[t, 1])], axis=1)
+            key = (ijk[:, 0] * n[1] + ijk[:, 1]) * n[2] + ijk[:, 2]
+            order = np.argsort(key, kind="stable")
+            key, self._cell_tri = key[order], t[order]
+            self._cell_keys, first = np.unique(key, return_index=True)
+            self._cell_start = np.append(first, len(key))
+            self._cells = (origin, cell, n)
+        return self._cells
+
+    def box_candidates(self, lo, hi):
+        """(box index, triangle index) pairs: every triangle whose bounding box may meet the
+        axis-aligned box [lo, hi] (k, 3) each -- found in a bucket grid, no tree search.
+        Meant for small boxes (a few triangles wide); a triangle can appear more than once."""
+        origin, cell, n = self._buckets()
+        lo = np.asarray(lo, float).reshape(-1, 3)
+        c0 = np.floor((lo - origin) / cell).astype(np.int64).clip(0, n - 1)
+        c1 = np.floor((np.asarray(hi, float).reshape(-1, 3) - origin) / cell).astype(np.int64).clip(0, n - 1)
+        span = c1 - c0 + 1
+        cnt = span.prod(axis=1)
+        b = np.repeat(np.arange(len(lo)), cnt)
+        r = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+        ijk = c0[b] + np.stack([r % span[b, 0], (r // span[b, 0]) % span[b, 1],
+                                r // (span[b, 0] * span[b, 1])], axis=1)
+        key = (ijk[:, 0] * n[1] + ijk[:, 1]) * n[2] + ijk[:, 2]
+        j = np.searchsorted(self._cell_keys, key).clip(0, len(self._cell_keys) - 1)
+        occ = self._cell_keys[j] == key
+        b, j = b[occ], j[occ]
+        s, e = self._cell_start[j], self._cell_start[j + 1]
+        m = e - s
+        q = np.repeat(b, m)
+        t = self._cell_tri[np.repeat(s, m) + np.arange(m.sum()) - np.repeat(np.cumsum(m) - m, m)]
+        return q, t
+
 
 def segment_triangle_intersections(p0, p1, tri, eps=1e-9):
     """Intersections of segments p0->p1 (k, 3) with triangles ``tri`` (k, 3, 3) (Moller-Trumbore).

@@ -52,10 +52,14 @@ class GradientField:
         f = np.array(f, float)
         bad = ~np.isfinite(f)
         if bad.any():            # fill far nodes by the nearest defined value (never reached by a trace)
-            _, ind = ndimage.distance_transform_edt(bad, return_indices=True)
+            ind = ndimage.distance_transform_edt(bad, return_distances=False, return_indices=True)
             f = f[tuple(ind)]
+            del ind
         c = ndimage.spline_filter(f, order=3, mode="nearest")
-        self.fcoef = c
+        del f
+        # coefficients in float32: relative rounding 6e-8, far below the interpolation error,
+        # half the memory and a quarter less time per evaluation
+        self.fcoef = c.astype(np.float32)
         smooth = np.array([1 / 6, 2 / 3, 1 / 6])
         diff = np.array([-0.5, 0.0, 0.5]) / self.h
         self.gcoef = []
@@ -63,7 +67,7 @@ class GradientField:
             g = c
             for b in range(3):
                 g = ndimage.correlate1d(g, diff if a == b else smooth, axis=b, mode="nearest")
-            self.gcoef.append(ndimage.spline_filter(g, order=GRADIENT_ORDER, mode="nearest"))
+            self.gcoef.append(ndimage.spline_filter(g, order=GRADIENT_ORDER, mode="nearest").astype(np.float32))
 
     def _idx(self, X):
         return ((X - self.lo) / self.h).T
@@ -105,6 +109,59 @@ def _hermite_d(x0, x1, v0, v1, ds, tau):
             + (-6 * t2 + 6 * t) * x1 + (3 * t2 - 2 * t) * ds[:, None] * v1)
 
 
+@dataclass
+class _Stops:
+    """What ends the streamlines of one :func:`trace` call (see its parameters)."""
+    index: TriangleIndex3D = None          # S, or None
+    radius: float = None                   # H's sphere, or None
+    limit: np.ndarray = None               # (k,) prescribed arc lengths (inf: none)
+    depth: tuple = None                    # (d (k,), L1 ArcLengthField), or None
+
+
+class _Active:
+    """The streamlines still being traced, as arrays: global index, position, unit velocity,
+    arc length travelled, proposed step, f and |grad f| at the position."""
+    __slots__ = ("idx", "x", "v", "s", "step", "f", "g")
+
+    def __init__(self, idx, x, v, s, step, f, g):
+        self.idx, self.x, self.v, self.s, self.step, self.f, self.g = idx, x, v, s, step, f, g
+
+    def __len__(self):
+        return len(self.idx)
+
+    def take(self, sel):
+        return _Active(*(getattr(self, k)[sel] for k in self.__slots__))
+
+
+@dataclass
+class _Step:
+    """One Dormand-Prince step of the active streamlines: end point, velocity and |grad f| there,
+    the step length, whether it is accepted, the next proposal, and the step mirrored into the
+    cavity half-space (x0, x1, v0, v1: where the events are tested)."""
+    x_new: np.ndarray
+    v_new: np.ndarray
+    g_new: np.ndarray
+    hs: np.ndarray
+    ok: np.ndarray
+    stalled: np.ndarray
+    next_step: np.ndarray
+    x0: np.ndarray = None
+    x1: np.ndarray = None
+    v0: np.ndarray = None
+    v1: np.ndarray = None
+    f_new: np.ndarray = None
+
+
+def _unit_velocity(field, direction):
+    def vel(X):
+        g = field.gradient(X)
+        if direction < 0:
+            g = np.negative(g, out=g)
+        n = np.sqrt(np.einsum("ij,ij->i", g, g))
+        return g / np.maximum(n, 1e-300)[:, None], n
+    return vel
+
+
 def trace(field, X0, direction, surface=None, radius=None, max_length=None, depth_stop=None,
           rtol=TRACE_RTOL, progress=None):
     """Trace unit-speed streamlines of ``direction * grad f`` from X0 until a stop.
@@ -128,153 +185,181 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, dept
     """
     X0 = np.asarray(X0, float)
     k = len(X0)
-    h = field.h
-    tol = rtol * h
-    hmax, hmin = TRACE_MAX_STEP * h, TRACE_MIN_STEP * h
     out = TraceResult(point=X0.copy(), length=np.zeros(k), stop=np.full(k, STOP_STALLED, np.int8),
                       tri=np.full(k, -1, np.int64), bary=np.full((k, 3), np.nan), steps=0)
     if k == 0:
         return out
     index = surface if isinstance(surface, TriangleIndex3D) or surface is None else TriangleIndex3D(*surface)
     limit = np.full(k, np.inf) if max_length is None else np.asarray(max_length, float).copy()
-
-    def vel(X):
-        g = field.gradient(X) * direction
-        n = np.linalg.norm(g, axis=1)
-        return g / np.maximum(n, 1e-300)[:, None], n
-
-    act = np.arange(k)
-    x = X0.copy()
-    s = np.zeros(k)
-    # first step: the inverse starts on S, where the extrapolated field is rough; others start inside
-    step = np.full(k, (2.0 if surface is not None else 0.5) * h)
-    v, gn = vel(x)
-    fval = field.value(x)
-    out.stop[gn <= 1e-12] = STOP_STALLED
-    alive = gn > 1e-12
-    done_len = limit <= 0
-    out.stop[done_len & alive] = STOP_LENGTH
-    alive &= ~done_len
-    act = act[alive]
-    # spatial order (by grid cell): neighbouring points share cache lines in every interpolation
-    cell = np.floor((x[act] - field.lo) / h).astype(np.int64)
-    act = act[np.lexsort((cell[:, 2], cell[:, 1], cell[:, 0]))]
-    xa, sa, va, ha, fa, na = x[act], s[act], v[act], step[act], fval[act], gn[act]
-    ha = np.minimum(ha, limit[act] - sa).clip(hmin, None)
+    stops = _Stops(index=index, radius=radius, limit=limit, depth=depth_stop)
+    vel = _unit_velocity(field, direction)
+    act = _start(field, X0, vel, stops, out)
+    tol = rtol * field.h
+    max_arc = 4.0 * field.h * np.linalg.norm(field.fcoef.shape)       # no streamline is longer
     n_steps = 0
-    max_arc = 4.0 * h * np.linalg.norm(field.fcoef.shape)       # no streamline is longer
     while len(act) and n_steps < TRACE_MAX_STEPS:
         n_steps += 1
-        hs = np.minimum(np.minimum(ha, hmax), limit[act] - sa)
-        # never step far beyond S or into H, where the field is only an extrapolation
-        if surface is not None:
-            # the field roughens towards S (boundary discretisation, extrapolation beyond it):
-            # steps that grow as they approach it are mostly rejected (40-50 % within 8 voxels),
-            # so propose at most 0.4 x the distance (+ a quarter voxel, so S is crossed): 20 %
-            # fewer evaluations and an 8x smaller round-trip maximum than a plain overshoot cap
-            dist = (fa + 1.0) / np.maximum(na, 1e-12)            # distance to S, to first order
-            hs = np.minimum(hs, np.maximum(0.25 * h, 0.4 * dist + 0.25 * h))
-        if radius is not None:
-            hs = np.minimum(hs, np.maximum(h, np.linalg.norm(xa, axis=1) - radius + h))
-        hs = np.maximum(hs, 1e-300)
-        ks = [va]
-        kn = []
-        for st in range(1, 7):
-            y = xa + hs[:, None] * sum(_A[st][j] * ks[j] for j in range(st) if _A[st][j] != 0)
-            kv, kgn = vel(y)
-            ks.append(kv)
-            kn.append(kgn)
-        x_new = xa + hs[:, None] * sum(_A[6][j] * ks[j] for j in range(6) if _A[6][j] != 0)
-        err = np.linalg.norm(hs[:, None] * sum(_E[j] * ks[j] for j in range(7) if _E[j] != 0), axis=1)
-        v_new, g_new = ks[6], kn[5]
-        ok = (err <= tol) | (hs <= hmin)
-        fac = np.clip(0.85 * (tol / np.maximum(err, 1e-300)) ** 0.2, 0.2, 2.5)
-        # a step forced through at the minimum size means the field is not smooth there (beyond its
-        # extension): the streamline stalls rather than crawl
-        stalled = (g_new <= 1e-12) | (np.min(np.stack(kn), axis=0) <= 1e-12) | ((err > tol) & (hs <= 10 * hmin))
-        # the field is mirror-symmetric about the base plane, so a step that strays across it
-        # follows the image of a true streamline: events are tested on the reflected step
-        xr0, xr1 = _reflect(xa, va), _reflect(x_new, v_new)
-        vr0 = np.where((xa[:, 2] > 0)[:, None], va * [1, 1, -1], va)
-        vr1 = np.where((x_new[:, 2] > 0)[:, None], v_new * [1, 1, -1], v_new)
-        f_new = field.value(x_new) if surface is not None else None
-        finished = np.zeros(len(act), bool)
-        tau_hit = np.full(len(act), np.inf)
-        tri_hit = np.full(len(act), -1, np.int64)
-        bary_hit = np.full((len(act), 3), np.nan)
-        stop_code = np.full(len(act), -1)
-        # --- H: entering the sphere
-        if radius is not None:
-            r1 = np.linalg.norm(x_new, axis=1)
-            cand = np.flatnonzero(ok & (r1 <= radius))
-            if len(cand):
-                tau = _sphere_tau(xr0[cand], xr1[cand], vr0[cand], vr1[cand], hs[cand], radius)
-                tau_hit[cand] = tau
-                stop_code[cand] = STOP_H
-        # --- S: crossing a triangle
-        if surface is not None:
-            near = ok & (np.minimum(fa, f_new) < -1.0 + 3.0 * h * np.maximum(g_new, 1e-3))
-            cand = np.flatnonzero(near)
-            if len(cand):
-                tau, tri, bary = _surface_hits(index, xr0[cand], xr1[cand], vr0[cand], vr1[cand], hs[cand])
-                better = tau < tau_hit[cand]
-                c2 = cand[better]
-                tau_hit[c2], tri_hit[c2], bary_hit[c2] = tau[better], tri[better], bary[better]
-                stop_code[c2] = STOP_S
-            # clearly beyond S without a crossing (e.g. slipped past the rim edge): stop there;
-            # the caller takes the nearest point of S
-            past = ok & (stop_code < 0) & (f_new < -1.0 - 2.0 * h * np.maximum(g_new, 1e-3))
-            tau_hit[past] = 0.0
-            stop_code[past] = STOP_PASSED
-        # --- prescribed normalised depth
-        if depth_stop is not None:
-            dd, l1 = depth_stop[0][act], depth_stop[1]
-            g1 = (1 - dd) * (sa + hs) - dd * l1.value(xr1)
-            cand = np.flatnonzero(ok & (g1 >= 0))          # may come before an H crossing in this step
-            if len(cand):
-                g0 = (1 - dd[cand]) * sa[cand] - dd[cand] * l1.value(xr0[cand])
-                tau = _depth_tau(xr0[cand], xr1[cand], vr0[cand], vr1[cand], hs[cand], sa[cand],
-                                 dd[cand], g0, g1[cand], l1)
-                better = tau < tau_hit[cand]
-                tau_hit[cand[better]] = tau[better]
-                stop_code[cand[better]] = STOP_LENGTH
-        # --- prescribed arc length
-        reach = ok & (sa + hs >= limit[act] * (1 - 1e-15)) & (stop_code < 0)
-        tau_hit[reach] = 1.0
-        stop_code[reach] = STOP_LENGTH
-        ev = np.flatnonzero(stop_code >= 0)
-        if len(ev):
-            tau = tau_hit[ev]
-            p = _hermite(xr0[ev], xr1[ev], vr0[ev], vr1[ev], hs[ev], tau)
-            gi = act[ev]
-            out.point[gi] = np.where((tau == 1.0)[:, None], xr1[ev], p)
-            out.length[gi] = sa[ev] + tau * hs[ev]
-            out.stop[gi] = stop_code[ev]
-            out.tri[gi] = tri_hit[ev]
-            out.bary[gi] = bary_hit[ev]
-            finished[ev] = True
-        st_idx = np.flatnonzero((stalled | (sa > max_arc)) & ~finished)
-        if len(st_idx):
-            gi = act[st_idx]
-            out.point[gi], out.length[gi], out.stop[gi] = xa[st_idx], sa[st_idx], STOP_STALLED
-            finished[st_idx] = True
-        adv = ok & ~finished
-        xa = np.where(adv[:, None], x_new, xa)
-        va = np.where(adv[:, None], v_new, va)
-        na = np.where(adv, g_new, na)
-        sa = np.where(adv, sa + hs, sa)
-        if f_new is not None:
-            fa = np.where(adv, f_new, fa)
-        ha = np.where(ok, hs * fac, hs * np.minimum(fac, 0.9)).clip(hmin, hmax)
-        keep = ~finished
-        act, xa, va, sa, ha, fa, na = act[keep], xa[keep], va[keep], sa[keep], ha[keep], fa[keep], na[keep]
+        hs = _proposed_steps(act, stops, field.h)
+        st = _dormand_prince(vel, act, hs, tol, field.h)
+        _mirror(st, act)
+        if index is not None:
+            st.f_new = field.value(st.x_new)
+        finished = _record_events(out, act, st, stops, field.h)
+        finished |= _record_stalls(out, act, st, finished, max_arc)
+        act = _advance(act, st, finished)
         if progress is not None and n_steps % 20 == 0:
             progress(1.0 - len(act) / k, f"tracing: {k - len(act)}/{k} streamlines done")
     if len(act):
-        out.point[act], out.length[act], out.stop[act] = _reflect(xa, va), sa, STOP_STALLED
+        out.point[act.idx], out.length[act.idx], out.stop[act.idx] = _reflect(act.x, act.v), act.s, STOP_STALLED
     out.point[:, 2] = -np.abs(out.point[:, 2])
     out.steps = n_steps
     return out
+
+
+def _start(field, X0, vel, stops, out):
+    """The streamlines that start: a non-vanishing gradient and a positive length to go, sorted
+    by grid cell (neighbouring points then share cache lines in every interpolation)."""
+    h = field.h
+    v, gn = vel(X0)
+    alive = gn > 1e-12
+    out.stop[~alive] = STOP_STALLED
+    done_len = stops.limit <= 0
+    out.stop[done_len & alive] = STOP_LENGTH
+    act = np.flatnonzero(alive & ~done_len)
+    cell = np.floor((X0[act] - field.lo) / h).astype(np.int64)
+    act = act[np.lexsort((cell[:, 2], cell[:, 1], cell[:, 0]))]
+    # first step: the inverse starts on S, where the extrapolated field is rough; others start inside
+    first = (2.0 if stops.index is not None else 0.5) * h
+    step = np.minimum(np.full(len(act), first), stops.limit[act]).clip(TRACE_MIN_STEP * h, None)
+    f0 = field.value(X0[act]) if stops.index is not None else np.zeros(len(act))
+    return _Active(act, X0[act], v[act], np.zeros(len(act)), step, f0, gn[act])
+
+
+def _proposed_steps(act, stops, h):
+    """Step lengths to try: the controller's proposal, capped by the stops ahead."""
+    hs = np.minimum(np.minimum(act.step, TRACE_MAX_STEP * h), stops.limit[act.idx] - act.s)
+    if stops.index is not None:
+        # the field roughens towards S (boundary discretisation, extrapolation beyond it):
+        # steps that grow as they approach it are mostly rejected (40-50 % within 8 voxels),
+        # so propose at most 0.4 x the distance (+ a quarter voxel, so S is crossed): 20 %
+        # fewer evaluations and an 8x smaller round-trip maximum than a plain overshoot cap
+        dist = (act.f + 1.0) / np.maximum(act.g, 1e-12)            # distance to S, to first order
+        hs = np.minimum(hs, np.maximum(0.25 * h, 0.4 * dist + 0.25 * h))
+    if stops.radius is not None:
+        # never step far into H, where the field is only an extrapolation
+        hs = np.minimum(hs, np.maximum(h, np.sqrt(np.einsum("ij,ij->i", act.x, act.x)) - stops.radius + h))
+    return np.maximum(hs, 1e-300)
+
+
+def _dormand_prince(vel, act, hs, tol, h):
+    """One Dormand-Prince 5(4) step (FSAL: six new gradient evaluations) -> :class:`_Step`."""
+    ks, kn = [act.v], []
+    hcol = hs[:, None]
+    for st in range(1, 7):
+        y = act.x + hcol * sum(_A[st][j] * ks[j] for j in range(st) if _A[st][j] != 0)
+        kv, kgn = vel(y)
+        ks.append(kv)
+        kn.append(kgn)
+    x_new = y                                      # stage 7 sits at the 5th-order solution
+    err = np.linalg.norm(hcol * sum(_E[j] * ks[j] for j in range(7) if _E[j] != 0), axis=1)
+    hmin = TRACE_MIN_STEP * h
+    ok = (err <= tol) | (hs <= hmin)
+    fac = np.clip(0.85 * (tol / np.maximum(err, 1e-300)) ** 0.2, 0.2, 2.5)
+    # a step forced through at the minimum size means the field is not smooth there (beyond its
+    # extension): the streamline stalls rather than crawl
+    stalled = (kn[5] <= 1e-12) | (np.min(np.stack(kn), axis=0) <= 1e-12) | ((err > tol) & (hs <= 10 * hmin))
+    nxt = np.where(ok, hs * fac, hs * np.minimum(fac, 0.9)).clip(hmin, TRACE_MAX_STEP * h)
+    return _Step(x_new=x_new, v_new=ks[6], g_new=kn[5], hs=hs, ok=ok, stalled=stalled, next_step=nxt)
+
+
+def _mirror(st, act):
+    """The field is mirror-symmetric about the base plane, so a step that strays across it
+    follows the image of a true streamline: events are tested on the reflected step."""
+    st.x0, st.x1 = _reflect(act.x, act.v), _reflect(st.x_new, st.v_new)
+    st.v0 = np.where((act.x[:, 2] > 0)[:, None], act.v * [1, 1, -1], act.v)
+    st.v1 = np.where((st.x_new[:, 2] > 0)[:, None], st.v_new * [1, 1, -1], st.v_new)
+
+
+def _record_events(out, act, st, stops, h):
+    """Find the first stop within each accepted step (H, S, prescribed depth or arc length),
+    write its exact point into ``out``; returns the mask of streamlines that ended."""
+    m = len(act)
+    ok = st.ok
+    tau_hit = np.full(m, np.inf)
+    tri_hit = np.full(m, -1, np.int64)
+    bary_hit = np.full((m, 3), np.nan)
+    stop_code = np.full(m, -1)
+
+    def take(cand, tau, code, tri=None, bary=None):
+        better = tau < tau_hit[cand]
+        c2 = cand[better]
+        tau_hit[c2] = tau[better]
+        stop_code[c2] = code
+        if tri is not None:
+            tri_hit[c2], bary_hit[c2] = tri[better], bary[better]
+
+    if stops.radius is not None:                   # H: entering the sphere
+        r1 = np.sqrt(np.einsum("ij,ij->i", st.x_new, st.x_new))
+        cand = np.flatnonzero(ok & (r1 <= stops.radius))
+        if len(cand):
+            take(cand, _sphere_tau(st.x0[cand], st.x1[cand], st.v0[cand], st.v1[cand], st.hs[cand],
+                                   stops.radius), STOP_H)
+    if stops.index is not None:                    # S: crossing a triangle
+        gmin = h * np.maximum(st.g_new, 1e-3)
+        cand = np.flatnonzero(ok & (np.minimum(act.f, st.f_new) < -1.0 + 3.0 * gmin))
+        if len(cand):
+            tau, tri, bary = _surface_hits(stops.index, st.x0[cand], st.x1[cand], st.v0[cand],
+                                           st.v1[cand], st.hs[cand])
+            take(cand, tau, STOP_S, tri, bary)
+        # clearly beyond S without a crossing (e.g. slipped past the rim edge): stop there;
+        # the caller takes the nearest point of S
+        past = ok & (stop_code < 0) & (st.f_new < -1.0 - 2.0 * gmin)
+        tau_hit[past] = 0.0
+        stop_code[past] = STOP_PASSED
+    if stops.depth is not None:                    # prescribed normalised depth
+        dd, l1 = stops.depth[0][act.idx], stops.depth[1]
+        g1 = (1 - dd) * (act.s + st.hs) - dd * l1.value(st.x1)
+        cand = np.flatnonzero(ok & (g1 >= 0))      # may come before an H crossing in this step
+        if len(cand):
+            g0 = (1 - dd[cand]) * act.s[cand] - dd[cand] * l1.value(st.x0[cand])
+            take(cand, _depth_tau(st.x0[cand], st.x1[cand], st.v0[cand], st.v1[cand], st.hs[cand],
+                                  act.s[cand], dd[cand], g0, g1[cand], l1), STOP_LENGTH)
+    # prescribed arc length
+    reach = ok & (act.s + st.hs >= stops.limit[act.idx] * (1 - 1e-15)) & (stop_code < 0)
+    tau_hit[reach] = 1.0
+    stop_code[reach] = STOP_LENGTH
+    finished = stop_code >= 0
+    ev = np.flatnonzero(finished)
+    if len(ev):
+        tau = tau_hit[ev]
+        p = _hermite(st.x0[ev], st.x1[ev], st.v0[ev], st.v1[ev], st.hs[ev], tau)
+        gi = act.idx[ev]
+        out.point[gi] = np.where((tau == 1.0)[:, None], st.x1[ev], p)
+        out.length[gi] = act.s[ev] + tau * st.hs[ev]
+        out.stop[gi] = stop_code[ev]
+        out.tri[gi] = tri_hit[ev]
+        out.bary[gi] = bary_hit[ev]
+    return finished
+
+
+def _record_stalls(out, act, st, finished, max_arc):
+    """Streamlines that stalled (or ran longer than any can) end where they are."""
+    bad = (st.stalled | (act.s > max_arc)) & ~finished
+    i = np.flatnonzero(bad)
+    if len(i):
+        gi = act.idx[i]
+        out.point[gi], out.length[gi], out.stop[gi] = act.x[i], act.s[i], STOP_STALLED
+    return bad
+
+
+def _advance(act, st, finished):
+    """Accepted steps move on; every streamline gets its next proposal; finished ones leave."""
+    adv = (st.ok & ~finished)
+    a3 = adv[:, None]
+    nxt = _Active(act.idx, np.where(a3, st.x_new, act.x), np.where(a3, st.v_new, act.v),
+                  np.where(adv, act.s + st.hs, act.s), st.next_step,
+                  act.f if st.f_new is None else np.where(adv, st.f_new, act.f), np.where(adv, st.g_new, act.g))
+    return nxt.take(~finished)
 
 
 def _reflect(x, v):
@@ -321,9 +406,9 @@ def _sphere_tau(x0, x1, v0, v1, ds, r):
 def _surface_hits(index, x0, x1, v0, v1, ds):
     """First crossing of each step with S -> (tau (k,), tri (k,), bary (k,3)); tau = inf: none."""
     k = len(x0)
-    mid = 0.5 * (x0 + x1)
-    half = 0.5 * np.linalg.norm(x1 - x0, axis=1) + 1e-9
-    q, t = index.candidates(mid, half)
+    # the Hermite arc stays within a few percent of the chord's box for these short steps
+    pad = (0.05 * np.linalg.norm(x1 - x0, axis=1) + 1e-9)[:, None]
+    q, t = index.box_candidates(np.minimum(x0, x1) - pad, np.maximum(x0, x1) + pad)
     tau = np.full(k, np.inf)
     tri = np.full(k, -1, np.int64)
     bary = np.full((k, 3), np.nan)
