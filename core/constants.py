@@ -42,6 +42,8 @@ FLAG_STALLED = 8          # streamline stalled (vanishing gradient / step limit)
 FLAG_OUTSIDE_DISK = 16    # inverse: (x, y) outside the planar domain, moved onto its edge
 FLAG_DEPTH_CLAMPED = 32   # inverse: d outside [0, 1], clamped
 FLAG_NONFINITE = 64       # NaN/inf input: output is NaN
+FLAG_BEYOND_OPENING = 128  # point lies beyond an inner opening of S: mapped to the nearest point of S, d = 0
+FLAG_IN_OPENING = 256     # inverse: (x, y) inside a hole of the flat disk (an inner opening), moved to its edge
 FLAG_NAMES = {
     FLAG_OUTSIDE_S: "outside S",
     FLAG_INSIDE_H: "inside H",
@@ -50,6 +52,8 @@ FLAG_NAMES = {
     FLAG_OUTSIDE_DISK: "outside the planar domain",
     FLAG_DEPTH_CLAMPED: "depth outside [0, 1]",
     FLAG_NONFINITE: "not finite",
+    FLAG_BEYOND_OPENING: "beyond an inner opening",
+    FLAG_IN_OPENING: "inside an opening of the flat disk",
 }
 
 FRAME_FORMAT_VERSION = 3       # 2: quadratic gradient interpolant (results differ from 1); 3: FrameSettings saved

@@ -79,12 +79,14 @@ class BaseFrame:
         return X @ self.axes + self.origin
 
 
-def base_frame(V, loop, apex):
+def base_frame(V, loop, apex, openings=(), clearance=0.0):
     """Base frame of S from its boundary loop and apex -> :class:`BaseFrame`.
 
     Parameters
     ----------
     V : (n, 3) float mm; loop : (b,) int ordered boundary; apex : int vertex index
+    openings : list of (k,) int, inner openings of S: the warp also brings their vertices to
+        at least ``clearance`` mm below the base plane (they stay inside the field's domain)
     """
     c = boundary_centroid(V, loop)
     P = V[loop] - c
@@ -98,10 +100,14 @@ def base_frame(V, loop, apex):
     X = (V - c) @ axes.T
     zr = X[loop, 2]
     dev = float(np.abs(zr).max())
-    if dev <= PLANAR_TOL:
+    inner = np.concatenate([np.asarray(lp, np.int64) for lp in openings]) if len(openings) else np.zeros(0, np.int64)
+    zi = X[inner, 2]
+    lift = np.minimum(zi, -clearance)                # target heights of the inner openings
+    if dev <= PLANAR_TOL and np.all(zi <= -clearance):
         return BaseFrame(origin=c, axes=axes, rim_deviation=dev)
-    L = max(15.0, 2.0 * dev)                        # z -> z' stays strictly increasing (|c| < 1.16 L)
+    L = max(15.0, 2.0 * max(dev, float(np.abs(zi - lift).max()) if len(zi) else 0.0))
     cr = zr / np.exp(-(zr / L) ** 2)                 # so that each rim vertex lands on z' = 0
-    ctrl = X[loop, :2]
+    ci = (zi - lift) / np.exp(-(zi / L) ** 2)        # and each inner-opening vertex on its target
+    cr, ctrl = np.concatenate([cr, ci]), np.concatenate([X[loop, :2], X[inner, :2]])
     coef = thin_plate_spline_fit(ctrl, cr[:, None])
     return BaseFrame(origin=c, axes=axes, rim_deviation=dev, warp_ctrl=ctrl, warp_coef=coef, warp_L=L)

@@ -13,7 +13,7 @@ streamline's length L, then trace again and stop exactly at arc length d * L.
 import json
 import time
 import warnings
-from dataclasses import dataclass, field as dc_field
+from dataclasses import dataclass, field as dc_field, replace as dc_replace
 
 import numpy as np
 
@@ -28,6 +28,8 @@ from ..common.geometry import (TriangleLocator2D, TriangleIndex3D, closest_point
                                InsideGrid)
 from .align import Landmarks, resolve_landmarks, align_flat_map, radial_warp, radial_unwarp, domain_centre
 from .depth import ArcLengthField, arc_length_to_h
+from .openings import (apex_of_openings, base_with_openings, beyond_openings, choose_base_loop,
+                       close_openings, fan_caps, flat_holes, move_out_of_holes, opening_geometry)
 from .streamlines import GradientField, trace, STOP_S, STOP_H, STOP_LENGTH, STOP_PASSED
 from ..mesh.surface import require_bounding_surface, boundary_loops
 
@@ -111,7 +113,8 @@ class Frame:
         cap_c = self._local[loop].mean(axis=0)
         cap = np.stack([np.broadcast_to(cap_c, (len(loop), 3)), self._local[loop],
                         self._local[np.roll(loop, -1)]], axis=1)
-        self._closed = np.concatenate([self._local[flat_faces], cap])
+        self._closed = np.concatenate([self._local[flat_faces], cap, fan_caps(self._local, self.openings)])
+        self._opening_geo = opening_geometry(self._local, self.openings, self._local[np.unique(flat_faces)])
 
     # --- properties -------------------------------------------------------------------
     @property
@@ -138,8 +141,24 @@ class Frame:
     def boundary(self):
         """(b,) int, the ordered boundary loop of the flattened surface."""
         if not hasattr(self, "_loop"):
-            self._loop = boundary_loops(self.flat_faces)[0]
+            self._split_loops()
         return self._loop
+
+    @property
+    def openings(self):
+        """list of (k,) int: the inner openings of S, holes in the flat disk (empty for one opening)."""
+        if not hasattr(self, "_inner"):
+            self._split_loops()
+        return self._inner
+
+    def _split_loops(self):
+        """The disk's boundary is the flat loop enclosing the largest area; the others are holes."""
+        loops = boundary_loops(self.flat_faces)
+        uv = self.flat_uv
+        area = [abs(float(np.sum(uv[lp, 0] * np.roll(uv[lp, 1], -1) - np.roll(uv[lp, 0], -1) * uv[lp, 1])))
+                for lp in loops]
+        k = int(np.argmax(area))
+        self._loop, self._inner = loops[k], [lp for j, lp in enumerate(loops) if j != k]
 
     @property
     def _inside(self):
@@ -229,6 +248,9 @@ class Frame:
             d[o] = 0.0
             on_s = self._distance_to_s(X[o], tri[o], bary[o]) <= C.ON_SURFACE_TOL_REL * self.voxel_size
             flags[o[on_s]] &= ~C.FLAG_OUTSIDE_S             # on S (within rounding): d = 0, clean
+            if self.openings:                               # beyond an inner opening: its own reason
+                b = o[~on_s][beyond_openings(X[o[~on_s]], self._opening_geo)]
+                flags[b] = (flags[b] & ~C.FLAG_OUTSIDE_S) | C.FLAG_BEYOND_OPENING
         m = np.flatnonzero(fin & ~outside)
         if len(m):                          # on S (within rounding): d = 0 at that point, not traced
             on, tri_on, bary_on = self._on_s(X[m])
@@ -273,9 +295,19 @@ class Frame:
         return uv, moved
 
     def locate(self, xy):
-        """Triangle of the flat mesh and barycentrics for flat points (k, 2) (after the radial warp)."""
+        """Triangle of the flat mesh and barycentrics for flat points (k, 2) (after the radial warp).
+
+        Returns ``(tri, bary, moved)``; ``moved``: the point was outside the planar domain.
+        """
+        return self._locate(xy)[:3]
+
+    def _locate(self, xy):
+        """:meth:`locate` and, 4th, the points that fell in a hole (an inner opening): moved to its edge."""
         uv = radial_unwarp(np.asarray(xy, float), self.radial_exponent, self.centre)
         uv, moved = self._into_domain(uv)
+        in_hole = np.zeros(len(uv), bool)
+        if self.openings:
+            uv, in_hole = move_out_of_holes(uv, flat_holes(self.flat_uv, self.openings))
         tri, bary = self._locator.locate(uv, tol=1e-9)
         miss = tri < 0
         if miss.any():                      # on the very edge of the domain: nearest flat triangle
@@ -283,7 +315,7 @@ class Frame:
             tri[miss], bary[miss] = self._locator.locate(shrink, tol=1e-6)
         bary = np.clip(bary, 0, None)
         bary /= bary.sum(axis=1)[:, None]
-        return tri, bary, moved
+        return tri, bary, moved, in_hole
 
     def inverse(self, coords, return_flags=False, workers=1):
         """Map reference coordinates (n, 3) (x, y, d) back to points (n, 3) mm inside S.
@@ -300,8 +332,9 @@ class Frame:
         clamp = (d < 0) | (d > 1)
         flags[f[clamp]] |= C.FLAG_DEPTH_CLAMPED
         d = d.clip(0, 1)
-        tri, bary, moved = self.locate(Cc[f, :2])
+        tri, bary, moved, in_hole = self._locate(Cc[f, :2])
         flags[f[moved]] |= C.FLAG_OUTSIDE_DISK
+        flags[f[in_hole]] |= C.FLAG_IN_OPENING
         S = np.einsum("ij,ijk->ik", bary, self._local[self.flat_faces[tri]])
         res = S.copy()
         deep = np.flatnonzero(d > 0)
@@ -387,15 +420,27 @@ def _settings_of(settings, keywords):
     return settings
 
 
+def _refuse_apex_on_opening(lm, inner):
+    for k, lp in enumerate(inner):
+        if lm.apex in lp:
+            raise InputError(f"the apex (vertex {lm.apex}{', automatic' if lm.apex_automatic else ''}) lies on "
+                             f"the rim of an inner opening of S ({len(lp)} vertices); the apex must be an "
+                             f"interior vertex: pick it yourself, or fill that hole (Prepare Surface)")
+
+
 def build_frame(vertices, faces, ventricle=None, septal=None, apex=None, voxel_size=None,
                 hemisphere_radius=None, radial_exponent=None, progress=None, septal_vertex=None, *,
-                settings=None):
+                settings=None, base_loop=None):
     """Build the reference frame of a bounding surface S.
 
     Parameters
     ----------
-    vertices : (n, 3) float, mm -- S, open, one boundary loop (the base)
+    vertices : (n, 3) float, mm -- S, open: one boundary loop (the base), or several (paper §5.5.3):
+        one is the base (the disk's boundary), the others stay holes in the flat disk and are
+        zero-flux caps of the field like the base
     faces : (m, 3) int
+    base_loop : int or None, index into ``core.boundary_loops(faces)`` of the base loop; default
+        the loop holding both septal landmarks
     septal : (i_left, i_right) vertex indices of P_L, P_R (snapped to the boundary if needed)
     apex : vertex index or None (automatic: furthest from the centroid of the boundary)
     settings : :class:`FrameSettings` (ventricle, voxel size, hemisphere radius, radial exponent);
@@ -420,22 +465,34 @@ def build_frame(vertices, faces, ventricle=None, septal=None, apex=None, voxel_s
     t0 = time.perf_counter()
     timings = {}
     report(0.0, "checking the bounding surface")
-    V, F, loop = require_bounding_surface(vertices, faces)
+    V, F, loops = require_bounding_surface(vertices, faces, openings=True)
+    k_base, base_note = choose_base_loop(V, loops, septal, base_loop)
+    loop, inner = loops[k_base], [lp for j, lp in enumerate(loops) if j != k_base]
     lm = resolve_landmarks(V, loop, septal, apex)
-    notes = []
+    if inner and apex is None:
+        lm = dc_replace(lm, apex=apex_of_openings(V, loops))
+    notes = [base_note] if base_note else []
+    _refuse_apex_on_opening(lm, inner)
     for name, dist in zip(("left", "right"), lm.snap_distances):
         if dist > 0:
             notes.append(f"the {name} septal landmark was not on the boundary: snapped {dist:.3f} mm "
                          "to the nearest boundary vertex")
     report(0.02, "flattening S")
-    am = align_flat_map(V, F, loop, ventricle, lm, septal_vertex)
+    Vc, Fc, n_fan = close_openings(V, F, inner)        # inner openings closed for the harmonic map
+    am = align_flat_map(Vc, Fc, loop, ventricle, lm, septal_vertex)
     notes += am.notes
+    fan = ((am.flat.F >= len(V)) & (am.flat.F < len(Vc))).any(axis=1)   # faces at a centre vertex
+    flat_F = am.flat.F[~fan]
+    if inner:
+        notes.append(f"S has {len(inner)} inner opening(s) ({', '.join(str(len(lp)) for lp in inner)} "
+                     f"vertices): holes in the flat disk, zero-flux caps of the field like the base")
     timings["flatten"] = time.perf_counter() - t0
-    base = base_frame(V, loop, lm.apex)
+    base = base_with_openings(V, loops, k_base, lm.apex, h) if inner else base_frame(V, loop, lm.apex)
     if base.warped:
         notes.append(f"the basal rim deviates up to {base.rim_deviation:.2f} mm from its best-fitting "
                      f"plane: the field is solved in space warped smoothly along the long axis "
-                     f"(fade length {base.warp_L:.1f} mm) so that the rim is planar")
+                     f"(fade length {base.warp_L:.1f} mm) so that the rim is planar"
+                     + (" and the inner openings lie below it" if inner else ""))
     Xl = base.to_local(V)
     clearance = np.linalg.norm(Xl, axis=1).min()
     if clearance <= radius + h:
@@ -443,7 +500,8 @@ def build_frame(vertices, faces, ventricle=None, septal=None, apex=None, voxel_s
                          f"reaches S, whose nearest vertex is {clearance:.2f} mm from that centre; use a "
                          f"smaller hemisphere_radius (< {max(clearance - h, 0):.2f} mm)")
     t1 = time.perf_counter()
-    fld = solve_field(V, F, loop, base, h, radius, progress=lambda f, m: report(0.05 + 0.75 * f, m))
+    fld = solve_field(V, F, loop, base, h, radius, progress=lambda f, m: report(0.05 + 0.75 * f, m),
+                      openings=inner)
     timings["field"] = time.perf_counter() - t1
     t2 = time.perf_counter()
     report(0.80, "preparing the streamline field")
@@ -452,7 +510,7 @@ def build_frame(vertices, faces, ventricle=None, septal=None, apex=None, voxel_s
                          progress=lambda f, m: report(0.82 + 0.16 * f, m))
     timings["depth"] = time.perf_counter() - t2
     t2 = time.perf_counter()
-    frame = Frame(vertices=V, faces=F, flat_vertices=am.flat.V, flat_faces=am.flat.F, flat_uv=am.uv,
+    frame = Frame(vertices=V, faces=F, flat_vertices=am.flat.V, flat_faces=flat_F, flat_uv=am.uv,
                   landmarks=lm, base=base, field=field, arc_length=l1, settings=settings,
                   septal_vertex=None if septal_vertex is None else int(septal_vertex),
                   report=FrameReport(timings=timings, field=dict(fld.info, depth=l1.info),

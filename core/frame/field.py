@@ -25,6 +25,7 @@ from scipy import ndimage
 from ..constants import BYTES_PER_GRID_NODE, MAX_GRID_BYTES_FRACTION, SOLVER_RTOL
 from ..errors import InputError
 from ..common.geometry import grid_line_crossings, grid_line_key
+from .openings import fan_caps
 from .solver import LaplaceSolver
 
 __all__ = ["LaplaceField", "solve_field", "extend_grid", "available_memory"]
@@ -88,7 +89,7 @@ def _line_and_coord(idx, shape, axis):
     return idx[:, b] * shape[c] + idx[:, c], idx[:, axis].astype(float)
 
 
-def solve_field(V, F, loop, frame, h, radius, rtol=SOLVER_RTOL, progress=None):
+def solve_field(V, F, loop, frame, h, radius, rtol=SOLVER_RTOL, progress=None, openings=()):
     """Solve Laplace's equation between S and H -> :class:`LaplaceField`.
 
     Parameters
@@ -96,6 +97,7 @@ def solve_field(V, F, loop, frame, h, radius, rtol=SOLVER_RTOL, progress=None):
     V : (n, 3) float mm; F : (m, 3) int; loop : (b,) int boundary of S
     frame : :class:`core.base.BaseFrame`; h : voxel size mm; radius : r_H mm
     progress : callable(fraction, message) or None (fractions 0..1 of this stage)
+    openings : list of (k,) int, inner openings of S: closed by zero-flux caps like the base
     """
     report = progress or (lambda f, m: None)
     X = frame.to_local(V)
@@ -113,7 +115,7 @@ def solve_field(V, F, loop, frame, h, radius, rtol=SOLVER_RTOL, progress=None):
     # close S with a fan over its boundary (the cap, a Neumann face)
     cap = np.stack([np.zeros((len(loop), 3)), X[loop], X[np.roll(loop, -1)]], axis=1)
     cap[:, 0] = X[loop].mean(axis=0) * np.array([1, 1, 0]) + np.array([0, 0, X[loop, 2].mean()])
-    T = np.concatenate([X[F], cap])
+    T = np.concatenate([X[F], cap, fan_caps(X, openings)])
     n_s = len(F)
     # inside test: parity of crossings above each node on its z line
     cross = [grid_line_crossings(T, lo, h, shape, a) for a in range(3)]

@@ -746,13 +746,15 @@ def _orient_clean(V, F, fid):
     return flip ^ invert[lab]
 
 
-def require_bounding_surface(V, F):
+def require_bounding_surface(V, F, openings=False):
     """Check that ``(V, F)`` is a valid bounding surface S and return it, or raise.
 
     Parameters
     ----------
     V : (n, 3) float, mm
     F : (m, 3) int
+    openings : bool
+        Accept several boundary loops (the openings of an uncut ventricle) and return them all.
 
     Returns
     -------
@@ -761,7 +763,8 @@ def require_bounding_surface(V, F):
     F : (m, 3) int64, C-contiguous
         A copy of the faces.
     loop : (b,) int64
-        The boundary loop, oriented along the face winding.
+        The boundary loop, oriented along the face winding (with ``openings``: the list of all
+        boundary loops, longest first).
 
     Raises
     ------
@@ -771,7 +774,7 @@ def require_bounding_surface(V, F):
     """
     V, F = check_arrays(V, F)
     report = validate_surface(V, F)
-    probs = report.problems
+    probs = [p for p in report.problems if not (openings and p.code == "boundary_loops")]
     if probs:
         head = ("the mesh is not a valid bounding surface S" if len(probs) > 1 else
                 "the mesh is not a valid bounding surface S:")
@@ -783,7 +786,7 @@ def require_bounding_surface(V, F):
         err = InputError(msg)
         err.report = report
         raise err
-    return V, F, report.boundary_loops[0]
+    return V, F, (report.boundary_loops if openings else report.boundary_loops[0])
 
 
 def as_mesh(V, F, name="S"):

@@ -157,7 +157,7 @@ def _sphere(n=12):
 
 @pytest.mark.parametrize("case, match", [
     ("closed", "closed"),
-    ("two_loops", "boundary loops"),
+    ("two_loops", "no one of them holds both septal landmarks"),
     ("nan", "not finite|NaN|nan"),
     ("same_landmark", "same boundary vertex"),
     ("no_landmarks", "septal landmarks are missing"),
@@ -175,8 +175,11 @@ def test_bad_input(case, match):
     kw = dict(ventricle="LV", septal=(il, ir), voxel_size=2.0)
     if case == "closed":
         V, F = _sphere()
-    elif case == "two_loops":
-        F = F[np.linalg.norm(V[F].mean(axis=1)[:, :2], axis=1) > 3]       # a hole at the pole
+    elif case == "two_loops":                         # septal landmarks on different openings
+        hole = np.argmin(np.linalg.norm(V - [15.0, 0, -25.0], axis=1))
+        V, F, log = core.mesh.repair.remove_unreferenced_vertices(V, F[~np.isin(F, [hole]).any(axis=1)])
+        il, ir = log.vertex_map[il], core.boundary_loops(F)[1][0]
+        kw["septal"] = (il, ir)
     elif case == "nan":
         V = V.copy()
         V[5] = np.nan
