@@ -29,7 +29,8 @@ from ..common.geometry import (TriangleLocator2D, TriangleIndex3D, closest_point
 from .align import Landmarks, resolve_landmarks, align_flat_map, radial_warp, radial_unwarp, domain_centre
 from .depth import ArcLengthField, arc_length_to_h
 from .openings import (apex_of_openings, base_with_openings, beyond_openings, choose_base_loop,
-                       close_openings, fan_caps, flat_holes, move_out_of_holes, opening_geometry)
+                       close_openings, fan_caps, flat_holes, move_out_of_holes, nudge_onto_flat_boundary,
+                       opening_geometry)
 from .streamlines import GradientField, trace, STOP_S, STOP_H, STOP_LENGTH, STOP_PASSED
 from ..mesh.surface import require_bounding_surface, boundary_loops
 
@@ -313,6 +314,11 @@ class Frame:
         if miss.any():                      # on the very edge of the domain: nearest flat triangle
             shrink = self.centre + (uv[miss] - self.centre) * (1 - 1e-9)
             tri[miss], bary[miss] = self._locator.locate(shrink, tol=1e-6)
+        miss = np.flatnonzero(tri < 0)
+        if len(miss):                       # on the arc between two rim vertices: onto the flat rim
+            q = nudge_onto_flat_boundary(uv[miss], self.flat_uv[self.boundary], self.centre,
+                                         flat_holes(self.flat_uv, self.openings))
+            tri[miss], bary[miss] = self._locator.locate(q, tol=1e-6)
         bary = np.clip(bary, 0, None)
         bary /= bary.sum(axis=1)[:, None]
         return tri, bary, moved, in_hole

@@ -9,17 +9,19 @@ cap, like the base.  Points of M beyond an inner opening are flagged
 (``FLAG_IN_OPENING``).
 """
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
 from .. import constants as C
-from ..errors import InputError
+from ..errors import InputError, MappingWarning
 from .align import septal_snap_tolerance
 from .base import base_frame
 
 __all__ = ["OpeningGeometry", "choose_base_loop", "close_openings", "fan_caps", "opening_geometry",
-           "beyond_openings", "flat_holes", "move_out_of_holes", "apex_of_openings", "base_with_openings"]
+           "beyond_openings", "flat_holes", "move_out_of_holes", "apex_of_openings", "base_with_openings",
+           "check_same_openings", "nudge_onto_flat_boundary"]
 
 
 def _describe(V, loops):
@@ -213,3 +215,38 @@ def base_with_openings(V, loops, k, apex, voxel_size):
     raise InputError(f"with boundary loop {k} as the base, S rises {rise:.1f} mm above the base plane (an "
                      f"opening beyond the base, e.g. an outflow tract): the field is solved only below it; "
                      f"{fix}that opening off (Cut at Plane; Python: core.mesh.openings.cut_openings)")
+
+
+def check_same_openings(source_frame, target_frame):
+    """Warn (MappingWarning) when two frames have different numbers of inner openings.
+
+    Transfer then maps through the base alone: the target's holes take nothing (points that
+    land in one are moved to its edge and flagged ``FLAG_IN_OPENING``) and the region of the
+    source's holes maps onto the target's surface there.
+    """
+    ns, nt = len(source_frame.openings), len(target_frame.openings)
+    if ns != nt:
+        warnings.warn(f"transfer: the source S has {ns} inner opening(s), the target {nt}: mapping through "
+                      f"the base alone (points landing in a hole of the target's flat disk are moved to its "
+                      f"edge and flagged); for a one-to-one map give both hearts the same openings "
+                      f"(Prepare Surface keeps them, Cut at Plane removes them)", MappingWarning, stacklevel=3)
+
+
+def nudge_onto_flat_boundary(uv, outer, centre, holes=(), inset=1e-9):
+    """Flat points just off the flat mesh -> the nearest point of its edge, a hair inside.
+
+    ``outer``: (b, 2) polygon of the disk's rim (the points lie on the arc between its vertices);
+    ``holes``: polygons of the inner openings.  Moves towards ``centre`` from the rim and away
+    from a hole's centre from its edge.
+    """
+    q = _nearest_on_polygon(uv, outer)
+    q = centre + (q - centre) * (1 - inset)
+    best = np.linalg.norm(q - uv, axis=1)
+    for poly in holes:
+        qh = _nearest_on_polygon(uv, poly)
+        c = poly.mean(axis=0)
+        qh = c + (qh - c) * (1 + inset)
+        dh = np.linalg.norm(qh - uv, axis=1)
+        closer = dh < best
+        q[closer], best[closer] = qh[closer], dh[closer]
+    return q

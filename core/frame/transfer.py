@@ -9,6 +9,7 @@ import numpy as np
 
 from ..errors import InputError
 from .build import finish_mapping
+from .openings import check_same_openings
 
 __all__ = ["transfer"]
 
@@ -23,6 +24,7 @@ def transfer(points, source_frame, target_frame, return_flags=False, workers=1):
         raise InputError(f"cannot transfer from an {source_frame.ventricle} frame to an "
                          f"{target_frame.ventricle} frame: their planar domains differ (disk / half "
                          "disk); build the target frame with the same ventricle type")
+    check_same_openings(source_frame, target_frame)
     coords, f1 = source_frame.forward(points, return_flags=True, workers=workers)
     moved, f2 = target_frame.inverse(np.nan_to_num(coords, nan=0.0), return_flags=True, workers=workers)
     flags = f1 | f2
