@@ -228,7 +228,7 @@ class Frame:
             return finish_mapping(*par, return_flags, "forward map")
         X = self.base.to_local(np.where(fin[:, None], P, 0.0))
         above = fin & (X[:, 2] > 0)
-        flags[above & (X[:, 2] > C.ON_SURFACE_TOL_REL * self.voxel_size)] |= C.FLAG_ABOVE_BASE   # else on the rim
+        flags[above & (X[:, 2] > C.ON_SURFACE_EXACT_REL * self.voxel_size)] |= C.FLAG_ABOVE_BASE   # else on the rim
         X[above, 2] = -1e-9 * self.voxel_size
         r = np.linalg.norm(X, axis=1)
         in_h = fin & (r < self.hemisphere_radius)

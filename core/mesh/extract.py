@@ -355,7 +355,8 @@ def _cut_outer(SV, SF, axis, top, h, M):
         if vol < 0.5 * ConvexHull(P).volume:
             raise ComputationError(
                 "the extracted surface is neither a solid nor a cup with an inner wall along the "
-                f"long axis {np.round(axis, 3).tolist()}; pass base_normal (apex -> base direction)")
+                f"long axis {np.round(axis, 3).tolist()}; pass base_normal (apex -> base direction) if "
+                f"that axis is wrong, or a closing radius if M has gaps (a network without a wall)")
 
     def plane(drop):
         return centre + (top - drop - centre @ axis) * axis
@@ -435,7 +436,11 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
         Constant distance between M and S (paper: 1.0 mm); at least ``voxel_size``.
     closing : float, mm, optional
         Radius of a morphological closing applied before the dilation, to bridge gaps between
-        sparse trabeculae (the concave hull); about half the widest gap to bridge.
+        sparse trabeculae (the concave hull); about half the widest gap to bridge.  Default:
+        none where M is a wall or a solid; where that gives no valid S (a trabecular network
+        without a wall), radii from the typical gap between M's pieces upwards (doubling, up to
+        a quarter of M's size) are tried and the first that works is used (said in the notes).
+        A given radius that fails raises with the radius that works.
     smooth_iterations : int
         Taubin lambda|mu pairs on the marching-cubes surface.
     target_edge : float, mm, optional
@@ -466,10 +471,66 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
     Cancelled
         ``progress`` raised.
     """
-    t_all = time.perf_counter()
-    timings = {}
     tell = reporter(progress, "bounding surface extraction")
     V, F, h, te = _checked_inputs(V, F, voxel_size, dilation, closing, target_edge, base_normal)
+    args = (V, F, h, te, dilation, smooth_iterations, base_normal, apex)
+    if closing is not None:
+        try:
+            return _extract(*args, closing, tell)
+        except ComputationError as err:
+            works = _closing_that_works(args, [c for c in _closing_candidates(V, F, h, dilation) if c > closing])
+            if works is None:
+                raise
+            raise ComputationError(f"{err}\nclosing={works[0]:g} mm works for this M: set Closing to "
+                                   f"{works[0]:g} mm (Extract Bounding Surface panel; Python: "
+                                   f"closing={works[0]:g})") from None
+    try:
+        return _extract(*args, None, tell)
+    except ComputationError as first:
+        cands = _closing_candidates(V, F, h, dilation)
+        works = _closing_that_works(args, cands, tell)
+        if works is None:
+            raise ComputationError(f"{first}\nno closing radius up to {cands[-1]:g} mm helped either "
+                                   f"(tried {', '.join(f'{c:g}' for c in cands)} mm): give base_normal "
+                                   f"(apex -> base direction) or a larger closing") from None
+        c, (SV, SF, report) = works
+        report.notes.insert(0, f"closing {c:g} mm chosen automatically: without it (and with smaller "
+                               f"radii) the dilated M is no cup or solid (gaps between its strands)")
+        return SV, SF, report
+
+
+def _closing_candidates(V, F, h, dilation):
+    """Closing radii to try, mm: from the typical gap between M's pieces, doubling, to 1/4 of M."""
+    k, lab = connected_components(F, len(V))
+    gap = 2.0 * dilation
+    if k > 1:
+        d, i = cKDTree(V).query(V[:: max(1, len(V) // 20000)], k=16)
+        other = lab[i] != lab[:: max(1, len(V) // 20000), None]
+        dd = np.where(other, d, np.inf).min(axis=1)
+        if np.isfinite(dd).any():
+            gap = max(gap, float(np.percentile(dd[np.isfinite(dd)], 90)))
+    top = 0.25 * float(np.ptp(V, axis=0).max())
+    c, out = max(gap, 2.0 * h), []
+    while c <= top:
+        out.append(float(np.round(c, 1)))
+        c *= 2.0
+    return out or [float(np.round(top, 1))]
+
+
+def _closing_that_works(args, candidates, tell=None):
+    """First closing radius of ``candidates`` whose extraction succeeds -> (radius, result) or None."""
+    for c in candidates:
+        try:
+            return c, _extract(*args, c, tell or (lambda f, m: None))
+        except ComputationError:
+            continue
+    return None
+
+
+def _extract(V, F, h, te, dilation, smooth_iterations, base_normal, apex, closing, tell):
+    """One extraction with fixed settings -> (SV, SF, report); ComputationError if no valid S."""
+    t_all = time.perf_counter()
+    timings = {}
     t = time.perf_counter()
     origin, shape = _grid(V, h, dilation, closing)
     tell(0.02, "rasterizing M")

@@ -64,3 +64,16 @@ def test_a_miswound_patch_is_one_line_and_selects_its_faces():
     (p,) = [p for p in r.problems if p.code == "inconsistent_winding"]
     assert p.element == "face" and set(p.indices.tolist()) == set(patch.tolist())
     assert f"{len(patch)} faces wound against their neighbours" in p.message
+
+
+def test_extract_a_trabecular_network_without_a_wall():
+    """The project's own synthetic network in the Cobiveco LV: the closing is found automatically,
+    and a closing that is too small is refused naming one that works."""
+    V, F = core.read_mesh(DATA / "cobiveco_geo2" / "heart_endo_lv.ply")[:2]
+    MV, MF = core.synthetic.trabecular_network(V, F, seed=0)[:2]
+    SV, SF, rep = core.bounding_surface(MV, MF, voxel_size=1.0)
+    assert core.validate_surface(SV, SF).is_valid_bounding_surface
+    assert len(rep.outside_vertices) == 0
+    assert "chosen automatically" in rep.notes[0] and rep.closing > 0
+    with pytest.raises(core.ComputationError, match=rf"closing={rep.closing:g} mm works.*Closing"):
+        core.bounding_surface(MV, MF, voxel_size=1.0, closing=2.0)
