@@ -21,7 +21,7 @@ from .io import read_mesh, write_mesh, read_vtk, write_vtk, write_vtp, VtkMesh, 
 from .mesh import (validate_surface, require_bounding_surface, SurfaceReport, boundary_loops,
                    repair_surface, RepairLog, cut_by_plane, propose_base_plane, CutInfo,
                    bounding_surface, ExtractReport, prepare_surface, PrepareReport,
-                   check_heart_size)
+                   check_heart_size, propose_annulus_planes, cut_openings)
 from .frame import (FrameSettings, Frame, FrameReport, build_frame, load_frame, transfer, apex_auto,
                     lv_septal_from_rv, propose_rv_insertions, landmark_sensitivity, LandmarkInfo,
                     Sensitivity)
@@ -34,6 +34,7 @@ __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "Map
            "validate_surface", "require_bounding_surface", "SurfaceReport", "boundary_loops",
            "repair_surface", "RepairLog", "cut_by_plane", "propose_base_plane", "CutInfo",
            "bounding_surface", "ExtractReport", "prepare_surface", "PrepareReport", "check_heart_size",
+           "propose_annulus_planes", "cut_openings",
            "FrameSettings", "Frame", "FrameReport", "build_frame", "load_frame", "transfer",
            "apex_auto", "lv_septal_from_rv", "propose_rv_insertions", "landmark_sensitivity",
            "LandmarkInfo", "Sensitivity", "points_inside_closed"]

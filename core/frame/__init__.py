@@ -9,6 +9,7 @@
 - :mod:`.streamlines` gradient streamlines to S and H (Dormand-Prince 5(4))
 - :mod:`.depth`       arc length to H, the normalized depth d
 - :mod:`.settings`    :class:`FrameSettings`: validated, immutable, defaults from constants, cache key
+- :mod:`.openings`    several openings of S: base loop, temporary closing, holes in the disk, flags
 - :mod:`.build`       :func:`build_frame`, :class:`Frame` (forward / inverse), save / :func:`load_frame`
 - :mod:`.transfer`    points of one heart into another heart's frame
 - :mod:`.autolandmarks` apex, LV septal landmarks from the RV, RV insertions, sensitivity

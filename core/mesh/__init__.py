@@ -5,6 +5,7 @@
 - :mod:`.holes`     fair filling of small holes (Liepa: minimum-weight triangulation, refine, fair)
 - :mod:`.prepare`   one step from a raw exported mesh to a valid S (openings kept, report)
 - :mod:`.cut`       exact plane cuts and the proposed base plane below the valves
+- :mod:`.openings`  one cutting plane per valve annulus (paper Fig. 20), each cut reported
 - :mod:`.remesh`    Taubin smoothing and near-uniform remeshing
 - :mod:`.extract`   S from a detailed mesh M (paper §4.2.3: voxelize, dilate, marching cubes)
 - :mod:`.slicing`   plane sections of a mesh as ordered polylines
@@ -17,6 +18,7 @@ from .repair import RepairLog, repair_surface
 from .holes import fill_hole, loop_perimeter
 from .prepare import Opening, PrepareReport, check_heart_size, prepare_surface
 from .cut import CutInfo, cut_by_plane, propose_base_plane
+from .openings import propose_annulus_planes, cut_openings
 from .extract import ExtractReport, bounding_surface, long_axis
 from .slicing import slice_mesh, is_closed
 
@@ -24,4 +26,4 @@ __all__ = ["check_arrays", "edge_topology", "boundary_loops", "connected_compone
            "face_normals", "Problem", "SurfaceReport", "validate_surface", "require_bounding_surface",
            "nonmanifold_elements", "RepairLog", "repair_surface", "CutInfo", "cut_by_plane",
            "propose_base_plane", "fill_hole", "loop_perimeter", "Opening", "PrepareReport",
-           "check_heart_size", "prepare_surface", "ExtractReport", "bounding_surface", "long_axis", "slice_mesh", "is_closed"]
+           "check_heart_size", "prepare_surface", "propose_annulus_planes", "cut_openings", "ExtractReport", "bounding_surface", "long_axis", "slice_mesh", "is_closed"]
