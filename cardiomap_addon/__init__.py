@@ -9,11 +9,11 @@ import atexit
 
 import bpy
 
-from . import (bridge, cache, cli, headless, landmarks, ops_autolandmarks, ops_frame, ops_io,
-               ops_map, ops_tools, overlay, panel, props, results, worker)
+from . import (bridge, cache, cli, headless, landmarks, messages, ops_autolandmarks, ops_frame, ops_io,
+               ops_map, ops_prepare, ops_tools, overlay, panel, props, results, worker)
 
-_MODULES = (props, bridge, cache, worker, results, landmarks, ops_frame, ops_map, ops_tools,
-            ops_autolandmarks, ops_io, panel, overlay, headless, cli)
+_MODULES = (props, bridge, cache, worker, results, landmarks, messages, ops_frame, ops_map, ops_tools,
+            ops_prepare, ops_autolandmarks, ops_io, panel, overlay, headless, cli)
 CLASSES = [cls for module in _MODULES for cls in module.CLASSES]
 
 

@@ -1,7 +1,9 @@
 """The one place where Blender data meets engine arrays: units, world transforms, attributes.
 
-The engine works in millimetres in world space. ``mesh_to_arrays`` reads an object's own mesh
-(modifiers ignored, so vertex indices are those the user picked) into world-space mm;
+The engine works in millimetres in world space. Each mesh object has a length unit
+(``Object.cardiomap.length_unit``: automatic from its size by default, see :func:`mesh_unit`).
+``mesh_to_arrays`` reads an object's own mesh (modifiers ignored, so vertex indices are those
+the user picked) into world-space mm;
 ``positions_from_mm`` and ``new_mesh_object`` go back. Arrays cross with ``foreach_get`` /
 ``foreach_set`` on contiguous float32 / int32 buffers.
 """
@@ -9,16 +11,57 @@ The engine works in millimetres in world space. ``mesh_to_arrays`` reads an obje
 import bpy
 import numpy as np
 
-__all__ = ["mm_per_unit", "mesh_to_arrays", "vertex_positions", "triangles", "set_positions",
+from .. import core
+
+__all__ = ["mm_per_unit", "scene_mm_per_unit", "mesh_unit", "object_extent", "mesh_to_arrays", "vertex_positions", "triangles", "set_positions",
            "write_point_attribute", "read_point_attribute", "positions_from_mm",
            "mesh_from_arrays"]
 
 
-def mm_per_unit(scene):
-    """Millimetres in one Blender unit for ``scene`` (``Scene.cardiomap.units``)."""
+_UNIT_MM = {"MILLIMETRE": 1.0, "CENTIMETRE": 10.0, "METRE": 1000.0}
+_UNIT_NAME = {1.0: "mm", 10.0: "cm", 1000.0: "m"}
+
+
+def scene_mm_per_unit(scene):
+    """Millimetres in one Blender unit by the scene's settings (``Scene.cardiomap.units``)."""
     if scene.cardiomap.units == 'MILLIMETRE':
         return 1.0
     return float(scene.unit_settings.scale_length) * 1000.0
+
+
+def object_extent(ob):
+    """Largest side of ``ob``'s world-space bounding box, in Blender units (0 if empty)."""
+    M = _matrix(ob)
+    box = np.array([tuple(c) for c in ob.bound_box], dtype=np.float64) @ M[:3, :3].T + M[:3, 3]
+    return float(np.ptp(box, axis=0).max()) if len(ob.data.vertices) else 0.0
+
+
+def mesh_unit(ob, scene):
+    """``(mm per unit, text)`` of mesh object ``ob``: its length unit (``Object.cardiomap.length_unit``).
+
+    Automatic: the scene's unit where it makes ``ob`` a plausible heart (20-300 mm across), else
+    the first of mm, m, cm that does (a mesh imported in mm into a default scene in metres is
+    in mm), else the scene's.  ``text`` says which, e.g. ``"mm (automatic: 94 units across)"``.
+    """
+    choice = ob.cardiomap.length_unit if ob is not None else 'SCENE'
+    if choice in _UNIT_MM:
+        mm = _UNIT_MM[choice]
+        return mm, f"{_UNIT_NAME[mm]} (set)"
+    sc = scene_mm_per_unit(scene)
+    if choice == 'SCENE' or ob is None:
+        return sc, f"{sc:g} mm (scene)"
+    ext = object_extent(ob)
+    lo, hi = core.constants.HEART_SIZE_MM
+    for mm in (sc, 1.0, 1000.0, 10.0):
+        if lo <= ext * mm <= hi:
+            name = _UNIT_NAME.get(mm, f"{mm:g} mm")
+            return mm, f"{name} (automatic: {ext:.3g} units across)"
+    return sc, f"{sc:g} mm (scene; {ext:.3g} units across fits no heart size)"
+
+
+def mm_per_unit(scene, ob=None):
+    """Millimetres in one Blender unit: of mesh object ``ob`` (see :func:`mesh_unit`), else the scene's."""
+    return mesh_unit(ob, scene)[0] if ob is not None else scene_mm_per_unit(scene)
 
 
 def vertex_positions(me):
@@ -59,13 +102,14 @@ def mesh_to_arrays(ob, scene, faces=True):
     me = ob.data
     M = _matrix(ob)
     V = vertex_positions(me).astype(np.float64) @ M[:3, :3].T + M[:3, 3]
-    V *= mm_per_unit(scene)
+    V *= mm_per_unit(scene, ob)
     return (V, triangles(me)) if faces else V
 
 
-def positions_from_mm(V_mm, scene):
-    """World-space mm -> Blender units (for an object with the identity transform)."""
-    return np.asarray(V_mm, dtype=np.float64) / mm_per_unit(scene)
+def positions_from_mm(V_mm, scene, like=None):
+    """World-space mm -> Blender units (for an object with the identity transform), in the
+    length unit of mesh object ``like`` (a result takes its source's unit), else the scene's."""
+    return np.asarray(V_mm, dtype=np.float64) / mm_per_unit(scene, like)
 
 
 def set_positions(me, positions):
@@ -83,7 +127,8 @@ def mesh_from_arrays(name, positions, F):
     F = np.ascontiguousarray(F, dtype=np.int32).reshape(-1)
     me = bpy.data.meshes.new(name)
     me.vertices.add(positions.size // 3)
-    me.attributes["position"].data.foreach_set("vector", positions)
+    if positions.size:
+        me.attributes["position"].data.foreach_set("vector", positions)
     me.loops.add(F.size)
     me.loops.foreach_set("vertex_index", F)
     me.polygons.add(F.size // 3)

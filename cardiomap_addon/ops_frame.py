@@ -8,8 +8,9 @@ import bpy
 import numpy as np
 from bpy.props import EnumProperty
 
-from ..core import InputError, require_bounding_surface
+from ..core import InputError, check_heart_size, require_bounding_surface
 from . import bridge, cache, results, worker
+from .messages import for_ui
 from .landmarks import check_landmark, check_landmarks, landmark_indices
 from .props import LANDMARK_ATTR, LANDMARKS, has_role
 
@@ -48,10 +49,15 @@ def frame_request(context, ob):
         raise InputError(f"{ob.name} is not a bounding surface: set its CardioMap role to "
                          "Bounding Surface")
     V, F = bridge.mesh_to_arrays(ob, context.scene)
+    if len(F) == 0:
+        raise InputError(f"{ob.name} is empty (no faces): select the bounding surface's mesh")
     try:
-        _, _, loop = require_bounding_surface(V, F)
+        check_heart_size(V, f"{ob.name} (mesh unit {bridge.mesh_unit(ob, context.scene)[1]})")
+        _, _, loops = require_bounding_surface(V, F, openings=True)
     except InputError as exc:
         raise InputError(f"{ob.name}: {exc}") from None
+    left = ob.cardiomap.septal_left
+    loop = next((lp for lp in loops if left in lp), loops[0])   # the base: the loop of the landmarks
     check_landmarks(ob, V, loop)
     left, right, apex = landmark_indices(ob)
     settings = frame_settings(ob, (left, right), apex)
@@ -88,10 +94,11 @@ class CARDIOMAP_OT_set_landmark(bpy.types.Operator):
         index = picked[0]
         V, F = bridge.mesh_to_arrays(ob, context.scene)
         try:
-            _, _, loop = require_bounding_surface(V, F)
+            _, _, loops = require_bounding_surface(V, F, openings=True)
+            loop = next((lp for lp in loops if index in lp), loops[0])   # any opening can be the base
             check_landmark(self.landmark, index, V, loop, ob.name)
         except InputError as exc:
-            self.report({'ERROR'}, str(exc))
+            self.report({'ERROR'}, for_ui(exc))
             return {'CANCELLED'}
         s = ob.cardiomap
         others = {k: getattr(s, a) for k, a in LANDMARK_ATTR.items() if k != self.landmark}
@@ -187,10 +194,11 @@ class CARDIOMAP_OT_build_frame(_SurfaceJobOperator, bpy.types.Operator):
         return worker.Job(compute, finish, f"Frame of {req.name}")
 
 
-def _reference_positions(coords, context):
-    """Reference coordinates (x, y, depth), dimensionless -> Blender units at Reference Size."""
+def _reference_positions(coords, context, like=None):
+    """Reference coordinates (x, y, depth), dimensionless -> Blender units at Reference Size
+    (in the length unit of ``like``, the source object)."""
     return bridge.positions_from_mm(np.asarray(coords) * context.scene.cardiomap.reference_size,
-                                    context.scene)
+                                    context.scene, like)
 
 
 class CARDIOMAP_OT_flatten_surface(_SurfaceJobOperator, bpy.types.Operator):
@@ -214,7 +222,7 @@ class CARDIOMAP_OT_flatten_surface(_SurfaceJobOperator, bpy.types.Operator):
                 raise InputError(f"{req.name} was removed while its frame was being built")
             me = src.data.copy()
             me.name = f"{req.name} flat"
-            bridge.set_positions(me, _reference_positions(coords, context))
+            bridge.set_positions(me, _reference_positions(coords, context, src))
             ob = results.new_result_object(context, me.name, me, "FLAT", req.name, coords,
                                            np.zeros(len(coords), np.int32))
             self.report({'INFO'}, f"Added {ob.name}: {req.name} laid flat")

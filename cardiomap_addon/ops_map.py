@@ -66,7 +66,7 @@ class _MapOperator(worker.JobOperator):
     def target_request(self, context, surface_req):
         return None
 
-    def positions(self, context, coords, moved):
+    def positions(self, context, coords, moved, like=None):
         raise NotImplementedError
 
     def prepare(self, context):
@@ -90,7 +90,7 @@ class _MapOperator(worker.JobOperator):
                 raise InputError(f"{name} was removed while it was being mapped")
             me = src_ob.data.copy()
             me.name = f"{name} {self.verb}"
-            bridge.set_positions(me, self.positions(context, coords, moved))
+            bridge.set_positions(me, self.positions(context, coords, moved, src_ob))
             ob = results.new_result_object(context, me.name, me, self.kind, name, coords, flags)
             self.report({'INFO'}, f"Added {ob.name}: {len(coords)} vertices of {name} mapped")
             n_bad = int(np.count_nonzero(flags))
@@ -111,8 +111,8 @@ class CARDIOMAP_OT_map_to_reference(_MapOperator, bpy.types.Operator):
     bl_options = {'REGISTER', 'UNDO'}
     kind, verb = "REFERENCE", "reference"
 
-    def positions(self, context, coords, moved):
-        return _reference_positions(coords, context)
+    def positions(self, context, coords, moved, like=None):
+        return _reference_positions(coords, context, like)
 
 
 class CARDIOMAP_OT_transfer(_MapOperator, bpy.types.Operator):
@@ -138,8 +138,8 @@ class CARDIOMAP_OT_transfer(_MapOperator, bpy.types.Operator):
                              "choose a target of the same ventricle")
         return req
 
-    def positions(self, context, coords, moved):
-        return bridge.positions_from_mm(moved, context.scene)
+    def positions(self, context, coords, moved, like=None):
+        return bridge.positions_from_mm(moved, context.scene, like)
 
 
 class CARDIOMAP_OT_map_to_hemisphere(_MapOperator, bpy.types.Operator):
@@ -153,8 +153,8 @@ class CARDIOMAP_OT_map_to_hemisphere(_MapOperator, bpy.types.Operator):
     def target_request(self, context, surface_req):
         return hemisphere_request(context, surface_req)
 
-    def positions(self, context, coords, moved):
-        return bridge.positions_from_mm(moved, context.scene)
+    def positions(self, context, coords, moved, like=None):
+        return bridge.positions_from_mm(moved, context.scene, like)
 
 
 CLASSES = [CARDIOMAP_OT_map_to_reference, CARDIOMAP_OT_transfer, CARDIOMAP_OT_map_to_hemisphere]

@@ -14,6 +14,7 @@ from mathutils import Matrix, Vector
 from .. import core
 from ..core import CardioMapError
 from . import bridge, results, worker
+from .messages import for_ui
 
 __all__ = ["CLASSES", "select_problems", "select_elements"]
 
@@ -74,15 +75,19 @@ class _MeshOperator:
     def execute(self, context):
         ob = context.active_object
         V, F = bridge.mesh_to_arrays(ob, context.scene)
+        if len(F) == 0:
+            self.report({'ERROR'}, f"{ob.name} is empty ({len(V)} vertices, no faces): select the "
+                                   f"mesh of the ventricle and press {self.bl_label} again")
+            return {'CANCELLED'}
         try:
             return self.run(context, ob, V, F)
         except CardioMapError as exc:
-            self.report({'ERROR'}, f"{ob.name}: {exc}")
+            self.report({'ERROR'}, for_ui(f"{ob.name}: {exc}"))
             return {'CANCELLED'}
 
 
 def _new_surface_object(context, name, V_mm, F, like=None):
-    me = bridge.mesh_from_arrays(name, bridge.positions_from_mm(V_mm, context.scene), F)
+    me = bridge.mesh_from_arrays(name, bridge.positions_from_mm(V_mm, context.scene, like), F)
     ob = bpy.data.objects.new(name, me)
     if like is not None:
         ob.cardiomap.role = like.cardiomap.role
@@ -113,9 +118,14 @@ class CARDIOMAP_OT_validate_surface(bpy.types.Operator):
         if was_edit:
             bpy.ops.object.mode_set(mode='OBJECT')
         V, F = bridge.mesh_to_arrays(ob, context.scene)
+        if len(F) == 0:
+            self.report({'ERROR'}, f"{ob.name} is empty ({len(V)} vertices, no faces): nothing to "
+                                   f"validate; select the mesh of the ventricle")
+            return {'CANCELLED'}
         report = core.validate_surface(V, F)
         if report.is_valid_bounding_surface:
-            self.report({'INFO'}, f"{ob.name}: {report.summary()}")
+            self.report({'INFO'}, f"{ob.name}: {report.summary()} (mesh unit "
+                                  f"{bridge.mesh_unit(ob, context.scene)[1]})")
             if was_edit:
                 bpy.ops.object.mode_set(mode='EDIT')
             return {'FINISHED'}
@@ -124,7 +134,10 @@ class CARDIOMAP_OT_validate_surface(bpy.types.Operator):
             note = f" ({n_v} vertices, {n_p} faces selected)"
         else:
             note = ""
-        self.report({'WARNING'}, f"{ob.name}: {report.summary()}{note}")
+        codes = {p.code for p in report.problems}
+        hint = ("; Prepare Surface fixes these in one step (or Extract Bounding Surface wraps the mesh)"
+                if codes - {"boundary_loops", "closed"} else "")
+        self.report({'WARNING'}, for_ui(f"{ob.name}: {report.summary()}{note}{hint}"))
         return {'FINISHED'}
 
 
@@ -167,7 +180,7 @@ class CARDIOMAP_OT_add_cut_plane(_MeshOperator, bpy.types.Operator):
                                      [(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)],
                                      [(0, 1, 2), (0, 2, 3)])
         plane = bpy.data.objects.new(me.name, me)
-        plane.matrix_world = _plane_matrix(bridge.positions_from_mm(origin, context.scene),
+        plane.matrix_world = _plane_matrix(bridge.positions_from_mm(origin, context.scene, ob),
                                            normal, size)
         plane.display_type = 'WIRE'
         results.result_collection(context).objects.link(plane)
@@ -190,12 +203,12 @@ class CARDIOMAP_OT_cut_at_plane(_MeshOperator, bpy.types.Operator):
 
     def run(self, context, ob, V, F):
         M = np.array(ob.cardiomap.cut_plane.matrix_world)
-        origin = M[:3, 3] * bridge.mm_per_unit(context.scene)
+        origin = M[:3, 3] * bridge.mm_per_unit(context.scene, ob)
         V2, F2, info = core.cut_by_plane(V, F, origin, M[:3, 2], keep="negative")
         new = _new_surface_object(context, f"{ob.name} cut", V2, F2, like=ob)
         new.cardiomap.role = 'SURFACE'
-        self.report({'INFO'}, f"Added {new.name}: {len(V2)} vertices, "
-                              f"{len(info.boundary_loops)} boundary loop(s)")
+        self.report({'WARNING'} if info.summary().startswith("WARNING") else {'INFO'},
+                    f"Added {new.name}: {info.summary()}")
         return {'FINISHED'}
 
 
@@ -209,6 +222,9 @@ class CARDIOMAP_OT_extract_surface(worker.JobOperator, bpy.types.Operator):
     voxel_size: FloatProperty(name="Voxel Size (mm)", default=0.5, min=0.05)
     dilation: FloatProperty(name="Dilation (mm)", default=1.0, min=0.0,
                             description="Distance between the detailed mesh and the surface")
+    closing: FloatProperty(name="Closing (mm)", default=0.0, min=0.0,
+                           description="Radius that bridges gaps between strands (0: automatic, "
+                                       "chosen from the gaps of the detailed mesh)")
 
     @classmethod
     def poll(cls, context):
@@ -218,15 +234,21 @@ class CARDIOMAP_OT_extract_surface(worker.JobOperator, bpy.types.Operator):
         ob = context.active_object
         name = ob.name
         V, F = bridge.mesh_to_arrays(ob, context.scene)
+        if len(F) == 0:
+            raise core.InputError(f"{name} is empty (no faces): select the detailed mesh and press "
+                                  f"Extract Bounding Surface again")
         voxel, dilation = self.voxel_size, max(self.dilation, self.voxel_size)
+        closing = self.closing or None
 
         def compute(progress):
             progress(0.0, "extracting the bounding surface")
-            return core.bounding_surface(V, F, voxel_size=voxel, dilation=dilation)
+            return core.bounding_surface(V, F, voxel_size=voxel, dilation=dilation, closing=closing)
 
         def finish(context, result):
             SV, SF, _report = result
-            new = _new_surface_object(context, f"{name} surface", SV, SF)
+            new = _new_surface_object(context, f"{name} surface", SV, SF, like=bpy.data.objects.get(name))
+            for note in _report.notes:
+                self.report({'INFO'}, for_ui(f"{new.name}: {note}"))
             new.cardiomap.role = 'SURFACE'
             self.report({'INFO'}, f"Added {new.name}: {len(SV)} vertices; pick its landmarks, "
                                   f"then set it as the Surface of {name}")

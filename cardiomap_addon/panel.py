@@ -49,8 +49,10 @@ class CARDIOMAP_PT_main(_Panel, bpy.types.Panel):
         elif s.role == 'SURFACE':
             layout.prop(s, "ventricle", expand=True)
         col = layout.column(align=True)
-        col.prop(scene_settings, "units")
-        col.label(text=f"1 unit = {bridge.mm_per_unit(context.scene):g} mm")
+        col.prop(s, "length_unit")
+        col.label(text=f"Mesh unit: {bridge.mesh_unit(ob, context.scene)[1]}")
+        if s.length_unit == 'SCENE':
+            col.prop(scene_settings, "units")
         if worker.busy():
             layout.label(text="Computing... (ESC cancels)", icon='TIME')
 
@@ -160,6 +162,7 @@ class CARDIOMAP_PT_prepare(_Panel, bpy.types.Panel):
         ob = context.active_object
         col = layout.column(align=True)
         col.operator("cardiomap.validate_surface", icon='CHECKMARK')
+        col.operator("cardiomap.prepare_surface", icon='MODIFIER')
         col.operator("cardiomap.repair_surface", icon='TOOL_SETTINGS')
         col = layout.column(align=True)
         col.operator("cardiomap.add_cut_plane", icon='MESH_PLANE')

@@ -27,6 +27,14 @@ RESULTS = [
     ("TRANSFER", "Transferred", "Detailed mesh mapped onto another surface"),
     ("HEMISPHERE", "Hemisphere", "Detailed mesh mapped onto a hemisphere"),
 ]
+LENGTH_UNITS = [
+    ("AUTO", "Automatic", "From the mesh's size: the scene's unit if it makes a heart-sized mesh, else "
+                          "mm, m or cm, whichever does"),
+    ("SCENE", "Scene Units", "The scene's unit scale (CardioMap panel, Units)"),
+    ("MILLIMETRE", "mm", "One unit of the mesh is 1 mm (segmentation exports, PLY/OBJ/STL in mm)"),
+    ("CENTIMETRE", "cm", "One unit of the mesh is 1 cm"),
+    ("METRE", "m", "One unit of the mesh is 1 m"),
+]
 LANDMARKS = [
     ("SEPTAL_LEFT", "Septal Left", "Left septal landmark P_L on the base edge"),
     ("SEPTAL_RIGHT", "Septal Right", "Right septal landmark P_R on the base edge"),
@@ -54,6 +62,10 @@ _SURFACE_POLL = {} if _IN_MODULE_42 else {"poll": _is_surface}
 class CardioMapObjectSettings(bpy.types.PropertyGroup):
     role: EnumProperty(name="Role", items=ROLES, default="NONE",
                        description="What this object is for CardioMap")
+    length_unit: EnumProperty(
+        name="Mesh Unit", items=LENGTH_UNITS, default="AUTO",
+        description="What one unit of this mesh's coordinates is; automatic: from its size (a heart "
+                    "is 20-300 mm across: 20-300 units -> mm, 0.02-0.3 -> m)")
     surface: PointerProperty(name="Surface", type=bpy.types.Object, **_SURFACE_POLL,
                              description="Bounding surface S this detailed mesh lies in")
     ventricle: EnumProperty(name="Ventricle", items=VENTRICLES, default="LV",

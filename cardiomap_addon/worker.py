@@ -16,6 +16,7 @@ import threading
 import bpy
 
 from ..core import Cancelled, CardioMapError
+from .messages import for_ui
 
 __all__ = ["Job", "JobOperator", "busy"]
 
@@ -94,21 +95,21 @@ class JobOperator:
             self.report({'WARNING'}, f"{job.label} cancelled; nothing was changed")
             return {'CANCELLED'}
         if isinstance(job.error, CardioMapError):
-            self.report({'ERROR'}, str(job.error))
+            self.report({'ERROR'}, for_ui(job.error))
             return {'CANCELLED'}
         if job.error is not None:
             raise job.error
         try:
             return job.finish(context, job.result)
         except CardioMapError as exc:
-            self.report({'ERROR'}, str(exc))
+            self.report({'ERROR'}, for_ui(exc))
             return {'CANCELLED'}
 
     def _prepare(self, context):
         try:
             return self.prepare(context)
         except CardioMapError as exc:
-            self.report({'ERROR'}, str(exc))
+            self.report({'ERROR'}, for_ui(exc))
             return None
 
     def execute(self, context):

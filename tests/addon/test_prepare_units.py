@@ -1,0 +1,130 @@
+"""Real meshes as people bring them into Blender: mm files in a default scene, Prepare Surface,
+several openings, empty meshes, messages that name buttons."""
+
+import bpy
+import numpy as np
+import pytest
+
+from conftest import ROOT, activate, expect_error, mesh_object, pick
+
+DATA = ROOT / "data"
+
+
+def _import_ply(path, name):
+    before = set(bpy.data.objects)
+    assert bpy.ops.wm.ply_import(filepath=str(path)) == {'FINISHED'}
+    (ob,) = [o for o in bpy.data.objects if o not in before]
+    ob.name = name
+    return ob
+
+
+def _faces(ob):
+    return np.array([tuple(p.vertices) for p in ob.data.polygons], dtype=np.int64)
+
+
+def _world(ob):
+    co = np.array([tuple(v.co) for v in ob.data.vertices], dtype=np.float64)
+    M = np.array(ob.matrix_world)
+    return co @ M[:3, :3].T + M[:3, 3]
+
+
+def test_mm_ply_in_a_default_scene_builds_a_frame_through_the_operators(addon, core, tmp_path):
+    bridge = addon.cardiomap_addon.bridge
+    assert bpy.context.scene.unit_settings.scale_length == 1.0           # 1 unit = 1 m
+    lv = _import_ply(DATA / "cobiveco_geo2" / "heart_endo_lv.ply", "LV")
+    mm, text = bridge.mesh_unit(lv, bpy.context.scene)
+    assert mm == 1.0 and text.startswith("mm (automatic")
+    # the add-on's VTK importer ends at the same scale as Blender's PLY importer
+    V, F = core.read_mesh(DATA / "cobiveco_geo2" / "heart_endo_lv.ply")[:2]
+    core.write_mesh(tmp_path / "lv.vtk", V, F)
+    assert bpy.ops.cardiomap.import_vtk(filepath=str(tmp_path / "lv.vtk")) == {'FINISHED'}
+    vtk = bpy.data.objects["lv"]
+    np.testing.assert_allclose(_world(vtk), _world(lv), atol=1e-4)
+    # Build Frame through the operators equals the engine on the file's mm
+    lv.cardiomap.role = 'SURFACE'
+    lv.cardiomap.voxel_size = 1.5
+    assert pick(lv, 717, "SEPTAL_LEFT") == {'FINISHED'}
+    assert pick(lv, 4468, "SEPTAL_RIGHT") == {'FINISHED'}
+    activate(lv)
+    assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
+    frame = addon.cardiomap_addon.cache.MEMORY[lv.cardiomap.frame_key]
+    direct = core.build_frame(_world(lv), _faces(lv), "LV", (717, 4468), voxel_size=1.5)
+    np.testing.assert_allclose(frame.surface_uv, direct.surface_uv, atol=1e-5)
+    # results are made in the source's unit: the flat disk is 2 x Reference Size mm across
+    assert bpy.ops.cardiomap.flatten_surface() == {'FINISHED'}
+    flat = [ob for ob in bpy.data.objects if ob.cardiomap.result == 'FLAT'][0]
+    size = bpy.context.scene.cardiomap.reference_size
+    assert np.ptp(_world(flat)[:, :2], axis=0).max() == pytest.approx(2 * size, rel=0.05)
+
+
+def test_an_implausible_size_is_refused_with_a_units_message(addon, core):
+    V, F = core.read_mesh(DATA / "cobiveco_geo2" / "heart_endo_lv.ply")[:2]
+    ob = mesh_object("tiny", V * 1e-5, F)        # 0.9 mm across in metres: no unit fits
+    ob.cardiomap.role = 'SURFACE'
+    ob.cardiomap.septal_left, ob.cardiomap.septal_right = 717, 4468
+    activate(ob)
+    text = expect_error(bpy.ops.cardiomap.build_frame, "a heart is 20-300 mm across")
+    assert "voxel_size" not in text
+    ob.cardiomap.length_unit = 'METRE'
+    mm, label = addon.cardiomap_addon.bridge.mesh_unit(ob, bpy.context.scene)
+    assert mm == 1000.0 and label == "m (set)"
+
+
+def test_prepare_surface_on_the_raw_bivme_rv(addon, core):
+    path = DATA / "bivme_patient1" / "patient1_RV_ENDOCARDIAL_000.obj"
+    V, F = core.read_mesh(path)[:2]
+    ob = mesh_object("RV raw", V, F)
+    activate(ob)
+    # the raw RV: Add Cut Plane says to prepare first, naming the button
+    text = expect_error(bpy.ops.cardiomap.add_cut_plane, "Prepare Surface")
+    assert "core." not in text
+    assert bpy.ops.cardiomap.prepare_surface() == {'FINISHED'}
+    new = bpy.data.objects["RV raw prepared"]
+    assert new.cardiomap.role == 'SURFACE'
+    Vp, Fp, rep = core.prepare_surface(V, F)
+    np.testing.assert_allclose(_world(new), Vp, atol=1e-4)
+    assert len(core.boundary_loops(_faces(new))) == 2
+    # Build Frame with its two openings: septal landmarks on the tricuspid (longest) loop
+    loop = core.boundary_loops(_faces(new))[0]
+    new.cardiomap.ventricle = 'RV'
+    new.cardiomap.voxel_size = 1.5
+    assert pick(new, int(loop[0]), "SEPTAL_LEFT") == {'FINISHED'}
+    assert pick(new, int(loop[len(loop) // 4]), "SEPTAL_RIGHT") == {'FINISHED'}
+    activate(new)
+    assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
+    frame = addon.cardiomap_addon.cache.MEMORY[new.cardiomap.frame_key]
+    assert len(frame.openings) == 1
+
+
+@pytest.mark.parametrize("op", ["repair_surface", "prepare_surface", "add_cut_plane", "validate_surface"])
+def test_every_operator_refuses_an_empty_mesh(addon, op):
+    ob = mesh_object("empty", np.zeros((0, 3)), np.zeros((0, 3), int))
+    activate(ob)
+    if op == "validate_surface":
+        with pytest.raises(RuntimeError, match="no faces"):
+            bpy.ops.cardiomap.validate_surface()
+        return
+    expect_error(getattr(bpy.ops.cardiomap, op), "empty")
+
+
+def test_validate_reports_a_miswound_patch_in_one_line(addon, core):
+    V, F = core.read_mesh(DATA / "cobiveco_geo2" / "heart_endo_lv.ply")[:2]
+    F = np.array(F)
+    patch = np.flatnonzero(np.isin(F, F[np.isin(F, [2500]).any(axis=1)]).any(axis=1))
+    F[patch] = F[patch][:, ::-1]
+    ob = mesh_object("LV", V, F)
+    activate(ob)
+    assert bpy.ops.cardiomap.validate_surface() == {'FINISHED'}
+    me = ob.data
+    bpy.ops.object.mode_set(mode='OBJECT')
+    sel_faces = sum(p.select for p in me.polygons)
+    assert sel_faces == len(patch)                           # just the patch, not 99 % of the mesh
+
+
+def test_messages_name_buttons(addon):
+    for_ui = addon.cardiomap_addon.messages.for_ui
+    msg = ("3 faces wound against their neighbours: fix it with core.repair.make_winding_consistent; "
+           "press Prepare Surface first (Python: core.prepare_surface), or cut with core.cut_by_plane")
+    out = for_ui(msg)
+    assert "Repair Surface" in out and "Cut at Plane" in out and "core." not in out
+    assert "(Python" not in out
