@@ -39,9 +39,9 @@ def object_extent(ob):
 def mesh_unit(ob, scene):
     """``(mm per unit, text)`` of mesh object ``ob``: its length unit (``Object.cardiomap.length_unit``).
 
-    Automatic: the scene's unit where it makes ``ob`` a plausible heart (20-300 mm across), else
-    the first of mm, m, cm that does (a mesh imported in mm into a default scene in metres is
-    in mm), else the scene's.  ``text`` says which, e.g. ``"mm (automatic: 94 units across)"``.
+    Automatic, from the size of ``ob`` (a heart is 20-300 mm across): 20-300 units across -> mm
+    (a PLY/OBJ/STL/VTK file in mm, whatever the scene), 0.02-0.3 -> m, otherwise the scene's
+    unit.  ``text`` says which, e.g. ``"mm (automatic: 94 units across)"``.
     """
     choice = ob.cardiomap.length_unit if ob is not None else 'SCENE'
     if choice in _UNIT_MM:
@@ -52,11 +52,10 @@ def mesh_unit(ob, scene):
         return sc, f"{sc:g} mm (scene)"
     ext = object_extent(ob)
     lo, hi = core.constants.HEART_SIZE_MM
-    for mm in (sc, 1.0, 1000.0, 10.0):
+    for mm in (1.0, 1000.0):
         if lo <= ext * mm <= hi:
-            name = _UNIT_NAME.get(mm, f"{mm:g} mm")
-            return mm, f"{name} (automatic: {ext:.3g} units across)"
-    return sc, f"{sc:g} mm (scene; {ext:.3g} units across fits no heart size)"
+            return mm, f"{_UNIT_NAME[mm]} (automatic: {ext:.3g} units across)"
+    return sc, f"{sc:g} mm (scene; automatic: {ext:.3g} units across)"
 
 
 def mm_per_unit(scene, ob=None):

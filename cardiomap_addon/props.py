@@ -28,8 +28,8 @@ RESULTS = [
     ("HEMISPHERE", "Hemisphere", "Detailed mesh mapped onto a hemisphere"),
 ]
 LENGTH_UNITS = [
-    ("AUTO", "Automatic", "From the mesh's size: the scene's unit if it makes a heart-sized mesh, else "
-                          "mm, m or cm, whichever does"),
+    ("AUTO", "Automatic", "From the mesh's size: 20-300 units across -> mm, 0.02-0.3 -> m, "
+                          "otherwise the scene's unit"),
     ("SCENE", "Scene Units", "The scene's unit scale (CardioMap panel, Units)"),
     ("MILLIMETRE", "mm", "One unit of the mesh is 1 mm (segmentation exports, PLY/OBJ/STL in mm)"),
     ("CENTIMETRE", "cm", "One unit of the mesh is 1 cm"),

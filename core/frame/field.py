@@ -25,6 +25,7 @@ from scipy import ndimage
 from ..constants import BYTES_PER_GRID_NODE, MAX_GRID_BYTES_FRACTION, SOLVER_RTOL
 from ..errors import InputError
 from ..common.geometry import grid_line_crossings, grid_line_key
+from ..mesh.prepare import check_heart_size
 from .openings import fan_caps
 from .solver import LaplaceSolver
 
@@ -106,6 +107,7 @@ def solve_field(V, F, loop, frame, h, radius, rtol=SOLVER_RTOL, progress=None, o
     need = nodes * BYTES_PER_GRID_NODE
     avail = available_memory() * MAX_GRID_BYTES_FRACTION
     if need > avail:
+        check_heart_size(V, "S")              # a surface in the wrong unit: say so, not the voxel size
         fit = h * (need / avail) ** (1 / 3)
         fit = np.ceil(fit * 20) / 20
         raise InputError(f"a {h:g} mm grid for this surface has {nodes / 1e6:.1f} M nodes and needs about "

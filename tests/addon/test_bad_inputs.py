@@ -33,7 +33,8 @@ def test_several_boundary_loops(addon):
     ob = _surface_from_primitive(lambda: bpy.ops.mesh.primitive_cylinder_add(
         vertices=16, end_fill_type='NOTHING'))
     activate(ob)
-    expect_error(bpy.ops.cardiomap.build_frame, "2 boundary loop")
+    # several openings are accepted (one is the base): here the landmarks lie on different ones
+    expect_error(bpy.ops.cardiomap.build_frame, "not on the base edge")
 
 
 def test_landmark_not_on_boundary_or_not_distinct(core):

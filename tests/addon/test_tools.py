@@ -101,4 +101,8 @@ def test_vtk_export_then_import_round_trip(addon, core, hearts, tmp_path):
     back = bpy.data.objects["ref"]
     np.testing.assert_allclose(read(back.data, "cardiomap_depth"), pd["cardiomap_depth"])
     np.testing.assert_array_equal(read(back.data, "cardiomap_flag"), pd["cardiomap_flag"])
-    np.testing.assert_allclose(world_mm(back), V, atol=1e-4)
+    # one file unit = one Blender unit (as Blender's own importers); the mesh unit says mm
+    np.testing.assert_allclose([tuple(v.co) for v in back.data.vertices], V, atol=1e-4)
+    assert addon.cardiomap_addon.bridge.mesh_unit(back, bpy.context.scene)[0] == 1.0
+    np.testing.assert_allclose(addon.cardiomap_addon.bridge.mesh_to_arrays(back, bpy.context.scene)[0],
+                               V, atol=1e-4)

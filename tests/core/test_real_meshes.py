@@ -77,3 +77,10 @@ def test_extract_a_trabecular_network_without_a_wall():
     assert "chosen automatically" in rep.notes[0] and rep.closing > 0
     with pytest.raises(core.ComputationError, match=rf"closing={rep.closing:g} mm works.*Closing"):
         core.bounding_surface(MV, MF, voxel_size=1.0, closing=2.0)
+
+
+def test_a_heart_in_the_wrong_unit_gets_a_units_message_not_voxel_advice():
+    V, F = core.read_mesh(DATA / "cobiveco_geo2" / "heart_endo_lv.ply")[:2]
+    with pytest.raises(core.InputError, match=r"not in millimetres.*scale by 0.001") as info:
+        core.build_frame(np.asarray(V) * 1000.0, F, "LV", (717, 4468), voxel_size=1.0)   # um
+    assert "voxel_size=" not in str(info.value)
