@@ -13,7 +13,8 @@ import numpy as np
 
 from .. import core
 
-__all__ = ["mm_per_unit", "scene_mm_per_unit", "mesh_unit", "object_extent", "mesh_to_arrays", "vertex_positions", "triangles", "set_positions",
+__all__ = ["mm_per_unit", "scene_mm_per_unit", "mesh_unit", "object_extent", "mesh_to_arrays",
+           "vertex_positions", "triangles", "set_positions",
            "write_point_attribute", "read_point_attribute", "positions_from_mm",
            "mesh_from_arrays"]
 

@@ -52,13 +52,13 @@ def frame_request(context, ob):
     if len(F) == 0:
         raise InputError(f"{ob.name} is empty (no faces): select the bounding surface's mesh")
     try:
-        check_heart_size(V, f"{ob.name} (mesh unit {bridge.mesh_unit(ob, context.scene)[1]})")
         _, _, loops = require_bounding_surface(V, F, openings=True)
     except InputError as exc:
         raise InputError(f"{ob.name}: {exc}") from None
     left = ob.cardiomap.septal_left
     loop = next((lp for lp in loops if left in lp), loops[0])   # the base: the loop of the landmarks
     check_landmarks(ob, V, loop)
+    check_heart_size(V, f"{ob.name} (mesh unit {bridge.mesh_unit(ob, context.scene)[1]})")
     left, right, apex = landmark_indices(ob)
     settings = frame_settings(ob, (left, right), apex)
     key = cache.frame_key(V, F, settings)

@@ -82,7 +82,7 @@ PREPARE_MERGE_TOL_REL = 1e-6      # vertices closer than this x the bounding-box
 PREPARE_MAX_AREA_REMOVED = 0.05   # prepare_surface refuses to remove more than this fraction of the area
 PREPARE_MAX_NONMANIFOLD_ROUNDS = 6   # rounds of removing the faces at non-manifold elements
 AREA_CHANGE_NOTICE = 0.01         # a change of more than this fraction of the area is said first
-SEPTAL_SNAP_MAX_EDGES = 3.0       # septal landmarks are snapped to the base loop from at most this x its mean edge length
+SEPTAL_SNAP_MAX_EDGES = 3.0       # septal landmarks are snapped to the base loop from at most this x its edge length
 ON_SURFACE_TOL_REL = 0.1          # forward: a point outside S by at most this x the voxel size is on S (d = 0, no flag)
 ON_SURFACE_EXACT_REL = 1e-3       # forward: a point inside S within this x the voxel size of S gets d = 0 exactly
 CUT_REMOVED_NOTICE = 0.10          # a cut removing more than this share of the area says so first

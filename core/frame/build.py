@@ -427,7 +427,7 @@ def _settings_of(settings, keywords):
 
 
 def _refuse_apex_on_opening(lm, inner):
-    for k, lp in enumerate(inner):
+    for lp in inner:
         if lm.apex in lp:
             raise InputError(f"the apex (vertex {lm.apex}{', automatic' if lm.apex_automatic else ''}) lies on "
                              f"the rim of an inner opening of S ({len(lp)} vertices); the apex must be an "

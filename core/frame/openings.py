@@ -115,7 +115,7 @@ def opening_geometry(X, loops, surface_points):
 def beyond_openings(X, geo, slack=1.25):
     """(n,) bool: points beyond an inner opening (outer side of its disk, within ``slack`` x its radius)."""
     out = np.zeros(len(X), bool)
-    for c, n, r in zip(geo.centre, geo.normal, geo.radius):
+    for c, n, r in zip(geo.centre, geo.normal, geo.radius, strict=True):
         s = (X - c) @ n
         radial = np.linalg.norm((X - c) - s[:, None] * n, axis=1)
         out |= (s > 0) & (radial <= slack * r)

@@ -26,4 +26,5 @@ __all__ = ["check_arrays", "edge_topology", "boundary_loops", "connected_compone
            "face_normals", "Problem", "SurfaceReport", "validate_surface", "require_bounding_surface",
            "nonmanifold_elements", "RepairLog", "repair_surface", "CutInfo", "cut_by_plane",
            "propose_base_plane", "fill_hole", "loop_perimeter", "Opening", "PrepareReport",
-           "check_heart_size", "prepare_surface", "propose_annulus_planes", "cut_openings", "ExtractReport", "bounding_surface", "long_axis", "slice_mesh", "is_closed"]
+           "check_heart_size", "prepare_surface", "propose_annulus_planes", "cut_openings",
+           "ExtractReport", "bounding_surface", "long_axis", "slice_mesh", "is_closed"]

@@ -419,7 +419,7 @@ def _base_rings(V, F):
         notes.append(f"{int((~is_open).sum())} small boundary loop(s) (perimeters "
                      f"{', '.join(f'{p:.1f}' for p in per[~is_open])} mm) are holes, not valve rings: "
                      f"left out of the plane (Prepare Surface fills them)")
-    return np.concatenate([lp for lp, o in zip(loops, is_open) if o]), notes
+    return np.concatenate([lp for lp, o in zip(loops, is_open, strict=True) if o]), notes
 
 
 def propose_base_plane(V, F, apex=None, margin=2.0):

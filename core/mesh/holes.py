@@ -47,7 +47,6 @@ def _unit_normals(a, b, c):
 def _outer_normals(V, F, loop):
     """Unit normal of the mesh face across each boundary edge ``loop[t] -> loop[t+1]``."""
     he = _half_edges(F)
-    k = len(loop)
     n = int(max(F.max(), loop.max())) + 1
     keys = he[:, 0] * n + he[:, 1]
     order = np.argsort(keys)

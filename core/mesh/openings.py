@@ -54,7 +54,7 @@ def propose_annulus_planes(V, F, margin=2.0, max_hole_perimeter=None):
     is_open, _ = classify_loops(V, F, loops, max_hole_perimeter)
     used = np.unique(F)
     planes = []
-    for lp in (lp for lp, o in zip(loops, is_open) if o):
+    for lp in (lp for lp, o in zip(loops, is_open, strict=True) if o):
         c, nrm = _fit_plane(V[lp])
         # out of the ventricle: most of the surface lies on the other side
         if np.mean((V[used] - c) @ nrm > 0) > 0.5:

@@ -124,13 +124,14 @@ def check_heart_size(V, what="the surface"):
     lo, hi = C.HEART_SIZE_MM
     if lo <= extent <= hi:
         return extent
-    guess = ""
+    guess = ("; check the unit of the mesh (in Blender: Mesh Unit in the CardioMap panel) or of the "
+             "file it came from")
     for unit, factor in (("m", 1000.0), ("cm", 10.0), ("µm", 0.001)):
         if lo <= extent * factor <= hi:
-            guess = (f"; the numbers look like {unit}: scale by {factor:g} to mm (in Blender set the "
-                     f"mesh length unit to {unit} in the CardioMap panel)")
+            guess = (f"; the numbers look like {unit}: scale by {factor:g} to mm (in Blender set Mesh "
+                     f"Unit to {unit} in the CardioMap panel)")
             break
-    raise InputError(f"{what} is {extent:.4g} units across, but a heart is {lo:g}-{hi:g} mm across: "
+    raise InputError(f"{what} is {extent:.4g} mm across, but a heart is {lo:g}-{hi:g} mm across: "
                      f"the mesh is not in millimetres{guess}")
 
 

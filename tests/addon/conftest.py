@@ -95,6 +95,23 @@ def mesh_object(name, V, F, location=(0.0, 0.0, 0.0)):
     return ob
 
 
+def import_ply(path, name):
+    """Import ``path`` with Blender's own PLY importer; the new object, renamed ``name``."""
+    before = set(bpy.data.objects)
+    assert bpy.ops.wm.ply_import(filepath=str(path)) == {'FINISHED'}
+    (ob,) = [o for o in bpy.data.objects if o not in before]
+    ob.name = name
+    return ob
+
+
+def triangles_of(ob):
+    """(m, 3) int64 faces of a triangle mesh object (asserts it is one)."""
+    import numpy as np
+    F = np.array([tuple(p.vertices) for p in ob.data.polygons], dtype=np.int64)
+    assert F.shape[1] == 3
+    return F
+
+
 def activate(ob):
     for other in bpy.context.view_layer.objects:
         other.select_set(False)

@@ -1,27 +1,14 @@
 """Automatic landmarks on the real Cobiveco LV/RV: the operators equal direct engine calls."""
 
 import bpy
-import numpy as np
 import pytest
 
-from conftest import ROOT, activate, draw, expect_error, pick, scene_state, snapshot, world_mm
+from conftest import (ROOT, activate, draw, expect_error, import_ply as _import_ply, pick, scene_state,
+                      snapshot, triangles_of as _faces, world_mm)
 
 DATA = ROOT / "data" / "cobiveco_geo2"
 PLACE = dict(scale=(0.1, 0.1, 0.1), rotation_euler=(0.4, -0.2, 1.0), location=(3.0, -1.0, 2.0))
 
-
-def _import_ply(path, name):
-    before = set(bpy.data.objects)
-    assert bpy.ops.wm.ply_import(filepath=str(path)) == {'FINISHED'}
-    (ob,) = [o for o in bpy.data.objects if o not in before]
-    ob.name = name
-    return ob
-
-
-def _faces(ob):
-    F = np.array([tuple(p.vertices) for p in ob.data.polygons], dtype=np.int64)
-    assert F.shape[1] == 3
-    return F
 
 
 class Heart:

@@ -6,20 +6,9 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, activate, expect_error, mesh_object, pick
+from conftest import import_ply as _import_ply, triangles_of as _faces
 
 DATA = ROOT / "data"
-
-
-def _import_ply(path, name):
-    before = set(bpy.data.objects)
-    assert bpy.ops.wm.ply_import(filepath=str(path)) == {'FINISHED'}
-    (ob,) = [o for o in bpy.data.objects if o not in before]
-    ob.name = name
-    return ob
-
-
-def _faces(ob):
-    return np.array([tuple(p.vertices) for p in ob.data.polygons], dtype=np.int64)
 
 
 def _world(ob):
