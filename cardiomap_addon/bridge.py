@@ -16,7 +16,7 @@ from .. import core
 __all__ = ["mm_per_unit", "scene_mm_per_unit", "mesh_unit", "object_extent", "mesh_to_arrays",
            "vertex_positions", "triangles", "set_positions",
            "write_point_attribute", "read_point_attribute", "positions_from_mm",
-           "mesh_from_arrays"]
+           "reference_positions", "mesh_from_arrays"]
 
 
 _UNIT_MM = {"MILLIMETRE": 1.0, "CENTIMETRE": 10.0, "METRE": 1000.0}
@@ -110,6 +110,13 @@ def positions_from_mm(V_mm, scene, like=None):
     """World-space mm -> Blender units (for an object with the identity transform), in the
     length unit of mesh object ``like`` (a result takes its source's unit), else the scene's."""
     return np.asarray(V_mm, dtype=np.float64) / mm_per_unit(scene, like)
+
+
+def reference_positions(coords, scene, like=None):
+    """Reference coordinates (x, y, depth), dimensionless -> Blender units at Reference Size
+    (in the length unit of mesh object ``like``, the result's source)."""
+    size_mm = float(scene.cardiomap.reference_size)
+    return positions_from_mm(np.asarray(coords, dtype=np.float64) * size_mm, scene, like)
 
 
 def set_positions(me, positions):

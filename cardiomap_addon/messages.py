@@ -9,27 +9,24 @@ import re
 
 __all__ = ["for_ui", "CLASSES"]
 
-_BUTTONS = [   # (pattern, button), most specific first
-    (r"core\.(repair\.)?remove_unreferenced_vertices", "Repair Surface"),
-    (r"core\.(repair\.)?remove_degenerate_faces", "Repair Surface"),
-    (r"core\.(repair\.)?remove_duplicate_faces", "Repair Surface"),
-    (r"core\.(repair\.)?merge_duplicate_vertices", "Repair Surface"),
-    (r"core\.(repair\.)?keep_largest_component", "Repair Surface"),
-    (r"core\.(repair\.)?make_winding_consistent", "Repair Surface"),
-    (r"core\.(repair\.)?repair_surface", "Repair Surface"),
-    (r"core\.prepare_surface(\([^)]*\))?", "Prepare Surface"),
-    (r"core\.(cut\.)?propose_base_plane", "Add Cut Plane"),
-    (r"core\.(cut\.)?cut_by_plane", "Cut at Plane"),
-    (r"core\.mesh\.openings\.cut_openings|core\.cut_openings", "Cut at Plane (one plane per opening)"),
-    (r"core\.bounding_surface(\([^)]*\))?", "Extract Bounding Surface"),
+_P = r"core\.(?:mesh\.)?(?:repair\.|cut\.|openings\.)?"   # core.f, core.mesh.f, core.mesh.repair.f, ...
+_BUTTONS = [   # (function names, button)
+    ("remove_unreferenced_vertices|remove_degenerate_faces|remove_duplicate_faces|"
+     "merge_duplicate_vertices|keep_largest_component|make_winding_consistent|repair_surface",
+     "Repair Surface"),
+    (r"prepare_surface(?:\([^)]*\))?", "Prepare Surface"),
+    ("propose_base_plane", "Add Cut Plane"),
+    ("cut_by_plane", "Cut at Plane"),
+    ("cut_openings", "Cut at Plane (one plane per opening)"),
+    (r"bounding_surface(?:\([^)]*\))?", "Extract Bounding Surface"),
 ]
 
 
 def for_ui(text):
     """``text`` with core function names replaced by the buttons that do the same."""
     text = re.sub(r"\s*\(Python: [^()]*(\([^()]*\)[^()]*)*\)", "", str(text))
-    for pattern, button in _BUTTONS:
-        text = re.sub(pattern, button, text)
+    for names, button in _BUTTONS:
+        text = re.sub(_P + "(?:" + names + ")", button, text)
     return text
 
 

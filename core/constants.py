@@ -22,8 +22,11 @@ RV_RIGHT_UV = np.array([1.25, 1.0])    # P_R, upper corner of the half disk
 LANDMARK_TOL = 1e-9               # landmarks / boundary placed this exactly in the flat map
 SOLVER_RTOL = 1e-10               # relative residual of the Laplace solve
 ZERO_AREA_REL = 1e-12             # triangle area below this * (mean edge length)^2 is zero
-CUT_SNAP_REL = 0.2                # cut_by_plane: snap vertices this close to the plane onto it (x mean edge length)
+CUT_SNAP_REL = 0.2                # cut_by_plane: snap vertices this close to the plane onto it
+                                  # (x mean edge length)
 MIN_FLAT_AREA_REL = 1e-14         # flat triangle of smaller signed area (rel. to domain) counts as failed
+RIM_DEVIATION_WARN_REL = 0.15     # a basal rim off its plane by this x the apex depth is worth a warning
+                                  # (real rims span several mm and are handled: Cobiveco LV 5.2 mm)
 MAX_GRID_BYTES_FRACTION = 0.6     # a grid may use at most this fraction of available memory
 BYTES_PER_GRID_NODE = 160         # estimated bytes per voxel node, all arrays of a build
 
@@ -32,6 +35,12 @@ TRACE_RTOL = 1e-6                 # local error per step, relative to the voxel 
 TRACE_MAX_STEP = 8.0              # voxels
 TRACE_MIN_STEP = 1e-4             # voxels; smaller means the streamline stalls
 TRACE_MAX_STEPS = 5000
+
+# --- progress of the point maps (forward / inverse / transfer with a progress callback) --------
+MAP_CHUNK_POINTS = 1024           # points in the first chunk; later chunks are sized by their time
+MAP_CHUNK_SECONDS = 0.2           # aim of each chunk's duration (progress and cancel latency)
+MAP_CHUNK_MAX_POINTS = 32768      # no chunk is larger (memory of one trace batch)
+MAP_CHUNK_MIN_POINTS = 256        # nor smaller (each trace call has a fixed cost per step)
 
 # --- flags of mapped points (bit field, 0 = mapped cleanly) -------------------------------
 FLAG_OK = 0
@@ -56,14 +65,22 @@ FLAG_NAMES = {
     FLAG_IN_OPENING: "inside an opening of the flat disk",
 }
 
-FRAME_FORMAT_VERSION = 3       # 2: quadratic gradient interpolant (results differ from 1); 3: FrameSettings saved
+FRAME_FORMAT_VERSION = 3       # 2: quadratic gradient interpolant (results differ from 1); 3: settings saved
+                               # as FrameSettings
 FRAME_FORMATS_READ = (2, 3)    # versions load_frame reads (2 and 3 give identical frames)
 
-# --- bounding surface extraction (core.extract, paper §4.2.3) -----------------------------
+# --- preparing and checking a surface ------------------------------------------------------
+BASE_PLANE_MARGIN = 2.0           # mm: propose_base_plane puts the base this far below the valve rings
+REPAIR_MERGE_TOLERANCE = 0.0      # mm: repair_surface merges vertices closer than this (0: coincident only)
+SENSITIVITY_TOL = 0.01            # largest acceptable change of the flat map (unit-disk units)
+
+# --- bounding surface extraction (core.mesh.extract, paper §4.2.3) -----------------------------
 EXTRACT_DILATION = 1.0            # mm between M and the extracted S (paper: 1.0 mm)
 EXTRACT_SMOOTH_ITERATIONS = 10    # Taubin lambda|mu pairs on the marching-cubes surface
-EXTRACT_EDGE_FACTOR = 2.0         # default target edge length of S, in voxel sizes (flattening cost grows with S)
+EXTRACT_EDGE_FACTOR = 2.0         # default target edge length of S, in voxel sizes (flattening cost
+                                  # grows with S)
 EXTRACT_REMESH_ITERATIONS = 3     # collapse / flip / relax rounds
+REMESH_FLIP_MAX_DIHEDRAL_COS = 0.9   # remeshing flips an edge only between nearly coplanar triangles
 EXTRACT_MAX_GRID_NODES = 150_000_000   # about 3 GB of working arrays
 EXTRACT_RIM_FLATNESS = 0.03        # M's boundary is a flat base rim if its RMS off-plane < this x M's extent
 

@@ -6,7 +6,7 @@ never from face winding: after alignment P_L lies at y < 0 and P_R at y > 0.
 - LV: rotate so that the bisector of the directions to P_L and P_R points along +x, reflect
   if P_L is above the x axis, then thin plate splines move the apex to (0, 0) with every
   boundary vertex held fixed.
-- RV: the boundary is already placed by the landmarks (see :mod:`core.flatten`); thin plate
+- RV: the boundary is already placed by the landmarks (see :mod:`core.frame.flatten`); thin plate
   splines move the apex to (1.75, 0).
 - Optional radial warp (eq. 11): radius rho -> rho**n about the domain centre, angle kept.
 """
@@ -20,10 +20,11 @@ from ..constants import LV_APEX_UV, RV_APEX_UV, RV_CENTER_UV, MIN_FLAT_AREA_REL
 from ..errors import InputError
 from .flatten import FlatMap, flatten_surface, harmonic_map, mean_value_weights
 from ..common.geometry import signed_areas_2d
+from ..mesh.surface import surface_loop
 from .tps import thin_plate_spline_warp
 
-__all__ = ["Landmarks", "boundary_centroid", "auto_apex", "snap_to_boundary", "resolve_landmarks",
-           "radial_warp", "radial_unwarp", "align_flat_map", "AlignedMap"]
+__all__ = ["Landmarks", "boundary_centroid", "apex_auto", "snap_to_boundary",
+           "resolve_landmarks", "radial_warp", "radial_unwarp", "align_flat_map", "AlignedMap"]
 
 
 @dataclass
@@ -44,8 +45,26 @@ def boundary_centroid(V, loop):
     return ((P + Q) * 0.5 * w[:, None]).sum(axis=0) / w.sum()
 
 
-def auto_apex(V, loop):
-    """The vertex of S furthest from the centroid of its boundary (paper §3.1) -> int."""
+def apex_auto(V, F=None, *, loop=None):
+    """The apex rule (paper §3.1): the vertex of S furthest from the centroid of its boundary loop.
+
+    Parameters
+    ----------
+    V : (n, 3) float, mm
+    F : (m, 3) int
+        A bounding surface with one boundary loop (checked).
+    loop : (k,) int, optional
+        S's boundary loop when the caller already has it; then F is not needed.
+
+    Returns
+    -------
+    int
+        Vertex index.
+    """
+    if loop is None:
+        if F is None:
+            raise InputError("apex_auto needs the faces F of S (or its boundary loop, loop=)")
+        V, F, loop = surface_loop(V, F, "S")
     return int(np.argmax(np.linalg.norm(V - boundary_centroid(V, loop), axis=1)))
 
 
@@ -78,7 +97,8 @@ def resolve_landmarks(V, loop, septal, apex=None):
         i_left, i_right = (int(septal[0]), int(septal[1]))
     except (TypeError, ValueError, IndexError):
         raise InputError(f"septal must be two vertex indices (i_left, i_right), got {septal!r}") from None
-    for name, i in (("left septal", i_left), ("right septal", i_right)) + ((("apex", int(apex)),) if apex is not None else ()):
+    named = (("left septal", i_left), ("right septal", i_right))
+    for name, i in named + ((("apex", int(apex)),) if apex is not None else ()):
         if not 0 <= i < n:
             raise InputError(f"the {name} landmark {i} is not a vertex of S (it has {n} vertices, "
                              f"indices 0..{n - 1}); pick a vertex of the bounding surface")
@@ -100,7 +120,7 @@ def resolve_landmarks(V, loop, septal, apex=None):
                          f"{', after snapping to the boundary' if any(snaps) else ''}); pick two "
                          "distinct vertices on the boundary of S where the septum meets the free wall")
     if apex is None:
-        return Landmarks(lr[0], lr[1], auto_apex(V, loop), True, tuple(snaps))
+        return Landmarks(lr[0], lr[1], apex_auto(V, loop=loop), True, tuple(snaps))
     apex = int(apex)
     if apex in on_b:
         raise InputError(f"the apex landmark {apex} lies on the boundary of S; the apex must be an "

@@ -1,4 +1,4 @@
-"""Cut a surface at the base with a plane, keeping the apex side (issue 4).
+"""Cut a surface at the base with a plane, keeping the apex side.
 
 :func:`propose_base_plane` proposes a plane orthogonal to the apex -> base axis, a margin
 below the lowest point of all valve rings (boundary loops); :func:`cut_by_plane` splits the
@@ -14,13 +14,14 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components as _cc
 
-from ..constants import CUT_REMOVED_NOTICE, CUT_SNAP_REL
+from ..common.geometry import triangle_min_angles
+from ..constants import BASE_PLANE_MARGIN, CUT_REMOVED_NOTICE, CUT_SNAP_REL
 from ..errors import InputError
 from .holes import classify_loops
 from .surface import (_group_rows, _half_edges, _list, _walk_boundary, check_arrays,
                       connected_components, edge_topology, face_areas, require_indices_in_range)
 
-__all__ = ["CutInfo", "cut_by_plane", "propose_base_plane", "triangle_min_angles"]
+__all__ = ["CutInfo", "cut_by_plane", "propose_base_plane"]
 
 
 
@@ -96,33 +97,6 @@ class CutInfo:
                 f"{loops}, min angle at the cut {self.min_angle_deg:.1f} deg"
                 + (f", {self.n_dropped_components} other pieces dropped"
                    if self.n_dropped_components else ""))
-
-
-def triangle_min_angles(V, F):
-    """Smallest interior angle of each triangle.
-
-    Parameters
-    ----------
-    V : (n, 3) float, mm
-    F : (m, 3) int
-
-    Returns
-    -------
-    angles : (m,) float64, degrees
-        ``0`` for degenerate triangles.
-    """
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64).reshape(-1, 3)
-    P = V[F]                                             # (m, 3, 3)
-    e1 = np.roll(P, -1, axis=1) - P                       # corner k -> k+1
-    e2 = np.roll(P, 1, axis=1) - P                        # corner k -> k-1
-    num = np.einsum("mkj,mkj->mk", e1, e2)
-    den = np.linalg.norm(e1, axis=2) * np.linalg.norm(e2, axis=2)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        cos = np.clip(num / den, -1.0, 1.0)
-    ang = np.degrees(np.arccos(cos))
-    ang = np.where(np.isfinite(ang), ang, 0.0)
-    return ang.min(axis=1) if len(F) else np.zeros(0)
 
 
 def _checked(V, F):
@@ -422,7 +396,7 @@ def _base_rings(V, F):
     return np.concatenate([lp for lp, o in zip(loops, is_open, strict=True) if o]), notes
 
 
-def propose_base_plane(V, F, apex=None, margin=2.0):
+def propose_base_plane(V, F, apex=None, margin=BASE_PLANE_MARGIN):
     """Propose a base plane: orthogonal to the apex -> base axis, below all valve rings.
 
     The valve rings are the boundary loops that are openings (a perimeter of at least

@@ -23,10 +23,10 @@ from scipy.spatial import cKDTree
 
 from .. import constants as C
 from .remesh import boundary_mask, remesh_uniform, taubin_smooth
-from .cut import cut_by_plane, triangle_min_angles
+from .cut import cut_by_plane
 from ..errors import ComputationError, InputError
 from ..common.progress import reporter
-from ..common.geometry import points_inside_closed
+from ..common.geometry import points_inside_closed, triangle_min_angles
 from .surface import check_arrays, connected_components, edge_topology, validate_surface
 
 __all__ = ["ExtractReport", "bounding_surface", "long_axis"]
@@ -65,7 +65,7 @@ class ExtractReport:
         Vertices of M (below the cut plane) that are not inside S closed by its base plane.
     above_base_vertices : (j,) int64
         Vertices of M beyond the cut plane (the frame flags these as beyond the base).
-    surface : core.surface.SurfaceReport
+    surface : core.SurfaceReport
         Validation of S.
     timings : dict[str, float]
         Seconds per stage.
@@ -149,7 +149,8 @@ def long_axis(V, F, base_normal=None, apex=None, points=None):
     if base_normal is not None:
         n = np.asarray(base_normal, float).reshape(-1)
         if n.shape != (3,) or not np.all(np.isfinite(n)) or np.linalg.norm(n) == 0:
-            raise InputError(f"base_normal must be a non-zero 3-vector, got {np.asarray(base_normal).tolist()}")
+            raise InputError(f"base_normal must be a non-zero 3-vector, got "
+                             f"{np.asarray(base_normal).tolist()}")
         return n / np.linalg.norm(n)
     n = _planar_rim_normal(V, F)
     if n is None:
@@ -279,7 +280,8 @@ def _fill_cavities(inside):
     lab, nlab = ndi.label(~inside)
     if nlab <= 1:
         return inside
-    border = np.unique(np.concatenate([lab[[0, -1]].ravel(), lab[:, [0, -1]].ravel(), lab[:, :, [0, -1]].ravel()]))
+    faces = [lab[[0, -1]].ravel(), lab[:, [0, -1]].ravel(), lab[:, :, [0, -1]].ravel()]
+    border = np.unique(np.concatenate(faces))
     enclosed = ~np.isin(lab, border) & (lab > 0)
     return inside | enclosed
 
@@ -450,7 +452,8 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
     apex : int or (3,) float, optional
         Apex of M (vertex index or point), used to orient the default long axis.
     progress : callable(fraction, message), optional
-        Called before each stage; if it raises, the extraction stops with
+        Called before each stage and after each remeshing pass (a few tenths of a second apart
+        for M of 50 k vertices at 0.5 mm); if it raises, the extraction stops with
         :class:`core.errors.Cancelled`.
 
     Returns
@@ -562,7 +565,8 @@ def _extract(V, F, h, te, dilation, smooth_iterations, base_normal, apex, closin
     t = time.perf_counter()
     tell(0.6, "remeshing")
     SV, SF = remesh_uniform(SV, SF, te, iterations=C.EXTRACT_REMESH_ITERATIONS,
-                            pinned=boundary_mask(SF, len(SV)))
+                            pinned=boundary_mask(SF, len(SV)),
+                            progress=lambda f, m: tell(0.6 + 0.25 * f, m))
     timings["remesh"] = time.perf_counter() - t
 
     t = time.perf_counter()

@@ -22,7 +22,7 @@ import scipy.sparse.linalg as spla
 
 from .. import constants as C
 from ..errors import InputError
-from .remesh import _flip_pass
+from .remesh import flip_to_delaunay
 from .surface import _half_edges, edge_topology, face_areas
 
 __all__ = ["fill_hole", "loop_perimeter", "hole_perimeter_limit", "classify_loops"]
@@ -118,7 +118,7 @@ def _vertex_scale(V, F, loop):
     return s[loop] / np.maximum(c[loop], 1)
 
 
-def _refine(V, patch, sigma, pinned):
+def _refine(V, patch, sigma):
     """Centroid splits (Liepa's rule) and Delaunay flips inside the patch.
 
     ``sigma``: (len(V),) scale of every vertex (only those of the patch are read).
@@ -136,14 +136,10 @@ def _refine(V, patch, sigma, pinned):
         new = len(V) + np.arange(len(s))
         V = np.concatenate([V, c[s]])
         sigma = np.concatenate([sigma, sc[s]])
-        pinned = np.concatenate([pinned, np.zeros(len(s), bool)])
         a, b, cc = patch[s, 0], patch[s, 1], patch[s, 2]
         patch = np.concatenate([patch[~split], np.stack([a, b, new], 1), np.stack([b, cc, new], 1),
                                 np.stack([cc, a, new], 1)])
-        for _ in range(4):
-            patch, nflip = _flip_pass(V, patch, pinned, max_dihedral_cos=0.0)
-            if not nflip:
-                break
+        patch = flip_to_delaunay(V, patch, max_rounds=4, max_dihedral_cos=0.0)
     return V, patch, sigma
 
 
@@ -207,8 +203,7 @@ def fill_hole(V, F, loop, fair=True):
     if fair and k > 3:
         sigma = np.zeros(len(V))
         sigma[loop] = _vertex_scale(V, F, loop)
-        pinned = np.ones(len(V), bool)
-        V2, patch, _ = _refine(V, patch, sigma, pinned)
+        V2, patch, _ = _refine(V, patch, sigma)
         if len(V2) > len(V):
             V2 = _fair(V2, np.concatenate([F, patch]), np.arange(len(V), len(V2)))
         V = V2
