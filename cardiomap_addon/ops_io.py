@@ -34,7 +34,7 @@ def import_vtk(context, path):
     """A new object from a .vtk/.vtp file (point data as attributes); returns it."""
     V, F, point_data = read_mesh(path, return_point_data=True)
     name = os.path.splitext(os.path.basename(path))[0]
-    me = bridge.mesh_from_arrays(name, V, F)      # 1 file unit = 1 Blender unit, as Blender's PLY/OBJ/STL importers
+    me = bridge.mesh_from_arrays(name, V, F)      # 1 file unit = 1 Blender unit, like Blender's importers
     for key, values in point_data.items():
         values = np.asarray(values)
         kind = np.float32 if values.dtype.kind == 'f' else np.int32

@@ -52,7 +52,7 @@ FLAG_OUTSIDE_DISK = 16    # inverse: (x, y) outside the planar domain, moved ont
 FLAG_DEPTH_CLAMPED = 32   # inverse: d outside [0, 1], clamped
 FLAG_NONFINITE = 64       # NaN/inf input: output is NaN
 FLAG_BEYOND_OPENING = 128  # point lies beyond an inner opening of S: mapped to the nearest point of S, d = 0
-FLAG_IN_OPENING = 256     # inverse: (x, y) inside a hole of the flat disk (an inner opening), moved to its edge
+FLAG_IN_OPENING = 256     # inverse: (x, y) inside a hole of the flat disk (an opening), moved to its edge
 FLAG_NAMES = {
     FLAG_OUTSIDE_S: "outside S",
     FLAG_INSIDE_H: "inside H",
@@ -94,12 +94,12 @@ def describe_flags(flags):
 
 # --- preparing raw meshes (core.prepare_surface) ------------------------------------------
 HEART_SIZE_MM = (20.0, 300.0)     # plausible extent (largest bounding-box side) of a ventricle, mm
-HOLE_MAX_PERIMETER_REL = 0.3      # a boundary loop shorter than this x sqrt(area of S) is a hole, else an opening
+HOLE_MAX_PERIMETER_REL = 0.3      # a loop shorter than this x sqrt(area of S) is a hole, else an opening
 PREPARE_MERGE_TOL_REL = 1e-6      # vertices closer than this x the bounding-box diagonal are one (seams)
 PREPARE_MAX_AREA_REMOVED = 0.05   # prepare_surface refuses to remove more than this fraction of the area
 PREPARE_MAX_NONMANIFOLD_ROUNDS = 6   # rounds of removing the faces at non-manifold elements
 AREA_CHANGE_NOTICE = 0.01         # a change of more than this fraction of the area is said first
-SEPTAL_SNAP_MAX_EDGES = 3.0       # septal landmarks are snapped to the base loop from at most this x its edge length
-ON_SURFACE_TOL_REL = 0.1          # forward: a point outside S by at most this x the voxel size is on S (d = 0, no flag)
-ON_SURFACE_EXACT_REL = 1e-3       # forward: a point inside S within this x the voxel size of S gets d = 0 exactly
+SEPTAL_SNAP_MAX_EDGES = 3.0       # septal landmarks snap to the base loop from <= this x its edge length
+ON_SURFACE_TOL_REL = 0.1          # forward: outside S by <= this x the voxel size is on S (d = 0, no flag)
+ON_SURFACE_EXACT_REL = 1e-3       # forward: inside S within this x the voxel size of S: d = 0 exactly
 CUT_REMOVED_NOTICE = 0.10          # a cut removing more than this share of the area says so first

@@ -110,7 +110,8 @@ def resolve_landmarks(V, loop, septal, apex=None):
         if lr[k] not in on_b:
             near, dist = snap_to_boundary(V, loop, lr[k])
             if dist > tol:
-                raise InputError(f"the {name} septal landmark (vertex {lr[k]}) is {dist:.1f} mm from the base "
+                raise InputError(f"the {name} septal landmark (vertex {lr[k]}) is {dist:.1f} mm from the "
+                                 f"base "
                                  f"edge, farther than the {tol:.1f} mm ({C.SEPTAL_SNAP_MAX_EDGES:g} boundary "
                                  f"edge lengths) a landmark is snapped: pick a vertex on the base edge, e.g. "
                                  f"vertex {near}, the nearest one")

@@ -100,7 +100,8 @@ def base_frame(V, loop, apex, openings=(), clearance=0.0):
     X = (V - c) @ axes.T
     zr = X[loop, 2]
     dev = float(np.abs(zr).max())
-    inner = np.concatenate([np.asarray(lp, np.int64) for lp in openings]) if len(openings) else np.zeros(0, np.int64)
+    inner = (np.concatenate([np.asarray(lp, np.int64) for lp in openings]) if len(openings)
+             else np.zeros(0, np.int64))
     zi = X[inner, 2]
     lift = np.minimum(zi, -clearance)                # target heights of the inner openings
     if dev <= PLANAR_TOL and np.all(zi <= -clearance):

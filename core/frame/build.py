@@ -240,7 +240,8 @@ class Frame:
             return finish_mapping(*par, return_flags, "forward map")
         X = self.base.to_local(np.where(fin[:, None], P, 0.0))
         above = fin & (X[:, 2] > 0)
-        flags[above & (X[:, 2] > C.ON_SURFACE_EXACT_REL * self.voxel_size)] |= C.FLAG_ABOVE_BASE   # else on the rim
+        beyond = above & (X[:, 2] > C.ON_SURFACE_EXACT_REL * self.voxel_size)   # else on the rim
+        flags[beyond] |= C.FLAG_ABOVE_BASE
         X[above, 2] = -1e-9 * self.voxel_size
         r = np.linalg.norm(X, axis=1)
         in_h = fin & (r < self.hemisphere_radius)
@@ -456,7 +457,8 @@ def _settings_of(settings, keywords):
 def _refuse_apex_on_opening(lm, inner):
     for lp in inner:
         if lm.apex in lp:
-            raise InputError(f"the apex (vertex {lm.apex}{', automatic' if lm.apex_automatic else ''}) lies on "
+            how = ", automatic" if lm.apex_automatic else ""
+            raise InputError(f"the apex (vertex {lm.apex}{how}) lies on "
                              f"the rim of an inner opening of S ({len(lp)} vertices); the apex must be an "
                              f"interior vertex: pick it yourself, or fill that hole (Prepare Surface)")
 

@@ -133,7 +133,8 @@ def _inside_polygon(p, poly):
     py = p[:, 1:2]
     straddle = (a[None, :, 1] > py) != (b[None, :, 1] > py)
     with np.errstate(divide="ignore", invalid="ignore"):
-        xs = a[None, :, 0] + (py - a[None, :, 1]) * (b[None, :, 0] - a[None, :, 0]) / (b[None, :, 1] - a[None, :, 1])
+        slope = (b[None, :, 0] - a[None, :, 0]) / (b[None, :, 1] - a[None, :, 1])
+        xs = a[None, :, 0] + (py - a[None, :, 1]) * slope
     return (straddle & (p[:, :1] < xs)).sum(axis=1) % 2 == 1
 
 
@@ -229,7 +230,8 @@ def check_same_openings(source_frame, target_frame):
         warnings.warn(f"transfer: the source S has {ns} inner opening(s), the target {nt}: mapping through "
                       f"the base alone (points landing in a hole of the target's flat disk are moved to its "
                       f"edge and flagged); for a one-to-one map give both hearts the same openings "
-                      f"(Prepare Surface keeps them, Cut at Plane removes them)", MappingWarning, stacklevel=3)
+                      f"(Prepare Surface keeps them, Cut at Plane removes them)", MappingWarning,
+                      stacklevel=3)
 
 
 def nudge_onto_flat_boundary(uv, outer, centre, holes=(), inset=1e-9):

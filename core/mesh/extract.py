@@ -481,7 +481,8 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
         try:
             return _extract(*args, closing, tell)
         except ComputationError as err:
-            works = _closing_that_works(args, [c for c in _closing_candidates(V, F, h, dilation) if c > closing])
+            larger = [c for c in _closing_candidates(V, F, h, dilation) if c > closing]
+            works = _closing_that_works(args, larger)
             if works is None:
                 raise
             raise ComputationError(f"{err}\nclosing={works[0]:g} mm works for this M: set Closing to "

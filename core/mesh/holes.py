@@ -69,7 +69,7 @@ def _triangulate(V, F, loop):
     outer = _outer_normals(V, F, loop)[::-1]       # face across edge R[t+1] -> R[t] (t = 0..k-2)
     # normal across edge (R[i], R[i+1]) of the reversed loop: the mesh face on loop edge
     # loop[k-2-i] -> loop[k-1-i], which is outer[i+1] after the reversal above
-    edge_nrm = np.roll(outer, -1, axis=0)           # edge_nrm[i]: across (R[i], R[i+1]); [k-1]: (R[k-1], R[0])
+    edge_nrm = np.roll(outer, -1, axis=0)           # [i]: across (R[i], R[i+1]); [k-1]: (R[k-1], R[0])
     ang = np.full((k, k), np.inf)
     area = np.full((k, k), np.inf)
     best = np.full((k, k), -1, np.int64)

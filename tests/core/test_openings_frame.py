@@ -82,7 +82,8 @@ def test_inverse_inside_a_hole_is_flagged_and_moved_to_its_edge(v):
     assert np.all(flags & C.FLAG_IN_OPENING)
     # d = 0: the point lands on the opening's rim of S
     rim = V[lp]
-    assert np.linalg.norm(rim - pts[0], axis=1).min() < 2 * np.linalg.norm(rim - np.roll(rim, 1, 0), axis=1).max()
+    edge = np.linalg.norm(rim - np.roll(rim, 1, 0), axis=1).max()
+    assert np.linalg.norm(rim - pts[0], axis=1).min() < 2 * edge
 
 
 def test_points_beyond_an_inner_opening_have_their_own_flag():

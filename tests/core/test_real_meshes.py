@@ -45,7 +45,7 @@ def test_points_clearly_outside_s_are_still_flagged(cobiveco):
 def test_septal_landmarks_far_from_the_base_are_refused_with_the_distance():
     V, F = core.synthetic.hemisphere(30.0, 2.0)
     il, ir, ap = core.synthetic.hemisphere_landmarks(V, F)
-    with pytest.raises(core.InputError, match=r"left septal landmark \(vertex \d+\) is \d+\.\d mm from the base"):
+    with pytest.raises(core.InputError, match=r"left septal landmark \(vertex \d+\) is \d+\.\d mm from the"):
         core.build_frame(V, F, "LV", (ap, ir), voxel_size=2.0)
     # one ring away from the base is snapped, with a note
     loop = core.boundary_loops(F)[0]
