@@ -2,8 +2,9 @@
 
 The field's gradient is sampled at the grid nodes (derivative of the cubic B-spline of f) and
 interpolated with quadratic B-splines: a C1 vector field (27 coefficients a point instead of
-64; measured as accurate as cubic interpolation on the analytic case and 25 % faster).  Streamlines are parametrised by arc length (unit speed), so the ODE's
-"time" is the arc length d needs.  Dormand-Prince 5(4) with per-point step control in voxel
+64; measured as accurate as cubic interpolation on the analytic case and 25 % faster).
+Streamlines are parametrised by arc length (unit speed), so the ODE's "time" is the arc length
+d needs.  Dormand-Prince 5(4) with per-point step control in voxel
 units; every point advances in one vectorized batch, finished points leave the batch.
 
 Stops (exact, on the interpolating cubic Hermite of the accepted step):
@@ -67,7 +68,8 @@ class GradientField:
             g = c
             for b in range(3):
                 g = ndimage.correlate1d(g, diff if a == b else smooth, axis=b, mode="nearest")
-            self.gcoef.append(ndimage.spline_filter(g, order=GRADIENT_ORDER, mode="nearest").astype(np.float32))
+            g = ndimage.spline_filter(g, order=GRADIENT_ORDER, mode="nearest")
+            self.gcoef.append(g.astype(np.float32))
 
     def _idx(self, X):
         return ((X - self.lo) / self.h).T
@@ -210,7 +212,8 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, dept
         if progress is not None and n_steps % 20 == 0:
             progress(1.0 - len(act) / k, f"tracing: {k - len(act)}/{k} streamlines done")
     if len(act):
-        out.point[act.idx], out.length[act.idx], out.stop[act.idx] = _reflect(act.x, act.v), act.s, STOP_STALLED
+        i = act.idx
+        out.point[i], out.length[i], out.stop[i] = _reflect(act.x, act.v), act.s, STOP_STALLED
     out.point[:, 2] = -np.abs(out.point[:, 2])
     out.steps = n_steps
     return out
@@ -358,7 +361,8 @@ def _advance(act, st, finished):
     a3 = adv[:, None]
     nxt = _Active(act.idx, np.where(a3, st.x_new, act.x), np.where(a3, st.v_new, act.v),
                   np.where(adv, act.s + st.hs, act.s), st.next_step,
-                  act.f if st.f_new is None else np.where(adv, st.f_new, act.f), np.where(adv, st.g_new, act.g))
+                  act.f if st.f_new is None else np.where(adv, st.f_new, act.f),
+                  np.where(adv, st.g_new, act.g))
     return nxt.take(~finished)
 
 
