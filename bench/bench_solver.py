@@ -1,19 +1,19 @@
 """Benchmark of core.solver on the voxel Laplace systems of the field stage.
 
 Domains (7-point stencil, sub-voxel Dirichlet boundaries after Gibou et al. 2002, exact crossing
-fractions; the matrix builder is tests/core/test_solver.py:gibou_system):
+fractions; the matrix builder is core.synthetic.gibou_system, also used by the solver tests):
 
 - ``sphere``: between concentric spheres R = 30 mm (u = -1) and r = 5 mm (u = +1);
 - ``lv``: LV-like cavity, the half ellipsoid of semi-axes 30 x 30 x 90 mm below the base plane
   z = 0 (zero flux through the plane: links dropped) minus a 5 mm ball centred on the plane
   (u = +1), u = -1 on the ellipsoid.  Its box is 60 x 60 x 90 mm.
 
-Solvers: ``amg`` = core.frame.solver.LaplaceSolver (default settings: unsmoothed 2x2x2 aggregation,
-W-cycle, coarse correction x1.5, damped Jacobi); variants of it: ``ua-v`` = plain V-cycle
-without over-correction, ``sa-v`` = classic smoothed aggregation V-cycle (prolongators smoothed
-on every level, Chebyshev degree 2), ``sa1-w`` = smoothed prolongator on the finest level only,
-W-cycle below;
-``jacobi`` = CG preconditioned by the diagonal (core.frame.solver.conjugate_gradient); ``pyamg`` =
+Solvers: ``amg`` = core.LaplaceSolver (default MultigridOptions: unsmoothed 2x2x2 aggregation,
+W-cycle, coarse correction x1.5, damped Jacobi); variants of it (other MultigridOptions):
+``ua-v`` = plain V-cycle without over-correction, ``sa-v`` = classic smoothed aggregation
+V-cycle (prolongators smoothed on every level, Chebyshev degree 2), ``sa1-w`` = smoothed
+prolongator on the finest level only, W-cycle below;
+``jacobi`` = CG preconditioned by the diagonal (core.conjugate_gradient); ``pyamg`` =
 pyamg.smoothed_aggregation_solver + CG (only if pyamg is installed; it is a bench-only
 comparison, core never imports it).  All stop at ||b - A x|| / ||b|| <= rtol (1e-10).
 
@@ -36,14 +36,10 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-import core.frame.solver as cs  # noqa: E402
-from core.errors import ComputationError  # noqa: E402
+import core  # noqa: E402
+from core import ComputationError, LaplaceSolver, MultigridOptions, conjugate_gradient  # noqa: E402
 
-_spec = importlib.util.spec_from_file_location(
-    "_solver_tests", os.path.join(ROOT, "tests", "core", "test_solver.py"))
-_tests = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_tests)
-gibou_system = _tests.gibou_system
+gibou_system = core.synthetic.gibou_system
 
 RTOL = 1e-10
 
@@ -62,18 +58,11 @@ def _nbytes(M):
 
 
 def run_amg(A, b, gi, opts=None):
-    saved = dict(cs._OPTS)
-    try:
-        if opts:
-            cs._OPTS.update(opts)
-        t0 = time.perf_counter()
-        S = cs.LaplaceSolver(A, gi, rtol=RTOL)
-        t1 = time.perf_counter()
-        x, info = S.solve(b)
-        t2 = time.perf_counter()
-    finally:
-        cs._OPTS.clear()
-        cs._OPTS.update(saved)
+    t0 = time.perf_counter()
+    S = LaplaceSolver(A, gi, rtol=RTOL, options=MultigridOptions(**(opts or {})))
+    t1 = time.perf_counter()
+    x, info = S.solve(b)
+    t2 = time.perf_counter()
     return x, t1 - t0, t2 - t1, info.iterations, S.memory_bytes, info.levels
 
 
@@ -81,7 +70,7 @@ def run_jacobi(A, b, gi, maxiter=5000):
     t0 = time.perf_counter()
     dinv = 1.0 / A.diagonal()
     t1 = time.perf_counter()
-    x, it, _ = cs.conjugate_gradient(A, b, lambda r: dinv * r, rtol=RTOL, maxiter=maxiter)
+    x, it, _ = conjugate_gradient(A, b, lambda r: dinv * r, rtol=RTOL, maxiter=maxiter)
     t2 = time.perf_counter()
     return x, t1 - t0, t2 - t1, it, dinv.nbytes, [A.shape[0]]
 

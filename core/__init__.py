@@ -23,7 +23,7 @@ from .mesh import (validate_surface, require_bounding_surface, SurfaceReport, bo
                    bounding_surface, ExtractReport)
 from .frame import (FrameSettings, Frame, FrameReport, build_frame, load_frame, transfer, apex_auto,
                     lv_septal_from_rv, propose_rv_insertions, landmark_sensitivity, LandmarkInfo,
-                    Sensitivity)
+                    Sensitivity, LaplaceSolver, MultigridOptions, conjugate_gradient)
 from .common import points_inside_closed, triangle_min_angles
 from . import synthetic
 
@@ -35,4 +35,5 @@ __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "Map
            "bounding_surface", "ExtractReport",
            "FrameSettings", "Frame", "FrameReport", "build_frame", "load_frame", "transfer",
            "apex_auto", "lv_septal_from_rv", "propose_rv_insertions", "landmark_sensitivity",
-           "LandmarkInfo", "Sensitivity", "points_inside_closed", "triangle_min_angles"]
+           "LandmarkInfo", "Sensitivity", "points_inside_closed", "triangle_min_angles",
+           "LaplaceSolver", "MultigridOptions", "conjugate_gradient"]

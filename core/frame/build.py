@@ -424,8 +424,7 @@ def build_frame(vertices, faces, ventricle=None, septal=None, apex=None, voxel_s
     t2 = time.perf_counter()
     report(0.80, "preparing the streamline field")
     field = SolvedField(fld.f, fld.lo, h)
-    l1 = arc_length_to_h(field.gradient, fld.f, fld.lo, h, fld.nzd, radius,
-                         progress=lambda f, m: report(0.82 + 0.16 * f, m))
+    l1 = arc_length_to_h(field, radius, progress=lambda f, m: report(0.82 + 0.16 * f, m))
     timings["depth"] = time.perf_counter() - t2
     t2 = time.perf_counter()
     frame = Frame(vertices=V, faces=F, flat_vertices=am.flat.V, flat_faces=am.flat.F, flat_uv=am.uv,

@@ -19,7 +19,7 @@ import numpy as np
 from scipy import ndimage
 
 from ..errors import ComputationError
-from .field import extend_grid
+from .field import extend_grid, layers_below_base
 from .streamlines import trace, STOP_H, STOP_LENGTH
 
 __all__ = ["ArcLengthField", "arc_length_to_h"]
@@ -52,15 +52,17 @@ class ArcLengthField:
         return R + np.linalg.norm(X, axis=1) - self.radius
 
 
-def arc_length_to_h(gfield, f, lo, h, nzd, radius, progress=None):
+def arc_length_to_h(field, radius, progress=None):
     """Compute L1 on a coarse grid -> :class:`ArcLengthField`.
 
     Parameters
     ----------
-    gfield : core.streamlines.GradientField; f : (nx, ny, nz) extended field (NaN = undefined)
-    lo : (3,) node (0,0,0) of f, mm; h : voxel size, mm; nzd : layers of f below the base plane
+    field : :class:`core.frame.SolvedField` (its ``values`` extended f with NaN where undefined,
+        ``lo``, ``voxel_size`` and ``gradient``)
     radius : r_H, mm
     """
+    gfield, f, lo, h = field.gradient, field.values, np.asarray(field.lo, float), float(field.voxel_size)
+    nzd = layers_below_base(lo, h)
     s = max(1, int(np.ceil(COARSE_SPACING / h)))
     s += (s + 1) % 2                                   # odd: coarse layers at -(K + 1/2) s h
     H = s * h

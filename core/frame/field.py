@@ -22,12 +22,13 @@ import numpy as np
 import scipy.sparse as sp
 from scipy import ndimage
 
-from ..constants import BYTES_PER_GRID_NODE, MAX_GRID_BYTES_FRACTION, SOLVER_RTOL
+from ..constants import BYTES_PER_GRID_NODE, BUILD_FIXED_BYTES, MAX_GRID_BYTES_FRACTION, SOLVER_RTOL
 from ..errors import InputError
 from ..common.geometry import grid_line_crossings, grid_line_key
 from .solver import LaplaceSolver
 
-__all__ = ["LaplaceField", "solve_field", "extend_grid", "available_memory"]
+__all__ = ["LaplaceField", "solve_field", "extend_grid", "available_memory", "estimate_build_bytes",
+           "check_grid_memory"]
 
 PAD = 4            # grid layers beyond S (extension + spline support)
 MIRROR = 12        # layers mirrored above the base plane (spline filter edge effects decay 0.27^k)
@@ -69,6 +70,20 @@ class LaplaceField:
     info: dict
 
 
+@dataclass
+class _Grid:
+    """The voxel grid: node (0, 0, 0) at ``lo``, spacing ``h``, ``shape`` nodes, of which the
+    first ``nzd`` z layers lie below the base plane (the rest are their mirror images)."""
+    lo: np.ndarray
+    shape: np.ndarray
+    nzd: int
+    h: float
+
+    @property
+    def nodes(self):
+        return int(np.prod(self.shape))
+
+
 def _grid_geometry(X, h, radius):
     lo_xy = X[:, :2].min(axis=0) - PAD * h
     hi_xy = X[:, :2].max(axis=0) + PAD * h
@@ -80,12 +95,36 @@ def _grid_geometry(X, h, radius):
     nzd = int(np.ceil(max(-X[:, 2].min(), radius) / h + PAD))
     nz = nzd + MIRROR
     lo = np.array([lo_xy[0], lo_xy[1], -(nzd - 0.5) * h])
-    return lo, np.array([n_xy[0], n_xy[1], nz]), nzd
+    return _Grid(lo=lo, shape=np.array([n_xy[0], n_xy[1], nz]), nzd=nzd, h=h)
+
+
+def layers_below_base(lo, h):
+    """Number of grid z layers below the base plane, from the grid origin (node layers sit at
+    z = -(k + 1/2) h)."""
+    return int(round(0.5 - float(lo[2]) / float(h)))
 
 
 def _line_and_coord(idx, shape, axis):
     b, c = [a for a in range(3) if a != axis]
     return idx[:, b] * shape[c] + idx[:, c], idx[:, axis].astype(float)
+
+
+def estimate_build_bytes(nodes):
+    """Peak memory of a frame build whose Laplace grid has ``nodes`` nodes, bytes (the guard's
+    estimate; measured on the real LV within 20 %, see tests/core/test_memory.py)."""
+    return int(nodes) * BYTES_PER_GRID_NODE + BUILD_FIXED_BYTES
+
+
+def check_grid_memory(nodes, h):
+    """Refuse a grid that would not fit in memory, naming a voxel size that would."""
+    need = estimate_build_bytes(nodes)
+    avail = available_memory() * MAX_GRID_BYTES_FRACTION
+    if need > avail:
+        fit = h * (need / avail) ** (1 / 3)
+        fit = np.ceil(fit * 20) / 20
+        raise InputError(f"a {h:g} mm grid for this surface has {nodes / 1e6:.1f} M nodes and needs about "
+                         f"{need / 2**30:.1f} GiB, more than the {avail / 2**30:.1f} GiB available; "
+                         f"use voxel_size={fit:g} or larger")
 
 
 def solve_field(V, F, loop, frame, h, radius, rtol=SOLVER_RTOL, progress=None):
@@ -99,147 +138,229 @@ def solve_field(V, F, loop, frame, h, radius, rtol=SOLVER_RTOL, progress=None):
     """
     report = progress or (lambda f, m: None)
     X = frame.to_local(V)
-    lo, shape, nzd = _grid_geometry(X, h, radius)
-    nodes = int(np.prod(shape))
-    need = nodes * BYTES_PER_GRID_NODE
-    avail = available_memory() * MAX_GRID_BYTES_FRACTION
-    if need > avail:
-        fit = h * (need / avail) ** (1 / 3)
-        fit = np.ceil(fit * 20) / 20
-        raise InputError(f"a {h:g} mm grid for this surface has {nodes / 1e6:.1f} M nodes and needs about "
-                         f"{need / 2**30:.1f} GiB, more than the {avail / 2**30:.1f} GiB available; "
-                         f"use voxel_size={fit:g} or larger")
+    grid = _grid_geometry(X, h, radius)
+    check_grid_memory(grid.nodes, h)
+    shape = grid.shape
     report(0.0, f"grid {shape[0]}x{shape[1]}x{shape[2]} at {h:g} mm")
-    # close S with a fan over its boundary (the cap, a Neumann face)
+    T, is_dirichlet = _closed_surface(X, F, loop)
+    cross = [grid_line_crossings(T, grid.lo, h, shape, a) for a in range(3)]
+    report(0.1, "inside test")
+    domain = _inside_nodes(grid, cross[2])
+    in_ball = _ball_nodes(grid, radius)
+    domain &= ~in_ball
+    system = _assemble(grid, domain, in_ball, cross, is_dirichlet, radius)
+    del in_ball
+    report(0.25, f"assembled {system.n} unknowns")
+    n_dropped = _drop_pockets(system, domain)
+    solver = LaplaceSolver(system.A, system.idx, rtol=rtol)
+    system.A = None
+
+    def sub(f, m):
+        return report(0.25 + 0.6 * f, m)
+
+    x, sinfo = solver.solve(system.rhs, progress=sub if progress else None)
+    del solver
+    report(0.85, "extending the field")
+    f = _extended_solution(grid, system, x, domain)
+    info = dict(unknowns=system.n, grid_shape=tuple(int(v) for v in shape), iterations=sinfo.iterations,
+                relative_residual=float(sinfo.relative_residual), solve_seconds=sinfo.solve_seconds,
+                setup_seconds=sinfo.setup_seconds, fallback_links=system.n_fallback,
+                dropped_pockets=n_dropped, rim_deviation=frame.rim_deviation)
+    return LaplaceField(f=f, lo=grid.lo, h=h, domain=domain, radius=radius, nzd=grid.nzd, info=info)
+
+
+def _closed_surface(X, F, loop):
+    """S closed by a fan over its boundary (the cap, a zero-flux face) -> (T (m, 3, 3) local mm,
+    is_dirichlet (m,) bool: True for the triangles of S, where f = -1)."""
     cap = np.stack([np.zeros((len(loop), 3)), X[loop], X[np.roll(loop, -1)]], axis=1)
     cap[:, 0] = X[loop].mean(axis=0) * np.array([1, 1, 0]) + np.array([0, 0, X[loop, 2].mean()])
     T = np.concatenate([X[F], cap])
-    n_s = len(F)
-    # inside test: parity of crossings above each node on its z line
-    cross = [grid_line_crossings(T, lo, h, shape, a) for a in range(3)]
-    is_s = [cr[2] < n_s for cr in cross]          # crossings of S itself (not of the cap)
-    report(0.1, "inside test")
-    I, J, K = np.meshgrid(np.arange(shape[0]), np.arange(shape[1]), np.arange(nzd), indexing="ij")
-    zkey = cross[2][0]
-    line = (I * shape[1] + J).ravel()
-    key_node = grid_line_key(line, K.ravel().astype(float), shape, 2)
-    above = np.searchsorted(zkey, 2.0 * line + 1.0) - np.searchsorted(zkey, key_node, side="right")
-    inside = np.zeros(shape, bool)
-    inside[:, :, :nzd] = (above % 2 == 1).reshape(I.shape)
-    grid_x = [lo[a] + h * np.arange(shape[a]) for a in range(3)]
-    r2 = (grid_x[0][:, None, None] ** 2 + grid_x[1][None, :, None] ** 2 + grid_x[2][None, None, :] ** 2)
-    in_ball = r2 < radius ** 2
-    in_ball[:, :, nzd:] = False
-    domain = inside & ~in_ball
-    uid = -np.ones(shape, np.int64)
+    return T, np.arange(len(T)) < len(F)
+
+
+def _inside_nodes(grid, zcross):
+    """(nx, ny, nz) bool: nodes below the base plane inside the closed surface, by the parity of
+    the crossings above each node on its z line (one byte per node: suffix XOR of toggles)."""
+    nx, ny, nz = (int(v) for v in grid.shape)
+    nzd = grid.nzd
+    keys, coords, _ = zcross
+    line = np.floor(keys / 2.0).astype(np.int64)
+    # a crossing at coordinate c lies above the nodes k <= floor(c) (c is never an integer)
+    top = np.floor(coords).astype(np.int64)
+    use = top >= 0
+    cell = line[use] * nzd + np.minimum(top[use], nzd - 1)
+    cell, count = np.unique(cell, return_counts=True)
+    toggle = np.zeros((nx, ny, nzd), np.uint8)
+    toggle.reshape(-1)[cell[count % 2 == 1]] = 1
+    inside = np.zeros((nx, ny, nz), bool)
+    inside[:, :, :nzd] = np.bitwise_xor.accumulate(toggle[:, :, ::-1], axis=2)[:, :, ::-1].view(bool)
+    return inside
+
+
+def _ball_nodes(grid, radius):
+    """(nx, ny, nz) bool: nodes inside H's ball, below the base plane (evaluated in its box only)."""
+    lo, h, shape = grid.lo, grid.h, grid.shape
+    in_ball = np.zeros(tuple(int(v) for v in shape), bool)
+    i0 = np.clip(np.floor((-radius - lo) / h).astype(int) - 1, 0, shape)
+    i1 = np.clip(np.ceil((radius - lo) / h).astype(int) + 2, 0, shape)
+    i1[2] = min(i1[2], grid.nzd)
+    gx = [lo[a] + h * np.arange(shape[a])[i0[a]:i1[a]] for a in range(3)]
+    r2 = gx[0][:, None, None] ** 2 + gx[1][None, :, None] ** 2 + gx[2][None, None, :] ** 2
+    in_ball[i0[0]:i1[0], i0[1]:i1[1], i0[2]:i1[2]] = r2 < radius ** 2
+    return in_ball
+
+
+@dataclass
+class _System:
+    """The assembled linear system: matrix (CSR), right-hand side, the grid index of each unknown,
+    the ghost-layer data of the Dirichlet links and the number of fallback links."""
+    A: sp.csr_matrix
+    rhs: np.ndarray
+    idx: np.ndarray
+    ghosts: tuple
+    n_fallback: int
+
+    @property
+    def n(self):
+        return len(self.idx)
+
+
+def _assemble(grid, domain, in_ball, cross, is_dirichlet, radius):
+    """Gibou's symmetric 7-point system on the domain nodes -> :class:`_System`."""
+    shape, nzd = grid.shape, grid.nzd
     idx = np.argwhere(domain)
     n = len(idx)
     if n == 0:
         raise InputError("no grid node lies between S and H: the surface is too small for this voxel "
                          "size or the hemisphere radius is too large")
+    uid = np.full(tuple(int(v) for v in shape), -1, np.int32 if n < 2**31 - 1 else np.int64)
     uid[tuple(idx.T)] = np.arange(n)
-    rows, cols = [], []
-    d_idx, d_w, d_ub = [], [], []
-    g_q, g_p, g_p2, g_ok2, g_th, g_ub = [], [], [], [], [], []
-    n_fallback = 0
-    theta_min = 1e-6
     flat_p = np.ravel_multi_index(tuple(idx.T), shape)
-    uid_flat = uid.reshape(-1)
-    in_ball_flat = in_ball.reshape(-1)
     strides = np.array([shape[1] * shape[2], shape[2], 1])
+    links, dirichlet_links, ghosts = {}, [], []
+    n_fallback = 0
     for a in range(3):
         for s in (-1, 1):
             valid = (idx[:, a] + s >= 0) & (idx[:, a] + s < (nzd if a == 2 else shape[a]))
             # (a == 2, s == 1 from the top layer: the mirror link through the base plane, no flux)
             qf = flat_p + s * strides[a]
-            qid = np.where(valid, uid_flat[np.where(valid, qf, 0)], -1)
+            qid = np.where(valid, uid.reshape(-1)[np.where(valid, qf, 0)], -1)
             inner = np.flatnonzero(qid >= 0)
-            rows.append(inner)
-            cols.append(qid[inner])
+            links[a, s] = (inner.astype(uid.dtype), qid[inner])
             bnd = np.flatnonzero(valid & (qid < 0))
-            if not len(bnd):
-                continue
-            p = idx[bnd]
-            P0 = lo + h * p
-            # sphere crossing along the link (analytic)
-            bq = 2 * P0[:, a] * (s * h)
-            cq = (P0 ** 2).sum(1) - radius ** 2
-            disc = bq ** 2 - 4 * h * h * cq
-            with np.errstate(invalid="ignore"):
-                tH = (-bq - np.sqrt(disc)) / (2 * h * h)
-            tH = np.where((disc >= 0) & (tH >= 0) & (tH <= 1), tH, np.inf)
-            # S / cap crossing along the link (ray casting keys)
-            keys, coords, _ = cross[a]
-            ln, cp = _line_and_coord(p, shape, a)
-            kp = grid_line_key(ln, cp, shape, a)
-            if s > 0:
-                j = np.searchsorted(keys, kp, side="right")
-            else:
-                j = np.searchsorted(keys, kp, side="left") - 1
-            jc = j.clip(0, len(keys) - 1)
-            same = (j >= 0) & (j < len(keys)) & (np.floor(keys[jc] / 2.0) == ln)
-            tS = np.where(same, np.abs(coords[jc] - cp), np.inf)
-            tS = np.where(tS <= 1.0, tS, np.inf)
-            s_tag = is_s[a][jc]
-            in_b = in_ball_flat[qf[bnd]]
-            miss = ~np.isfinite(tS) & ~np.isfinite(tH)
-            n_fallback += int(np.count_nonzero(miss & ~in_b))
-            use_h = tH <= tS
-            theta = np.where(use_h, tH, tS)
-            theta = np.where(miss, 1.0, theta)
-            dirichlet = use_h & np.isfinite(tH) | (~use_h & s_tag) | (miss & ~in_b)
-            ub = np.where(use_h & np.isfinite(tH), 1.0, -1.0)
-            theta = np.maximum(theta, theta_min)
-            d_idx.append(bnd)
-            d_w.append(np.where(dirichlet, 1.0 / theta, 0.0))
-            d_ub.append(ub)
-            # ghost data: the node beyond the boundary, its boundary value and distance, and the
-            # second node inside along the same axis (to extrapolate through the boundary value)
-            g_q.append(qf[bnd][dirichlet])
-            g_p.append(flat_p[bnd][dirichlet])
-            g_p2.append((flat_p[bnd] - s * strides[a])[dirichlet])
-            g_ok2.append(((idx[bnd, a] - s >= 0) & (idx[bnd, a] - s < shape[a]))[dirichlet])
-            g_th.append(theta[dirichlet])
-            g_ub.append(ub[dirichlet])
-    r = np.concatenate(rows)
-    c = np.concatenate(cols)
-    di, dw, dub = np.concatenate(d_idx), np.concatenate(d_w), np.concatenate(d_ub)
-    diag = np.bincount(r, minlength=n).astype(float) + np.bincount(di, weights=dw, minlength=n)
+            del valid, qid, inner
+            if len(bnd):
+                d, g, nf = _boundary_links(grid, idx, flat_p, bnd, qf[bnd], a, s, cross[a], is_dirichlet,
+                                           in_ball, radius)
+                dirichlet_links.append(d)
+                ghosts.append(g)
+                n_fallback += nf
+    del uid, flat_p
+    di, dw, dub = (np.concatenate(v) for v in zip(*dirichlet_links))
+    degree = sum(np.bincount(r, minlength=n) for r, _ in links.values())
+    diag = degree.astype(float) + np.bincount(di, weights=dw, minlength=n)
     rhs = np.bincount(di, weights=dw * dub, minlength=n)
-    report(0.25, f"assembled {n} unknowns")
-    off = sp.csr_matrix((np.full(len(r), -1.0), (r, c)), shape=(n, n))
-    # drop pockets of the domain that touch no Dirichlet boundary (their solution is undefined)
+    A = _csr_7point(n, links, diag, degree)
+    ghosts = tuple(np.concatenate(v) for v in zip(*ghosts))
+    return _System(A=A, rhs=rhs, idx=idx, ghosts=ghosts, n_fallback=n_fallback)
+
+
+def _csr_7point(n, links, diag, degree):
+    """The matrix -1 on every link, ``diag`` on the diagonal, written straight into CSR arrays
+    (int32 indices where they fit; no COO copy): the links come in the order -x, -y, -z, diagonal,
+    +z, +y, +x, which is the column order within each row, so the indices are sorted."""
+    nnz = int(degree.sum()) + n
+    itype = np.int32 if nnz < 2**31 - 1 else np.int64
+    indptr = np.zeros(n + 1, itype)
+    np.cumsum(degree + 1, out=indptr[1:])
+    indices = np.empty(nnz, itype)
+    data = np.empty(nnz)
+    fill = indptr[:-1].copy()
+    everyone = np.arange(n, dtype=itype)
+    for part in ((0, -1), (1, -1), (2, -1), None, (2, 1), (1, 1), (0, 1)):
+        rows, cols = (everyone, everyone) if part is None else links.pop(part)
+        pos = fill[rows]
+        indices[pos] = cols
+        data[pos] = diag if part is None else -1.0
+        fill[rows] += 1
+    A = sp.csr_matrix((data, indices, indptr), shape=(n, n))
+    A.has_sorted_indices = True
+    return A
+
+
+def _boundary_links(grid, idx, flat_p, bnd, qf, a, s, cross_a, is_dirichlet, in_ball, radius, theta_min=1e-6):
+    """Links p -> q (along axis ``a``, direction ``s``) from a domain node to a node outside it:
+    where they cross S or H (the nearer), the Dirichlet weight 1/theta and value, and the data
+    of the ghost layer beyond.  Returns ((rows, weights, values), ghosts, fallback links)."""
+    lo, h, shape = grid.lo, grid.h, grid.shape
+    p = idx[bnd]
+    P0 = lo + h * p
+    # sphere crossing along the link (analytic)
+    bq = 2 * P0[:, a] * (s * h)
+    cq = (P0 ** 2).sum(1) - radius ** 2
+    disc = bq ** 2 - 4 * h * h * cq
+    with np.errstate(invalid="ignore"):
+        tH = (-bq - np.sqrt(disc)) / (2 * h * h)
+    tH = np.where((disc >= 0) & (tH >= 0) & (tH <= 1), tH, np.inf)
+    # S / cap crossing along the link (ray casting keys)
+    keys, coords, tri = cross_a
+    ln, cp = _line_and_coord(p, shape, a)
+    kp = grid_line_key(ln, cp, shape, a)
+    if s > 0:
+        j = np.searchsorted(keys, kp, side="right")
+    else:
+        j = np.searchsorted(keys, kp, side="left") - 1
+    jc = j.clip(0, len(keys) - 1)
+    same = (j >= 0) & (j < len(keys)) & (np.floor(keys[jc] / 2.0) == ln)
+    tS = np.where(same, np.abs(coords[jc] - cp), np.inf)
+    tS = np.where(tS <= 1.0, tS, np.inf)
+    s_tag = is_dirichlet[tri[jc]]
+    in_b = in_ball.reshape(-1)[qf]
+    miss = ~np.isfinite(tS) & ~np.isfinite(tH)
+    n_fallback = int(np.count_nonzero(miss & ~in_b))
+    use_h = tH <= tS
+    theta = np.where(use_h, tH, tS)
+    theta = np.where(miss, 1.0, theta)
+    dirichlet = use_h & np.isfinite(tH) | (~use_h & s_tag) | (miss & ~in_b)
+    ub = np.where(use_h & np.isfinite(tH), 1.0, -1.0)
+    theta = np.maximum(theta, theta_min)
+    links = (bnd, np.where(dirichlet, 1.0 / theta, 0.0), ub)
+    # ghost data: the node beyond the boundary, its boundary value and distance, and the
+    # second node inside along the same axis (to extrapolate through the boundary value)
+    strides = np.array([shape[1] * shape[2], shape[2], 1])
+    ghosts = (qf[dirichlet], flat_p[bnd][dirichlet], (flat_p[bnd] - s * strides[a])[dirichlet],
+              ((idx[bnd, a] - s >= 0) & (idx[bnd, a] - s < shape[a]))[dirichlet], theta[dirichlet],
+              ub[dirichlet])
+    return links, ghosts, n_fallback
+
+
+def _drop_pockets(system, domain):
+    """Drop pockets of the domain that touch no Dirichlet boundary (their solution is undefined);
+    updates ``system`` and ``domain`` in place, returns the number of nodes dropped."""
     lab, ncomp = ndimage.label(domain)
-    lab_u = lab[tuple(idx.T)]
+    lab_u = lab[tuple(system.idx.T)]
+    del lab
     has_d = np.zeros(ncomp + 1, bool)
-    has_d[lab_u[rhs != 0]] = True
+    has_d[lab_u[system.rhs != 0]] = True
     keep = has_d[lab_u]
-    n_dropped = int(n - keep.sum())
+    n_dropped = int(system.n - keep.sum())
     if n_dropped:
         sel = np.flatnonzero(keep)
-        off = off[sel][:, sel]
-        diag, rhs, idx = diag[sel], rhs[sel], idx[sel]
+        system.A = system.A[sel][:, sel]
+        system.rhs, system.idx = system.rhs[sel], system.idx[sel]
         domain[:] = False
-        domain[tuple(idx.T)] = True
-        n = len(sel)
-    A = (off + sp.diags(diag)).tocsr()
-    solver = LaplaceSolver(A, idx, rtol=rtol)
+        domain[tuple(system.idx.T)] = True
+    return n_dropped
 
-    def sub(f, m):
-        return report(0.25 + 0.6 * f, m)
 
-    x, sinfo = solver.solve(rhs, progress=sub if progress else None)
-    report(0.85, "extending the field")
-    f = np.full(shape, np.nan)
-    f[tuple(idx.T)] = x
+def _extended_solution(grid, system, x, domain):
+    """f on the whole grid: the solution on the domain, the ghost layer through the exact boundary
+    values, then linear extrapolation a few layers further and the mirror image above the base."""
+    f = np.full(tuple(int(v) for v in grid.shape), np.nan)
+    f[tuple(system.idx.T)] = x
     known = domain.copy()
-    _ghost_layer(f, known, *(np.concatenate(v) for v in (g_q, g_p, g_p2, g_ok2, g_th, g_ub)))
-    f = extend_grid(f, known, nzd, layers=EXTEND - 1)
-    info = dict(unknowns=n, grid_shape=tuple(int(v) for v in shape), iterations=sinfo.iterations,
-                relative_residual=float(sinfo.relative_residual), solve_seconds=sinfo.solve_seconds,
-                setup_seconds=sinfo.setup_seconds, fallback_links=n_fallback, dropped_pockets=n_dropped,
-                rim_deviation=frame.rim_deviation)
-    return LaplaceField(f=f, lo=lo, h=h, domain=domain, radius=radius, nzd=nzd, info=info)
+    _ghost_layer(f, known, *system.ghosts)
+    return extend_grid(f, known, grid.nzd, layers=EXTEND - 1, copy=False)
 
 
 def _ghost_layer(f, known, q, p, p2, ok2, theta, ub):
@@ -257,14 +378,12 @@ def _ghost_layer(f, known, q, p, p2, ok2, theta, ub):
                    ff[p] + (ub - ff[p]) / np.maximum(theta, 1e-12))
     good = (use2 | (theta >= 0.25)) & ~kf[q]
     q, val = q[good], val[good]
-    acc = np.bincount(q, weights=val, minlength=ff.size)
-    cnt = np.bincount(q, minlength=ff.size)
-    new = np.flatnonzero(cnt)
-    ff[new] = acc[new] / cnt[new]
+    new, inv = np.unique(q, return_inverse=True)          # per ghost node, not per grid node
+    ff[new] = np.bincount(inv, weights=val) / np.bincount(inv)
     kf[new] = True
 
 
-def extend_grid(f, known, nzd, layers=EXTEND, mirror=MIRROR):
+def extend_grid(f, known, nzd, layers=EXTEND, mirror=MIRROR, copy=True):
     """Extrapolate grid values beyond the ``known`` nodes, then mirror them above the base plane.
 
     Each pass gives every unknown node next to known ones the mean of the linear extrapolations
@@ -276,9 +395,9 @@ def extend_grid(f, known, nzd, layers=EXTEND, mirror=MIRROR):
     f : (nx, ny, nz) float; known : (nx, ny, nz) bool
     nzd : int, layers below the base plane (the ``mirror`` layers above are images of them)
     """
-    f = f.copy()
+    if copy:
+        f, known = f.copy(), known.copy()
     shape = f.shape
-    known = known.copy()
     known[:, :, nzd:] = False
     ff, kf = f.reshape(-1), known.reshape(-1)
     strides = np.array([shape[1] * shape[2], shape[2], 1])

@@ -31,7 +31,7 @@ import scipy.sparse.linalg as spla
 from ..errors import ComputationError, InputError
 from ..constants import SOLVER_RTOL
 
-__all__ = ["LaplaceSolver", "SolveInfo", "solve_laplace", "conjugate_gradient"]
+__all__ = ["LaplaceSolver", "MultigridOptions", "SolveInfo", "solve_laplace", "conjugate_gradient"]
 
 _MAX_LEVELS = 12
 
@@ -195,7 +195,8 @@ def _blocks(grid_index, shift):
         used = np.zeros(total, bool)
         used[key] = True
         keys = np.flatnonzero(used)
-        agg = (np.cumsum(used, dtype=np.int64) - 1)[key]
+        del used
+        agg = np.searchsorted(keys, key)           # (no cumulative count over the whole box)
     else:
         keys, agg = np.unique(key, return_inverse=True)
         agg = agg.ravel().astype(np.int64)
@@ -223,8 +224,13 @@ def _row_ids(M):
 
 def _gershgorin(A, dinv):
     """Upper bound of the largest eigenvalue of D^-1 A (max absolute row sum of D^-1 A)."""
-    absA = sp.csr_matrix((np.abs(A.data), A.indices, A.indptr), shape=A.shape)
-    return float(np.max((absA @ np.ones(A.shape[0])) * dinv))
+    n, ptr, rowsum = A.shape[0], A.indptr, np.zeros(A.shape[0])
+    for s in range(0, n, 1 << 20):                 # in chunks: no full copy of |A|
+        e = min(s + (1 << 20), n)
+        seg = np.abs(A.data[ptr[s]:ptr[e]])
+        nonempty = ptr[s:e] < ptr[s + 1:e + 1]
+        rowsum[s:e][nonempty] = np.add.reduceat(seg, (ptr[s:e] - ptr[s])[nonempty]) if len(seg) else 0.0
+    return float(np.max(rowsum * dinv))
 
 
 def _spectral_radius(A, dinv, iters=10, seed=0):
@@ -261,22 +267,43 @@ class _Level:
     __slots__ = ("A", "dinv", "wdinv", "P", "R", "lmax", "lmin")
 
 
-# Knobs of the hierarchy; the defaults are the measured best (bench/README.md).  The bench
-# changes them to compare variants; callers should not.
-#   sa_levels    levels (from the finest) whose prolongator is smoothed (SA); 0 = unsmoothed
-#   overcorrect  unsmoothed levels: coarse correction scaled by this (< 2 keeps it SPD), ~1.5
-#   gamma        coarse cycles per level (2 = W-cycle) on the levels >= gamma_from
-#   cheb_degree  Chebyshev smoother degree (1 = damped Jacobi, omega = 2 / (rho (1 + lower)))
-#   cheb_lower   lower end of the smoothed spectrum of D^-1 A, as a fraction of rho
-#   dtype        floating type of the cycle (the CG itself is always float64)
-_OPTS = dict(sa_levels=0, overcorrect=1.5, gamma=2, gamma_from=0, cheb_degree=1,
-             cheb_lower=0.15, dtype=np.float64)
+@dataclass(frozen=True)
+class MultigridOptions:
+    """Knobs of the multigrid hierarchy; the defaults are the measured best (bench/README.md),
+    the other values are the variants bench/bench_solver.py compares.
+
+    sa_levels : levels (from the finest) whose prolongator is smoothed (SA); 0 = unsmoothed
+    overcorrect : unsmoothed levels: coarse correction scaled by this (< 2 keeps it SPD), ~1.5
+    gamma : coarse cycles per level (2 = W-cycle) on the levels >= gamma_from
+    cheb_degree : Chebyshev smoother degree (1 = damped Jacobi, omega = 2 / (rho (1 + lower)))
+    cheb_lower : lower end of the smoothed spectrum of D^-1 A, as a fraction of rho
+    dtype : floating type of the cycle (the CG itself is always float64)
+    """
+    sa_levels: int = 0
+    overcorrect: float = 1.5
+    gamma: int = 2
+    gamma_from: int = 0
+    cheb_degree: int = 1
+    cheb_lower: float = 0.15
+    dtype: type = np.float64
+
+    def __post_init__(self):
+        if not (0 < self.overcorrect < 2):
+            raise InputError(f"overcorrect must lie in (0, 2) (SPD preconditioner), got {self.overcorrect}")
+        for name in ("sa_levels", "gamma_from"):
+            if int(getattr(self, name)) < 0:
+                raise InputError(f"{name} must be >= 0, got {getattr(self, name)}")
+        for name in ("gamma", "cheb_degree"):
+            if int(getattr(self, name)) < 1:
+                raise InputError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not (0 < self.cheb_lower < 1):
+            raise InputError(f"cheb_lower must lie in (0, 1), got {self.cheb_lower}")
 
 
-def _build_hierarchy(A, grid_index, coarse_size):
-    """Aggregation levels of SPD csr A; returns (levels, coarsest A, its LU)."""
-    opts = _OPTS
-    dtype = opts["dtype"]
+def _build_hierarchy(A, grid_index, coarse_size, opts):
+    """Aggregation levels of SPD csr A (:class:`MultigridOptions` ``opts``); returns (levels,
+    coarsest A, its LU)."""
+    dtype = opts.dtype
     levels = []
     gi = grid_index
     d = A.diagonal()
@@ -293,12 +320,12 @@ def _build_hierarchy(A, grid_index, coarse_size):
         dinv = 1.0 / d
         rho = _gershgorin(A, dinv) if depth == 0 else _spectral_radius(A, dinv)
         lev.lmax = rho
-        lev.lmin = rho * opts["cheb_lower"]
+        lev.lmin = rho * opts.cheb_lower
         # tentative prolongator: the candidate B restricted to each aggregate, normalised
         norms = np.sqrt(np.bincount(agg, weights=B * B, minlength=nc))
         P = sp.csr_matrix((B / norms[agg], agg.astype(np.int32), np.arange(n + 1, dtype=np.int32)),
                           shape=(n, nc))
-        if depth < opts["sa_levels"]:
+        if depth < opts.sa_levels:
             # smoothed aggregation: P = (I - 4/3 rho^-1 D^-1 A) P0
             AP0 = A @ P
             AP0.data *= (4.0 / (3.0 * rho)) * dinv[_row_ids(AP0)]
@@ -310,8 +337,8 @@ def _build_hierarchy(A, grid_index, coarse_size):
         lev.dinv = dinv.astype(dtype, copy=False)
         lev.wdinv = (dinv * (2.0 / (lev.lmax + lev.lmin))).astype(dtype, copy=False)
         lev.R = R.astype(dtype, copy=False)
-        if depth >= opts["sa_levels"]:
-            P.data *= opts["overcorrect"]   # unsmoothed levels only; R keeps the unscaled P^T
+        if depth >= opts.sa_levels:
+            P.data *= opts.overcorrect   # unsmoothed levels only; R keeps the unscaled P^T
         lev.P = P.astype(dtype, copy=False)
         levels.append(lev)
         A = Ac
@@ -396,6 +423,7 @@ class LaplaceSolver:
         CG iterations allowed before :class:`~core.errors.ComputationError`.
     coarse_size : int
         Coarsening stops at this many unknowns; that level is factorised directly.
+    options : :class:`MultigridOptions` or None (the defaults)
 
     Raises
     ------
@@ -403,7 +431,7 @@ class LaplaceSolver:
         A not square / sparse / finite, non-positive diagonal, not symmetric, grid_index shape.
     """
 
-    def __init__(self, A, grid_index, rtol=SOLVER_RTOL, maxiter=500, coarse_size=5000):
+    def __init__(self, A, grid_index, rtol=SOLVER_RTOL, maxiter=500, coarse_size=5000, options=None):
         t0 = time.perf_counter()
         if not sp.issparse(A):
             raise InputError("A must be a scipy.sparse matrix (csr); build it with "
@@ -421,6 +449,10 @@ class LaplaceSolver:
         if int(maxiter) < 1 or int(coarse_size) < 1:
             raise InputError(f"maxiter and coarse_size must be positive integers, got "
                              f"{maxiter} and {coarse_size}")
+        options = MultigridOptions() if options is None else options
+        if not isinstance(options, MultigridOptions):
+            raise InputError(f"options must be a MultigridOptions, got {type(options).__name__}")
+        self.options = options
         A = sp.csr_matrix(A, dtype=np.float64)
         if not A.has_sorted_indices:
             A = A.sorted_indices()
@@ -437,8 +469,8 @@ class LaplaceSolver:
         self.n = n
         self.rtol = float(rtol)
         self.maxiter = int(maxiter)
-        self._levels, self._Ac, self._lu = _build_hierarchy(A, gi.astype(np.int64),
-                                                            int(coarse_size))
+        self._levels, self._Ac, self._lu = _build_hierarchy(A, np.asarray(gi, np.int64),
+                                                            int(coarse_size), options)
         self.setup_seconds = time.perf_counter() - t0
 
     @staticmethod
@@ -479,13 +511,13 @@ class LaplaceSolver:
         if l == len(levels):
             return self._lu.solve(b.astype(np.float64)).astype(b.dtype, copy=False)
         lev = levels[l]
-        deg = _OPTS["cheb_degree"]
+        deg = self.options.cheb_degree
         x, r = _smooth(lev, b, None, deg, True)
         rc = lev.R @ r
         ec = self._cycle(l + 1, rc)
-        if l >= _OPTS["gamma_from"] and l + 1 < len(levels):
+        if l >= self.options.gamma_from and l + 1 < len(levels):
             nxt = levels[l + 1]
-            for _ in range(_OPTS["gamma"] - 1):
+            for _ in range(self.options.gamma - 1):
                 t = nxt.A @ ec
                 np.subtract(rc, t, out=t)
                 ec += self._cycle(l + 1, t)

@@ -9,7 +9,8 @@ at z < 0, apex = vertex 0, normals out of the cavity, near-equilateral triangles
   truncated spheroid), :func:`rv_crescent` (RV-like crescent), each with a ``*_landmarks``
   helper giving ``(i_left, i_right, apex)``; :func:`bumpy` deforms any S into "another heart"
   with the same connectivity; :func:`hemisphere_exact_coords` is the exact frame of the
-  concentric-hemispheres case (the analytic reference).
+  concentric-hemispheres case (the analytic reference); :func:`gibou_system` is the voxel Laplace
+  system between ellipsoids (the solver's test and benchmark problem).
 
 Detailed meshes M (work on any S, including real ones whose base plane is not z = 0):
 
@@ -27,8 +28,10 @@ from ..mesh.slicing import slice_mesh, is_closed
 from .tubes import tube_mesh, circumferential_tubes, longitudinal_tubes
 from .network import Strand, trabecular_network, trabeculated_ventricle, PART_LABELS
 from .reference import hemisphere_exact_coords
+from .laplace import gibou_system
 
 __all__ = ["hemisphere", "hemisphere_landmarks", "lv_ellipsoid", "lv_ellipsoid_landmarks",
            "rv_crescent", "rv_crescent_landmarks", "bumpy", "slice_mesh", "is_closed",
            "tube_mesh", "circumferential_tubes", "longitudinal_tubes", "Strand",
-           "trabecular_network", "trabeculated_ventricle", "PART_LABELS", "hemisphere_exact_coords"]
+           "trabecular_network", "trabeculated_ventricle", "PART_LABELS", "hemisphere_exact_coords",
+           "gibou_system"]
