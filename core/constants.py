@@ -26,10 +26,12 @@ CUT_SNAP_REL = 0.2                # cut_by_plane: snap vertices this close to th
                                   # (x mean edge length)
 MIN_FLAT_AREA_REL = 1e-14         # flat triangle of smaller signed area (rel. to domain) counts as failed
 MAX_GRID_BYTES_FRACTION = 0.6     # a grid may use at most this fraction of available memory
-# peak memory of a build = BYTES_PER_GRID_NODE x grid nodes + BUILD_FIXED_BYTES (the memory
-# guard's estimate, checked against measured peaks by tests/core/test_memory.py)
-BYTES_PER_GRID_NODE = 160         # bytes per voxel node
-BUILD_FIXED_BYTES = 32 * 2**20    # independent of the grid: surface, flat map, small temporaries
+# peak memory of a build (the memory guard's estimate, core.frame.field.estimate_build_bytes):
+# max(2 x grid nodes + BYTES_PER_UNKNOWN x unknowns, BYTES_PER_GRID_NODE x grid nodes) + fixed;
+# measured on the real LV at 1.0 / 0.8 / 0.6 / 0.3 mm: 244 / 243 / 267-287 / 261 B per unknown (max RSS)
+BYTES_PER_UNKNOWN = 255           # assembly + multigrid setup, per unknown
+BYTES_PER_GRID_NODE = 48          # gradient interpolant, per grid node
+BUILD_FIXED_BYTES = 2 * 2**20     # independent of the grid: surface, flat map, small temporaries
 
 # --- tracing ------------------------------------------------------------------------------
 TRACE_RTOL = 1e-6                 # local error per step, relative to the voxel size

@@ -22,13 +22,14 @@ import numpy as np
 import scipy.sparse as sp
 from scipy import ndimage
 
-from ..constants import BYTES_PER_GRID_NODE, BUILD_FIXED_BYTES, MAX_GRID_BYTES_FRACTION, SOLVER_RTOL
+from ..constants import (BYTES_PER_GRID_NODE, BYTES_PER_UNKNOWN, BUILD_FIXED_BYTES, MAX_GRID_BYTES_FRACTION,
+                         SOLVER_RTOL)
 from ..errors import InputError
 from ..common.geometry import grid_line_crossings, grid_line_key
 from .solver import LaplaceSolver
 
 __all__ = ["LaplaceField", "solve_field", "extend_grid", "available_memory", "estimate_build_bytes",
-           "check_grid_memory"]
+           "estimate_unknowns", "check_grid_memory"]
 
 PAD = 4            # grid layers beyond S (extension + spline support)
 MIRROR = 12        # layers mirrored above the base plane (spline filter edge effects decay 0.27^k)
@@ -109,22 +110,41 @@ def _line_and_coord(idx, shape, axis):
     return idx[:, b] * shape[c] + idx[:, c], idx[:, axis].astype(float)
 
 
-def estimate_build_bytes(nodes):
-    """Peak memory of a frame build whose Laplace grid has ``nodes`` nodes, bytes (the guard's
-    estimate; measured on the real LV within 20 %, see tests/core/test_memory.py)."""
-    return int(nodes) * BYTES_PER_GRID_NODE + BUILD_FIXED_BYTES
+def estimate_build_bytes(nodes, unknowns):
+    """Peak memory of a frame build, bytes (the memory guard's estimate).
+
+    Two phases peak: the assembly and multigrid setup (per unknown: matrix, hierarchy, link
+    lists; per grid node: the domain mask) and the gradient interpolant (per grid node: f, its
+    spline coefficients and their float32 copies).  Measured on the real LV within 20 % of the
+    peak resident memory (tests/core/test_memory.py).
+
+    Parameters
+    ----------
+    nodes : int, grid nodes; unknowns : int (or estimate), nodes between S and H
+    """
+    solve = 2 * int(nodes) + BYTES_PER_UNKNOWN * int(unknowns)
+    interpolant = BYTES_PER_GRID_NODE * int(nodes)
+    return max(solve, interpolant) + BUILD_FIXED_BYTES
 
 
-def check_grid_memory(nodes, h):
+def estimate_unknowns(T, h, radius):
+    """Nodes between the closed surface T (m, 3, 3) and H's half ball: their volumes / h^3."""
+    a, b, c = T[:, 0], T[:, 1], T[:, 2]
+    vol = abs(float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum())) / 6.0
+    return max(vol - 2.0 / 3.0 * np.pi * radius ** 3, 0.0) / h ** 3
+
+
+def check_grid_memory(nodes, unknowns, h):
     """Refuse a grid that would not fit in memory, naming a voxel size that would."""
-    need = estimate_build_bytes(nodes)
+    need = estimate_build_bytes(nodes, unknowns)
     avail = available_memory() * MAX_GRID_BYTES_FRACTION
     if need > avail:
         fit = h * (need / avail) ** (1 / 3)
         fit = np.ceil(fit * 20) / 20
-        raise InputError(f"a {h:g} mm grid for this surface has {nodes / 1e6:.1f} M nodes and needs about "
-                         f"{need / 2**30:.1f} GiB, more than the {avail / 2**30:.1f} GiB available; "
-                         f"use voxel_size={fit:g} or larger")
+        raise InputError(f"a {h:g} mm grid for this surface has {nodes / 1e6:.1f} M nodes "
+                         f"({unknowns / 1e6:.1f} M unknowns) and needs about {need / 2**30:.1f} GiB, more "
+                         f"than the {avail / 2**30:.1f} GiB available; use voxel_size={fit:g} or larger")
+    return need
 
 
 def solve_field(V, F, loop, frame, h, radius, rtol=SOLVER_RTOL, progress=None):
@@ -139,10 +159,10 @@ def solve_field(V, F, loop, frame, h, radius, rtol=SOLVER_RTOL, progress=None):
     report = progress or (lambda f, m: None)
     X = frame.to_local(V)
     grid = _grid_geometry(X, h, radius)
-    check_grid_memory(grid.nodes, h)
+    T, is_dirichlet = _closed_surface(X, F, loop)
+    need = check_grid_memory(grid.nodes, estimate_unknowns(T, h, radius), h)
     shape = grid.shape
     report(0.0, f"grid {shape[0]}x{shape[1]}x{shape[2]} at {h:g} mm")
-    T, is_dirichlet = _closed_surface(X, F, loop)
     cross = [grid_line_crossings(T, grid.lo, h, shape, a) for a in range(3)]
     report(0.1, "inside test")
     domain = _inside_nodes(grid, cross[2])
@@ -165,7 +185,7 @@ def solve_field(V, F, loop, frame, h, radius, rtol=SOLVER_RTOL, progress=None):
     info = dict(unknowns=system.n, grid_shape=tuple(int(v) for v in shape), iterations=sinfo.iterations,
                 relative_residual=float(sinfo.relative_residual), solve_seconds=sinfo.solve_seconds,
                 setup_seconds=sinfo.setup_seconds, fallback_links=system.n_fallback,
-                dropped_pockets=n_dropped, rim_deviation=frame.rim_deviation)
+                dropped_pockets=n_dropped, rim_deviation=frame.rim_deviation, memory_estimate=need)
     return LaplaceField(f=f, lo=grid.lo, h=h, domain=domain, radius=radius, nzd=grid.nzd, info=info)
 
 
