@@ -28,7 +28,7 @@ MIN_FLAT_AREA_REL = 1e-14         # flat triangle of smaller signed area (rel. t
 MAX_GRID_BYTES_FRACTION = 0.6     # a grid may use at most this fraction of available memory
 # peak memory of a build (the memory guard's estimate, core.frame.field.estimate_build_bytes):
 # max(2 x grid nodes + BYTES_PER_UNKNOWN x unknowns, BYTES_PER_GRID_NODE x grid nodes) + fixed;
-# measured on the real LV at 1.0 / 0.8 / 0.6 / 0.3 mm: 244 / 243 / 267-287 / 261 B per unknown (max RSS)
+# measured on the real LV at 1.0 / 0.8 / 0.6 / 0.3 mm: 244 / 230-243 / 248-287 / 261 B per unknown (peak RSS)
 BYTES_PER_UNKNOWN = 255           # assembly + multigrid setup, per unknown
 BYTES_PER_GRID_NODE = 48          # gradient interpolant, per grid node
 BUILD_FIXED_BYTES = 2 * 2**20     # independent of the grid: surface, flat map, small temporaries

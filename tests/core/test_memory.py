@@ -34,7 +34,7 @@ print("RESULT" + json.dumps(dict(peak=peak, estimate=fr.report.field["memory_est
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc/self/status and ru_maxrss in KiB")
-@pytest.mark.parametrize("h", [1.0, 0.7])
+@pytest.mark.parametrize("h", [0.8, 0.6])
 def test_memory_estimate_within_20_percent_of_measured_peak(h):
     code = CHILD.format(root=ROOT, lv=LV, h=h)
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
