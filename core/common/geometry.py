@@ -249,6 +249,17 @@ class TriangleIndex3D:
             todo, k = redo, min(4 * k, len(self.centroids))
         return np.concatenate(q_all), np.concatenate(t_all)
 
+    @property
+    def planes(self):
+        """(unit normals (m, 3), offsets (m,)) of the triangles' planes, computed on first use."""
+        if not hasattr(self, "_planes"):
+            T = self.V[self.F]
+            nrm = cross_rows(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
+            with np.errstate(invalid="ignore", divide="ignore"):
+                nrm /= np.linalg.norm(nrm, axis=1)[:, None]
+            self._planes = (nrm, (nrm * T[:, 0]).sum(1))
+        return self._planes
+
     def _buckets(self):
         """Uniform grid of cells about one triangle wide, each listing the triangles whose
         bounding box reaches it (sorted occupied-cell keys + CSR lists), built on first use."""
@@ -310,13 +321,13 @@ def segment_triangle_intersections(p0, p1, tri, eps=1e-9):
     d = p1 - p0
     e1 = tri[:, 1] - tri[:, 0]
     e2 = tri[:, 2] - tri[:, 0]
-    pv = np.cross(d, e2)
+    pv = cross_rows(d, e2)
     det = np.einsum("ij,ij->i", e1, pv)
     with np.errstate(divide="ignore", invalid="ignore"):
         inv = 1.0 / det
         tv = p0 - tri[:, 0]
         u = np.einsum("ij,ij->i", tv, pv) * inv
-        qv = np.cross(tv, e1)
+        qv = cross_rows(tv, e1)
         v = np.einsum("ij,ij->i", d, qv) * inv
         t = np.einsum("ij,ij->i", e2, qv) * inv
     hit = ((np.abs(det) > 1e-300) & (u >= -eps) & (v >= -eps) & (u + v <= 1 + eps)

@@ -418,15 +418,20 @@ def _surface_hits(index, x0, x1, v0, v1, ds):
     bary = np.full((k, 3), np.nan)
     if not len(q):
         return tau, tri, bary
+    # cheap rejection first: the chord must reach the candidate's plane (within the tolerance
+    # of the exact test below); most tested steps end before S and fail here
+    normals, offsets = index.planes
+    nrm, off = normals[t], offsets[t]
+    s0 = np.einsum("ij,ij->i", nrm, x0[q]) - off
+    s1 = np.einsum("ij,ij->i", nrm, x1[q]) - off
+    reach = (s0 * s1 <= 0) | (np.minimum(np.abs(s0), np.abs(s1)) <= 2e-7 * np.abs(s0 - s1)) | ~np.isfinite(s0)
+    q, t, nrm, off = q[reach], t[reach], nrm[reach], off[reach]
     T = index.V[index.F[t]]
     hit, tt, bc = segment_triangle_intersections(x0[q], x1[q], T, eps=1e-7)
-    q, t, tt, bc, T = q[hit], t[hit], tt[hit], bc[hit], T[hit]
+    q, t, tt, bc, T, nrm, off = q[hit], t[hit], tt[hit], bc[hit], T[hit], nrm[hit], off[hit]
     if not len(q):
         return tau, tri, bary
     # refine on the Hermite cubic against each candidate's plane
-    nrm = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
-    nrm /= np.linalg.norm(nrm, axis=1)[:, None]
-    off = (nrm * T[:, 0]).sum(1)
     tau_c = tt.clip(0, 1)
     for _ in range(4):
         p = _hermite(x0[q], x1[q], v0[q], v1[q], ds[q], tau_c)
