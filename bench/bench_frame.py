@@ -1,8 +1,15 @@
-"""Benchmarks of the frame (issue 2's 'must show'): accuracy, round trip, speed, voxel sweep.
+"""Benchmarks of the frame (issues 2 and 9): speed table, accuracy, round trip, voxel sweep.
 
     python bench/bench_frame.py            # everything (several minutes on 2 cores)
     python bench/bench_frame.py --quick    # 1 mm, fewer points (a minute)
+    python bench/bench_frame.py --only speed             # issue 9's table (+ a 0.3 mm build)
+    python bench/bench_frame.py --only speed --fine-voxel 0      # without the 0.3 mm build
     python bench/bench_frame.py --only sweep --voxels 1.2 0.5
+
+The speed table: forward, inverse and transfer of the same n interior points of the real LV
+(0.5 mm frame) in one process, best of ``--repeat`` runs, wall and process CPU seconds (the
+machine may be shared: CPU time is the steadier number), then one profiled run per step whose
+top functions (by CPU time) are listed; the fine build runs in its own process (peak memory).
 
 Tables are printed as Markdown.  Each voxel size of the sweep runs in its own process, so its
 peak memory (max RSS) is its own.
@@ -11,7 +18,6 @@ peak memory (max RSS) is its own.
 import argparse
 import json
 import os
-import resource
 import subprocess
 import sys
 import time
@@ -48,6 +54,106 @@ def interior_points(fr, n, seed=0, clearance=0.0):
         ok[ok] = core.points_inside_closed(fr._closed, X[ok])
         out.append(P[ok])
     return np.concatenate(out)[:n]
+
+
+def target_frame(h):
+    """A second, different heart: the biv-me patient LV (frame 000) cut below its valves, septal
+    landmarks from its RV (as in tools/demo.py)."""
+    base = os.path.join(ROOT, "data", "bivme_patient1")
+    V, F = core.read_mesh(os.path.join(base, "patient1_LV_ENDOCARDIAL_000.obj"))[:2]
+    V, F, _ = core.cut_by_plane(V, F, *core.propose_base_plane(V, F))
+    VR, FR = core.read_mesh(os.path.join(base, "patient1_RV_ENDOCARDIAL_000.obj"))[:2]
+    VR, FR, _ = core.repair_surface(VR, FR, steps=("merge_duplicate_vertices", "make_winding_consistent"))
+    VR, FR, _ = core.cut_by_plane(VR, FR, *core.propose_base_plane(VR, FR))
+    i, j, _ = core.propose_rv_insertions(V, F, VR, FR)
+    left, right, _ = core.lv_septal_from_rv(V, F, VR[[i, j]])
+    return core.build_frame(V, F, "LV", (left, right), voxel_size=h)
+
+
+def _best(fn, repeat):
+    """(result, best wall s, CPU s of that run) over ``repeat`` runs."""
+    best = None
+    for _ in range(repeat):
+        t, c = time.perf_counter(), time.process_time()
+        out = fn()
+        w, cpu = time.perf_counter() - t, time.process_time() - c
+        if best is None or w < best[1]:
+            best = (out, w, cpu)
+    return best
+
+
+def _profile_summary(fn, top=5):
+    """Top functions of one run by own CPU time: 'name s (share)' strings."""
+    import cProfile
+    import pstats
+    pr = cProfile.Profile(time.process_time)
+    pr.enable()
+    fn()
+    pr.disable()
+    st = pstats.Stats(pr)
+    total = max(st.total_tt, 1e-9)
+    rows = sorted(st.stats.items(), key=lambda kv: -kv[1][2])[:top]
+    out = []
+    for (path, line, name), (_, _, tt, _, _) in rows:
+        if path == "~":           # a builtin: its last dotted name (map_coordinates runs in C's
+            where = name.strip("<>").split(" ")[-1].split(".")[-1]         # geometric_transform)
+            where = where.replace("geometric_transform", "map_coordinates")
+        else:
+            where = f"{os.path.basename(path)}:{name}"
+        out.append(f"{where} {tt:.2f} s ({100 * tt / total:.0f} %)")
+    return total, out
+
+
+def fine_build(h):
+    """Build at voxel size h in this process -> dict (run it in a child: peak memory is its own)."""
+    V, F = core.read_mesh(LV_PATH)
+    t, c = time.perf_counter(), time.process_time()
+    fr = core.build_frame(V, F, "LV", LV_SEPTAL, voxel_size=h)
+    w, cpu = time.perf_counter() - t, time.process_time() - c
+    f = fr.report.field
+    return dict(wall=w, cpu=cpu, unknowns=f["unknowns"], estimate=f["memory_estimate"],
+                timings={k: round(v, 2) for k, v in fr.report.timings.items()})
+
+
+def speed_table(h, n, fine, repeat):
+    """Issue 9's table: forward / inverse / transfer of n points (one process), a build at
+    ``fine`` mm (own process, peak memory) and its memory per unknown."""
+    V, F = core.read_mesh(LV_PATH)
+    fr = core.build_frame(V, F, "LV", LV_SEPTAL, voxel_size=h)
+    tgt = target_frame(h)
+    P = interior_points(fr, n, 0)
+    coords = fr.forward(P, return_flags=True)[0]
+    steps = [("forward", lambda: fr.forward(P, return_flags=True), 3.0),
+             ("inverse", lambda: fr.inverse(coords, return_flags=True), 3.0),
+             ("transfer", lambda: core.transfer(P, fr, tgt, return_flags=True), 6.0)]
+    rows, profiles = [], []
+    for name, fn, goal in steps:
+        _, w, cpu = _best(fn, repeat)
+        rows.append({"step": f"{name}, {n // 1000} k interior points ({h:g} mm frame)", "wall s": f"{w:.2f}",
+                     "cpu s": f"{cpu:.2f}", "goal": f"<= {goal:g} s"})
+        profiles.append((name,) + _profile_summary(fn))
+    B = fr.inverse(coords)
+    err = np.linalg.norm(B - P, axis=1) * 1000.0
+    if fine:
+        res, peak = in_child(f"b.fine_build({fine})")
+        if "error" not in res:
+            u = res["unknowns"]
+            rows.append({"step": f"build at {fine:g} mm, Cobiveco LV ({u / 1e6:.1f} M unknowns)",
+                         "wall s": f"{res['wall']:.1f}", "cpu s": f"{res['cpu']:.1f}",
+                         "goal": "<= 20 s, <= 3 GB", "peak": f"{peak / 2**30:.2f} GiB"})
+            rows.append({"step": f"memory per unknown at {fine:g} mm", "goal": "<= 300 B",
+                         "peak": f"{peak / u:.0f} B (guard estimate {res['estimate'] / u:.0f} B)"})
+            stages = [f"{k} {v} s" for k, v in res["timings"].items()]
+            profiles.append((f"build {fine:g} mm, wall time per stage", res["cpu"], stages))
+        else:
+            rows.append({"step": f"build at {fine:g} mm", "wall s": res["error"]})
+    cols = ["step", "wall s", "cpu s", "goal", "peak"]
+    table([{c: r.get(c, "") for c in cols} for r in rows], cols)
+    print(f"round trip of the {n} points: mean {err.mean():.4f} um, max {err.max():.2f} um\n")
+    print("Profile per step (one run each, top functions by own CPU time):\n")
+    for name, total, lines in profiles:
+        print(f"- **{name}** ({total:.2f} s CPU): " + "; ".join(lines))
+    print()
 
 
 def bench_analytic(h, n):
@@ -113,29 +219,45 @@ def bench_lv(h, n, seed=0):
                 apex_err=f"{np.abs(fr.flat_uv[fr.landmarks.apex]).max():.1e}")
 
 
-def run_isolated(h, n):
-    """bench_lv in a child process; adds its peak memory."""
-    code = (f"import sys, json; sys.path.insert(0, {ROOT!r}); "
-            f"sys.path.insert(0, {os.path.join(ROOT, 'bench')!r});"
-            f"import bench_frame as b; print('RESULT' + json.dumps(b.bench_lv({h}, {n})))")
+def in_child(call):
+    """Evaluate ``call`` (an expression on this module as ``b``) in a fresh process ->
+    (its JSON result or {"error": ...}, that process's own peak memory in bytes)."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    code = (f"import sys, json, resource; sys.path.insert(0, {ROOT!r}); sys.path.insert(0, {here!r});"
+            f"import bench_frame as b; r = {call};"
+            "print('RESULT' + json.dumps([r, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss]))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     if r.returncode != 0:
-        return dict(voxel=h, error=r.stderr.strip().splitlines()[-1])
-    res = json.loads([l for l in r.stdout.splitlines() if l.startswith("RESULT")][-1][6:])
-    res["peak_MB"] = round(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024)
+        return dict(error=r.stderr.strip().splitlines()[-1]), 0
+    res, kib = json.loads([ln for ln in r.stdout.splitlines() if ln.startswith("RESULT")][-1][6:])
+    return res, kib * 1024
+
+
+def run_isolated(h, n):
+    """bench_lv in a child process; adds its peak memory."""
+    res, peak = in_child(f"b.bench_lv({h}, {n})")
+    if "error" in res:
+        return dict(voxel=h, **res)
+    res["peak_MB"] = round(peak / 2**20)
     return res
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--only", choices=["analytic", "lv", "sweep"])
+    ap.add_argument("--only", choices=["speed", "analytic", "lv", "sweep"])
+    ap.add_argument("--fine-voxel", type=float, default=0.3,
+                    help="voxel size of the speed table's build, mm (0: none)")
+    ap.add_argument("--repeat", type=int, default=3, help="runs per speed-table step, best kept")
     ap.add_argument("--voxels", type=float, nargs="*", default=None)
     ap.add_argument("--points", type=int, default=None)
     a = ap.parse_args()
     h0 = 1.0 if a.quick else 0.5
     n = a.points or (20000 if a.quick else 100000)
     print(f"numpy {np.__version__}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}\n")
+    if a.only in (None, "speed"):
+        print(f"## Speed (issue 9): {n} interior points of the real LV, one process\n")
+        speed_table(h0, n, 0 if a.quick else a.fine_voxel, a.repeat)
     if a.only in (None, "analytic"):
         print("## Analytic case: concentric hemispheres (S 30 mm, H 5 mm), points with r in [7, 28] mm\n")
         print("Targets at 0.5 mm: depth error mean <= 0.001; disk error mean <= 0.003, p95 <= 0.008.\n")
