@@ -151,6 +151,7 @@ class _Step:
     x1: np.ndarray = None
     v0: np.ndarray = None
     v1: np.ndarray = None
+    f_change: np.ndarray = None    # integral of |grad f| along the step
     f_new: np.ndarray = None
 
 
@@ -205,7 +206,9 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, dept
         st = _dormand_prince(vel, act, hs, tol, field.h)
         _mirror(st, act)
         if index is not None:
-            st.f_new = field.value(st.x_new)
+            # f along the streamline: df/ds = direction |grad f|, integrated by the same
+            # Dormand-Prince weights from the stage values (no extra interpolation)
+            st.f_new = act.f + direction * st.f_change
         finished = _record_events(out, act, st, stops, field.h)
         finished |= _record_stalls(out, act, st, finished, max_arc)
         act = _advance(act, st, finished)
@@ -272,7 +275,10 @@ def _dormand_prince(vel, act, hs, tol, h):
     # extension): the streamline stalls rather than crawl
     stalled = (kn[5] <= 1e-12) | (np.min(np.stack(kn), axis=0) <= 1e-12) | ((err > tol) & (hs <= 10 * hmin))
     nxt = np.where(ok, hs * fac, hs * np.minimum(fac, 0.9)).clip(hmin, TRACE_MAX_STEP * h)
-    return _Step(x_new=x_new, v_new=ks[6], g_new=kn[5], hs=hs, ok=ok, stalled=stalled, next_step=nxt)
+    gs = [act.g] + kn
+    f_change = hs * sum(_A[6][j] * gs[j] for j in range(6) if _A[6][j] != 0)
+    return _Step(x_new=x_new, v_new=ks[6], g_new=kn[5], hs=hs, ok=ok, stalled=stalled, next_step=nxt,
+                 f_change=f_change)
 
 
 def _mirror(st, act):
