@@ -204,8 +204,22 @@ class TriangleLocator2D:
         return tri, bary
 
 
+def _cells_of_boxes(c0, c1, n):
+    """Every integer cell of each box [c0, c1] (k, 3) (inclusive) -> (box index, cell key
+    ``(i * n[1] + j) * n[2] + k``), boxes one after the other (the keys of a box in C order)."""
+    span = c1 - c0 + 1
+    cnt = span.prod(axis=1)
+    b = np.repeat(np.arange(len(c0)), cnt)
+    r = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    i = c0[b, 0] + r % span[b, 0]
+    j = c0[b, 1] + (r // span[b, 0]) % span[b, 1]
+    k = c0[b, 2] + r // (span[b, 0] * span[b, 1])
+    return b, (i * n[1] + j) * n[2] + k
+
+
 class TriangleIndex3D:
-    """Spatial index of the triangles of a 3-D mesh (centroids in a k-d tree).
+    """Spatial index of the triangles of a 3-D mesh: centroids in a k-d tree (:meth:`candidates`,
+    balls of any size) and a bucket grid (:meth:`box_candidates`, small boxes), plane equations.
 
     Parameters
     ----------
@@ -269,14 +283,8 @@ class TriangleIndex3D:
             cell = max(float(np.median((hi - lo).max(axis=1))), 1e-12)
             origin = lo.min(axis=0) - cell
             n = np.floor((hi.max(axis=0) - origin) / cell).astype(np.int64) + 2
-            c0 = np.floor((lo - origin) / cell).astype(np.int64)
-            span = np.floor((hi - origin) / cell).astype(np.int64) - c0 + 1
-            cnt = span.prod(axis=1)
-            t = np.repeat(np.arange(len(tri)), cnt)
-            r = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-            ijk = c0[t] + np.stack([r % span[t, 0], (r // span[t, 0]) % span[t, 1],
-                                    r // (span[t, 0] * span[t, 1])], axis=1)
-            key = (ijk[:, 0] * n[1] + ijk[:, 1]) * n[2] + ijk[:, 2]
+            t, key = _cells_of_boxes(np.floor((lo - origin) / cell).astype(np.int64),
+                                     np.floor((hi - origin) / cell).astype(np.int64), n)
             order = np.argsort(key, kind="stable")
             key, self._cell_tri = key[order], t[order]
             self._cell_keys, first = np.unique(key, return_index=True)
@@ -292,13 +300,7 @@ class TriangleIndex3D:
         lo = np.asarray(lo, float).reshape(-1, 3)
         c0 = np.floor((lo - origin) / cell).astype(np.int64).clip(0, n - 1)
         c1 = np.floor((np.asarray(hi, float).reshape(-1, 3) - origin) / cell).astype(np.int64).clip(0, n - 1)
-        span = c1 - c0 + 1
-        cnt = span.prod(axis=1)
-        b = np.repeat(np.arange(len(lo)), cnt)
-        r = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-        ijk = c0[b] + np.stack([r % span[b, 0], (r // span[b, 0]) % span[b, 1],
-                                r // (span[b, 0] * span[b, 1])], axis=1)
-        key = (ijk[:, 0] * n[1] + ijk[:, 1]) * n[2] + ijk[:, 2]
+        b, key = _cells_of_boxes(c0, c1, n)
         j = np.searchsorted(self._cell_keys, key).clip(0, len(self._cell_keys) - 1)
         occ = self._cell_keys[j] == key
         b, j = b[occ], j[occ]
@@ -504,16 +506,9 @@ class InsideGrid:
         self.zkeys = grid_line_crossings(self.T, self.lo, h, self.shape, 2)[0]
         # cells (named by their lowest node) that a triangle's bounding box reaches
         P = (self.T - self.lo) / h
-        c0 = np.floor(P.min(axis=1)).astype(np.int64)
-        c1 = np.floor(P.max(axis=1)).astype(np.int64)
-        n = c1 - c0 + 1
-        cnt = n.prod(axis=1)
-        t = np.repeat(np.arange(len(P)), cnt)
-        r = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-        ci = c0[t, 0] + r % n[t, 0]
-        cj = c0[t, 1] + (r // n[t, 0]) % n[t, 1]
-        ck = c0[t, 2] + r // (n[t, 0] * n[t, 1])
-        self.band = np.unique((ci * self.shape[1] + cj) * self.shape[2] + ck)
+        _, key = _cells_of_boxes(np.floor(P.min(axis=1)).astype(np.int64),
+                                 np.floor(P.max(axis=1)).astype(np.int64), self.shape)
+        self.band = np.unique(key)
 
     def contains(self, X):
         """(k,) bool: which points X (k, 3) lie inside the closed surface."""

@@ -211,7 +211,7 @@ class Frame:
             d[o] = 0.0
         m = np.flatnonzero(fin & ~outside)
         if len(m):
-            to_s = trace(self.field.gradient, X[m], -1, surface=self._index)   # S's k-d tree, built once
+            to_s = trace(self.field.gradient, X[m], -1, surface=self._index)   # S's index, built once
             hit = to_s.stop == STOP_S
             tri[m[hit]], bary[m[hit]] = to_s.tri[hit], to_s.bary[hit]
             miss = m[~hit]

@@ -2,18 +2,26 @@
 
 The field's gradient is sampled at the grid nodes (derivative of the cubic B-spline of f) and
 interpolated with quadratic B-splines: a C1 vector field (27 coefficients a point instead of
-64; measured as accurate as cubic interpolation on the analytic case and 25 % faster).
+64; measured as accurate as cubic interpolation on the analytic case and 25 % faster).  The
+coefficients are kept in float32 (rounding 6e-8 relative, far below the interpolation error):
+half the memory and a quarter less time per evaluation, which is most of a trace's cost.
 Streamlines are parametrised by arc length (unit speed), so the ODE's "time" is the arc length
-d needs.  Dormand-Prince 5(4) with per-point step control in voxel
-units; every point advances in one vectorized batch, finished points leave the batch.
+d needs.  Dormand-Prince 5(4) with per-point step control in voxel units; every point advances
+in one vectorized batch, finished points leave the batch.  f itself rides along as one more
+component of the ODE (df/ds = |grad f|, same weights), which gives the distance to S that caps
+the steps near it without interpolating f again.
+
+One step of :func:`trace` is: :func:`_proposed_steps` (controller + caps near S and H),
+:func:`_dormand_prince`, :func:`_mirror` (the base plane is a mirror), :func:`_record_events`
+(the stops below), :func:`_record_stalls`, :func:`_advance`.
 
 Stops (exact, on the interpolating cubic Hermite of the accepted step):
-- S: the step crosses a triangle of S (candidates from a k-d tree, Moller-Trumbore, then
-  Newton on the Hermite cubic against the triangle's plane) -> triangle + barycentrics;
+- S: the step crosses a triangle of S (tested only within a few voxels of S; candidates from
+  a bucket grid of S's triangles, rejected cheaply unless the chord reaches their plane, then
+  Moller-Trumbore and Newton on the Hermite cubic against the plane) -> triangle + barycentrics;
 - H: the step enters the sphere of radius r_H (the hemisphere's curved face);
-- a prescribed arc length (the inverse map stops exactly at d * L).
+- a prescribed arc length (the inverse map stops exactly at d * L) or normalised depth.
 """
-
 from dataclasses import dataclass
 
 import numpy as np

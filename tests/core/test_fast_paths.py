@@ -1,0 +1,115 @@
+"""The fast paths of the mapping and the build against their plain definitions.
+
+InsideGrid (inside test from a voxel grid, exact only near S), the bucket-grid candidates of
+TriangleIndex3D, the z-line parity of the field's domain, the in-place thin plate spline, and
+the multigrid options object.
+"""
+
+import os
+
+import numpy as np
+import pytest
+
+import core
+from core import synthetic
+from core.common.geometry import InsideGrid, TriangleIndex3D, grid_line_crossings, points_inside_closed
+from core.frame.field import _grid_geometry, _inside_nodes, estimate_unknowns
+from core.frame.tps import thin_plate_spline_eval, thin_plate_spline_fit
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+LV = os.path.join(ROOT, "data", "cobiveco_geo2", "heart_endo_lv.ply")
+
+
+def _closed(V, F):
+    """S closed by a fan over its boundary loop: (m, 3, 3) triangles."""
+    loop = core.boundary_loops(F)[0]
+    c = V[loop].mean(axis=0)
+    cap = np.stack([np.broadcast_to(c, (len(loop), 3)), V[loop], V[np.roll(loop, -1)]], axis=1)
+    return np.concatenate([V[F], cap])
+
+
+@pytest.fixture(scope="module")
+def lv_closed():
+    V, F = core.read_mesh(LV)
+    return _closed(np.asarray(V, float), np.asarray(F))
+
+
+@pytest.mark.parametrize("spacing", [0.5, 1.3])
+def test_inside_grid_equals_ray_parity(lv_closed, spacing):
+    T = lv_closed
+    rng = np.random.default_rng(3)
+    lo, hi = T.reshape(-1, 3).min(0) - 3, T.reshape(-1, 3).max(0) + 3
+    X = rng.uniform(lo, hi, (60000, 3))
+    # and points very close to S, where the grid must hand over to the exact test
+    tri = rng.integers(len(T), size=5000)
+    w = rng.dirichlet(np.ones(3), size=5000)
+    nrm = np.cross(T[tri, 1] - T[tri, 0], T[tri, 2] - T[tri, 0])
+    nrm /= np.linalg.norm(nrm, axis=1)[:, None]
+    near = np.einsum("ij,ijk->ik", w, T[tri]) + nrm * rng.uniform(-0.05, 0.05, (5000, 1))
+    X = np.concatenate([X, near])
+    grid = InsideGrid(T, spacing)
+    got = grid.contains(X)
+    want = points_inside_closed(T, X)
+    assert np.array_equal(got, want)
+    assert 0.1 < want.mean() < 0.9
+
+
+def test_box_candidates_contain_every_overlapping_triangle():
+    V, F = synthetic.hemisphere(30.0, 2.0)
+    index = TriangleIndex3D(V, F)
+    rng = np.random.default_rng(0)
+    c = V[rng.integers(len(V), size=300)] + rng.normal(0, 0.5, (300, 3))
+    half = rng.uniform(0.01, 2.0, (300, 1))
+    lo, hi = c - half, c + half
+    q, t = index.box_candidates(lo, hi)
+    T = V[F]
+    tlo, thi = T.min(axis=1), T.max(axis=1)
+    overlap = np.all((tlo[None] <= hi[:, None]) & (thi[None] >= lo[:, None]), axis=2)   # (300, m)
+    found = np.zeros_like(overlap)
+    found[q, t] = True
+    assert np.all(found[overlap])                    # nothing missed
+    assert found.sum() <= 8 * max(overlap.sum(), 1)  # and not the whole mesh
+
+
+def test_field_domain_parity_matches_ray_parity():
+    V, F = synthetic.hemisphere(12.0, 1.5)
+    X = np.asarray(V, float)
+    T = _closed(X, np.asarray(F))
+    grid = _grid_geometry(X, 0.7, 3.0)
+    inside = _inside_nodes(grid, grid_line_crossings(T, grid.lo, grid.h, grid.shape, 2))
+    idx = np.argwhere(np.ones(tuple(grid.shape[:2]) + (grid.nzd,), bool))
+    P = grid.lo + grid.h * idx
+    assert np.array_equal(inside[tuple(idx.T)], points_inside_closed(T, P))
+    assert not inside[:, :, grid.nzd:].any()
+    # the unknowns estimate of the memory guard: nodes inside minus the half ball
+    est = estimate_unknowns(T, 0.7, 3.0)
+    ball = np.linalg.norm(P, axis=1) < 3.0
+    true = int(np.count_nonzero(inside[tuple(idx.T)] & ~ball))
+    assert abs(est - true) < 0.05 * true
+
+
+def test_thin_plate_spline_eval_matches_the_kernel_sum():
+    rng = np.random.default_rng(1)
+    ctrl = rng.uniform(-10, 10, (40, 2))
+    coef = thin_plate_spline_fit(ctrl, rng.normal(size=(40, 2)))
+    q = np.concatenate([rng.uniform(-12, 12, (500, 2)), ctrl])
+    r2 = ((q[:, None, :] - ctrl[None]) ** 2).sum(-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        K = np.where(r2 > 0, 0.5 * r2 * np.log(r2), 0.0)
+    want = K @ coef[:40] + np.hstack([np.ones((len(q), 1)), q]) @ coef[40:]
+    got = thin_plate_spline_eval(ctrl, coef, q, chunk=77)
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-10)
+
+
+def test_multigrid_options_are_checked():
+    with pytest.raises(core.InputError, match="overcorrect"):
+        core.MultigridOptions(overcorrect=2.5)
+    with pytest.raises(core.InputError, match="gamma"):
+        core.MultigridOptions(gamma=0)
+    A, b, gi, _ = synthetic.gibou_system(2.0, ((0, 0, 0), (12.0,) * 3, -1.0), [((0, 0, 0), (3.0,) * 3, 1.0)])
+    with pytest.raises(core.InputError, match="MultigridOptions"):
+        core.LaplaceSolver(A, gi, options=dict(gamma=1))
+    x1, i1 = core.LaplaceSolver(A, gi).solve(b)
+    x2, i2 = core.LaplaceSolver(A, gi, options=core.MultigridOptions(gamma=1, overcorrect=1.0)).solve(b)
+    assert np.linalg.norm(b - A @ x2) <= 1e-10 * np.linalg.norm(b)
+    assert i2.iterations >= i1.iterations           # the plain V-cycle needs at least as many
