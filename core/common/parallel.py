@@ -1,20 +1,61 @@
-"""Mapping large point sets in several processes (plain Python on Linux).
+"""Parallel work: threads inside one process, and forked processes for large point sets.
 
-Streamline tracing is bound by ``scipy.ndimage.map_coordinates``, which holds the GIL, so
-threads do not help; forked processes do (each point's trace is independent, so the result is
-bit-identical to a single process).  Used only where ``fork`` is safe: Linux, outside Blender
-(Blender's own threads make forking its process unsafe); elsewhere the caller runs serially.
+Streamline tracing is bound by ``scipy.ndimage.map_coordinates``, which releases the GIL
+(scipy >= 1.15 measured): :func:`thread_chunks` spreads one interpolation over the cores in
+this process -- also inside Blender -- with bit-identical results.  Forked processes
+(:func:`map_in_processes`) parallelise the rest of the trace too (each point's trace is
+independent, so the result is bit-identical to a single process), but only where ``fork`` is
+safe: Linux, outside Blender (Blender's own threads make forking its process unsafe);
+elsewhere the caller runs serially.
 """
 
 import multiprocessing as mp
+import os
 import sys
+import threading
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-__all__ = ["can_fork", "map_in_processes"]
+__all__ = ["can_fork", "map_in_processes", "thread_count", "thread_chunks"]
 
 MIN_POINTS_PER_WORKER = 5000
 _FRAME = None            # the frame the forked workers inherit
+
+
+MIN_ITEMS_PER_THREAD = 2048
+_POOL = None             # (pid, executor): rebuilt in a forked child, whose threads are gone
+_POOL_LOCK = threading.Lock()
+
+
+def thread_count():
+    """Threads for in-process parallel work: ``CARDIOMAP_THREADS`` or the number of cores."""
+    try:
+        n = int(os.environ.get("CARDIOMAP_THREADS", "0"))
+    except ValueError:
+        n = 0
+    return max(1, n if n > 0 else (os.cpu_count() or 1))
+
+
+def _pool(n):
+    global _POOL
+    with _POOL_LOCK:
+        if _POOL is None or _POOL[0] != os.getpid() or _POOL[1]._max_workers != n:
+            _POOL = (os.getpid(), ThreadPoolExecutor(max_workers=n, thread_name_prefix="cardiomap"))
+        return _POOL[1]
+
+
+def thread_chunks(fn, k):
+    """Call ``fn(start, stop)`` on contiguous chunks covering range(k), one per thread (serially
+    for small k or one thread).  ``fn`` must write its own output slice; exceptions propagate."""
+    n = min(thread_count(), max(1, k // MIN_ITEMS_PER_THREAD))
+    if n <= 1:
+        fn(0, k)
+        return
+    edges = np.linspace(0, k, n + 1).astype(int)
+    futures = [_pool(n).submit(fn, int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
+    for f in futures:
+        f.result()
 
 
 def can_fork():

@@ -29,6 +29,7 @@ from scipy import ndimage
 
 from ..constants import TRACE_RTOL, TRACE_MAX_STEP, TRACE_MIN_STEP, TRACE_MAX_STEPS
 from ..common.geometry import TriangleIndex3D, segment_triangle_intersections
+from ..common.parallel import thread_chunks
 
 __all__ = ["GradientField", "TraceResult", "trace", "STOP_S", "STOP_H", "STOP_LENGTH", "STOP_STALLED",
            "STOP_PASSED"]
@@ -83,10 +84,17 @@ class GradientField:
         return ((X - self.lo) / self.h).T
 
     def gradient(self, X):
-        """grad f at local points X (k, 3) -> (k, 3)."""
-        idx = self._idx(X)
-        return np.stack([ndimage.map_coordinates(c, idx, order=GRADIENT_ORDER, prefilter=False,
-                                                 mode="nearest") for c in self.gcoef], axis=1)
+        """grad f at local points X (k, 3) -> (k, 3) (a view of a (3, k) array), the points
+        split over the cores (map_coordinates releases the GIL; same numbers as serially)."""
+        idx = np.ascontiguousarray(self._idx(X))
+        out = np.empty((3, idx.shape[1]))
+
+        def part(s, e):
+            for a, c in enumerate(self.gcoef):
+                ndimage.map_coordinates(c, idx[:, s:e], output=out[a, s:e], order=GRADIENT_ORDER,
+                                        prefilter=False, mode="nearest")
+        thread_chunks(part, idx.shape[1])
+        return out.T
 
     def value(self, X):
         """f at local points X (k, 3) -> (k,)."""

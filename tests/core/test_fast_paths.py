@@ -113,3 +113,20 @@ def test_multigrid_options_are_checked():
     x2, i2 = core.LaplaceSolver(A, gi, options=core.MultigridOptions(gamma=1, overcorrect=1.0)).solve(b)
     assert np.linalg.norm(b - A @ x2) <= 1e-10 * np.linalg.norm(b)
     assert i2.iterations >= i1.iterations           # the plain V-cycle needs at least as many
+
+
+def test_threaded_gradient_gives_the_same_numbers(monkeypatch):
+    """map_coordinates releases the GIL: the gradient is split over threads, bit-identically."""
+    V, F = synthetic.hemisphere(30.0, 2.0)
+    il, ir, ap = synthetic.hemisphere_landmarks(V, F)
+    fr = core.build_frame(V, F, "LV", (il, ir), apex=ap, voxel_size=1.5, radial_exponent=1.0)
+    rng = np.random.default_rng(2)
+    r, th, ph = rng.uniform(8, 27, 6000), np.arccos(rng.uniform(0, 1, 6000)), rng.uniform(-np.pi, np.pi, 6000)
+    P = np.stack([r * np.sin(th) * np.cos(ph), r * np.sin(th) * np.sin(ph), -r * np.cos(th)], 1)
+    out = {}
+    for n in ("1", "3"):
+        monkeypatch.setenv("CARDIOMAP_THREADS", n)
+        c = fr.forward(P, return_flags=True)[0]
+        out[n] = (c, fr.inverse(c, return_flags=True)[0])
+    assert np.array_equal(out["1"][0], out["3"][0])
+    assert np.array_equal(out["1"][1], out["3"][1])
