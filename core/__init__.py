@@ -24,7 +24,7 @@ from .mesh import (validate_surface, require_bounding_surface, SurfaceReport, bo
                    check_heart_size, propose_annulus_planes, cut_openings)
 from .frame import (FrameSettings, Frame, FrameReport, build_frame, load_frame, transfer, apex_auto,
                     lv_septal_from_rv, propose_rv_insertions, landmark_sensitivity, LandmarkInfo,
-                    Sensitivity)
+                    Sensitivity, LaplaceSolver, MultigridOptions, conjugate_gradient)
 from .common import points_inside_closed, triangle_min_angles
 from . import synthetic
 
@@ -37,4 +37,5 @@ __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "Map
            "propose_annulus_planes", "cut_openings",
            "FrameSettings", "Frame", "FrameReport", "build_frame", "load_frame", "transfer",
            "apex_auto", "lv_septal_from_rv", "propose_rv_insertions", "landmark_sensitivity",
-           "LandmarkInfo", "Sensitivity", "points_inside_closed", "triangle_min_angles"]
+           "LandmarkInfo", "Sensitivity", "points_inside_closed", "triangle_min_angles",
+           "LaplaceSolver", "MultigridOptions", "conjugate_gradient"]

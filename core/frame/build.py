@@ -271,7 +271,7 @@ class Frame:
             tri[m[on]], bary[m[on]], d[m[on]] = tri_on, bary_on, 0.0
             m = m[~on]
         if len(m):
-            to_s = trace(self.field.gradient, X[m], -1, surface=self._index)   # S's k-d tree, built once
+            to_s = trace(self.field.gradient, X[m], -1, surface=self._index)   # S's index, built once
             hit = to_s.stop == STOP_S
             tri[m[hit]], bary[m[hit]] = to_s.tri[hit], to_s.bary[hit]
             miss = m[~hit]
@@ -546,8 +546,7 @@ def build_frame(vertices, faces, ventricle=None, septal=None, apex=None, voxel_s
     t2 = time.perf_counter()
     report(0.80, "preparing the streamline field")
     field = SolvedField(fld.f, fld.lo, h)
-    l1 = arc_length_to_h(field.gradient, fld.f, fld.lo, h, fld.nzd, radius,
-                         progress=lambda f, m: report(0.82 + 0.16 * f, m))
+    l1 = arc_length_to_h(field, radius, progress=lambda f, m: report(0.82 + 0.16 * f, m))
     timings["depth"] = time.perf_counter() - t2
     t2 = time.perf_counter()
     frame = Frame(vertices=V, faces=F, flat_vertices=am.flat.V, flat_faces=flat_F, flat_uv=am.uv,

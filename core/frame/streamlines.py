@@ -2,18 +2,26 @@
 
 The field's gradient is sampled at the grid nodes (derivative of the cubic B-spline of f) and
 interpolated with quadratic B-splines: a C1 vector field (27 coefficients a point instead of
-64; measured as accurate as cubic interpolation on the analytic case and 25 % faster).
+64; measured as accurate as cubic interpolation on the analytic case and 25 % faster).  The
+coefficients are kept in float32 (rounding 6e-8 relative, far below the interpolation error):
+half the memory and a quarter less time per evaluation, which is most of a trace's cost.
 Streamlines are parametrised by arc length (unit speed), so the ODE's "time" is the arc length
-d needs.  Dormand-Prince 5(4) with per-point step control in voxel
-units; every point advances in one vectorized batch, finished points leave the batch.
+d needs.  Dormand-Prince 5(4) with per-point step control in voxel units; every point advances
+in one vectorized batch, finished points leave the batch.  f itself rides along as one more
+component of the ODE (df/ds = |grad f|, same weights), which gives the distance to S that caps
+the steps near it without interpolating f again.
+
+One step of :func:`trace` is: :func:`_proposed_steps` (controller + caps near S and H),
+:func:`_dormand_prince`, :func:`_mirror` (the base plane is a mirror), :func:`_record_events`
+(the stops below), :func:`_record_stalls`, :func:`_advance`.
 
 Stops (exact, on the interpolating cubic Hermite of the accepted step):
-- S: the step crosses a triangle of S (candidates from a k-d tree, Moller-Trumbore, then
-  Newton on the Hermite cubic against the triangle's plane) -> triangle + barycentrics;
+- S: the step crosses a triangle of S (tested only within a few voxels of S; candidates from
+  a bucket grid of S's triangles, rejected cheaply unless the chord reaches their plane, then
+  Moller-Trumbore and Newton on the Hermite cubic against the plane) -> triangle + barycentrics;
 - H: the step enters the sphere of radius r_H (the hemisphere's curved face);
-- a prescribed arc length (the inverse map stops exactly at d * L).
+- a prescribed arc length (the inverse map stops exactly at d * L) or normalised depth.
 """
-
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,6 +29,7 @@ from scipy import ndimage
 
 from ..constants import TRACE_RTOL, TRACE_MAX_STEP, TRACE_MIN_STEP, TRACE_MAX_STEPS
 from ..common.geometry import TriangleIndex3D, segment_triangle_intersections
+from ..common.parallel import thread_chunks
 
 __all__ = ["GradientField", "TraceResult", "trace", "STOP_S", "STOP_H", "STOP_LENGTH", "STOP_STALLED",
            "STOP_PASSED"]
@@ -68,16 +77,24 @@ class GradientField:
             g = c
             for b in range(3):
                 g = ndimage.correlate1d(g, diff if a == b else smooth, axis=b, mode="nearest")
-            self.gcoef.append(ndimage.spline_filter(g, order=GRADIENT_ORDER, mode="nearest").astype(np.float32))
+            g = ndimage.spline_filter(g, order=GRADIENT_ORDER, mode="nearest")
+            self.gcoef.append(g.astype(np.float32))
 
     def _idx(self, X):
         return ((X - self.lo) / self.h).T
 
     def gradient(self, X):
-        """grad f at local points X (k, 3) -> (k, 3)."""
-        idx = self._idx(X)
-        return np.stack([ndimage.map_coordinates(c, idx, order=GRADIENT_ORDER, prefilter=False,
-                                                 mode="nearest") for c in self.gcoef], axis=1)
+        """grad f at local points X (k, 3) -> (k, 3) (a view of a (3, k) array), the points
+        split over the cores (map_coordinates releases the GIL; same numbers as serially)."""
+        idx = np.ascontiguousarray(self._idx(X))
+        out = np.empty((3, idx.shape[1]))
+
+        def part(s, e):
+            for a, c in enumerate(self.gcoef):
+                ndimage.map_coordinates(c, idx[:, s:e], output=out[a, s:e], order=GRADIENT_ORDER,
+                                        prefilter=False, mode="nearest")
+        thread_chunks(part, idx.shape[1])
+        return out.T
 
     def value(self, X):
         """f at local points X (k, 3) -> (k,)."""
@@ -150,6 +167,7 @@ class _Step:
     x1: np.ndarray = None
     v0: np.ndarray = None
     v1: np.ndarray = None
+    f_change: np.ndarray = None    # integral of |grad f| along the step
     f_new: np.ndarray = None
 
 
@@ -204,14 +222,17 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, dept
         st = _dormand_prince(vel, act, hs, tol, field.h)
         _mirror(st, act)
         if index is not None:
-            st.f_new = field.value(st.x_new)
+            # f along the streamline: df/ds = direction |grad f|, integrated by the same
+            # Dormand-Prince weights from the stage values (no extra interpolation)
+            st.f_new = act.f + direction * st.f_change
         finished = _record_events(out, act, st, stops, field.h)
         finished |= _record_stalls(out, act, st, finished, max_arc)
         act = _advance(act, st, finished)
         if progress is not None and n_steps % 20 == 0:
             progress(1.0 - len(act) / k, f"tracing: {k - len(act)}/{k} streamlines done")
     if len(act):
-        out.point[act.idx], out.length[act.idx], out.stop[act.idx] = _reflect(act.x, act.v), act.s, STOP_STALLED
+        i = act.idx
+        out.point[i], out.length[i], out.stop[i] = _reflect(act.x, act.v), act.s, STOP_STALLED
     out.point[:, 2] = -np.abs(out.point[:, 2])
     out.steps = n_steps
     return out
@@ -270,7 +291,10 @@ def _dormand_prince(vel, act, hs, tol, h):
     # extension): the streamline stalls rather than crawl
     stalled = (kn[5] <= 1e-12) | (np.min(np.stack(kn), axis=0) <= 1e-12) | ((err > tol) & (hs <= 10 * hmin))
     nxt = np.where(ok, hs * fac, hs * np.minimum(fac, 0.9)).clip(hmin, TRACE_MAX_STEP * h)
-    return _Step(x_new=x_new, v_new=ks[6], g_new=kn[5], hs=hs, ok=ok, stalled=stalled, next_step=nxt)
+    gs = [act.g] + kn
+    f_change = hs * sum(_A[6][j] * gs[j] for j in range(6) if _A[6][j] != 0)
+    return _Step(x_new=x_new, v_new=ks[6], g_new=kn[5], hs=hs, ok=ok, stalled=stalled, next_step=nxt,
+                 f_change=f_change)
 
 
 def _mirror(st, act):
@@ -359,7 +383,8 @@ def _advance(act, st, finished):
     a3 = adv[:, None]
     nxt = _Active(act.idx, np.where(a3, st.x_new, act.x), np.where(a3, st.v_new, act.v),
                   np.where(adv, act.s + st.hs, act.s), st.next_step,
-                  act.f if st.f_new is None else np.where(adv, st.f_new, act.f), np.where(adv, st.g_new, act.g))
+                  act.f if st.f_new is None else np.where(adv, st.f_new, act.f),
+                  np.where(adv, st.g_new, act.g))
     return nxt.take(~finished)
 
 
@@ -415,15 +440,20 @@ def _surface_hits(index, x0, x1, v0, v1, ds):
     bary = np.full((k, 3), np.nan)
     if not len(q):
         return tau, tri, bary
+    # cheap rejection first: the chord must reach the candidate's plane (within the tolerance
+    # of the exact test below); most tested steps end before S and fail here
+    normals, offsets = index.planes
+    nrm, off = normals[t], offsets[t]
+    s0 = np.einsum("ij,ij->i", nrm, x0[q]) - off
+    s1 = np.einsum("ij,ij->i", nrm, x1[q]) - off
+    reach = (s0 * s1 <= 0) | (np.minimum(np.abs(s0), np.abs(s1)) <= 2e-7 * np.abs(s0 - s1)) | ~np.isfinite(s0)
+    q, t, nrm, off = q[reach], t[reach], nrm[reach], off[reach]
     T = index.V[index.F[t]]
     hit, tt, bc = segment_triangle_intersections(x0[q], x1[q], T, eps=1e-7)
-    q, t, tt, bc, T = q[hit], t[hit], tt[hit], bc[hit], T[hit]
+    q, t, tt, bc, T, nrm, off = q[hit], t[hit], tt[hit], bc[hit], T[hit], nrm[hit], off[hit]
     if not len(q):
         return tau, tri, bary
     # refine on the Hermite cubic against each candidate's plane
-    nrm = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
-    nrm /= np.linalg.norm(nrm, axis=1)[:, None]
-    off = (nrm * T[:, 0]).sum(1)
     tau_c = tt.clip(0, 1)
     for _ in range(4):
         p = _hermite(x0[q], x1[q], v0[q], v1[q], ds[q], tau_c)
