@@ -148,5 +148,8 @@ def test_landmark_errors(hemi):
         resolve_landmarks(V, loop, (il, len(V) + 5))
     with pytest.raises(InputError, match="apex"):
         resolve_landmarks(V, loop, (il, ir), apex=int(loop[3]))
-    lm = resolve_landmarks(V, loop, (ap, ir))          # an interior vertex is snapped to the boundary
+    with pytest.raises(InputError, match=r"left septal landmark \(vertex \d+\) is \d+\.\d mm from the base"):
+        resolve_landmarks(V, loop, (ap, ir))           # the apex is far from the base: refused
+    near = np.setdiff1d(np.unique(F[np.isin(F, [il]).any(axis=1)]), loop)[0]
+    lm = resolve_landmarks(V, loop, (near, ir))        # one ring in from the base: snapped to it
     assert lm.left in set(loop.tolist()) and lm.snap_distances[0] > 0
