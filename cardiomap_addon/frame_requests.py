@@ -78,8 +78,9 @@ def _checked_surface(context, ob):
         _, _, loops = require_bounding_surface(V, F, openings=True)
     except InputError as exc:
         raise InputError(f"{ob.name}: {exc}") from None
-    left = ob.cardiomap.septal_left
-    loop = next((lp for lp in loops if left in lp), loops[0])   # the base: the loop of the landmarks
+    left = ob.cardiomap.septal_left           # the base: the loop nearest the left landmark
+    loop = (min(loops, key=lambda lp: float(np.linalg.norm(V[lp] - V[left], axis=1).min()))
+            if 0 <= left < len(V) else loops[0])
     check_landmarks(ob, V, loop)
     check_heart_size(V, f"{ob.name} (mesh unit {bridge.mesh_unit(ob, context.scene)[1]})")
     return V, F, notes

@@ -13,7 +13,7 @@ crashes at exit with them.) Checks raise the engine's
 
 import numpy as np
 
-from ..core import InputError
+from ..core import InputError, septal_snap_tolerance
 from . import bridge
 
 __all__ = ["LANDMARK_ATTR", "landmark_indices", "record_position", "still_there", "follow_landmarks",
@@ -124,8 +124,13 @@ def check_landmark(which, index, V, loop, ob_name):
                          f"{len(V)} vertices (was it edited?); pick the landmark again")
     if which != "APEX" and not np.isin(index, loop):
         near = _nearest_on_loop(V, loop, index)
+        dist = float(np.linalg.norm(V[near] - V[index]))
+        tol = septal_snap_tolerance(V, loop)
+        if dist <= tol:                     # the engine's rule: snapped onto the base edge, said in a note
+            return
         raise InputError(f"{ob_name}: vertex {index} is not on the base edge (the open boundary "
-                         f"of the surface); select a boundary vertex for the {label} landmark, "
+                         f"of the surface) but {dist:.1f} mm from it, farther than the {tol:.1f} mm a "
+                         f"landmark is snapped; select a boundary vertex for the {label} landmark, "
                          f"e.g. vertex {near}, the nearest one")
 
 

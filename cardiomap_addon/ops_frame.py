@@ -54,7 +54,7 @@ class CARDIOMAP_OT_set_landmark(bpy.types.Operator):
         V, F = bridge.mesh_to_arrays(ob, context.scene)
         try:
             _, _, loops = require_bounding_surface(V, F, openings=True)
-            loop = next((lp for lp in loops if index in lp), loops[0])   # any opening can be the base
+            loop = min(loops, key=lambda lp: float(np.linalg.norm(V[lp] - V[index], axis=1).min()))
             check_landmark(self.landmark, index, V, loop, ob.name)
         except InputError as exc:
             self.report({'ERROR'}, for_ui(exc))

@@ -22,9 +22,9 @@ from .mesh import (validate_surface, require_bounding_surface, SurfaceReport, bo
                    repair_surface, RepairLog, cut_by_plane, propose_base_plane, CutInfo,
                    bounding_surface, ExtractReport, prepare_surface, PrepareReport,
                    check_heart_size, propose_annulus_planes, cut_openings)
-from .frame import (FrameSettings, Frame, FrameReport, build_frame, load_frame, transfer, apex_auto,
-                    lv_septal_from_rv, propose_rv_insertions, landmark_sensitivity, LandmarkInfo,
-                    Sensitivity, LaplaceSolver, MultigridOptions, conjugate_gradient)
+from .frame import (septal_snap_tolerance, FrameSettings, Frame, FrameReport, build_frame, load_frame,
+                    transfer, apex_auto, lv_septal_from_rv, propose_rv_insertions, landmark_sensitivity,
+                    LandmarkInfo, Sensitivity, LaplaceSolver, MultigridOptions, conjugate_gradient)
 from .common import points_inside_closed, triangle_min_angles
 from . import synthetic
 
@@ -35,7 +35,8 @@ __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "Map
            "repair_surface", "RepairLog", "cut_by_plane", "propose_base_plane", "CutInfo",
            "bounding_surface", "ExtractReport", "prepare_surface", "PrepareReport", "check_heart_size",
            "propose_annulus_planes", "cut_openings",
-           "FrameSettings", "Frame", "FrameReport", "build_frame", "load_frame", "transfer",
+           "septal_snap_tolerance", "FrameSettings", "Frame", "FrameReport", "build_frame", "load_frame",
+           "transfer",
            "apex_auto", "lv_septal_from_rv", "propose_rv_insertions", "landmark_sensitivity",
            "LandmarkInfo", "Sensitivity", "points_inside_closed", "triangle_min_angles",
            "LaplaceSolver", "MultigridOptions", "conjugate_gradient"]

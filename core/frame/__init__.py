@@ -19,9 +19,11 @@ from .settings import FrameSettings
 from .build import Frame, FrameReport, SolvedField, build_frame, load_frame
 from .transfer import transfer
 from .solver import LaplaceSolver, MultigridOptions, conjugate_gradient
+from .align import septal_snap_tolerance
 from .autolandmarks import (LandmarkInfo, Sensitivity, apex_auto, lv_septal_from_rv,
                             propose_rv_insertions, landmark_sensitivity)
 
 __all__ = ["FrameSettings", "Frame", "FrameReport", "SolvedField", "build_frame", "load_frame", "transfer",
            "LandmarkInfo", "Sensitivity", "apex_auto", "lv_septal_from_rv", "propose_rv_insertions",
-           "landmark_sensitivity", "LaplaceSolver", "MultigridOptions", "conjugate_gradient"]
+           "landmark_sensitivity", "septal_snap_tolerance", "LaplaceSolver", "MultigridOptions",
+           "conjugate_gradient"]

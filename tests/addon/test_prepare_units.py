@@ -117,3 +117,18 @@ def test_messages_name_buttons(addon):
     out = for_ui(msg)
     assert "Repair Surface" in out and "Cut at Plane" in out and "core." not in out
     assert "(Python" not in out
+
+
+def test_septal_landmarks_follow_the_engines_snapping_rule(addon, core):
+    V, F = core.read_mesh(DATA / "cobiveco_geo2" / "heart_endo_lv.ply")[:2]
+    V, F = np.asarray(V), np.asarray(F)
+    ob = mesh_object("LV", V, F)
+    ob.cardiomap.role = 'SURFACE'
+    loop = core.boundary_loops(F)[0]
+    ring = np.setdiff1d(np.unique(F[np.isin(F, [loop[0]]).any(axis=1)]), loop)
+    near = int(ring[np.argmin(np.linalg.norm(V[ring] - V[loop[0]], axis=1))])
+    assert np.linalg.norm(V[near] - V[loop], axis=1).min() <= core.septal_snap_tolerance(V, loop)
+    assert pick(ob, near, "SEPTAL_LEFT") == {'FINISHED'}       # within the tolerance: accepted
+    far = int(np.argmax(np.linalg.norm(V - V[loop].mean(axis=0), axis=1)))
+    with pytest.raises(RuntimeError, match=r"not on the base edge.* mm from it.*nearest"):
+        pick(ob, far, "SEPTAL_LEFT")
