@@ -9,13 +9,13 @@ import atexit
 
 import bpy
 
-from . import (bridge, cache, cli, frame_requests, headless, landmarks, named_landmarks, ops_analysis,
-               ops_autolandmarks, ops_frame, ops_io, ops_map, ops_tools, overlay, panel, preferences,
-               props, render, results, selection, worker)
+from . import (bridge, cache, cli, frame_requests, headless, landmarks, messages, named_landmarks,
+               ops_analysis, ops_autolandmarks, ops_frame, ops_io, ops_map, ops_prepare, ops_tools,
+               overlay, panel, preferences, props, render, results, selection, worker)
 
-_MODULES = (preferences, named_landmarks, props, bridge, cache, worker, selection, results, render, landmarks,
-            frame_requests, ops_frame, ops_map, ops_tools, ops_autolandmarks, ops_io, panel,
-            ops_analysis, overlay, headless, cli)
+_MODULES = (preferences, named_landmarks, props, bridge, cache, worker, selection, results, render,
+            landmarks, messages, frame_requests, ops_frame, ops_map, ops_tools, ops_prepare,
+            ops_autolandmarks, ops_io, panel, ops_analysis, overlay, headless, cli)
 CLASSES = [cls for module in _MODULES for cls in module.CLASSES]
 
 

@@ -13,7 +13,7 @@ from datetime import datetime
 import numpy as np
 
 from .. import core
-from ..core import InputError, require_bounding_surface, synthetic
+from ..core import InputError, check_heart_size, require_bounding_surface, synthetic
 from . import bridge, cache, preferences
 from .landmarks import check_landmarks, follow_landmarks, landmark_indices
 from .props import voxel_size
@@ -72,11 +72,17 @@ def _checked_surface(context, ob):
                          "Bounding Surface")
     notes = follow_landmarks(ob)
     V, F = bridge.mesh_to_arrays(ob, context.scene)
+    if len(F) == 0:
+        raise InputError(f"{ob.name} is empty (no faces): select the bounding surface's mesh")
     try:
-        _, _, loop = require_bounding_surface(V, F)
+        _, _, loops = require_bounding_surface(V, F, openings=True)
     except InputError as exc:
         raise InputError(f"{ob.name}: {exc}") from None
+    left = ob.cardiomap.septal_left           # the base: the loop nearest the left landmark
+    loop = (min(loops, key=lambda lp: float(np.linalg.norm(V[lp] - V[left], axis=1).min()))
+            if 0 <= left < len(V) else loops[0])
     check_landmarks(ob, V, loop)
+    check_heart_size(V, f"{ob.name} (mesh unit {bridge.mesh_unit(ob, context.scene)[1]})")
     return V, F, notes
 
 

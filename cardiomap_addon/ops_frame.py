@@ -10,6 +10,7 @@ from ..core import InputError, require_bounding_surface
 from . import bridge, cache, results, selection, worker
 from .frame_requests import frame_request, record_frame
 from .landmarks import LANDMARK_ATTR, check_landmark, record_position
+from .messages import for_ui
 from .props import LANDMARKS
 
 __all__ = ["CLASSES", "frame_notes"]
@@ -47,10 +48,11 @@ class CARDIOMAP_OT_set_landmark(bpy.types.Operator):
             return {'CANCELLED'}
         V, F = bridge.mesh_to_arrays(ob, context.scene)
         try:
-            _, _, loop = require_bounding_surface(V, F)
+            _, _, loops = require_bounding_surface(V, F, openings=True)
+            loop = min(loops, key=lambda lp: float(np.linalg.norm(V[lp] - V[index], axis=1).min()))
             check_landmark(self.landmark, index, V, loop, ob.name)
         except InputError as exc:
-            self.report({'ERROR'}, str(exc))
+            self.report({'ERROR'}, for_ui(exc))
             return {'CANCELLED'}
         s = ob.cardiomap
         others = {k: getattr(s, a) for k, a in LANDMARK_ATTR.items() if k != self.landmark}
@@ -172,8 +174,8 @@ class CARDIOMAP_OT_flatten_surface(_SurfaceJobOperator, bpy.types.Operator):
                 raise InputError(f"{req.name} was removed while its frame was being built")
             me = src.data.copy()
             me.name = f"{req.name} flat"
-            bridge.set_positions(me, bridge.reference_positions(coords, context.scene))
-            beside = results.world_bounds(bridge.positions_from_mm(req.V, context.scene))
+            bridge.set_positions(me, bridge.reference_positions(coords, context.scene, src))
+            beside = results.world_bounds(bridge.positions_from_mm(req.V, context.scene, src))
             ob = results.new_result_object(context, me.name, me, "FLAT", req.name, coords,
                                            np.zeros(len(coords), np.int32), beside=beside)
             self.report({'INFO'}, f"Added {ob.name} beside {req.name}: {req.name} laid flat")

@@ -87,10 +87,11 @@ def map_job(context, kind, report):
         me = src_ob.data.copy()
         me.name = f"{name} {_VERB[kind]}"
         if moved is None:            # reference units, placed beside M
-            bridge.set_positions(me, bridge.reference_positions(coords, context.scene))
+            bridge.set_positions(me, bridge.reference_positions(coords, context.scene, src_ob))
         else:
-            bridge.set_positions(me, bridge.positions_from_mm(moved, context.scene))
-        beside = (results.world_bounds(bridge.positions_from_mm(V, context.scene))
+            like = context.scene.cardiomap.target if kind == "TRANSFER" else src_ob   # the result's unit
+            bridge.set_positions(me, bridge.positions_from_mm(moved, context.scene, like))
+        beside = (results.world_bounds(bridge.positions_from_mm(V, context.scene, src_ob))
                   if kind != "TRANSFER" else None)       # a transfer lies inside its target
         ob = results.new_result_object(context, me.name, me, kind, name, coords, flags,
                                        beside=beside)

@@ -22,10 +22,11 @@ from . import constants
 from .io import read_mesh, write_mesh, read_vtk, write_vtk, write_vtp, VtkMesh, MESH_EXTENSIONS
 from .mesh import (validate_surface, require_bounding_surface, SurfaceReport, boundary_loops,
                    repair_surface, RepairLog, cut_by_plane, propose_base_plane, CutInfo,
-                   bounding_surface, ExtractReport)
-from .frame import (FrameSettings, Frame, FrameReport, build_frame, load_frame, transfer, apex_auto,
-                    lv_septal_from_rv, propose_rv_insertions, landmark_sensitivity, LandmarkInfo,
-                    Sensitivity)
+                   bounding_surface, ExtractReport, prepare_surface, PrepareReport,
+                   check_heart_size, propose_annulus_planes, cut_openings)
+from .frame import (septal_snap_tolerance, FrameSettings, Frame, FrameReport, build_frame, load_frame,
+                    transfer, apex_auto, lv_septal_from_rv, propose_rv_insertions, landmark_sensitivity,
+                    LandmarkInfo, Sensitivity, LaplaceSolver, MultigridOptions, conjugate_gradient)
 from .frame import (FlatWarp, landmark_warp, correspondence_warp, landmark_pairs, landmark_reference,
                     reference_warp)
 from .common import points_inside_closed, triangle_min_angles, nearest_on_surface
@@ -42,8 +43,10 @@ __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "Map
            "read_mesh", "write_mesh", "read_vtk", "write_vtk", "write_vtp", "VtkMesh", "MESH_EXTENSIONS",
            "validate_surface", "require_bounding_surface", "SurfaceReport", "boundary_loops",
            "repair_surface", "RepairLog", "cut_by_plane", "propose_base_plane", "CutInfo",
-           "bounding_surface", "ExtractReport",
-           "FrameSettings", "Frame", "FrameReport", "build_frame", "load_frame", "transfer",
+           "bounding_surface", "ExtractReport", "prepare_surface", "PrepareReport", "check_heart_size",
+           "propose_annulus_planes", "cut_openings",
+           "septal_snap_tolerance", "FrameSettings", "Frame", "FrameReport", "build_frame", "load_frame",
+           "transfer",
            "apex_auto", "lv_septal_from_rv", "propose_rv_insertions", "landmark_sensitivity",
            "LandmarkInfo", "Sensitivity", "points_inside_closed", "triangle_min_angles",
            "analysis", "AHA_NAMES", "RV_NAMES", "aha_segments", "rv_segments", "frame_partition",
@@ -52,5 +55,5 @@ __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "Map
            "cerqueira_segments", "disk_vs_planes", "segment_measures", "bullseye", "flat_map",
            "cylinder_top", "surface_view",
            "FlatWarp", "landmark_warp", "correspondence_warp", "landmark_pairs", "landmark_reference",
-           "reference_warp", "nearest_on_surface"]
-
+           "reference_warp", "nearest_on_surface",
+           "LaplaceSolver", "MultigridOptions", "conjugate_gradient"]

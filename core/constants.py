@@ -48,7 +48,12 @@ MIN_FLAT_AREA_REL = 1e-14         # flat triangle of smaller signed area (rel. t
 RIM_DEVIATION_WARN_REL = 0.15     # a basal rim off its plane by this x the apex depth is worth a warning
                                   # (real rims span several mm and are handled: Cobiveco LV 5.2 mm)
 MAX_GRID_BYTES_FRACTION = 0.6     # a grid may use at most this fraction of available memory
-BYTES_PER_GRID_NODE = 160         # estimated bytes per voxel node, all arrays of a build
+# peak memory of a build (the memory guard's estimate, core.frame.field.estimate_build_bytes):
+# max(2 x grid nodes + BYTES_PER_UNKNOWN x unknowns, BYTES_PER_GRID_NODE x grid nodes) + fixed;
+# measured on the real LV at 1.0 / 0.8 / 0.6 / 0.3 mm: 244 / 230-243 / 248-287 / 261 B per unknown (peak RSS)
+BYTES_PER_UNKNOWN = 255           # assembly + multigrid setup, per unknown
+BYTES_PER_GRID_NODE = 48          # gradient interpolant, per grid node
+BUILD_FIXED_BYTES = 2 * 2**20     # independent of the grid: surface, flat map, small temporaries
 
 # --- tracing ------------------------------------------------------------------------------
 TRACE_RTOL = 1e-6                 # local error per step, relative to the voxel size
@@ -71,6 +76,8 @@ FLAG_STALLED = 8          # streamline stalled (vanishing gradient / step limit)
 FLAG_OUTSIDE_DISK = 16    # inverse: (x, y) outside the planar domain, moved onto its edge
 FLAG_DEPTH_CLAMPED = 32   # inverse: d outside [0, 1], clamped
 FLAG_NONFINITE = 64       # NaN/inf input: output is NaN
+FLAG_BEYOND_OPENING = 128  # point lies beyond an inner opening of S: mapped to the nearest point of S, d = 0
+FLAG_IN_OPENING = 256     # inverse: (x, y) inside a hole of the flat disk (an opening), moved to its edge
 FLAG_NAMES = {
     FLAG_OUTSIDE_S: "outside S",
     FLAG_INSIDE_H: "inside H",
@@ -79,6 +86,8 @@ FLAG_NAMES = {
     FLAG_OUTSIDE_DISK: "outside the planar domain",
     FLAG_DEPTH_CLAMPED: "depth outside [0, 1]",
     FLAG_NONFINITE: "not finite",
+    FLAG_BEYOND_OPENING: "beyond an inner opening",
+    FLAG_IN_OPENING: "inside an opening of the flat disk",
 }
 
 FRAME_FORMAT_VERSION = 3       # 2: quadratic gradient interpolant (results differ from 1); 3: settings saved
@@ -123,3 +132,14 @@ WARP_RELAX_RINGS = 12             # rings of vertices re-placed around folded fl
 # --- consistent base cuts (core.propose_base_plane rule="fraction" / "annulus", issue 13) -----
 BASE_CUT_FRACTION = 0.7           # of the apex-to-annulus distance
 BASE_CUT_DEPTH = 20.0             # mm below the annulus
+# --- preparing raw meshes (core.prepare_surface) ------------------------------------------
+HEART_SIZE_MM = (20.0, 300.0)     # plausible extent (largest bounding-box side) of a ventricle, mm
+HOLE_MAX_PERIMETER_REL = 0.3      # a loop shorter than this x sqrt(area of S) is a hole, else an opening
+PREPARE_MERGE_TOL_REL = 1e-6      # vertices closer than this x the bounding-box diagonal are one (seams)
+PREPARE_MAX_AREA_REMOVED = 0.05   # prepare_surface refuses to remove more than this fraction of the area
+PREPARE_MAX_NONMANIFOLD_ROUNDS = 6   # rounds of removing the faces at non-manifold elements
+AREA_CHANGE_NOTICE = 0.01         # a change of more than this fraction of the area is said first
+SEPTAL_SNAP_MAX_EDGES = 3.0       # septal landmarks snap to the base loop from <= this x its edge length
+ON_SURFACE_TOL_REL = 0.1          # forward: outside S by <= this x the voxel size is on S (d = 0, no flag)
+ON_SURFACE_EXACT_REL = 1e-3       # forward: inside S within this x the voxel size of S: d = 0 exactly
+CUT_REMOVED_NOTICE = 0.10          # a cut removing more than this share of the area says so first

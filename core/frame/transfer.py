@@ -17,6 +17,7 @@ from ..common.progress import reporter
 from .align import radial_warp
 from .build import finish_mapping
 from .warp import check_named_landmarks, landmark_warp, rim_parameter, rim_point
+from .openings import check_same_openings
 
 __all__ = ["transfer", "correspondence_warp", "landmark_pairs", "landmark_reference", "reference_warp"]
 
@@ -50,6 +51,7 @@ def transfer(points, source_frame, target_frame, return_flags=False, workers=1, 
         raise InputError(f"cannot transfer from an {source_frame.ventricle} frame to an "
                          f"{target_frame.ventricle} frame: their planar domains differ (disk / half "
                          "disk); build the target frame with the same ventricle type")
+    check_same_openings(source_frame, target_frame)
     warp = None if landmarks is None else correspondence_warp(source_frame, target_frame, landmarks)
     report = reporter(progress, "transfer")
     halves = (None, None) if progress is None else (lambda f, m: report(0.5 * f, m),

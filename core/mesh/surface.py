@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components as _cc
+from scipy.sparse.csgraph import breadth_first_order, connected_components as _cc
 
 from ..common.geometry import face_areas, face_normals
 from ..constants import ZERO_AREA_REL
@@ -372,6 +372,10 @@ class SurfaceReport:
     zero_area_faces: np.ndarray = _i()
     degenerate_faces: np.ndarray = _i()
     inconsistent_winding_edges: np.ndarray = _i((0, 2))
+    miswound_faces: np.ndarray = _i()
+    """Faces wound against their neighbours: the smaller side of each mis-wound region (the
+    faces :func:`core.mesh.repair.make_winding_consistent` flips); empty where that cannot be told
+    (non-manifold or non-orientable meshes: see ``inconsistent_winding_edges``)."""
     nonfinite_vertices: np.ndarray = _i()
     out_of_range_faces: np.ndarray = _i()
     unreferenced_vertices: np.ndarray = _i()
@@ -458,10 +462,15 @@ def _problems(r):
         f"{len(r.nonmanifold_vertices)} vertices join separate fans of faces, e.g. a bowtie "
         f"(vertices {_list(r.nonmanifold_vertices)}): S must be a manifold surface; split or "
         f"delete the faces there (not repaired automatically)")
-    add("inconsistent_winding", r.inconsistent_winding_edges, "edge",
-        f"{len(r.inconsistent_winding_edges)} edges are used twice in the same direction "
-        f"(edges {_list(r.inconsistent_winding_edges)}): the winding flips there; fix it with "
-        f"core.mesh.repair.make_winding_consistent")
+    if len(r.miswound_faces):
+        add("inconsistent_winding", r.miswound_faces, "face",
+            f"{len(r.miswound_faces)} faces wound against their neighbours (faces "
+            f"{_list(r.miswound_faces)}): fix it with core.mesh.repair.make_winding_consistent")
+    else:
+        add("inconsistent_winding", r.inconsistent_winding_edges, "edge",
+            f"{len(r.inconsistent_winding_edges)} edges are used twice in the same direction "
+            f"(edges {_list(r.inconsistent_winding_edges)}): the winding flips there; fix it with "
+            f"core.mesh.repair.make_winding_consistent")
     seam = (" (merge the duplicate vertices first: they may be a seam that joins them)"
             if len(r.duplicate_vertices) else "")
     if r.n_components > 1:
@@ -548,8 +557,14 @@ def validate_surface(V, F):
     r.component_labels = labels
     r.component_sizes = np.bincount(labels[Fi[:, 0]], minlength=r.n_components)
     # manifold / winding / boundary on the clean faces
+    clean = ~degen & ~dupf
     (r.nonmanifold_edges, r.nonmanifold_vertices, r.inconsistent_winding_edges,
-     r.boundary_loops) = _manifold_checks(Fi[~degen & ~dupf], n)
+     r.boundary_loops) = _manifold_checks(Fi[clean], n)
+    if len(r.inconsistent_winding_edges) and not (len(r.nonmanifold_edges) or len(r.nonmanifold_vertices)):
+        try:
+            r.miswound_faces = fid[np.flatnonzero(clean)[_orientation_flips(V, Fi[clean])]]
+        except InputError:                    # not orientable: the edges say where
+            pass
     return r
 
 
@@ -621,13 +636,78 @@ def _fan_nonmanifold_vertices(F, he, fe, count):
     return np.flatnonzero(nfans > 1)
 
 
-def require_bounding_surface(V, F):
+def _orientation_flips(V, F):
+    """Bool mask of faces to flip; faces with a repeated index are never flipped."""
+    degen = degenerate_and_zero_area(V, F)[0]
+    fid = np.flatnonzero(~degen)
+    flip = np.zeros(len(F), bool)
+    if len(fid):
+        flip[fid] = _orient_clean(V, F[fid], fid)
+    return flip
+
+
+def _orient_clean(V, F, fid):
+    m = len(F)
+    he = _half_edges(F)
+    _, count, fe = edge_topology(F)
+    fe = fe.reshape(-1)
+    h = np.flatnonzero(count[fe] == 2)
+    h = h[np.argsort(fe[h], kind="stable")].reshape(-1, 2)
+    f1, f2 = h[:, 0] // 3, h[:, 1] // 3
+    same = (he[h[:, 0], 0] == he[h[:, 1], 0]).astype(np.int8)   # 1: relative flip needed
+    # one BFS from a virtual root (node m) joined to one face of every component
+    ncomp, lab = _cc(sp.coo_matrix((np.ones(len(h)), (f1, f2)), shape=(m, m)), directed=False)
+    roots = np.full(ncomp, m, np.int64)
+    np.minimum.at(roots, lab, np.arange(m))
+    rows = np.concatenate([f1, f2, np.full(ncomp, m)])
+    cols = np.concatenate([f2, f1, roots])
+    data = np.concatenate([same, same, np.zeros(ncomp, np.int8)]).astype(np.int64) + 1
+    G = sp.csr_matrix((data, (rows, cols)), shape=(m + 1, m + 1))
+    _, pred = breadth_first_order(G, m, directed=True, return_predecessors=True)
+    P = pred[:m].astype(np.int64)
+    isroot = P == m
+    P[isroot] = np.flatnonzero(isroot)          # component roots point at themselves
+    par = np.zeros(m, np.int64)
+    nr = np.flatnonzero(~isroot)
+    keys = np.concatenate([f1 * (m + 1) + f2, f2 * (m + 1) + f1])
+    order = np.argsort(keys)
+    pos = order[np.searchsorted(keys[order], nr * (m + 1) + P[nr])]
+    par[nr] = np.concatenate([same, same])[pos]
+    while np.any(P != P[P]):                    # pointer jumping: parity up to the root
+        par = par ^ par[P]
+        P = P[P]
+    bad = (par[f1] ^ par[f2]) != same           # an adjacency the tree could not satisfy
+    if bad.any():
+        faces = fid[np.unique(np.concatenate([f1[bad], f2[bad]]))]
+        err = InputError(f"make_winding_consistent refused: the surface is not orientable "
+                         f"(a Moebius-like strip) near faces {_list(faces)}; cut it there")
+        err.indices, err.element = faces, "face"
+        raise err
+    flip = par.astype(bool)
+    # overall orientation of each component: outward if closed, else the majority's
+    open_face = (count[fe] == 1).reshape(-1, 3).any(axis=1)
+    closed = np.ones(ncomp, bool)
+    closed[lab[open_face]] = False
+    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    with np.errstate(invalid="ignore", over="ignore"):
+        vol = np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
+    vol = np.where(np.isfinite(vol), vol, 0.0) * np.where(flip, -1.0, 1.0)
+    comp_vol = np.bincount(lab, weights=vol, minlength=ncomp)
+    nflip = np.bincount(lab, weights=flip, minlength=ncomp)
+    size = np.bincount(lab, minlength=ncomp)
+    invert = np.where(closed, comp_vol < 0, nflip > size - nflip)
+    return flip ^ invert[lab]
+
+
+def require_bounding_surface(V, F, openings=False):
     """Check that ``(V, F)`` is a valid bounding surface S and return it, or raise.
 
     Parameters
     ----------
     V : (n, 3) float, mm
     F : (m, 3) int
+    openings : bool
+        Accept several boundary loops (the openings of an uncut ventricle) and return them all.
 
     Returns
     -------
@@ -636,7 +716,8 @@ def require_bounding_surface(V, F):
     F : (m, 3) int64, C-contiguous
         A copy of the faces.
     loop : (b,) int64
-        The boundary loop, oriented along the face winding.
+        The boundary loop, oriented along the face winding (with ``openings``: the list of all
+        boundary loops, longest first).
 
     Raises
     ------
@@ -646,7 +727,7 @@ def require_bounding_surface(V, F):
     """
     V, F = check_arrays(V, F)
     report = validate_surface(V, F)
-    probs = report.problems
+    probs = [p for p in report.problems if not (openings and p.code == "boundary_loops")]
     if probs:
         head = ("the mesh is not a valid bounding surface S" if len(probs) > 1 else
                 "the mesh is not a valid bounding surface S:")
@@ -658,7 +739,7 @@ def require_bounding_surface(V, F):
         err = InputError(msg)
         err.report = report
         raise err
-    return V, F, report.boundary_loops[0]
+    return V, F, (report.boundary_loops if openings else report.boundary_loops[0])
 
 
 def as_mesh(V, F, name="S"):
