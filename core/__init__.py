@@ -9,7 +9,9 @@ io                -> PLY, OBJ, STL, legacy VTK and VTP files (point data carried
 mesh              -> preparation of S: validation, repair, base cut, remeshing, extraction from M
 frame             -> flatten, align, base, field, solver, streamlines, depth, build, transfer,
                      automatic landmarks
-synthetic         -> generators: hemisphere, LV/RV-like surfaces, tubes, trabecular networks
+synthetic         -> generators: hemisphere, LV/RV-like surfaces, tubes, trabecular networks,
+                     synthetic cohorts
+cohort            -> batch mapping of many hearts (python -m core.cohort) and atlases
 
 The public API is ``__all__`` below (documented in docs/api.md); the add-on, the tools and the
 benchmarks import only these names.
@@ -26,9 +28,10 @@ from .frame import (Frame, FrameReport, build_frame, load_frame, transfer, apex_
                     Sensitivity)
 from .common import points_inside_closed
 from . import synthetic
+from . import cohort
 
 __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "MappingWarning",
-           "constants", "synthetic",
+           "constants", "synthetic", "cohort",
            "read_mesh", "write_mesh", "read_vtk", "write_vtk", "write_vtp", "VtkMesh", "MESH_EXTENSIONS",
            "validate_surface", "require_bounding_surface", "SurfaceReport", "boundary_loops",
            "repair_surface", "RepairLog", "cut_by_plane", "propose_base_plane", "CutInfo",

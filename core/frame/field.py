@@ -26,7 +26,7 @@ from ..constants import BYTES_PER_GRID_NODE, MAX_GRID_BYTES_FRACTION, SOLVER_RTO
 from ..errors import InputError
 from .solver import LaplaceSolver
 
-__all__ = ["LaplaceField", "solve_field", "extend_grid", "available_memory"]
+__all__ = ["LaplaceField", "solve_field", "extend_grid", "available_memory", "grid_bytes"]
 
 PAD = 4            # grid layers beyond S (extension + spline support)
 MIRROR = 12        # layers mirrored above the base plane (spline filter edge effects decay 0.27^k)
@@ -80,6 +80,16 @@ def _grid_geometry(X, h, radius):
     nz = nzd + MIRROR
     lo = np.array([lo_xy[0], lo_xy[1], -(nzd - 0.5) * h])
     return lo, np.array([n_xy[0], n_xy[1], nz]), nzd
+
+
+def grid_bytes(X, h, radius):
+    """Nodes of the field grid and the estimated bytes of a build (the guard of :func:`solve_field`).
+
+    X : (n, 3) float, S's vertices in the base frame, mm; h : voxel size, mm; radius : r_H, mm
+    """
+    _, shape, _ = _grid_geometry(X, h, radius)
+    nodes = int(np.prod(shape))
+    return nodes, nodes * BYTES_PER_GRID_NODE
 
 
 def _crossings(T, lo, h, shape, axis):
@@ -138,8 +148,7 @@ def solve_field(V, F, loop, frame, h, radius, rtol=SOLVER_RTOL, progress=None):
     report = progress or (lambda f, m: None)
     X = frame.to_local(V)
     lo, shape, nzd = _grid_geometry(X, h, radius)
-    nodes = int(np.prod(shape))
-    need = nodes * BYTES_PER_GRID_NODE
+    nodes, need = grid_bytes(X, h, radius)
     avail = available_memory() * MAX_GRID_BYTES_FRACTION
     if need > avail:
         fit = h * (need / avail) ** (1 / 3)

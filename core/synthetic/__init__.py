@@ -19,6 +19,10 @@ Detailed meshes M (work on any S, including real ones whose base plane is not z 
   :func:`trabecular_network` (trabeculae, papillary muscles, false tendons) and
   :func:`trabeculated_ventricle` (all of them merged into M).  Every vertex they produce lies
   inside S, below the base plane and outside the hemisphere H.
+
+Cohorts: :func:`synthetic_cohort` / :func:`synthetic_heart` (varying LV/RV shapes and networks,
+with a denser apical network planted in the ``"dense"`` group) and
+:func:`write_synthetic_cohort` (meshes + manifest for ``python -m core.cohort run``).
 """
 
 from .shapes import (hemisphere, hemisphere_landmarks, lv_ellipsoid, lv_ellipsoid_landmarks,
@@ -27,8 +31,10 @@ from ..mesh.slicing import slice_mesh, is_closed
 from .tubes import tube_mesh, circumferential_tubes, longitudinal_tubes
 from .network import Strand, trabecular_network, trabeculated_ventricle, PART_LABELS
 from .reference import hemisphere_exact_coords
+from .cohort import CohortHeart, synthetic_cohort, synthetic_heart, write_synthetic_cohort
 
 __all__ = ["hemisphere", "hemisphere_landmarks", "lv_ellipsoid", "lv_ellipsoid_landmarks",
            "rv_crescent", "rv_crescent_landmarks", "bumpy", "slice_mesh", "is_closed",
            "tube_mesh", "circumferential_tubes", "longitudinal_tubes", "Strand",
-           "trabecular_network", "trabeculated_ventricle", "PART_LABELS", "hemisphere_exact_coords"]
+           "trabecular_network", "trabeculated_ventricle", "PART_LABELS", "hemisphere_exact_coords",
+           "CohortHeart", "synthetic_cohort", "synthetic_heart", "write_synthetic_cohort"]
