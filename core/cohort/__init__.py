@@ -11,12 +11,12 @@ matplotlib are optional dependencies of this room only, imported when used.
 """
 
 from .manifest import HeartSpec, read_manifest, REQUIRED_COLUMNS
-from .heart import CohortSettings, map_heart, heart_key, estimate_bytes
+from .heart import map_heart, heart_key, estimate_bytes
 from .runner import CohortRun, run_cohort
-from .atlas import Atlas, build_atlas, load_atlas, apical_density, group_ratio, write_blender_meshes, DEPTH_BANDS
+from .atlas import Atlas, build_atlas, load_atlas, group_ratio, write_blender_meshes, DEPTH_BANDS
 from .picture import plot_atlas
 from .cli import main
 
-__all__ = ["HeartSpec", "read_manifest", "REQUIRED_COLUMNS", "CohortSettings", "map_heart", "heart_key",
+__all__ = ["HeartSpec", "read_manifest", "REQUIRED_COLUMNS", "map_heart", "heart_key",
            "estimate_bytes", "CohortRun", "run_cohort", "Atlas", "build_atlas", "load_atlas",
-           "apical_density", "group_ratio", "write_blender_meshes", "DEPTH_BANDS", "plot_atlas", "main"]
+           "group_ratio", "write_blender_meshes", "DEPTH_BANDS", "plot_atlas", "main"]

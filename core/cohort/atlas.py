@@ -17,6 +17,7 @@ the atlas values travel as extra vertex properties, read by :func:`core.read_mes
 import csv
 import json
 import os
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,9 +25,9 @@ import numpy as np
 from ..constants import FLAG_OK, RV_CENTER_UV
 from ..errors import InputError
 from ..io import read_mesh, write_mesh
-from ._segments import APICAL, MEASURES, segment_area_shares, segment_table
+from ._regions import MEASURES, segment_labels_of
 
-__all__ = ["Atlas", "build_atlas", "load_atlas", "apical_density", "group_ratio", "write_blender_meshes",
+__all__ = ["Atlas", "build_atlas", "load_atlas", "group_ratio", "write_blender_meshes",
            "DEPTH_BANDS", "QUANTILES"]
 
 DEPTH_BANDS = (0.0, 0.05, 0.1, 0.2, 0.4, 1.0)
@@ -49,6 +50,8 @@ class Atlas:
     n_material : (nx, ny) int, hearts with material in the bin
     segments : (k,) int; measures : (q,) str
     per_heart : (h, k, q) float, each heart's segment measures
+    apical : (h,) float, each heart's apical density (M's area share in the apical segments over
+        S's; see :mod:`core.cohort._regions`)
     stats : (k, q, 2 + len(QUANTILES)) float, mean, sd and the quantiles across hearts
     """
     ventricle: str
@@ -65,6 +68,7 @@ class Atlas:
     segments: np.ndarray
     measures: np.ndarray
     per_heart: np.ndarray
+    apical: np.ndarray
     stats: np.ndarray
 
     def save(self, path):
@@ -150,9 +154,10 @@ def _select(run_dir, where):
 def _segment_stats(summaries, segments):
     per = np.array([[[s["segments"][str(k)][m] for m in MEASURES] for k in segments]
                     for s in summaries], float)
-    with np.errstate(invalid="ignore"):
-        stats = np.concatenate([np.nanmean(per, 0)[..., None], np.nanstd(per, 0, ddof=1)[..., None]
-                                if len(per) > 1 else np.full(per.shape[1:] + (1,), np.nan),
+    with warnings.catch_warnings():                  # segments without material stay NaN
+        warnings.simplefilter("ignore", RuntimeWarning)
+        sd = np.nanstd(per, 0, ddof=1) if len(per) > 1 else np.full(per.shape[1:], np.nan)
+        stats = np.concatenate([np.nanmean(per, 0)[..., None], sd[..., None],
                                 np.moveaxis(np.nanquantile(per, QUANTILES, axis=0), 0, -1)], axis=-1)
     return per, stats
 
@@ -191,21 +196,14 @@ def build_atlas(run_dir, bins=32, bands=DEPTH_BANDS, where=None):
         mean = np.where(n_mat > 0, np.nansum(ext, 0) / np.maximum(n_mat, 1), np.nan)
         var = np.nansum((ext - mean) ** 2, 0) / np.maximum(n_mat - 1, 1)
     sd = np.where(n_mat > 1, np.sqrt(var), np.nan)
-    segments = segment_table(ventricle)[:, 0].astype(int)
+    segments = segment_labels_of(ventricle)
     per, stats = _segment_stats(summaries, segments)
     return Atlas(ventricle=ventricle, ids=np.array([s["id"] for s in summaries]), xedges=xe, yedges=ye,
                  bands=bands, in_domain=in_domain, fraction=pres.mean(0),
                  fraction_any=pres.any(axis=3).mean(0), depth_mean=mean, depth_sd=sd,
                  n_material=n_mat, segments=segments, measures=np.array(MEASURES), per_heart=per,
+                 apical=np.array([s["apical_density"] for s in summaries], float),
                  stats=stats)
-
-
-def apical_density(atlas):
-    """(h,) each heart's apical density: share of its points in the apical segments over their area share."""
-    apical = np.isin(atlas.segments, APICAL[atlas.ventricle])
-    share = atlas.per_heart[:, apical, list(atlas.measures).index("share")].sum(1)
-    area = segment_area_shares(atlas.ventricle)
-    return share / sum(area[k] for k in APICAL[atlas.ventricle])
 
 
 def group_ratio(values_a, values_b, n_boot=4000, level=0.95, seed=0):

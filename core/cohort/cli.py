@@ -16,8 +16,8 @@ import sys
 
 from .. import constants as C
 from ..errors import CardioMapError
-from .atlas import DEPTH_BANDS, apical_density, build_atlas, group_ratio, write_blender_meshes
-from .heart import CohortSettings
+from .atlas import DEPTH_BANDS, build_atlas, group_ratio, write_blender_meshes
+from ..frame.settings import FrameSettings
 from .runner import run_cohort
 
 __all__ = ["main", "parser"]
@@ -61,7 +61,7 @@ def parser(prog="python -m core.cohort"):
 
 
 def _run(args):
-    settings = CohortSettings(voxel_size=args.voxel_size, hemisphere_radius=args.hemisphere_radius)
+    settings = FrameSettings(voxel_size=args.voxel_size, hemisphere_radius=args.hemisphere_radius)
     run = run_cohort(args.manifest, args.out, workers=args.workers, scheduler=args.scheduler,
                      settings=settings, progress=not args.quiet, retry_failed=args.retry_failed)
     print(f"{len(run.summaries)} hearts: {len(run.mapped)} mapped, {len(run.skipped)} up to date, "
@@ -77,8 +77,8 @@ def _compare(args):
     a, _, b = groups.partition(":")
     if not (col and a and b):
         raise CardioMapError(f"--compare {args.compare!r}: write COLUMN=A:B, e.g. group=dense:sparse")
-    vals = [apical_density(build_atlas(args.dir, args.bins, args.bands,
-                                       where={**dict(args.where), col: g})) for g in (a, b)]
+    vals = [build_atlas(args.dir, args.bins, args.bands, where={**dict(args.where), col: g}).apical
+            for g in (a, b)]
     ratio, lo, hi = group_ratio(*vals)
     print(f"apical density {col}={a} / {col}={b}: {ratio:.3f} (95% bootstrap interval {lo:.3f} .. {hi:.3f}; "
           f"{len(vals[0])} vs {len(vals[1])} hearts)")

@@ -12,8 +12,8 @@ Automatic landmarks (empty ``septal``):
   :func:`~core.frame.autolandmarks.lv_septal_from_rv` of them (paper §3.1);
 - an LV alone: the septum is taken to face world +x (scanner convention of the manifest's
   meshes): P_L, P_R are the base-rim vertices at azimuth -60 / +60 degrees about the rim's
-  centroid, measured in the base plane from the projection of +x, counter-clockwise seen
-  from the base (the rule of :func:`core.synthetic.lv_ellipsoid_landmarks`);
+  centroid, measured in the best-fitting base plane from the projection of +x,
+  counter-clockwise seen from the base (the rule of :func:`core.synthetic.lv_ellipsoid_landmarks`);
 - an RV alone: refused (no rule finds the septum of an RV without its LV).
 """
 
@@ -24,7 +24,6 @@ import shutil
 import time
 import traceback
 import uuid
-from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -34,30 +33,22 @@ from ..frame.align import boundary_centroid
 from ..frame.autolandmarks import apex_auto, lv_septal_from_rv, propose_rv_insertions
 from ..frame.base import base_frame
 from ..frame.build import build_frame
+from ..frame.settings import FrameSettings
 from ..frame.field import grid_bytes
 from ..io import read_mesh, write_mesh
 from ..mesh.extract import bounding_surface, long_axis
 from ..mesh.surface import boundary_loops
-from ._segments import APICAL, MEASURES, segment_area_shares, segment_labels, segment_measures
+from ._regions import MEASURES, apical_density, heart_measures
 
-__all__ = ["CohortSettings", "map_heart", "record_failure", "heart_key", "estimate_bytes",
+__all__ = ["heart_settings", "map_heart", "record_failure", "heart_key", "estimate_bytes",
            "OUTPUT_VERSION"]
 
 OUTPUT_VERSION = 1     # layout of a heart's outputs; a change invalidates every stored heart
 
 
-@dataclass(frozen=True)
-class CohortSettings:
-    """Frame settings shared by every heart of a run (they enter each heart's content hash)."""
-    voxel_size: float = C.DEFAULT_VOXEL_SIZE
-    hemisphere_radius: float = C.DEFAULT_HEMISPHERE_RADIUS
-    radial_exponent: float = None
-
-    def __post_init__(self):
-        for name in ("voxel_size", "hemisphere_radius"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
-                raise InputError(f"{name} must be a positive number of mm, got {v!r}")
+def heart_settings(settings, spec):
+    """The run's :class:`FrameSettings` with the heart's ventricle."""
+    return (settings or FrameSettings()).replace(ventricle=spec.ventricle)
 
 
 def _file_digest(path, h):
@@ -78,8 +69,10 @@ def heart_key(spec, settings):
         for p in (s.detailed, s.surface):
             if p is not None:
                 _file_digest(p, h)
-    h.update(json.dumps(dict(settings=asdict(settings), frame=C.FRAME_FORMAT_VERSION,
-                             outputs=OUTPUT_VERSION), sort_keys=True).encode())
+    fs = heart_settings(settings, spec)
+    h.update(json.dumps(dict(settings=dict(fs.to_dict(), radial_exponent=fs.exponent),
+                             frame=C.FRAME_FORMAT_VERSION, outputs=OUTPUT_VERSION),
+                        sort_keys=True).encode())
     return h.hexdigest()
 
 
@@ -100,8 +93,7 @@ def _lv_septal_plus_x(V, F):
         raise InputError(f"S has {len(loop)} boundary loops; it must have one (the base)")
     loop = loop[0]
     c = boundary_centroid(V, loop)
-    n = c - V[apex_auto(V, F)]
-    n /= np.linalg.norm(n)
+    n = base_frame(V, loop, apex_auto(V, F)).axes[2]        # base-plane normal, out of the cavity
     u = np.array([1.0, 0.0, 0.0]) - n[0] * n
     if np.linalg.norm(u) < 0.3:
         raise InputError("the LV's long axis is nearly along world x, so the +x septum rule is "
@@ -168,13 +160,6 @@ def _flag_report(flags):
                          ", ".join(n for b, n in C.FLAG_NAMES.items() if flags[i] & b)] for i in bad])
 
 
-def _apical(ventricle, measures):
-    area = segment_area_shares(ventricle)
-    share = sum(measures[k]["share"] for k in APICAL[ventricle])
-    return dict(segments=list(APICAL[ventricle]), share=share,
-                density=share / sum(area[k] for k in APICAL[ventricle]))
-
-
 def _compute(spec, settings, tmp):
     """Map one heart into ``tmp`` -> the summary's result fields (raises on failure)."""
     t, notes, timings = time.perf_counter(), [], {}
@@ -191,30 +176,33 @@ def _compute(spec, settings, tmp):
     lap("surface")
     septal, rule = _landmarks(spec, SV, SF, settings, notes)
     lap("landmarks")
-    frame = build_frame(SV, SF, spec.ventricle, septal, spec.apex, voxel_size=settings.voxel_size,
-                        hemisphere_radius=settings.hemisphere_radius,
-                        radial_exponent=settings.radial_exponent)
+    frame = build_frame(SV, SF, septal=septal, apex=spec.apex, settings=heart_settings(settings, spec))
     lap("frame")
     coords, flags = frame.forward(MV, return_flags=True)
     lap("forward")
-    labels = segment_labels(spec.ventricle, coords[:, :2])
-    measures = segment_measures(spec.ventricle, coords, flags, labels)
+    measures, labels, table, shares = heart_measures(frame, MV, MF, coords)
+    lap("measures")
     frame.save(os.path.join(tmp, "frame.npz"))
     write_mesh(os.path.join(tmp, "reference.ply"), coords, MF,
                point_data=dict(cardiomap_x=coords[:, 0], cardiomap_y=coords[:, 1],
                                cardiomap_depth=coords[:, 2], cardiomap_flag=flags.astype(np.int32),
                                cardiomap_segment=labels.astype(np.int32)))
+    table.to_csv(os.path.join(tmp, "measures.csv"))
     lap("write")
     lm = frame.landmarks
     return dict(counts=dict(surface_vertices=len(SV), surface_faces=len(SF), detailed_vertices=len(MV),
                             detailed_faces=len(MF), flagged=int(np.count_nonzero(flags))),
                 landmarks=dict(septal=[int(lm.left), int(lm.right)], apex=int(lm.apex),
                                apex_automatic=bool(lm.apex_automatic), rule=rule),
-                notes=notes + list(frame.report.notes), field=frame.report.field,
-                frame_timings=frame.report.timings, timings=timings,
+                notes=notes + list(frame.report.notes),
+                field={k: v for k, v in frame.report.field.items() if not k.endswith("_seconds")},
+                frame_timings=dict(frame.report.timings, **{k: v for k, v in frame.report.field.items()
+                                                            if k.endswith("_seconds")}),
+                timings=timings,
                 flagged=_flag_report(flags), measures=list(MEASURES),
                 segments={str(k): v for k, v in measures.items()},
-                apical=_apical(spec.ventricle, measures))
+                surface_area_shares={str(k): v for k, v in shares.items()},
+                apical_density=apical_density(spec.ventricle, measures, shares))
 
 
 def _reason(exc):
@@ -246,7 +234,7 @@ def _start(spec, settings, hearts_dir):
     os.makedirs(tmp)
     summary = dict(id=spec.id, ventricle=spec.ventricle, extra=dict(spec.extra),
                    inputs=dict(detailed=spec.detailed, surface=spec.surface),
-                   settings=asdict(settings), status="ok", reason="")
+                   settings=heart_settings(settings, spec).to_dict(), status="ok", reason="")
     return tmp, summary
 
 
@@ -269,7 +257,8 @@ def map_heart(spec, settings, hearts_dir, key=None):
     Parameters
     ----------
     spec : HeartSpec
-    settings : CohortSettings
+    settings : FrameSettings or None
+        The run's settings (default ``FrameSettings()``); the ventricle is each heart's own.
     hearts_dir : str, the run's ``DIR/hearts``
     key : str, optional, :func:`heart_key` (computed if not given)
 
@@ -281,6 +270,7 @@ def map_heart(spec, settings, hearts_dir, key=None):
         reasons, timings (s) and per-segment measures.
     """
     t0 = time.perf_counter()
+    settings = settings or FrameSettings()
     tmp, summary = _start(spec, settings, hearts_dir)
     try:
         summary["key"] = key or heart_key(spec, settings)

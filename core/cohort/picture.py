@@ -6,7 +6,7 @@ matplotlib is an optional dependency of the cohort tool (imported here only).
 import numpy as np
 
 from ..errors import InputError
-from ._segments import segment_table
+from ._regions import partition
 
 __all__ = ["plot_atlas"]
 
@@ -33,26 +33,26 @@ def _disk(ax, atlas, values, title, vmin=None, vmax=None):
 
 
 def _bullseye(ax, atlas, values, title):
-    """Segments of the domain as wedges coloured by ``values`` (k,), labelled by segment."""
-    from matplotlib.patches import Wedge
-    from matplotlib import cm, colors
-    table = segment_table(atlas.ventricle)
-    cx = 0.0 if atlas.ventricle == "LV" else 1.25
-    finite = values[np.isfinite(values)]
-    norm = colors.Normalize(*(finite.min(), finite.max()) if len(finite) else (0, 1))
-    for (lab, r0, r1, t0, t1), v in zip(table, values):
-        colour = cm.viridis(norm(v)) if np.isfinite(v) else (0.8, 0.8, 0.8, 1)
-        ax.add_patch(Wedge((cx, 0), r1, np.degrees(t0), np.degrees(t1), width=r1 - r0,
-                           facecolor=colour, edgecolor="white", lw=0.8))
-        rm, tm = 0.5 * (r0 + r1) if r0 > 0 else 0.0, 0.5 * (t0 + t1)
-        ax.text(cx + rm * np.cos(tm), rm * np.sin(tm), f"{int(lab)}", ha="center", va="center",
-                fontsize=5, color="white")
-    ax.set_xlim(cx - 1.05 if atlas.ventricle == "LV" else cx - 0.05, cx + 1.05)
-    ax.set_ylim(-1.05, 1.05)
+    """The domain coloured by each segment's value (standard partition, disk coordinates)."""
+    part = partition(atlas.ventricle)
+    x0 = -1.0 if atlas.ventricle == "LV" else 1.25
+    xs, ys = np.linspace(x0, x0 + (2.0 if atlas.ventricle == "LV" else 1.0), 241), np.linspace(-1, 1, 241)
+    X, Y = np.meshgrid(0.5 * (xs[1:] + xs[:-1]), 0.5 * (ys[1:] + ys[:-1]), indexing="ij")
+    lab = part.labels(np.column_stack([X.ravel(), Y.ravel()])).reshape(X.shape)
+    lookup = np.full(int(max(atlas.segments.max(), lab.max())) + 1, np.nan)
+    lookup[atlas.segments] = values
+    img = lookup[lab]
+    img[lab == 0] = np.nan
+    m = ax.pcolormesh(xs, ys, img.T, cmap="viridis")
+    for seg in atlas.segments:
+        ii, jj = np.nonzero(lab == seg)
+        if len(ii):
+            ax.text(X[ii, jj].mean(), Y[ii, jj].mean(), str(seg), ha="center", va="center",
+                    fontsize=5, color="white")
     ax.set_aspect("equal")
     ax.axis("off")
     ax.set_title(title, fontsize=8)
-    return cm.ScalarMappable(norm=norm, cmap="viridis")
+    return m
 
 
 def plot_atlas(atlas, path, title=None):
@@ -76,8 +76,8 @@ def plot_atlas(atlas, path, title=None):
         ax.axis("on")
         fig.colorbar(_disk(ax, atlas, vals, name), ax=ax, fraction=0.046)
     for j, name in enumerate(atlas.measures):
-        sm = _bullseye(axes[2, j], atlas, atlas.stats[:, j, 0], f"{name}: mean")
-        fig.colorbar(sm, ax=axes[2, j], fraction=0.046)
+        m = _bullseye(axes[2, j], atlas, atlas.stats[:, j, 0], f"{name}: mean")
+        fig.colorbar(m, ax=axes[2, j], fraction=0.046)
     fig.suptitle(title or f"{atlas.ventricle} atlas of {len(atlas.ids)} hearts", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=130)

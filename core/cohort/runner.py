@@ -26,14 +26,15 @@ from dataclasses import dataclass, field
 from ..constants import MAX_GRID_BYTES_FRACTION
 from ..errors import InputError
 from ..frame.field import available_memory
-from .heart import CohortSettings, estimate_bytes, heart_key, map_heart, record_failure
+from ..frame.settings import FrameSettings
+from .heart import estimate_bytes, heart_key, map_heart, record_failure
 from .manifest import read_manifest
-from ._segments import segment_table
+from ._regions import segment_labels_of
 
 __all__ = ["run_cohort", "CohortRun", "SUMMARY_COLUMNS"]
 
 SUMMARY_COLUMNS = ("id", "status", "reason", "ventricle", "surface_vertices", "detailed_vertices",
-                   "flagged", "septal", "apex", "landmark_rule", "voxel_size", "apical_share",
+                   "flagged", "septal", "apex", "landmark_rule", "voxel_size",
                    "apical_density", "time_total", "time_frame", "time_forward")
 """Fixed columns of ``summary.csv``; then the manifest's extra columns and ``seg<k>_density``."""
 
@@ -216,8 +217,7 @@ def _row(s, extra_cols, seg_labels):
                flagged=s.get("counts", {}).get("flagged", ""),
                septal=";".join(str(i) for i in lm.get("septal", [])), apex=lm.get("apex", ""),
                landmark_rule=lm.get("rule", ""), voxel_size=s.get("settings", {}).get("voxel_size", ""),
-               apical_share=s.get("apical", {}).get("share", ""),
-               apical_density=s.get("apical", {}).get("density", ""),
+               apical_density=s.get("apical_density", ""),
                time_total=t.get("total", ""), time_frame=t.get("frame", ""),
                time_forward=t.get("forward", ""))
     row.update({c: s.get("extra", {}).get(c, "") for c in extra_cols})
@@ -239,7 +239,7 @@ def _write_csv(path, columns, rows):
 
 def _write_tables(out, specs, by_id):
     extra_cols = sorted({c for s in specs for c in s.extra})
-    seg_labels = sorted({int(k) for s in specs for k in segment_table(s.ventricle)[:, 0]})
+    seg_labels = sorted({int(k) for s in specs for k in segment_labels_of(s.ventricle)})
     summaries = [by_id[s.id] for s in specs]
     _write_csv(os.path.join(out, "failures.csv"), ["id", "reason"],
                [dict(id=s["id"], reason=s["reason"]) for s in summaries if s["status"] != "ok"])
@@ -278,13 +278,13 @@ def run_cohort(manifest, out, workers=None, scheduler=None, settings=None, progr
     out : str, the run's folder (created)
     workers : int, optional, processes on this machine (default: the CPU count)
     scheduler : str, optional, ``"tcp://host:port"`` or ``"local:N"`` (Dask)
-    settings : CohortSettings, optional
+    settings : FrameSettings, optional (the ventricle is each heart's own)
     progress : bool, show the tqdm progress bar on stderr
     retry_failed : bool, map again the hearts that failed with unchanged inputs
     log : callable(str), optional, where notes go (default: stderr)
     """
     t0 = time.perf_counter()
-    settings = settings or CohortSettings()
+    settings = settings or FrameSettings()
     log = log or (lambda msg: print(msg, file=sys.stderr))
     workers = (os.cpu_count() or 1) if workers is None else int(workers)
     if workers < 1:

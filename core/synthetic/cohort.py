@@ -156,6 +156,13 @@ def _groups(n_hearts, dense_fraction):
     return [GROUPS[int(d)] for d in dense]
 
 
+def _check_counts(n_hearts, dense_fraction):
+    if int(n_hearts) != n_hearts or n_hearts < 1:
+        raise InputError(f"n_hearts must be a positive integer, got {n_hearts!r}")
+    if not 0.0 <= float(dense_fraction) <= 1.0:
+        raise InputError(f"dense_fraction must lie in [0, 1], got {dense_fraction!r}")
+
+
 def synthetic_cohort(n_hearts, seed=0, ventricle="LV", dense_fraction=0.5, **heart):
     """Generate ``n_hearts`` synthetic hearts; a share ``dense_fraction`` has a denser apical network.
 
@@ -175,16 +182,26 @@ def synthetic_cohort(n_hearts, seed=0, ventricle="LV", dense_fraction=0.5, **hea
     ------
     CohortHeart
     """
-    if int(n_hearts) != n_hearts or n_hearts < 1:
-        raise InputError(f"n_hearts must be a positive integer, got {n_hearts!r}")
-    if not 0.0 <= float(dense_fraction) <= 1.0:
-        raise InputError(f"dense_fraction must lie in [0, 1], got {dense_fraction!r}")
+    _check_counts(n_hearts, dense_fraction)
     for i, group in enumerate(_groups(int(n_hearts), dense_fraction)):
         yield synthetic_heart(i, seed=seed, ventricle=ventricle, group=group, **heart)
 
 
+def _write_heart(out_dir, index, group, seed, ventricle, landmarks, heart):
+    """Generate heart ``index`` and write its meshes -> (manifest row, truth)."""
+    h = synthetic_heart(index, seed=seed, ventricle=ventricle, group=group, **heart)
+    s_rel, m_rel = f"meshes/{h.id}_S.ply", f"meshes/{h.id}_M.ply"
+    write_mesh(os.path.join(out_dir, s_rel), *h.S)
+    write_mesh(os.path.join(out_dir, m_rel), *h.M)
+    given = landmarks == "given"
+    row = {"id": h.id, "detailed": m_rel, "surface": s_rel, "ventricle": h.ventricle,
+           "septal": f"{h.septal[0]};{h.septal[1]}" if given else "",
+           "apex": str(h.apex) if given else "", "group": h.group}
+    return row, dict(h.truth, group=h.group)
+
+
 def write_synthetic_cohort(out_dir, n_hearts, seed=0, ventricle="LV", dense_fraction=0.5,
-                           landmarks="given", **heart):
+                           landmarks="given", workers=1, **heart):
     """Write a synthetic cohort as meshes + ``manifest.csv`` + ``truth.json`` under ``out_dir``.
 
     Parameters
@@ -195,7 +212,9 @@ def write_synthetic_cohort(out_dir, n_hearts, seed=0, ventricle="LV", dense_frac
         See :func:`synthetic_cohort`.
     landmarks : "given" or "auto"
         Write the generator's septal landmarks and apex into the manifest, or leave them empty
-        (automatic landmarks: for an LV the +x rule of :mod:`core.cohort`).
+        (automatic landmarks: for an LV the +x rule of :mod:`core.cohort.heart`).
+    workers : int
+        Processes generating hearts (the result does not depend on it).
 
     Returns
     -------
@@ -204,24 +223,24 @@ def write_synthetic_cohort(out_dir, n_hearts, seed=0, ventricle="LV", dense_frac
     """
     if landmarks not in ("given", "auto"):
         raise InputError(f"landmarks must be 'given' or 'auto', got {landmarks!r}")
+    _check_counts(n_hearts, dense_fraction)
     out_dir = os.fspath(out_dir)
     os.makedirs(os.path.join(out_dir, "meshes"), exist_ok=True)
-    rows, truth = [], {}
-    for h in synthetic_cohort(n_hearts, seed, ventricle, dense_fraction, **heart):
-        s_rel, m_rel = f"meshes/{h.id}_S.ply", f"meshes/{h.id}_M.ply"
-        write_mesh(os.path.join(out_dir, s_rel), *h.S)
-        write_mesh(os.path.join(out_dir, m_rel), *h.M)
-        given = landmarks == "given"
-        rows.append(dict(id=h.id, detailed=m_rel, surface=s_rel, ventricle=h.ventricle,
-                         septal=f"{h.septal[0]};{h.septal[1]}" if given else "",
-                         apex=str(h.apex) if given else "", group=h.group))
-        truth[h.id] = dict(h.truth, group=h.group)
+    jobs = [(out_dir, i, g, seed, ventricle, landmarks, heart)
+            for i, g in enumerate(_groups(int(n_hearts), dense_fraction))]
+    if int(workers) > 1:
+        import multiprocessing as mp
+        with mp.get_context("spawn").Pool(int(workers)) as pool:
+            results = pool.starmap(_write_heart, jobs)
+    else:
+        results = [_write_heart(*job) for job in jobs]
+    rows = [r for r, _ in results]
     path = os.path.join(out_dir, "manifest.csv")
     with open(path, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
     with open(os.path.join(out_dir, "truth.json"), "w") as fh:
-        json.dump(dict(seed=seed, ventricle=ventricle, apical_fraction_zone=APICAL_FRACTION,
-                       hearts=truth), fh, indent=1)
+        json.dump({"seed": seed, "ventricle": ventricle, "apical_zone_fraction": APICAL_FRACTION,
+                   "hearts": {r["id"]: t for r, t in results}}, fh, indent=1)
     return path

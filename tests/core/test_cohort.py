@@ -1,0 +1,310 @@
+"""Cohort tool: manifest checks, resumable batch (kill + rerun = clean run), failures logged,
+Dask LocalCluster = process pool, atlas against a brute-force count, synthetic cohort truth."""
+
+import csv
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+import core
+from core import FrameSettings, InputError
+from core.cohort import build_atlas, load_atlas, plot_atlas, read_manifest, run_cohort, write_blender_meshes
+from core.synthetic import synthetic_heart, write_synthetic_cohort
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+SETTINGS = FrameSettings(voxel_size=2.0)
+TINY = dict(edge_length=2.5, n_strands=12, n_apical_extra=6)
+VARYING = ("timings", "frame_timings", "traceback")        # wall-clock numbers differ run to run
+
+
+@pytest.fixture(scope="module")
+def cohort(tmp_path_factory):
+    """A tiny synthetic cohort (4 LV hearts) and one clean in-process run of it."""
+    d = tmp_path_factory.mktemp("cohort")
+    manifest = write_synthetic_cohort(d / "in", 4, seed=5, **TINY)
+    run = run_cohort(manifest, str(d / "clean"), workers=1, settings=SETTINGS, progress=False)
+    return manifest, str(d / "clean"), run
+
+
+def _cli(*args):
+    env = dict(os.environ, PYTHONPATH=ROOT)
+    return [sys.executable, "-m", "core.cohort", *args], env
+
+
+def _csv(path, drop=("time_",)):
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    return [{k: v for k, v in r.items() if not k.startswith(drop)} for r in rows]
+
+
+def _summary(path):
+    with open(path) as fh:
+        s = json.load(fh)
+    return {k: v for k, v in s.items() if k not in VARYING}
+
+
+def assert_same_outputs(a, b):
+    """Two run folders hold the same results (everything but wall-clock times)."""
+    assert _csv(os.path.join(a, "summary.csv")) == _csv(os.path.join(b, "summary.csv"))
+    assert _csv(os.path.join(a, "failures.csv")) == _csv(os.path.join(b, "failures.csv"))
+    ids = sorted(os.listdir(os.path.join(a, "hearts")))
+    assert ids == sorted(os.listdir(os.path.join(b, "hearts")))
+    for i in ids:
+        ha, hb = os.path.join(a, "hearts", i), os.path.join(b, "hearts", i)
+        assert sorted(os.listdir(ha)) == sorted(os.listdir(hb))
+        sa, sb = _summary(os.path.join(ha, "summary.json")), _summary(os.path.join(hb, "summary.json"))
+        sa["inputs"], sb["inputs"] = None, None
+        assert sa == sb, i
+        for name in ("reference.ply", "measures.csv"):
+            if os.path.exists(os.path.join(ha, name)):
+                with open(os.path.join(ha, name), "rb") as fa, open(os.path.join(hb, name), "rb") as fb:
+                    assert fa.read() == fb.read(), (i, name)
+        if os.path.exists(os.path.join(ha, "frame.npz")):
+            with np.load(os.path.join(ha, "frame.npz")) as za, np.load(os.path.join(hb, "frame.npz")) as zb:
+                assert za.files == zb.files
+                for k in za.files:
+                    if k != "meta":                          # meta holds the build's timings
+                        x, y = za[k], zb[k]
+                        assert np.array_equal(x, y, equal_nan=x.dtype.kind == "f"), (i, k)
+
+
+# --- manifest ---------------------------------------------------------------------------------
+def _manifest(tmp_path, rows, header="id,detailed,surface,ventricle,septal,apex"):
+    (tmp_path / "M.ply").write_bytes(b"")
+    (tmp_path / "S.ply").write_bytes(b"")
+    p = tmp_path / "m.csv"
+    p.write_text(header + "\n" + "\n".join(rows) + "\n")
+    return p
+
+
+@pytest.mark.parametrize("rows, header, message", [
+    (["a,M.ply,S.ply,LV,1;2,"], "id,detailed,surface,ventricle,septal", "lacks the column(s) apex"),
+    (["a,M.ply,S.ply,LV,1;2,", "a,M.ply,S.ply,LV,1;2,"], None, "line 3: id 'a' already used on line 2"),
+    (["a,M.ply,S.ply,XV,1;2,"], None, "ventricle 'XV' must be LV or RV"),
+    (["a,M.ply,S.ply,LV,1-2,"], None, "must be two vertex indices of S written 'i;j'"),
+    (["a,M.ply,S.ply,LV,3;3,"], None, "names the same vertex twice"),
+    (["a,M.ply,,LV,1;2,"], None, "surface is empty (S is extracted from M)"),
+    (["a,missing.ply,S.ply,LV,,"], None, "does not exist"),
+    (["a b,M.ply,S.ply,LV,,"], None, "it names a folder"),
+    (["a,M.ply,S.ply,LV,,-4"], None, "apex -4 is negative"),
+])
+def test_manifest_errors_name_line_and_fix(tmp_path, rows, header, message):
+    p = _manifest(tmp_path, rows, header or "id,detailed,surface,ventricle,septal,apex")
+    with pytest.raises(InputError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        read_manifest(p)
+
+
+def test_manifest_paths_relative_extra_columns_and_partner(tmp_path):
+    p = _manifest(tmp_path, ["lv,M.ply,S.ply,lv,,,rv,g1", "rv,M.ply,S.ply,RV,,,lv,g1"],
+                  "id,detailed,surface,ventricle,septal,apex,partner,group")
+    lv, rv = read_manifest(p)
+    assert lv.detailed == str(tmp_path / "M.ply") and lv.ventricle == "LV"
+    assert lv.partner.id == "rv" and rv.partner.id == "lv" and lv.extra == {"group": "g1"}
+
+
+# --- batch ----------------------------------------------------------------------------------
+def test_clean_run_outputs(cohort):
+    manifest, clean, run = cohort
+    assert run.failed == [] and len(run.mapped) == 4
+    s = _summary(os.path.join(clean, "hearts", "heart0001", "summary.json"))
+    assert s["status"] == "ok" and s["landmarks"]["rule"] == "manifest"
+    assert set(s["segments"]) == {str(k) for k in range(1, 18)}
+    V, F, pd = core.read_mesh(os.path.join(clean, "hearts", "heart0001", "reference.ply"), return_point_data=True)
+    assert len(V) == s["counts"]["detailed_vertices"]
+    assert {"cardiomap_x", "cardiomap_y", "cardiomap_depth", "cardiomap_flag", "cardiomap_segment"} <= set(pd)
+    assert np.allclose(V[:, 2], pd["cardiomap_depth"]) and np.all(pd["cardiomap_segment"][pd["cardiomap_flag"] == 0] > 0)
+    # the stored frame maps M as the run did
+    MV, _ = core.read_mesh(os.path.join(os.path.dirname(manifest), "meshes", "heart0001_M.ply"))
+    fr = core.load_frame(os.path.join(clean, "hearts", "heart0001", "frame.npz"))
+    assert np.array_equal(fr.forward(MV[:200], return_flags=True)[0], V[:200])
+    assert _csv(os.path.join(clean, "failures.csv")) == []
+
+
+def test_rerun_skips_unchanged_and_remaps_changed(cohort, tmp_path):
+    manifest, clean, _ = cohort
+    out = str(tmp_path / "run")
+    shutil.copytree(clean, out)
+    again = run_cohort(manifest, out, workers=1, settings=SETTINGS, progress=False)
+    assert again.mapped == [] and len(again.skipped) == 4
+    # new content of one mesh (same path): only that heart is mapped again
+    src = os.path.dirname(manifest)
+    shutil.copytree(src, tmp_path / "in")
+    V, F = core.read_mesh(tmp_path / "in" / "meshes" / "heart0002_M.ply")
+    core.write_mesh(tmp_path / "in" / "meshes" / "heart0002_M.ply", V[:, [0, 1, 2]] * 0.999, F)
+    changed = run_cohort(str(tmp_path / "in" / "manifest.csv"), out, workers=1, settings=SETTINGS,
+                         progress=False)
+    assert changed.mapped == ["heart0002"] and len(changed.skipped) == 3
+    # other settings: everything again
+    other = run_cohort(manifest, str(tmp_path / "run2"), workers=1, settings=SETTINGS.replace(voxel_size=2.5),
+                       progress=False)
+    assert len(other.mapped) == 4
+
+
+def test_kill_mid_run_then_rerun_equals_clean_run(cohort, tmp_path):
+    manifest, clean, _ = cohort
+    out = str(tmp_path / "killed")
+    cmd, env = _cli("run", manifest, "--out", out, "--workers", "1", "--voxel-size", "2", "--quiet")
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    first = os.path.join(out, "hearts", "heart0000", "summary.json")
+    t0 = time.time()
+    while not os.path.exists(first) and proc.poll() is None and time.time() - t0 < 120:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert os.path.exists(first), "the batch did not get to its first heart"
+    assert not os.path.exists(os.path.join(out, "summary.csv")), "a killed run must not look finished"
+    done = sorted(h for h in os.listdir(os.path.join(out, "hearts")) if not h.startswith("."))
+    assert len(done) < 4, "the kill came too late to test anything"
+    for h in done:                                       # whatever looks complete is complete
+        assert os.path.exists(os.path.join(out, "hearts", h, "reference.ply"))
+    stamp = os.stat(first).st_mtime_ns
+    rc = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    assert rc.returncode == 0, rc.stderr
+    assert f"{len(done)} up to date" in rc.stdout
+    assert os.stat(first).st_mtime_ns == stamp            # finished hearts were not redone
+    assert not [h for h in os.listdir(os.path.join(out, "hearts")) if h.startswith(".")]
+    assert_same_outputs(out, clean)
+
+
+def test_failing_hearts_are_logged_and_the_batch_goes_on(cohort, tmp_path):
+    manifest, _, _ = cohort
+    src = os.path.dirname(manifest)
+    (tmp_path / "broken.ply").write_bytes(b"ply\nformat ascii 1.0\nelement vertex 3\nend_header\n1 2\n")
+    rows = [dict(id="good", detailed=f"{src}/meshes/heart0000_M.ply", surface=f"{src}/meshes/heart0000_S.ply",
+                 ventricle="LV", septal="", apex=""),
+            dict(id="unreadable", detailed=f"{src}/meshes/heart0001_M.ply", surface=str(tmp_path / "broken.ply"),
+                 ventricle="LV", septal="", apex=""),
+            dict(id="badseptal", detailed=f"{src}/meshes/heart0002_M.ply", surface=f"{src}/meshes/heart0002_S.ply",
+                 ventricle="LV", septal="0;999999", apex=""),
+            dict(id="rvalone", detailed=f"{src}/meshes/heart0003_M.ply", surface=f"{src}/meshes/heart0003_S.ply",
+                 ventricle="RV", septal="", apex="")]
+    p = tmp_path / "m.csv"
+    with open(p, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    cmd, env = _cli("run", str(p), "--out", str(tmp_path / "out"), "--workers", "2", "--voxel-size", "2",
+                    "--quiet")
+    rc = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    assert rc.returncode == 2, rc.stdout + rc.stderr
+    fails = {r["id"]: r["reason"] for r in _csv(str(tmp_path / "out" / "failures.csv"))}
+    assert set(fails) == {"unreadable", "badseptal", "rvalone"}
+    assert "broken.ply" in fails["unreadable"]
+    assert "999999" in fails["badseptal"]
+    assert "partner LV row" in fails["rvalone"]
+    table = {r["id"]: r for r in _csv(str(tmp_path / "out" / "summary.csv"))}
+    assert table["good"]["status"] == "ok" and table["good"]["landmark_rule"] == "LV alone: septum towards world +x"
+    # the +x rule is the generator's rule: the same landmarks it wrote for heart0000
+    assert table["good"]["septal"] == _csv(manifest)[0]["septal"]
+    assert not os.path.exists(tmp_path / "out" / "hearts" / "unreadable" / "reference.ply")
+
+
+def test_local_cluster_equals_process_pool(cohort, tmp_path):
+    pytest.importorskip("dask.distributed")
+    manifest, clean, _ = cohort
+    pool = run_cohort(manifest, str(tmp_path / "pool"), workers=2, settings=SETTINGS, progress=False)
+    assert pool.executor.startswith("process pool of 2")
+    dask = run_cohort(manifest, str(tmp_path / "dask"), scheduler="local:2", settings=SETTINGS, progress=False)
+    assert dask.executor.startswith("Dask LocalCluster of 2")
+    assert_same_outputs(str(tmp_path / "pool"), str(tmp_path / "dask"))
+    assert_same_outputs(str(tmp_path / "pool"), clean)
+
+
+def test_scheduler_errors(cohort, tmp_path):
+    manifest, _, _ = cohort
+    with pytest.raises(InputError, match="neither an address"):
+        run_cohort(manifest, str(tmp_path / "x"), scheduler="nonsense", settings=SETTINGS, progress=False)
+    with pytest.raises(InputError, match="local:N with N >= 1"):
+        run_cohort(manifest, str(tmp_path / "x"), scheduler="local:zero", settings=SETTINGS, progress=False)
+
+
+# --- atlas ----------------------------------------------------------------------------------
+def test_atlas_counts_match_brute_force(cohort, tmp_path):
+    _, clean, _ = cohort
+    atlas = build_atlas(clean, bins=16)
+    assert atlas.ventricle == "LV" and len(atlas.ids) == 4
+    assert atlas.fraction.shape == (16, 16, len(atlas.bands) - 1)
+    pts = []
+    for h in atlas.ids:
+        _, _, pd = core.read_mesh(os.path.join(clean, "hearts", h, "reference.ply"), return_point_data=True)
+        ok = pd["cardiomap_flag"] == 0
+        pts.append(np.column_stack([pd["cardiomap_x"], pd["cardiomap_y"], pd["cardiomap_depth"]])[ok])
+    rng = np.random.default_rng(0)
+    for i, j in zip(*np.nonzero(atlas.in_domain)):
+        if rng.random() > 0.15:
+            continue
+        x0, x1, y0, y1 = atlas.xedges[i], atlas.xedges[i + 1], atlas.yedges[j], atlas.yedges[j + 1]
+        ins = [P[(P[:, 0] >= x0) & (P[:, 0] < x1) & (P[:, 1] >= y0) & (P[:, 1] < y1)] for P in pts]
+        assert atlas.fraction_any[i, j] == pytest.approx(np.mean([len(q) > 0 for q in ins]))
+        ext = [q[:, 2].max() for q in ins if len(q)]
+        assert atlas.n_material[i, j] == len(ext)
+        if ext:
+            assert atlas.depth_mean[i, j] == pytest.approx(np.mean(ext))
+        for k in range(len(atlas.bands) - 1):
+            band = [np.any((q[:, 2] >= atlas.bands[k]) & (q[:, 2] < atlas.bands[k + 1])) for q in ins]
+            assert atlas.fraction[i, j, k] == pytest.approx(np.mean(band))
+    # per-segment statistics are those of the hearts' summaries
+    dens = [json.load(open(os.path.join(clean, "hearts", h, "summary.json")))["segments"]["17"]["density"]
+            for h in atlas.ids]
+    m = list(atlas.measures).index("density")
+    assert atlas.stats[16, m, 0] == pytest.approx(np.nanmean(dens))
+    path = str(tmp_path / "a.npz")
+    atlas.save(path)
+    back = load_atlas(path)
+    assert np.array_equal(back.fraction, atlas.fraction) and back.ventricle == "LV"
+
+
+def test_atlas_where_blender_meshes_and_picture(cohort, tmp_path):
+    pytest.importorskip("matplotlib")
+    _, clean, _ = cohort
+    dense = build_atlas(clean, bins=16, where={"group": "dense"})
+    assert list(dense.ids) == ["heart0001", "heart0003"]
+    flat, volume = write_blender_meshes(dense, str(tmp_path / "atlas"))
+    V, F, pd = core.read_mesh(flat, return_point_data=True)
+    assert len(V) == 4 * dense.in_domain.sum() and np.all(V[:, 2] == 0)
+    assert pd["red"].dtype == np.uint8 and "fraction_any" in pd
+    V, F, pd = core.read_mesh(volume, return_point_data=True)
+    assert V[:, 2].min() >= 0 and V[:, 2].max() <= 1 and pd["fraction"].min() >= 0.05
+    plot_atlas(dense, str(tmp_path / "atlas.png"))
+    assert os.path.getsize(tmp_path / "atlas.png") > 10000
+    with pytest.raises(InputError, match="no mapped heart"):
+        build_atlas(clean, where={"group": "nobody"})
+    cmd, env = _cli("atlas", clean, "--out", str(tmp_path / "b.npz"), "--compare", "group=dense:sparse")
+    rc = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    assert rc.returncode == 0, rc.stderr
+    assert "apical density group=dense / group=sparse" in rc.stdout
+
+
+def test_atlas_refuses_an_unfinished_run(tmp_path):
+    os.makedirs(tmp_path / "hearts")
+    with pytest.raises(InputError, match="no finished cohort run"):
+        build_atlas(str(tmp_path))
+
+
+# --- synthetic cohort -----------------------------------------------------------------------
+def test_synthetic_heart_is_reproducible_and_dense_has_more_apical_material():
+    a = synthetic_heart(3, seed=1, group="dense", **TINY)
+    b = synthetic_heart(3, seed=1, group="dense", **TINY)
+    assert np.array_equal(a.M[0], b.M[0]) and np.array_equal(a.S[0], b.S[0])
+    sparse = synthetic_heart(3, seed=1, group="sparse", **TINY)
+    assert np.array_equal(sparse.S[0], a.S[0])             # same shape, only the network differs
+    assert a.truth["n_apical_extra"] == 6 and sparse.truth["n_apical_extra"] == 0
+    assert a.truth["apical_vertices"] > sparse.truth["apical_vertices"]
+    with pytest.raises(InputError, match="group must be one of"):
+        synthetic_heart(0, group="medium")
+
+
+def test_write_synthetic_cohort_manifest_and_truth(cohort):
+    manifest, _, _ = cohort
+    rows = _csv(manifest)
+    assert [r["group"] for r in rows] == ["sparse", "dense", "sparse", "dense"]
+    truth = json.load(open(os.path.join(os.path.dirname(manifest), "truth.json")))
+    assert set(truth["hearts"]) == {r["id"] for r in rows}
+    assert [s.extra["group"] for s in read_manifest(manifest)] == [r["group"] for r in rows]
