@@ -11,6 +11,8 @@ frame             -> flatten, align, base, field, solver, streamlines, depth, bu
                      automatic landmarks
 synthetic         -> generators: hemisphere, LV/RV-like surfaces, tubes, trabecular networks,
                      synthetic cohorts
+analysis          -> AHA segments and other partitions of the disk, layers, per-segment measures,
+                     bull's-eye and flat-map pictures
 cohort            -> batch mapping of many hearts (python -m core.cohort) and atlases
 
 The public API is ``__all__`` below (documented in docs/api.md); the add-on, the tools and the
@@ -28,6 +30,12 @@ from .frame import (FrameSettings, Frame, FrameReport, build_frame, load_frame, 
                     Sensitivity)
 from .common import points_inside_closed
 from . import synthetic
+from . import analysis
+from .analysis import (AHA_NAMES, RV_NAMES, aha_segments, rv_segments, frame_partition,
+                       aha_partition, rv_partition, ring_sector_partition, polygon_partition,
+                       label_points, surface_labels, layers, layers_mm, area_shares,
+                       cerqueira_segments, disk_vs_planes, segment_measures, bullseye, flat_map,
+                       cylinder_top, surface_view)
 from . import cohort
 
 __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "MappingWarning",
@@ -38,4 +46,9 @@ __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "Map
            "bounding_surface", "ExtractReport",
            "FrameSettings", "Frame", "FrameReport", "build_frame", "load_frame", "transfer",
            "apex_auto", "lv_septal_from_rv", "propose_rv_insertions", "landmark_sensitivity",
-           "LandmarkInfo", "Sensitivity", "points_inside_closed"]
+           "LandmarkInfo", "Sensitivity", "points_inside_closed",
+           "analysis", "AHA_NAMES", "RV_NAMES", "aha_segments", "rv_segments", "frame_partition",
+           "aha_partition", "rv_partition", "ring_sector_partition", "polygon_partition",
+           "label_points", "surface_labels", "layers", "layers_mm", "area_shares",
+           "cerqueira_segments", "disk_vs_planes", "segment_measures", "bullseye", "flat_map",
+           "cylinder_top", "surface_view"]

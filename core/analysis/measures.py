@@ -17,17 +17,18 @@ import csv
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.sparse.csgraph import connected_components
 import scipy.sparse as sp
+from scipy import ndimage
+from scipy.sparse.csgraph import connected_components
 
 from .. import constants as C
-from ..errors import InputError
 from ..common.geometry import points_inside_closed
 from ..common.progress import reporter
+from ..errors import InputError
 from .sampling import triangle_areas
-from .segments import layers
+from .segments import band_edges, layers
 
-__all__ = ["RegionTable", "segment_measures", "box_counting_dimension", "is_closed_mesh", "COLUMNS"]
+__all__ = ["COLUMNS", "RegionTable", "box_counting_dimension", "is_closed_mesh", "segment_measures"]
 
 COLUMNS = ("segment", "name", "layer", "vertices", "area_mm2", "volume_mm3", "depth_mean",
            "depth_p95", "fractal_dimension", "fd_r2")
@@ -54,8 +55,8 @@ class RegionTable:
 
     def summary(self, layer=0):
         """A fixed-width text table of one layer (what the add-on's panel shows)."""
-        lines = [f"{'seg':>3} {'name':<22} {'verts':>6} {'area mm2':>9} {'vol mm3':>8} "
-                 f"{'d mean':>6} {'d p95':>6} {'FD':>5}"]
+        lines = [(f"{'seg':>3} {'name':<22} {'verts':>6} {'area mm2':>9} {'vol mm3':>8} "
+                 f"{'d mean':>6} {'d p95':>6} {'FD':>5}")]
         for r in self.rows:
             if r["layer"] == layer:
                 lines.append(f"{r['segment']:>3} {r['name']:<22} {r['vertices']:>6} {r['area_mm2']:>9.1f} "
@@ -103,9 +104,11 @@ def box_counting_dimension(points, groups, box_sizes=C.BOX_SIZES_MM):
     ids, inv = np.unique(g, return_inverse=True)
     counts = np.zeros((len(ids), len(s)))
     for j, size in enumerate(s):
-        key = np.floor((P - lo) / size).astype(np.int64)
-        occ = np.unique(np.column_stack([inv, key]), axis=0)
-        counts[:, j] = np.bincount(occ[:, 0], minlength=len(ids))
+        I = np.floor((P - lo) / size).astype(np.int64)
+        n = I.max(axis=0) + 1
+        cells = int(n.prod())                         # one int64 key per (group, box)
+        occ = np.unique(inv * cells + (I[:, 0] * n[1] + I[:, 1]) * n[2] + I[:, 2])
+        counts[:, j] = np.bincount(occ // cells, minlength=len(ids))
     out = {}
     x = np.log(s)
     for i, gid in enumerate(ids):
@@ -128,19 +131,22 @@ def _volumes(frame, V, F, partition, edges, voxel, groups_of):
     adj = sp.coo_matrix((np.ones(3 * len(F)), (np.repeat(F[:, 0], 3), F.ravel())), shape=(n, n))
     _, comp = connected_components(adj, directed=False)
     fcomp = comp[F[:, 0]]
-    g0 = V.min(axis=0)
-    inside = []
+    g0 = V.min(axis=0) - voxel
+    shape = np.ceil((V.max(axis=0) + voxel - g0) / voxel).astype(np.int64) + 1
+    S, _ = _sample_surface(V, F, voxel / 4)
+    occ = np.zeros(shape, bool)
+    occ[tuple(np.floor((S - g0) / voxel).astype(np.int64).T)] = True
+    cand = np.argwhere(ndimage.binary_fill_holes(ndimage.binary_dilation(occ)))
+    inside = np.zeros(len(cand), bool)
     for c in np.unique(fcomp):                        # components one by one: overlaps are a union
         T = V[F[fcomp == c]]
-        i0 = np.floor((T.reshape(-1, 3).min(0) - g0) / voxel).astype(np.int64)
-        i1 = np.ceil((T.reshape(-1, 3).max(0) - g0) / voxel).astype(np.int64)
-        I = np.stack(np.meshgrid(*[np.arange(a, b) for a, b in zip(i0, i1)], indexing="ij"),
-                     axis=-1).reshape(-1, 3)
-        if len(I):
-            inside.append(I[points_inside_closed(T, g0 + (I + 0.5) * voxel)])
-    if not inside:
+        lo, hi = (T.reshape(-1, 3).min(0) - g0) / voxel - 1, (T.reshape(-1, 3).max(0) - g0) / voxel
+        near = np.flatnonzero(np.all((cand >= lo) & (cand <= hi), axis=1) & ~inside)
+        if len(near):
+            inside[near] = points_inside_closed(T, g0 + (cand[near] + 0.5) * voxel)
+    if not inside.any():
         return {}
-    X = g0 + (np.unique(np.concatenate(inside), axis=0) + 0.5) * voxel
+    X = g0 + (cand[inside] + 0.5) * voxel
     coords, _ = frame.forward(X, return_flags=True)
     g = groups_of(partition.labels(coords), layers(coords[:, 2], edges))
     return {k: float(v) * voxel ** 3 for k, v in zip(*np.unique(g, return_counts=True))}
@@ -173,7 +179,7 @@ def segment_measures(frame, V, F, partition, layer_bands=C.LAYER_BANDS, coords=N
     seg = partition.labels(coords)
     edges = layer_bands
     lay = layers(coords[:, 2], edges)
-    nl = int(lay.max())
+    nl = len(band_edges(edges, "depth", upper=1.0)) + 1
     base = nl + 1
 
     def groups_of(s, la):
@@ -196,17 +202,17 @@ def segment_measures(frame, V, F, partition, layer_bands=C.LAYER_BANDS, coords=N
     else:
         notes.append("M is not closed (some edge is not shared by exactly two faces): no volumes")
     for s in sorted(partition.names):
-        for la in range(0, nl + 1):
+        for la in range(nl + 1):
             m = (seg == s) & ((lay == la) | (la == 0))
             d = coords[m, 2]
             g = groups_of(s, la)
             vv = vol.get(g, 0.0) if la else sum(v for k, v in vol.items() if k // base == s)
-            table[g] = dict(segment=int(s), name=partition.names[s], layer=la, vertices=int(m.sum()),
-                            area_mm2=float(varea[m].sum()),
-                            volume_mm3=float(vv) if vol else float("nan"),
-                            depth_mean=float(d.mean()) if len(d) else float("nan"),
-                            depth_p95=float(np.percentile(d, 95)) if len(d) else float("nan"),
-                            fractal_dimension=fd[g][0] if g in fd else float("nan"),
-                            fd_r2=fd[g][1] if g in fd else float("nan"))
+            table[g] = {"segment": int(s), "name": partition.names[s], "layer": la, "vertices": int(m.sum()),
+                            "area_mm2": float(varea[m].sum()),
+                            "volume_mm3": float(vv) if vol else float("nan"),
+                            "depth_mean": float(d.mean()) if len(d) else float("nan"),
+                            "depth_p95": float(np.percentile(d, 95)) if len(d) else float("nan"),
+                            "fractal_dimension": fd[g][0] if g in fd else float("nan"),
+                            "fd_r2": fd[g][1] if g in fd else float("nan")}
     report(1.0, "measures ready")
     return RegionTable(rows=list(table.values()), box_sizes=tuple(float(b) for b in box_sizes), notes=notes)

@@ -31,10 +31,27 @@ import numpy as np
 from .. import constants as C
 from ..errors import InputError
 
-__all__ = ["AHA_NAMES", "RV_NAMES", "Partition", "PolarPartition", "PolygonPartition", "RVPartition",
-           "aha_partition", "ring_sector_partition", "polygon_partition", "rv_partition",
-           "septal_half_angle", "label_points", "aha_segments", "rv_segments", "surface_labels",
-           "to_bullseye", "layers", "layers_mm"]
+__all__ = [
+    "AHA_NAMES",
+    "RV_NAMES",
+    "Partition",
+    "PolarPartition",
+    "PolygonPartition",
+    "RVPartition",
+    "aha_partition",
+    "aha_segments",
+    "frame_partition",
+    "label_points",
+    "layers",
+    "layers_mm",
+    "polygon_partition",
+    "ring_sector_partition",
+    "rv_partition",
+    "rv_segments",
+    "septal_half_angle",
+    "surface_labels",
+    "to_bullseye",
+]
 
 AHA_NAMES = {1: "basal anterior", 2: "basal anteroseptal", 3: "basal inferoseptal",
              4: "basal inferior", 5: "basal inferolateral", 6: "basal anterolateral",
@@ -51,7 +68,7 @@ class Partition:
     """Regions of a planar domain: ``labels(xy) -> (n,) int`` (0 = none), ``names``."""
 
     ventricle = "LV"
-    names: dict = {}
+    names: dict = None           # {label: name}, set by each partition
 
     def labels(self, xy):
         raise NotImplementedError
@@ -247,6 +264,13 @@ def rv_partition(apical_radius=C.RV_APICAL_RADIUS, septal_fraction=C.RV_SEPTAL_F
     return RVPartition(apical_radius, septal_fraction)
 
 
+def frame_partition(frame, sectors="landmarks", radii=C.AHA_RING_RADII):
+    """The standard partition of a frame's domain: AHA 17 segments (LV) or the 6 RV regions."""
+    if frame.ventricle == "RV":
+        return rv_partition()
+    return aha_partition(septal_half_angle(frame), radii, sectors)
+
+
 def _check_ventricle(frame, partition):
     if partition.ventricle != frame.ventricle:
         raise InputError(f"the partition is defined on the {partition.ventricle} domain but the frame "
@@ -319,13 +343,13 @@ def layers(depth, bands=C.LAYER_BANDS):
     ``bands=(0.2, 0.5)`` gives 3 layers: d < 0.2, 0.2 <= d < 0.5, d >= 0.5.  NaN depth -> 0.
     """
     d = np.asarray(depth, float)
-    edges = _band_edges(bands, "depth", upper=1.0)
+    edges = band_edges(bands, "depth", upper=1.0)
     out = np.searchsorted(edges, d, side="right").astype(np.int64) + 1
     out[~np.isfinite(d)] = 0
     return out
 
 
-def _band_edges(bands, what, upper=None):
+def band_edges(bands, what, upper=None):
     if np.ndim(bands) == 0:
         k = int(bands)
         if k < 1 or upper is None:
@@ -347,7 +371,7 @@ def layers_mm(frame, points, edges_mm):
     """
     P = np.asarray(points, float)
     coords, _ = frame.forward(P, return_flags=True)
-    edges = _band_edges(edges_mm, "mm")
+    edges = band_edges(edges_mm, "mm")
     ls = arc_length_from_s(frame, P, coords[:, 2])
     out = np.searchsorted(edges, ls, side="right").astype(np.int64) + 1
     out[~np.isfinite(ls)] = 0
