@@ -28,7 +28,7 @@ from .mesh import (validate_surface, require_bounding_surface, SurfaceReport, bo
 from .frame import (FrameSettings, Frame, FrameReport, build_frame, load_frame, transfer, apex_auto,
                     lv_septal_from_rv, propose_rv_insertions, landmark_sensitivity, LandmarkInfo,
                     Sensitivity)
-from .common import points_inside_closed
+from .common import points_inside_closed, triangle_min_angles
 from . import synthetic
 from . import analysis
 from .analysis import (AHA_NAMES, RV_NAMES, aha_segments, rv_segments, frame_partition,
@@ -46,7 +46,7 @@ __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "Map
            "bounding_surface", "ExtractReport",
            "FrameSettings", "Frame", "FrameReport", "build_frame", "load_frame", "transfer",
            "apex_auto", "lv_septal_from_rv", "propose_rv_insertions", "landmark_sensitivity",
-           "LandmarkInfo", "Sensitivity", "points_inside_closed",
+           "LandmarkInfo", "Sensitivity", "points_inside_closed", "triangle_min_angles",
            "analysis", "AHA_NAMES", "RV_NAMES", "aha_segments", "rv_segments", "frame_partition",
            "aha_partition", "rv_partition", "ring_sector_partition", "polygon_partition",
            "label_points", "surface_labels", "layers", "layers_mm", "area_shares",

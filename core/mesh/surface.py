@@ -21,11 +21,12 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components as _cc
 
+from ..common.geometry import face_areas, face_normals
 from ..constants import ZERO_AREA_REL
 from ..errors import InputError
 
 __all__ = ["edge_topology", "boundary_loops", "connected_components", "face_areas",
-           "face_normals", "Problem", "SurfaceReport", "validate_surface",
+           "face_normals", "Problem", "SurfaceReport", "validate_surface", "surface_loop",
            "require_bounding_surface", "check_arrays", "require_indices_in_range",
            "degenerate_and_zero_area", "nonmanifold_elements"]
 
@@ -322,54 +323,6 @@ def connected_components(F, n_vertices):
     remap[uniq] = rank
     labels[used] = remap[lab[used]]
     return len(uniq), labels
-
-
-def face_areas(V, F):
-    """Area of each triangle.
-
-    Parameters
-    ----------
-    V : (n, 3) float, mm
-    F : (m, 3) int
-
-    Returns
-    -------
-    areas : (m,) float64, mm^2
-    """
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64).reshape(-1, 3)
-    c = _cross(V, F)
-    return 0.5 * np.sqrt(np.einsum("ij,ij->i", c, c))
-
-
-def face_normals(V, F):
-    """Unit normal of each triangle (right-hand rule over the winding).
-
-    Parameters
-    ----------
-    V : (n, 3) float, mm
-    F : (m, 3) int
-
-    Returns
-    -------
-    normals : (m, 3) float64
-        Unit vectors; ``(0, 0, 0)`` for triangles of zero area.
-    """
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64).reshape(-1, 3)
-    c = _cross(V, F)
-    norm = np.sqrt(np.einsum("ij,ij->i", c, c))
-    out = np.zeros_like(c)
-    nz = norm > 0
-    out[nz] = c[nz] / norm[nz, None]
-    return out
-
-
-def _cross(V, F):
-    if len(F) == 0:
-        return np.zeros((0, 3))
-    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-    return np.cross(b - a, c - a)
 
 
 # ------------------------------------------------------------------------------------------
@@ -709,7 +662,7 @@ def require_bounding_surface(V, F):
 
 
 def as_mesh(V, F, name="S"):
-    """Checked, non-empty ``V``, ``F``: ``V`` as (n, 3) float64 and ``F`` as (m, 3) int64, or raise InputError."""
+    """Checked, non-empty ``V``, ``F``: ``V`` as (n, 3) float64, ``F`` as (m, 3) int64; else InputError."""
     V, F = check_arrays(V, F)
     if len(V) < 3 or len(F) < 1:
         raise InputError(f"{name} is empty ({len(V)} vertices, {len(F)} faces); pass a "
@@ -720,3 +673,13 @@ def as_mesh(V, F, name="S"):
     if not np.all(np.isfinite(V)):
         raise InputError(f"{name}: vertices contain NaN or inf; remove or fix those vertices.")
     return V, F
+
+
+def surface_loop(V, F, name="S"):
+    """:func:`as_mesh` of a surface with exactly one boundary loop -> (V, F, loop); else InputError."""
+    V, F = as_mesh(V, F, name)
+    loops = boundary_loops(F)
+    if len(loops) != 1:
+        raise InputError(f"{name} must have exactly one boundary loop (the base), it has {len(loops)}; "
+                         f"cut it at the base first (core.cut_by_plane)")
+    return V, F, loops[0]
