@@ -66,7 +66,8 @@ def timed(cmd, log):
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     with open(log, "w") as fh:
-        proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, env=dict(os.environ, PYTHONPATH=ROOT))
+        proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT,
+                                env=dict(os.environ, PYTHONPATH=ROOT))
     peak = [0]
 
     def sample():
@@ -111,12 +112,14 @@ def planted(out_dir, run_dir, md):
     ratio, lo, hi = group_ratio(dense.apical, sparse.apical)
     tv = {g: [truth[i]["apical_fraction"] for i in a.ids] for g, a in (("dense", dense), ("sparse", sparse))}
     t_ratio, t_lo, t_hi = group_ratio(tv["dense"], tv["sparse"])
+    n = f"{len(dense.ids)} / {len(sparse.ids)}"
     _table([dict(statistic="apical density (M area share in AHA 13-17 / S area share), mapped",
-                 ratio=f"{ratio:.3f}", ci95=f"{lo:.3f} .. {hi:.3f}", hearts=f"{len(dense.ids)} / {len(sparse.ids)}"),
+                 ratio=f"{ratio:.3f}", ci95=f"{lo:.3f} .. {hi:.3f}", hearts=n),
             dict(statistic="truth: share of M's vertices in the apical third of the long axis",
-                 ratio=f"{t_ratio:.3f}", ci95=f"{t_lo:.3f} .. {t_hi:.3f}", hearts=f"{len(dense.ids)} / {len(sparse.ids)}")],
+                 ratio=f"{t_ratio:.3f}", ci95=f"{t_lo:.3f} .. {t_hi:.3f}", hearts=n)],
            ["statistic", "ratio", "ci95", "hearts"], md)
-    plot_atlas(dense, os.path.join(out_dir, "atlas_dense.png"), title=f"dense apical network ({len(dense.ids)} hearts)")
+    plot_atlas(dense, os.path.join(out_dir, "atlas_dense.png"),
+               title=f"dense apical network ({len(dense.ids)} hearts)")
     plot_atlas(sparse, os.path.join(out_dir, "atlas_sparse.png"), title=f"sparse ({len(sparse.ids)} hearts)")
     _difference_picture(dense, sparse, os.path.join(out_dir, "atlas_difference.png"))
 
@@ -126,10 +129,10 @@ def _difference_picture(dense, sparse, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, axes = plt.subplots(1, 3, figsize=(10, 3.4))
-    for ax, v, title, cmap, lim in ((axes[0], sparse.fraction_any, "sparse: hearts with material", "viridis", (0, 1)),
-                                    (axes[1], dense.fraction_any, "dense: hearts with material", "viridis", (0, 1)),
-                                    (axes[2], dense.fraction_any - sparse.fraction_any, "dense - sparse",
-                                     "RdBu_r", (-0.6, 0.6))):
+    panels = ((axes[0], sparse.fraction_any, "sparse: hearts with material", "viridis", (0, 1)),
+              (axes[1], dense.fraction_any, "dense: hearts with material", "viridis", (0, 1)),
+              (axes[2], dense.fraction_any - sparse.fraction_any, "dense - sparse", "RdBu_r", (-0.6, 0.6)))
+    for ax, v, title, cmap, lim in panels:
         m = ax.pcolormesh(dense.xedges, dense.yedges, np.where(dense.in_domain, v, np.nan).T, cmap=cmap,
                           vmin=lim[0], vmax=lim[1])
         ax.set_aspect("equal")
@@ -158,7 +161,8 @@ def main():
     if not os.path.exists(manifest):
         gen = [sys.executable, "-c",
                "import sys; from core.synthetic import write_synthetic_cohort as w; "
-               f"w({os.path.join(args.out, 'cohort')!r}, {args.hearts}, seed={args.seed}, workers={args.workers})"]
+               f"w({os.path.join(args.out, 'cohort')!r}, {args.hearts}, seed={args.seed}, "
+               f"workers={args.workers})"]
         t = timed(gen, os.path.join(args.out, "generate.log"))
         rows.append(_run_row("generate (write_synthetic_cohort)", args.hearts, t))
     pool_dir = os.path.join(args.out, "pool")
@@ -167,12 +171,15 @@ def main():
     rows.append(_run_row(f"run, process pool of {args.workers}", args.hearts, t))
     if not args.skip_dask:
         dask_dir = os.path.join(args.out, "dask")
-        t = timed(cli + ["--out", dask_dir, "--scheduler", f"local:{args.workers}"], os.path.join(args.out, "dask.log"))
+        t = timed(cli + ["--out", dask_dir, "--scheduler", f"local:{args.workers}"],
+                  os.path.join(args.out, "dask.log"))
         rows.append(_run_row(f"run, --scheduler local:{args.workers}", args.hearts, t))
-        same = _summary_rows(os.path.join(pool_dir, "summary.csv")) == _summary_rows(os.path.join(dask_dir, "summary.csv"))
+        same = (_summary_rows(os.path.join(pool_dir, "summary.csv"))
+                == _summary_rows(os.path.join(dask_dir, "summary.csv")))
         print(f"Dask run equals the process-pool run: {same}\n")
         md.append(f"Dask run equals the process-pool run (summary.csv without times): {same}\n")
-    t = timed([sys.executable, "-m", "core.cohort", "atlas", pool_dir, "--out", os.path.join(args.out, "atlas.npz"),
+    t = timed([sys.executable, "-m", "core.cohort", "atlas", pool_dir,
+               "--out", os.path.join(args.out, "atlas.npz"),
                "--png", os.path.join(args.out, "atlas.png"), "--blender", os.path.join(args.out, "atlas"),
                "--compare", "group=dense:sparse"], os.path.join(args.out, "atlas.log"))
     rows.append(_run_row("atlas (all hearts) + picture + Blender meshes", args.hearts, t))
@@ -183,9 +190,10 @@ def main():
     per = {k: np.array([float(r[k]) for r in ok]) for k in ("time_total", "time_frame", "time_forward",
                                                               "detailed_vertices", "flagged")}
     md.append(f"{len(ok)} of {len(summ)} hearts mapped; M {per['detailed_vertices'].mean():.0f} vertices on "
-              f"average ({per['detailed_vertices'].min():.0f}..{per['detailed_vertices'].max():.0f}); per heart "
-              f"(wall, in a worker): total {per['time_total'].mean():.1f} s, frame {per['time_frame'].mean():.1f} s, "
-              f"forward {per['time_forward'].mean():.1f} s; flagged points {int(per['flagged'].sum())} in all\n")
+              f"average ({per['detailed_vertices'].min():.0f}..{per['detailed_vertices'].max():.0f}); "
+              f"per heart (wall, in a worker): total {per['time_total'].mean():.1f} s, "
+              f"frame {per['time_frame'].mean():.1f} s, forward {per['time_forward'].mean():.1f} s; "
+              f"flagged points {int(per['flagged'].sum())} in all\n")
     print(md[-1])
     planted(args.out, pool_dir, md)
     with open(os.path.join(args.out, "results.md"), "w") as fh:

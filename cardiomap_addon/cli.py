@@ -4,10 +4,14 @@ Same verbs and options as examples/transfer_headless.py (see :mod:`.headless`), 
 
     blender --command cardiomap transfer --detailed M.ply --surface S.ply --septal 12,40 \
         --target T.ply --target-septal 7,33 --ventricle LV --out moved.ply
+
+and ``blender --command cardiomap cohort run|atlas ...``: the cohort tool of :mod:`core.cohort`
+(one heart at a time inside Blender), for people who only have Blender.
 """
 
 import bpy
 
+from .. import core
 from . import headless
 
 __all__ = ["register_cli", "unregister_cli", "COMMAND"]
@@ -22,6 +26,8 @@ def is_python_module():
 
 
 def _command(argv):
+    if argv and argv[0] == "cohort":
+        return core.cohort.main(argv[1:], prog=f"blender --command {COMMAND} cohort")
     return headless.main(argv, prog=f"blender --command {COMMAND}")
 
 

@@ -9,7 +9,7 @@ area over its share of S's area (1 = as much trabecular surface as the average w
 
 import numpy as np
 
-from ..analysis import aha_partition, area_shares, rv_partition, segment_measures, septal_half_angle
+from ..analysis import aha_partition, area_shares, frame_partition, rv_partition, segment_measures
 
 __all__ = []
 
@@ -22,9 +22,9 @@ MEASURES = ("vertices", "area_mm2", "volume_mm3", "depth_mean", "depth_p95", "fr
 
 def partition(ventricle, frame=None):
     """The heart's partition (LV sectors at its landmarks), or the standard one (no frame)."""
-    if ventricle == "RV":
-        return rv_partition()
-    return aha_partition(septal_half_angle(frame)) if frame is not None else aha_partition(sectors="equal")
+    if frame is not None:
+        return frame_partition(frame)
+    return rv_partition() if ventricle == "RV" else aha_partition(sectors="equal")
 
 
 def heart_measures(frame, MV, MF, coords):

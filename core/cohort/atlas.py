@@ -187,7 +187,8 @@ def build_atlas(run_dir, bins=32, bands=DEPTH_BANDS, where=None):
     xe, ye, in_domain = _grid(ventricle, bins)
     pres, ext = [], []
     for s in summaries:
-        p, e = _heart_bins(os.path.join(os.fspath(run_dir), "hearts", s["id"], "reference.ply"), xe, ye, bands)
+        ref = os.path.join(os.fspath(run_dir), "hearts", s["id"], "reference.ply")
+        p, e = _heart_bins(ref, xe, ye, bands)
         pres.append(p)
         ext.append(e)
     pres, ext = np.array(pres), np.array(ext)
@@ -276,7 +277,8 @@ def write_blender_meshes(atlas, prefix, min_fraction=0.05):
     I, J, K = np.nonzero((atlas.fraction >= min_fraction) & atlas.in_domain[:, :, None])
     volume = f"{os.fspath(prefix)}_volume.ply"
     if len(I):
-        BV, BF = _boxes(np.column_stack([xe[I], ye[J], b[K]]), np.column_stack([xe[I + 1], ye[J + 1], b[K + 1]]))
+        BV, BF = _boxes(np.column_stack([xe[I], ye[J], b[K]]),
+                        np.column_stack([xe[I + 1], ye[J + 1], b[K + 1]]))
         frac = atlas.fraction[I, J, K]
         col = np.repeat(_ramp(frac), 8, axis=0)
         write_mesh(volume, BV, BF, point_data=dict(fraction=np.repeat(frac, 8), red=col[:, 0],

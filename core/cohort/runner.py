@@ -100,16 +100,14 @@ def _serial(todo, settings, hearts_dir, tick):
         yield map_heart(spec, settings, hearts_dir, key)
 
 
-def _pool_context():
-    if "bpy" in sys.modules:
-        raise InputError("inside Blender the cohort tool maps one heart at a time (--workers 1); for "
-                         "parallel runs use `python -m core.cohort` or --scheduler")
-    return mp.get_context("spawn")
+_IN_BLENDER = ("inside Blender the cohort tool maps one heart at a time (--workers 1, the default "
+               "there); for a process pool or Dask run `python -m core.cohort` with a Python that has "
+               "numpy and scipy")
 
 
 def _pool(todo, settings, hearts_dir, tick, n):
     """Process pool; after a worker death the unfinished hearts run one per fresh pool."""
-    ctx = _pool_context()
+    ctx = mp.get_context("spawn")
     left = []
     with cf.ProcessPoolExecutor(n, mp_context=ctx) as ex:
         futs = {ex.submit(map_heart, s, settings, hearts_dir, k): (s, k) for s, k in todo}
@@ -173,6 +171,27 @@ def _dask(todo, settings, hearts_dir, tick, client):
             yield record_failure(s, settings, hearts_dir, k, f"Dask: {type(exc).__name__}: {exc}")
 
 
+class _Lines:
+    """Plain progress lines (tqdm's update / set_postfix / close) when tqdm is missing."""
+
+    def __init__(self, total, n):
+        self.total, self.n, self.t0, self.n0, self.post = total, n, time.perf_counter(), n, {}
+
+    def set_postfix(self, refresh=True, **post):
+        self.post = post
+
+    def update(self, k):
+        self.n += k
+        dt = time.perf_counter() - self.t0
+        rate = (self.n - self.n0) / dt * 60 if dt > 0 else 0.0
+        left = (self.total - self.n) / rate if rate > 0 else float("nan")
+        print(f"{self.n}/{self.total} hearts, failed {self.post.get('failed', 0)}, running "
+              f"{self.post.get('running', 0)}, {rate:.1f} hearts/min, {left:.1f} min left", file=sys.stderr)
+
+    def close(self):
+        pass
+
+
 class _Progress:
     """Terminal progress (tqdm): hearts done / failed / running, rate, time left."""
 
@@ -183,8 +202,10 @@ class _Progress:
         try:
             from tqdm import tqdm
         except ImportError:
-            raise InputError("the cohort tool shows its progress with tqdm, an optional dependency: "
-                             "pip install tqdm (or run with --quiet)") from None
+            print("note: tqdm (an optional dependency of the cohort tool) is not installed, so progress "
+                  "is one line per heart; pip install tqdm for a progress bar", file=sys.stderr)
+            self.bar = _Lines(total, skipped)
+            return
         self.bar = tqdm(total=total, initial=skipped, unit="heart", dynamic_ncols=True,
                         file=sys.stderr)
         self._post()
@@ -276,7 +297,7 @@ def run_cohort(manifest, out, workers=None, scheduler=None, settings=None, progr
     ----------
     manifest : str, path of the manifest CSV (:func:`core.cohort.read_manifest`)
     out : str, the run's folder (created)
-    workers : int, optional, processes on this machine (default: the CPU count)
+    workers : int, optional, processes on this machine (default: the CPU count; 1 inside Blender)
     scheduler : str, optional, ``"tcp://host:port"`` or ``"local:N"`` (Dask)
     settings : FrameSettings, optional (the ventricle is each heart's own)
     progress : bool, show the tqdm progress bar on stderr
@@ -286,9 +307,13 @@ def run_cohort(manifest, out, workers=None, scheduler=None, settings=None, progr
     t0 = time.perf_counter()
     settings = settings or FrameSettings()
     log = log or (lambda msg: print(msg, file=sys.stderr))
-    workers = (os.cpu_count() or 1) if workers is None else int(workers)
+    if workers is None:
+        workers = 1 if "bpy" in sys.modules else (os.cpu_count() or 1)
+    workers = int(workers)
     if workers < 1:
         raise InputError(f"--workers must be at least 1, got {workers}")
+    if "bpy" in sys.modules and (workers > 1 or scheduler):
+        raise InputError(_IN_BLENDER)
     specs = read_manifest(manifest)
     hearts_dir = os.path.join(os.fspath(out), "hearts")
     os.makedirs(hearts_dir, exist_ok=True)

@@ -116,10 +116,12 @@ def test_clean_run_outputs(cohort):
     s = _summary(os.path.join(clean, "hearts", "heart0001", "summary.json"))
     assert s["status"] == "ok" and s["landmarks"]["rule"] == "manifest"
     assert set(s["segments"]) == {str(k) for k in range(1, 18)}
-    V, F, pd = core.read_mesh(os.path.join(clean, "hearts", "heart0001", "reference.ply"), return_point_data=True)
+    ref = os.path.join(clean, "hearts", "heart0001", "reference.ply")
+    V, _, pd = core.read_mesh(ref, return_point_data=True)
     assert len(V) == s["counts"]["detailed_vertices"]
     assert {"cardiomap_x", "cardiomap_y", "cardiomap_depth", "cardiomap_flag", "cardiomap_segment"} <= set(pd)
-    assert np.allclose(V[:, 2], pd["cardiomap_depth"]) and np.all(pd["cardiomap_segment"][pd["cardiomap_flag"] == 0] > 0)
+    assert np.allclose(V[:, 2], pd["cardiomap_depth"])
+    assert np.all(pd["cardiomap_segment"][pd["cardiomap_flag"] == 0] > 0)
     # the stored frame maps M as the run did
     MV, _ = core.read_mesh(os.path.join(os.path.dirname(manifest), "meshes", "heart0001_M.ply"))
     fr = core.load_frame(os.path.join(clean, "hearts", "heart0001", "frame.npz"))
@@ -177,14 +179,12 @@ def test_failing_hearts_are_logged_and_the_batch_goes_on(cohort, tmp_path):
     manifest, _, _ = cohort
     src = os.path.dirname(manifest)
     (tmp_path / "broken.ply").write_bytes(b"ply\nformat ascii 1.0\nelement vertex 3\nend_header\n1 2\n")
-    rows = [dict(id="good", detailed=f"{src}/meshes/heart0000_M.ply", surface=f"{src}/meshes/heart0000_S.ply",
-                 ventricle="LV", septal="", apex=""),
-            dict(id="unreadable", detailed=f"{src}/meshes/heart0001_M.ply", surface=str(tmp_path / "broken.ply"),
-                 ventricle="LV", septal="", apex=""),
-            dict(id="badseptal", detailed=f"{src}/meshes/heart0002_M.ply", surface=f"{src}/meshes/heart0002_S.ply",
-                 ventricle="LV", septal="0;999999", apex=""),
-            dict(id="rvalone", detailed=f"{src}/meshes/heart0003_M.ply", surface=f"{src}/meshes/heart0003_S.ply",
-                 ventricle="RV", septal="", apex="")]
+    def row(hid, k, surface=None, ventricle="LV", septal=""):
+        return dict(id=hid, detailed=f"{src}/meshes/heart000{k}_M.ply",
+                    surface=surface or f"{src}/meshes/heart000{k}_S.ply", ventricle=ventricle,
+                    septal=septal, apex="")
+    rows = [row("good", 0), row("unreadable", 1, surface=str(tmp_path / "broken.ply")),
+            row("badseptal", 2, septal="0;999999"), row("rvalone", 3, ventricle="RV")]
     p = tmp_path / "m.csv"
     with open(p, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
@@ -200,7 +200,8 @@ def test_failing_hearts_are_logged_and_the_batch_goes_on(cohort, tmp_path):
     assert "999999" in fails["badseptal"]
     assert "partner LV row" in fails["rvalone"]
     table = {r["id"]: r for r in _csv(str(tmp_path / "out" / "summary.csv"))}
-    assert table["good"]["status"] == "ok" and table["good"]["landmark_rule"] == "LV alone: septum towards world +x"
+    assert table["good"]["status"] == "ok"
+    assert table["good"]["landmark_rule"] == "LV alone: septum towards world +x"
     # the +x rule is the generator's rule: the same landmarks it wrote for heart0000
     assert table["good"]["septal"] == _csv(manifest)[0]["septal"]
     assert not os.path.exists(tmp_path / "out" / "hearts" / "unreadable" / "reference.ply")
@@ -211,7 +212,8 @@ def test_local_cluster_equals_process_pool(cohort, tmp_path):
     manifest, clean, _ = cohort
     pool = run_cohort(manifest, str(tmp_path / "pool"), workers=2, settings=SETTINGS, progress=False)
     assert pool.executor.startswith("process pool of 2")
-    dask = run_cohort(manifest, str(tmp_path / "dask"), scheduler="local:2", settings=SETTINGS, progress=False)
+    dask = run_cohort(manifest, str(tmp_path / "dask"), scheduler="local:2", settings=SETTINGS,
+                      progress=False)
     assert dask.executor.startswith("Dask LocalCluster of 2")
     assert_same_outputs(str(tmp_path / "pool"), str(tmp_path / "dask"))
     assert_same_outputs(str(tmp_path / "pool"), clean)
