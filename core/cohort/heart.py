@@ -213,13 +213,16 @@ def _reason(exc):
 
 def _publish(tmp, final):
     """Rename the finished ``tmp`` folder to ``final`` (replacing an older one)."""
-    old = None
-    if os.path.exists(final):
-        old = f"{tmp}.old"
-        os.rename(final, old)
-    os.rename(tmp, final)
-    if old:
-        shutil.rmtree(old, ignore_errors=True)
+    old = f"{tmp}.old"
+    for _ in range(5):                   # another writer of the same heart may publish meanwhile
+        if os.path.exists(final):
+            os.rename(final, old)
+        try:
+            os.rename(tmp, final)
+            break
+        except OSError:
+            continue
+    shutil.rmtree(old, ignore_errors=True)
 
 
 def _dump(obj, path):

@@ -7,18 +7,21 @@ written (temporary name, then rename) when it ends, so they exist only for a fin
 
 A heart whose stored ``summary.json`` carries the same content hash (:func:`heart_key`) is
 skipped; a kill loses only the hearts in flight (their temporary folders are swept at the
-next start).  Executors: in-process (``workers=1``), a process pool sized by the CPUs and by
-each frame's estimated memory, or Dask distributed (``scheduler="tcp://..."`` or
-``"local:N"``, a :class:`distributed.LocalCluster`); Dask and tqdm are optional and imported
-only when used.
+next start).  Executors: a process pool of spawned, single-threaded workers (also for
+``workers=1``; in-process only inside Blender) sized by the CPUs and by each frame's estimated
+memory, or Dask distributed (``scheduler="tcp://..."`` or ``"local:N"``, a
+:class:`distributed.LocalCluster`).  Every executor gives bit-identical outputs.  Dask and tqdm
+are optional and imported only when used.
 """
 
 import concurrent.futures as cf
+import contextlib
 import csv
 import json
 import multiprocessing as mp
 import os
 import shutil
+import signal
 import sys
 import time
 from dataclasses import dataclass, field
@@ -105,11 +108,46 @@ _IN_BLENDER = ("inside Blender the cohort tool maps one heart at a time (--worke
                "numpy and scipy")
 
 
+WORKER_ENV = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+"""Environment of pool workers: single-threaded BLAS, as Dask's nannies start their workers, so that
+a heart gives bit-identical results in a pool of any size and on a LocalCluster."""
+
+
+@contextlib.contextmanager
+def _worker_env():
+    old = {k: os.environ.get(k) for k in WORKER_ENV}
+    os.environ.update(WORKER_ENV)
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 def _pool(todo, settings, hearts_dir, tick, n):
-    """Process pool; after a worker death the unfinished hearts run one per fresh pool."""
+    """Process pool (spawned workers, :data:`WORKER_ENV`); after a worker death the unfinished
+    hearts run one per fresh pool."""
+    with _worker_env():
+        yield from _pool_runs(todo, settings, hearts_dir, tick, n)
+
+
+def _die_with_parent():
+    """Pool worker initializer: on Linux, end this worker when the batch process is killed."""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+            ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)   # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+
+
+def _pool_runs(todo, settings, hearts_dir, tick, n):
     ctx = mp.get_context("spawn")
     left = []
-    with cf.ProcessPoolExecutor(n, mp_context=ctx) as ex:
+    with cf.ProcessPoolExecutor(n, mp_context=ctx, initializer=_die_with_parent) as ex:
         futs = {ex.submit(map_heart, s, settings, hearts_dir, k): (s, k) for s, k in todo}
         pending = set(futs)
         try:
@@ -122,7 +160,7 @@ def _pool(todo, settings, hearts_dir, tick, n):
             left = [futs[f] for f in futs if f in pending]
     for spec, key in left:                              # isolate the heart that kills its worker
         tick(running=1)
-        with cf.ProcessPoolExecutor(1, mp_context=ctx) as ex:
+        with cf.ProcessPoolExecutor(1, mp_context=ctx, initializer=_die_with_parent) as ex:
             try:
                 result = ex.submit(map_heart, spec, settings, hearts_dir, key).result()
             except cf.process.BrokenProcessPool:
@@ -283,7 +321,7 @@ def _executor(todo, settings, hearts_dir, tick, workers, scheduler, log):
             if cluster is not None:
                 cluster.close()
         return _dask(todo, settings, hearts_dir, tick, client), what, close
-    if cap <= 1:
+    if "bpy" in sys.modules:
         return _serial(todo, settings, hearts_dir, tick), "in this process", lambda: None
     note = "" if cap == min(workers, len(todo)) else f" (memory allows {cap} of {workers})"
     return _pool(todo, settings, hearts_dir, tick, cap), f"process pool of {cap}{note}", lambda: None

@@ -154,12 +154,17 @@ def test_kill_mid_run_then_rerun_equals_clean_run(cohort, tmp_path):
     out = str(tmp_path / "killed")
     cmd, env = _cli("run", manifest, "--out", out, "--workers", "1", "--voxel-size", "2", "--quiet")
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    # kill the batch process alone (its pool worker must not outlive it)
     first = os.path.join(out, "hearts", "heart0000", "summary.json")
     t0 = time.time()
     while not os.path.exists(first) and proc.poll() is None and time.time() - t0 < 120:
         time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
+    time.sleep(1.0)
+    listing = sorted(os.listdir(os.path.join(out, "hearts")))
+    time.sleep(3.0)
+    assert sorted(os.listdir(os.path.join(out, "hearts"))) == listing, "a worker outlived the batch"
     assert os.path.exists(first), "the batch did not get to its first heart"
     assert not os.path.exists(os.path.join(out, "summary.csv")), "a killed run must not look finished"
     done = sorted(h for h in os.listdir(os.path.join(out, "hearts")) if not h.startswith("."))
