@@ -97,6 +97,17 @@ def _summary_rows(path):
         return [{k: v for k, v in r.items() if not k.startswith("time_")} for r in csv.DictReader(fh)]
 
 
+def _first_rows(manifest, k, path):
+    """A manifest of the first ``k`` hearts (same folder, so relative paths still hold)."""
+    with open(manifest, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows[:k])
+    return path
+
+
 def _run_row(name, n, t):
     return dict(run=name, hearts=n, wall_min=f"{t['wall'] / 60:.1f}", cpu_min=f"{t['cpu'] / 60:.1f}",
                 hearts_per_min=f"{n / (t['wall'] / 60):.2f}", peak_GiB=f"{t['peak_rss'] / 2**30:.2f}",
@@ -153,6 +164,8 @@ def main():
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=os.path.join(ROOT, "out", "bench_cohort"))
     ap.add_argument("--skip-dask", action="store_true")
+    ap.add_argument("--dask-hearts", type=int, default=None,
+                    help="run the Dask step on the first K hearts only (default: all)")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     os.makedirs(args.out, exist_ok=True)
@@ -171,10 +184,12 @@ def main():
     rows.append(_run_row(f"run, process pool of {args.workers}", args.hearts, t))
     if not args.skip_dask:
         dask_dir = os.path.join(args.out, "dask")
-        t = timed(cli + ["--out", dask_dir, "--scheduler", f"local:{args.workers}"],
+        k = min(args.dask_hearts or args.hearts, args.hearts)
+        sub = _first_rows(manifest, k, os.path.join(args.out, "cohort", "manifest_dask.csv"))
+        t = timed([*cli[:4], sub, *cli[5:], "--out", dask_dir, "--scheduler", f"local:{args.workers}"],
                   os.path.join(args.out, "dask.log"))
-        rows.append(_run_row(f"run, --scheduler local:{args.workers}", args.hearts, t))
-        same = (_summary_rows(os.path.join(pool_dir, "summary.csv"))
+        rows.append(_run_row(f"run, --scheduler local:{args.workers}", k, t))
+        same = (_summary_rows(os.path.join(pool_dir, "summary.csv"))[:k]
                 == _summary_rows(os.path.join(dask_dir, "summary.csv")))
         print(f"Dask run equals the process-pool run: {same}\n")
         md.append(f"Dask run equals the process-pool run (summary.csv without times): {same}\n")

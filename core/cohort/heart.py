@@ -64,7 +64,7 @@ def heart_key(spec, settings):
         if s is None:
             continue
         desc = dict(ventricle=s.ventricle, septal=s.septal, apex=s.apex,
-                    surface=s.surface is not None)
+                    surface=s.surface is not None, closing=s.closing)
         h.update(json.dumps(desc, sort_keys=True).encode())
         for p in (s.detailed, s.surface):
             if p is not None:
@@ -77,12 +77,15 @@ def heart_key(spec, settings):
 
 
 def _surface(spec, settings, notes):
-    """(S_V, S_F) of a heart: read, or extracted from M (:func:`core.bounding_surface`)."""
+    """(S_V, S_F) of a heart: read, or extracted from M (:func:`core.bounding_surface` with its
+    default dilation, at the run's voxel size or the dilation if smaller)."""
     if spec.surface is not None:
         return read_mesh(spec.surface)
     MV, MF = read_mesh(spec.detailed)
-    SV, SF, rep = bounding_surface(MV, MF, voxel_size=settings.voxel_size)
-    notes.append(f"S extracted from M at {settings.voxel_size:g} mm: {len(SV)} vertices")
+    h = min(settings.voxel_size, C.EXTRACT_DILATION)        # the extraction needs dilation >= voxel
+    SV, SF, rep = bounding_surface(MV, MF, voxel_size=h, closing=spec.closing)
+    notes.append(f"S extracted from M at {h:g} mm: {len(SV)} vertices, "
+                 f"{rep.n_outside} vertices of M outside S")
     return SV, SF
 
 

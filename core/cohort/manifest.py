@@ -3,8 +3,10 @@
 Columns ``id,detailed,surface,ventricle,septal,apex`` (in any order; more columns are kept as
 ``extra`` and travel to ``summary.csv``, e.g. a ``group``), and optionally ``partner``: the id
 of the row holding the other ventricle of the same heart, whose surface gives automatic
-landmarks (:func:`core.propose_rv_insertions`, :func:`core.lv_septal_from_rv`).  Relative paths
-are relative to the manifest's folder.
+landmarks (:func:`core.propose_rv_insertions`, :func:`core.lv_septal_from_rv`), and ``closing``
+(mm): the closing radius of :func:`core.bounding_surface` when S is extracted from M (about half
+the widest gap between trabeculae to bridge).  Relative paths are relative to the manifest's
+folder.
 """
 
 import csv
@@ -33,6 +35,7 @@ class HeartSpec:
     septal : (int, int) or None, vertex indices of S (None: automatic landmarks)
     apex : int or None
     partner : HeartSpec or None, the other ventricle of the same heart (automatic landmarks)
+    closing : float or None, mm, closing radius for the extraction of S
     extra : dict, the manifest's other columns
     row : int, line of the row in the manifest
     """
@@ -43,6 +46,7 @@ class HeartSpec:
     septal: tuple
     apex: int
     partner: "HeartSpec" = None
+    closing: float = None
     extra: dict = field(default_factory=dict)
     row: int = 0
 
@@ -87,6 +91,20 @@ def _path(text, base, path, row, column, required):
     return full
 
 
+def _closing(text, surface, path, row):
+    if not text:
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value > 0:
+        _fail(path, row, f"closing {text!r} must be a positive radius in mm (or empty)")
+    if surface is not None:
+        _fail(path, row, "closing applies only when S is extracted from M (empty surface)")
+    return value
+
+
 def _spec(r, base, path, row):
     hid = r["id"]
     if not _ID.match(hid):
@@ -103,9 +121,10 @@ def _spec(r, base, path, row):
     if apex is not None and surface is None:
         _fail(path, row, "apex refers to a vertex of S, but surface is empty: give the surface, or "
                          "leave apex empty")
-    extra = {k: v for k, v in r.items() if k not in REQUIRED_COLUMNS + ("partner",)}
+    closing = _closing(r.get("closing", ""), surface, path, row)
+    extra = {k: v for k, v in r.items() if k not in REQUIRED_COLUMNS + ("partner", "closing")}
     return HeartSpec(hid, _path(r["detailed"], base, path, row, "detailed", True), surface,
-                     ventricle, septal, apex, None, extra, row)
+                     ventricle, septal, apex, None, closing, extra, row)
 
 
 def _link_partners(specs, partners, path):

@@ -323,7 +323,7 @@ def _executor(todo, settings, hearts_dir, tick, workers, scheduler, log):
         return _dask(todo, settings, hearts_dir, tick, client), what, close
     if "bpy" in sys.modules:
         return _serial(todo, settings, hearts_dir, tick), "in this process", lambda: None
-    note = "" if cap == min(workers, len(todo)) else f" (memory allows {cap} of {workers})"
+    note = "" if cap >= min(workers, max(len(todo), 1)) else f" (memory allows {cap} of {workers})"
     return _pool(todo, settings, hearts_dir, tick, cap), f"process pool of {cap}{note}", lambda: None
 
 

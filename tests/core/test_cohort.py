@@ -315,3 +315,45 @@ def test_write_synthetic_cohort_manifest_and_truth(cohort):
     truth = json.load(open(os.path.join(os.path.dirname(manifest), "truth.json")))
     assert set(truth["hearts"]) == {r["id"] for r in rows}
     assert [s.extra["group"] for s in read_manifest(manifest)] == [r["group"] for r in rows]
+
+
+def test_partner_rows_give_automatic_landmarks_on_a_real_heart(tmp_path):
+    data = os.path.join(ROOT, "data", "cobiveco_geo2")
+    lv, rv = (core.read_mesh(os.path.join(data, f"heart_endo_{v}.ply")) for v in ("lv", "rv"))
+    for name, S in (("lv", lv), ("rv", rv)):
+        NV, NF, _ = core.synthetic.trabecular_network(*S, n_strands=6, n_papillary=0, n_false_tendons=0)
+        core.write_mesh(tmp_path / f"M_{name}.ply", NV, NF)
+    (tmp_path / "m.csv").write_text(
+        "id,detailed,surface,ventricle,septal,apex,partner\n"
+        f"lv,M_lv.ply,{data}/heart_endo_lv.ply,LV,,,rv\n"
+        f"rv,M_rv.ply,{data}/heart_endo_rv.ply,RV,,,lv\n")
+    run = run_cohort(str(tmp_path / "m.csv"), str(tmp_path / "out"), workers=1,
+                     settings=FrameSettings(voxel_size=2.0), progress=False)
+    assert run.failed == [], [s["reason"] for s in run.summaries]
+    s_lv, s_rv = run.summaries
+    i, j, _ = core.propose_rv_insertions(*lv, *rv)
+    assert s_rv["landmarks"]["septal"] == [i, j] and "partner lv" in s_rv["landmarks"]["rule"]
+    k, m, _ = core.lv_septal_from_rv(*lv, rv[0][[i, j]])
+    assert s_lv["landmarks"]["septal"] == [k, m] and "partner RV rv" in s_lv["landmarks"]["rule"]
+    assert set(s_rv["segments"]) == {str(k) for k in range(1, 7)}
+
+
+def test_empty_surface_is_extracted_from_m_and_the_lv_alone_rule_applies(tmp_path):
+    V, F = core.synthetic.lv_ellipsoid(a=20, b=18, c=40, edge_length=2.0)
+    MV, MF = core.synthetic.trabeculated_ventricle(V, F, n_strands=20)
+    core.write_mesh(tmp_path / "M.ply", MV, MF)
+    (tmp_path / "m.csv").write_text("id,detailed,surface,ventricle,septal,apex,closing\nx,M.ply,,LV,,,4\n")
+    run = run_cohort(str(tmp_path / "m.csv"), str(tmp_path / "out"), workers=1,
+                     settings=FrameSettings(voxel_size=1.5), progress=False)
+    assert run.failed == [], run.summaries[0]["reason"]
+    s = run.summaries[0]
+    assert s["notes"][0].startswith("S extracted from M at 1 mm")
+    assert s["landmarks"]["rule"] == "LV alone: septum towards world +x"
+    # the septal landmarks face +x: their midpoint lies on the +x side of the base
+    SV = core.load_frame(os.path.join(tmp_path, "out", "hearts", "x", "frame.npz")).vertices
+    mid = SV[s["landmarks"]["septal"]].mean(0)
+    assert mid[0] > 0.5 * np.abs(mid[1]).max() + 5.0
+    bad = tmp_path / "bad.csv"
+    bad.write_text("id,detailed,surface,ventricle,septal,apex,closing\nx,M.ply,M.ply,LV,,,4\n")
+    with pytest.raises(InputError, match="closing applies only when S is extracted"):
+        read_manifest(bad)
