@@ -12,6 +12,7 @@ Exit code 0 when every heart was mapped (run) or the atlas was written, 1 on an 
 """
 
 import argparse
+import os
 import sys
 
 from .. import constants as C
@@ -89,9 +90,10 @@ def _atlas(args):
     atlas.save(args.out)
     print(f"atlas of {len(atlas.ids)} {atlas.ventricle} hearts -> {args.out}")
     if args.png:
-        from .picture import plot_atlas
+        from .picture import plot_atlas, write_bullseyes
         plot_atlas(atlas, args.png)
-        print(f"picture -> {args.png}")
+        eyes = write_bullseyes(atlas, os.path.splitext(args.png)[0])
+        print(f"picture -> {args.png}" + (f" (+ {len(eyes)} bull's-eyes)" if eyes else ""))
     if args.blender:
         flat, volume = write_blender_meshes(atlas, args.blender)
         print(f"Blender meshes -> {flat}" + (f", {volume}" if volume else " (no volume cell above 5 %)"))

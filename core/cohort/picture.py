@@ -6,9 +6,10 @@ matplotlib is an optional dependency of the cohort tool (imported here only).
 import numpy as np
 
 from ..errors import InputError
+from ..analysis import bullseye
 from ._regions import partition
 
-__all__ = ["plot_atlas"]
+__all__ = ["plot_atlas", "write_bullseyes"]
 
 
 def _pyplot():
@@ -33,12 +34,14 @@ def _disk(ax, atlas, values, title, vmin=None, vmax=None):
 
 
 def _bullseye(ax, atlas, values, title):
-    """The domain coloured by each segment's value (standard partition, disk coordinates)."""
+    """The domain coloured by each segment's value (standard partition; an LV as the bull's-eye,
+    seen from the apex with the septum on the left, as :func:`core.analysis.bullseye`)."""
     part = partition(atlas.ventricle)
     x0 = -1.0 if atlas.ventricle == "LV" else 1.25
     xs, ys = np.linspace(x0, x0 + (2.0 if atlas.ventricle == "LV" else 1.0), 241), np.linspace(-1, 1, 241)
     X, Y = np.meshgrid(0.5 * (xs[1:] + xs[:-1]), 0.5 * (ys[1:] + ys[:-1]), indexing="ij")
-    lab = part.labels(np.column_stack([X.ravel(), Y.ravel()])).reshape(X.shape)
+    mirror = -1.0 if atlas.ventricle == "LV" else 1.0      # LV: bull's-eye view, septum on the left
+    lab = part.labels(np.column_stack([mirror * X.ravel(), Y.ravel()])).reshape(X.shape)
     lookup = np.full(int(max(atlas.segments.max(), lab.max())) + 1, np.nan)
     lookup[atlas.segments] = values
     img = lookup[lab]
@@ -78,8 +81,26 @@ def plot_atlas(atlas, path, title=None):
     for j, name in enumerate(atlas.measures):
         m = _bullseye(axes[2, j], atlas, atlas.stats[:, j, 0], f"{name}: mean")
         fig.colorbar(m, ax=axes[2, j], fraction=0.046)
-    fig.suptitle(title or f"{atlas.ventricle} atlas of {len(atlas.ids)} hearts", fontsize=10)
+    fig.suptitle((title or f"{atlas.ventricle} atlas of {len(atlas.ids)} hearts")
+                 + ("; maps in disk coordinates (septum +x), bull's-eyes septum left"
+                    if atlas.ventricle == "LV" else ""), fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
     return path
+
+
+def write_bullseyes(atlas, stem):
+    """LV: one bull's-eye PNG per measure (mean across hearts), drawn by :func:`core.analysis.bullseye`.
+
+    Returns the paths written (``<stem>_bullseye_<measure>.png``); none for an RV atlas.
+    """
+    if atlas.ventricle != "LV":
+        return []
+    out = []
+    for j, name in enumerate(atlas.measures):
+        path = f"{stem}_bullseye_{name}.png"
+        bullseye({int(k): float(v) for k, v in zip(atlas.segments, atlas.stats[:, j, 0])}, path,
+                 title=f"{name}: mean of {len(atlas.ids)} hearts")
+        out.append(path)
+    return out

@@ -283,10 +283,13 @@ def test_atlas_where_blender_meshes_and_picture(cohort, tmp_path):
     assert os.path.getsize(tmp_path / "atlas.png") > 10000
     with pytest.raises(InputError, match="no mapped heart"):
         build_atlas(clean, where={"group": "nobody"})
-    cmd, env = _cli("atlas", clean, "--out", str(tmp_path / "b.npz"), "--compare", "group=dense:sparse")
+    cmd, env = _cli("atlas", clean, "--out", str(tmp_path / "b.npz"), "--compare", "group=dense:sparse",
+                    "--png", str(tmp_path / "b.png"))
     rc = subprocess.run(cmd, env=env, capture_output=True, text=True)
     assert rc.returncode == 0, rc.stderr
     assert "apical density group=dense / group=sparse" in rc.stdout
+    for name in core.cohort.load_atlas(str(tmp_path / "b.npz")).measures:   # one bull's-eye per measure
+        assert os.path.getsize(tmp_path / f"b_bullseye_{name}.png") > 1000
 
 
 def test_atlas_refuses_an_unfinished_run(tmp_path):
