@@ -3,6 +3,7 @@
 import csv
 import os
 
+import bpy
 import pytest
 
 
@@ -23,8 +24,19 @@ def test_cohort_run_and_atlas_through_the_blender_command(addon, core, tmp_path)
     frame = core.build_frame(*S, septal=septal, apex=int(rows[0]["apex"]),
                              settings=core.FrameSettings(voxel_size=2.0))
     assert (frame.forward(M[0][:300], return_flags=True)[0] == V[:300]).all()
-    assert cli(["cohort", "atlas", str(out), "--out", str(tmp_path / "a.npz")]) == 0
-    assert os.path.getsize(tmp_path / "a.npz") > 0
+    prefix = str(tmp_path / "atlas")
+    assert cli(["cohort", "atlas", str(out), "--out", str(tmp_path / "a.npz"), "--blender", prefix]) == 0
+    atlas = core.cohort.load_atlas(str(tmp_path / "a.npz"))
+    # the atlas meshes open with Blender's own PLY importer, coloured
+    for path, n_vertices in ((prefix + "_flat.ply", 4 * int(atlas.in_domain.sum())),
+                             (prefix + "_volume.ply", None)):
+        before = set(bpy.data.objects)
+        assert bpy.ops.wm.ply_import(filepath=path) == {'FINISHED'}
+        (ob,) = set(bpy.data.objects) - before
+        me = ob.data
+        assert me.color_attributes, f"{path}: no colour attribute"
+        if n_vertices is not None:
+            assert len(me.vertices) == n_vertices
 
 
 def test_cohort_refuses_a_pool_inside_blender(addon, core, tmp_path, capsys):
