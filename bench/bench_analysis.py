@@ -3,6 +3,7 @@
     python bench/bench_analysis.py                 # all experiments, 1 mm voxels (~4 min, 2 cores)
     python bench/bench_analysis.py --only distortion partitions --out out/paper
     python bench/bench_analysis.py --voxel-size 0.75 --points 4000
+    python bench/bench_analysis.py --only partitions --readme-images   # docs/images/{bullseye,segments}.png
 
 Experiments (``--only`` names):
 
@@ -20,7 +21,7 @@ Experiments (``--only`` names):
 - ``partitions`` (§5.5.4, Fig. 22-23): the equal-thirds and landmark Cerqueira partitions and
   the disk partition side by side on two hearts, in 3-D and on the disk, with their agreement
   (fraction of S's area with the same label); and the per-segment measures of M (CSV) with
-  their bull's-eye.
+  their bull's-eye; the segments on the heart, on the disk and (M) in the cylinder.
 
 Times are wall and process CPU seconds (the machine is shared).  Markdown tables go to stdout
 and to ``OUT/tables.md``; pictures and CSV files to ``OUT`` (default ``out/paper``).
@@ -28,6 +29,7 @@ and to ``OUT/tables.md``; pictures and CSV files to ``OUT`` (default ``out/paper
 
 import argparse
 import os
+import shutil
 import sys
 import time
 
@@ -36,8 +38,8 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-import core                                            # noqa: E402
-from core import analysis, synthetic                   # noqa: E402
+import core  # noqa: E402
+from core import analysis, synthetic  # noqa: E402
 
 LV_SEPTAL = (717, 4468)        # Cobiveco geo2 LV (bench/bench_frame.py)
 TURQUOISE, GREY = (0.10, 0.75, 0.75), (0.80, 0.80, 0.80)
@@ -177,7 +179,8 @@ def exp_reconstruction(args, H):
                          "max mm": f"{e.max():.2e}", "time": str(clock)})
     table(rows, ["heart", "ventricle", "S vertices", "points", "flagged", "mean mm", "sd mm", "p95 mm",
                  "max mm", "time", "note"],
-          f"Reconstruction error |inverse(forward(p)) - p| of synthetic trabeculae (voxel {args.voxel_size} mm)")
+          "Reconstruction error |inverse(forward(p)) - p| of synthetic trabeculae "
+          f"(voxel {args.voxel_size} mm)")
 
 
 # --- §5.4 landmark sensitivity ----------------------------------------------------------------
@@ -198,17 +201,11 @@ def _schemes(fr, mm):
     pos = {int(v): i for i, v in enumerate(loop)}
     gap = (pos[lm.right] - pos[lm.left]) % len(loop)
     towards = 1 if gap < len(loop) / 2 else -1          # loop direction from P_L to P_R, septal side
-    apex, axis, _ = analysis.long_axis(fr)
-    R = V[[lm.left, lm.right]] - apex
-    mid = R.sum(0) - (R.sum(0) @ axis) * axis
-    mid /= np.linalg.norm(mid)
-    ant = np.cross(axis, mid)
-    if (V[lm.right] - apex) @ ant < 0:
-        ant = -ant
-    out = {"P_L moved": ((_walk(V, loop, lm.left, mm, -towards), lm.right), lm.apex),
-           "P_R moved": ((lm.left, _walk(V, loop, lm.right, mm, towards)), lm.apex),
-           "both towards": ((_walk(V, loop, lm.left, mm, towards), _walk(V, loop, lm.right, mm, -towards)), lm.apex),
-           "both away": ((_walk(V, loop, lm.left, mm, -towards), _walk(V, loop, lm.right, mm, towards)), lm.apex)}
+    _, _, mid, ant = analysis.septal_directions(fr)
+    left_out, left_in = (_walk(V, loop, lm.left, mm, s) for s in (-towards, towards))
+    right_out, right_in = (_walk(V, loop, lm.right, mm, s) for s in (towards, -towards))
+    out = {"P_L moved": ((left_out, lm.right), lm.apex), "P_R moved": ((lm.left, right_out), lm.apex),
+           "both towards": ((left_in, right_in), lm.apex), "both away": ((left_out, right_out), lm.apex)}
     for name, d in (("septal", mid), ("lateral", -mid), ("anterior", ant), ("inferior", -ant)):
         target = V[lm.apex] + mm * d
         out[f"apex {name}"] = ((lm.left, lm.right), int(np.argmin(np.linalg.norm(V - target, axis=1))))
@@ -256,11 +253,12 @@ def exp_overlap(args, H):
                      "outside target": int(np.count_nonzero(flags & core.constants.FLAG_OUTSIDE_S)),
                      "depth kept (mean abs)": f"{np.abs(cb[:, 2] - ca[:, 2]).mean():.2e}",
                      "disk kept (mean)": f"{np.linalg.norm(cb[:, :2] - ca[:, :2], axis=1).mean():.2e}"})
-        apex, axis, _ = analysis.long_axis(frb)
-        side = np.cross(axis, [1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.cross(axis, [0.0, 1.0, 0.0])
+        side, up = _views(frb)
+        VB, FB = Sb[0], Sb[1]
+        far = VB[FB].mean(axis=1) @ side > VB.mean(axis=0) @ side     # cut away the near half of S
         path = os.path.join(args.out, f"_ov_{len(pics)}.png")
-        core.surface_view([(Sb[0], Sb[1], None, GREY), (moved, MF, None, TURQUOISE)], path,
-                          direction=side, up=axis, title=f"M of {na} in {nb}")
+        core.surface_view([(VB, FB[far], None, GREY), (moved, MF, None, TURQUOISE)], path,
+                          direction=side, up=up, title=f"M of {na} in {nb} (near half of S cut away)")
         pics.append(path)
     grid_png(pics, 2, os.path.join(args.out, "overlap.png"))
     table(rows, ["M of", "into", "vertices", "outside target", "depth kept (mean abs)", "disk kept (mean)"],
@@ -269,14 +267,9 @@ def exp_overlap(args, H):
 
 # --- §5.5.4 partitions and measures -----------------------------------------------------------
 def _views(fr):
-    apex, axis, _ = analysis.long_axis(fr)
-    R = fr.vertices[[fr.landmarks.left, fr.landmarks.right]] - apex
-    mid = R.sum(0) - (R.sum(0) @ axis) * axis
-    mid /= np.linalg.norm(mid)
-    ant = np.cross(axis, mid)
-    if (fr.vertices[fr.landmarks.right] - apex) @ ant < 0:
-        ant = -ant
-    return -ant, axis                                   # seen from the anterior side
+    """Viewing direction and up vector: the heart seen from its anterior side, base up."""
+    _, axis, _, ant = analysis.septal_directions(fr)
+    return -ant, axis
 
 
 def exp_partitions(args, H):
@@ -302,8 +295,10 @@ def exp_partitions(args, H):
             core.flat_map(fr, lab, p2, title, partition=part, cmap="segments", width=420, height=400)
             pics.append((p3, p2))
         slug = name.split()[0].lower().replace("-", "")
-        grid_png([p for p, _ in pics] + [q for _, q in pics], 3, os.path.join(args.out, f"partitions_{slug}.png"))
-    table(rows, ["heart", "disk vs equal thirds", "disk vs landmark planes", "apex cap share (disk / planes)"],
+        grid_png([p for p, _ in pics] + [q for _, q in pics], 3,
+                 os.path.join(args.out, f"partitions_{slug}.png"))
+    table(rows, ["heart", "disk vs equal thirds", "disk vs landmark planes",
+                 "apex cap share (disk / planes)"],
           "Agreement of the disk partition with Cerqueira's plane partitions (fraction of S's area)")
     exp_measures(args, H)
 
@@ -313,8 +308,20 @@ def exp_measures(args, H):
     fr = build(V, F, "LV", septal, args)
     MV, MF = synthetic.trabeculated_ventricle(V, F, seed=0)
     clock = Clock()
-    tab = core.segment_measures(fr, MV, MF, core.frame_partition(fr))
+    part = core.frame_partition(fr)
+    coords = fr.forward(MV, return_flags=True)[0]
+    tab = core.segment_measures(fr, MV, MF, part, coords=coords)
     tab.to_csv(os.path.join(args.out, "measures_cobiveco_lv.csv"))
+    seg = core.surface_labels(fr, part)
+    d, up = _views(fr)
+    pics = [os.path.join(args.out, f"_seg_{k}.png") for k in range(3)]
+    core.surface_view([(V, F, seg, None)], pics[0], direction=d, up=up, title="on the heart (S)",
+                      cmap="segments", width=360, height=340)
+    core.flat_map(fr, seg, pics[1], "on the flat disk (S)", partition=part, cmap="segments",
+                  width=360, height=340)
+    core.cylinder_top(coords, pics[2], values=part.labels(coords), partition=part, cmap="segments",
+                      title="M in the cylinder, from above", width=360, height=340, point_size=1.0)
+    grid_png(pics, 3, os.path.join(args.out, "segments.png"))
     emit(f"### Per-segment measures of the synthetic M of the Cobiveco LV ({len(MV)} vertices; "
          f"box sizes {tab.box_sizes} mm; {clock})\n\n```\n{tab.summary()}\n```\n")
     core.bullseye(tab.value("fractal_dimension"), os.path.join(args.out, "bullseye_fd.png"),
@@ -337,6 +344,8 @@ def main(argv=None):
     ap.add_argument("--points", type=int, default=2000, help="points of M per map (default 2000)")
     ap.add_argument("--distances", type=float, nargs="+", default=[1.0, 3.0, 5.0],
                     help="landmark moves, mm (default 1 3 5)")
+    ap.add_argument("--readme-images", action="store_true",
+                    help="also copy the bull's-eye and the segment pictures to docs/images/")
     args = ap.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
     clock = Clock()
@@ -346,6 +355,9 @@ def main(argv=None):
         c = Clock()
         EXPERIMENTS[name](args, H)
         emit(f"_{name}: {c}_\n")
+    if args.readme_images and "partitions" in args.only:
+        for src, dst in (("bullseye_fd.png", "bullseye.png"), ("segments.png", "segments.png")):
+            shutil.copyfile(os.path.join(args.out, src), os.path.join(ROOT, "docs", "images", dst))
     emit(f"_total: {clock}_")
     with open(os.path.join(args.out, "tables.md"), "w") as fh:
         fh.write("\n".join(_LINES) + "\n")

@@ -2,7 +2,8 @@
 
 - *Label Segments* (on S, on M, or on any result): integer point attributes
   ``cardiomap_segment`` (AHA 1..17 on an LV, RV regions 1..6 on an RV) and ``cardiomap_layer``
-  (transmural band of depth, 1 at S), a colour attribute ``cardiomap_segment_color`` and the
+  (transmural band of depth, 1 at S), a face-corner colour attribute ``cardiomap_segment_color``
+  (each face in the colour of its most frequent segment, so boundaries stay crisp) and the
   material *CardioMap Segments* showing it, so a render shows the segments on the heart, on the
   flat disk and in the cylinder.  S is labelled from its flat map, M through the forward map,
   a result from its stored ``cardiomap_x`` / ``_y`` / ``_depth``.
@@ -27,8 +28,8 @@ from ..core import (
     layers,
     segment_measures,
 )
-from . import bridge, cache, worker
-from .ops_frame import frame_request
+from . import bridge, preferences, results, selection, worker
+from .frame_requests import frame_request
 from .props import has_role
 
 __all__ = ["CLASSES", "SEGMENT_MATERIAL", "register_pointers", "unregister_pointers"]
@@ -67,7 +68,7 @@ def _output_dir(context):
     d = bpy.path.abspath(_settings(context).directory) if _settings(context).directory else ""
     if not d:
         d = bpy.path.abspath("//") if bpy.data.filepath else \
-            bpy.utils.extension_path_user(cache.EXTENSION, path="analysis", create=True)
+            bpy.utils.extension_path_user(preferences.EXTENSION, path="analysis", create=True)
     os.makedirs(d, exist_ok=True)
     return d
 
@@ -89,6 +90,13 @@ def _surface_of(context, ob):
     raise InputError(f"{ob.name}: set its CardioMap role (Bounding Surface or Detailed Mesh) first")
 
 
+def _request(context):
+    """(active object, FrameRequest of its surface, sectors, layer bands); main thread."""
+    ob = context.active_object
+    st = _settings(context)
+    return ob, frame_request(context, _surface_of(context, ob)), st.sectors, int(st.layer_bands)
+
+
 def _labelable(ob):
     return ob is not None and ob.type == 'MESH' and (
         has_role(ob, 'SURFACE') or has_role(ob, 'DETAILED') or ob.cardiomap.result != 'NONE')
@@ -99,25 +107,47 @@ def segment_material():
     mat = bpy.data.materials.get(SEGMENT_MATERIAL)
     if mat is not None:
         return mat
-    mat = bpy.data.materials.new(SEGMENT_MATERIAL)
-    if bpy.app.version < (5, 0, 0):
-        mat.use_nodes = True
+    mat, bsdf = results.node_material(SEGMENT_MATERIAL)
     nodes, links = mat.node_tree.nodes, mat.node_tree.links
-    bsdf = next(n for n in nodes if n.type == 'BSDF_PRINCIPLED')
     attr = nodes.new("ShaderNodeAttribute")
     attr.attribute_type = 'GEOMETRY'
     attr.attribute_name = SEGMENT_COLOR
     attr.location = (-400, 300)
     links.new(attr.outputs["Color"], bsdf.inputs["Base Color"])
+    bsdf.inputs["Roughness"].default_value = 1.0          # matte: the colours read as they are
+    if "Specular IOR Level" in bsdf.inputs:
+        bsdf.inputs["Specular IOR Level"].default_value = 0.0
     return mat
+
+
+def _face_labels(me, seg):
+    """Per face corner, the most frequent vertex label of its face (crisp segment colours)."""
+    n_loops = len(me.loops)
+    verts = np.empty(n_loops, np.int32)
+    me.loops.foreach_get("vertex_index", verts)
+    total = np.empty(len(me.polygons), np.int32)
+    me.polygons.foreach_get("loop_total", total)
+    poly = np.repeat(np.arange(len(total)), total)
+    k = int(seg.max()) + 1
+    keys, counts = np.unique(poly.astype(np.int64) * k + seg[verts], return_counts=True)
+    order = np.lexsort((-counts, keys // k))             # per face: the largest count first
+    first = np.ones(len(order), bool)
+    first[1:] = (keys[order] // k)[1:] != (keys[order] // k)[:-1]
+    face = np.zeros(len(total), np.int64)
+    face[keys[order][first] // k] = keys[order][first] % k
+    return face[poly]
 
 
 def _write_labels(ob, seg, lay):
     me = ob.data
     bridge.write_point_attribute(me, "cardiomap_segment", seg.astype(np.int32))
     bridge.write_point_attribute(me, "cardiomap_layer", lay.astype(np.int32))
-    col = me.color_attributes.get(SEGMENT_COLOR) or me.color_attributes.new(SEGMENT_COLOR, 'FLOAT_COLOR', 'POINT')
-    rgba = np.column_stack([analysis.colormap(seg, 0, 0, "segments"), np.ones(len(seg))])
+    old = me.color_attributes.get(SEGMENT_COLOR)
+    if old is not None:
+        me.color_attributes.remove(old)
+    col = me.color_attributes.new(SEGMENT_COLOR, 'FLOAT_COLOR', 'CORNER')
+    corner = _face_labels(me, seg)
+    rgba = np.column_stack([analysis.colormap(corner, 0, 0, "segments"), np.ones(len(corner))])
     col.data.foreach_set("color", rgba.astype(np.float32).ravel())
     me.materials.clear()
     me.materials.append(segment_material())
@@ -132,16 +162,13 @@ class CARDIOMAP_OT_label_segments(worker.JobOperator, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not _labelable(context.active_object):
-            cls.poll_message_set("Select a bounding surface, a detailed mesh or a CardioMap result")
-            return False
-        return not worker.busy()
+        reason = selection.why_not(context, idle=True)
+        if not reason and not _labelable(context.active_object):
+            reason = "Select a bounding surface, a detailed mesh or a CardioMap result"
+        return selection.poll(cls, context, reason)
 
     def prepare(self, context):
-        ob = context.active_object
-        req = frame_request(context, _surface_of(context, ob))
-        st = _settings(context)
-        sectors, bands = st.sectors, int(st.layer_bands)
+        ob, req, sectors, bands = _request(context)
         s = ob.cardiomap
         me = ob.data
         if s.result != 'NONE':
@@ -158,7 +185,7 @@ class CARDIOMAP_OT_label_segments(worker.JobOperator, bpy.types.Operator):
         name, n = ob.name, len(me.vertices)
 
         def compute(progress):
-            frame, _ = req.get(progress)
+            frame, _ = req.get(worker.span(progress, 0.0, 0.3))
             part = frame_partition(frame, sectors)
             c = coords
             if c is None and points is None:
@@ -166,8 +193,7 @@ class CARDIOMAP_OT_label_segments(worker.JobOperator, bpy.types.Operator):
                     raise InputError(f"{name} changed since its frame was built: build it again")
                 c = np.column_stack([frame.surface_uv, np.zeros(n)])
             elif c is None:
-                progress(0.3, "mapping the vertices")
-                c = frame.forward(points, return_flags=True)[0]
+                c = frame.forward(points, return_flags=True, progress=worker.span(progress, 0.3, 1.0))[0]
             return part.labels(c), layers(c[:, 2], bands), part.names
 
         def finish(context, result):
@@ -186,7 +212,7 @@ class CARDIOMAP_OT_label_segments(worker.JobOperator, bpy.types.Operator):
 
 
 class CARDIOMAP_OT_segment_measures(worker.JobOperator, bpy.types.Operator):
-    """Measure the detailed mesh per segment and layer (vertices, area, volume, depth, fractal dimension) and write a CSV table"""
+    """Measure the detailed mesh per segment and layer and write a CSV table (see the panel)"""
 
     bl_idname = "cardiomap.segment_measures"
     bl_label = "Segment Measures"
@@ -194,25 +220,21 @@ class CARDIOMAP_OT_segment_measures(worker.JobOperator, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        ob = context.active_object
-        if not (has_role(ob, 'DETAILED') and ob.cardiomap.result == 'NONE' and ob.cardiomap.surface):
-            cls.poll_message_set("Select a detailed mesh with its bounding surface set")
-            return False
-        return not worker.busy()
+        reason = selection.why_not(context, role='DETAILED', idle=True)
+        if not reason and context.active_object.cardiomap.surface is None:
+            reason = "Choose the bounding surface of this detailed mesh (CardioMap panel, Surface)"
+        return selection.poll(cls, context, reason)
 
     def prepare(self, context):
-        ob = context.active_object
-        req = frame_request(context, _surface_of(context, ob))
+        ob, req, sectors, bands = _request(context)
         V, F = bridge.mesh_to_arrays(ob, context.scene)
-        st = _settings(context)
-        sectors, bands = st.sectors, int(st.layer_bands)
         path = os.path.join(_output_dir(context), f"{bpy.path.clean_name(ob.name)}_segments.csv")
         name = ob.name
 
         def compute(progress):
-            frame, _ = req.get(lambda f, m: progress(0.3 * f, m))
+            frame, _ = req.get(worker.span(progress, 0.0, 0.3))
             table = segment_measures(frame, V, F, frame_partition(frame, sectors), bands,
-                                     progress=lambda f, m: progress(0.3 + 0.7 * f, m))
+                                     progress=worker.span(progress, 0.3, 1.0))
             table.to_csv(path)
             return table
 
@@ -220,7 +242,8 @@ class CARDIOMAP_OT_segment_measures(worker.JobOperator, bpy.types.Operator):
             target = bpy.data.objects.get(name)
             if target is None:
                 raise InputError(f"{name} was removed while it was being measured")
-            target[MEASURES_KEY] = json.dumps({"path": path, "box_sizes": table.box_sizes, "rows": table.rows})
+            target[MEASURES_KEY] = json.dumps({"path": path, "box_sizes": table.box_sizes,
+                                               "rows": table.rows})
             self.report({'INFO'}, f"{name}: measures of {len(table.rows)} regions written to {path}")
             for note in table.notes:
                 self.report({'WARNING'}, note)

@@ -20,7 +20,8 @@ __all__ = ["SEGMENT_COLOURS", "Canvas", "colormap", "read_png", "write_png"]
 _ATLAS = np.frombuffer(zlib.decompress(base64.b64decode("".join(D.ATLAS))), np.uint8).reshape(D.HEIGHT, -1)
 _OFFSETS = np.concatenate([[0], np.cumsum(D.WIDTHS)])
 _INDEX = {ch: i for i, ch in enumerate(D.CHARS)}
-_VIRIDIS = np.frombuffer(zlib.decompress(base64.b64decode("".join(D.VIRIDIS))), np.uint8).reshape(256, 3) / 255.0
+_VIRIDIS = np.frombuffer(zlib.decompress(base64.b64decode("".join(D.VIRIDIS))),
+                         np.uint8).reshape(256, 3) / 255.0
 
 # 17 clearly distinct colours (labels 1..17; 0 = light grey), for label pictures and materials
 SEGMENT_COLOURS = np.array([
@@ -196,7 +197,8 @@ def write_png(path, rgb):
     raw = np.concatenate([np.zeros((h, 1), np.uint8), rgb.reshape(h, w * 3)], axis=1).tobytes()
 
     def chunk(tag, data):
-        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
+        crc = zlib.crc32(tag + data) & 0xFFFFFFFF
+        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", crc)
 
     with open(path, "wb") as fh:
         fh.write(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))

@@ -238,7 +238,8 @@ def _relax_pass(V, F, pinned, step=0.5):
     return V
 
 
-def remesh_uniform(V, F, target_edge, iterations=4, pinned=None, max_collapse_passes=8):
+def remesh_uniform(V, F, target_edge, iterations=4, pinned=None, max_collapse_passes=8,
+                   progress=None):
     """Near-uniform remeshing: collapses of edges < 0.8 target, Delaunay flips, relaxation.
 
     Parameters
@@ -252,6 +253,8 @@ def remesh_uniform(V, F, target_edge, iterations=4, pinned=None, max_collapse_pa
     max_collapse_passes : int
         Collapse passes per round at most (each collapses an independent set of short edges;
         coarsening far below the input resolution needs several).
+    progress : callable(fraction, message), optional
+        Called after every pass (collapse, flip, relaxation); raising from it stops here.
 
     Returns
     -------
@@ -261,14 +264,19 @@ def remesh_uniform(V, F, target_edge, iterations=4, pinned=None, max_collapse_pa
     V, F = np.asarray(V, float), np.asarray(F, np.int64)
     if pinned is None:
         pinned = boundary_mask(F, len(V))
-    for _ in range(int(iterations)):
+    tell = progress or (lambda fraction, message: None)
+    rounds = int(iterations)
+    for it in range(rounds):
         for _ in range(max_collapse_passes):            # until (nearly) no short edge is left
             V, F, keep = _collapse_pass(V, F, 0.8 * target_edge, 4.0 / 3.0 * target_edge, pinned)
             pinned = pinned[keep]
+            tell((it + 0.3) / (rounds + 1), f"remeshing: round {it + 1}, {len(V)} vertices")
             if np.count_nonzero(~keep) <= 0.02 * len(keep):
                 break
         F, _ = flip_pass(V, F, REMESH_FLIP_MAX_DIHEDRAL_COS)
+        tell((it + 0.6) / (rounds + 1), f"remeshing: round {it + 1}, edge flips")
         for _ in range(2):
             V = _relax_pass(V, F, pinned)
+        tell((it + 1) / (rounds + 1), f"remeshing: round {it + 1}, relaxation")
     F = flip_to_delaunay(V, F, max_rounds=2, max_dihedral_cos=REMESH_FLIP_MAX_DIHEDRAL_COS, min_degree=3)
     return V, F
