@@ -33,7 +33,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from core.cohort import build_atlas, group_ratio, plot_atlas    # noqa: E402
+from core import cohort                                         # noqa: E402
 
 
 def _tree_rss(pid):
@@ -118,20 +118,21 @@ def planted(out_dir, run_dir, md):
     """Apical density ratio dense / sparse (recovered) next to the generator's truth."""
     with open(os.path.join(out_dir, "cohort", "truth.json")) as fh:
         truth = json.load(fh)["hearts"]
-    dense = build_atlas(run_dir, where={"group": "dense"})
-    sparse = build_atlas(run_dir, where={"group": "sparse"})
-    ratio, lo, hi = group_ratio(dense.apical, sparse.apical)
+    dense = cohort.build_atlas(run_dir, where={"group": "dense"})
+    sparse = cohort.build_atlas(run_dir, where={"group": "sparse"})
+    ratio, lo, hi = cohort.group_ratio(dense.apical, sparse.apical)
     tv = {g: [truth[i]["apical_fraction"] for i in a.ids] for g, a in (("dense", dense), ("sparse", sparse))}
-    t_ratio, t_lo, t_hi = group_ratio(tv["dense"], tv["sparse"])
+    t_ratio, t_lo, t_hi = cohort.group_ratio(tv["dense"], tv["sparse"])
     n = f"{len(dense.ids)} / {len(sparse.ids)}"
     _table([dict(statistic="apical density (M area share in AHA 13-17 / S area share), mapped",
                  ratio=f"{ratio:.3f}", ci95=f"{lo:.3f} .. {hi:.3f}", hearts=n),
             dict(statistic="truth: share of M's vertices in the apical third of the long axis",
                  ratio=f"{t_ratio:.3f}", ci95=f"{t_lo:.3f} .. {t_hi:.3f}", hearts=n)],
            ["statistic", "ratio", "ci95", "hearts"], md)
-    plot_atlas(dense, os.path.join(out_dir, "atlas_dense.png"),
+    cohort.plot_atlas(dense, os.path.join(out_dir, "atlas_dense.png"),
                title=f"dense apical network ({len(dense.ids)} hearts)")
-    plot_atlas(sparse, os.path.join(out_dir, "atlas_sparse.png"), title=f"sparse ({len(sparse.ids)} hearts)")
+    cohort.plot_atlas(sparse, os.path.join(out_dir, "atlas_sparse.png"),
+                      title=f"sparse ({len(sparse.ids)} hearts)")
     _difference_picture(dense, sparse, os.path.join(out_dir, "atlas_difference.png"))
 
 
