@@ -9,9 +9,11 @@ io                -> PLY, OBJ, STL, legacy VTK and VTP files (point data carried
 mesh              -> preparation of S: validation, repair, base cut, remeshing, extraction from M
 frame             -> flatten, align, base, field, solver, streamlines, depth, build, transfer,
                      automatic landmarks
-synthetic         -> generators: hemisphere, LV/RV-like surfaces, tubes, trabecular networks
+synthetic         -> generators: hemisphere, LV/RV-like surfaces, tubes, trabecular networks,
+                     synthetic cohorts
 analysis          -> AHA segments and other partitions of the disk, layers, per-segment measures,
                      bull's-eye and flat-map pictures
+cohort            -> batch mapping of many hearts (python -m core.cohort) and atlases
 
 The public API is ``__all__`` below (documented in docs/api.md); the add-on, the tools and the
 benchmarks import only these names.
@@ -37,9 +39,10 @@ from .analysis import (AHA_NAMES, RV_NAMES, aha_segments, rv_segments, frame_par
                        label_points, surface_labels, layers, layers_mm, area_shares,
                        cerqueira_segments, disk_vs_planes, segment_measures, bullseye, flat_map,
                        cylinder_top, surface_view)
+from . import cohort
 
 __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "MappingWarning",
-           "constants", "synthetic",
+           "constants", "synthetic", "cohort",
            "read_mesh", "write_mesh", "read_vtk", "write_vtk", "write_vtp", "VtkMesh", "MESH_EXTENSIONS",
            "validate_surface", "require_bounding_surface", "SurfaceReport", "boundary_loops",
            "repair_surface", "RepairLog", "cut_by_plane", "propose_base_plane", "CutInfo",
