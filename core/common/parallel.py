@@ -17,7 +17,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-__all__ = ["can_fork", "map_in_processes", "thread_count", "thread_chunks"]
+__all__ = ["can_fork", "map_in_processes", "thread_count", "thread_map", "thread_chunks"]
 
 MIN_POINTS_PER_WORKER = 5000
 _FRAME = None            # the frame the forked workers inherit
@@ -45,6 +45,16 @@ def _pool(n):
         return _POOL[1]
 
 
+def thread_map(fn, items):
+    """``[fn(item) for item in items]``, the calls spread over the threads of one pool."""
+    items = list(items)
+    n = min(thread_count(), len(items))
+    if n <= 1:
+        return [fn(it) for it in items]
+    futures = [_pool(n).submit(fn, it) for it in items]
+    return [f.result() for f in futures]
+
+
 def thread_chunks(fn, k):
     """Call ``fn(start, stop)`` on contiguous chunks covering range(k), one per thread (serially
     for small k or one thread).  ``fn`` must write its own output slice; exceptions propagate."""
@@ -53,9 +63,7 @@ def thread_chunks(fn, k):
         fn(0, k)
         return
     edges = np.linspace(0, k, n + 1).astype(int)
-    futures = [_pool(n).submit(fn, int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
-    for f in futures:
-        f.result()
+    thread_map(lambda ab: fn(*ab), [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])])
 
 
 def can_fork():

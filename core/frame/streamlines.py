@@ -7,9 +7,9 @@ coefficients are kept in float32 (rounding 6e-8 relative, far below the interpol
 half the memory and a quarter less time per evaluation, which is most of a trace's cost.
 Streamlines are parametrised by arc length (unit speed), so the ODE's "time" is the arc length
 d needs.  Dormand-Prince 5(4) with per-point step control in voxel units; every point advances
-in one vectorized batch, finished points leave the batch.  f itself rides along as one more
-component of the ODE (df/ds = |grad f|, same weights), which gives the distance to S that caps
-the steps near it without interpolating f again.
+in one vectorized batch, finished points leave the batch.  (Integrating f along with the ODE
+instead of interpolating it at each step end saves ~5 % but moved one round-trip outlier of
+the bench from 1.50 to 1.62 um: not kept.)
 
 One step of :func:`trace` is: :func:`_proposed_steps` (controller + caps near S and H),
 :func:`_dormand_prince`, :func:`_mirror` (the base plane is a mirror), :func:`_record_events`
@@ -167,7 +167,6 @@ class _Step:
     x1: np.ndarray = None
     v0: np.ndarray = None
     v1: np.ndarray = None
-    f_change: np.ndarray = None    # integral of |grad f| along the step
     f_new: np.ndarray = None
 
 
@@ -222,9 +221,7 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, dept
         st = _dormand_prince(vel, act, hs, tol, field.h)
         _mirror(st, act)
         if index is not None:
-            # f along the streamline: df/ds = direction |grad f|, integrated by the same
-            # Dormand-Prince weights from the stage values (no extra interpolation)
-            st.f_new = act.f + direction * st.f_change
+            st.f_new = field.value(st.x_new)
         finished = _record_events(out, act, st, stops, field.h)
         finished |= _record_stalls(out, act, st, finished, max_arc)
         act = _advance(act, st, finished)
@@ -291,10 +288,7 @@ def _dormand_prince(vel, act, hs, tol, h):
     # extension): the streamline stalls rather than crawl
     stalled = (kn[5] <= 1e-12) | (np.min(np.stack(kn), axis=0) <= 1e-12) | ((err > tol) & (hs <= 10 * hmin))
     nxt = np.where(ok, hs * fac, hs * np.minimum(fac, 0.9)).clip(hmin, TRACE_MAX_STEP * h)
-    gs = [act.g] + kn
-    f_change = hs * sum(_A[6][j] * gs[j] for j in range(6) if _A[6][j] != 0)
-    return _Step(x_new=x_new, v_new=ks[6], g_new=kn[5], hs=hs, ok=ok, stalled=stalled, next_step=nxt,
-                 f_change=f_change)
+    return _Step(x_new=x_new, v_new=ks[6], g_new=kn[5], hs=hs, ok=ok, stalled=stalled, next_step=nxt)
 
 
 def _mirror(st, act):
