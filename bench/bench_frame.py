@@ -1,4 +1,4 @@
-"""Benchmarks of the frame (issues 2 and 9): speed table, accuracy, round trip, voxel sweep.
+"""Benchmarks of the frame: speed table (issue 9), accuracy, round trip, voxel sweep.
 
     python bench/bench_frame.py            # everything (several minutes on 2 cores)
     python bench/bench_frame.py --quick    # 1 mm, fewer points (a minute)
