@@ -17,9 +17,9 @@ ROOMS = ["errors", "constants", "common", "io", "mesh", "frame", "synthetic", "a
 RANK = {room: max(0, i - 1) for i, room in enumerate(ROOMS)}        # errors and constants share 0
 MAX_FUNCTION_LINES = 120
 # functions in the files of the speed work, which splits them; nobody else's
-LONG_ALLOWED_FOR_NOW = {("core/frame/streamlines.py", "trace"), ("core/frame/field.py", "solve_field")}
+LONG_ALLOWED_FOR_NOW = set()     # issue 9 split trace and solve_field
 # files of the speed work that still reach into the engine's internals (solver variants)
-INTERNALS_FOR_NOW = {"bench/bench_solver.py"}
+INTERNALS_FOR_NOW = set()        # issue 9: bench_solver uses core.LaplaceSolver / MultigridOptions
 
 
 def _module_name(path):
@@ -222,7 +222,6 @@ def test_no_long_functions():
     assert not long, f"functions over {MAX_FUNCTION_LINES} lines: " + ", ".join(long)
 
 
-@pytest.mark.xfail(strict=False, reason="issue 9 splits trace and solve_field")
 def test_no_long_functions_in_the_speed_work():
     long = [f"{p}::{name} ({n} lines)" for p, name, n in _long_functions()
             if (p, name) in LONG_ALLOWED_FOR_NOW]
