@@ -20,7 +20,7 @@ from scipy import ndimage
 
 from ..errors import ComputationError
 from .field import extend_grid, layers_below_base
-from .streamlines import trace, STOP_H, STOP_LENGTH
+from .streamlines import trace, spline_values, STOP_H, STOP_LENGTH
 
 __all__ = ["ArcLengthField", "arc_length_to_h"]
 
@@ -48,8 +48,7 @@ class ArcLengthField:
         """L1 at local points X (k, 3) -> (k,) mm."""
         X = np.asarray(X, float)
         idx = ((X - self.lo) / self.h).T
-        R = ndimage.map_coordinates(self.coef, idx, order=3, prefilter=False, mode="nearest")
-        return R + np.linalg.norm(X, axis=1) - self.radius
+        return spline_values(self.coef, idx, 3) + np.linalg.norm(X, axis=1) - self.radius
 
 
 def arc_length_to_h(field, radius, progress=None):

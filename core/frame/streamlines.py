@@ -31,8 +31,8 @@ from ..constants import TRACE_RTOL, TRACE_MAX_STEP, TRACE_MIN_STEP, TRACE_MAX_ST
 from ..common.geometry import TriangleIndex3D, segment_triangle_intersections
 from ..common.parallel import thread_chunks
 
-__all__ = ["GradientField", "TraceResult", "trace", "STOP_S", "STOP_H", "STOP_LENGTH", "STOP_STALLED",
-           "STOP_PASSED"]
+__all__ = ["GradientField", "TraceResult", "trace", "spline_values", "STOP_S", "STOP_H", "STOP_LENGTH",
+           "STOP_STALLED", "STOP_PASSED"]
 
 STOP_S, STOP_H, STOP_LENGTH, STOP_STALLED, STOP_PASSED = 0, 1, 2, 3, 4
 
@@ -98,7 +98,20 @@ class GradientField:
 
     def value(self, X):
         """f at local points X (k, 3) -> (k,)."""
-        return ndimage.map_coordinates(self.fcoef, self._idx(X), order=3, prefilter=False, mode="nearest")
+        return spline_values(self.fcoef, self._idx(X), 3)
+
+
+def spline_values(coef, idx, order):
+    """B-spline of coefficients ``coef`` at grid coordinates idx (3, k) -> (k,) float64, the
+    points split over threads (same numbers as one map_coordinates call)."""
+    idx = np.ascontiguousarray(idx)
+    out = np.empty(idx.shape[1])
+
+    def part(s, e):
+        ndimage.map_coordinates(coef, idx[:, s:e], output=out[s:e], order=order, prefilter=False,
+                                mode="nearest")
+    thread_chunks(part, idx.shape[1])
+    return out
 
 
 @dataclass
