@@ -87,9 +87,17 @@ def _profile_summary(fn, top=5):
     import cProfile
     import pstats
     pr = cProfile.Profile(time.process_time)
-    pr.enable()
-    fn()
-    pr.disable()
+    threads = os.environ.get("CARDIOMAP_THREADS")
+    os.environ["CARDIOMAP_THREADS"] = "1"       # one thread: the profile sees the functions
+    try:
+        pr.enable()
+        fn()
+        pr.disable()
+    finally:
+        if threads is None:
+            del os.environ["CARDIOMAP_THREADS"]
+        else:
+            os.environ["CARDIOMAP_THREADS"] = threads
     st = pstats.Stats(pr)
     total = max(st.total_tt, 1e-9)
     rows = sorted(st.stats.items(), key=lambda kv: -kv[1][2])[:top]
@@ -150,7 +158,7 @@ def speed_table(h, n, fine, repeat):
     cols = ["step", "wall s", "cpu s", "goal", "peak"]
     table([{c: r.get(c, "") for c in cols} for r in rows], cols)
     print(f"round trip of the {n} points: mean {err.mean():.4f} um, max {err.max():.2f} um\n")
-    print("Profile per step (one run each, top functions by own CPU time):\n")
+    print("Profile per step (one run each in one thread, top functions by own CPU time):\n")
     for name, total, lines in profiles:
         print(f"- **{name}** ({total:.2f} s CPU): " + "; ".join(lines))
     print()

@@ -13,6 +13,10 @@ multigrid cycle whose aggregates are geometric: the 2x2x2 voxel blocks of ``grid
   after, so the preconditioner is symmetric positive definite;
 - a sparse direct factorisation (``splu``) of the coarsest level (<= ``coarse_size``).
 
+(Row blocks of the matrix-vector products on threads -- csr_matvec releases the GIL -- were
+tried: the build's peak memory rose by ~40 B per unknown (per-thread allocator arenas), more
+than the 300 B budget allows; not kept.)
+
 Iterations stay at 14-16 for 1e-10 from 0.1 M to 6 M unknowns; smoothed aggregation takes
 fewer iterations but its denser coarse operators cost more than they save.  Jacobi scaling is
 built into the smoother, so diagonals up to ~1e6 (crossing fractions ~1e-6) do no harm.
@@ -30,7 +34,6 @@ import scipy.sparse.linalg as spla
 
 from ..errors import ComputationError, InputError
 from ..constants import SOLVER_RTOL
-from ..common.parallel import thread_count, thread_map
 
 __all__ = ["LaplaceSolver", "MultigridOptions", "SolveInfo", "solve_laplace", "conjugate_gradient"]
 
@@ -263,44 +266,6 @@ def _spectral_radius(A, dinv, iters=10, seed=0):
     return 1.05 * float(np.linalg.eigvalsh(T).max())
 
 
-class _ThreadedCSR:
-    """A csr matrix whose products with vectors run in row blocks of equal work on threads
-    (scipy's csr_matvec releases the GIL): the same numbers as ``A @ x``, row for row.  The
-    blocks are views of A's arrays; every other attribute is A's."""
-
-    def __init__(self, A, parts):
-        self.csr = A
-        ptr = A.indptr
-        cut = np.searchsorted(ptr, np.linspace(0, ptr[-1], parts + 1)[1:-1])
-        edges = np.unique(np.r_[0, cut, A.shape[0]])
-        self.blocks = [(int(s), int(e), sp.csr_matrix((A.data[ptr[s]:ptr[e]], A.indices[ptr[s]:ptr[e]],
-                                                       ptr[s:e + 1] - ptr[s]), shape=(e - s, A.shape[1])))
-                       for s, e in zip(edges[:-1], edges[1:])]
-
-    def __getattr__(self, name):
-        return getattr(self.csr, name)
-
-    def __matmul__(self, x):
-        if np.ndim(x) != 1:
-            return self.csr @ x
-        out = np.empty(self.csr.shape[0], np.result_type(self.csr.dtype, x.dtype))
-
-        def block(b):
-            s, e, B = b
-            out[s:e] = B @ x
-        thread_map(block, self.blocks)
-        return out
-
-
-def _threaded(A):
-    """A, or a :class:`_ThreadedCSR` of it where the matrix is large enough for threads to pay."""
-    n = thread_count()
-    return _ThreadedCSR(A, n) if n > 1 and A.shape[0] >= _THREADED_ROWS else A
-
-
-_THREADED_ROWS = 100_000
-
-
 class _Level:
     """One multigrid level: operator, smoother data, transfer to the next coarser level."""
     __slots__ = ("A", "dinv", "wdinv", "P", "R", "lmax", "lmin")
@@ -372,7 +337,7 @@ def _build_hierarchy(A, grid_index, coarse_size, opts):
         R = P.T.tocsr()
         Ac = (R @ (A @ P)).tocsr()
         Ac.sum_duplicates()
-        lev.A = _threaded(A.astype(dtype, copy=False))
+        lev.A = A.astype(dtype, copy=False)
         lev.dinv = dinv.astype(dtype, copy=False)
         lev.wdinv = (dinv * (2.0 / (lev.lmax + lev.lmin))).astype(dtype, copy=False)
         lev.R = R.astype(dtype, copy=False)
@@ -510,9 +475,6 @@ class LaplaceSolver:
         self.maxiter = int(maxiter)
         self._levels, self._Ac, self._lu = _build_hierarchy(A, np.asarray(gi, np.int64),
                                                             int(coarse_size), options)
-        # the CG's products run on the finest level's (threaded) operator where that is A itself
-        fine = self._levels[0].A if self._levels else None
-        self.A = fine if fine is not None and getattr(fine, "csr", None) is A else _threaded(A)
         self.setup_seconds = time.perf_counter() - t0
 
     @staticmethod

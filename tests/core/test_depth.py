@@ -9,8 +9,8 @@ import pytest
 from core import synthetic
 from core.frame.base import base_frame
 from core.frame.depth import ArcLengthField, arc_length_to_h
+from core.frame import SolvedField
 from core.frame.field import solve_field
-from core.frame.streamlines import GradientField
 from core.mesh import boundary_loops
 from exact_case import R_H, R_S, cavity_points
 
@@ -25,8 +25,7 @@ def hemi():
 def _l1(hemi, h, progress=None):
     V, F, loop, base = hemi
     fld = solve_field(V, F, loop, base, h, R_H)
-    g = GradientField(fld.f, fld.lo, h)
-    return arc_length_to_h(g, fld.f, fld.lo, h, fld.nzd, R_H, progress=progress)
+    return arc_length_to_h(SolvedField(fld.f, fld.lo, h), R_H, progress=progress)
 
 
 @pytest.fixture(scope="module")

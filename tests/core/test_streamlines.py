@@ -39,8 +39,9 @@ def _lin_points(n=60, seed=1):
 
 def test_linear_field_is_reproduced(linear):
     P = _lin_points()
-    assert np.abs(linear.gradient(P) - G_LIN).max() < 1e-8
-    assert np.abs(linear.value(P) - P @ G_LIN).max() < 1e-8
+    # the spline coefficients are float32 (relative rounding 6e-8): exact to that precision
+    assert np.abs(linear.gradient(P) - G_LIN).max() < 1e-7 * np.abs(G_LIN).max()
+    assert np.abs(linear.value(P) - P @ G_LIN).max() < 1e-7 * np.abs(P @ G_LIN).max() + 1e-9
 
 
 def test_straight_streamline_stops_exactly_at_the_prescribed_length(linear):
