@@ -30,7 +30,7 @@ from ..common.geometry import grid_line_crossings, grid_line_key
 from .solver import LaplaceSolver
 
 __all__ = ["LaplaceField", "solve_field", "extend_grid", "available_memory", "estimate_build_bytes",
-           "estimate_unknowns", "check_grid_memory"]
+           "estimate_unknowns", "check_grid_memory", "grid_bytes"]
 
 PAD = 4            # grid layers beyond S (extension + spline support)
 MIRROR = 12        # layers mirrored above the base plane (spline filter edge effects decay 0.27^k)
@@ -133,6 +133,19 @@ def estimate_unknowns(T, h, radius):
     a, b, c = T[:, 0], T[:, 1], T[:, 2]
     vol = abs(float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum())) / 6.0
     return max(vol - 2.0 / 3.0 * np.pi * radius ** 3, 0.0) / h ** 3
+
+
+def grid_bytes(X, h, radius, F=None, loop=None):
+    """Nodes of the field grid and the memory guard's estimate of a build's peak, bytes, before
+    building (e.g. to plan a cohort).  X : (n, 3) S's vertices in the base frame, mm; with F
+    (m, 3) and its boundary ``loop`` the unknowns come from the enclosed volume, without them
+    from the fraction 0.45 of the grid (the real LV: 0.32-0.42)."""
+    grid = _grid_geometry(np.asarray(X, float), h, radius)
+    if F is None:
+        unknowns = 0.45 * grid.nodes
+    else:
+        unknowns = estimate_unknowns(_closed_surface(np.asarray(X, float), F, loop)[0], h, radius)
+    return grid.nodes, estimate_build_bytes(grid.nodes, unknowns)
 
 
 def check_grid_memory(nodes, unknowns, h):
