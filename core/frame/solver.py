@@ -13,6 +13,10 @@ multigrid cycle whose aggregates are geometric: the 2x2x2 voxel blocks of ``grid
   after, so the preconditioner is symmetric positive definite;
 - a sparse direct factorisation (``splu``) of the coarsest level (<= ``coarse_size``).
 
+(Row blocks of the matrix-vector products on threads -- csr_matvec releases the GIL -- were
+tried: the build's peak memory rose by ~40 B per unknown (per-thread allocator arenas), more
+than the 300 B budget allows; not kept.)
+
 Iterations stay at 14-16 for 1e-10 from 0.1 M to 6 M unknowns; smoothed aggregation takes
 fewer iterations but its denser coarse operators cost more than they save.  Jacobi scaling is
 built into the smoother, so diagonals up to ~1e6 (crossing fractions ~1e-6) do no harm.
