@@ -67,13 +67,15 @@ class BaseFrame:
             c = self._c(X[:, :2])
             zp = X[:, 2].copy()
             z = zp + c * np.exp(-(zp / self.warp_L) ** 2)
+            act = np.arange(len(z))                   # points not converged yet
             for _ in range(60):                       # Newton on z - c e^{-(z/L)^2} = z'
-                e = np.exp(-(z / self.warp_L) ** 2)
-                g = z - c * e - zp
-                dg = 1.0 + c * e * 2.0 * z / self.warp_L ** 2
-                dz = g / dg
-                z -= dz
-                if np.all(np.abs(dz) <= 1e-14 * (1.0 + np.abs(z))):
+                za, ca = z[act], c[act]
+                e = np.exp(-(za / self.warp_L) ** 2)
+                dz = (za - ca * e - zp[act]) / (1.0 + ca * e * 2.0 * za / self.warp_L ** 2)
+                z[act] = za - dz
+                # each point stops on its own step: its result never depends on the others
+                act = act[np.abs(dz) > 1e-14 * (1.0 + np.abs(z[act]))]
+                if len(act) == 0:
                     break
             X[:, 2] = z
         return X @ self.axes + self.origin

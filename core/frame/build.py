@@ -185,7 +185,8 @@ class Frame:
         in that many forked processes where that is safe (Linux, outside Blender; see
         :mod:`core.common.parallel`): the same result, faster. ``progress(fraction, message)``, as in
         :func:`build_frame`, is called several times a second (the points are mapped in chunks,
-        with the same result); raising from it stops with :class:`core.Cancelled`.
+        with the same result, see :mod:`core.frame.chunked`); raising from it stops with
+        :class:`core.Cancelled`.
         """
         if progress is not None:
             return self._chunked("forward", points, return_flags, workers, progress)

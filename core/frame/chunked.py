@@ -1,7 +1,10 @@
 """Point maps in chunks, so that a long forward / inverse / transfer reports progress and cancels.
 
 Every point's streamline is traced independently of the others, so mapping a point set in
-pieces gives exactly (bit for bit) the result of one call. The first chunk has
+pieces gives the result of one call: bit for bit for a planar rim (chunks start at multiples of
+``MAP_CHUNK_ALIGN`` points, so vector and BLAS kernels see each row at the same place); where a
+non-planar rim is warped, the warp's thin plate spline is a threaded BLAS product that may round
+a few rows differently (1e-13, as for any other batch the points were mapped in). The first chunk has
 ``MAP_CHUNK_POINTS`` points; each later one is sized from the measured speed to take about
 ``MAP_CHUNK_SECONDS``, so the caller's ``progress`` runs several times a second and raising from
 it stops the work within one chunk.
@@ -18,11 +21,18 @@ __all__ = ["map_in_chunks"]
 
 
 def _next_size(size, n_done, seconds):
-    """Points for the next chunk: ~MAP_CHUNK_SECONDS at the speed just measured."""
+    """Points for the next chunk: ~MAP_CHUNK_SECONDS at the speed just measured.
+
+    Always a multiple of ``MAP_CHUNK_ALIGN``: BLAS kernels (the rim warp's thin plate spline)
+    round a row differently by its place in a block of rows, so chunks that start on such a
+    boundary give each point exactly the arithmetic of one call.
+    """
     if seconds <= 0:
-        return min(2 * size, C.MAP_CHUNK_MAX_POINTS)
-    want = int(n_done * C.MAP_CHUNK_SECONDS / seconds)
-    return int(np.clip(want, C.MAP_CHUNK_MIN_POINTS, min(2 * size, C.MAP_CHUNK_MAX_POINTS)))
+        want = 2 * size
+    else:
+        want = int(n_done * C.MAP_CHUNK_SECONDS / seconds)
+    want = int(np.clip(want, C.MAP_CHUNK_MIN_POINTS, min(2 * size, C.MAP_CHUNK_MAX_POINTS)))
+    return max(C.MAP_CHUNK_ALIGN, want - want % C.MAP_CHUNK_ALIGN)
 
 
 def map_in_chunks(fn, A, report, what, lo=0.0, hi=1.0):

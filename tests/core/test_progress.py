@@ -68,6 +68,31 @@ def test_chunked_maps_are_bit_identical(hemi):
     assert any(0.4 < f < 0.6 for f in fractions)           # the forward half, then the inverse
 
 
+def test_chunked_maps_with_a_warped_rim_agree_to_rounding():
+    """A non-planar rim: the base warp runs on every chunk. Its Newton inverse converges point by
+    point and chunks are aligned, so only the thin plate spline's threaded BLAS product can
+    round a few rows differently (as for any other batch of points): 1e-12 at most."""
+    V, F = synthetic.hemisphere(30.0, 1.5)
+    il, ir, ap = synthetic.hemisphere_landmarks(V, F)
+    loop = core.boundary_loops(F)[0]
+    V = V.copy()
+    V[loop[::2], 2] += 1.0
+    fr = core.build_frame(V, F, "LV", (il, ir), apex=ap, voxel_size=1.5)
+    assert fr.base.warped
+    P = _points(5003, seed=4)
+    coords, flags = fr.forward(P, return_flags=True)
+    chunked = fr.forward(P, return_flags=True, progress=Recorder())
+    np.testing.assert_allclose(chunked[0], coords, rtol=0, atol=1e-11)
+    np.testing.assert_array_equal(chunked[1], flags)
+    same = np.all((chunked[0] == coords) | np.isnan(coords), axis=1)
+    assert same.mean() > 0.99
+    C_ok = coords[np.all(np.isfinite(coords), axis=1)]
+    back = fr.inverse(C_ok, return_flags=True)
+    back_c = fr.inverse(C_ok, return_flags=True, progress=Recorder())
+    np.testing.assert_allclose(back_c[0], back[0], rtol=0, atol=1e-10)
+    np.testing.assert_array_equal(back_c[1], back[1])
+
+
 def test_transfer_return_coords(hemi):
     *_, fr = hemi
     P = _points(500)
