@@ -64,7 +64,7 @@ def _draw_job(layout):
     box = layout.box()
     box.label(text=f"{job.label}: {100 * job.fraction:.0f} %", icon='TIME')
     box.label(text=job.message)
-    box.label(text="ESC in the 3D Viewport cancels" if not job.cancelled else "cancelling...")
+    box.label(text="ESC cancels" if not job.cancelled else "cancelling...")
 
 
 class CARDIOMAP_PT_landmarks(_SurfacePanel, bpy.types.Panel):

@@ -26,7 +26,7 @@ __all__ = ["Job", "JobOperator", "busy", "current", "begin", "end", "end_all", "
 
 STATUS_SECONDS = 0.2      # how often the modal operator refreshes progress (status bar, panel)
 JOIN_SECONDS = 1.0        # how long end_all waits for a cancelled job's thread to stop
-BUSY_MESSAGE = "a CardioMap job is running: wait for it or press ESC in the 3D Viewport"
+BUSY_MESSAGE = "A CardioMap job is running: wait for it or press ESC to cancel it"
 
 _running = []   # the job in flight (at most one)
 

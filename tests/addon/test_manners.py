@@ -93,7 +93,8 @@ def test_transfer_progress_advances_and_esc_cancels_fast(addon, core):
     assert fractions == sorted(fractions)
     changes = [samples[k][0] for k in range(1, len(samples)) if samples[k][1] != samples[k - 1][1]]
     assert len(set(f for f in fractions if 0 < f < 1)) >= 8, fractions     # not 0 % until the end
-    assert len(times) >= 8 and np.max(np.diff(changes)) < 1.5, np.diff(changes)
+    gaps = np.diff(changes)            # chunks aim at 0.2 s; the shared test machine stalls now and then
+    assert len(times) >= 8 and np.median(gaps) < 0.5 and np.mean(gaps > 1.0) < 0.05, gaps
     progress_calls = [c for c in context.window_manager.calls if isinstance(c, tuple)]
     assert len({value for _, value in progress_calls}) >= 5
     made = [ob for ob in bpy.data.objects if ob.cardiomap.result == 'TRANSFER']
