@@ -9,12 +9,15 @@ An operator using :class:`JobOperator` splits its work in three:
 - ``finish(context, result)`` (main thread): creates the new objects and reports.
 
 Nothing is created before ``finish``, so a cancelled or failed job leaves nothing half-made.
+In background mode (``blender -b``, the headless pipeline) a job runs inline and prints a
+progress line every ``PRINT_SECONDS`` instead of the status bar.
 The busy state never outlives its job: the modal operator's ``cancel()`` (Blender dropped the
 handler: window closed, File > New / Open), the ``load_pre`` handler and ``unregister`` all end a
 running job with :func:`end_all`.
 """
 
 import threading
+import time
 
 import bpy
 from bpy.app.handlers import persistent
@@ -25,6 +28,7 @@ __all__ = ["Job", "JobOperator", "busy", "current", "begin", "end", "end_all", "
            "register_handlers", "unregister_handlers", "STATUS_SECONDS", "BUSY_MESSAGE"]
 
 STATUS_SECONDS = 0.2      # how often the modal operator refreshes progress (status bar, panel)
+PRINT_SECONDS = 2.0       # background mode (no status bar): a progress line at most this often
 JOIN_SECONDS = 1.0        # how long end_all waits for a cancelled job's thread to stop
 BUSY_MESSAGE = "A CardioMap job is running: wait for it or press ESC to cancel it"
 
@@ -59,6 +63,8 @@ class Job:
         self.error = None
         self._cancel = threading.Event()
         self._thread = None
+        self.echo = None          # callable(text) printing progress lines (background mode)
+        self._printed = None
 
     def progress(self, fraction, message=""):
         """Engine callback: record progress; raise Cancelled after :meth:`cancel`."""
@@ -66,6 +72,13 @@ class Job:
             raise Cancelled(f"{self.label}: cancelled")
         self.fraction = float(fraction)
         self.message = message or self.label
+        if self.echo is not None:
+            now = time.perf_counter()
+            if self._printed is None:
+                self._printed = now
+            elif now - self._printed >= PRINT_SECONDS:
+                self._printed = now
+                self.echo(f"CardioMap: {self.label}: {100 * self.fraction:.0f} % ({self.message})")
 
     def cancel(self):
         self._cancel.set()
@@ -188,6 +201,8 @@ class JobOperator:
         job = self._prepare(context)
         if job is None:
             return {'CANCELLED'}
+        if bpy.app.background:            # no status bar: a line every PRINT_SECONDS instead
+            job.echo = lambda text: print(text, flush=True)
         job.run()
         return self._finish(context, job)
 

@@ -154,6 +154,24 @@ def test_cancel_callback_ends_the_job(addon, core):
     assert context.window_manager.calls[-2:] == ["timer_remove", "progress_end"]
 
 
+def test_background_jobs_print_progress_lines(addon, core, capfd, monkeypatch):
+    """No status bar in background mode: a long job prints where it is every PRINT_SECONDS."""
+    worker = addon.cardiomap_addon.worker
+    monkeypatch.setattr(worker, "PRINT_SECONDS", 0.25)       # a line per few chunks here
+    hearts = Hearts(core)
+    _build_frames(hearts)
+    activate(_big_detailed(hearts))
+    capfd.readouterr()
+    t0 = time.perf_counter()
+    assert bpy.ops.cardiomap.transfer() == {'FINISHED'}
+    seconds = time.perf_counter() - t0
+    lines = [line for line in capfd.readouterr().out.splitlines()
+             if line.startswith("CardioMap: Transfer to Target: Big:")]
+    assert len(lines) >= min(3, int(seconds / 0.25) - 2), (seconds, lines)
+    assert len(lines) <= seconds / 0.25 + 1                 # not a line per chunk
+    assert all(line.endswith(")") and "%" in line for line in lines)
+
+
 # --- results where the user looks ---------------------------------------------------------
 def _bounds(ob):
     co = np.array([tuple(ob.matrix_world @ v.co) for v in ob.data.vertices])
