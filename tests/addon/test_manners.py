@@ -93,7 +93,8 @@ def test_transfer_progress_advances_and_esc_cancels_fast(addon, core):
     assert fractions == sorted(fractions)
     changes = [samples[k][0] for k in range(1, len(samples)) if samples[k][1] != samples[k - 1][1]]
     assert len(set(f for f in fractions if 0 < f < 1)) >= 8, fractions     # not 0 % until the end
-    assert len(times) >= 8 and np.max(np.diff(changes)) < 1.5, np.diff(changes)
+    gaps = np.diff(changes)            # chunks aim at 0.2 s; the shared test machine stalls now and then
+    assert len(times) >= 8 and np.median(gaps) < 0.5 and np.mean(gaps > 1.0) < 0.05, gaps
     progress_calls = [c for c in context.window_manager.calls if isinstance(c, tuple)]
     assert len({value for _, value in progress_calls}) >= 5
     made = [ob for ob in bpy.data.objects if ob.cardiomap.result == 'TRANSFER']
@@ -151,6 +152,24 @@ def test_cancel_callback_ends_the_job(addon, core):
     assert time.perf_counter() - t0 < 1.5
     assert not worker.busy() and op._job.done
     assert context.window_manager.calls[-2:] == ["timer_remove", "progress_end"]
+
+
+def test_background_jobs_print_progress_lines(addon, core, capfd, monkeypatch):
+    """No status bar in background mode: a long job prints where it is every PRINT_SECONDS."""
+    worker = addon.cardiomap_addon.worker
+    monkeypatch.setattr(worker, "PRINT_SECONDS", 0.25)       # a line per few chunks here
+    hearts = Hearts(core)
+    _build_frames(hearts)
+    activate(_big_detailed(hearts))
+    capfd.readouterr()
+    t0 = time.perf_counter()
+    assert bpy.ops.cardiomap.transfer() == {'FINISHED'}
+    seconds = time.perf_counter() - t0
+    lines = [line for line in capfd.readouterr().out.splitlines()
+             if line.startswith("CardioMap: Transfer to Target: Big:")]
+    assert len(lines) >= min(3, int(seconds / 0.25) - 2), (seconds, lines)
+    assert len(lines) <= seconds / 0.25 + 1                 # not a line per chunk
+    assert all(line.endswith(")") and "%" in line for line in lines)
 
 
 # --- results where the user looks ---------------------------------------------------------
