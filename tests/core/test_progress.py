@@ -145,7 +145,9 @@ def test_parallel_maps_report_progress_and_match(hemi):
     plain, flags = fr.forward(P, return_flags=True)
     rec = Recorder()
     par, flags_p = fr.forward(P, return_flags=True, workers=2, progress=rec)
-    np.testing.assert_array_equal(par, plain)
+    # the workers get spatially sorted pieces: a streamline ending exactly on an edge shared by
+    # two triangles of S may take its hit from the other one, which differs by rounding only
+    np.testing.assert_allclose(par, plain, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(flags_p, flags)
     fractions = [f for _, f, _ in rec.calls]
     assert len(fractions) >= 8 and fractions == sorted(fractions) and fractions[-1] == 1.0
