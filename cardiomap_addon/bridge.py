@@ -6,6 +6,13 @@ The engine works in millimetres in world space. Each mesh object has a length un
 the user picked) into world-space mm;
 ``positions_from_mm`` and ``new_mesh_object`` go back. Arrays cross with ``foreach_get`` /
 ``foreach_set`` on contiguous float32 / int32 buffers.
+
+Length properties (voxel size, hemisphere radius, margins, Reference Size, ...) have Blender's
+length subtype: they hold Blender units of the mesh they apply to, which Blender shows in the
+scene's units, and cross to the engine's mm here only (:func:`length_mm`, :func:`length_to_mm`,
+:func:`length_from_mm`): a length is as many mm as its units are in that mesh's unit, so on a
+mesh in mm (1 unit = 1 mm) the stored number is the mm value, as in files saved before lengths
+had the subtype.
 """
 
 import bpy
@@ -16,8 +23,12 @@ from .. import core
 __all__ = ["mm_per_unit", "scene_mm_per_unit", "mesh_unit", "object_extent", "mesh_to_arrays",
            "vertex_positions", "triangles", "set_positions",
            "write_point_attribute", "read_point_attribute", "positions_from_mm",
-           "reference_positions", "mesh_from_arrays"]
+           "reference_positions", "mesh_from_arrays", "length_to_mm", "length_from_mm",
+           "length_mm", "set_length_mm", "fill_lengths", "reference_size_mm",
+           "REFERENCE_SIZE_MM"]
 
+
+REFERENCE_SIZE_MM = 40.0   # default Reference Size: radius/height of the unit frame's results, mm
 
 _UNIT_MM = {"MILLIMETRE": 1.0, "CENTIMETRE": 10.0, "METRE": 1000.0}
 _UNIT_NAME = {1.0: "mm", 10.0: "cm", 1000.0: "m"}
@@ -62,6 +73,43 @@ def mesh_unit(ob, scene):
 def mm_per_unit(scene, ob=None):
     """Millimetres in one Blender unit: of mesh object ``ob`` (see :func:`mesh_unit`), else the scene's."""
     return mesh_unit(ob, scene)[0] if ob is not None else scene_mm_per_unit(scene)
+
+
+def length_to_mm(value, scene, ob=None):
+    """A length in Blender units of mesh object ``ob`` (else the scene's) -> mm.
+
+    The float32 nearest (a property holds float32), i.e. exactly the number a length typed in mm
+    was stored as: 1.5 units of a mesh in mm -> 1.5, 0.0015 units of a mesh in m -> 1.5.
+    """
+    return float(np.float32(float(value) * mm_per_unit(scene, ob)))
+
+
+def length_from_mm(mm, scene, ob=None):
+    """mm -> Blender units of mesh object ``ob`` (else the scene's): what a length property holds."""
+    return float(mm) / mm_per_unit(scene, ob)
+
+
+def length_mm(owner, name, default_mm, scene, ob=None, zero_is_default=False):
+    """mm of length property ``name`` of ``owner`` (a property group or ``Operator.properties``)
+    in the units of mesh object ``ob``; ``default_mm`` (from ``core.constants``) while it is not
+    set, or is 0 where ``zero_is_default``."""
+    value = float(getattr(owner, name))
+    if not owner.is_property_set(name) or (zero_is_default and value <= 0.0):
+        return None if default_mm is None else float(default_mm)
+    return length_to_mm(value, scene, ob)
+
+
+def set_length_mm(owner, name, mm, scene, ob=None):
+    """Set length property ``name`` of ``owner`` to ``mm`` millimetres in the units of ``ob``."""
+    setattr(owner, name, length_from_mm(mm, scene, ob))
+
+
+def fill_lengths(owner, defaults_mm, scene, ob=None):
+    """Set each length property of ``owner`` not set yet to its default (``{name: mm}``), in the
+    units of ``ob``: an operator's dialog then shows its defaults in the scene's units."""
+    for name, mm in defaults_mm.items():
+        if not owner.is_property_set(name):
+            set_length_mm(owner, name, mm, scene, ob)
 
 
 def vertex_positions(me):
@@ -112,10 +160,16 @@ def positions_from_mm(V_mm, scene, like=None):
     return np.asarray(V_mm, dtype=np.float64) / mm_per_unit(scene, like)
 
 
+def reference_size_mm(scene, like=None):
+    """Reference Size in mm, in the length unit of mesh object ``like`` (the result's source)."""
+    return length_mm(scene.cardiomap, "reference_size", REFERENCE_SIZE_MM, scene, like,
+                     zero_is_default=True)
+
+
 def reference_positions(coords, scene, like=None):
     """Reference coordinates (x, y, depth), dimensionless -> Blender units at Reference Size
     (in the length unit of mesh object ``like``, the result's source)."""
-    size_mm = float(scene.cardiomap.reference_size)
+    size_mm = reference_size_mm(scene, like)
     return positions_from_mm(np.asarray(coords, dtype=np.float64) * size_mm, scene, like)
 
 

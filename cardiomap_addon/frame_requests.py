@@ -16,7 +16,7 @@ from .. import core
 from ..core import InputError, check_heart_size, require_bounding_surface, synthetic
 from . import bridge, cache, preferences
 from .landmarks import check_landmarks, follow_landmarks, landmark_indices
-from .props import voxel_size
+from .props import hemisphere_radius, voxel_size
 from .selection import is_mesh
 
 __all__ = ["FrameRequest", "frame_settings", "frame_request", "hemisphere_request",
@@ -49,12 +49,13 @@ class FrameRequest:
         return cache.get_frame(self, progress)
 
 
-def frame_settings(ob):
-    """The ``core.FrameSettings`` of bounding surface ``ob`` (its CardioMap properties)."""
+def frame_settings(ob, context=None):
+    """The ``core.FrameSettings`` of bounding surface ``ob`` (its CardioMap properties, lengths
+    in mm through its mesh unit)."""
     s = ob.cardiomap
     return core.FrameSettings(
-        ventricle=s.ventricle, voxel_size=voxel_size(ob),
-        hemisphere_radius=float(s.hemisphere_radius),
+        ventricle=s.ventricle, voxel_size=voxel_size(ob, context),
+        hemisphere_radius=hemisphere_radius(ob, context),
         radial_exponent=None if s.radial_exponent_auto else float(s.radial_exponent))
 
 
@@ -95,13 +96,14 @@ def frame_request(context, ob):
     V, F, notes = _checked_surface(context, ob)
     left, right, apex = landmark_indices(ob)
     folder, limit = _cache_place(context)
-    return FrameRequest(ob.name, V, F, frame_settings(ob), (int(left), int(right)),
+    return FrameRequest(ob.name, V, F, frame_settings(ob, context), (int(left), int(right)),
                         None if apex is None else int(apex), folder, limit, notes=notes)
 
 
-def hemisphere_request(context, surface_req):
-    """FrameRequest of a hemisphere of radius Reference Size, with the source's settings."""
-    radius = float(context.scene.cardiomap.reference_size)
+def hemisphere_request(context, surface_req, like=None):
+    """FrameRequest of a hemisphere of radius Reference Size (a length of mesh object ``like``,
+    the mesh mapped), with the source's settings."""
+    radius = bridge.reference_size_mm(context.scene, like)
     V, F = synthetic.hemisphere(radius, radius / HEMISPHERE_EDGES_PER_RADIUS)
     left, right, apex = synthetic.hemisphere_landmarks(V, F)
     folder, limit = _cache_place(context)

@@ -28,7 +28,7 @@ import bpy
 
 from ..core import CardioMapError
 from ..core.constants import DEFAULT_VOXEL_SIZE
-from . import render, selection
+from . import bridge, render, selection
 from .frame_requests import frame_request
 
 __all__ = ["main", "build_parser", "VERBS", "run_op", "activate", "import_mesh", "export_object",
@@ -170,7 +170,7 @@ def _surface(path, septal, apex, args):
     s.apex_auto = apex is None
     s.apex = -1 if apex is None else apex
     if args.voxel_size is not None:
-        s.voxel_size = args.voxel_size
+        bridge.set_length_mm(s, "voxel_size", args.voxel_size, bpy.context.scene, ob)
     return ob
 
 
@@ -239,10 +239,11 @@ def run(args):
     bpy.ops.wm.read_homefile(use_empty=True)        # no factory cube, camera or light
     scene = bpy.context.scene
     scene.cardiomap.units = 'MILLIMETRE'
-    if args.reference_size is not None:
-        scene.cardiomap.reference_size = args.reference_size
     t0 = time.perf_counter()
     surface, detailed, target = _import_scene(args)
+    if args.reference_size is not None:               # mm, in the unit of the mesh mapped
+        bridge.set_length_mm(scene.cardiomap, "reference_size", args.reference_size, scene,
+                             detailed if detailed is not None else surface)
     print(f"cardiomap: imported and checked in {time.perf_counter() - t0:.1f} s")
     activate(surface)
     print(f"cardiomap: frame of {surface.name} in {run_op('cardiomap.build_frame'):.1f} s")

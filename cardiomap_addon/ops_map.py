@@ -40,7 +40,7 @@ def _target_request(context, kind, src):
     if kind == "REFERENCE":
         return None
     if kind == "HEMISPHERE":
-        return hemisphere_request(context, src)
+        return hemisphere_request(context, src, context.active_object)
     target = context.scene.cardiomap.target
     if target is None:
         raise InputError("choose a Target surface (CardioMap panel) to transfer onto")

@@ -62,8 +62,32 @@ def select_elements(ob, verts, faces=()):
     bmesh.update_edit_mesh(me)
 
 
+def _length(**kw):
+    """A length property of an operator: Blender units of the active mesh, shown in the scene's
+    units, not remembered between runs (meshes differ in unit). Unset, it gets its default (mm,
+    ``LENGTHS``) in the mesh's units when the operator runs (:func:`_fill_lengths`: the redo
+    panel then shows it in the scene's units); it is read in mm with ``bridge.length_mm``."""
+    return FloatProperty(subtype='DISTANCE', unit='LENGTH', options={'SKIP_SAVE'}, precision=3,
+                         **kw)
+
+
+def _fill_lengths(op, context):
+    if context.active_object is not None:
+        bridge.fill_lengths(op.properties, op.LENGTHS, context.scene, context.active_object)
+
+
 class _MeshOperator:
-    """Operators on the active mesh in Object Mode: ``run(context, ob, V mm, F)``, errors reported."""
+    """Operators on the active mesh in Object Mode: ``run(context, ob, V mm, F)``, errors reported.
+
+    ``LENGTHS`` (``{property: default mm}``): the length properties, filled with their defaults
+    in the mesh's units when it runs; :meth:`mm` reads one in mm.
+    """
+
+    LENGTHS = {}
+
+    def mm(self, context, name):
+        return bridge.length_mm(self.properties, name, self.LENGTHS[name], context.scene,
+                                context.active_object)
 
     @classmethod
     def poll(cls, context):
@@ -71,6 +95,7 @@ class _MeshOperator:
 
     def execute(self, context):
         ob = context.active_object
+        _fill_lengths(self, context)
         V, F = bridge.mesh_to_arrays(ob, context.scene)
         if len(F) == 0:
             self.report({'ERROR'}, f"{ob.name} is empty ({len(V)} vertices, no faces): select the "
@@ -89,8 +114,10 @@ def _new_surface_object(context, name, V_mm, F, like=None):
     if like is not None:
         ob.cardiomap.role = like.cardiomap.role
         ob.cardiomap.ventricle = like.cardiomap.ventricle
-        ob.cardiomap.voxel_size = like.cardiomap.voxel_size
-        ob.cardiomap.hemisphere_radius = like.cardiomap.hemisphere_radius
+        for name in ("voxel_size", "hemisphere_radius"):    # the same mm in ob's own unit
+            if like.cardiomap.is_property_set(name) and getattr(like.cardiomap, name) > 0:
+                mm = bridge.length_to_mm(getattr(like.cardiomap, name), context.scene, like)
+                bridge.set_length_mm(ob.cardiomap, name, mm, context.scene, ob)
     return ob
 
 
@@ -144,11 +171,12 @@ class CARDIOMAP_OT_repair_surface(_MeshOperator, bpy.types.Operator):
     bl_label = "Repair Surface"
     bl_options = {'REGISTER', 'UNDO'}
 
-    tolerance: FloatProperty(name="Merge Distance (mm)", default=REPAIR_MERGE_TOLERANCE, min=0.0,
-                             description="Vertices closer than this are merged")
+    LENGTHS = {"tolerance": REPAIR_MERGE_TOLERANCE}
+    tolerance: _length(name="Merge Distance", default=REPAIR_MERGE_TOLERANCE, min=0.0,
+                       description="Vertices closer than this are merged")
 
     def run(self, context, ob, V, F):
-        V2, F2, log = core.repair_surface(V, F, tolerance=self.tolerance)
+        V2, F2, log = core.repair_surface(V, F, tolerance=self.mm(context, "tolerance"))
         new = _new_surface_object(context, f"{ob.name} repaired", V2, F2, like=ob)
         self.report({'INFO'}, f"Added {new.name}: {log.summary()}".replace("\n", "; "))
         return {'FINISHED'}
@@ -166,8 +194,9 @@ class CARDIOMAP_OT_add_cut_plane(_MeshOperator, bpy.types.Operator):
     bl_label = "Add Cut Plane"
     bl_options = {'REGISTER', 'UNDO'}
 
-    margin: FloatProperty(name="Margin (mm)", default=BASE_PLANE_MARGIN, min=0.0,
-                          description="Distance of the plane below the lowest valve-ring point")
+    LENGTHS = {"margin": BASE_PLANE_MARGIN, "depth": core.constants.BASE_CUT_DEPTH}
+    margin: _length(name="Margin", default=BASE_PLANE_MARGIN, min=0.0,
+                    description="Distance of the plane below the lowest valve-ring point")
     rule: EnumProperty(
         name="Rule", default="valves",
         items=[("valves", "Below the Valves", "Margin below the lowest valve-ring point: keeps "
@@ -182,13 +211,13 @@ class CARDIOMAP_OT_add_cut_plane(_MeshOperator, bpy.types.Operator):
     fraction: FloatProperty(name="Fraction", default=core.constants.BASE_CUT_FRACTION, min=0.05,
                             max=0.99, description="Rule Fraction: height of the plane as a "
                                                   "fraction of the apex-to-annulus distance")
-    depth: FloatProperty(name="Depth (mm)", default=core.constants.BASE_CUT_DEPTH, min=0.1,
-                         description="Rule Below the Annulus: distance of the plane below the "
-                                     "annulus, in mm")
+    depth: _length(name="Depth", default=core.constants.BASE_CUT_DEPTH, min=0.0,
+                   description="Rule Below the Annulus: distance of the plane below the annulus")
 
     def run(self, context, ob, V, F):
-        origin, normal = core.propose_base_plane(V, F, margin=self.margin, rule=self.rule,
-                                                 fraction=self.fraction, depth=self.depth)
+        origin, normal = core.propose_base_plane(V, F, margin=self.mm(context, "margin"),
+                                                 rule=self.rule, fraction=self.fraction,
+                                                 depth=self.mm(context, "depth"))
         size = max(ob.dimensions) * 0.75
         me = bridge.mesh_from_arrays(f"{ob.name} cut plane",
                                      [(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)],
@@ -236,13 +265,15 @@ class CARDIOMAP_OT_extract_surface(worker.JobOperator, bpy.types.Operator):
     bl_label = "Extract Bounding Surface"
     bl_options = {'REGISTER', 'UNDO'}
 
-    voxel_size: FloatProperty(name="Voxel Size (mm)", default=DEFAULT_VOXEL_SIZE, min=0.05)
-    dilation: FloatProperty(name="Dilation (mm)", default=EXTRACT_DILATION, min=0.0,
-                            description="Distance between the detailed mesh and the surface "
-                                        "(at least the voxel size)")
-    closing: FloatProperty(name="Closing (mm)", default=0.0, min=0.0,
-                           description="Radius that bridges gaps between strands (0: automatic, "
-                                       "chosen from the gaps of the detailed mesh)")
+    LENGTHS = {"voxel_size": DEFAULT_VOXEL_SIZE, "dilation": EXTRACT_DILATION}
+    voxel_size: _length(name="Voxel Size", default=DEFAULT_VOXEL_SIZE, min=0.0,
+                        description="Grid spacing of the extraction")
+    dilation: _length(name="Dilation", default=EXTRACT_DILATION, min=0.0,
+                      description="Distance between the detailed mesh and the surface "
+                                  "(at least the voxel size)")
+    closing: _length(name="Closing", default=0.0, min=0.0,
+                     description="Radius that bridges gaps between strands (0: automatic, "
+                                 "chosen from the gaps of the detailed mesh)")
 
     @classmethod
     def poll(cls, context):
@@ -256,8 +287,11 @@ class CARDIOMAP_OT_extract_surface(worker.JobOperator, bpy.types.Operator):
         if len(F) == 0:
             raise core.InputError(f"{name} is empty (no faces): select the detailed mesh and press "
                                   f"Extract Bounding Surface again")
-        voxel, dilation = self.voxel_size, self.dilation      # the engine checks them
-        closing = self.closing or None
+        _fill_lengths(self, context)
+        voxel, dilation = (bridge.length_mm(self.properties, name, mm, context.scene, ob)
+                           for name, mm in self.LENGTHS.items())     # the engine checks them
+        closing = bridge.length_mm(self.properties, "closing", None, context.scene, ob,
+                                   zero_is_default=True)             # None: automatic
 
         def compute(progress):
             return core.bounding_surface(V, F, voxel_size=voxel, dilation=dilation, closing=closing,

@@ -4,7 +4,7 @@ import bpy
 
 from . import bridge, named_landmarks, worker
 from .frame_requests import frame_status
-from .props import has_role, voxel_size
+from .props import has_role, hemisphere_radius, voxel_size
 from .selection import active_mesh
 
 __all__ = ["CLASSES"]
@@ -120,13 +120,15 @@ class CARDIOMAP_PT_frame(_SurfacePanel, bpy.types.Panel):
 
     def draw(self, context):
         layout = self.layout
-        s = context.active_object.cardiomap
+        ob = context.active_object
+        s = ob.cardiomap
         col = layout.column(align=True)
         col.prop(s, "voxel_size")
-        if not s.is_property_set("voxel_size"):
-            col.label(text=f"Not set: the Preferences' {voxel_size(context.active_object):g} mm "
-                           "applies")
+        if not (s.is_property_set("voxel_size") and s.voxel_size > 0):
+            col.label(text=f"0: the Preferences' {voxel_size(ob, context):g} mm applies")
         col.prop(s, "hemisphere_radius")
+        col.label(text=f"For the engine: {voxel_size(ob, context):g} mm voxels, hemisphere "
+                       f"{hemisphere_radius(ob, context):g} mm")
         col.prop(s, "radial_exponent_auto")
         sub = col.row()
         sub.enabled = not s.radial_exponent_auto
@@ -157,7 +159,11 @@ class CARDIOMAP_PT_map(_Panel, bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         scene_settings = context.scene.cardiomap
-        layout.prop(scene_settings, "reference_size")
+        col = layout.column(align=True)
+        col.prop(scene_settings, "reference_size")
+        size = bridge.reference_size_mm(context.scene, context.active_object)
+        col.label(text=f"Reference size: {size:g} mm"
+                       + ("" if scene_settings.reference_size > 0 else " (0: the default)"))
         col = layout.column(align=True)
         col.operator("cardiomap.map_to_reference", icon='MESH_CYLINDER')
         col.operator("cardiomap.map_to_hemisphere", icon='MESH_UVSPHERE')

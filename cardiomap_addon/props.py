@@ -3,16 +3,21 @@
 Everything here is saved in the .blend: roles, landmarks (vertex indices of the surface S, each
 with its vertex's position, see :mod:`.landmarks`), frame settings (on the surface, in mm) and
 what frame was last built. Defaults come from ``core.constants``; a surface whose Voxel Size
-was never set uses the Preferences' Default Voxel Size (:func:`voxel_size`).
+was never set (or is 0) uses the Preferences' Default Voxel Size (:func:`voxel_size`).
+
+Lengths (Voxel Size, Hemisphere Radius, Reference Size) have Blender's length subtype: they hold
+Blender units of the mesh they apply to (shown in the scene's units) and reach the engine as mm
+through :mod:`.bridge` only. 0, their default, means the default length in mm (a fixed default
+in units could not be right for meshes in mm and in m at once). Files saved before stored mm:
+on a mesh whose unit is mm (1 unit = 1 mm) the numbers keep their meaning.
 """
 
 import bpy
 from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty,
                        FloatVectorProperty, IntProperty, PointerProperty, StringProperty)
 
-from ..core.constants import (DEFAULT_HEMISPHERE_RADIUS, DEFAULT_RADIAL_EXPONENT,
-                              DEFAULT_VOXEL_SIZE, SENSITIVITY_TOL)
-from . import preferences
+from ..core.constants import DEFAULT_HEMISPHERE_RADIUS, DEFAULT_RADIAL_EXPONENT, SENSITIVITY_TOL
+from . import bridge, preferences
 from .named_landmarks import CardioMapNamedLandmark
 from .selection import is_mesh
 
@@ -48,10 +53,18 @@ LANDMARKS = [
 
 
 def voxel_size(ob, context=None):
-    """The voxel size (mm) of surface ``ob``: its own once set, else the Preferences' default."""
-    s = ob.cardiomap
-    return float(s.voxel_size if s.is_property_set("voxel_size")
-                 else preferences.get(context).default_voxel_size)
+    """The voxel size (mm) of surface ``ob``: its own once set (not 0), else the Preferences'
+    Default Voxel Size (mm)."""
+    scene = (context or bpy.context).scene
+    return bridge.length_mm(ob.cardiomap, "voxel_size",
+                            float(preferences.get(context).default_voxel_size), scene, ob,
+                            zero_is_default=True)
+
+
+def hemisphere_radius(ob, context=None):
+    """The hemisphere radius (mm) of surface ``ob``: its own once set (not 0), else the default."""
+    return bridge.length_mm(ob.cardiomap, "hemisphere_radius", DEFAULT_HEMISPHERE_RADIUS,
+                            (context or bpy.context).scene, ob, zero_is_default=True)
 
 
 def has_role(ob, role):
@@ -108,14 +121,16 @@ class CardioMapObjectSettings(bpy.types.PropertyGroup):
                             description="Find the apex as the point farthest from the base")
     named_landmarks: CollectionProperty(type=CardioMapNamedLandmark, name="Named Landmarks",
                                         description="Extra landmarks that Transfer matches by name")
-    voxel_size: FloatProperty(name="Voxel Size (mm)", default=DEFAULT_VOXEL_SIZE, min=0.05,
-                              soft_max=5.0, precision=2,
-                              description="Grid spacing of the Laplace solve, in mm; "
-                                          "smaller is more accurate and slower (until set here, "
-                                          "the Preferences' Default Voxel Size applies)")
-    hemisphere_radius: FloatProperty(name="Hemisphere Radius (mm)",
-                                     default=DEFAULT_HEMISPHERE_RADIUS, min=0.1, soft_max=20.0,
-                                     description="Radius of the inner hemisphere H, in mm")
+    voxel_size: FloatProperty(name="Voxel Size", default=0.0, min=0.0, precision=3,
+                              subtype='DISTANCE', unit='LENGTH',
+                              description="Grid spacing of the Laplace solve (a length of this "
+                                          "mesh); smaller is more accurate and slower (0: the "
+                                          "Preferences' Default Voxel Size applies)")
+    hemisphere_radius: FloatProperty(name="Hemisphere Radius", default=0.0, min=0.0, precision=3,
+                                     subtype='DISTANCE', unit='LENGTH',
+                                     description="Radius of the inner hemisphere H (a length of "
+                                                 "this mesh; 0: "
+                                                 f"{DEFAULT_HEMISPHERE_RADIUS:g} mm)")
     radial_exponent_auto: BoolProperty(name="Default Radial Exponent", default=True,
                                        description="Use the paper's exponent (LV 1/3, RV 1)")
     radial_exponent: FloatProperty(name="Radial Exponent", default=DEFAULT_RADIAL_EXPONENT["LV"],
@@ -155,9 +170,12 @@ class CardioMapSceneSettings(bpy.types.PropertyGroup):
         items=[("SCENE", "Scene Units", "Honour the scene's unit scale (1 unit = scale x 1 m)"),
                ("MILLIMETRE", "1 Unit = 1 mm", "Meshes imported straight from segmentations")],
         default="SCENE", description="How Blender lengths convert to the engine's millimetres")
-    reference_size: FloatProperty(name="Reference Size (mm)", default=40.0, min=0.1,
+    reference_size: FloatProperty(name="Reference Size", default=0.0, min=0.0, precision=3,
+                                  subtype='DISTANCE', unit='LENGTH',
                                   description="Radius/height given to the unit reference frame "
-                                              "(flat disk, normalized cylinder, hemisphere)")
+                                              "(flat disk, normalized cylinder, hemisphere), a "
+                                              "length of the mesh mapped (0: "
+                                              f"{bridge.REFERENCE_SIZE_MM:g} mm)")
     show_landmarks: BoolProperty(name="Show Landmarks", default=True,
                                  description="Draw the landmarks of surfaces in the viewport")
 

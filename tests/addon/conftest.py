@@ -275,12 +275,13 @@ class Hearts:
         bpy.context.view_layer.update()
         for ob in (self.S, self.T):
             ob.cardiomap.role = 'SURFACE'
-            ob.cardiomap.voxel_size = FRAME["voxel_size"]
-            ob.cardiomap.hemisphere_radius = FRAME["hemisphere_radius"]
+            # lengths are Blender units of the mesh (10 mm here), the engine gets FRAME's mm
+            ob.cardiomap.voxel_size = FRAME["voxel_size"] / MM_PER_UNIT
+            ob.cardiomap.hemisphere_radius = FRAME["hemisphere_radius"] / MM_PER_UNIT
         self.M.cardiomap.role = 'DETAILED'
         self.M.cardiomap.surface = self.S
         bpy.context.scene.cardiomap.target = self.T
-        bpy.context.scene.cardiomap.reference_size = REFERENCE_SIZE
+        bpy.context.scene.cardiomap.reference_size = REFERENCE_SIZE / MM_PER_UNIT
         if pick_landmarks:
             for ob, (left, right, _apex) in ((self.S, self.landmarks_S), (self.T, self.landmarks_T)):
                 assert pick(ob, int(left), "SEPTAL_LEFT") == {'FINISHED'}

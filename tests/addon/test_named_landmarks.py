@@ -90,7 +90,8 @@ def test_landmarks_panel_lists_and_removes_named_landmarks(core, hearts):
 def test_add_cut_plane_offers_the_consistent_rules(core, rule, kw):
     hearts = Hearts(core, pick_landmarks=False)
     activate(hearts.S)
-    assert bpy.ops.cardiomap.add_cut_plane(rule=rule, **kw) == {'FINISHED'}
+    lengths = {k: v / MM_PER_UNIT if k == "depth" else v for k, v in kw.items()}   # units: 10 mm
+    assert bpy.ops.cardiomap.add_cut_plane(rule=rule, **lengths) == {'FINISHED'}
     plane = hearts.S.cardiomap.cut_plane
     M = np.array(plane.matrix_world)
     mm = bpy.context.scene.unit_settings.scale_length * 1000.0

@@ -6,7 +6,7 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import FRAME, MM_PER_UNIT, activate, snapshot, world_mm
+from conftest import FRAME, MM_PER_UNIT, REFERENCE_SIZE, activate, snapshot, world_mm
 
 ATOL = 1e-4   # float32 attributes / positions vs float64 engine results
 
@@ -66,7 +66,7 @@ def test_build_frame_caches_in_memory_and_on_disk(addon, hearts):
     moved = request(bpy.context, hearts.S).key
     hearts.S.location.x -= 0.1
     bpy.context.view_layer.update()
-    hearts.S.cardiomap.voxel_size = 1.25
+    hearts.S.cardiomap.voxel_size = 0.125                  # 1.25 mm
     assert len({key, moved, request(bpy.context, hearts.S).key}) == 3
 
 
@@ -81,7 +81,7 @@ def test_flatten_surface(addon, core, hearts):
     uv = hearts.frame(core, "S").surface_uv
     np.testing.assert_allclose(coords[:, :2], uv, atol=ATOL)
     assert np.all(coords[:, 2] == 0) and np.all(flags == 0)
-    size = bpy.context.scene.cardiomap.reference_size
+    size = REFERENCE_SIZE
     np.testing.assert_allclose(_positions(ob)[:, :2], uv * size / MM_PER_UNIT, atol=ATOL)
 
 
@@ -96,7 +96,7 @@ def test_map_to_reference(addon, core, hearts):
     expected, expected_flags = hearts.frame(core, "S").forward(world_mm(hearts.M), return_flags=True)
     np.testing.assert_allclose(coords, expected, atol=ATOL)
     np.testing.assert_array_equal(flags, expected_flags)
-    size = bpy.context.scene.cardiomap.reference_size
+    size = REFERENCE_SIZE
     np.testing.assert_allclose(_positions(ob), expected * size / MM_PER_UNIT, atol=ATOL)
 
 
@@ -121,7 +121,7 @@ def test_map_to_hemisphere(addon, core, hearts):
     assert bpy.ops.cardiomap.map_to_hemisphere() == {'FINISHED'}
     ob = _result("HEMISPHERE")
     _check_result_basics(ob, hearts.M)
-    radius = bpy.context.scene.cardiomap.reference_size
+    radius = REFERENCE_SIZE
     VH, FH = core.synthetic.hemisphere(radius, radius / 24)
     left, right, apex = core.synthetic.hemisphere_landmarks(VH, FH)
     hemi = core.build_frame(VH, FH, "LV", (left, right), apex, **FRAME)

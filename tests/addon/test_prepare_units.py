@@ -5,7 +5,7 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import ROOT, activate, expect_error, mesh_object, pick
+from conftest import ROOT, activate, draw, expect_error, mesh_object, pick
 from conftest import import_ply as _import_ply, triangles_of as _faces
 
 DATA = ROOT / "data"
@@ -42,7 +42,7 @@ def test_mm_ply_in_a_default_scene_builds_a_frame_through_the_operators(addon, c
     # results are made in the source's unit: the flat disk is 2 x Reference Size mm across
     assert bpy.ops.cardiomap.flatten_surface() == {'FINISHED'}
     flat = [ob for ob in bpy.data.objects if ob.cardiomap.result == 'FLAT'][0]
-    size = bpy.context.scene.cardiomap.reference_size
+    size = bridge.reference_size_mm(bpy.context.scene, lv)          # 0: the default, 40 mm
     assert np.ptp(_world(flat)[:, :2], axis=0).max() == pytest.approx(2 * size, rel=0.05)
 
 
@@ -132,3 +132,100 @@ def test_septal_landmarks_follow_the_engines_snapping_rule(addon, core):
     far = int(np.argmax(np.linalg.norm(V - V[loop].mean(axis=0), axis=1)))
     with pytest.raises(RuntimeError, match=r"not on the base edge.* mm from it.*nearest"):
         pick(ob, far, "SEPTAL_LEFT")
+
+
+# --- length properties: Blender's length subtype, Blender units of the mesh, mm for the engine --
+def _request(addon, ob):
+    activate(ob)
+    return addon.cardiomap_addon.frame_requests.frame_request(bpy.context, ob)
+
+
+def _shown(value):
+    """A length property's value as Blender shows it (scene units, unit scale applied)."""
+    us = bpy.context.scene.unit_settings
+    return bpy.utils.units.to_string('METRIC', 'LENGTH', value * us.scale_length, precision=4)
+
+
+def test_length_properties_have_the_length_subtype(addon):
+    ob = mesh_object("any", np.zeros((3, 3)), np.array([[0, 1, 2]]))
+    ops = bpy.ops.cardiomap
+    for rna, name in ((ob.cardiomap.bl_rna, "voxel_size"),
+                      (ob.cardiomap.bl_rna, "hemisphere_radius"),
+                      (bpy.context.scene.cardiomap.bl_rna, "reference_size"),
+                      (ops.add_cut_plane.get_rna_type(), "margin"),
+                      (ops.add_cut_plane.get_rna_type(), "depth"),
+                      (ops.repair_surface.get_rna_type(), "tolerance"),
+                      (ops.extract_surface.get_rna_type(), "voxel_size"),
+                      (ops.extract_surface.get_rna_type(), "dilation"),
+                      (ops.extract_surface.get_rna_type(), "closing")):
+        prop = rna.properties[name]
+        assert (prop.subtype, prop.unit) == ('DISTANCE', 'LENGTH'), (rna, name)
+        assert "(mm)" not in prop.name
+
+
+def test_voxel_size_in_a_default_scene_for_mesh_units_mm_and_m(addon, core):
+    """1 unit = 1 m: the mm heart's 1.5 units and the m heart's 0.0015 units are both 1.5 mm."""
+    assert bpy.context.scene.unit_settings.scale_length == 1.0
+    lv = _import_ply(DATA / "cobiveco_geo2" / "heart_endo_lv.ply", "LV mm")
+    V, F = _world(lv), _faces(lv)
+    lv_m = mesh_object("LV m", V / 1000.0, F)
+    bridge = addon.cardiomap_addon.bridge
+    assert bridge.mesh_unit(lv_m, bpy.context.scene)[1].startswith("m (automatic")
+    expected = core.FrameSettings(ventricle="LV", voxel_size=1.5)
+    keys = []
+    for ob, value in ((lv, 1.5), (lv_m, 0.0015)):
+        ob.cardiomap.role = 'SURFACE'
+        ob.cardiomap.voxel_size = value
+        assert pick(ob, 717, "SEPTAL_LEFT") == {'FINISHED'}
+        assert pick(ob, 4468, "SEPTAL_RIGHT") == {'FINISHED'}
+        req = _request(addon, ob)
+        assert req.settings == expected           # voxel 1.5 mm, default hemisphere (mm)
+        assert req.settings.voxel_size == 1.5     # the float32 nearest, exactly as typed in mm
+        keys.append((req.key, expected.cache_key(req.V, req.F, septal=(717, 4468))))
+        log = draw("CARDIOMAP_PT_frame", bpy.context)
+        assert ("label", f"For the engine: 1.5 mm voxels, hemisphere "
+                         f"{core.constants.DEFAULT_HEMISPHERE_RADIUS:g} mm") in log
+    assert _shown(lv_m.cardiomap.voxel_size) == "1.5 mm"       # the m heart: shown in mm
+    assert _shown(lv.cardiomap.voxel_size) == "1.5 m"          # the mm heart is 90 m to Blender
+    for key, direct in keys:                    # the same key as the engine's own settings
+        assert key == direct
+    direct = core.FrameSettings(ventricle="LV", voxel_size=1.5).cache_key(V, F, septal=(717, 4468))
+    assert keys[0][0] == direct                  # the mm heart: the direct engine call on the file
+
+
+def test_voxel_size_in_a_scene_in_millimetres(addon, core):
+    us = bpy.context.scene.unit_settings
+    us.scale_length, us.length_unit = 0.001, 'MILLIMETERS'
+    lv = _import_ply(DATA / "cobiveco_geo2" / "heart_endo_lv.ply", "LV")
+    lv.cardiomap.role = 'SURFACE'
+    assert pick(lv, 717, "SEPTAL_LEFT") == {'FINISHED'}
+    assert pick(lv, 4468, "SEPTAL_RIGHT") == {'FINISHED'}
+    prefs = addon.cardiomap_addon.preferences.get(bpy.context)
+    req = _request(addon, lv)                    # not set: the Preferences' default, in mm
+    assert req.settings.voxel_size == pytest.approx(prefs.default_voxel_size)
+    lv.cardiomap.voxel_size = 1.5
+    assert _shown(lv.cardiomap.voxel_size) == "1.5 mm"
+    req = _request(addon, lv)
+    direct = core.FrameSettings(ventricle="LV", voxel_size=1.5)
+    assert req.settings == direct
+    assert req.key == direct.cache_key(_world(lv), _faces(lv), septal=(717, 4468))
+    assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
+    assert lv.cardiomap.frame_key == req.key
+    assert lv.cardiomap.frame_info.startswith("LV, 1.5 mm voxels")
+
+
+def test_operator_lengths_follow_the_mesh_unit(addon, core):
+    """Add Cut Plane's margin: its default (mm) in the units of each mesh; the same plane."""
+    V, F = core.read_mesh(DATA / "cobiveco_geo2" / "heart_endo_lv.ply")[:2]
+    origins = []
+    for name, scale in (("mm", 1.0), ("m", 1e-3)):
+        ob = mesh_object(name, np.asarray(V) * scale, F)
+        activate(ob)
+        assert bpy.ops.cardiomap.add_cut_plane('INVOKE_DEFAULT') == {'FINISHED'}
+        origins.append(np.array(ob.cardiomap.cut_plane.matrix_world)[:3, 3] / scale)
+        activate(ob)                                  # an explicit margin: units of the mesh
+        assert bpy.ops.cardiomap.add_cut_plane(margin=4.0 * scale) == {'FINISHED'}
+        origins.append(np.array(ob.cardiomap.cut_plane.matrix_world)[:3, 3] / scale)
+    np.testing.assert_allclose(origins[2], origins[0], atol=1e-3)
+    np.testing.assert_allclose(origins[3], origins[1], atol=1e-3)
+    assert np.linalg.norm(origins[1] - origins[0]) > 0.5      # 4 mm is not the default margin
