@@ -510,9 +510,8 @@ class InsideGrid:
                                  np.floor(P.max(axis=1)).astype(np.int64), self.shape)
         self.band = np.unique(key)
 
-    def contains(self, X):
-        """(k,) bool: which points X (k, 3) lie inside the closed surface."""
-        X = np.asarray(X, float).reshape(-1, 3)
+    def _cells(self, X):
+        """Grid coordinates, cell, whether in the grid's box and whether in the band, of X."""
         g = (X - self.lo) / self.h
         cell = np.floor(g).astype(np.int64)
         inbox = np.all((cell >= 0) & (cell < self.shape - 1), axis=1)
@@ -520,6 +519,22 @@ class InsideGrid:
         flat = (cell[:, 0] * self.shape[1] + cell[:, 1]) * self.shape[2] + cell[:, 2]
         j = np.searchsorted(self.band, flat).clip(0, max(len(self.band) - 1, 0))
         near = inbox & (len(self.band) > 0) & (self.band[j] == flat)
+        return g, cell, inbox, near
+
+    def farther_than(self, X, tol):
+        """(k,) bool: points X (k, 3) proven farther than ``tol`` from every triangle (their cell
+        meets no triangle's bounding box and they lie more than tol inside that cell); False
+        means "maybe nearer"."""
+        X = np.asarray(X, float).reshape(-1, 3)
+        g, cell, inbox, near = self._cells(X)
+        frac = g - cell
+        margin = np.minimum(frac, 1.0 - frac).min(axis=1) * self.h
+        return inbox & ~near & (margin > tol)
+
+    def contains(self, X):
+        """(k,) bool: which points X (k, 3) lie inside the closed surface."""
+        X = np.asarray(X, float).reshape(-1, 3)
+        g, cell, inbox, near = self._cells(X)
         line = cell[:, 0] * self.shape[1] + cell[:, 1]
         keys = self.zkeys
         node_key = grid_line_key(line, cell[:, 2].astype(float), self.shape, 2)

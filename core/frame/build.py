@@ -216,8 +216,9 @@ class Frame:
     def _on_s(self, X):
         """Points within ``ON_SURFACE_EXACT_REL`` x voxel size of S -> (mask, tri, bary) of those."""
         tol = C.ON_SURFACE_EXACT_REL * self.voxel_size
-        dv, _ = self._index.tree.query(X, distance_upper_bound=self._index.radius + tol)
-        cand = np.flatnonzero(np.isfinite(dv))
+        maybe = np.flatnonzero(~self._inside.farther_than(X, tol))     # S is part of the closed surface
+        dv, _ = self._index.tree.query(X[maybe], distance_upper_bound=self._index.radius + tol)
+        cand = maybe[np.isfinite(dv)]
         mask = np.zeros(len(X), bool)
         if len(cand) == 0:
             return mask, np.zeros(0, np.int64), np.zeros((0, 3))

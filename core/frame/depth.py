@@ -47,7 +47,9 @@ class ArcLengthField:
     def value(self, X):
         """L1 at local points X (k, 3) -> (k,) mm."""
         X = np.asarray(X, float)
-        idx = ((X - self.lo) / self.h).T
+        idx = np.empty((3, len(X)))                  # C-contiguous, as map_coordinates reads it
+        np.subtract(X.T, self.lo[:, None], out=idx)
+        idx /= self.h
         return spline_values(self.coef, idx, 3) + np.linalg.norm(X, axis=1) - self.radius
 
 

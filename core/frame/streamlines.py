@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from ..constants import TRACE_RTOL, TRACE_MAX_STEP, TRACE_MIN_STEP, TRACE_MAX_STEPS
+from ..constants import TRACE_RTOL, TRACE_MAX_STEP, TRACE_MIN_STEP, TRACE_MAX_STEPS, DEPTH_STOP_GTOL
 from ..common.geometry import TriangleIndex3D, segment_triangle_intersections
 from ..common.parallel import thread_chunks
 
@@ -81,12 +81,16 @@ class GradientField:
             self.gcoef.append(g.astype(np.float32))
 
     def _idx(self, X):
-        return ((X - self.lo) / self.h).T
+        """Grid coordinates (3, k), C-contiguous (as map_coordinates reads them), of points X (k, 3)."""
+        idx = np.empty((3, len(X)))
+        np.subtract(X.T, self.lo[:, None], out=idx)
+        idx /= self.h
+        return idx
 
     def gradient(self, X):
         """grad f at local points X (k, 3) -> (k, 3) (a view of a (3, k) array), the points
         split over the cores (map_coordinates releases the GIL; same numbers as serially)."""
-        idx = np.ascontiguousarray(self._idx(X))
+        idx = self._idx(X)
         out = np.empty((3, idx.shape[1]))
 
         def part(s, e):
@@ -400,22 +404,34 @@ def _reflect(x, v):
     return np.where((x[:, 2] > 0)[:, None], x * [1, 1, -1], x)
 
 
-def _depth_tau(x0, x1, v0, v1, ds, s0, d, g0, g1, l1, iters=10):
-    """Step parameter where (1-d) s - d L1(x) changes sign (modified regula falsi on the Hermite)."""
+def _depth_tau(x0, x1, v0, v1, ds, s0, d, g0, g1, l1, iters=10, gtol=DEPTH_STOP_GTOL):
+    """Step parameter where (1-d) s - d L1(x) changes sign (modified regula falsi on the Hermite);
+    a step leaves the iteration once |g| <= gtol mm (most converge in a few iterations)."""
     k = len(x0)
     a, b = np.zeros(k), np.ones(k)
     ga, gb = g0.copy(), g1.copy()
     best_t, best_g = np.ones(k), np.abs(g1)
+    w = np.flatnonzero(best_g > gtol)               # the steps still iterating
+    x0, x1, v0, v1, ds, s0, d = x0[w], x1[w], v0[w], v1[w], ds[w], s0[w], d[w]
+    a, b, ga, gb = a[w], b[w], ga[w], gb[w]
     for _ in range(iters):
+        if not len(w):
+            break
         den = gb - ga
         t = np.where(np.abs(den) > 1e-300, b - gb * (b - a) / np.where(den == 0, 1, den), 0.5 * (a + b))
         t = np.clip(t, 0, 1)
         g = (1 - d) * (s0 + t * ds) - d * l1.value(_hermite(x0, x1, v0, v1, ds, t))
-        better = np.abs(g) < best_g
-        best_t, best_g = np.where(better, t, best_t), np.where(better, np.abs(g), best_g)
+        better = np.abs(g) < best_g[w]
+        bw = w[better]
+        best_t[bw], best_g[bw] = t[better], np.abs(g[better])
         left = g < 0
         a, ga, gb = np.where(left, t, a), np.where(left, g, 0.5 * ga), np.where(left, 0.5 * gb, gb)
         b, gb = np.where(left, b, t), np.where(left, gb, g)
+        go = best_g[w] > gtol
+        if not go.all():
+            w = w[go]
+            x0, x1, v0, v1, ds, s0, d = x0[go], x1[go], v0[go], v1[go], ds[go], s0[go], d[go]
+            a, b, ga, gb = a[go], b[go], ga[go], gb[go]
     return best_t
 
 
