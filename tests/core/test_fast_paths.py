@@ -12,7 +12,8 @@ import pytest
 
 import core
 from core import synthetic
-from core.common.geometry import InsideGrid, TriangleIndex3D, grid_line_crossings, points_inside_closed
+from core.common.geometry import (InsideGrid, TriangleIndex3D, closest_points_on_triangles, grid_line_crossings,
+                                  points_inside_closed)
 from core.frame.field import _grid_geometry, _inside_nodes, estimate_unknowns
 from core.frame.tps import thin_plate_spline_eval, thin_plate_spline_fit
 
@@ -52,6 +53,26 @@ def test_inside_grid_equals_ray_parity(lv_closed, spacing):
     want = points_inside_closed(T, X)
     assert np.array_equal(got, want)
     assert 0.1 < want.mean() < 0.9
+
+
+@pytest.mark.parametrize("tol", [1e-3, 0.05])
+def test_inside_grid_farther_than_is_a_proof(tol):
+    V, F = synthetic.hemisphere(12.0, 1.5)
+    T = _closed(np.asarray(V, float), np.asarray(F))
+    grid = InsideGrid(T, 0.7)
+    rng = np.random.default_rng(5)
+    lo, hi = T.reshape(-1, 3).min(0) - 1, T.reshape(-1, 3).max(0) + 1
+    tri = rng.integers(len(T), size=1000)
+    w = rng.dirichlet(np.ones(3), size=1000)
+    near = np.einsum("ij,ijk->ik", w, T[tri]) + rng.normal(0, 0.3, (1000, 3))
+    X = np.concatenate([rng.uniform(lo, hi, (1500, 3)), near])
+    far = grid.farther_than(X, tol)
+    q = np.repeat(np.arange(len(X)), len(T))
+    P, _ = closest_points_on_triangles(X[q], T[np.tile(np.arange(len(T)), len(X))])
+    dist = np.linalg.norm(P - X[q], axis=1).reshape(len(X), len(T)).min(axis=1)
+    assert np.all(dist[far] > tol)                   # never claims "far" for a point within tol
+    assert far.mean() > 0.2                          # and proves many points far
+    assert not far[dist <= tol].any()
 
 
 def test_box_candidates_contain_every_overlapping_triangle():
