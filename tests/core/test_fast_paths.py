@@ -12,8 +12,8 @@ import pytest
 
 import core
 from core import synthetic
-from core.common.geometry import (InsideGrid, TriangleIndex3D, closest_points_on_triangles, grid_line_crossings,
-                                  points_inside_closed)
+from core.common.geometry import (InsideGrid, TriangleIndex3D, closest_points_on_triangles,
+                                  grid_line_crossings, points_inside_closed)
 from core.frame.field import _grid_geometry, _inside_nodes, estimate_unknowns
 from core.frame.tps import thin_plate_spline_eval, thin_plate_spline_fit
 
