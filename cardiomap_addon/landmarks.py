@@ -2,7 +2,8 @@
 
 Landmarks are vertex indices of the surface S stored on ``Object.cardiomap``: the septal
 points P_L and P_R must lie on the base edge dS (its one boundary loop) and differ; the apex is
-automatic unless set. With each index the vertex's local position is kept (``<name>_at``,
+automatic unless set; the named landmarks (:mod:`.named_landmarks`) are items of
+``named_landmarks``. With each index the vertex's local position is kept (``<name>_at``,
 recorded by the operators that set landmarks and adopted on first use for an index set
 otherwise, see :func:`record_position`), so that after an edit that renumbers the vertices
 :func:`follow_landmarks` finds the vertex again, or clears the landmark and says so, instead of
@@ -12,11 +13,13 @@ crashes at exit with them.) Checks raise the engine's
 """
 
 import numpy as np
+from bpy.props import FloatVectorProperty, IntProperty
 
 from ..core import InputError, septal_snap_tolerance
 from . import bridge
 
-__all__ = ["LANDMARK_ATTR", "landmark_indices", "record_position", "still_there", "follow_landmarks",
+__all__ = ["LANDMARK_ATTR", "landmark_indices", "position_property", "recorded_property",
+           "record_position", "still_there", "tracked_landmarks", "follow_landmarks",
            "check_landmark", "check_landmarks", "FOLLOW_TOL_REL"]
 
 LANDMARK_ATTR = {"SEPTAL_LEFT": "septal_left", "SEPTAL_RIGHT": "septal_right", "APEX": "apex"}
@@ -34,78 +37,104 @@ def landmark_indices(ob):
     return s.septal_left, s.septal_right, apex
 
 
-def record_position(settings, attr):
-    """Keep the local position of landmark ``attr`` ('septal_left', ...) with its index.
+def position_property(attr):
+    """The ``<attr>_at`` property of a landmark index ``attr`` (its vertex's local position)."""
+    return FloatVectorProperty(name=f"{attr} position", size=3, options={'HIDDEN'},
+                               description="Local position of the landmark's vertex when it "
+                                           "was set (to find it again after an edit)")
 
-    Stores the vertex's position in ``<attr>_at`` and the index it belongs to in
-    ``<attr>_recorded`` (-1 when the index is not a vertex of the mesh).
+
+def recorded_property(attr):
+    """The ``<attr>_recorded`` property: the index that ``<attr>_at`` belongs to."""
+    return IntProperty(name=f"{attr} recorded", default=-1, options={'HIDDEN'},
+                       description="The landmark index its recorded position belongs to")
+
+
+def record_position(holder, attr):
+    """Keep the local position of landmark index ``holder.<attr>`` with the index.
+
+    ``holder``: a property group of an object holding ``<attr>``, ``<attr>_at`` and
+    ``<attr>_recorded`` (``ob.cardiomap`` with 'septal_left', ..., or a named landmark item with
+    'vertex'). Stores the vertex's position in ``<attr>_at`` and the index it belongs to in
+    ``<attr>_recorded`` (-1 when the index is not a vertex of the mesh). Works in Edit Mode.
     """
-    ob = settings.id_data
-    index = getattr(settings, attr)
+    ob = holder.id_data
+    index = getattr(holder, attr)
     me = getattr(ob, "data", None)
+    if me is not None and hasattr(me, "vertices") and ob.mode == 'EDIT':
+        ob.update_from_editmode()
     if me is not None and hasattr(me, "vertices") and 0 <= index < len(me.vertices):
-        setattr(settings, attr + "_at", tuple(me.vertices[index].co))
-        setattr(settings, attr + "_recorded", index)
+        setattr(holder, attr + "_at", tuple(me.vertices[index].co))
+        setattr(holder, attr + "_recorded", index)
     else:
-        setattr(settings, attr + "_recorded", -1)
+        setattr(holder, attr + "_recorded", -1)
 
 
-def still_there(settings, attr, co):
-    """False when landmark ``attr``'s recorded vertex is no longer at its index (mesh edited).
+def still_there(holder, attr, co):
+    """False when landmark ``holder.<attr>``'s recorded vertex is no longer at its index (mesh
+    edited).
 
     ``co``: the vertex's current local position. True for a landmark without a recorded
     position (nothing to compare with).
     """
-    if getattr(settings, attr + "_recorded") != getattr(settings, attr):
+    if getattr(holder, attr + "_recorded") != getattr(holder, attr):
         return True
-    at = getattr(settings, attr + "_at")
+    at = getattr(holder, attr + "_at")
     return max(abs(a - b) for a, b in zip(at, co)) <= FOLLOW_TOL_REL * max(1.0, *map(abs, at))
 
 
-def _used(ob):
+def tracked_landmarks(ob):
+    """``[(holder, attr, label, how to pick it again)]`` for every set landmark of ``ob``: the
+    septal pair, the apex when not automatic, and the named landmarks."""
     s = ob.cardiomap
-    return [a for a in LANDMARK_ATTR.values() if not (a == "apex" and s.apex_auto)
-            and getattr(s, a) >= 0]
+    out = [(s, a, f"{_label(a)} landmark", "select one vertex, press the landmark's button")
+           for a in LANDMARK_ATTR.values()
+           if not (a == "apex" and s.apex_auto) and getattr(s, a) >= 0]
+    out += [(item, "vertex", f"named landmark {item.name.strip()!r}",
+             f"select one vertex, Add Named Landmark {item.name.strip()!r}")
+            for item in s.named_landmarks if item.vertex >= 0]
+    return out
 
 
 def follow_landmarks(ob):
-    """Re-find each landmark of ``ob`` at its recorded position after a mesh edit.
+    """Re-find each landmark of ``ob`` (septal, apex, named) at its recorded position after a
+    mesh edit.
 
-    Returns notes ("septal left followed its vertex: 644 -> 630"). A landmark whose vertex is
-    gone (no vertex at its position) is cleared, and InputError says which to pick again.
-    A landmark without a recorded position (set before positions were kept) adopts its
-    vertex's current position.
+    Returns notes ("septal left landmark followed its vertex: 644 -> 630"). A landmark whose
+    vertex is gone (no vertex at its position) is cleared, and InputError says which to pick
+    again. A landmark without a recorded position (set before positions were kept, or by a
+    script) adopts its vertex's current position.
     """
     if ob.mode == 'EDIT':
         ob.update_from_editmode()
-    s = ob.cardiomap
     co = bridge.vertex_positions(ob.data).astype(np.float64)
     if len(co) == 0:
         return []
     tol = FOLLOW_TOL_REL * max(float(np.ptp(co, axis=0).max()), 1e-12)
-    notes, gone = [], []
-    for attr in _used(ob):
-        index = getattr(s, attr)
-        if getattr(s, attr + "_recorded") != index:    # set by a script, or before positions
-            record_position(s, attr)                   # were kept: its vertex is the landmark
+    notes, gone, how = [], [], []
+    for holder, attr, label, pick in tracked_landmarks(ob):
+        index = getattr(holder, attr)
+        if getattr(holder, attr + "_recorded") != index:   # set by a script, or before positions
+            record_position(holder, attr)                  # were kept: its vertex is the landmark
             continue
-        at = np.array(getattr(s, attr + "_at"), dtype=np.float64)
+        at = np.array(getattr(holder, attr + "_at"), dtype=np.float64)
         if index < len(co) and np.linalg.norm(co[index] - at) <= tol:
             continue
         dist = np.linalg.norm(co - at, axis=1)
         j = int(np.argmin(dist))
         if dist[j] <= tol:
-            setattr(s, attr, j)
-            record_position(s, attr)
-            notes.append(f"{ob.name}: the {_label(attr)} landmark followed its vertex after the "
-                         f"edit (vertex {index} is now vertex {j})")
+            setattr(holder, attr, j)
+            record_position(holder, attr)
+            notes.append(f"{ob.name}: the {label} followed its vertex after the edit (vertex "
+                         f"{index} is now vertex {j})")
         else:
-            setattr(s, attr, -1)
-            gone.append(f"the {_label(attr)} landmark (vertex {index})")
+            setattr(holder, attr, -1)
+            gone.append(f"the {label} (vertex {index})")
+            how.append(pick)
     if gone:
         raise InputError(f"{ob.name}: {' and '.join(gone)} no longer exist: the mesh was edited "
                          "and no vertex is left where they were, so they were cleared; pick them "
-                         "again (Edit Mode: select one vertex, press the landmark's button)")
+                         f"again (Edit Mode: {'; '.join(dict.fromkeys(how))})")
     return notes
 
 

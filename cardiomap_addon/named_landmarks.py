@@ -6,6 +6,11 @@ Besides the septal pair and the apex, a surface can carry any number of named la
 and the Target both carry landmarks of the same name, Transfer to Target moves each one exactly
 onto its namesake (``core.transfer(..., landmarks=pairs)``: a fold-free warp of the flat
 domain); names only one of them has are ignored.
+
+Each item keeps its vertex's local position like the septal landmarks (recorded by Add Named
+Landmark): after an edit that renumbers the vertices the landmark follows its vertex, and one
+whose vertex was deleted is cleared with an error asking to pick it again, never silently moved
+to another vertex (:func:`.landmarks.follow_landmarks`, run by every operator that reads them).
 """
 
 import bpy
@@ -14,6 +19,7 @@ from bpy.props import IntProperty, StringProperty
 
 from ..core import InputError
 from . import selection
+from .landmarks import follow_landmarks, position_property, record_position, recorded_property, still_there
 
 __all__ = ["CLASSES", "CardioMapNamedLandmark", "named_landmarks", "landmark_pairs", "draw"]
 
@@ -23,10 +29,14 @@ class CardioMapNamedLandmark(bpy.types.PropertyGroup):
 
     vertex: IntProperty(name="Vertex", default=-1, min=-1,
                         description="Vertex index of this landmark on the bounding surface")
+    vertex_at: position_property("vertex")
+    vertex_recorded: recorded_property("vertex")
 
 
 def named_landmarks(ob):
-    """dict name -> vertex index of surface ``ob`` (checked: names set and unique, vertices valid)."""
+    """dict name -> vertex index of surface ``ob`` (checked: names set and unique, vertices valid),
+    each followed to its vertex after a mesh edit (:func:`.landmarks.follow_landmarks`)."""
+    follow_landmarks(ob)
     out = {}
     n = len(ob.data.vertices)
     for item in ob.cardiomap.named_landmarks:
@@ -36,6 +46,10 @@ def named_landmarks(ob):
                              "(CardioMap panel, Landmarks)")
         if name in out:
             raise InputError(f"{ob.name}: two named landmarks are called {name!r}; rename one")
+        if item.vertex < 0:
+            raise InputError(f"{ob.name}: landmark {name!r} is not set (its vertex was deleted by "
+                             "an edit?); pick it again: Edit Mode, select one vertex, Add Named "
+                             f"Landmark {name!r}")
         if not 0 <= item.vertex < n:
             raise InputError(f"{ob.name}: landmark {name!r} is vertex {item.vertex} but the mesh has "
                              f"{n} vertices (was it edited?); pick it again")
@@ -86,6 +100,7 @@ class CARDIOMAP_OT_add_named_landmark(bpy.types.Operator):
             item = items.add()
             item.name = name
         item.vertex = index
+        record_position(item, "vertex")        # to follow the vertex through later edits
         self.report({'INFO'}, f"{ob.name}: landmark {name!r} = vertex {index}")
         return {'FINISHED'}
 
@@ -112,6 +127,15 @@ class CARDIOMAP_OT_remove_named_landmark(bpy.types.Operator):
         return {'FINISHED'}
 
 
+def _vertex_text(ob, item):
+    verts = ob.data.vertices
+    if item.vertex < 0:
+        return "not set"
+    if item.vertex >= len(verts) or not still_there(item, "vertex", verts[item.vertex].co):
+        return f"vertex {item.vertex}?: mesh edited, re-found on next use"
+    return f"vertex {item.vertex}"
+
+
 def draw(layout, context, ob):
     """The named landmarks of surface ``ob`` (a hook of the Landmarks panel)."""
     box = layout.box()
@@ -120,7 +144,7 @@ def draw(layout, context, ob):
     for k, item in enumerate(ob.cardiomap.named_landmarks):
         row = col.row(align=True)
         row.prop(item, "name", text="")
-        row.label(text=f"vertex {item.vertex}" if item.vertex >= 0 else "not set")
+        row.label(text=_vertex_text(ob, item))
         row.operator("cardiomap.remove_named_landmark", text="", icon='X').index = k
     if context.mode == 'EDIT_MESH':
         box.operator("cardiomap.add_named_landmark", icon='ADD')

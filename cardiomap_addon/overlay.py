@@ -5,19 +5,20 @@ Does nothing in background mode: the handler is only added when Blender has a UI
 
 import bpy
 
-from .landmarks import still_there
+from .landmarks import LANDMARK_ATTR, still_there
 from .props import has_role
 
 __all__ = ["register_overlay", "unregister_overlay", "landmark_points"]
 
 COLORS = {"septal_left": (0.95, 0.2, 0.2, 1.0), "septal_right": (0.2, 0.85, 0.3, 1.0),
-          "apex": (0.25, 0.45, 1.0, 1.0)}
+          "apex": (0.25, 0.45, 1.0, 1.0), "named": (1.0, 0.75, 0.1, 1.0)}
 POINT_SIZE = 10.0
 _handle = []
 
 
 def landmark_points(scene):
-    """{color: [world positions]} of the set landmarks of visible surfaces of ``scene``.
+    """{color: [world positions]} of the set landmarks of visible surfaces of ``scene`` (septal,
+    apex, and the named ones in ``COLORS["named"]``).
 
     A landmark whose vertex was renumbered by an edit is not drawn (at another vertex) until
     an operator follows it (see :func:`.landmarks.follow_landmarks`).
@@ -27,11 +28,12 @@ def landmark_points(scene):
         if not has_role(ob, 'SURFACE') or not ob.visible_get():
             continue
         s, verts, mw = ob.cardiomap, ob.data.vertices, ob.matrix_world
-        for attr, color in COLORS.items():
-            if attr == "apex" and s.apex_auto:
-                continue
-            i = getattr(s, attr)
-            if 0 <= i < len(verts) and still_there(s, attr, verts[i].co):  # not a moved index
+        marks = [(s, a, COLORS[a]) for a in LANDMARK_ATTR.values()
+                 if not (a == "apex" and s.apex_auto)]
+        marks += [(item, "vertex", COLORS["named"]) for item in s.named_landmarks]
+        for holder, attr, color in marks:
+            i = getattr(holder, attr)
+            if 0 <= i < len(verts) and still_there(holder, attr, verts[i].co):  # not a moved index
                 out.setdefault(color, []).append(tuple(mw @ verts[i].co))
     return out
 

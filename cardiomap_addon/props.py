@@ -14,10 +14,11 @@ on a mesh whose unit is mm (1 unit = 1 mm) the numbers keep their meaning.
 
 import bpy
 from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty,
-                       FloatVectorProperty, IntProperty, PointerProperty, StringProperty)
+                       IntProperty, PointerProperty, StringProperty)
 
 from ..core.constants import DEFAULT_HEMISPHERE_RADIUS, DEFAULT_RADIAL_EXPONENT, SENSITIVITY_TOL
 from . import bridge, preferences
+from .landmarks import position_property, recorded_property
 from .named_landmarks import CardioMapNamedLandmark
 from .selection import is_mesh
 
@@ -76,17 +77,6 @@ def _is_surface(_self, ob):
     return has_role(ob, 'SURFACE')
 
 
-def _landmark_position(attr):
-    return FloatVectorProperty(name=f"{attr} position", size=3, options={'HIDDEN'},
-                               description="Local position of the landmark's vertex when it "
-                                           "was set (to find it again after an edit)")
-
-
-def _landmark_recorded(attr):
-    return IntProperty(name=f"{attr} recorded", default=-1, options={'HIDDEN'},
-                       description="The landmark index its recorded position belongs to")
-
-
 # The Surface / Target pickers list bounding surfaces only. bpy 4.2 as a Python module (the
 # wheel the tests use) crashes at interpreter exit when a PointerProperty has a poll callback,
 # so there the pickers list every object; the operators check the role either way.
@@ -111,12 +101,12 @@ class CardioMapObjectSettings(bpy.types.PropertyGroup):
                               description="Vertex index of P_R on the base edge (-1: not set)")
     apex: IntProperty(name="Apex", default=-1, min=-1,
                       description="Vertex index of the apex (used when Automatic Apex is off)")
-    septal_left_at: _landmark_position("septal_left")
-    septal_right_at: _landmark_position("septal_right")
-    apex_at: _landmark_position("apex")
-    septal_left_recorded: _landmark_recorded("septal_left")
-    septal_right_recorded: _landmark_recorded("septal_right")
-    apex_recorded: _landmark_recorded("apex")
+    septal_left_at: position_property("septal_left")
+    septal_right_at: position_property("septal_right")
+    apex_at: position_property("apex")
+    septal_left_recorded: recorded_property("septal_left")
+    septal_right_recorded: recorded_property("septal_right")
+    apex_recorded: recorded_property("apex")
     apex_auto: BoolProperty(name="Automatic Apex", default=True,
                             description="Find the apex as the point farthest from the base")
     named_landmarks: CollectionProperty(type=CardioMapNamedLandmark, name="Named Landmarks",

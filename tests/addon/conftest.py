@@ -255,6 +255,24 @@ def in_edit_mode(ob, index, op):
         bpy.ops.object.mode_set(mode='OBJECT')
 
 
+def delete_vertex(ob, index, dissolve=False):
+    """Delete vertex ``index`` of ``ob``'s mesh (Object Mode): every later vertex is renumbered.
+
+    ``dissolve``: its faces are merged into one instead of removed (no hole left).
+    """
+    import bmesh
+    bm = bmesh.new()
+    bm.from_mesh(ob.data)
+    bm.verts.ensure_lookup_table()
+    if dissolve:
+        bmesh.ops.dissolve_verts(bm, verts=[bm.verts[index]])
+    else:
+        bmesh.ops.delete(bm, geom=[bm.verts[index]], context='VERTS')
+    bm.to_mesh(ob.data)
+    bm.free()
+    ob.data.update()
+
+
 class Hearts:
     """S (surface, landmarks picked), M (detailed mesh inside S), T (target surface)."""
 

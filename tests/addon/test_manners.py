@@ -8,13 +8,12 @@ import sys
 import time
 import types
 
-import bmesh
 import bpy
 import numpy as np
 import pytest
 
 from conftest import (FRAME, MM_PER_UNIT, REFERENCE_SIZE, ROOT, Event, FakeWindowManager, Hearts,
-                      activate, draw, mesh_object, scene_state)
+                      activate, delete_vertex, draw, mesh_object, scene_state)
 
 N_BIG = 55_000                  # vertices of the large detailed mesh (the issue: >= 50 k)
 CANCEL_SECONDS = 0.5
@@ -279,16 +278,6 @@ def test_greyed_buttons_say_why(addon, core):
 
 
 # --- landmarks that survive edits -----------------------------------------------------------
-def _delete_vertex(ob, index):
-    bm = bmesh.new()
-    bm.from_mesh(ob.data)
-    bm.verts.ensure_lookup_table()
-    bmesh.ops.delete(bm, geom=[bm.verts[index]], context='VERTS')
-    bm.to_mesh(ob.data)
-    bm.free()
-    ob.data.update()
-
-
 def test_deleting_vertices_never_moves_a_landmark_silently(addon, core, capfd):
     hearts = Hearts(core)
     S = hearts.S
@@ -298,7 +287,7 @@ def test_deleting_vertices_never_moves_a_landmark_silently(addon, core, capfd):
     loop = core.boundary_loops(np.array([tuple(p.vertices) for p in S.data.polygons]))[0]
     victim = int(min(v for v in loop if v < min(left, right) and abs(int(v) - left) > 3
                      and abs(int(v) - right) > 3))
-    _delete_vertex(S, victim)                   # renumbers every later vertex
+    delete_vertex(S, victim)                   # renumbers every later vertex
     overlay = addon.cardiomap_addon.overlay
     wrong = tuple(S.matrix_world @ S.data.vertices[left].co)     # another vertex now
     assert wrong not in overlay.landmark_points(bpy.context.scene)[overlay.COLORS["septal_left"]]
@@ -310,7 +299,7 @@ def test_deleting_vertices_never_moves_a_landmark_silently(addon, core, capfd):
     for a in ("septal_left", "septal_right"):   # the same vertices, by position
         assert tuple(S.data.vertices[getattr(s, a)].co) == pos[a]
     gone, kept = s.septal_left, s.septal_right
-    _delete_vertex(S, gone)                     # the landmark's own vertex is gone
+    delete_vertex(S, gone)                     # the landmark's own vertex is gone
     with pytest.raises(RuntimeError, match="septal left landmark.*no longer exist.*pick"):
         bpy.ops.cardiomap.build_frame()
     assert s.septal_left == -1 and s.septal_right == (kept - 1 if gone < kept else kept)

@@ -4,7 +4,7 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import MM_PER_UNIT, Hearts, activate, draw, in_edit_mode, world_mm
+from conftest import FRAME, MM_PER_UNIT, Hearts, activate, delete_vertex, draw, in_edit_mode, world_mm
 
 
 def _name_vertex(ob, index, name):
@@ -84,6 +84,70 @@ def test_landmarks_panel_lists_and_removes_named_landmarks(core, hearts):
     assert ("label", "vertex 5") in shown and ("operator", "cardiomap.remove_named_landmark") in shown
     assert bpy.ops.cardiomap.remove_named_landmark(index=0) == {'FINISHED'}
     assert len(hearts.S.cardiomap.named_landmarks) == 0
+
+
+def _rim_away_from_septal(core, ob):
+    """A base-edge vertex of ``ob`` not next to a septal landmark."""
+    s = ob.cardiomap
+    loop = core.boundary_loops(np.array([tuple(p.vertices) for p in ob.data.polygons]))[0]
+    return next(int(v) for v in loop if min(abs(int(v) - s.septal_left),
+                                            abs(int(v) - s.septal_right)) > 3)
+
+
+def _counterpart(ob, i, other):
+    """The vertex of ``other`` at vertex ``i`` of ``ob``'s place, both scaled to a unit box."""
+    def unit(o):
+        co = np.array([tuple(v.co) for v in o.data.vertices])
+        return (co - co.min(axis=0)) / np.ptp(co, axis=0)
+    return int(np.argmin(np.linalg.norm(unit(other) - unit(ob)[i], axis=1)))
+
+
+def test_named_landmark_follows_its_vertex_through_an_edit(addon, core, hearts, capfd):
+    i = len(hearts.S.data.vertices) // 2                # mid-height; j: the same place on T
+    j = _counterpart(hearts.S, i, hearts.T)
+    V = world_mm(hearts.S)
+    victim = 1 + int(np.argmax(np.linalg.norm(V[1:i] - V[i], axis=1)))    # not the apex (0)
+    assert _name_vertex(hearts.S, i, "pm root") == {'FINISHED'}
+    assert _name_vertex(hearts.T, j, "pm root") == {'FINISHED'}
+    item = hearts.S.cardiomap.named_landmarks[0]
+    at = tuple(hearts.S.data.vertices[i].co)
+    delete_vertex(hearts.S, victim, dissolve=True)      # renumbers vertex i (and all after it)
+    overlay = addon.cardiomap_addon.overlay
+    wrong = tuple(hearts.S.matrix_world @ hearts.S.data.vertices[i].co)   # another vertex now
+    named = overlay.landmark_points(bpy.context.scene).get(overlay.COLORS["named"], [])
+    assert wrong not in named and len(named) == 1       # T's is drawn, S's is not misplaced
+    activate(hearts.S)
+    assert ("label", "vertex %d?: mesh edited, re-found on next use" % i) in \
+        draw("CARDIOMAP_PT_landmarks", bpy.context)
+    activate(hearts.M)
+    capfd.readouterr()
+    assert bpy.ops.cardiomap.transfer() == {'FINISHED'}
+    assert f"the named landmark 'pm root' followed its vertex after the edit (vertex {i} is now " \
+        f"vertex {i - 1})" in capfd.readouterr().out
+    assert item.vertex == i - 1 and tuple(hearts.S.data.vertices[item.vertex].co) == at
+    s = hearts.S.cardiomap                              # the septal ones followed too
+    V = world_mm(hearts.S)
+    hearts.S.data.calc_loop_triangles()                 # the dissolved vertex left an n-gon
+    F = np.array([tuple(t.vertices) for t in hearts.S.data.loop_triangles], dtype=np.int64)
+    S = core.build_frame(V, F, "LV", (s.septal_left, s.septal_right), None, **FRAME)
+    pairs = np.array([[i - 1, j]])
+    expected = core.transfer(world_mm(hearts.M), S, hearts.frame(core, "T"), landmarks=pairs,
+                             return_flags=True)[0]
+    np.testing.assert_allclose(_transferred(), expected, atol=1e-3)   # the same vertex steered it
+
+
+def test_named_landmark_whose_vertex_is_deleted_is_cleared_not_moved(core, hearts):
+    mark = _rim_away_from_septal(core, hearts.S)
+    assert _name_vertex(hearts.S, mark, "mark") == {'FINISHED'}
+    assert _name_vertex(hearts.T, _interior(core, hearts.T, 1)[0], "mark") == {'FINISHED'}
+    delete_vertex(hearts.S, mark)                       # the landmark's own vertex is gone
+    activate(hearts.M)
+    with pytest.raises(RuntimeError, match=f"named landmark 'mark' \\(vertex {mark}\\) no longer "
+                                           "exist.*cleared.*Add Named Landmark 'mark'"):
+        bpy.ops.cardiomap.transfer()
+    assert hearts.S.cardiomap.named_landmarks[0].vertex == -1
+    with pytest.raises(RuntimeError, match="landmark 'mark' is not set.*pick it again"):
+        bpy.ops.cardiomap.transfer()                    # still refused, never transferred without it
 
 
 @pytest.mark.parametrize("rule,kw", [("fraction", {"fraction": 0.6}), ("annulus", {"depth": 8.0})])
