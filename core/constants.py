@@ -145,3 +145,18 @@ SEPTAL_SNAP_MAX_EDGES = 3.0       # septal landmarks snap to the base loop from 
 ON_SURFACE_TOL_REL = 0.1          # forward: outside S by <= this x the voxel size is on S (d = 0, no flag)
 ON_SURFACE_EXACT_REL = 1e-3       # forward: inside S within this x the voxel size of S: d = 0 exactly
 CUT_REMOVED_NOTICE = 0.10          # a cut removing more than this share of the area says so first
+
+# --- internal numerics of the stages --------------------------------------------------------
+FIELD_PAD = 4                     # frame.field: grid layers beyond S (extension + spline support)
+FIELD_MIRROR = 12                 # frame.field: layers mirrored above the base (spline edges decay 0.27^k)
+FIELD_EXTEND = 4                  # frame.field: layers of extrapolation beyond the domain
+RIM_PLANAR_TOL = 1e-9             # frame.base: mm, a rim flatter than this needs no warp
+L1_COARSE_SPACING = 2.5           # frame.depth: mm, target spacing of the L1 grid
+L1_TOL = 1e-8                     # frame.depth: mm, convergence of the fixed-point iteration
+MULTIGRID_MAX_LEVELS = 12         # frame.solver: levels of the aggregation hierarchy, at most
+HOLE_REFINE_ROUNDS = 12           # mesh.holes: refinement rounds of a filled hole, at most
+HOLE_MAX_VERTICES = 400           # mesh.holes: the triangulation is O(k^3) in time, O(k^2) in memory
+EXTRACT_EDT_FRACTION = 0.25       # mesh.extract: band share of the grid above which one full EDT is cheaper
+MIN_POINTS_PER_WORKER = 5000      # common.parallel: forked workers only pay off above this
+PROGRESS_PIECES_PER_WORKER = 16   # common.parallel: pieces per worker with a progress callback
+MIN_ITEMS_PER_THREAD = 2048       # common.parallel: points per interpolation thread, at least

@@ -17,14 +17,13 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from ..constants import MIN_POINTS_PER_WORKER, PROGRESS_PIECES_PER_WORKER, MIN_ITEMS_PER_THREAD
+
 __all__ = ["can_fork", "map_in_processes", "thread_count", "thread_map", "thread_chunks"]
 
-MIN_POINTS_PER_WORKER = 5000
-PROGRESS_PIECES_PER_WORKER = 16   # with a progress callback: pieces per worker (a few per second)
 _FRAME = None            # the frame the forked workers inherit
 
 
-MIN_ITEMS_PER_THREAD = 2048
 _POOL = None             # (pid, executor): rebuilt in a forked child, whose threads are gone
 _POOL_LOCK = threading.Lock()
 

@@ -19,10 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 from .align import boundary_centroid
 from .tps import thin_plate_spline_fit, thin_plate_spline_eval
+from ..constants import RIM_PLANAR_TOL as PLANAR_TOL
 
 __all__ = ["BaseFrame", "base_frame"]
-
-PLANAR_TOL = 1e-9       # mm: a rim flatter than this needs no warp
 
 
 @dataclass

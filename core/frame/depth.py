@@ -21,11 +21,9 @@ from scipy import ndimage
 from ..errors import ComputationError
 from .field import extend_grid, layers_below_base
 from .streamlines import trace, spline_values, STOP_H, STOP_LENGTH
+from ..constants import L1_COARSE_SPACING as COARSE_SPACING, L1_TOL
 
 __all__ = ["ArcLengthField", "arc_length_to_h"]
-
-COARSE_SPACING = 2.5       # mm, target spacing of the L1 grid
-L1_TOL = 1e-8              # mm, convergence of the fixed-point iteration
 
 
 @dataclass

@@ -29,13 +29,10 @@ from ..common.geometry import grid_line_crossings, grid_line_key
 from ..mesh.prepare import check_heart_size
 from .openings import fan_caps
 from .solver import LaplaceSolver
+from ..constants import FIELD_PAD as PAD, FIELD_MIRROR as MIRROR, FIELD_EXTEND as EXTEND
 
 __all__ = ["LaplaceField", "solve_field", "extend_grid", "available_memory", "estimate_build_bytes",
            "estimate_unknowns", "check_grid_memory", "grid_bytes"]
-
-PAD = 4            # grid layers beyond S (extension + spline support)
-MIRROR = 12        # layers mirrored above the base plane (spline filter edge effects decay 0.27^k)
-EXTEND = 4         # layers of extrapolation beyond the domain
 
 
 def available_memory():

@@ -34,10 +34,9 @@ import scipy.sparse.linalg as spla
 
 from ..errors import ComputationError, InputError
 from ..constants import SOLVER_RTOL
+from ..constants import MULTIGRID_MAX_LEVELS as _MAX_LEVELS
 
 __all__ = ["LaplaceSolver", "MultigridOptions", "SolveInfo", "solve_laplace", "conjugate_gradient"]
-
-_MAX_LEVELS = 12
 
 
 @dataclass

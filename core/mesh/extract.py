@@ -28,10 +28,9 @@ from ..errors import ComputationError, InputError
 from ..common.progress import reporter
 from ..common.geometry import points_inside_closed, triangle_min_angles
 from .surface import check_arrays, connected_components, edge_topology, validate_surface
+from ..constants import EXTRACT_EDT_FRACTION as _EDT_FRACTION
 
 __all__ = ["ExtractReport", "bounding_surface", "long_axis"]
-
-_EDT_FRACTION = 0.25   # band nodes (fraction of the grid) above which one full EDT is cheaper
 
 
 @dataclass

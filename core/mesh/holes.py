@@ -24,12 +24,11 @@ from .. import constants as C
 from ..errors import InputError
 from .remesh import flip_to_delaunay
 from .surface import _half_edges, edge_topology, face_areas
+from ..constants import HOLE_REFINE_ROUNDS as _MAX_REFINE_ROUNDS, HOLE_MAX_VERTICES as _MAX_HOLE_VERTICES
 
 __all__ = ["fill_hole", "loop_perimeter", "hole_perimeter_limit", "classify_loops"]
 
 _SPLIT_FACTOR = np.sqrt(2.0)      # Liepa's density factor alpha
-_MAX_REFINE_ROUNDS = 12
-_MAX_HOLE_VERTICES = 400          # the dynamic programme is O(k^3) in time, O(k^2) in memory
 
 
 def loop_perimeter(V, loop):
