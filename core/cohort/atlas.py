@@ -25,6 +25,7 @@ import numpy as np
 from ..constants import FLAG_OK, RV_CENTER_UV
 from ..errors import InputError
 from ..io import read_mesh, write_mesh
+from ..io._common import open_npz
 from ._regions import MEASURES, segment_labels_of
 
 __all__ = ["Atlas", "build_atlas", "load_atlas", "group_ratio", "write_blender_meshes",
@@ -83,11 +84,7 @@ class Atlas:
 
 def load_atlas(path):
     """Read an atlas written by :meth:`Atlas.save`."""
-    try:
-        z = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as exc:
-        raise InputError(f"cannot read atlas {path}: {exc}") from None
-    with z:
+    with open_npz(path, "atlas") as z:
         names = [f for f in Atlas.__dataclass_fields__]
         missing = [n for n in names if n not in z.files]
         if missing:

@@ -2,9 +2,11 @@
 
 Streamline tracing is bound by ``scipy.ndimage.map_coordinates``, which releases the GIL
 (scipy >= 1.15 measured): :func:`thread_chunks` spreads one interpolation over the cores in
-this process -- also inside Blender -- with bit-identical results.  Forked processes
-(:func:`map_in_processes`) parallelise the rest of the trace too (each point's trace is
-independent, so the result is bit-identical to a single process), but only where ``fork`` is
+this process -- also inside Blender -- with bit-identical results for any thread count.
+Forked processes (:func:`map_in_processes`) parallelise the rest of the trace too; each worker
+maps a different batch of points, and a point's result depends on its batch at rounding level
+(measured: <= 4e-16 for pieces of 1500 points, ~1e-11 in disk coordinates for a point mapped alone), so the
+result agrees with a single process to rounding, not bit for bit.  Only where ``fork`` is
 safe: Linux, outside Blender (Blender's own threads make forking its process unsafe);
 elsewhere the caller runs serially.
 """

@@ -19,6 +19,7 @@ import numpy as np
 
 from .. import constants as C
 from ..errors import InputError, MappingWarning
+from ..io._common import open_npz
 from .base import BaseFrame, base_frame
 from .settings import FrameSettings
 from .warp import check_named_landmarks
@@ -440,11 +441,7 @@ def _saved_settings(meta):
 
 def load_frame(path):
     """Read a frame written by :meth:`Frame.save` -> :class:`Frame` (bit-identical results)."""
-    try:
-        z = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as exc:
-        raise InputError(f"cannot read frame file {path}: {exc}") from None
-    with z:
+    with open_npz(path, "frame file") as z:
         if "meta" not in z.files:
             raise InputError(f"{path} is not a CardioMap frame file (no metadata)")
         meta = json.loads(str(z["meta"]))

@@ -140,3 +140,11 @@ def _validate_arrays(V, F, point_data, path, spaces=False):
 
 # --------------------------------------------------------------------------------------------
 # PLY
+
+
+def open_npz(path, what):
+    """``np.load`` of a CardioMap ``.npz`` file (no pickles), or InputError naming ``what``."""
+    try:
+        return np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        raise InputError(f"cannot read {what} {path}: {exc}") from None
