@@ -27,7 +27,7 @@ with a denser apical network planted in the ``"dense"`` group) and
 """
 
 from .shapes import (hemisphere, hemisphere_landmarks, lv_ellipsoid, lv_ellipsoid_landmarks,
-                     rv_crescent, rv_crescent_landmarks, bumpy)
+                     rv_crescent, rv_crescent_landmarks, bumpy, bumpy_limit)
 from ..mesh.slicing import slice_mesh, is_closed
 from .tubes import tube_mesh, circumferential_tubes, longitudinal_tubes
 from .network import Strand, trabecular_network, trabeculated_ventricle, PART_LABELS
@@ -36,7 +36,7 @@ from .laplace import gibou_system
 from .cohort import CohortHeart, synthetic_cohort, synthetic_heart, write_synthetic_cohort
 
 __all__ = ["hemisphere", "hemisphere_landmarks", "lv_ellipsoid", "lv_ellipsoid_landmarks",
-           "rv_crescent", "rv_crescent_landmarks", "bumpy", "slice_mesh", "is_closed",
+           "rv_crescent", "rv_crescent_landmarks", "bumpy", "bumpy_limit", "slice_mesh", "is_closed",
            "tube_mesh", "circumferential_tubes", "longitudinal_tubes", "Strand",
            "trabecular_network", "trabeculated_ventricle", "PART_LABELS", "hemisphere_exact_coords",
            "gibou_system", "CohortHeart", "synthetic_cohort", "synthetic_heart", "write_synthetic_cohort"]

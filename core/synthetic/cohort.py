@@ -21,7 +21,8 @@ from ..io import write_mesh
 from ..mesh.surface import boundary_loops
 from ._mesh import _merge
 from .network import trabecular_network
-from .shapes import bumpy, lv_ellipsoid, lv_ellipsoid_landmarks, rv_crescent, rv_crescent_landmarks
+from .shapes import (bumpy, bumpy_limit, lv_ellipsoid, lv_ellipsoid_landmarks, rv_crescent,
+                     rv_crescent_landmarks)
 
 __all__ = ["CohortHeart", "synthetic_cohort", "synthetic_heart", "write_synthetic_cohort",
            "APICAL_FRACTION", "GROUPS"]
@@ -133,6 +134,10 @@ def synthetic_heart(index, seed=0, ventricle="LV", group="sparse", n_strands=140
     V, F = make(**shape, edge_length=edge_length)
     shape["amplitude"] = float(rng.uniform(*amplitude))
     shape["bump_seed"] = int(rng.integers(2**31))
+    # a few draws (2 hearts in 200) would fold this shape: those get 95 % of the largest safe one
+    limit = bumpy_limit(V, F, seed=shape["bump_seed"])
+    if shape["amplitude"] > limit:
+        shape["amplitude"] = 0.95 * limit
     V = bumpy(V, F, amplitude=shape["amplitude"], seed=shape["bump_seed"])
     left, right, apex = (lv_ellipsoid_landmarks if ventricle == "LV" else rv_crescent_landmarks)(V, F)
     net_seed = int(rng.integers(2**31))

@@ -276,6 +276,33 @@ def bumpy(V, F, amplitude=1.5, seed=0, n_modes=6, wavelength=None):
     V, F = _as_mesh(V, F)
     if not (np.isfinite(amplitude) and amplitude >= 0):
         raise InputError(f"amplitude must be a non-negative number of mm, got {amplitude!r}.")
+    D, slope, size, lam, loop, c, n = _waves(V, F, seed, n_modes, wavelength)
+    scale = amplitude / max(np.abs(D).max(), 1e-300)
+    if amplitude * slope > 0.5:
+        raise InputError(f"amplitude {amplitude} mm is too large for a surface of size "
+                         f"{size:.1f} mm with wavelength {lam:.1f} mm (the deformation could "
+                         f"fold it); use at most {0.5 / slope:.2f} mm or a longer "
+                         "wavelength.")
+    D *= scale
+    sd = (V - c) @ n
+    depth = max(-sd.min(), 1e-9)
+    L = max(4.0 * amplitude, 0.1 * depth)
+    w = 1.0 - np.exp(np.minimum(sd, 0.0) / L)
+    w[loop] = 0.0
+    dn = D @ n
+    return V + D + ((w - 1.0) * dn)[:, None] * n
+
+
+def bumpy_limit(V, F, seed=0, n_modes=6, wavelength=None):
+    """Largest ``amplitude`` (mm) that :func:`bumpy` accepts for these waves (same arguments):
+    the deformation's slope stays at most 0.5, so the surface cannot fold."""
+    V, F = _as_mesh(V, F)
+    return 0.5 / _waves(V, F, seed, n_modes, wavelength)[1]
+
+
+def _waves(V, F, seed, n_modes, wavelength):
+    """:func:`bumpy`'s plane waves -> (D (n, 3) unscaled displacements, slope per mm of
+    amplitude, size, wavelength, boundary loop, base-plane centre and normal)."""
     loop = _boundary_loop(F)
     c, n, _ = _base_plane(V, loop)
     if abs(abs(n[2]) - 1.0) < 1e-12:
@@ -290,18 +317,5 @@ def bumpy(V, F, amplitude=1.5, seed=0, n_modes=6, wavelength=None):
     phase = rng.uniform(0, 2 * np.pi, n_modes)
     amp = rng.normal(size=(n_modes, 3))
     D = np.sin((V @ k.T) * omega + phase) @ amp                         # (n, 3)
-    scale = amplitude / max(np.abs(D).max(), 1e-300)
-    slope = scale * (np.linalg.norm(amp, axis=1) * omega).sum()
-    if slope > 0.5:
-        raise InputError(f"amplitude {amplitude} mm is too large for a surface of size "
-                         f"{size:.1f} mm with wavelength {lam:.1f} mm (the deformation could "
-                         f"fold it); use at most {0.5 * amplitude / slope:.2f} mm or a longer "
-                         "wavelength.")
-    D *= scale
-    sd = (V - c) @ n
-    depth = max(-sd.min(), 1e-9)
-    L = max(4.0 * amplitude, 0.1 * depth)
-    w = 1.0 - np.exp(np.minimum(sd, 0.0) / L)
-    w[loop] = 0.0
-    dn = D @ n
-    return V + D + ((w - 1.0) * dn)[:, None] * n
+    slope = (np.linalg.norm(amp, axis=1) * omega).sum() / max(np.abs(D).max(), 1e-300)
+    return D, slope, size, lam, loop, c, n

@@ -6,7 +6,7 @@ import pytest
 from core.errors import InputError
 from core.mesh.surface import validate_surface, boundary_loops
 from core.synthetic import (hemisphere, hemisphere_landmarks, lv_ellipsoid,
-                            lv_ellipsoid_landmarks, rv_crescent, rv_crescent_landmarks, bumpy,
+                            lv_ellipsoid_landmarks, rv_crescent, rv_crescent_landmarks, bumpy, bumpy_limit,
                             slice_mesh, is_closed, tube_mesh, circumferential_tubes,
                             longitudinal_tubes, trabecular_network, trabeculated_ventricle,
                             PART_LABELS)
@@ -128,6 +128,16 @@ def test_rv_crescent_is_valid_and_concave_on_the_septum(rv):
         assert P[np.abs(P[:, 1]) < 1.5, 0].min() > horns + bulge
     with pytest.raises(InputError, match="crescent"):
         rv_crescent(crescent=2.5)
+
+
+def test_bumpy_limit_is_the_amplitude_bumpy_accepts(lv):
+    V, F = lv
+    for seed in (0, 3, 7):
+        lim = bumpy_limit(V, F, seed=seed)
+        assert 0.5 < lim < 50.0
+        bumpy(V, F, amplitude=0.999 * lim, seed=seed)
+        with pytest.raises(InputError, match=f"use at most {lim:.2f} mm"):
+            bumpy(V, F, amplitude=1.001 * lim, seed=seed)
 
 
 def test_bumpy_is_deterministic_smooth_and_keeps_the_base(lv):
