@@ -29,6 +29,7 @@ import numpy as np
 
 from .. import constants as C
 from ..errors import InputError
+from ..common.parallel import thread_limit
 from ..frame.align import boundary_centroid
 from ..frame.autolandmarks import apex_auto, lv_septal_from_rv, propose_rv_insertions
 from ..frame.base import base_frame
@@ -257,7 +258,7 @@ def record_failure(spec, settings, hearts_dir, key, reason):
     return _finish(tmp, summary, hearts_dir)
 
 
-def map_heart(spec, settings, hearts_dir, key=None):
+def map_heart(spec, settings, hearts_dir, key=None, threads=None):
     """Map one heart and write ``hearts_dir/<id>/`` -> its summary dict (never raises for the heart).
 
     Parameters
@@ -267,6 +268,9 @@ def map_heart(spec, settings, hearts_dir, key=None):
         The run's settings (default ``FrameSettings()``); the ventricle is each heart's own.
     hearts_dir : str, the run's ``DIR/hearts``
     key : str, optional, :func:`heart_key` (computed if not given)
+    threads : int, optional
+        Most threads the heart's traces may use (None: all cores); a batch running one heart per
+        core passes 1.  The outputs do not depend on it.
 
     Returns
     -------
@@ -280,7 +284,8 @@ def map_heart(spec, settings, hearts_dir, key=None):
     tmp, summary = _start(spec, settings, hearts_dir)
     try:
         summary["key"] = key or heart_key(spec, settings)
-        summary.update(_compute(spec, settings, tmp))
+        with thread_limit(threads):
+            summary.update(_compute(spec, settings, tmp))
     except Exception as exc:                         # a bad heart must not stop the batch
         for name in os.listdir(tmp):
             os.remove(os.path.join(tmp, name))

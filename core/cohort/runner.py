@@ -144,11 +144,17 @@ def _die_with_parent():
             pass
 
 
+def _threads_each(workers):
+    """Threads per heart when ``workers`` hearts run at once on this machine: the cores shared out
+    (two workers of two threads each on two cores spent 50 % more CPU per heart, measured)."""
+    return max(1, (os.cpu_count() or 1) // max(1, workers))
+
+
 def _pool_runs(todo, settings, hearts_dir, tick, n):
     ctx = mp.get_context("spawn")
     left = []
     with cf.ProcessPoolExecutor(n, mp_context=ctx, initializer=_die_with_parent) as ex:
-        futs = {ex.submit(map_heart, s, settings, hearts_dir, k): (s, k) for s, k in todo}
+        futs = {ex.submit(map_heart, s, settings, hearts_dir, k, _threads_each(n)): (s, k) for s, k in todo}
         pending = set(futs)
         try:
             for fut in cf.as_completed(futs):
@@ -162,7 +168,7 @@ def _pool_runs(todo, settings, hearts_dir, tick, n):
         tick(running=1)
         with cf.ProcessPoolExecutor(1, mp_context=ctx, initializer=_die_with_parent) as ex:
             try:
-                result = ex.submit(map_heart, spec, settings, hearts_dir, key).result()
+                result = ex.submit(map_heart, spec, settings, hearts_dir, key, _threads_each(1)).result()
             except cf.process.BrokenProcessPool:
                 result = record_failure(spec, settings, hearts_dir, key,
                                         "the worker process died (killed by the system, most likely "
@@ -183,8 +189,13 @@ def _dask_client(scheduler, cap):
             n = 0
         if n < 1:
             raise InputError(f"--scheduler {scheduler!r}: write local:N with N >= 1 workers")
-        cluster = LocalCluster(n_workers=min(n, cap), threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+        import dask
+        # Dask starts its workers with MALLOC_TRIM_THRESHOLD_=65536, which makes glibc map and
+        # unmap every large numpy temporary: measured 40 hearts, 112 s of system CPU against
+        # 9 s in the process pool; without it the two spend the same CPU per heart
+        with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+            cluster = LocalCluster(n_workers=min(n, cap), threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
         return Client(cluster), cluster, f"Dask LocalCluster of {min(n, cap)} workers"
     if "://" not in scheduler:
         raise InputError(f"--scheduler {scheduler!r} is neither an address (tcp://host:port) nor local:N")
@@ -195,8 +206,9 @@ def _dask_client(scheduler, cap):
 
 
 def _dask(todo, settings, hearts_dir, tick, client):
+    """Every heart a task with one thread for its traces (a Dask worker runs one task per thread)."""
     from dask.distributed import as_completed
-    futs = {client.submit(map_heart, s, settings, hearts_dir, k, pure=False,
+    futs = {client.submit(map_heart, s, settings, hearts_dir, k, 1, pure=False,
                           key=f"cardiomap-heart-{s.id}-{(k or 'x')[:12]}"): (s, k) for s, k in todo}
     left = len(futs)
     for fut in as_completed(list(futs)):

@@ -11,6 +11,7 @@ safe: Linux, outside Blender (Blender's own threads make forking its process uns
 elsewhere the caller runs serially.
 """
 
+import contextlib
 import multiprocessing as mp
 import os
 import sys
@@ -21,7 +22,7 @@ import numpy as np
 
 from ..constants import MIN_POINTS_PER_WORKER, PROGRESS_PIECES_PER_WORKER, MIN_ITEMS_PER_THREAD
 
-__all__ = ["can_fork", "map_in_processes", "thread_count", "thread_map", "thread_chunks"]
+__all__ = ["can_fork", "map_in_processes", "thread_count", "thread_limit", "thread_map", "thread_chunks"]
 
 _FRAME = None            # the frame the forked workers inherit
 
@@ -30,13 +31,38 @@ _POOL = None             # (pid, executor): rebuilt in a forked child, whose thr
 _POOL_LOCK = threading.Lock()
 
 
+_LIMIT = threading.local()   # per calling thread: the limit of :func:`thread_limit`, if any
+
+
 def thread_count():
-    """Threads for in-process parallel work: ``CARDIOMAP_THREADS`` or the number of cores."""
+    """Threads for in-process parallel work: the innermost :func:`thread_limit` of the calling
+    thread, else ``CARDIOMAP_THREADS``, else the number of cores."""
+    limit = getattr(_LIMIT, "n", None)
+    if limit:
+        return limit
     try:
         n = int(os.environ.get("CARDIOMAP_THREADS", "0"))
     except ValueError:
         n = 0
     return max(1, n if n > 0 else (os.cpu_count() or 1))
+
+
+@contextlib.contextmanager
+def thread_limit(n):
+    """Work started from this thread uses ``n`` threads inside the block (the innermost limit
+    wins; None leaves the current one).
+
+    For jobs that already run one task per core (a cohort's worker processes): their traces then
+    do not compete for the cores with each other's threads.  Results do not depend on it."""
+    if n is None:
+        yield
+        return
+    old = getattr(_LIMIT, "n", None)
+    _LIMIT.n = max(1, int(n))
+    try:
+        yield
+    finally:
+        _LIMIT.n = old
 
 
 def _pool(n):

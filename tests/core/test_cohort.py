@@ -224,6 +224,58 @@ def test_local_cluster_equals_process_pool(cohort, tmp_path):
     assert_same_outputs(str(tmp_path / "pool"), clean)
 
 
+def _free_port():
+    import socket
+    with socket.socket() as so:
+        so.bind(("127.0.0.1", 0))
+        return so.getsockname()[1]
+
+
+def test_remote_scheduler_address_equals_process_pool(cohort, tmp_path):
+    """--scheduler tcp://...: a real Dask scheduler and worker started as their own processes
+    (as on a cluster), the batch submitted to the address; outputs equal the clean run."""
+    pytest.importorskip("dask.distributed")
+    manifest, clean, _ = cohort
+    port = _free_port()
+    addr = f"tcp://127.0.0.1:{port}"
+    env = dict(os.environ, PYTHONPATH=ROOT)
+    dask = [sys.executable, "-m", "distributed.cli"]
+    procs = [subprocess.Popen([*dask[:2], "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
+                               "--port", str(port), "--no-dashboard"],
+                              env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        procs.append(subprocess.Popen([*dask[:2], "distributed.cli.dask_worker", addr, "--nworkers", "1",
+                                       "--nthreads", "1", "--no-dashboard"], cwd=str(tmp_path),
+                                      env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        cmd, env2 = _cli("run", manifest, "--out", str(tmp_path / "remote"), "--voxel-size", "2",
+                         "--scheduler", addr, "--quiet")
+        rc = subprocess.run(cmd, env=env2, capture_output=True, text=True, timeout=600)
+        assert rc.returncode == 0, rc.stdout + rc.stderr
+        assert f"Dask scheduler {addr}" in rc.stdout
+        assert_same_outputs(str(tmp_path / "remote"), clean)
+    finally:
+        for p in procs[::-1]:
+            p.terminate()
+            p.wait(timeout=30)
+    with pytest.raises(InputError, match="cannot reach the Dask scheduler"):
+        run_cohort(manifest, str(tmp_path / "gone"), scheduler=addr, settings=SETTINGS, progress=False)
+
+
+def test_local_cluster_workers_keep_glibc_default_trimming():
+    """Dask's default MALLOC_TRIM_THRESHOLD_=65536 made every large temporary an mmap/munmap
+    (14x the system CPU on a cohort): our LocalCluster's workers start without it."""
+    pytest.importorskip("dask.distributed")
+    from core.cohort.runner import _dask_client
+    client, cluster, what = _dask_client("local:1", 1)
+    try:
+        env = client.run(lambda: (os.environ.get("MALLOC_TRIM_THRESHOLD_"),
+                                  os.environ.get("OMP_NUM_THREADS")))
+        assert list(env.values()) == [(None, "1")], env
+    finally:
+        client.close()
+        cluster.close()
+
+
 def test_scheduler_errors(cohort, tmp_path):
     manifest, _, _ = cohort
     with pytest.raises(InputError, match="neither an address"):
@@ -309,6 +361,14 @@ def test_synthetic_heart_is_reproducible_and_dense_has_more_apical_material():
     assert a.truth["apical_vertices"] > sparse.truth["apical_vertices"]
     with pytest.raises(InputError, match="group must be one of"):
         synthetic_heart(0, group="medium")
+
+
+def test_a_draw_that_would_fold_the_shape_gets_a_safe_amplitude():
+    """Heart 132 of seed 0 draws 2.47 mm for waves that allow 2.41 mm: it is made at 95 % of
+    the limit (and says so in its truth) instead of stopping the generator."""
+    h = synthetic_heart(132, seed=0, **TINY)
+    assert h.truth["shape"]["amplitude"] < 2.41
+    assert core.validate_surface(*h.S).is_valid_bounding_surface
 
 
 def test_write_synthetic_cohort_manifest_and_truth(cohort):

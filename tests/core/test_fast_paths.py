@@ -151,3 +151,19 @@ def test_threaded_gradient_gives_the_same_numbers(monkeypatch):
         out[n] = (c, fr.inverse(c, return_flags=True)[0])
     assert np.array_equal(out["1"][0], out["3"][0])
     assert np.array_equal(out["1"][1], out["3"][1])
+    # a thread_limit (as a cohort worker sets it) wins over the environment, only in its block
+    # and only for the thread that set it
+    import threading
+    from core.common.parallel import thread_count, thread_limit
+    seen = []
+    with thread_limit(1):
+        assert thread_count() == 1
+        with thread_limit(2):
+            assert thread_count() == 2
+        assert thread_count() == 1
+        t = threading.Thread(target=lambda: seen.append(thread_count()))
+        t.start()
+        t.join()
+        c = fr.forward(P, return_flags=True)[0]
+    assert seen == [3] and thread_count() == 3
+    assert np.array_equal(out["3"][0], c)
