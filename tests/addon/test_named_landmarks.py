@@ -18,7 +18,7 @@ def _interior(core, ob, k):
     V = world_mm(ob)
     rim = np.concatenate(core.boundary_loops(F))
     d = np.min(np.linalg.norm(V[:, None] - V[rim][None], axis=2), axis=1)
-    return [int(i) for i in np.argsort(-d)[5:5 + 40:40 // k][:k]]
+    return [int(i) for i in np.argsort(-d, kind="stable")[5:5 + 40:40 // k][:k]]
 
 
 def _transferred(kind="TRANSFER"):
@@ -27,20 +27,30 @@ def _transferred(kind="TRANSFER"):
     return np.array([tuple(v.co) for v in obs[0].data.vertices]) * MM_PER_UNIT
 
 
+def _counterparts(core, hearts, s_idx):
+    """T's vertices nearest to where the plain transfer puts S's vertices ``s_idx``: pairs that
+    agree with the frames' correspondence up to the mesh spacing (so the warp cannot fold),
+    whatever order the ties of :func:`_interior` come in on this CPU."""
+    S, T = hearts.frame(core, "S"), hearts.frame(core, "T")
+    P = core.transfer(S.vertices[s_idx], S, T)
+    return [int(np.argmin(np.linalg.norm(T.vertices - p, axis=1))) for p in P]
+
+
 def test_named_landmarks_steer_transfer(core, hearts):
-    s_idx, t_idx = _interior(core, hearts.S, 2), _interior(core, hearts.T, 2)
-    for name, i, j in zip(("pm anterior", "pm posterior"), s_idx, t_idx):
+    s_idx = _interior(core, hearts.S, 2)
+    t_idx = _counterparts(core, hearts, s_idx)
+    for name, i, j in zip(("pm anterior", "pm posterior"), s_idx[::-1], t_idx):
         assert _name_vertex(hearts.S, i, name) == {'FINISHED'}
         assert _name_vertex(hearts.T, j, name) == {'FINISHED'}
     assert _name_vertex(hearts.T, 3, "only on the target") == {'FINISHED'}
     assert [(it.name, it.vertex) for it in hearts.S.cardiomap.named_landmarks] == \
-        [("pm anterior", s_idx[0]), ("pm posterior", s_idx[1])]
-    assert _name_vertex(hearts.S, s_idx[1], "pm anterior") == {'FINISHED'}   # same name: moved
-    assert _name_vertex(hearts.S, s_idx[0], "pm posterior") == {'FINISHED'}
+        [("pm anterior", s_idx[1]), ("pm posterior", s_idx[0])]
+    assert _name_vertex(hearts.S, s_idx[0], "pm anterior") == {'FINISHED'}   # same name: moved
+    assert _name_vertex(hearts.S, s_idx[1], "pm posterior") == {'FINISHED'}
     assert len(hearts.S.cardiomap.named_landmarks) == 2
     activate(hearts.M)
     assert bpy.ops.cardiomap.transfer() == {'FINISHED'}
-    pairs = np.array([[s_idx[1], t_idx[0]], [s_idx[0], t_idx[1]]])
+    pairs = np.array([[s_idx[0], t_idx[0]], [s_idx[1], t_idx[1]]])
     S, T = hearts.frame(core, "S"), hearts.frame(core, "T")
     expected = core.transfer(world_mm(hearts.M), S, T, landmarks=pairs, return_flags=True)[0]
     np.testing.assert_allclose(_transferred(), expected, atol=1e-3)
