@@ -29,7 +29,7 @@ from scipy import ndimage
 
 from ..constants import TRACE_RTOL, TRACE_MAX_STEP, TRACE_MIN_STEP, TRACE_MAX_STEPS, DEPTH_STOP_GTOL
 from ..common.geometry import TriangleIndex3D, segment_triangle_intersections
-from ..common.parallel import thread_chunks
+from ..common.parallel import thread_chunks, thread_map
 
 __all__ = ["GradientField", "TraceResult", "trace", "spline_values", "STOP_S", "STOP_H", "STOP_LENGTH",
            "STOP_STALLED", "STOP_PASSED"]
@@ -72,13 +72,16 @@ class GradientField:
         self.fcoef = c.astype(np.float32)
         smooth = np.array([1 / 6, 2 / 3, 1 / 6])
         diff = np.array([-0.5, 0.0, 0.5]) / self.h
-        self.gcoef = []
-        for a in range(3):
+
+        def component(a):
             g = c
             for b in range(3):
                 g = ndimage.correlate1d(g, diff if a == b else smooth, axis=b, mode="nearest")
             g = ndimage.spline_filter(g, order=GRADIENT_ORDER, mode="nearest")
-            self.gcoef.append(g.astype(np.float32))
+            return g.astype(np.float32)
+        # the three components on the cores (ndimage's filters release the GIL; each component is
+        # computed exactly as serially, so the numbers are the same)
+        self.gcoef = thread_map(component, range(3))
 
     def _idx(self, X):
         """Grid coordinates (3, k), C-contiguous (as map_coordinates reads them), of points X (k, 3)."""
