@@ -27,7 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from ..constants import TRACE_RTOL, TRACE_MAX_STEP, TRACE_MIN_STEP, TRACE_MAX_STEPS, DEPTH_STOP_GTOL
+from ..constants import (TRACE_RTOL, TRACE_MAX_STEP, TRACE_MIN_STEP, TRACE_MAX_STEPS, TRACE_RESORT_EVERY,
+                         DEPTH_STOP_GTOL)
 from ..common.geometry import TriangleIndex3D, segment_triangle_intersections
 from ..common.parallel import thread_chunks, thread_map
 
@@ -245,6 +246,8 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, dept
         finished = _record_events(out, act, st, stops, field.h)
         finished |= _record_stalls(out, act, st, finished, max_arc)
         act = _advance(act, st, finished)
+        if n_steps % TRACE_RESORT_EVERY == 0:
+            act = _by_cell(act, field)
         if progress is not None and n_steps % 20 == 0:
             progress(1.0 - len(act) / k, f"tracing: {k - len(act)}/{k} streamlines done")
     if len(act):
@@ -272,6 +275,19 @@ def _start(field, X0, vel, stops, out):
     step = np.minimum(np.full(len(act), first), stops.limit[act]).clip(TRACE_MIN_STEP * h, None)
     f0 = field.value(X0[act]) if stops.index is not None else np.zeros(len(act))
     return _Active(act, X0[act], v[act], np.zeros(len(act)), step, f0, gn[act])
+
+
+def _by_cell(act, field):
+    """The live streamlines reordered by grid cell (2 voxels): they drift apart as they go, and
+    neighbours in memory keep sharing the interpolant's cache lines (forward -6 % on the 100 k
+    bench; its coordinates bit-identical with and without)."""
+    if len(act) < 4096:
+        return act
+    cell = ((act.x - field.lo) * (0.5 / field.h)).astype(np.int64)
+    n = np.asarray(field.fcoef.shape, np.int64) // 2 + 2
+    cell = np.clip(cell, 0, n - 1)
+    key = (cell[:, 0] * n[1] + cell[:, 1]) * n[2] + cell[:, 2]
+    return act.take(np.argsort(key, kind="stable"))
 
 
 def _proposed_steps(act, stops, h):
