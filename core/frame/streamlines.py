@@ -268,13 +268,18 @@ def _start(field, X0, vel, stops, out):
     done_len = stops.limit <= 0
     out.stop[done_len & alive] = STOP_LENGTH
     act = np.flatnonzero(alive & ~done_len)
-    cell = np.floor((X0[act] - field.lo) / h).astype(np.int64)
-    act = act[np.lexsort((cell[:, 2], cell[:, 1], cell[:, 0]))]
+    act = act[_cell_order(X0[act], field, 1)]
     # first step: the inverse starts on S, where the extrapolated field is rough; others start inside
     first = (2.0 if stops.index is not None else 0.5) * h
     step = np.minimum(np.full(len(act), first), stops.limit[act]).clip(TRACE_MIN_STEP * h, None)
     f0 = field.value(X0[act]) if stops.index is not None else np.zeros(len(act))
     return _Active(act, X0[act], v[act], np.zeros(len(act)), step, f0, gn[act])
+
+
+def _cell_order(X, field, voxels):
+    """Order of points X (k, 3) by grid cell of ``voxels`` voxels (x, then y, then z; stable)."""
+    cell = np.floor((X - field.lo) / (voxels * field.h)).astype(np.int64)
+    return np.lexsort((cell[:, 2], cell[:, 1], cell[:, 0]))
 
 
 def _by_cell(act, field):
@@ -283,11 +288,7 @@ def _by_cell(act, field):
     bench; its coordinates bit-identical with and without)."""
     if len(act) < 4096:
         return act
-    cell = ((act.x - field.lo) * (0.5 / field.h)).astype(np.int64)
-    n = np.asarray(field.fcoef.shape, np.int64) // 2 + 2
-    cell = np.clip(cell, 0, n - 1)
-    key = (cell[:, 0] * n[1] + cell[:, 1]) * n[2] + cell[:, 2]
-    return act.take(np.argsort(key, kind="stable"))
+    return act.take(_cell_order(act.x, field, 2))
 
 
 def _proposed_steps(act, stops, h):

@@ -239,14 +239,14 @@ def test_remote_scheduler_address_equals_process_pool(cohort, tmp_path):
     port = _free_port()
     addr = f"tcp://127.0.0.1:{port}"
     env = dict(os.environ, PYTHONPATH=ROOT)
-    dask = [sys.executable, "-m", "distributed.cli"]
-    procs = [subprocess.Popen([*dask[:2], "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
+    procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
                                "--port", str(port), "--no-dashboard"],
                               env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
     try:
-        procs.append(subprocess.Popen([*dask[:2], "distributed.cli.dask_worker", addr, "--nworkers", "1",
-                                       "--nthreads", "1", "--no-dashboard"], cwd=str(tmp_path),
-                                      env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", addr,
+                                       "--nworkers", "1", "--nthreads", "1", "--no-dashboard"],
+                                      cwd=str(tmp_path), env=env, stdout=subprocess.DEVNULL,
+                                      stderr=subprocess.DEVNULL))
         cmd, env2 = _cli("run", manifest, "--out", str(tmp_path / "remote"), "--voxel-size", "2",
                          "--scheduler", addr, "--quiet")
         rc = subprocess.run(cmd, env=env2, capture_output=True, text=True, timeout=600)
