@@ -60,6 +60,7 @@ TRACE_RTOL = 1e-6                 # local error per step, relative to the voxel 
 TRACE_MAX_STEP = 8.0              # voxels
 TRACE_MIN_STEP = 1e-4             # voxels; smaller means the streamline stalls
 TRACE_MAX_STEPS = 5000
+TRACE_MIN_POINTS_PER_THREAD = 8192   # streamlines.trace: a piece traced whole in one thread, at least
 TRACE_RESORT_EVERY = 3            # steps between re-sorts of the live streamlines by cell (cache locality)
 DEPTH_STOP_GTOL = 1e-12           # mm: the inverse's depth stop is final once |(1-d) s - d L1| is below
 

@@ -1,8 +1,10 @@
 """Parallel work: threads inside one process, and forked processes for large point sets.
 
 Streamline tracing is bound by ``scipy.ndimage.map_coordinates``, which releases the GIL
-(scipy >= 1.15 measured): :func:`thread_chunks` spreads one interpolation over the cores in
-this process -- also inside Blender -- with bit-identical results for any thread count.
+(scipy >= 1.15 measured), as numpy's loops do: a large trace is split into pieces of
+streamlines, each traced whole in a thread (:func:`core.frame.streamlines.trace`), and a smaller
+one spreads each interpolation over the cores (:func:`thread_chunks`) -- in this process, also
+inside Blender, with bit-identical results for any thread count (tested).
 Forked processes (:func:`map_in_processes`) parallelise the rest of the trace too; each worker
 maps a different batch of points, and a point's result depends on its batch at rounding level
 (measured: <= 4e-16 for pieces of 1500 points, ~1e-11 in disk coordinates for a point mapped alone), so the

@@ -28,9 +28,9 @@ import numpy as np
 from scipy import ndimage
 
 from ..constants import (TRACE_RTOL, TRACE_MAX_STEP, TRACE_MIN_STEP, TRACE_MAX_STEPS, TRACE_RESORT_EVERY,
-                         DEPTH_STOP_GTOL)
+                         TRACE_MIN_POINTS_PER_THREAD, DEPTH_STOP_GTOL)
 from ..common.geometry import TriangleIndex3D, segment_triangle_intersections
-from ..common.parallel import thread_chunks, thread_map
+from ..common.parallel import thread_chunks, thread_count, thread_limit, thread_map
 
 __all__ = ["GradientField", "TraceResult", "trace", "spline_values", "STOP_S", "STOP_H", "STOP_LENGTH",
            "STOP_STALLED", "STOP_PASSED"]
@@ -192,12 +192,18 @@ class _Step:
 
 
 def _unit_velocity(field, direction):
+    """X (k, 3) -> (unit velocity (k, 3) C-ordered, |grad f| (k,)), from elementwise operations
+    only: a streamline's numbers then do not depend on which others share its batch (einsum on
+    the gradient's transposed layout runs SIMD with fused multiply-adds except in the loop
+    tail, so the last few rows of each batch would round differently)."""
     def vel(X):
-        g = field.gradient(X)
+        g = field.gradient(X).T                    # (3, k) rows
+        n = np.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2])
+        v = np.empty((g.shape[1], 3))
+        np.divide(g.T, np.maximum(n, 1e-300)[:, None], out=v)
         if direction < 0:
-            g = np.negative(g, out=g)
-        n = np.sqrt(np.einsum("ij,ij->i", g, g))
-        return g / np.maximum(n, 1e-300)[:, None], n
+            np.negative(v, out=v)
+        return v, n
     return vel
 
 
@@ -223,13 +229,45 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, dept
     TraceResult
     """
     X0 = np.asarray(X0, float)
+    index = surface if isinstance(surface, TriangleIndex3D) or surface is None else TriangleIndex3D(*surface)
+    limit = np.full(len(X0), np.inf) if max_length is None else np.asarray(max_length, float)
+    pieces = _pieces(len(X0))
+    if pieces <= 1 or progress is not None:
+        return _trace(field, X0, direction, index, radius, limit, depth_stop, rtol, progress)
+    if index is not None:            # its lazily built tables, before the threads share it
+        index.planes, index._buckets()
+    parts = np.array_split(_cell_order(X0, field, 8), pieces)
+
+    def one(p):
+        ds = None if depth_stop is None else (np.asarray(depth_stop[0], float)[p], depth_stop[1])
+        with thread_limit(1):
+            return _trace(field, X0[p], direction, index, radius, limit[p], ds, rtol, None)
+    res = thread_map(one, parts)
+    k = len(X0)
+    out = TraceResult(point=np.empty((k, 3)), length=np.empty(k), stop=np.empty(k, np.int8),
+                      tri=np.empty(k, np.int64), bary=np.empty((k, 3)), steps=max(r.steps for r in res))
+    for p, r in zip(parts, res):
+        out.point[p], out.length[p], out.stop[p], out.tri[p], out.bary[p] = r.point, r.length, r.stop, r.tri, r.bary
+    return out
+
+
+def _pieces(k):
+    """Pieces the streamlines of one trace are split into, each traced whole in one thread
+    (numpy and scipy release the GIL in their loops): two per thread, for balance, and none
+    smaller than ``TRACE_MIN_POINTS_PER_THREAD``."""
+    n = thread_count()
+    if n <= 1:
+        return 1
+    return int(min(2 * n, k // TRACE_MIN_POINTS_PER_THREAD))
+
+
+def _trace(field, X0, direction, index, radius, limit, depth_stop, rtol, progress):
+    """:func:`trace` of one batch of streamlines (``limit``: (k,) arc lengths, inf: none)."""
     k = len(X0)
     out = TraceResult(point=X0.copy(), length=np.zeros(k), stop=np.full(k, STOP_STALLED, np.int8),
                       tri=np.full(k, -1, np.int64), bary=np.full((k, 3), np.nan), steps=0)
     if k == 0:
         return out
-    index = surface if isinstance(surface, TriangleIndex3D) or surface is None else TriangleIndex3D(*surface)
-    limit = np.full(k, np.inf) if max_length is None else np.asarray(max_length, float).copy()
     stops = _Stops(index=index, radius=radius, limit=limit, depth=depth_stop)
     vel = _unit_velocity(field, direction)
     act = _start(field, X0, vel, stops, out)
@@ -320,12 +358,25 @@ def _dormand_prince(vel, act, hs, tol, h):
     err = np.linalg.norm(hcol * sum(_E[j] * ks[j] for j in range(7) if _E[j] != 0), axis=1)
     hmin = TRACE_MIN_STEP * h
     ok = (err <= tol) | (hs <= hmin)
-    fac = np.clip(0.85 * (tol / np.maximum(err, 1e-300)) ** 0.2, 0.2, 2.5)
+    fac = np.clip(0.85 * _fifth_root(np.clip(tol / np.maximum(err, 1e-300), 5e-4, 300.0)), 0.2, 2.5)
     # a step forced through at the minimum size means the field is not smooth there (beyond its
     # extension): the streamline stalls rather than crawl
     stalled = (kn[5] <= 1e-12) | (np.min(np.stack(kn), axis=0) <= 1e-12) | ((err > tol) & (hs <= 10 * hmin))
     nxt = np.where(ok, hs * fac, hs * np.minimum(fac, 0.9)).clip(hmin, TRACE_MAX_STEP * h)
     return _Step(x_new=x_new, v_new=ks[6], g_new=kn[5], hs=hs, ok=ok, stalled=stalled, next_step=nxt)
+
+
+def _fifth_root(r):
+    """r ** 0.2 for r in [5e-4, 300] (beyond, the step factor is clipped anyway), from +, *, /
+    and sqrt only: these round the same in every SIMD lane and loop tail, so a streamline's
+    steps do not depend on which others share its batch (numpy's vectorised power may differ by
+    an ulp between lanes and tail).  Newton on y^5 = r from y = r^(1/4): within 5e-16 after 7
+    iterations over that range."""
+    y = np.sqrt(np.sqrt(r))
+    for _ in range(7):
+        y2 = y * y
+        y = 0.8 * y + 0.2 * r / (y2 * y2)
+    return y
 
 
 def _mirror(st, act):

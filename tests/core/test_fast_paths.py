@@ -137,7 +137,8 @@ def test_multigrid_options_are_checked():
 
 
 def test_threaded_gradient_gives_the_same_numbers(monkeypatch):
-    """map_coordinates releases the GIL: the gradient is split over threads, bit-identically."""
+    """map_coordinates releases the GIL: the gradient is split over threads, bit-identically;
+    and a large trace is split into pieces traced whole in threads, bit-identically too."""
     V, F = synthetic.hemisphere(30.0, 2.0)
     il, ir, ap = synthetic.hemisphere_landmarks(V, F)
     fr = core.build_frame(V, F, "LV", (il, ir), apex=ap, voxel_size=1.5, radial_exponent=1.0)
@@ -151,6 +152,16 @@ def test_threaded_gradient_gives_the_same_numbers(monkeypatch):
         out[n] = (c, fr.inverse(c, return_flags=True)[0])
     assert np.array_equal(out["1"][0], out["3"][0])
     assert np.array_equal(out["1"][1], out["3"][1])
+    from core.frame import streamlines
+    monkeypatch.setattr(streamlines, "TRACE_MIN_POINTS_PER_THREAD", 500)
+    assert streamlines._pieces(len(P)) == 6            # 3 threads, two pieces each
+    c = fr.forward(P, return_flags=True)[0]
+    assert np.array_equal(c, out["1"][0])
+    assert np.array_equal(fr.inverse(c, return_flags=True)[0], out["1"][1])
+    for n in (2, 5):                                   # other splits: the same numbers
+        monkeypatch.setenv("CARDIOMAP_THREADS", str(n))
+        assert np.array_equal(fr.forward(P, return_flags=True)[0], out["1"][0])
+    monkeypatch.setenv("CARDIOMAP_THREADS", "3")
     # a thread_limit (as a cohort worker sets it) wins over the environment, only in its block
     # and only for the thread that set it
     import threading
