@@ -5,10 +5,10 @@ Streamline tracing is bound by ``scipy.ndimage.map_coordinates``, which releases
 streamlines, each traced whole in a thread (:func:`core.frame.streamlines.trace`), and a smaller
 one spreads each interpolation over the cores (:func:`thread_chunks`) -- in this process, also
 inside Blender, with bit-identical results for any thread count (tested).
-Forked processes (:func:`map_in_processes`) parallelise the rest of the trace too; each worker
-maps a different batch of points, and a point's result depends on its batch at rounding level
-(measured: <= 4e-16 for pieces of 1500 points, ~1e-11 in disk coordinates for a point mapped alone), so the
-result agrees with a single process to rounding, not bit for bit.  Only where ``fork`` is
+Forked processes (:func:`map_in_processes`) parallelise the rest of the map too; each worker
+maps a different batch of points, and as a point's numbers depend on its own coordinates only
+(no BLAS product or einsum whose rounding depends on a row's place in its batch), the result is
+the single process's, bit for bit (tested).  Only where ``fork`` is
 safe: Linux, outside Blender (Blender's own threads make forking its process unsafe);
 elsewhere the caller runs serially.
 """
@@ -33,15 +33,19 @@ _POOL = None             # (pid, executor): rebuilt in a forked child, whose thr
 _POOL_LOCK = threading.Lock()
 
 
+_PREFIX = "cardiomap-pool"
 _LIMIT = threading.local()   # per calling thread: the limit of :func:`thread_limit`, if any
 
 
 def thread_count():
     """Threads for in-process parallel work: the innermost :func:`thread_limit` of the calling
-    thread, else ``CARDIOMAP_THREADS``, else the number of cores."""
+    thread, else 1 in a thread of the pool itself, else ``CARDIOMAP_THREADS``, else the number
+    of cores."""
     limit = getattr(_LIMIT, "n", None)
     if limit:
         return limit
+    if threading.current_thread().name.startswith(_PREFIX):
+        return 1            # already one of the pool's threads: work queued to the pool would wait on itself
     try:
         n = int(os.environ.get("CARDIOMAP_THREADS", "0"))
     except ValueError:
@@ -71,7 +75,7 @@ def _pool(n):
     global _POOL
     with _POOL_LOCK:
         if _POOL is None or _POOL[0] != os.getpid() or _POOL[1]._max_workers != n:
-            _POOL = (os.getpid(), ThreadPoolExecutor(max_workers=n, thread_name_prefix="cardiomap"))
+            _POOL = (os.getpid(), ThreadPoolExecutor(max_workers=n, thread_name_prefix=_PREFIX))
         return _POOL[1]
 
 

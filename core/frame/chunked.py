@@ -1,10 +1,9 @@
 """Point maps in chunks, so that a long forward / inverse / transfer reports progress and cancels.
 
-Every point's streamline is traced independently of the others, so mapping a point set in
-pieces gives the result of one call: bit for bit for a planar rim (chunks start at multiples of
-``MAP_CHUNK_ALIGN`` points, so vector and BLAS kernels see each row at the same place); where a
-non-planar rim is warped, the warp's thin plate spline is a threaded BLAS product that may round
-a few rows differently (1e-13, as for any other batch the points were mapped in). The first chunk has
+Every point's streamline is traced independently of the others, and every operation on a
+point's numbers (the rim warp's thin plate spline included) rounds the same whatever batch the
+point is in, so mapping a point set in pieces gives the result of one call, bit for bit (tested
+with a warped rim).  The first chunk has
 ``MAP_CHUNK_POINTS`` points; each later one is sized from the measured speed to take about
 ``MAP_CHUNK_SECONDS``, so the caller's ``progress`` runs several times a second and raising from
 it stops the work within one chunk.

@@ -6,6 +6,8 @@ base frame (:mod:`.base`).
 
 import numpy as np
 
+from ..common.parallel import thread_map
+
 
 def _tps_kernel(r2):
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -39,14 +41,15 @@ def thin_plate_spline_eval(controls, coef, q, chunk=8192):
     """Evaluate a thin plate spline (see :func:`thin_plate_spline_fit`) at q (n, 2) -> (n, k).
 
     The kernel block of each chunk is built in place (two coordinate differences, one log) and
-    contracted with one matrix product: bounded memory, about 2 ns per point and control point.
+    contracted by row sums: bounded memory, about 3 ns per point and control point.
     """
     controls = np.asarray(controls, float)
     c = len(controls)
     q = np.asarray(q, float).reshape(-1, 2)
     out = np.empty((len(q), coef.shape[1]))
     cx, cy, w = controls[:, 0], controls[:, 1], coef[:c]
-    for s in range(0, len(q), chunk):
+
+    def block(s):
         qq = q[s:s + chunk]
         r2 = qq[:, 0:1] - cx
         r2 *= r2
@@ -55,7 +58,14 @@ def thin_plate_spline_eval(controls, coef, q, chunk=8192):
         r2 += dy
         K = np.log(np.maximum(r2, 1e-300, out=dy), out=dy)     # r2 = 0 (a control point): 0 * log(tiny) = 0
         K *= r2
-        out[s:s + chunk] = 0.5 * (K @ w) + coef[c] + qq @ coef[c + 1:]
+        for j in range(w.shape[1]):   # row sums, not BLAS: a matrix-vector product rounds the
+            o = (K * w[:, j]).sum(axis=1)          # rows of a short batch's tail differently
+            o *= 0.5
+            o += coef[c, j] + qq[:, 0] * coef[c + 1, j] + qq[:, 1] * coef[c + 2, j]
+            out[s:s + chunk, j] = o
+    # the chunks on the cores (numpy releases the GIL); every point's numbers depend on its own
+    # coordinates only, not on the chunks, the batch or the thread count
+    thread_map(block, range(0, len(q), chunk))
     return out
 
 

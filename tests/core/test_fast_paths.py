@@ -178,3 +178,13 @@ def test_threaded_gradient_gives_the_same_numbers(monkeypatch):
         c = fr.forward(P, return_flags=True)[0]
     assert seen == [3] and thread_count() == 3
     assert np.array_equal(out["3"][0], c)
+
+
+def test_nested_thread_work_runs_serially_in_the_pool(monkeypatch):
+    """Work started from one of the pool's own threads runs there, serially: queued to the pool
+    it would wait on itself (with two threads busy waiting, nothing would ever run)."""
+    from core.common.parallel import thread_count, thread_map
+    monkeypatch.setenv("CARDIOMAP_THREADS", "2")
+    inner = thread_map(lambda i: (thread_count(), thread_map(lambda j: i * j, range(4))), range(4))
+    assert inner == [(1, [i * j for j in range(4)]) for i in range(4)]
+    assert thread_count() == 2

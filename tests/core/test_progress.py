@@ -68,10 +68,10 @@ def test_chunked_maps_are_bit_identical(hemi):
     assert any(0.4 < f < 0.6 for f in fractions)           # the forward half, then the inverse
 
 
-def test_chunked_maps_with_a_warped_rim_agree_to_rounding():
+def test_chunked_maps_with_a_warped_rim_give_the_same_numbers():
     """A non-planar rim: the base warp runs on every chunk. Its Newton inverse converges point by
-    point and chunks are aligned, so only the thin plate spline's threaded BLAS product can
-    round a few rows differently (as for any other batch of points): 1e-12 at most."""
+    point and its thin plate spline is contracted by row sums (a BLAS matrix-vector product
+    rounded the rows of a short chunk's tail differently), so chunks change nothing."""
     V, F = synthetic.hemisphere(30.0, 1.5)
     il, ir, ap = synthetic.hemisphere_landmarks(V, F)
     loop = core.boundary_loops(F)[0]
@@ -82,14 +82,12 @@ def test_chunked_maps_with_a_warped_rim_agree_to_rounding():
     P = _points(5003, seed=4)
     coords, flags = fr.forward(P, return_flags=True)
     chunked = fr.forward(P, return_flags=True, progress=Recorder())
-    np.testing.assert_allclose(chunked[0], coords, rtol=0, atol=1e-11)
+    np.testing.assert_array_equal(chunked[0], coords)
     np.testing.assert_array_equal(chunked[1], flags)
-    same = np.all((chunked[0] == coords) | np.isnan(coords), axis=1)
-    assert same.mean() > 0.99
     C_ok = coords[np.all(np.isfinite(coords), axis=1)]
     back = fr.inverse(C_ok, return_flags=True)
     back_c = fr.inverse(C_ok, return_flags=True, progress=Recorder())
-    np.testing.assert_allclose(back_c[0], back[0], rtol=0, atol=1e-10)
+    np.testing.assert_array_equal(back_c[0], back[0])
     np.testing.assert_array_equal(back_c[1], back[1])
 
 
