@@ -56,7 +56,9 @@ BYTES_PER_GRID_NODE = 48          # gradient interpolant, per grid node
 BUILD_FIXED_BYTES = 2 * 2**20     # independent of the grid: surface, flat map, small temporaries
 
 # --- tracing ------------------------------------------------------------------------------
-TRACE_RTOL = 1e-6                 # local error per step, relative to the voxel size
+TRACE_RTOL = 7e-7                 # local error per step, relative to the voxel size (with the
+                                  # approximating splines every round-trip figure is below what 1e-6 gave
+                                  # with interpolating ones, for 14 % fewer evaluations)
 TRACE_MAX_STEP = 8.0              # voxels
 TRACE_MIN_STEP = 1e-4             # voxels; smaller means the streamline stalls
 TRACE_MAX_STEPS = 5000

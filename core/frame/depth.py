@@ -21,7 +21,7 @@ from scipy import ndimage
 from ..errors import ComputationError
 from .field import extend_grid, layers_below_base
 from .streamlines import trace, spline_values, STOP_H, STOP_LENGTH
-from ..constants import L1_COARSE_SPACING as COARSE_SPACING, L1_TOL
+from ..constants import L1_COARSE_SPACING as COARSE_SPACING, L1_TOL, FIELD_EXTEND as EXTEND
 
 __all__ = ["ArcLengthField", "arc_length_to_h"]
 
@@ -69,7 +69,14 @@ def arc_length_to_h(field, radius, progress=None):
     kz = np.arange(nzd - 1 - (s - 1) // 2, -1, -s)[::-1]         # fine z index of coarse layers
     nzc = len(kz)
     mirror = 10
-    known_f = np.isfinite(f)[::s, ::s][:, :, kz]
+    # nodes at most one layer beyond the domain: a trace from one reads f's nodes up to 2.5
+    # voxels away (the splines' local supports), all of them within the extension, whose
+    # outer layers border the far fill (a node there may trace away from H, and the iteration
+    # would not converge)
+    fin = ndimage.binary_erosion(np.isfinite(f), ndimage.generate_binary_structure(3, 1),
+                                 iterations=EXTEND - 1, border_value=1)
+    known_f = fin[::s, ::s][:, :, kz]
+    del fin
     lo_c = np.array([lo[0], lo[1], lo[2] + kz[0] * h])
     gx = [lo_c[a] + H * np.arange(n) for a, n in enumerate((nx, ny, nzc + mirror))]
     X = np.stack(np.meshgrid(*gx, indexing="ij"), axis=-1)

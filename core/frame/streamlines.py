@@ -1,8 +1,15 @@
 """Gradient streamlines of the Laplace field, traced for many points at once (paper eqs. 6-10).
 
-The field's gradient is sampled at the grid nodes (derivative of the cubic B-spline of f) and
-interpolated with quadratic B-splines: a C1 vector field (27 coefficients a point instead of
-64; measured as accurate as cubic interpolation on the analytic case and 25 % faster).  The
+f's node values serve directly as the coefficients of its cubic B-spline, and its gradient's
+node samples (that spline's derivative at the nodes) as the coefficients of quadratic
+B-splines: a C1 vector field (27 coefficients a point instead of 64; as accurate as cubic
+interpolation on the analytic case and 25 % faster).  These splines approximate the samples
+rather than interpolate them: an interpolating prefilter sharpens the voxel-scale noise of the
+boundary discretisation near S (steps there were rejected 5x as often), spreads the kinks of
+the extension beyond S into the domain, and costs a full-grid filter per spline.  Without it
+the real LV's trace needs 14 % fewer gradient evaluations at a 30 % tighter tolerance (with a
+smaller round-trip error), the analytic case's errors are slightly smaller, and the nodes
+beyond the extension are out of reach (bench/README).  The
 coefficients are kept in float32 (rounding 6e-8 relative, far below the interpolation error):
 half the memory and a quarter less time per evaluation, which is most of a trace's cost.
 Streamlines are parametrised by arc length (unit speed), so the ODE's "time" is the arc length
@@ -50,7 +57,8 @@ GRADIENT_ORDER = 2          # B-spline order of the gradient interpolant (f itse
 
 
 class GradientField:
-    """C1 interpolant of grad f in the base frame (quadratic B-splines of its node samples).
+    """f and a C1 approximation of grad f in the base frame: B-splines whose coefficients are
+    the node samples (cubic for f, quadratic for its gradient; see the module docstring).
 
     Parameters
     ----------
@@ -61,25 +69,20 @@ class GradientField:
     def __init__(self, f, lo, h):
         self.lo, self.h = np.asarray(lo, float), float(h)
         f = np.array(f, float)
-        bad = ~np.isfinite(f)
-        if bad.any():            # fill far nodes by the nearest defined value (never reached by a trace)
-            ind = ndimage.distance_transform_edt(bad, return_distances=False, return_indices=True)
-            f = f[tuple(ind)]
-            del ind
-        c = ndimage.spline_filter(f, order=3, mode="nearest")
-        del f
-        # coefficients in float32: relative rounding 6e-8, far below the interpolation error,
-        # half the memory and a quarter less time per evaluation
-        self.fcoef = c.astype(np.float32)
+        _fill_far(f)
+        # the node values are the coefficients of f's cubic B-spline, in float32 (relative
+        # rounding 6e-8, far below the discretisation error): half the memory and a quarter less
+        # time per evaluation
+        self.fcoef = f.astype(np.float32)
         smooth = np.array([1 / 6, 2 / 3, 1 / 6])
         diff = np.array([-0.5, 0.0, 0.5]) / self.h
 
-        def component(a):
-            g = c
-            for b in range(3):
-                g = ndimage.correlate1d(g, diff if a == b else smooth, axis=b, mode="nearest")
-            g = ndimage.spline_filter(g, order=GRADIENT_ORDER, mode="nearest")
-            return g.astype(np.float32)
+        def component(a):              # d f / d x_a of that spline at the nodes
+            g = f
+            for b in range(3):          # the last pass rounds its (float64) sums to float32
+                g = ndimage.correlate1d(g, diff if a == b else smooth, axis=b, mode="nearest",
+                                        output=np.float32 if b == 2 else None)
+            return g
         # the three components on the cores (ndimage's filters release the GIL; each component is
         # computed exactly as serially, so the numbers are the same)
         self.gcoef = thread_map(component, range(3))
@@ -107,6 +110,32 @@ class GradientField:
     def value(self, X):
         """f at local points X (k, 3) -> (k,)."""
         return spline_values(self.fcoef, self._idx(X), 3)
+
+
+def _fill_far(f, slab=16):
+    """Give the undefined (NaN) nodes of f (nx, ny, nz), in place, the value of the nearest
+    defined node on their z line, or f's lowest value where the line has none.
+
+    The splines have local support (no prefilter), so these nodes, beyond the extension, reach
+    only points more than ~2 voxels beyond S or inside H, where no trace goes; a streamline that
+    slips past S still reads a value below S's there.  A slab of x planes at a time: 9 bytes per
+    node of the slab, against 12 per node of the grid for a distance transform's indices."""
+    fmin = np.nanmin(f)
+    nz = f.shape[2]
+    k = np.arange(nz, dtype=np.int32)
+    for i in range(0, f.shape[0], slab):
+        b = f[i:i + slab]
+        good = np.isfinite(b)
+        if good.all():
+            continue
+        prev = np.where(good, k, -1).astype(np.int32)           # last defined node at or below
+        np.maximum.accumulate(prev, axis=2, out=prev)
+        nxt = np.where(good, k, nz).astype(np.int32)[..., ::-1]  # first one at or above
+        nxt = np.minimum.accumulate(nxt, axis=2)[..., ::-1]
+        src = np.where((prev >= 0) & ((k - prev <= nxt - k) | (nxt >= nz)), prev, nxt)
+        vals = np.take_along_axis(b, np.minimum(src, nz - 1), axis=2)
+        vals[src >= nz] = fmin
+        b[~good] = vals[~good]
 
 
 def spline_values(coef, idx, order):
