@@ -303,24 +303,32 @@ def _assemble(grid, domain, in_ball, cross, is_dirichlet, radius):
     return _System(A=A, rhs=rhs, idx=idx, ghosts=ghosts, n_fallback=n_fallback)
 
 
-def _csr_7point(n, links, diag, degree):
+def _csr_7point(n, links, diag, degree, chunk=1 << 20):
     """The matrix -1 on every link, ``diag`` on the diagonal, written straight into CSR arrays
-    (int32 indices where they fit; no COO copy): the links come in the order -x, -y, -z, diagonal,
-    +z, +y, +x, which is the column order within each row, so the indices are sorted."""
+    (int32 indices where they fit; no COO copy).  The links come in the order -x, -y, -z,
+    diagonal, +z, +y, +x, which is the column order within each row: a block of rows at a time,
+    each row's seven candidate columns go into one (rows, 7) table whose present entries, read
+    row by row, are the block's indices, sorted (one scatter per link instead of four)."""
     nnz = int(degree.sum()) + n
     itype = np.int32 if nnz < 2**31 - 1 else np.int64
     indptr = np.zeros(n + 1, itype)
     np.cumsum(degree + 1, out=indptr[1:])
     indices = np.empty(nnz, itype)
-    data = np.empty(nnz)
-    fill = indptr[:-1].copy()
-    everyone = np.arange(n, dtype=itype)
-    for part in ((0, -1), (1, -1), (2, -1), None, (2, 1), (1, 1), (0, 1)):
-        rows, cols = (everyone, everyone) if part is None else links.pop(part)
-        pos = fill[rows]
-        indices[pos] = cols
-        data[pos] = diag if part is None else -1.0
-        fill[rows] += 1
+    data = np.full(nnz, -1.0)
+    parts = [None if p is None else links.pop(p) for p in ((0, -1), (1, -1), (2, -1), None, (2, 1), (1, 1), (0, 1))]
+    for r0 in range(0, n, chunk):
+        r1 = min(n, r0 + chunk)
+        cols = np.full((r1 - r0, 7), -1, itype)
+        for j, part in enumerate(parts):
+            if part is None:
+                cols[:, j] = np.arange(r0, r1, dtype=itype)
+            else:
+                rows, cc = part                           # rows ascending
+                a, b = np.searchsorted(rows, (r0, r1))
+                cols[rows[a:b] - r0, j] = cc[a:b]
+        present = cols >= 0
+        indices[indptr[r0]:indptr[r1]] = cols[present]
+        data[indptr[r0:r1] + np.count_nonzero(present[:, :3], axis=1)] = diag[r0:r1]   # after -x -y -z
     A = sp.csr_matrix((data, indices, indptr), shape=(n, n))
     A.has_sorted_indices = True
     return A
@@ -426,7 +434,8 @@ def extend_grid(f, known, nzd, layers=EXTEND, mirror=MIRROR, copy=True):
 
     Each pass gives every unknown node next to known ones the mean of the linear extrapolations
     (2 f1 - f2, or f1 where only one known neighbour lies on that axis) along the grid axes.
-    Only the frontier is touched, so a pass costs in proportion to the boundary, not the grid.
+    Only the frontier is touched (the next one is the unknown neighbours of the nodes just
+    extended), so a pass costs in proportion to the boundary, not the grid.
 
     Parameters
     ----------
@@ -439,11 +448,11 @@ def extend_grid(f, known, nzd, layers=EXTEND, mirror=MIRROR, copy=True):
     known[:, :, nzd:] = False
     ff, kf = f.reshape(-1), known.reshape(-1)
     strides = np.array([shape[1] * shape[2], shape[2], 1])
-    cross6 = ndimage.generate_binary_structure(3, 1)
+    front = ndimage.binary_dilation(known, ndimage.generate_binary_structure(3, 1)) & ~known
+    front[:, :, nzd:] = False
+    cand = np.flatnonzero(front)
+    del front
     for _ in range(layers):
-        front = ndimage.binary_dilation(known, cross6) & ~known
-        front[:, :, nzd:] = False
-        cand = np.flatnonzero(front)
         if not len(cand):
             break
         ijk = np.stack(np.unravel_index(cand, shape), axis=1)
@@ -461,8 +470,16 @@ def extend_grid(f, known, nzd, layers=EXTEND, mirror=MIRROR, copy=True):
                 acc += np.where(k2, 2 * ff[n1] - ff[n2], np.where(k1, ff[n1], 0.0))
                 cnt += k1
         good = cnt > 0
-        ff[cand[good]] = acc[good] / cnt[good]
-        kf[cand[good]] = True
+        new, ijk = cand[good], ijk[good]
+        ff[new] = acc[good] / cnt[good]
+        kf[new] = True
+        nxt = []
+        for a in range(3):
+            lim = nzd if a == 2 else shape[a]
+            for s in (1, -1):
+                nb = new[(ijk[:, a] + s >= 0) & (ijk[:, a] + s < lim)] + s * strides[a]
+                nxt.append(nb[~kf[nb]])
+        cand = np.unique(np.concatenate(nxt))
     # mirror above the base plane: layer nzd + k is the image of nzd - 1 - k
     if mirror:
         src = np.clip(nzd - 1 - np.arange(mirror), 0, None)     # (a grid shallower than the mirror: edge)
