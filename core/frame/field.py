@@ -315,7 +315,8 @@ def _csr_7point(n, links, diag, degree, chunk=1 << 20):
     np.cumsum(degree + 1, out=indptr[1:])
     indices = np.empty(nnz, itype)
     data = np.full(nnz, -1.0)
-    parts = [None if p is None else links.pop(p) for p in ((0, -1), (1, -1), (2, -1), None, (2, 1), (1, 1), (0, 1))]
+    order = ((0, -1), (1, -1), (2, -1), None, (2, 1), (1, 1), (0, 1))
+    parts = [None if p is None else links.pop(p) for p in order]
     for r0 in range(0, n, chunk):
         r1 = min(n, r0 + chunk)
         cols = np.full((r1 - r0, 7), -1, itype)

@@ -276,7 +276,8 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, dept
     out = TraceResult(point=np.empty((k, 3)), length=np.empty(k), stop=np.empty(k, np.int8),
                       tri=np.empty(k, np.int64), bary=np.empty((k, 3)), steps=max(r.steps for r in res))
     for p, r in zip(parts, res):
-        out.point[p], out.length[p], out.stop[p], out.tri[p], out.bary[p] = r.point, r.length, r.stop, r.tri, r.bary
+        for name in ("point", "length", "stop", "tri", "bary"):
+            getattr(out, name)[p] = getattr(r, name)
     return out
 
 
