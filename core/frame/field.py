@@ -314,22 +314,27 @@ def _csr_7point(n, links, diag, degree, chunk=1 << 20):
     indptr = np.zeros(n + 1, itype)
     np.cumsum(degree + 1, out=indptr[1:])
     indices = np.empty(nnz, itype)
-    data = np.full(nnz, -1.0)
+    data = np.empty(nnz)
     order = ((0, -1), (1, -1), (2, -1), None, (2, 1), (1, 1), (0, 1))
     parts = [None if p is None else links.pop(p) for p in order]
+    table = np.empty((min(n, chunk), 7), itype)          # reused: no fresh pages per block
     for r0 in range(0, n, chunk):
         r1 = min(n, r0 + chunk)
-        cols = np.full((r1 - r0, 7), -1, itype)
+        cols = table[:r1 - r0]
+        cols.fill(-1)
         for j, part in enumerate(parts):
             if part is None:
                 cols[:, j] = np.arange(r0, r1, dtype=itype)
             else:
                 rows, cc = part                           # rows ascending
-                a, b = np.searchsorted(rows, (r0, r1))
+                a, b = np.searchsorted(rows, np.array((r0, r1), rows.dtype))   # (same dtype: no copy)
                 cols[rows[a:b] - r0, j] = cc[a:b]
         present = cols >= 0
-        indices[indptr[r0]:indptr[r1]] = cols[present]
-        data[indptr[r0:r1] + np.count_nonzero(present[:, :3], axis=1)] = diag[r0:r1]   # after -x -y -z
+        i0, i1 = indptr[r0], indptr[r1]
+        indices[i0:i1] = cols[present]
+        seg = data[i0:i1]
+        seg.fill(-1.0)
+        seg[indptr[r0:r1] - i0 + np.count_nonzero(present[:, :3], axis=1)] = diag[r0:r1]   # after -x -y -z
     A = sp.csr_matrix((data, indices, indptr), shape=(n, n))
     A.has_sorted_indices = True
     return A
