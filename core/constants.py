@@ -60,6 +60,7 @@ TRACE_RTOL = 7e-7                 # local error per step, relative to the voxel 
                                   # approximating splines every round-trip figure is below what 1e-6 gave
                                   # with interpolating ones, for 14 % fewer evaluations)
 TRACE_MAX_STEP = 8.0              # voxels
+TRACE_FIRST_STEP = 4.0            # voxels, first step of a trace towards S (2: 4 % more evaluations)
 TRACE_MIN_STEP = 1e-4             # voxels; smaller means the streamline stalls
 TRACE_MAX_STEPS = 5000
 TRACE_MIN_POINTS_PER_THREAD = 8192   # streamlines.trace: a piece traced whole in one thread, at least

@@ -35,7 +35,7 @@ import numpy as np
 from scipy import ndimage
 
 from ..constants import (TRACE_RTOL, TRACE_MAX_STEP, TRACE_MIN_STEP, TRACE_MAX_STEPS, TRACE_RESORT_EVERY,
-                         TRACE_MIN_POINTS_PER_THREAD, DEPTH_STOP_GTOL)
+                         TRACE_MIN_POINTS_PER_THREAD, TRACE_FIRST_STEP, DEPTH_STOP_GTOL)
 from ..common.geometry import TriangleIndex3D, segment_triangle_intersections
 from ..common.parallel import thread_chunks, thread_count, thread_limit, thread_map
 
@@ -337,8 +337,9 @@ def _start(field, X0, vel, stops, out):
     out.stop[done_len & alive] = STOP_LENGTH
     act = np.flatnonzero(alive & ~done_len)
     act = act[_cell_order(X0[act], field, 1)]
-    # first step: the inverse starts on S, where the extrapolated field is rough; others start inside
-    first = (2.0 if stops.index is not None else 0.5) * h
+    # first step: a trace towards S starts inside (its cap near S still applies); the others
+    # start on S (the inverse) or take short steps anyway (the arc-length field's)
+    first = (TRACE_FIRST_STEP if stops.index is not None else 0.5) * h
     step = np.minimum(np.full(len(act), first), stops.limit[act]).clip(TRACE_MIN_STEP * h, None)
     f0 = field.value(X0[act]) if stops.index is not None else np.zeros(len(act))
     return _Active(act, X0[act], v[act], np.zeros(len(act)), step, f0, gn[act])
