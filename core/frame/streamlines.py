@@ -118,8 +118,8 @@ def _fill_far(f, slab=16):
 
     The splines have local support (no prefilter), so these nodes, beyond the extension, reach
     only points more than ~2 voxels beyond S or inside H, where no trace goes; a streamline that
-    slips past S still reads a value below S's there.  A slab of x planes at a time: 9 bytes per
-    node of the slab, against 12 per node of the grid for a distance transform's indices."""
+    slips past S still reads a value below S's there.  A slab of x planes at a time, so the
+    index arrays are the slab's, not the grid's (a distance transform's are 12 bytes a node)."""
     fmin = np.nanmin(f)
     nz = f.shape[2]
     k = np.arange(nz, dtype=np.int32)
