@@ -72,7 +72,6 @@ MAP_CHUNK_POINTS = 1024           # points in the first chunk; later chunks are 
 MAP_CHUNK_SECONDS = 0.2           # aim of each chunk's duration (progress and cancel latency)
 MAP_CHUNK_MAX_POINTS = 32768      # no chunk is larger (memory of one trace batch)
 MAP_CHUNK_MIN_POINTS = 256        # nor smaller (each trace call has a fixed cost per step)
-MAP_CHUNK_ALIGN = 64              # chunk sizes are multiples of this (same BLAS row blocking: bit-identical)
 
 # --- flags of mapped points (bit field, 0 = mapped cleanly) -------------------------------
 FLAG_OK = 0

@@ -263,6 +263,13 @@ class TriangleIndex3D:
             todo, k = redo, min(4 * k, len(self.centroids))
         return np.concatenate(q_all), np.concatenate(t_all)
 
+    def prepare(self):
+        """Build the lazily computed tables (planes, bucket grid) now, e.g. before threads share
+        the index; returns self."""
+        self.planes                # (a property: computed on first use)
+        self._buckets()
+        return self
+
     @property
     def planes(self):
         """(unit normals (m, 3), offsets (m,)) of the triangles' planes, computed on first use."""

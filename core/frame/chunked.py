@@ -20,18 +20,13 @@ __all__ = ["map_in_chunks"]
 
 
 def _next_size(size, n_done, seconds):
-    """Points for the next chunk: ~MAP_CHUNK_SECONDS at the speed just measured.
-
-    Always a multiple of ``MAP_CHUNK_ALIGN``: BLAS kernels (the rim warp's thin plate spline)
-    round a row differently by its place in a block of rows, so chunks that start on such a
-    boundary give each point exactly the arithmetic of one call.
-    """
+    """Points for the next chunk: ~MAP_CHUNK_SECONDS at the speed just measured (any size: a
+    point's numbers do not depend on the chunk it is in)."""
     if seconds <= 0:
         want = 2 * size
     else:
         want = int(n_done * C.MAP_CHUNK_SECONDS / seconds)
-    want = int(np.clip(want, C.MAP_CHUNK_MIN_POINTS, min(2 * size, C.MAP_CHUNK_MAX_POINTS)))
-    return max(C.MAP_CHUNK_ALIGN, want - want % C.MAP_CHUNK_ALIGN)
+    return int(np.clip(want, C.MAP_CHUNK_MIN_POINTS, min(2 * size, C.MAP_CHUNK_MAX_POINTS)))
 
 
 def map_in_chunks(fn, A, report, what, lo=0.0, hi=1.0):

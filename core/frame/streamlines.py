@@ -264,7 +264,7 @@ def trace(field, X0, direction, surface=None, radius=None, max_length=None, dept
     if pieces <= 1 or progress is not None:
         return _trace(field, X0, direction, index, radius, limit, depth_stop, rtol, progress)
     if index is not None:            # its lazily built tables, before the threads share it
-        index.planes, index._buckets()
+        index.prepare()
     parts = np.array_split(_cell_order(X0, field, 8), pieces)
 
     def one(p):
