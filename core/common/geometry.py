@@ -299,6 +299,19 @@ class TriangleIndex3D:
             self._cells = (origin, cell, n)
         return self._cells
 
+    def maybe_within(self, X, tol):
+        """(k,) bool: False where a point of X (k, 3) is proven farther than ``tol`` from every
+        triangle: no triangle whose bounding box meets the cube of half-width ``tol`` about it
+        has its plane within ``tol`` of it (a point's distance to a triangle is at least its
+        distance to the triangle's plane).  A degenerate triangle (no plane) proves nothing."""
+        X = np.asarray(X, float).reshape(-1, 3)
+        q, t = self.box_candidates(X - tol, X + tol)
+        nrm, off = self.planes
+        s = np.abs(np.einsum("ij,ij->i", nrm[t], X[q]) - off[t])
+        out = np.zeros(len(X), bool)
+        out[q[~(s > tol)]] = True                       # NaN (degenerate): maybe
+        return out
+
     def box_candidates(self, lo, hi):
         """(box index, triangle index) pairs: every triangle whose bounding box may meet the
         axis-aligned box [lo, hi] (k, 3) each -- found in a bucket grid, no tree search.

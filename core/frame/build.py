@@ -218,8 +218,7 @@ class Frame:
         """Points within ``ON_SURFACE_EXACT_REL`` x voxel size of S -> (mask, tri, bary) of those."""
         tol = C.ON_SURFACE_EXACT_REL * self.voxel_size
         maybe = np.flatnonzero(~self._inside.farther_than(X, tol))     # S is part of the closed surface
-        dv, _ = self._index.tree.query(X[maybe], distance_upper_bound=self._index.radius + tol)
-        cand = maybe[np.isfinite(dv)]
+        cand = maybe[self._index.maybe_within(X[maybe], tol)]
         mask = np.zeros(len(X), bool)
         if len(cand) == 0:
             return mask, np.zeros(0, np.int64), np.zeros((0, 3))
