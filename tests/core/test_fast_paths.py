@@ -92,6 +92,27 @@ def test_box_candidates_contain_every_overlapping_triangle():
     assert found.sum() <= 8 * max(overlap.sum(), 1)  # and not the whole mesh
 
 
+def test_maybe_within_never_rules_out_a_point_within_tol():
+    """The prefilter of the on-S test: False only where every triangle is farther than tol
+    (brute force over all triangles), and it does rule out most points that are far."""
+    V, F = core.read_mesh(LV)
+    V, F = np.asarray(V, float), np.asarray(F)
+    index = TriangleIndex3D(V, F)
+    rng = np.random.default_rng(1)
+    X = V[rng.integers(len(V), size=1000)] + rng.normal(0, 0.6, (1000, 3))
+    tol = 0.25
+    T = V[F]
+    dist = np.full(len(X), np.inf)
+    for s in range(0, len(X), 100):                  # exact distance to the nearest triangle
+        x = np.repeat(X[s:s + 100], len(T), axis=0)
+        cp = closest_points_on_triangles(x, np.tile(T, (len(x) // len(T), 1, 1)))[0]
+        dist[s:s + 100] = np.linalg.norm(cp - x, axis=1).reshape(-1, len(T)).min(1)
+    maybe = index.maybe_within(X, tol)
+    assert maybe[dist <= tol].all()                  # nothing near is ruled out
+    far = dist > 2 * tol
+    assert far.sum() > 300 and maybe[far].mean() < 0.2
+
+
 def test_field_domain_parity_matches_ray_parity():
     V, F = synthetic.hemisphere(12.0, 1.5)
     X = np.asarray(V, float)
