@@ -28,8 +28,7 @@ from ..common.progress import reporter
 from ..common.nearest import nearest_on_surface
 from ..common.parallel import map_in_processes
 from .chunked import map_in_chunks
-from ..common.geometry import (TriangleLocator2D, TriangleIndex3D, closest_points_on_triangles,
-                               InsideGrid)
+from ..common.geometry import TriangleLocator2D, TriangleIndex3D, InsideGrid
 from .align import Landmarks, resolve_landmarks, align_flat_map, radial_warp, radial_unwarp, domain_centre
 from .depth import ArcLengthField, arc_length_to_h
 from .openings import (apex_of_openings, base_with_openings, beyond_openings, choose_base_loop,
@@ -200,19 +199,8 @@ class Frame:
         return np.einsum("ij,ijk->ik", bary, uvt)
 
     def _nearest_on_s(self, X):
-        d_near, _ = self._index.tree.query(X)
-        q, t = self._index.candidates(X, d_near + 1e-9, k=32)
-        T = self._local[self.flat_faces[t]]
-        P, bc = closest_points_on_triangles(X[q], T)
-        dist = np.linalg.norm(P - X[q], axis=1)
-        order = np.lexsort((dist, q))
-        first = np.ones(len(order), bool)
-        first[1:] = q[order][1:] != q[order][:-1]
-        sel = order[first]
-        tri = np.full(len(X), -1, np.int64)
-        bary = np.full((len(X), 3), 1 / 3)
-        tri[q[sel]], bary[q[sel]] = t[sel], bc[sel]
-        return tri, bary
+        """Nearest points of S to local points X -> (tri (k,), bary (k, 3))."""
+        return nearest_on_surface(self._local, self.flat_faces, X, index=self._index)[1:]
 
     def _on_s(self, X):
         """Points within ``ON_SURFACE_EXACT_REL`` x voxel size of S -> (mask, tri, bary) of those."""
