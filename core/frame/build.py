@@ -199,8 +199,9 @@ class Frame:
         return np.einsum("ij,ijk->ik", bary, uvt)
 
     def _nearest_on_s(self, X):
-        """Nearest points of S to local points X -> (tri (k,), bary (k, 3))."""
-        return nearest_on_surface(self._local, self.flat_faces, X, index=self._index)[1:]
+        """Nearest points of S to local points X -> (tri (k,), bary (k, 3), distance (k,) mm)."""
+        Q, tri, bary = nearest_on_surface(self._local, self.flat_faces, X, index=self._index)
+        return tri, bary, np.linalg.norm(Q - X, axis=1)
 
     def _on_s(self, X):
         """Points within ``ON_SURFACE_EXACT_REL`` x voxel size of S -> (mask, tri, bary) of those."""
@@ -210,15 +211,10 @@ class Frame:
         mask = np.zeros(len(X), bool)
         if len(cand) == 0:
             return mask, np.zeros(0, np.int64), np.zeros((0, 3))
-        tri, bary = self._nearest_on_s(X[cand])
-        ok = self._distance_to_s(X[cand], tri, bary) <= tol
+        tri, bary, dist = self._nearest_on_s(X[cand])
+        ok = dist <= tol
         mask[cand[ok]] = True
         return mask, tri[ok], bary[ok]
-
-    def _distance_to_s(self, X, tri, bary):
-        """Distance (mm) of local points X to their nearest points (tri, bary) on S."""
-        P = np.einsum("ij,ijk->ik", bary, self._local[self.flat_faces[tri]])
-        return np.linalg.norm(P - X, axis=1)
 
     def forward(self, points, return_flags=False, workers=1, progress=None):
         """Map points (n, 3) mm to reference coordinates (n, 3): x, y (flat domain), d in [0, 1].
@@ -260,9 +256,9 @@ class Frame:
         d = np.full(n, np.nan)
         if outside.any():
             o = np.flatnonzero(outside)
-            tri[o], bary[o] = self._nearest_on_s(X[o])
+            tri[o], bary[o], dist = self._nearest_on_s(X[o])
             d[o] = 0.0
-            on_s = self._distance_to_s(X[o], tri[o], bary[o]) <= C.ON_SURFACE_TOL_REL * self.voxel_size
+            on_s = dist <= C.ON_SURFACE_TOL_REL * self.voxel_size
             flags[o[on_s]] &= ~C.FLAG_OUTSIDE_S             # on S (within rounding): d = 0, clean
             if self.openings:                               # beyond an inner opening: its own reason
                 b = o[~on_s][beyond_openings(X[o[~on_s]], self._opening_geo)]
@@ -279,7 +275,7 @@ class Frame:
             miss = m[~hit]
             if len(miss):                   # passed S at its rim edge, or stalled: nearest point of S
                 flags[m[(to_s.stop != STOP_S) & (to_s.stop != STOP_PASSED)]] |= C.FLAG_STALLED
-                tri[miss], bary[miss] = self._nearest_on_s(to_s.point[~hit])
+                tri[miss], bary[miss] = self._nearest_on_s(to_s.point[~hit])[:2]
             regular = ~in_h[m]
             d[m[~regular]] = 1.0
             mr = m[regular]
