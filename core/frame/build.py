@@ -36,6 +36,7 @@ from .openings import (apex_of_openings, base_with_openings, beyond_openings, ch
                        opening_geometry)
 from .streamlines import GradientField, trace, STOP_S, STOP_H, STOP_LENGTH, STOP_PASSED
 from ..mesh.surface import require_bounding_surface, boundary_loops
+from ..mesh.holes import require_no_holes
 
 __all__ = ["Frame", "FrameReport", "SolvedField", "build_frame", "load_frame"]
 
@@ -511,6 +512,7 @@ def build_frame(vertices, faces, ventricle=None, septal=None, apex=None, voxel_s
     timings = {}
     report(0.0, "checking the bounding surface")
     V, F, loops = require_bounding_surface(vertices, faces, openings=True)
+    require_no_holes(V, F, loops)                      # a hole is never taken for an opening
     k_base, base_note = choose_base_loop(V, loops, septal, base_loop)
     loop, inner = loops[k_base], [lp for j, lp in enumerate(loops) if j != k_base]
     lm = resolve_landmarks(V, loop, septal, apex)

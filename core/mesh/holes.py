@@ -26,7 +26,8 @@ from .remesh import flip_to_delaunay
 from .surface import _half_edges, edge_topology, face_areas
 from ..constants import HOLE_REFINE_ROUNDS as _MAX_REFINE_ROUNDS, HOLE_MAX_VERTICES as _MAX_HOLE_VERTICES
 
-__all__ = ["fill_hole", "loop_perimeter", "hole_perimeter_limit", "classify_loops"]
+__all__ = ["fill_hole", "loop_perimeter", "loop_width", "hole_perimeter_limit", "hole_reasons",
+           "classify_loops", "require_no_holes"]
 
 _SPLIT_FACTOR = np.sqrt(2.0)      # Liepa's density factor alpha
 
@@ -214,12 +215,80 @@ def hole_perimeter_limit(V, F):
 
     ``core.constants.HOLE_MAX_PERIMETER_REL`` x sqrt(area of the mesh): a valve annulus or an
     outflow tract is a large share of the ventricle's size, a hole in the wall is a few edges.
+    It is one of the criteria of :func:`classify_loops`.
     """
     return C.HOLE_MAX_PERIMETER_REL * float(np.sqrt(face_areas(V, F).sum()))
 
 
+def loop_width(V, loop):
+    """Mean width of a closed loop (mm): 2 x the area it encloses in its best-fit plane / perimeter.
+
+    A round loop of radius r has width r; a slit one triangle wide has about one edge length.
+    """
+    P = V[np.asarray(loop, np.int64)]
+    per = loop_perimeter(V, loop)
+    if len(P) < 3 or not per > 0:
+        return 0.0
+    c = P.mean(axis=0)
+    _, _, vt = np.linalg.svd(P - c, full_matrices=False)
+    Q = (P - c) @ vt[:2].T
+    area = 0.5 * abs(float(np.sum(Q[:, 0] * np.roll(Q[:, 1], -1) - np.roll(Q[:, 0], -1) * Q[:, 1])))
+    return 2.0 * area / per
+
+
+def hole_reasons(V, F, loops, max_hole_perimeter=None):
+    """Why each boundary loop is a hole rather than an opening ('' for an opening).
+
+    The rule (thresholds in :mod:`core.constants`): a loop is a **hole** when any of
+
+    - its perimeter is below ``HOLE_MAX_PERIMETER_REL`` x sqrt(area of the mesh)
+      (:func:`hole_perimeter_limit`);
+    - it is not the longest loop and its perimeter is below ``HOLE_MAX_PERIMETER_LOOP_REL`` x the
+      longest loop's (a hole next to the base or a valve annulus);
+    - it has fewer than ``OPENING_MIN_VERTICES`` vertices (a few missing triangles);
+    - its mean width (:func:`loop_width`) is below ``OPENING_MIN_WIDTH_EDGES`` x the mean edge
+      length of the mesh (a slit or a crack);
+
+    else it is an **opening** (a valve annulus, an outflow tract, the base).  With
+    ``max_hole_perimeter`` (mm) given, only the perimeter counts: shorter is a hole.
+
+    Returns
+    -------
+    reasons : list of str, one per loop
+    perimeters : (len(loops),) float64, mm
+    """
+    V = np.asarray(V, np.float64)
+    F = np.asarray(F, np.int64)
+    per = np.array([loop_perimeter(V, lp) for lp in loops], float)
+    if max_hole_perimeter is not None:
+        lim = float(max_hole_perimeter)
+        return [f"perimeter {p:.1f} mm < {lim:g} mm" if p < lim else "" for p in per], per
+    if not loops:
+        return [], per
+    limit = hole_perimeter_limit(V, F)
+    E = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    edge = float(np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1).mean()) if len(F) else 0.0
+    longest = int(np.argmax(per))
+    out = []
+    for k, lp in enumerate(loops):
+        why = []
+        if len(lp) < C.OPENING_MIN_VERTICES:
+            why.append(f"fewer than {C.OPENING_MIN_VERTICES} vertices")
+        if per[k] < limit:
+            why.append(f"perimeter < {C.HOLE_MAX_PERIMETER_REL:g} x sqrt(area of S) = {limit:.1f} mm")
+        if k != longest and per[k] < C.HOLE_MAX_PERIMETER_LOOP_REL * per[longest]:
+            why.append(f"perimeter < {C.HOLE_MAX_PERIMETER_LOOP_REL:g} x the longest loop's "
+                       f"{per[longest]:.1f} mm")
+        width = loop_width(V, lp)
+        if width < C.OPENING_MIN_WIDTH_EDGES * edge:
+            why.append(f"width {width:.2f} mm < {C.OPENING_MIN_WIDTH_EDGES:g} x the mean edge length "
+                       f"{edge:.2f} mm")
+        out.append(", ".join(why))
+    return out, per
+
+
 def classify_loops(V, F, loops, max_hole_perimeter=None):
-    """Tell openings from holes among boundary loops by their perimeter.
+    """Tell openings from holes among boundary loops (the rule of :func:`hole_reasons`).
 
     Parameters
     ----------
@@ -228,13 +297,36 @@ def classify_loops(V, F, loops, max_hole_perimeter=None):
     loops : list of (k_i,) int
         Boundary loops, e.g. ``boundary_loops(F)``.
     max_hole_perimeter : float, mm, optional
-        Default :func:`hole_perimeter_limit`.
+        Only the perimeter counts: shorter loops are holes.
 
     Returns
     -------
     is_opening : (len(loops),) bool
     perimeters : (len(loops),) float64, mm
     """
-    limit = hole_perimeter_limit(V, F) if max_hole_perimeter is None else float(max_hole_perimeter)
-    per = np.array([loop_perimeter(V, lp) for lp in loops], float)
-    return per >= limit, per
+    why, per = hole_reasons(V, F, loops, max_hole_perimeter)
+    return np.array([not w for w in why], bool), per
+
+
+def require_no_holes(V, F, loops):
+    """Raise InputError if any boundary loop of S is a hole, not an opening (:func:`hole_reasons`).
+
+    A hole (a missing triangle, a tear) taken for an opening would become a hole in the flat
+    disk and a zero-flux cap of the field: the frame would be wrong there without a word.
+    """
+    why, per = hole_reasons(V, F, loops)
+    bad = [k for k, w in enumerate(why) if w]
+    if not bad:
+        return
+    listed = "; ".join(f"loop {k} of {len(loops[k])} vertices, {per[k]:.1f} mm: {why[k]}" for k in bad[:5])
+    more = f"; ... ({len(bad)} in all)" if len(bad) > 5 else ""
+    closed = len(bad) == len(loops)
+    err = InputError(
+        f"S has {len(bad)} hole(s) that are not openings ({listed}{more}): a hole in the wall would be "
+        f"taken for a valve opening; fill the holes with core.prepare_surface"
+        + (", then cut S at the base with core.cut_by_plane (with the holes filled S is closed)"
+           if closed else "")
+        + ", or delete the faces around a hole until it is as large as an opening")
+    err.indices = np.concatenate([np.asarray(loops[k], np.int64) for k in bad])
+    err.element = "vertex"
+    raise err

@@ -6,9 +6,10 @@ a valid bounding surface S whose boundary loops are the openings of the ventricl
 annuli, outflow tracts), and says what it changed, with counts and the share of the area.  It
 refuses, naming what to do instead, where no local edit gives a valid S.
 
-Openings and holes are told apart by size: a boundary loop shorter than
-``core.constants.HOLE_MAX_PERIMETER_REL`` x sqrt(area of S) is a hole (filled with a fair patch,
-:mod:`.holes`), a longer one is an opening (kept, listed in ``report.openings``).
+Openings and holes are told apart by the rule of :func:`core.mesh.holes.hole_reasons` (size
+relative to S and to the longest loop, number of vertices, width; thresholds in
+:mod:`core.constants`): a hole is filled with a fair patch (:mod:`.holes`), an opening is kept and
+listed in ``report.openings``.  :func:`core.build_frame` applies the same rule and refuses holes.
 """
 
 from dataclasses import dataclass, field
@@ -17,7 +18,7 @@ import numpy as np
 
 from .. import constants as C
 from ..errors import InputError
-from .holes import _MAX_HOLE_VERTICES, fill_hole, hole_perimeter_limit, loop_perimeter
+from .holes import _MAX_HOLE_VERTICES, classify_loops, fill_hole, loop_perimeter
 from .repair import (RepairLog, _compose, _drop_faces, keep_largest_component, make_winding_consistent,
                      merge_duplicate_vertices, remove_degenerate_faces, remove_duplicate_faces,
                      remove_unreferenced_vertices)
@@ -205,16 +206,17 @@ def _clean(V, F, tol, changes):
 
 
 def _fill_small_holes(V, F, max_perimeter, changes):
-    """Fill every boundary loop shorter than ``max_perimeter``; returns (V, F, filled, kept loops)."""
+    """Fill every boundary loop that is a hole (:func:`~core.mesh.holes.classify_loops`; with
+    ``max_perimeter`` mm given: every loop shorter than that); returns (V, F, filled perimeters)."""
     loops, bad = _walk_boundary(F, len(V))
     if len(bad):
         raise InputError(f"prepare_surface: {len(bad)} boundary vertices are pinch points (vertices "
                          f"{_list(bad)}); " + _EXTRACT_HINT)
+    is_open, per = classify_loops(V, F, loops, max_perimeter)
     filled, too_big = [], 0
     n_faces_before = len(F)
-    for lp in loops:
-        p = loop_perimeter(V, lp)
-        if p < max_perimeter:
+    for lp, p, opening in zip(loops, per, is_open, strict=True):
+        if not opening:
             if len(lp) > _MAX_HOLE_VERTICES:
                 too_big += 1
                 continue
@@ -255,8 +257,10 @@ def prepare_surface(V, F, max_hole_perimeter=None, fill_holes=True, check_size=T
     V : (n, 3) float, mm
     F : (m, 3) int
     max_hole_perimeter : float, mm, optional
-        Loops shorter than this are holes and get filled; default
-        ``HOLE_MAX_PERIMETER_REL`` x sqrt(area of the mesh).
+        Loops shorter than this are holes and get filled; default: the rule of
+        :func:`core.mesh.holes.hole_reasons` (``HOLE_MAX_PERIMETER_REL`` x sqrt(area of the mesh),
+        ``HOLE_MAX_PERIMETER_LOOP_REL`` x the longest loop, ``OPENING_MIN_VERTICES``,
+        ``OPENING_MIN_WIDTH_EDGES``).
     fill_holes : bool
         ``False`` keeps every loop (holes are reported as openings).
     check_size : bool
@@ -310,11 +314,10 @@ def prepare_surface(V, F, max_hole_perimeter=None, fill_holes=True, check_size=T
         raise InputError(f"prepare_surface refused: cleaning would remove {100 * (1 - area_kept):.1f} % "
                          f"of the area (more than {100 * max_area_removed:g} %): "
                          + "; ".join(changes) + "; " + _EXTRACT_HINT)
-    limit = hole_perimeter_limit(V, F) if max_hole_perimeter is None else float(max_hole_perimeter)
     filled = []
     if fill_holes:
         m_clean = len(F)
-        V, F, filled = _fill_small_holes(V, F, limit, changes)
+        V, F, filled = _fill_small_holes(V, F, max_hole_perimeter, changes)
         area_added = float(face_areas(V, F[m_clean:]).sum()) / area_in if area_in > 0 else 0.0
     else:
         area_added = 0.0

@@ -175,8 +175,8 @@ def test_bad_input(case, match):
     if case == "closed":
         V, F = _sphere()
     elif case == "two_loops":                         # septal landmarks on different openings
-        hole = np.argmin(np.linalg.norm(V - [15.0, 0, -25.0], axis=1))
-        V, F, log = core.mesh.repair.remove_unreferenced_vertices(V, F[~np.isin(F, [hole]).any(axis=1)])
+        hole = np.flatnonzero(np.linalg.norm(V - [15.0, 0, -25.0], axis=1) < 8.0)   # an opening, not a hole
+        V, F, log = core.mesh.repair.remove_unreferenced_vertices(V, F[~np.isin(F, hole).any(axis=1)])
         il, ir = log.vertex_map[il], core.boundary_loops(F)[1][0]
         kw["septal"] = (il, ir)
     elif case == "nan":
