@@ -21,7 +21,8 @@ benchmarks import only these names.
 
 from .errors import CardioMapError, InputError, ComputationError, Cancelled, MappingWarning
 from . import constants
-from .io import read_mesh, write_mesh, read_vtk, write_vtk, write_vtp, VtkMesh, MESH_EXTENSIONS
+from .io import (read_mesh, write_mesh, check_mesh_file, read_vtk, write_vtk, write_vtp, VtkMesh,
+                 MESH_EXTENSIONS)
 from .mesh import (validate_surface, require_bounding_surface, SurfaceReport, boundary_loops,
                    repair_surface, RepairLog, cut_by_plane, propose_base_plane, CutInfo,
                    bounding_surface, ExtractReport, prepare_surface, PrepareReport,
@@ -43,7 +44,8 @@ from . import cohort
 
 __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "MappingWarning",
            "constants", "synthetic", "cohort",
-           "read_mesh", "write_mesh", "read_vtk", "write_vtk", "write_vtp", "VtkMesh", "MESH_EXTENSIONS",
+           "read_mesh", "write_mesh", "check_mesh_file", "read_vtk", "write_vtk", "write_vtp", "VtkMesh",
+           "MESH_EXTENSIONS",
            "validate_surface", "require_bounding_surface", "SurfaceReport", "boundary_loops",
            "repair_surface", "RepairLog", "cut_by_plane", "propose_base_plane", "CutInfo",
            "bounding_surface", "ExtractReport", "prepare_surface", "PrepareReport", "check_heart_size",

@@ -4,7 +4,8 @@
 their checks and error messages (:mod:`._common`). Point-data arrays travel both ways.
 """
 
-from .meshio import read_mesh, write_mesh, MESH_EXTENSIONS
+from .meshio import read_mesh, write_mesh, check_mesh_file, MESH_EXTENSIONS
 from .vtk import VtkMesh, read_vtk, write_vtk, write_vtp
 
-__all__ = ["read_mesh", "write_mesh", "MESH_EXTENSIONS", "VtkMesh", "read_vtk", "write_vtk", "write_vtp"]
+__all__ = ["read_mesh", "write_mesh", "check_mesh_file", "MESH_EXTENSIONS", "VtkMesh", "read_vtk",
+           "write_vtk", "write_vtp"]

@@ -25,7 +25,7 @@ from ._common import (_as_float, _as_int, _check_faces, _fail, _fan_triangulate,
                       _validate_arrays)
 from .vtk import read_vtk, write_vtk, write_vtp
 
-__all__ = ["read_mesh", "write_mesh", "MESH_EXTENSIONS"]
+__all__ = ["read_mesh", "write_mesh", "check_mesh_file", "MESH_EXTENSIONS"]
 
 MESH_EXTENSIONS = (".ply", ".obj", ".stl", ".vtk", ".vtp")
 
@@ -77,6 +77,12 @@ def _ply_header(data, path):
     return fmt, elements, m.end()
 
 
+def _empty_element(props):
+    """The parsed columns of an element with no rows."""
+    return {p[0]: (np.zeros(0, np.int64), np.zeros(0, np.int64)) if p[2] is not None else np.zeros(0, p[1])
+            for p in props}
+
+
 def _ply_binary_element(data, pos, count, props, endian, path, name):
     """Parse ``count`` rows of one binary element; return (dict name -> array | (flat, counts)), new pos)."""
     if all(p[2] is None for p in props):
@@ -86,6 +92,8 @@ def _ply_binary_element(data, pos, count, props, endian, path, name):
                   f"{max(len(data) - pos, 0)} bytes left)")
         rows = np.frombuffer(data, dt, count, pos)
         return {p[0]: rows[p[0]] for p in props}, pos + count * dt.itemsize
+    if count == 0:                     # an empty element (e.g. 'element face 0'): no rows to look at
+        return _empty_element(props), pos
     # lists: assume every row has the list lengths of the first row (true for triangle meshes)
     fields, p0 = [], pos
     for pname, ctype, itype in props:
@@ -151,6 +159,8 @@ def _ply_ascii_element(lines, start, count, props, path, name):
     """Parse ``count`` text rows (one row a line) of one element."""
     if start + count > len(lines):
         _fail(path, f"element '{name}' declares {count} rows but only {len(lines) - start} lines follow")
+    if count == 0:
+        return _empty_element(props), start
     toks, ntok = _text_rows(lines[start:start + count], path)
     out = {}
     if all(p[2] is None for p in props):
@@ -460,10 +470,15 @@ def write_mesh(path, V, F, point_data=None, binary=True):
     Raises
     ------
     InputError
-        Bad array shapes, indices out of range, or point data for a format that cannot hold it.
+        Bad array shapes, indices out of range, a mesh without faces (nothing is written: no
+        reader takes such a file), or point data for a format that cannot hold it.
     """
     ext = _extension(path)
     V, F, pd = _validate_arrays(V, F, point_data, os.fspath(path))
+    if len(F) == 0:
+        raise InputError(f"{os.fspath(path)}: the mesh has {len(V)} vertices and no faces, so there is "
+                         f"nothing to write (read_mesh refuses a file without faces); give a triangle "
+                         f"mesh with at least one face.")
     if ext in (".vtk", ".vtp"):
         (write_vtk if ext == ".vtk" else write_vtp)(path, V, F, pd, binary=binary)
         return
@@ -480,3 +495,99 @@ def write_mesh(path, V, F, point_data=None, binary=True):
     except OSError as exc:
         raise InputError(f"{os.fspath(path)}: cannot be written ({exc.strerror}); "
                          f"check the folder exists and is writable.") from None
+
+
+_HEADER_BYTES = 1 << 20            # check_mesh_file reads at most this much of a file
+
+
+def _ply_min_bytes(fmt, elements, names):
+    """Fewest bytes the body of a PLY file with these elements can have (up to vertex and face)."""
+    last = max(names.index("vertex"), names.index("face"))
+    total = 0
+    for name, count, props in elements[:last + 1]:
+        if fmt == "ascii":      # a value is at least one character and one separator
+            per = sum(2 if itype is None else 2 * (1 + (3 if name == "face" else 0))
+                      for _, _, itype in props)
+        else:
+            per = 0
+            for _, ctype, itype in props:
+                per += np.dtype(ctype).itemsize
+                if itype is not None and name == "face":       # a triangle at least
+                    per += 3 * np.dtype(itype).itemsize
+        total += count * per
+    return total
+
+
+def check_mesh_file(path):
+    """Cheap check of a mesh file before reading it (or before handing it to another importer).
+
+    Reads at most the first MiB and the file's size, never the body: the format must be what the
+    extension says, and for PLY and binary STL the counts the header declares must fit in the
+    file (a header declaring 4e9 vertices in a small file is refused before anything is
+    allocated).  The full checks (every row parsed, face indices in range) are those of
+    :func:`read_mesh`, which reads the whole file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        ``.ply``, ``.obj``, ``.stl``, ``.vtk`` or ``.vtp``.
+
+    Returns
+    -------
+    dict
+        ``format`` (e.g. ``"ply binary_little_endian"``, ``"obj"``, ``"stl binary"``),
+        ``vertices`` and ``faces`` as declared (None where the format declares none), ``bytes``
+        (the file's size).
+
+    Raises
+    ------
+    InputError
+        The file cannot be opened, is empty, is not of its extension's format, or declares more
+        than it holds; the message names the file, the problem and the fix.
+    """
+    ext = _extension(path)
+    try:
+        size = os.path.getsize(path)
+        with open(path, "rb") as fh:
+            head = fh.read(_HEADER_BYTES)
+    except OSError as exc:
+        raise InputError(f"{os.fspath(path)}: cannot be opened ({exc.strerror}); check the path.") from None
+    if size == 0:
+        _fail(path, "is empty (0 bytes)", "export the mesh again")
+    info = dict(format=ext[1:], vertices=None, faces=None, bytes=int(size))
+    if ext == ".ply":
+        fmt, elements, pos = _ply_header(head, path)
+        names = [e[0] for e in elements]
+        if "vertex" not in names or "face" not in names:
+            _fail(path, "PLY file has no 'vertex' or no 'face' element", "export the mesh with its faces")
+        nv, nf = (elements[names.index(k)][1] for k in ("vertex", "face"))
+        if nv == 0 or nf == 0:
+            _fail(path, f"declares {nv} vertices and {nf} faces", "a triangle surface is needed")
+        need = _ply_min_bytes(fmt, elements, names)
+        if pos + need > size:
+            _fail(path, f"the header declares {nv} vertices and {nf} faces, at least {pos + need} bytes, "
+                  f"but the file has {size} bytes", "the file is truncated or its header is corrupt; "
+                  "export the mesh again")
+        info.update(format=f"ply {fmt}", vertices=nv, faces=nf)
+    elif ext == ".stl":
+        n = int(np.frombuffer(head, "<u4", 1, 80)[0]) if len(head) >= 84 else -1
+        if size == 84 + 50 * n and n > 0:
+            info.update(format="stl binary", faces=n)
+        elif head.lstrip()[:5].lower() == b"solid":
+            info.update(format="stl ascii")
+        elif n >= 0:
+            _fail(path, f"binary STL declares {n} triangles ({84 + 50 * n} bytes) but the file has "
+                  f"{size} bytes", "the file is truncated or corrupt; export the mesh again")
+        else:
+            _fail(path, "is neither a binary STL (too short) nor an ASCII STL (no 'solid' line)")
+    elif ext == ".obj":
+        if not re.search(rb"^[ \t]*(v|f|o|g|vn|vt|mtllib|#)[ \t]", head, re.M):
+            _fail(path, "holds no OBJ line ('v', 'f', ...) in its first MiB, so it is not a text OBJ file",
+                  "export the mesh as OBJ again")
+    else:
+        start = head[:512].lstrip()
+        if ext == ".vtk" and not start.startswith(b"# vtk DataFile"):
+            _fail(path, "has no '# vtk DataFile' header line, so it is not a legacy VTK file")
+        if ext == ".vtp" and not (start.startswith(b"<?xml") or start.startswith(b"<VTKFile")):
+            _fail(path, "does not start with '<?xml' or '<VTKFile', so it is not a VTK XML file")
+    return info
