@@ -23,7 +23,7 @@ from ..common.geometry import signed_areas_2d
 from ..mesh.surface import surface_loop
 from .tps import thin_plate_spline_warp
 
-__all__ = ["Landmarks", "boundary_centroid", "apex_auto", "snap_to_boundary",
+__all__ = ["Landmarks", "boundary_centroid", "apex_auto", "snap_to_boundary", "landmark_indices",
            "resolve_landmarks", "radial_warp", "radial_unwarp", "align_flat_map", "AlignedMap"]
 
 
@@ -85,6 +85,45 @@ def septal_snap_tolerance(V, loop):
     return C.SEPTAL_SNAP_MAX_EDGES * float(np.linalg.norm(P - np.roll(P, -1, axis=0), axis=1).mean())
 
 
+def _vertex_index(i):
+    """``i`` as a vertex index: an integer (or a float of integral value); else ValueError / TypeError."""
+    if isinstance(i, (bool, np.bool_, str, bytes)):
+        raise TypeError("not an index")
+    if isinstance(i, (int, np.integer)):
+        return int(i)
+    f = float(i)
+    if not np.isfinite(f) or f != int(f):
+        raise ValueError("not an integer")
+    return int(f)
+
+
+def landmark_indices(V, septal, apex=None):
+    """Septal pair and apex as vertex indices of ``V`` -> (i_left, i_right, apex or None).
+
+    Raises InputError for anything but two integers (a float of integral value counts) and an
+    optional third, each a vertex of ``V``: 2208.5 is refused, never taken as 2208.
+    """
+    n = len(V)
+    try:
+        i_left, i_right = (_vertex_index(septal[0]), _vertex_index(septal[1]))
+        if len(septal) != 2:
+            raise ValueError("not a pair")
+    except (TypeError, ValueError, IndexError, KeyError, OverflowError):
+        raise InputError(f"septal must be two vertex indices (i_left, i_right), integers, got {septal!r}") \
+            from None
+    if apex is not None:
+        try:
+            apex = _vertex_index(apex)
+        except (TypeError, ValueError, OverflowError):
+            raise InputError(f"the apex must be a vertex index (an integer) or None, got {apex!r}") from None
+    named = (("left septal", i_left), ("right septal", i_right))
+    for name, i in named + ((("apex", apex),) if apex is not None else ()):
+        if not 0 <= i < n:
+            raise InputError(f"the {name} landmark {i} is not a vertex of S (it has {n} vertices, "
+                             f"indices 0..{n - 1}); pick a vertex of the bounding surface")
+    return i_left, i_right, apex
+
+
 def resolve_landmarks(V, loop, septal, apex=None):
     """Check and complete the landmarks -> :class:`Landmarks`.
 
@@ -92,16 +131,7 @@ def resolve_landmarks(V, loop, septal, apex=None):
     :func:`septal_snap_tolerance` of it.  Raises InputError for indices out of range, a
     septal landmark farther from the base loop than that, or both septal landmarks on one vertex.
     """
-    n = len(V)
-    try:
-        i_left, i_right = (int(septal[0]), int(septal[1]))
-    except (TypeError, ValueError, IndexError):
-        raise InputError(f"septal must be two vertex indices (i_left, i_right), got {septal!r}") from None
-    named = (("left septal", i_left), ("right septal", i_right))
-    for name, i in named + ((("apex", int(apex)),) if apex is not None else ()):
-        if not 0 <= i < n:
-            raise InputError(f"the {name} landmark {i} is not a vertex of S (it has {n} vertices, "
-                             f"indices 0..{n - 1}); pick a vertex of the bounding surface")
+    i_left, i_right, apex = landmark_indices(V, septal, apex)
     on_b = set(np.asarray(loop).tolist())
     snaps = [0.0, 0.0]
     lr = [i_left, i_right]
@@ -194,10 +224,13 @@ def align_flat_map(V, F, loop, ventricle, landmarks, septal_vertex=None):
     fixed_uv = uv[loop].copy()
     controls = np.vstack([fixed_uv, uv[lm.apex]])
     targets = np.vstack([fixed_uv, target])
-    warped = thin_plate_spline_warp(uv, controls, targets)
-    warped[loop] = fixed_uv
-    warped[lm.apex] = target
-    bad = _orientation_ok(warped, flat.F, domain_area)
+    try:
+        warped = thin_plate_spline_warp(uv, controls, targets)
+        warped[loop] = fixed_uv
+        warped[lm.apex] = target
+        bad = _orientation_ok(warped, flat.F, domain_area)
+    except np.linalg.LinAlgError:       # the apex lands on a rim vertex in the flat map: no spline
+        bad = len(flat.F)
     if bad:
         notes.append(f"thin plate splines folded {bad} triangles moving the apex; re-solved the "
                      "harmonic map with the apex pinned (mean value weights)")

@@ -11,6 +11,7 @@ streamline's length L, then trace again and stop exactly at arc length d * L.
 """
 
 import json
+import os
 import time
 import warnings
 from dataclasses import dataclass, field as dc_field, replace as dc_replace
@@ -423,16 +424,79 @@ def _saved_settings(meta):
                           radial_exponent=meta["radial_exponent"]), old.get("septal_vertex"))
 
 
+_FRAME_ARRAYS = {            # name -> (dtype kind, ndim or shape) as Frame.save writes them
+    "vertices": ("f", (None, 3)), "faces": ("i", (None, 3)), "flat_vertices": ("f", (None, 3)),
+    "flat_faces": ("i", (None, 3)), "flat_uv": ("f", (None, 2)), "origin": ("f", (3,)),
+    "axes": ("f", (3, 3)), "rim_deviation": ("f", ()), "warp_ctrl": ("f", (None, 2)),
+    "warp_coef": ("f", (None, 1)), "warp_L": ("f", ()), "f": ("f", (None, None, None)),
+    "lo": ("f", (3,)), "l1": ("f", (None, None, None)), "l1_lo": ("f", (3,)), "l1_h": ("f", ()),
+    "l1_info": ("U", ()),
+}
+
+
+def _check_frame_arrays(a):
+    """Shapes, kinds and index ranges of a frame file's arrays; raises ValueError naming the first bad one."""
+    for name, (kind, shape) in _FRAME_ARRAYS.items():
+        if name not in a:
+            raise KeyError(f"array {name!r} is missing")
+        x = a[name]
+        ok_kind = x.dtype.kind in ("iu" if kind == "i" else "fiu" if kind == "f" else "U")
+        if not ok_kind or x.ndim != len(shape) or any(s not in (None, d) for s, d in zip(shape, x.shape)):
+            raise ValueError(f"array {name!r} has dtype {x.dtype} and shape {x.shape}")
+    n, k = len(a["vertices"]), len(a["flat_vertices"])
+    for faces, count in (("faces", n), ("flat_faces", k)):
+        F = a[faces]
+        if not len(F) or F.min() < 0 or F.max() >= count:
+            raise ValueError(f"{faces} index outside the {count} vertices (or no faces)")
+    if len(a["flat_uv"]) != k or k < n:
+        raise ValueError(f"flat_uv has {len(a['flat_uv'])} rows for {k} flat vertices ({n} vertices of S)")
+    if len(a["warp_coef"]) != (len(a["warp_ctrl"]) + 3 if len(a["warp_ctrl"]) else 0):
+        raise ValueError("warp_coef does not match warp_ctrl")
+    for name in ("vertices", "flat_vertices", "flat_uv", "origin", "axes", "lo", "l1_lo", "l1_h", "warp_L",
+                 "warp_ctrl", "warp_coef"):
+        if not np.all(np.isfinite(a[name])):
+            raise ValueError(f"array {name!r} holds NaN or inf")
+    if min(a["f"].shape) < 4 or min(a["l1"].shape) < 4 or not float(a["l1_h"]) > 0:
+        raise ValueError("the field grids are too small")
+
+
 def load_frame(path):
-    """Read a frame written by :meth:`Frame.save` -> :class:`Frame` (bit-identical results)."""
-    with open_npz(path, "frame file") as z:
+    """Read a frame written by :meth:`Frame.save` -> :class:`Frame` (bit-identical results).
+
+    Raises
+    ------
+    InputError
+        The file cannot be read, is not a frame file, has another format version, or is corrupt
+        (truncated, bad zip data, missing or malformed arrays or metadata); the message names
+        the file and says to rebuild the frame; ``__cause__`` is the original error.
+    """
+    try:
+        return _load_frame(path)
+    except InputError as exc:
+        if os.fspath(path) in str(exc):
+            raise
+        raise InputError(f"{os.fspath(path)} is not a valid CardioMap frame file ({exc}); delete it and "
+                         f"{_REBUILD}") from exc
+    except Exception as exc:            # any low-level failure of a corrupt file (zip, zlib, json, shapes)
+        raise InputError(f"{os.fspath(path)} is not a readable CardioMap frame file: it is corrupt or "
+                         f"incomplete ({type(exc).__name__}: {exc}); delete it and {_REBUILD}") from exc
+
+
+_REBUILD = "rebuild the frame (build_frame, then Frame.save)"
+
+
+def _load_frame(path):
+    with open_npz(path, "frame file", _REBUILD) as z:
         if "meta" not in z.files:
-            raise InputError(f"{path} is not a CardioMap frame file (no metadata)")
+            raise InputError(f"{os.fspath(path)} is not a CardioMap frame file (no metadata): {_REBUILD}")
         meta = json.loads(str(z["meta"]))
+        if not isinstance(meta, dict):
+            raise TypeError(f"the metadata is a JSON {type(meta).__name__}, not an object")
         if meta.get("format_version") not in C.FRAME_FORMATS_READ:
-            raise InputError(f"{path} has frame format version {meta.get('format_version')}, this "
-                             f"CardioMap reads version {C.FRAME_FORMAT_VERSION}: rebuild the frame")
+            raise InputError(f"{os.fspath(path)} has frame format version {meta.get('format_version')}, "
+                             f"this CardioMap reads version {C.FRAME_FORMAT_VERSION}: {_REBUILD}")
         a = {k: z[k] for k in z.files if k != "meta"}
+    _check_frame_arrays(a)
     lm = meta["landmarks"]
     settings, septal_vertex = _saved_settings(meta)
     return Frame(vertices=a["vertices"], faces=a["faces"], flat_vertices=a["flat_vertices"],
@@ -461,6 +525,20 @@ def _settings_of(settings, keywords):
                          f"(got settings= and {', '.join(sorted(given))}); use "
                          f"settings.replace({next(iter(sorted(given)))}=...) to change one")
     return settings
+
+
+def _clearance_fix(clearance, radius, h):
+    """What to change when H plus one voxel reaches S: the radius, the voxel size or both."""
+    fixes = []
+    if h < 0.5 * clearance:            # a voxel this size leaves room for a hemisphere
+        fixes.append(f"a smaller hemisphere_radius (< {clearance - h:.2f} mm)")
+    if radius < clearance:
+        fixes.append(f"a smaller voxel_size (< {clearance - radius:.2f} mm; the default is "
+                     f"{C.DEFAULT_VOXEL_SIZE:g} mm)")
+    if not fixes:
+        fixes.append(f"a smaller hemisphere_radius and voxel_size (together < {clearance:.2f} mm; the "
+                     f"defaults are {C.DEFAULT_HEMISPHERE_RADIUS:g} and {C.DEFAULT_VOXEL_SIZE:g} mm)")
+    return "use " + " or ".join(fixes)
 
 
 def _refuse_apex_on_opening(lm, inner):
@@ -548,9 +626,9 @@ def build_frame(vertices, faces, ventricle=None, septal=None, apex=None, voxel_s
         notes[-1] = attention[-1]
     clearance = np.linalg.norm(Xl, axis=1).min()
     if clearance <= radius + h:
-        raise InputError(f"the hemisphere H (radius {radius:g} mm, at the centre of the base) "
-                         f"reaches S, whose nearest vertex is {clearance:.2f} mm from that centre; use a "
-                         f"smaller hemisphere_radius (< {max(clearance - h, 0):.2f} mm)")
+        raise InputError(f"the hemisphere H (radius {radius:g} mm, at the centre of the base) and one "
+                         f"voxel ({h:g} mm) reach S, whose nearest vertex is {clearance:.2f} mm from that "
+                         f"centre; " + _clearance_fix(clearance, radius, h))
     t1 = time.perf_counter()
     fld = solve_field(V, F, loop, base, h, radius, progress=lambda f, m: report(0.05 + 0.75 * f, m),
                       openings=inner)

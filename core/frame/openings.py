@@ -16,7 +16,7 @@ import numpy as np
 
 from .. import constants as C
 from ..errors import InputError, MappingWarning
-from .align import septal_snap_tolerance
+from .align import landmark_indices, septal_snap_tolerance
 from .base import base_frame
 
 __all__ = ["OpeningGeometry", "choose_base_loop", "close_openings", "fan_caps", "opening_geometry",
@@ -49,7 +49,7 @@ def choose_base_loop(V, loops, septal, base_loop=None):
         return int(base_loop), f"base loop {int(base_loop)} chosen by base_loop ({names})"
     if len(loops) == 1:
         return 0, ""
-    il, ir = int(septal[0]), int(septal[1])
+    il, ir, _ = landmark_indices(V, septal)
     holding = [k for k, lp in enumerate(loops) if il in lp and ir in lp]
     if len(holding) == 1:
         return holding[0], f"base loop {holding[0]} holds both septal landmarks ({names})"

@@ -6,6 +6,7 @@ Every failure is an :class:`core.errors.InputError` naming the file, the problem
 import os
 import re
 import struct
+import zipfile
 
 import numpy as np
 
@@ -142,9 +143,13 @@ def _validate_arrays(V, F, point_data, path, spaces=False):
 # PLY
 
 
-def open_npz(path, what):
-    """``np.load`` of a CardioMap ``.npz`` file (no pickles), or InputError naming ``what``."""
+def open_npz(path, what, fix=""):
+    """``np.load`` of a CardioMap ``.npz`` file (no pickles), or InputError naming ``what`` and ``fix``.
+
+    The original error is the InputError's ``__cause__``.
+    """
     try:
         return np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as exc:
-        raise InputError(f"cannot read {what} {path}: {exc}") from None
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise InputError(f"cannot read {what} {os.fspath(path)}: {exc}" + (f"; {fix}" if fix else "")) \
+            from exc

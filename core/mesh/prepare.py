@@ -296,7 +296,11 @@ def prepare_surface(V, F, max_hole_perimeter=None, fill_holes=True, check_size=T
                          f"ventricle's mesh (a triangle mesh with faces) and try again")
     require_indices_in_range(V, F, "the faces do not belong to these vertices: re-export the mesh")
     n_in, m_in = len(V), len(F)
-    extent = check_heart_size(V) if check_size else float(np.ptp(V[np.isfinite(V).all(1)], axis=0).max())
+    fin = np.isfinite(V).all(axis=1)
+    if not fin.any():
+        raise InputError(f"the mesh has no vertex with finite coordinates (all {len(V)} hold NaN or inf): "
+                         f"re-export the mesh")
+    extent = check_heart_size(V) if check_size else float(np.ptp(V[fin], axis=0).max())
     changes = []
     area_in = _input_area(V, F)
     bad_v = ~np.isfinite(V).all(axis=1)
