@@ -81,9 +81,11 @@ FLAG_ABOVE_BASE = 4       # point lies beyond the base plane: projected onto it 
 FLAG_STALLED = 8          # streamline stalled (vanishing gradient / step limit)
 FLAG_OUTSIDE_DISK = 16    # inverse: (x, y) outside the planar domain, moved onto its edge
 FLAG_DEPTH_CLAMPED = 32   # inverse: d outside [0, 1], clamped
-FLAG_NONFINITE = 64       # NaN/inf input: output is NaN
+FLAG_NONFINITE = 64       # NaN/inf input (or beyond MAX_COORDINATE): output is NaN
 FLAG_BEYOND_OPENING = 128  # point lies beyond an inner opening of S: mapped to the nearest point of S, d = 0
 FLAG_IN_OPENING = 256     # inverse: (x, y) inside a hole of the flat disk (an opening), moved to its edge
+MAX_COORDINATE = 1e12    # mm (and flat units): a larger input coordinate of a point map counts as not finite
+                          # (distances to it would overflow; nothing real is that far)
 FLAG_NAMES = {
     FLAG_OUTSIDE_S: "outside S",
     FLAG_INSIDE_H: "inside H",

@@ -70,11 +70,14 @@ class FrameReport:
 
 def _start(array, what):
     """Common start of a mapping: (array, n, zero flags, NaN output, finite mask)."""
-    A = np.asarray(array, float)
+    try:
+        A = np.asarray(array, float)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{what} of numbers, got {type(array).__name__} ({exc})") from None
     if A.ndim != 2 or A.shape[1] != 3:
         raise InputError(f"{what}, got shape {A.shape}")
     flags = np.zeros(len(A), np.int32)
-    fin = np.all(np.isfinite(A), axis=1)
+    fin = np.all(np.isfinite(A) & (np.abs(A) <= C.MAX_COORDINATE), axis=1)   # else: flagged, NaN out
     flags[~fin] |= C.FLAG_NONFINITE
     return A, len(A), flags, np.full((len(A), 3), np.nan), fin
 
@@ -223,7 +226,8 @@ class Frame:
 
         d = 0 on S, 1 on H.  Points that cannot be mapped cleanly are flagged (bit field, see
         ``core.constants.FLAG_*``) and mapped sensibly: outside S -> nearest point of S, d = 0;
-        inside H -> d = 1; beyond the base plane -> projected onto it first.
+        inside H -> d = 1; beyond the base plane -> projected onto it first; NaN/inf (or a
+        coordinate beyond ``constants.MAX_COORDINATE``) -> NaN, flagged ``FLAG_NONFINITE``.
         With ``return_flags`` returns ``(coords, flags)``; otherwise flagged points raise a
         :class:`MappingWarning` saying how many and why.  ``workers`` > 1 maps large point sets
         in that many forked processes where that is safe (Linux, outside Blender; see
