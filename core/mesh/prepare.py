@@ -18,7 +18,7 @@ import numpy as np
 
 from .. import constants as C
 from ..errors import InputError
-from .holes import _MAX_HOLE_VERTICES, classify_loops, fill_hole, loop_perimeter
+from .holes import _MAX_HOLE_VERTICES, classify_loops, fill_hole
 from .repair import (RepairLog, _compose, _drop_faces, keep_largest_component, make_winding_consistent,
                      merge_duplicate_vertices, remove_degenerate_faces, remove_duplicate_faces,
                      remove_unreferenced_vertices)
@@ -68,9 +68,14 @@ class PrepareReport:
         One line per change, with counts; the first says so when more than
         ``core.constants.AREA_CHANGE_NOTICE`` of the area was removed or added.
     openings : list of Opening
-        The boundary loops kept, longest first (``loop`` indexes the output vertices).
+        The boundary loops kept that are openings, longest first (``loop`` indexes the output
+        vertices).
     holes_filled : list of float
         Perimeter (mm) of each hole that was filled.
+    holes_kept : list of Opening
+        Boundary loops that are holes by the rule of :func:`core.mesh.holes.hole_reasons` but were
+        not filled (``fill_holes=False``, or more than ``HOLE_MAX_VERTICES`` vertices): never
+        listed as openings; :func:`core.build_frame` refuses them.
     vertex_map : (n_input,) int64
         Output index of each input vertex, ``-1`` if removed (merged ones map to their keeper).
     extent : float, mm
@@ -87,13 +92,15 @@ class PrepareReport:
     n_vertices: int = 0
     n_faces: int = 0
     notes: list = field(default_factory=list)
+    holes_kept: list = field(default_factory=list)
 
     def summary(self):
         """Human-readable text: the headline, then one line per change."""
         ops = ", ".join(f"{o.perimeter:.0f} mm" for o in self.openings) or "none"
         head = (f"prepared S: {self.n_vertices} vertices, {self.n_faces} faces, "
                 f"{100 * self.area_kept:.2f} % of the area kept, {len(self.openings)} opening(s) "
-                f"(perimeters {ops}), {len(self.holes_filled)} hole(s) filled")
+                f"(perimeters {ops}), {len(self.holes_filled)} hole(s) filled"
+                + (f", {len(self.holes_kept)} hole(s) kept" if self.holes_kept else ""))
         return "\n".join([head] + [f"- {c}" for c in self.changes] + self.notes)
 
 
@@ -227,7 +234,7 @@ def _fill_small_holes(V, F, max_perimeter, changes):
                        f"{', '.join(f'{p:.1f}' for p in filled)} mm) with {len(F) - n_faces_before} "
                        f"faces (fair patches)")
     if too_big:
-        changes.append(f"kept {too_big} short loops of more than {_MAX_HOLE_VERTICES} vertices as openings")
+        changes.append(f"could not fill {too_big} hole(s) of more than {_MAX_HOLE_VERTICES} vertices")
     return V, F, filled
 
 
@@ -262,7 +269,8 @@ def prepare_surface(V, F, max_hole_perimeter=None, fill_holes=True, check_size=T
         ``HOLE_MAX_PERIMETER_LOOP_REL`` x the longest loop, ``OPENING_MIN_VERTICES``,
         ``OPENING_MIN_WIDTH_EDGES``).
     fill_holes : bool
-        ``False`` keeps every loop (holes are reported as openings).
+        ``False`` keeps every loop; the holes among them are listed in ``report.holes_kept``
+        (not as openings) and said in ``report.changes``.
     check_size : bool
         Refuse a mesh whose size is implausible for a heart in mm (see :func:`check_heart_size`).
     max_area_removed : float
@@ -335,7 +343,14 @@ def prepare_surface(V, F, max_hole_perimeter=None, fill_holes=True, check_size=T
                          "with Add Cut Plane and Cut at Plane (Python: core.propose_base_plane and "
                          "core.cut_by_plane)" + (f"; {len(filled)} small holes were filled, pass "
                                                  f"fill_holes=False to keep them" if filled else ""))
-    openings = [Opening(lp, loop_perimeter(V, lp), V[lp].mean(axis=0)) for lp in loops]
+    is_open, per = classify_loops(V, F, loops, max_hole_perimeter)
+    kept = [(Opening(lp, p, V[lp].mean(axis=0)), o) for lp, p, o in zip(loops, per, is_open, strict=True)]
+    openings, holes = [k for k, o in kept if o], [k for k, o in kept if not o]
+    if holes:                          # never reported as openings: build_frame refuses them
+        changes.append(f"kept {len(holes)} hole(s) unfilled (perimeters "
+                       f"{', '.join(f'{h.perimeter:.1f}' for h in holes)} mm"
+                       + (", fill_holes=False" if not fill_holes else "") + "): they are holes, not "
+                       "openings, and build_frame refuses them; fill them (fill_holes=True) or cut them off")
     _final_check(V, F)
     changed = max(1.0 - area_kept, area_added)
     if changed > C.AREA_CHANGE_NOTICE:
@@ -345,7 +360,7 @@ def prepare_surface(V, F, max_hole_perimeter=None, fill_holes=True, check_size=T
         changes.append("nothing to change: the mesh was already a valid S")
     rep = PrepareReport(area_kept=area_kept, area_added=area_added, changes=changes, openings=openings,
                         holes_filled=filled, vertex_map=log.vertex_map[:n_in], extent=extent,
-                        n_vertices=len(V), n_faces=len(F))
+                        n_vertices=len(V), n_faces=len(F), holes_kept=holes)
     return V, F, rep
 
 

@@ -84,9 +84,10 @@ def test_fuzz_validate_and_prepare(seed):
     probs = [p.code for p in core.validate_surface(V2, F2).problems if p.code != "boundary_loops"]
     assert probs == [], (probs, rep.summary())
     loops = core.boundary_loops(F2)
-    assert len(loops) == len(rep.openings) >= 1
-    why, _ = hole_reasons(V2, F2, loops)
-    assert all(w == "" for w in why) or any("kept" in c for c in rep.changes), (why, rep.summary())
+    assert len(loops) == len(rep.openings) + len(rep.holes_kept) >= 1
+    why, _ = hole_reasons(V2, F2, loops)                  # openings by the rule, holes said so
+    assert sum(w != "" for w in why) == len(rep.holes_kept), (why, rep.summary())
+    assert not rep.holes_kept or any("could not fill" in c for c in rep.changes)
 
 
 # ------------------------------------------------------------------------------------------

@@ -109,3 +109,14 @@ def test_the_rule_on_its_own_criteria():
     one = np.flatnonzero(np.linalg.norm(V - [15.0, 0, -25.0], axis=1) < 2.5)[:1]   # one vertex's fan
     F2 = F[~np.isin(F, one).any(axis=1)]
     assert classify_loops(V, F2, core.boundary_loops(F2))[0].tolist() == [True, False]
+
+
+def test_prepare_without_filling_keeps_holes_as_holes():
+    V, F, sep = _lv()
+    F1 = np.delete(F, _middle_face(V, F), axis=0)
+    V2, F2, rep = core.prepare_surface(V, F1, fill_holes=False)
+    assert len(rep.openings) == 1 and len(rep.holes_kept) == 1 and rep.holes_kept[0].n_vertices == 3
+    assert any("1 hole(s) unfilled" in c and "build_frame refuses them" in c for c in rep.changes)
+    assert "1 hole(s) kept" in rep.summary()
+    with pytest.raises(core.InputError, match="hole"):
+        core.build_frame(V2, F2, "LV", sep, voxel_size=3.0)
