@@ -237,6 +237,11 @@ def align_flat_map(V, F, loop, ventricle, landmarks, septal_vertex=None):
         fixed = np.append(loop, lm.apex)
         warped = harmonic_map(mean_value_weights(flat.V, flat.F), fixed, np.vstack([fixed_uv, target]))
         bad = _orientation_ok(warped, flat.F, domain_area)
+        if bad and lm.apex_automatic:
+            raise InputError(f"moving the automatic apex (vertex {lm.apex}) to its place in the flat map "
+                             f"folds {bad} triangles: S is too coarse or degenerate there for a one-to-one "
+                             "flat map (a few large triangles, a fold, a spike); give S more, well-shaped "
+                             "triangles (core.bounding_surface remeshes it) or pick the apex yourself")
         if bad:
             raise InputError(f"moving the apex to its place in the flat map folds {bad} triangles; the "
                              "apex landmark is probably wrong (it should be the vertex at the tip of "

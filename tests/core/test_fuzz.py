@@ -396,3 +396,17 @@ def test_fuzz_frame_files(frame_bytes, frames, tmp_path, seed):
     ours(fr.forward, P, return_flags=True)
     ours(fr.inverse, np.column_stack([rng.normal(0, 0.5, (20, 2)), rng.uniform(-0.2, 1.2, 20)]),
          return_flags=True)
+
+
+def test_a_singular_landmark_spline_is_an_input_error():
+    """A coarse hemisphere whose automatic apex lands on the rim of the flat map: the thin plate
+    spline's system is singular (numpy.linalg.LinAlgError before); now the pinned harmonic map is
+    tried and the failure is an InputError naming what to do."""
+    rng = np.random.default_rng(19)
+    V, F = small_mesh(rng)
+    for w in rng.choice(DEGRADE, int(rng.integers(0, 3))):
+        V, F = degrade(V, F, str(w), rng)
+    V, F, _ = core.prepare_surface(V, F, check_size=False)
+    lp = core.boundary_loops(F)[0]
+    with pytest.raises(core.InputError, match="automatic apex .* too coarse or degenerate.*bounding_surface"):
+        core.build_frame(V, F, "LV", (int(lp[0]), int(lp[len(lp) // 3])), voxel_size=5.0)
