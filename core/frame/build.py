@@ -428,13 +428,13 @@ def _saved_settings(meta):
                           radial_exponent=meta["radial_exponent"]), old.get("septal_vertex"))
 
 
-_FRAME_ARRAYS = {            # name -> (dtype kind, ndim or shape) as Frame.save writes them
+# name -> (dtype kind, shape) of the arrays Frame.save writes, checked by load_frame before use
+# (the rim warp's arrays are BaseFrame's business and not listed)
+_FRAME_ARRAYS = {
     "vertices": ("f", (None, 3)), "faces": ("i", (None, 3)), "flat_vertices": ("f", (None, 3)),
     "flat_faces": ("i", (None, 3)), "flat_uv": ("f", (None, 2)), "origin": ("f", (3,)),
-    "axes": ("f", (3, 3)), "rim_deviation": ("f", ()), "warp_ctrl": ("f", (None, 2)),
-    "warp_coef": ("f", (None, 1)), "warp_L": ("f", ()), "f": ("f", (None, None, None)),
-    "lo": ("f", (3,)), "l1": ("f", (None, None, None)), "l1_lo": ("f", (3,)), "l1_h": ("f", ()),
-    "l1_info": ("U", ()),
+    "axes": ("f", (3, 3)), "f": ("f", (None, None, None)), "lo": ("f", (3,)),
+    "l1": ("f", (None, None, None)), "l1_lo": ("f", (3,)), "l1_h": ("f", ()), "l1_info": ("U", ()),
 }
 
 
@@ -454,10 +454,7 @@ def _check_frame_arrays(a):
             raise ValueError(f"{faces} index outside the {count} vertices (or no faces)")
     if len(a["flat_uv"]) != k or k < n:
         raise ValueError(f"flat_uv has {len(a['flat_uv'])} rows for {k} flat vertices ({n} vertices of S)")
-    if len(a["warp_coef"]) != (len(a["warp_ctrl"]) + 3 if len(a["warp_ctrl"]) else 0):
-        raise ValueError("warp_coef does not match warp_ctrl")
-    for name in ("vertices", "flat_vertices", "flat_uv", "origin", "axes", "lo", "l1_lo", "l1_h", "warp_L",
-                 "warp_ctrl", "warp_coef"):
+    for name in ("vertices", "flat_vertices", "flat_uv", "origin", "axes", "lo", "l1_lo", "l1_h"):
         if not np.all(np.isfinite(a[name])):
             raise ValueError(f"array {name!r} holds NaN or inf")
     if min(a["f"].shape) < 4 or min(a["l1"].shape) < 4 or not float(a["l1_h"]) > 0:
