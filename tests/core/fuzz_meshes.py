@@ -60,7 +60,11 @@ DEGRADE = ["none", "collinear", "flat", "duplicate_vertices", "crumple", "nan", 
 
 def degrade(V, F, what, rng):
     """(V, F) spoiled in the way named ``what`` (one of DEGRADE); new arrays."""
-    V, F = V.copy(), F.copy()
+    with np.errstate(all="ignore"):            # inf and huge coordinates overflow on purpose
+        return _degrade(V.copy(), F.copy(), what, rng)
+
+
+def _degrade(V, F, what, rng):
     n = len(V)
     if what == "collinear":                           # every vertex on one line
         d = rng.normal(size=3)
