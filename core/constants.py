@@ -146,12 +146,13 @@ HEART_SIZE_MM = (20.0, 300.0)     # plausible extent (largest bounding-box side)
 # a boundary loop is a HOLE when any of these holds, else an OPENING (a valve annulus, an outflow tract).
 # Real openings (data/ after prepare_surface: biv-me LV mitral + aortic, RV tricuspid + pulmonary,
 # Cobiveco bases) have >= 24 vertices, >= 0.47 x sqrt(area), >= 0.43 x the longest loop and widths
-# >= 2.4 mean edges; a missing triangle has 3 vertices, ~0.1 x sqrt(area) and a width of ~0.3 edges.
+# >= 3.3 of their own mean edges; a missing triangle has 3 vertices, ~0.1 x sqrt(area), a width of ~0.3
+# edges, a slit one triangle wide a width of ~0.9 edges.
 HOLE_MAX_PERIMETER_REL = 0.3      # perimeter < this x sqrt(area of S)
 HOLE_MAX_PERIMETER_LOOP_REL = 0.1  # (not the longest loop) perimeter < this x the longest loop's perimeter
 OPENING_MIN_VERTICES = 8          # fewer vertices: a few missing triangles (one: 3, a vertex's fan: ~6)
 OPENING_MIN_WIDTH_EDGES = 1.2     # mean width (2 x area / perimeter of the loop in its best-fit plane) below
-                                  # this x the mean edge length of S: a slit or crack, not an opening
+                                  # this x the loop's own mean edge length: a slit or crack, not an opening
 PREPARE_MERGE_TOL_REL = 1e-6      # vertices closer than this x the bounding-box diagonal are one (seams)
 PREPARE_MAX_AREA_REMOVED = 0.05   # prepare_surface refuses to remove more than this fraction of the area
 PREPARE_MAX_NONMANIFOLD_ROUNDS = 6   # rounds of removing the faces at non-manifold elements

@@ -246,8 +246,8 @@ def hole_reasons(V, F, loops, max_hole_perimeter=None):
     - it is not the longest loop and its perimeter is below ``HOLE_MAX_PERIMETER_LOOP_REL`` x the
       longest loop's (a hole next to the base or a valve annulus);
     - it has fewer than ``OPENING_MIN_VERTICES`` vertices (a few missing triangles);
-    - its mean width (:func:`loop_width`) is below ``OPENING_MIN_WIDTH_EDGES`` x the mean edge
-      length of the mesh (a slit or a crack);
+    - its mean width (:func:`loop_width`) is below ``OPENING_MIN_WIDTH_EDGES`` x its own mean
+      edge length (a slit or a crack; a round loop of k vertices has about k / (2 pi) of them);
 
     else it is an **opening** (a valve annulus, an outflow tract, the base).  With
     ``max_hole_perimeter`` (mm) given, only the perimeter counts: shorter is a hole.
@@ -266,8 +266,6 @@ def hole_reasons(V, F, loops, max_hole_perimeter=None):
     if not loops:
         return [], per
     limit = hole_perimeter_limit(V, F)
-    E = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
-    edge = float(np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1).mean()) if len(F) else 0.0
     longest = int(np.argmax(per))
     out = []
     for k, lp in enumerate(loops):
@@ -279,9 +277,9 @@ def hole_reasons(V, F, loops, max_hole_perimeter=None):
         if k != longest and per[k] < C.HOLE_MAX_PERIMETER_LOOP_REL * per[longest]:
             why.append(f"perimeter < {C.HOLE_MAX_PERIMETER_LOOP_REL:g} x the longest loop's "
                        f"{per[longest]:.1f} mm")
-        width = loop_width(V, lp)
+        width, edge = loop_width(V, lp), per[k] / max(len(lp), 1)
         if width < C.OPENING_MIN_WIDTH_EDGES * edge:
-            why.append(f"width {width:.2f} mm < {C.OPENING_MIN_WIDTH_EDGES:g} x the mean edge length "
+            why.append(f"width {width:.2f} mm < {C.OPENING_MIN_WIDTH_EDGES:g} x its mean edge length "
                        f"{edge:.2f} mm")
         out.append(", ".join(why))
     return out, per
