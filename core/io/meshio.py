@@ -518,19 +518,22 @@ def _ply_min_bytes(fmt, elements, names):
     return total
 
 
-def check_mesh_file(path):
-    """Cheap check of a mesh file before reading it (or before handing it to another importer).
+def check_mesh_file(path, full=False):
+    """Check a mesh file before reading it (or before handing it to another program's importer).
 
-    Reads at most the first MiB and the file's size, never the body: the format must be what the
-    extension says, and for PLY and binary STL the counts the header declares must fit in the
-    file (a header declaring 4e9 vertices in a small file is refused before anything is
-    allocated).  The full checks (every row parsed, face indices in range) are those of
-    :func:`read_mesh`, which reads the whole file.
+    By default cheap: reads at most the first MiB and the file's size, never the body; the format
+    must be what the extension says, and for PLY and binary STL the counts the header declares
+    must fit in the file (a header declaring 4e9 vertices in a small file is refused before
+    anything is allocated).  With ``full``, the file is then read with :func:`read_mesh` (every
+    row parsed, every face index in range: an importer that drops a bad face silently is never
+    given such a file).
 
     Parameters
     ----------
     path : str or os.PathLike
         ``.ply``, ``.obj``, ``.stl``, ``.vtk`` or ``.vtp``.
+    full : bool
+        Also read the whole file (its ``vertices`` and ``faces`` are then the counts read).
 
     Returns
     -------
@@ -590,4 +593,9 @@ def check_mesh_file(path):
             _fail(path, "has no '# vtk DataFile' header line, so it is not a legacy VTK file")
         if ext == ".vtp" and not (start.startswith(b"<?xml") or start.startswith(b"<VTKFile")):
             _fail(path, "does not start with '<?xml' or '<VTKFile', so it is not a VTK XML file")
+    if full:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")          # what a VTK file holds besides the mesh: not an error
+            V, F = read_mesh(path)
+        info.update(vertices=len(V), faces=len(F))
     return info

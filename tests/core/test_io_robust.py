@@ -42,6 +42,8 @@ def test_one_bad_face_index_is_refused(tmp_path, name, binary):
         lines[-1] = f"3 0 1 {len(V) + 5}"
         p.write_text("\n".join(lines) + "\n")
     assert core.check_mesh_file(p)["bytes"] == p.stat().st_size       # the header alone is fine
+    with pytest.raises(core.InputError, match=r"1 face index\(es\) point outside"):
+        core.check_mesh_file(p, full=True)                              # the whole file is not
     with pytest.raises(core.InputError, match=r"1 face index\(es\) point outside the 1572 vertices.*"
                                               r"re-export"):
         core.read_mesh(p)
@@ -100,6 +102,8 @@ def test_check_mesh_file_on_good_and_wrong_files(tmp_path, ext):
         assert (info["vertices"], info["faces"]) == (len(V), len(F))
     if ext == ".stl":
         assert info == dict(format="stl binary", vertices=None, faces=len(F), bytes=84 + 50 * len(F))
+    full = core.check_mesh_file(p, full=True)
+    assert (full["vertices"], full["faces"]) == (len(V), len(F)) and full["format"] == info["format"]
     q = tmp_path / ("junk" + ext)
     q.write_bytes(bytes(np.random.default_rng(0).integers(0, 256, 3000, dtype=np.uint8)))
     with pytest.raises(core.InputError, match="junk"):
