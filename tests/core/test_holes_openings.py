@@ -33,6 +33,8 @@ def _middle_face(V, F):
 def test_real_openings_stay_openings(kind):
     for name in REAL[kind]:
         V, F = core.read_mesh(DATA / name)
+        raw = core.boundary_loops(F)                 # as exported (the RV's septal seam: two more loops)
+        assert hole_reasons(V, F, raw)[0] == [""] * len(raw)
         V2, F2, rep = core.prepare_surface(V, F)
         loops = core.boundary_loops(F2)
         why, per = hole_reasons(V2, F2, loops)
