@@ -11,6 +11,7 @@ settings: they enter :meth:`FrameSettings.cache_key` next to the mesh.
 
 import hashlib
 import json
+import math
 from dataclasses import dataclass, fields, replace as dc_replace
 from numbers import Real
 
@@ -22,18 +23,29 @@ from ..errors import InputError
 __all__ = ["FrameSettings"]
 
 
+def _finite_real(val):
+    """A real number (not a bool) of finite value (an int too large for a float is not)."""
+    try:
+        return isinstance(val, Real) and not isinstance(val, bool) and math.isfinite(val)
+    except OverflowError:
+        return False
+
+
 def _positive_mm(name, val):
-    if not (isinstance(val, Real) and not isinstance(val, bool) and np.isfinite(val) and val > 0):
+    if not (_finite_real(val) and val > 0):
         raise InputError(f"{name} must be a positive number of millimetres, got {val!r}")
     return float(val)
 
 
 def _index_or_none(name, val):
+    """A vertex index as build_frame takes it (an integer, or a float of integral value) or None."""
     if val is None:
         return None
-    if isinstance(val, bool) or not isinstance(val, (int, np.integer)):
-        raise InputError(f"{name} must be a vertex index (an integer) or None, got {val!r}")
-    return int(val)
+    if isinstance(val, (int, np.integer)) and not isinstance(val, (bool, np.bool_)):
+        return int(val)
+    if _finite_real(val) and float(val) == int(val):
+        return int(val)
+    raise InputError(f"{name} must be a vertex index (an integer) or None, got {val!r}")
 
 
 @dataclass(frozen=True)
@@ -63,7 +75,7 @@ class FrameSettings:
                            _positive_mm("hemisphere_radius", self.hemisphere_radius))
         n = self.radial_exponent
         if n is not None:
-            if not (isinstance(n, Real) and not isinstance(n, bool) and np.isfinite(n) and n > 0):
+            if not (_finite_real(n) and n > 0):
                 raise InputError(f"radial_exponent must be a positive number (1 = no warp), got {n!r}")
             object.__setattr__(self, "radial_exponent", float(n))
 
@@ -102,8 +114,13 @@ class FrameSettings:
         """
         V = np.ascontiguousarray(vertices, dtype=np.float64)
         F = np.ascontiguousarray(faces, dtype=np.int64)
-        if septal is None or np.ndim(septal) != 1 or len(septal) != 2:
+        try:
+            pair = None if isinstance(septal, (str, bytes)) else list(septal)
+        except TypeError:
+            pair = None
+        if pair is None or len(pair) != 2:
             raise InputError(f"septal must be a pair of vertex indices (i_left, i_right), got {septal!r}")
+        septal = pair
         marks = dict(septal=[_index_or_none("septal", s) for s in septal],
                      apex=_index_or_none("apex", apex),
                      septal_vertex=_index_or_none("septal_vertex", septal_vertex))

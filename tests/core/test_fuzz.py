@@ -14,7 +14,9 @@ Targets and case counts (see ``N_*``):
   frames (``N_MAP``);
 - corrupt mesh files (truncated, random bytes, wrong headers, huge counts, bad indices, NaN)
   through ``check_mesh_file`` / ``read_mesh`` / ``read_vtk`` (``N_FILES``);
-- corrupt frame files through ``load_frame`` (``N_FRAMES``).
+- corrupt frame files through ``load_frame`` (``N_FRAMES``);
+- junk settings and landmarks through ``FrameSettings`` / ``from_dict`` / ``replace`` /
+  ``cache_key`` (``N_SETTINGS``).
 """
 
 import io
@@ -33,7 +35,7 @@ from core.mesh.holes import hole_reasons
 from fuzz_meshes import DEGRADE, degrade, small_mesh
 from test_surface_fuzz import CORRUPTIONS, base_mesh, corrupt
 
-N_SURFACE, N_BUILD, N_MAP, N_FILES, N_FRAMES = 300, 150, 200, 350, 150
+N_SURFACE, N_BUILD, N_MAP, N_FILES, N_FRAMES, N_SETTINGS = 300, 150, 200, 350, 150, 100
 
 
 def ours(fn, *args, **kwargs):
@@ -410,3 +412,26 @@ def test_a_singular_landmark_spline_is_an_input_error():
     lp = core.boundary_loops(F)[0]
     with pytest.raises(core.InputError, match="automatic apex .* too coarse or degenerate.*bounding_surface"):
         core.build_frame(V, F, "LV", (int(lp[0]), int(lp[len(lp) // 3])), voxel_size=5.0)
+
+
+# ------------------------------------------------------------------------------------------
+# settings and landmarks: FrameSettings, from_dict, replace, cache_key
+# ------------------------------------------------------------------------------------------
+JUNK = [0, -1, 0.0, -0.5, np.nan, np.inf, -np.inf, "x", "", None, True, False, 1e300, 1e-300, 0.5, 3,
+        [1], {}, (1, 2), np.float32(2.0), np.int64(4), "LV", "RV", "lv", 2208.5, 10 ** 30, 10 ** 400]
+
+
+@pytest.mark.parametrize("seed", range(N_SETTINGS))
+def test_fuzz_settings_and_landmarks(seed):
+    rng = np.random.default_rng(50_000 + seed)
+    names = ["ventricle", "voxel_size", "hemisphere_radius", "radial_exponent", "h", "septal"]
+    d = {str(k): JUNK[int(rng.integers(len(JUNK)))]
+         for k in rng.choice(names, int(rng.integers(0, 5)), replace=False)}
+    s = ours(core.FrameSettings.from_dict, d)
+    ours(core.FrameSettings.from_dict, JUNK[int(rng.integers(len(JUNK)))])
+    base = core.FrameSettings() if failed(s) else s
+    ours(base.replace, **{str(rng.choice(names)): JUNK[int(rng.integers(len(JUNK)))]})
+    V, F = synthetic.hemisphere(10.0, 5.0)
+    septal = tuple(JUNK[int(k)] for k in rng.integers(0, len(JUNK), int(rng.integers(0, 4))))
+    ours(base.cache_key, V, F, septal=septal, apex=JUNK[int(rng.integers(len(JUNK)))])
+    ours(base.cache_key, V, F, septal=(1, 2), septal_vertex=JUNK[int(rng.integers(len(JUNK)))])

@@ -166,3 +166,14 @@ def test_a_good_frame_file_still_loads_bit_identically(small_frame_file):
 def test_a_missing_frame_file(tmp_path):
     with pytest.raises(core.InputError, match="rebuild the frame"):
         core.load_frame(tmp_path / "none.npz")
+
+
+def test_cache_key_takes_the_landmarks_build_frame_takes():
+    V, F = synthetic.hemisphere(10.0, 5.0)
+    s = core.FrameSettings()
+    assert s.cache_key(V, F, (3, 7), apex=9) == s.cache_key(V, F, (3.0, np.int32(7)), apex=np.float64(9.0))
+    for bad in [((3.5, 7), None), ((3, 7), 2208.5), ((True, 7), None), ((3, 7, 1), None), ("37", None)]:
+        with pytest.raises(core.InputError, match="septal must be|vertex index"):
+            s.cache_key(V, F, bad[0], apex=bad[1])
+    with pytest.raises(core.InputError, match="voxel_size must be a positive number"):
+        core.FrameSettings(voxel_size=10 ** 400)
