@@ -81,9 +81,11 @@ FLAG_ABOVE_BASE = 4       # point lies beyond the base plane: projected onto it 
 FLAG_STALLED = 8          # streamline stalled (vanishing gradient / step limit)
 FLAG_OUTSIDE_DISK = 16    # inverse: (x, y) outside the planar domain, moved onto its edge
 FLAG_DEPTH_CLAMPED = 32   # inverse: d outside [0, 1], clamped
-FLAG_NONFINITE = 64       # NaN/inf input: output is NaN
+FLAG_NONFINITE = 64       # NaN/inf input (or beyond MAX_COORDINATE): output is NaN
 FLAG_BEYOND_OPENING = 128  # point lies beyond an inner opening of S: mapped to the nearest point of S, d = 0
 FLAG_IN_OPENING = 256     # inverse: (x, y) inside a hole of the flat disk (an opening), moved to its edge
+MAX_COORDINATE = 1e12    # mm (and flat units): a larger input coordinate of a point map counts as not finite
+                          # (distances to it would overflow; nothing real is that far)
 FLAG_NAMES = {
     FLAG_OUTSIDE_S: "outside S",
     FLAG_INSIDE_H: "inside H",
@@ -140,7 +142,17 @@ BASE_CUT_FRACTION = 0.7           # of the apex-to-annulus distance
 BASE_CUT_DEPTH = 20.0             # mm below the annulus
 # --- preparing raw meshes (core.prepare_surface) ------------------------------------------
 HEART_SIZE_MM = (20.0, 300.0)     # plausible extent (largest bounding-box side) of a ventricle, mm
-HOLE_MAX_PERIMETER_REL = 0.3      # a loop shorter than this x sqrt(area of S) is a hole, else an opening
+# holes vs openings (core.mesh.holes.classify_loops; prepare_surface fills holes, build_frame refuses them):
+# a boundary loop is a HOLE when any of these holds, else an OPENING (a valve annulus, an outflow tract).
+# Real openings (data/ after prepare_surface: biv-me LV mitral + aortic, RV tricuspid + pulmonary,
+# Cobiveco bases) have >= 24 vertices, >= 0.47 x sqrt(area), >= 0.43 x the longest loop and widths
+# >= 3.3 of their own mean edges; a missing triangle has 3 vertices, ~0.1 x sqrt(area), a width of ~0.3
+# edges, a slit one triangle wide a width of ~0.9 edges.
+HOLE_MAX_PERIMETER_REL = 0.3      # perimeter < this x sqrt(area of S)
+HOLE_MAX_PERIMETER_LOOP_REL = 0.1  # (not the longest loop) perimeter < this x the longest loop's perimeter
+OPENING_MIN_VERTICES = 8          # fewer vertices: a few missing triangles (one: 3, a vertex's fan: ~6)
+OPENING_MIN_WIDTH_EDGES = 1.2     # mean width (2 x area / perimeter of the loop in its best-fit plane) below
+                                  # this x the loop's own mean edge length: a slit or crack, not an opening
 PREPARE_MERGE_TOL_REL = 1e-6      # vertices closer than this x the bounding-box diagonal are one (seams)
 PREPARE_MAX_AREA_REMOVED = 0.05   # prepare_surface refuses to remove more than this fraction of the area
 PREPARE_MAX_NONMANIFOLD_ROUNDS = 6   # rounds of removing the faces at non-manifold elements

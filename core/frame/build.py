@@ -11,6 +11,7 @@ streamline's length L, then trace again and stop exactly at arc length d * L.
 """
 
 import json
+import os
 import time
 import warnings
 from dataclasses import dataclass, field as dc_field, replace as dc_replace
@@ -36,6 +37,7 @@ from .openings import (apex_of_openings, base_with_openings, beyond_openings, ch
                        opening_geometry)
 from .streamlines import GradientField, trace, STOP_S, STOP_H, STOP_LENGTH, STOP_PASSED
 from ..mesh.surface import require_bounding_surface, boundary_loops
+from ..mesh.holes import require_no_holes
 
 __all__ = ["Frame", "FrameReport", "SolvedField", "build_frame", "load_frame"]
 
@@ -68,11 +70,14 @@ class FrameReport:
 
 def _start(array, what):
     """Common start of a mapping: (array, n, zero flags, NaN output, finite mask)."""
-    A = np.asarray(array, float)
+    try:
+        A = np.asarray(array, float)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{what} of numbers, got {type(array).__name__} ({exc})") from None
     if A.ndim != 2 or A.shape[1] != 3:
         raise InputError(f"{what}, got shape {A.shape}")
     flags = np.zeros(len(A), np.int32)
-    fin = np.all(np.isfinite(A), axis=1)
+    fin = np.all(np.isfinite(A) & (np.abs(A) <= C.MAX_COORDINATE), axis=1)   # else: flagged, NaN out
     flags[~fin] |= C.FLAG_NONFINITE
     return A, len(A), flags, np.full((len(A), 3), np.nan), fin
 
@@ -221,7 +226,8 @@ class Frame:
 
         d = 0 on S, 1 on H.  Points that cannot be mapped cleanly are flagged (bit field, see
         ``core.constants.FLAG_*``) and mapped sensibly: outside S -> nearest point of S, d = 0;
-        inside H -> d = 1; beyond the base plane -> projected onto it first.
+        inside H -> d = 1; beyond the base plane -> projected onto it first; NaN/inf (or a
+        coordinate beyond ``constants.MAX_COORDINATE``) -> NaN, flagged ``FLAG_NONFINITE``.
         With ``return_flags`` returns ``(coords, flags)``; otherwise flagged points raise a
         :class:`MappingWarning` saying how many and why.  ``workers`` > 1 maps large point sets
         in that many forked processes where that is safe (Linux, outside Blender; see
@@ -422,16 +428,76 @@ def _saved_settings(meta):
                           radial_exponent=meta["radial_exponent"]), old.get("septal_vertex"))
 
 
+# name -> (dtype kind, shape) of the arrays Frame.save writes, checked by load_frame before use
+# (the rim warp's arrays are BaseFrame's business and not listed)
+_FRAME_ARRAYS = {
+    "vertices": ("f", (None, 3)), "faces": ("i", (None, 3)), "flat_vertices": ("f", (None, 3)),
+    "flat_faces": ("i", (None, 3)), "flat_uv": ("f", (None, 2)), "origin": ("f", (3,)),
+    "axes": ("f", (3, 3)), "f": ("f", (None, None, None)), "lo": ("f", (3,)),
+    "l1": ("f", (None, None, None)), "l1_lo": ("f", (3,)), "l1_h": ("f", ()), "l1_info": ("U", ()),
+}
+
+
+def _check_frame_arrays(a):
+    """Shapes, kinds and index ranges of a frame file's arrays; raises ValueError naming the first bad one."""
+    for name, (kind, shape) in _FRAME_ARRAYS.items():
+        if name not in a:
+            raise KeyError(f"array {name!r} is missing")
+        x = a[name]
+        ok_kind = x.dtype.kind in ("iu" if kind == "i" else "fiu" if kind == "f" else "U")
+        if not ok_kind or x.ndim != len(shape) or any(s not in (None, d) for s, d in zip(shape, x.shape)):
+            raise ValueError(f"array {name!r} has dtype {x.dtype} and shape {x.shape}")
+    n, k = len(a["vertices"]), len(a["flat_vertices"])
+    for faces, count in (("faces", n), ("flat_faces", k)):
+        F = a[faces]
+        if not len(F) or F.min() < 0 or F.max() >= count:
+            raise ValueError(f"{faces} index outside the {count} vertices (or no faces)")
+    if len(a["flat_uv"]) != k or k < n:
+        raise ValueError(f"flat_uv has {len(a['flat_uv'])} rows for {k} flat vertices ({n} vertices of S)")
+    for name in ("vertices", "flat_vertices", "flat_uv", "origin", "axes", "lo", "l1_lo", "l1_h"):
+        if not np.all(np.isfinite(a[name])):
+            raise ValueError(f"array {name!r} holds NaN or inf")
+    if min(a["f"].shape) < 4 or min(a["l1"].shape) < 4 or not float(a["l1_h"]) > 0:
+        raise ValueError("the field grids are too small")
+
+
 def load_frame(path):
-    """Read a frame written by :meth:`Frame.save` -> :class:`Frame` (bit-identical results)."""
-    with open_npz(path, "frame file") as z:
+    """Read a frame written by :meth:`Frame.save` -> :class:`Frame` (bit-identical results).
+
+    Raises
+    ------
+    InputError
+        The file cannot be read, is not a frame file, has another format version, or is corrupt
+        (truncated, bad zip data, missing or malformed arrays or metadata); the message names
+        the file and says to rebuild the frame; ``__cause__`` is the original error.
+    """
+    try:
+        return _load_frame(path)
+    except InputError as exc:
+        if os.fspath(path) in str(exc):
+            raise
+        raise InputError(f"{os.fspath(path)} is not a valid CardioMap frame file ({exc}); delete it and "
+                         f"{_REBUILD}") from exc
+    except Exception as exc:            # any low-level failure of a corrupt file (zip, zlib, json, shapes)
+        raise InputError(f"{os.fspath(path)} is not a readable CardioMap frame file: it is corrupt or "
+                         f"incomplete ({type(exc).__name__}: {exc}); delete it and {_REBUILD}") from exc
+
+
+_REBUILD = "rebuild the frame (build_frame, then Frame.save)"
+
+
+def _load_frame(path):
+    with open_npz(path, "frame file", _REBUILD) as z:
         if "meta" not in z.files:
-            raise InputError(f"{path} is not a CardioMap frame file (no metadata)")
+            raise InputError(f"{os.fspath(path)} is not a CardioMap frame file (no metadata): {_REBUILD}")
         meta = json.loads(str(z["meta"]))
+        if not isinstance(meta, dict):
+            raise TypeError(f"the metadata is a JSON {type(meta).__name__}, not an object")
         if meta.get("format_version") not in C.FRAME_FORMATS_READ:
-            raise InputError(f"{path} has frame format version {meta.get('format_version')}, this "
-                             f"CardioMap reads version {C.FRAME_FORMAT_VERSION}: rebuild the frame")
+            raise InputError(f"{os.fspath(path)} has frame format version {meta.get('format_version')}, "
+                             f"this CardioMap reads version {C.FRAME_FORMAT_VERSION}: {_REBUILD}")
         a = {k: z[k] for k in z.files if k != "meta"}
+    _check_frame_arrays(a)
     lm = meta["landmarks"]
     settings, septal_vertex = _saved_settings(meta)
     return Frame(vertices=a["vertices"], faces=a["faces"], flat_vertices=a["flat_vertices"],
@@ -460,6 +526,20 @@ def _settings_of(settings, keywords):
                          f"(got settings= and {', '.join(sorted(given))}); use "
                          f"settings.replace({next(iter(sorted(given)))}=...) to change one")
     return settings
+
+
+def _clearance_fix(clearance, radius, h):
+    """What to change when H plus one voxel reaches S: the radius, the voxel size or both."""
+    fixes = []
+    if h < 0.5 * clearance:            # a voxel this size leaves room for a hemisphere
+        fixes.append(f"a smaller hemisphere_radius (< {clearance - h:.2f} mm)")
+    if radius < clearance:
+        fixes.append(f"a smaller voxel_size (< {clearance - radius:.2f} mm; the default is "
+                     f"{C.DEFAULT_VOXEL_SIZE:g} mm)")
+    if not fixes:
+        fixes.append(f"a smaller hemisphere_radius and voxel_size (together < {clearance:.2f} mm; the "
+                     f"defaults are {C.DEFAULT_HEMISPHERE_RADIUS:g} and {C.DEFAULT_VOXEL_SIZE:g} mm)")
+    return "use " + " or ".join(fixes)
 
 
 def _refuse_apex_on_opening(lm, inner):
@@ -511,6 +591,7 @@ def build_frame(vertices, faces, ventricle=None, septal=None, apex=None, voxel_s
     timings = {}
     report(0.0, "checking the bounding surface")
     V, F, loops = require_bounding_surface(vertices, faces, openings=True)
+    require_no_holes(V, F, loops)                      # a hole is never taken for an opening
     k_base, base_note = choose_base_loop(V, loops, septal, base_loop)
     loop, inner = loops[k_base], [lp for j, lp in enumerate(loops) if j != k_base]
     lm = resolve_landmarks(V, loop, septal, apex)
@@ -546,9 +627,9 @@ def build_frame(vertices, faces, ventricle=None, septal=None, apex=None, voxel_s
         notes[-1] = attention[-1]
     clearance = np.linalg.norm(Xl, axis=1).min()
     if clearance <= radius + h:
-        raise InputError(f"the hemisphere H (radius {radius:g} mm, at the centre of the base) "
-                         f"reaches S, whose nearest vertex is {clearance:.2f} mm from that centre; use a "
-                         f"smaller hemisphere_radius (< {max(clearance - h, 0):.2f} mm)")
+        raise InputError(f"the hemisphere H (radius {radius:g} mm, at the centre of the base) and one "
+                         f"voxel ({h:g} mm) reach S, whose nearest vertex is {clearance:.2f} mm from that "
+                         f"centre; " + _clearance_fix(clearance, radius, h))
     t1 = time.perf_counter()
     fld = solve_field(V, F, loop, base, h, radius, progress=lambda f, m: report(0.05 + 0.75 * f, m),
                       openings=inner)

@@ -6,9 +6,10 @@ a valid bounding surface S whose boundary loops are the openings of the ventricl
 annuli, outflow tracts), and says what it changed, with counts and the share of the area.  It
 refuses, naming what to do instead, where no local edit gives a valid S.
 
-Openings and holes are told apart by size: a boundary loop shorter than
-``core.constants.HOLE_MAX_PERIMETER_REL`` x sqrt(area of S) is a hole (filled with a fair patch,
-:mod:`.holes`), a longer one is an opening (kept, listed in ``report.openings``).
+Openings and holes are told apart by the rule of :func:`core.mesh.holes.hole_reasons` (size
+relative to S and to the longest loop, number of vertices, width; thresholds in
+:mod:`core.constants`): a hole is filled with a fair patch (:mod:`.holes`), an opening is kept and
+listed in ``report.openings``.  :func:`core.build_frame` applies the same rule and refuses holes.
 """
 
 from dataclasses import dataclass, field
@@ -17,7 +18,7 @@ import numpy as np
 
 from .. import constants as C
 from ..errors import InputError
-from .holes import _MAX_HOLE_VERTICES, fill_hole, hole_perimeter_limit, loop_perimeter
+from .holes import _MAX_HOLE_VERTICES, classify_loops, fill_hole
 from .repair import (RepairLog, _compose, _drop_faces, keep_largest_component, make_winding_consistent,
                      merge_duplicate_vertices, remove_degenerate_faces, remove_duplicate_faces,
                      remove_unreferenced_vertices)
@@ -67,9 +68,14 @@ class PrepareReport:
         One line per change, with counts; the first says so when more than
         ``core.constants.AREA_CHANGE_NOTICE`` of the area was removed or added.
     openings : list of Opening
-        The boundary loops kept, longest first (``loop`` indexes the output vertices).
+        The boundary loops kept that are openings, longest first (``loop`` indexes the output
+        vertices).
     holes_filled : list of float
         Perimeter (mm) of each hole that was filled.
+    holes_kept : list of Opening
+        Boundary loops that are holes by the rule of :func:`core.mesh.holes.hole_reasons` but were
+        not filled (``fill_holes=False``, or more than ``HOLE_MAX_VERTICES`` vertices): never
+        listed as openings; :func:`core.build_frame` refuses them.
     vertex_map : (n_input,) int64
         Output index of each input vertex, ``-1`` if removed (merged ones map to their keeper).
     extent : float, mm
@@ -86,13 +92,15 @@ class PrepareReport:
     n_vertices: int = 0
     n_faces: int = 0
     notes: list = field(default_factory=list)
+    holes_kept: list = field(default_factory=list)
 
     def summary(self):
         """Human-readable text: the headline, then one line per change."""
         ops = ", ".join(f"{o.perimeter:.0f} mm" for o in self.openings) or "none"
         head = (f"prepared S: {self.n_vertices} vertices, {self.n_faces} faces, "
                 f"{100 * self.area_kept:.2f} % of the area kept, {len(self.openings)} opening(s) "
-                f"(perimeters {ops}), {len(self.holes_filled)} hole(s) filled")
+                f"(perimeters {ops}), {len(self.holes_filled)} hole(s) filled"
+                + (f", {len(self.holes_kept)} hole(s) kept" if self.holes_kept else ""))
         return "\n".join([head] + [f"- {c}" for c in self.changes] + self.notes)
 
 
@@ -205,16 +213,17 @@ def _clean(V, F, tol, changes):
 
 
 def _fill_small_holes(V, F, max_perimeter, changes):
-    """Fill every boundary loop shorter than ``max_perimeter``; returns (V, F, filled, kept loops)."""
+    """Fill every boundary loop that is a hole (:func:`~core.mesh.holes.classify_loops`; with
+    ``max_perimeter`` mm given: every loop shorter than that); returns (V, F, filled perimeters)."""
     loops, bad = _walk_boundary(F, len(V))
     if len(bad):
         raise InputError(f"prepare_surface: {len(bad)} boundary vertices are pinch points (vertices "
                          f"{_list(bad)}); " + _EXTRACT_HINT)
+    is_open, per = classify_loops(V, F, loops, max_perimeter)
     filled, too_big = [], 0
     n_faces_before = len(F)
-    for lp in loops:
-        p = loop_perimeter(V, lp)
-        if p < max_perimeter:
+    for lp, p, opening in zip(loops, per, is_open, strict=True):
+        if not opening:
             if len(lp) > _MAX_HOLE_VERTICES:
                 too_big += 1
                 continue
@@ -225,7 +234,7 @@ def _fill_small_holes(V, F, max_perimeter, changes):
                        f"{', '.join(f'{p:.1f}' for p in filled)} mm) with {len(F) - n_faces_before} "
                        f"faces (fair patches)")
     if too_big:
-        changes.append(f"kept {too_big} short loops of more than {_MAX_HOLE_VERTICES} vertices as openings")
+        changes.append(f"could not fill {too_big} hole(s) of more than {_MAX_HOLE_VERTICES} vertices")
     return V, F, filled
 
 
@@ -255,10 +264,13 @@ def prepare_surface(V, F, max_hole_perimeter=None, fill_holes=True, check_size=T
     V : (n, 3) float, mm
     F : (m, 3) int
     max_hole_perimeter : float, mm, optional
-        Loops shorter than this are holes and get filled; default
-        ``HOLE_MAX_PERIMETER_REL`` x sqrt(area of the mesh).
+        Loops shorter than this are holes and get filled; default: the rule of
+        :func:`core.mesh.holes.hole_reasons` (``HOLE_MAX_PERIMETER_REL`` x sqrt(area of the mesh),
+        ``HOLE_MAX_PERIMETER_LOOP_REL`` x the longest loop, ``OPENING_MIN_VERTICES``,
+        ``OPENING_MIN_WIDTH_EDGES``).
     fill_holes : bool
-        ``False`` keeps every loop (holes are reported as openings).
+        ``False`` keeps every loop; the holes among them are listed in ``report.holes_kept``
+        (not as openings) and said in ``report.changes``.
     check_size : bool
         Refuse a mesh whose size is implausible for a heart in mm (see :func:`check_heart_size`).
     max_area_removed : float
@@ -292,7 +304,11 @@ def prepare_surface(V, F, max_hole_perimeter=None, fill_holes=True, check_size=T
                          f"ventricle's mesh (a triangle mesh with faces) and try again")
     require_indices_in_range(V, F, "the faces do not belong to these vertices: re-export the mesh")
     n_in, m_in = len(V), len(F)
-    extent = check_heart_size(V) if check_size else float(np.ptp(V[np.isfinite(V).all(1)], axis=0).max())
+    fin = np.isfinite(V).all(axis=1)
+    if not fin.any():
+        raise InputError(f"the mesh has no vertex with finite coordinates (all {len(V)} hold NaN or inf): "
+                         f"re-export the mesh")
+    extent = check_heart_size(V) if check_size else float(np.ptp(V[fin], axis=0).max())
     changes = []
     area_in = _input_area(V, F)
     bad_v = ~np.isfinite(V).all(axis=1)
@@ -310,11 +326,10 @@ def prepare_surface(V, F, max_hole_perimeter=None, fill_holes=True, check_size=T
         raise InputError(f"prepare_surface refused: cleaning would remove {100 * (1 - area_kept):.1f} % "
                          f"of the area (more than {100 * max_area_removed:g} %): "
                          + "; ".join(changes) + "; " + _EXTRACT_HINT)
-    limit = hole_perimeter_limit(V, F) if max_hole_perimeter is None else float(max_hole_perimeter)
     filled = []
     if fill_holes:
         m_clean = len(F)
-        V, F, filled = _fill_small_holes(V, F, limit, changes)
+        V, F, filled = _fill_small_holes(V, F, max_hole_perimeter, changes)
         area_added = float(face_areas(V, F[m_clean:]).sum()) / area_in if area_in > 0 else 0.0
     else:
         area_added = 0.0
@@ -328,7 +343,14 @@ def prepare_surface(V, F, max_hole_perimeter=None, fill_holes=True, check_size=T
                          "with Add Cut Plane and Cut at Plane (Python: core.propose_base_plane and "
                          "core.cut_by_plane)" + (f"; {len(filled)} small holes were filled, pass "
                                                  f"fill_holes=False to keep them" if filled else ""))
-    openings = [Opening(lp, loop_perimeter(V, lp), V[lp].mean(axis=0)) for lp in loops]
+    is_open, per = classify_loops(V, F, loops, max_hole_perimeter)
+    kept = [(Opening(lp, p, V[lp].mean(axis=0)), o) for lp, p, o in zip(loops, per, is_open, strict=True)]
+    openings, holes = [k for k, o in kept if o], [k for k, o in kept if not o]
+    if holes:                          # never reported as openings: build_frame refuses them
+        changes.append(f"kept {len(holes)} hole(s) unfilled (perimeters "
+                       f"{', '.join(f'{h.perimeter:.1f}' for h in holes)} mm"
+                       + (", fill_holes=False" if not fill_holes else "") + "): they are holes, not "
+                       "openings, and build_frame refuses them; fill them (fill_holes=True) or cut them off")
     _final_check(V, F)
     changed = max(1.0 - area_kept, area_added)
     if changed > C.AREA_CHANGE_NOTICE:
@@ -338,7 +360,7 @@ def prepare_surface(V, F, max_hole_perimeter=None, fill_holes=True, check_size=T
         changes.append("nothing to change: the mesh was already a valid S")
     rep = PrepareReport(area_kept=area_kept, area_added=area_added, changes=changes, openings=openings,
                         holes_filled=filled, vertex_map=log.vertex_map[:n_in], extent=extent,
-                        n_vertices=len(V), n_faces=len(F))
+                        n_vertices=len(V), n_faces=len(F), holes_kept=holes)
     return V, F, rep
 
 
