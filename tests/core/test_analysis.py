@@ -16,10 +16,8 @@ LV_SEPTAL = (717, 4468)          # Cobiveco geo2 LV (bench/bench_frame.py)
 
 
 @pytest.fixture(scope="module")
-def hemi():
-    V, F = synthetic.hemisphere(30.0, 1.0)
-    il, ir, ap = synthetic.hemisphere_landmarks(V, F)
-    return core.build_frame(V, F, "LV", (il, ir), apex=ap, voxel_size=1.0)     # radial exponent 1/3
+def hemi(hemi_lv_1mm):
+    return hemi_lv_1mm[3]            # hemisphere(30, 1), LV frame at 1 mm voxels, radial exponent 1/3
 
 
 @pytest.fixture(scope="module")

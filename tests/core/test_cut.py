@@ -172,7 +172,7 @@ def test_cobiveco_valid_as_is(name):
     assert len(loop) == {"heart_endo_lv": 137, "heart_endo_rv": 183}[name]
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=settings.default.max_examples * 3 // 2)   # 150 (conftest's profiles)
 @given(k=st.integers(5, 24), rings=st.integers(2, 8), height=st.floats(0.2, 0.95),
        tilt=st.floats(0, 0.5), azimuth=st.floats(0, 2 * np.pi),
        snap=st.sampled_from([0.0, 0.05, 0.2, 0.35]))

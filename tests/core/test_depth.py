@@ -6,31 +6,26 @@ On the exact case the streamlines are rays, so L1 = r - 5 and d = (30 - r) / 25.
 import numpy as np
 import pytest
 
-from core import synthetic
-from core.frame.base import base_frame
 from core.frame.depth import ArcLengthField, arc_length_to_h
 from core.frame import SolvedField
 from core.frame.field import solve_field
-from core.mesh import boundary_loops
 from exact_case import R_H, R_S, cavity_points
 
 
 @pytest.fixture(scope="module")
-def hemi():
-    V, F = synthetic.hemisphere(R_S, 1.5)
-    loop = boundary_loops(F)[0]
-    return V, F, loop, base_frame(V, loop, int(np.argmin(V[:, 2])))
+def hemi(hemi_fields):
+    return hemi_fields[:4]           # hemisphere(R_S, 1.5): V, F, loop, base frame (conftest)
 
 
-def _l1(hemi, h, progress=None):
+def _l1(hemi, h, progress=None, fld=None):
     V, F, loop, base = hemi
-    fld = solve_field(V, F, loop, base, h, R_H)
+    fld = solve_field(V, F, loop, base, h, R_H) if fld is None else fld
     return arc_length_to_h(SolvedField(fld.f, fld.lo, h), R_H, progress=progress)
 
 
 @pytest.fixture(scope="module")
-def l1s(hemi):
-    return {h: _l1(hemi, h) for h in (1.5, 1.0)}
+def l1s(hemi, hemi_fields):
+    return {h: _l1(hemi, h, fld=fld) for h, fld in hemi_fields[4].items()}   # h = 1.5, 1.0
 
 
 def test_zero_excess_is_the_distance_to_the_sphere():

@@ -7,25 +7,20 @@ convergence, the zero flux through the base plane, the solver's report, the memo
 import numpy as np
 import pytest
 
-from core import InputError, constants as C, synthetic
-from core.frame.base import base_frame
+from core import InputError, constants as C
 from core.frame.field import LaplaceField, solve_field
 from core.frame.streamlines import GradientField
-from core.mesh import boundary_loops
 from exact_case import R_H, cavity_points, exact_f, exact_grad
 
 
 @pytest.fixture(scope="module")
-def hemi():
-    V, F = synthetic.hemisphere(30.0, 1.5)
-    loop = boundary_loops(F)[0]
-    return V, F, loop, base_frame(V, loop, int(np.argmin(V[:, 2])))
+def hemi(hemi_fields):
+    return hemi_fields[:4]           # hemisphere(30, 1.5): V, F, loop, base frame (conftest)
 
 
 @pytest.fixture(scope="module")
-def fields(hemi):
-    V, F, loop, base = hemi
-    return {h: solve_field(V, F, loop, base, h, R_H) for h in (1.5, 1.0)}
+def fields(hemi_fields):
+    return hemi_fields[4]            # {h: solve_field(V, F, loop, base, h, R_H)} for h = 1.5, 1.0
 
 
 def _node_errors(fld):

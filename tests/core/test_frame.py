@@ -275,10 +275,9 @@ def test_rv_frame_maps_a_trabeculated_mesh():
     assert np.median(np.linalg.norm(back - MV[::7], axis=1)) < 1e-3
 
 
-def test_real_lv_surface():
+def test_real_lv_surface(cobiveco_lv_frame):
     """Cobiveco LV: non-planar rim (5 mm), real geometry; every vertex of a synthetic M maps into (0, 1)."""
-    V, F = core.read_mesh(os.path.join(DATA, "cobiveco_geo2", "heart_endo_lv.ply"))
-    fr = core.build_frame(V, F, "LV", (717, 4468), voxel_size=1.5)
+    V, F, fr = cobiveco_lv_frame       # septal 717, 4468; 1.5 mm voxels (conftest)
     assert fr.report.flattening["flipped"] == 0
     assert any("rim" in n for n in fr.report.notes)
     MV, MF = synthetic.trabeculated_ventricle(V, F, seed=0)

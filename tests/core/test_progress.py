@@ -16,11 +16,8 @@ from core.errors import Cancelled
 
 
 @pytest.fixture(scope="module")
-def hemi():
-    V, F = synthetic.hemisphere(30.0, 1.0)
-    il, ir, ap = synthetic.hemisphere_landmarks(V, F)
-    fr = core.build_frame(V, F, "LV", (il, ir), apex=ap, voxel_size=1.0, hemisphere_radius=5.0)
-    return V, F, (il, ir, ap), fr
+def hemi(hemi_lv_1mm):
+    return hemi_lv_1mm               # hemisphere(30, 1), LV frame at 1 mm voxels, H radius 5 mm
 
 
 def _points(n, seed=0):

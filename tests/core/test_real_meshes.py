@@ -12,10 +12,8 @@ DATA = Path(__file__).resolve().parents[2] / "data"
 
 
 @pytest.fixture(scope="module")
-def cobiveco():
-    V, F = core.read_mesh(DATA / "cobiveco_geo2" / "heart_endo_lv.ply")[:2]
-    fr = core.build_frame(V, F, "LV", (717, 4468), voxel_size=1.5)
-    return np.asarray(V, float), np.asarray(F, np.int64), fr
+def cobiveco(cobiveco_lv_frame):
+    return cobiveco_lv_frame         # (V, F, frame at 1.5 mm), septal 717, 4468 (conftest)
 
 
 def test_vertices_of_s_map_unflagged_with_depth_zero(cobiveco):

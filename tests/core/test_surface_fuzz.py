@@ -269,7 +269,7 @@ def check_repair(V, F, b):
     assert len(F2) == len(fk) and log.n_faces_after == len(F2)
 
 
-@settings(max_examples=500, deadline=None)
+@settings(max_examples=settings.default.max_examples * 5)   # 500 (conftest's profiles)
 @given(seed=st.integers(0, 2 ** 32 - 1),
        what=st.lists(st.sampled_from(CORRUPTIONS), max_size=4))
 def test_fuzz_validate_and_repair(seed, what):

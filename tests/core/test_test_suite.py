@@ -1,0 +1,35 @@
+"""The test suite's own rules (tests/core/conftest.py, numpy_independent.py)."""
+
+import ast
+from pathlib import Path
+
+from hypothesis import settings
+
+from numpy_independent import NUMPY_INDEPENDENT, is_numpy_independent
+
+HERE = Path(__file__).resolve().parent
+
+
+def test_every_numpy_independent_entry_names_an_existing_test():
+    """A renamed file or test would silently run twice again: the list must follow."""
+    for filename, names in NUMPY_INDEPENDENT.items():
+        path = HERE / filename
+        assert path.exists(), f"numpy_independent.py lists {filename}, which is not in tests/core"
+        tree = ast.parse(path.read_text())
+        tests = {n.name for n in tree.body if isinstance(n, ast.FunctionDef) and n.name.startswith("test_")}
+        missing = sorted(set(names or ()) - tests)
+        assert not missing, f"numpy_independent.py lists {missing} of {filename}, which has no such test"
+
+
+def test_numerical_tests_are_not_listed():
+    assert is_numpy_independent("test_architecture.py", "test_no_import_circle")
+    assert is_numpy_independent("test_cohort.py", "test_scheduler_errors")
+    assert not is_numpy_independent("test_cohort.py", "test_clean_run_outputs")
+    assert not is_numpy_independent("test_frame.py", "test_round_trip")
+    assert not is_numpy_independent("test_no_blender_imports.py",
+                                    "test_every_core_module_imports_without_blender")
+
+
+def test_hypothesis_runs_are_reproducible():
+    assert settings.default.derandomize and settings.default.database is None
+    assert settings.get_current_profile_name() in ("cardiomap", "cardiomap-repeat", "cardiomap-explore")
