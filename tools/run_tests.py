@@ -17,6 +17,17 @@ Before the tests it lints the whole tree with ``ruff check`` (rules in pyproject
 error fails the command (its ruff output is printed) but the tests still run. It prints a
 summary and fails when the lint or any run fails OR a run collects no test (pytest exit 5).
 Extra pytest arguments go after ``--``: ``python tools/run_tests.py addon-5.0 -- -k cache``.
+
+Every run reports its 10 slowest tests (``--durations=10``). The runs go in parallel processes,
+as many at once as the machine has cores (``os.cpu_count()``; on 2 cores: core-np2 and
+core-np1, then the add-on runs as those finish); each run's output is kept and printed whole
+when it ends, so the log reads run by run. ``--jobs N`` (or ``CARDIOMAP_TEST_JOBS=N``) sets how
+many at once; ``--jobs 1`` is the old serial order with live output.
+
+What each run does once (tests/core/conftest.py): core-np1 leaves out the tests that do not
+depend on numpy's version (architecture, validation messages, orchestration; they run on
+core-np2) and repeats the property-based tests with a quarter of the examples
+(hypothesis profile ``cardiomap-repeat``; every run is derandomized).
 """
 
 import argparse
@@ -27,7 +38,7 @@ import subprocess
 import sys
 import time
 import venv
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -40,11 +51,15 @@ ENVS = {  # name -> requirements file
 }
 
 RUNS = {  # name -> (environment, test folder, extra environment variables)
-    "core-np1": ("blender-5.0", "tests/core", {}),
+    # the repeat of tests/core: numpy-independent tests left out, fewer hypothesis examples
+    "core-np1": ("blender-5.0", "tests/core", {"CARDIOMAP_CORE_REPEAT": "1"}),
     "core-np2": ("numpy2", "tests/core", {}),
     "addon-5.0": ("blender-5.0", "tests/addon", {}),
     "addon-4.2": ("blender-4.2", "tests/addon", {"CARDIOMAP_EXPECT_BUNDLED_SCIPY": "1"}),
 }
+# Order in which parallel runs start: the longest first, so that the pool ends together.
+START_ORDER = ["core-np2", "core-np1", "addon-5.0", "addon-4.2"]
+DURATIONS = ["--durations=10"]
 
 PYTEST_NO_TESTS = 5
 _SUMMARY = re.compile(r"^=*\s*(\d+ (passed|failed|errors?|skipped|deselected)\b.* in [\d.]+s|no tests ran)")
@@ -97,23 +112,40 @@ def ensure_env(name, venv_root):
     return py
 
 
-def run_pytest(run, py, pytest_args):
-    """Run one pytest invocation; return (exit code, seconds, last summary line)."""
+def run_pytest(run, py, pytest_args, live=True):
+    """Run one pytest invocation; return (exit code, seconds, last summary line, output).
+
+    ``live``: stream the output as it comes (serial runs); otherwise keep it and return it
+    whole (parallel runs print it when they end, so the runs do not interleave).
+    """
     _, folder, extra_env = RUNS[run]
     env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1", **extra_env)
     env.pop("PYTHONPATH", None)
-    cmd = [str(py), "-m", "pytest", folder, "-p", "no:cacheprovider", *pytest_args]
-    print(f"\n[run_tests] === {run}: {' '.join(cmd[1:])}", flush=True)
+    cmd = [str(py), "-m", "pytest", folder, "-p", "no:cacheprovider", *DURATIONS, *pytest_args]
+    header = f"\n[run_tests] === {run}: {' '.join(cmd[1:])}\n"
+    if live:
+        sys.stdout.write(header)
+        sys.stdout.flush()
+    else:
+        print(f"[run_tests] {run} started", flush=True)
     t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE,
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stdin=subprocess.DEVNULL,
                             stderr=subprocess.STDOUT, text=True, bufsize=1)
-    last = ""
-    for line in proc.stdout:
-        sys.stdout.write(line)
-        if _SUMMARY.search(line):
-            last = line.strip().strip("= ").strip()
-    code = proc.wait()
-    return code, time.perf_counter() - t0, last
+    last, kept = "", [header]
+    try:
+        for line in proc.stdout:
+            if live:
+                sys.stdout.write(line)
+            else:
+                kept.append(line)
+            if _SUMMARY.search(line):
+                last = line.strip().strip("= ").strip()
+        code = proc.wait()
+    finally:
+        if proc.poll() is None:                      # interrupted: do not leave pytest behind
+            proc.kill()
+            proc.wait()
+    return code, time.perf_counter() - t0, last, "".join(kept)
 
 
 def run_lint(py):
@@ -126,6 +158,20 @@ def run_lint(py):
     return proc.returncode, time.perf_counter() - t0
 
 
+def default_jobs():
+    """How many runs at once: ``CARDIOMAP_TEST_JOBS`` or the machine's cores."""
+    env = os.environ.get("CARDIOMAP_TEST_JOBS", "").strip()
+    if env:
+        try:
+            jobs = int(env)
+        except ValueError:
+            sys.exit(f"CARDIOMAP_TEST_JOBS must be a whole number of runs at once, got {env!r}")
+        if jobs < 1:
+            sys.exit(f"CARDIOMAP_TEST_JOBS must be at least 1 (1 = one run after another), got {jobs}")
+        return jobs
+    return os.cpu_count() or 1
+
+
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     pytest_args = []
@@ -135,32 +181,55 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("runs", nargs="*", metavar="RUN",
                         help=f"which runs, of {', '.join(RUNS)} (default: all)")
+    parser.add_argument("--jobs", "-j", type=int, default=None, metavar="N",
+                        help="runs at once (default: CARDIOMAP_TEST_JOBS or the number of cores; "
+                             "1 = one after another with live output)")
     args = parser.parse_args(argv)
     unknown = sorted(set(args.runs) - set(RUNS))
     if unknown:
         parser.error(f"unknown run {', '.join(unknown)}; choose from {', '.join(RUNS)}")
+    if args.jobs is not None and args.jobs < 1:
+        parser.error("--jobs must be at least 1 (1 = one run after another)")
     runs = args.runs or list(RUNS)
+    jobs = min(args.jobs or default_jobs(), len(runs))
+    if jobs > 1:                                   # the longest first
+        runs = sorted(runs, key=START_ORDER.index)
     root = venv_root()
 
     t_all = time.perf_counter()
-    results = []
+    results = {}
     # Environments are prepared in the background while the first runs test (pip mostly
     # waits on the disk and the network); each run waits only for its own.
     needed = list(dict.fromkeys(RUNS[run][0] for run in runs))
-    with ThreadPoolExecutor(max_workers=2) as pool:
-        envs = {name: pool.submit(ensure_env, name, root) for name in needed}
+    with ThreadPoolExecutor(max_workers=2) as env_pool:
+        envs = {name: env_pool.submit(ensure_env, name, root) for name in needed}
         code, seconds = run_lint(envs[needed[0]].result())
         lint = (code, seconds, "ruff: all checks passed" if code == 0 else "ruff found problems (above)")
-        for run in runs:
-            py = envs[RUNS[run][0]].result()
-            code, seconds, summary = run_pytest(run, py, pytest_args)
-            results.append((run, code, seconds, summary))
+        if jobs == 1:
+            for run in runs:
+                code, seconds, summary, _ = run_pytest(run, envs[RUNS[run][0]].result(), pytest_args)
+                results[run] = (code, seconds, summary)
+        else:
+            print(f"\n[run_tests] {len(runs)} runs, {jobs} at a time (--jobs 1: one after another); "
+                  f"each run's output follows when it ends", flush=True)
 
-    print("\n[run_tests] summary")
+            def one(run):
+                return run_pytest(run, envs[RUNS[run][0]].result(), pytest_args, live=False)
+
+            with ThreadPoolExecutor(max_workers=jobs) as pool:
+                futures = {pool.submit(one, run): run for run in runs}
+                for fut in as_completed(futures):
+                    code, seconds, summary, output = fut.result()
+                    sys.stdout.write(output)
+                    sys.stdout.flush()
+                    results[futures[fut]] = (code, seconds, summary)
+
+    print("\n[run_tests] summary" + (f" ({jobs} runs at a time)" if jobs > 1 else ""))
     failed = lint[0] != 0
     print(f"  {'lint':<10} {'ok' if not failed else f'FAILED (ruff exit {lint[0]})':<28} "
           f"{lint[1]:6.1f} s  {lint[2]}")
-    for run, code, seconds, summary in results:
+    for run in runs:
+        code, seconds, summary = results[run]
         if code == 0:
             verdict = "ok"
         elif code == PYTEST_NO_TESTS:
