@@ -309,8 +309,18 @@ def aha_segments(frame, points=None, coords=None, radii=C.AHA_RING_RADII, sector
                  return_flags=False):
     """AHA 17-segment labels (1..17) of points in an LV (mm) or of reference coordinates.
 
+    >>> from core import build_frame
+    >>> from core.synthetic import hemisphere, hemisphere_landmarks
+    >>> V, F = hemisphere(30.0, 2.0)
+    >>> il, ir, ap = hemisphere_landmarks(V, F)
+    >>> frame = build_frame(V, F, "LV", (il, ir), apex=ap, voxel_size=2.0)
+    >>> points = np.array([[0.0, 5.0, -20.0], [0.0, 0.0, -25.0], [20.0, 0.0, -10.0]])
     >>> seg = aha_segments(frame, points)              # through the forward map
-    >>> seg = aha_segments(frame, coords=xy)           # flat (x, y) of the disk
+    >>> seg.tolist()                                   # the apex is segment 17
+    [7, 17, 3]
+    >>> xy = frame.forward(points)[:, :2]
+    >>> bool((aha_segments(frame, coords=xy) == seg).all())   # flat (x, y) of the disk
+    True
 
     See :func:`aha_partition` for ``radii`` and ``sectors`` and :func:`label_points` for the rest.
     """

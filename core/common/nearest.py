@@ -1,6 +1,11 @@
 """Nearest point of a triangle surface (what Blender's Shrinkwrap "nearest surface point" does).
 
->>> Q, tri, bary = nearest_on_surface(V, F, P)
+>>> from core.synthetic import hemisphere
+>>> V, F = hemisphere(30.0, 3.0)                   # the cup's apex is vertex 0, (0, 0, -30)
+>>> P = np.array([[0.0, 0.0, -40.0], [10.0, 0.0, -5.0]])
+>>> Q, tri, bary = nearest_on_surface(V, F, P)     # points, triangles, barycentrics
+>>> Q[0].tolist(), bool(np.allclose((bary[:, :, None] * V[F[tri]]).sum(axis=1), Q))
+([0.0, 0.0, -30.0], True)
 """
 
 import numpy as np

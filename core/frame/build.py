@@ -1,8 +1,14 @@
 """The reference frame of one ventricle: build once, map points forward and back (paper §2-3).
 
->>> frame = build_frame(V, F, ventricle="LV", septal=(i_left, i_right))
+>>> from core.synthetic import hemisphere, hemisphere_landmarks
+>>> V, F = hemisphere(30.0, 2.0)                   # S: a 30 mm cup, 2 mm edges
+>>> i_left, i_right, _ = hemisphere_landmarks(V, F)
+>>> frame = build_frame(V, F, ventricle="LV", septal=(i_left, i_right), voxel_size=2.0)
+>>> points = np.array([[0.0, 5.0, -20.0], [20.0, 0.0, -10.0]])
 >>> coords = frame.forward(points)        # (n, 3) -> (x, y, d)
 >>> back = frame.inverse(coords)          # (n, 3) -> mm
+>>> bool(np.abs(back - points).max() < 1e-3)
+True
 
 Forward: each point follows its gradient streamline to S (exact triangle hit -> barycentrics ->
 flat position) and to H; d = arc length to S / (arc length to S + arc length to H).

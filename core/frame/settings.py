@@ -1,8 +1,14 @@
 """The settings of a reference frame, owned by the engine: validated once, defaults from constants.
 
->>> s = FrameSettings(ventricle="RV", voxel_size=0.75)
+>>> from core import build_frame
+>>> from core.synthetic import hemisphere, hemisphere_landmarks
+>>> V, F = hemisphere(30.0, 2.0)
+>>> i_left, i_right, _ = hemisphere_landmarks(V, F)
+>>> s = FrameSettings(ventricle="LV", voxel_size=2.0)
 >>> frame = build_frame(V, F, settings=s, septal=(i_left, i_right))
 >>> key = s.cache_key(V, F, septal=(i_left, i_right), apex=None)   # identifies that frame
+>>> s.replace(voxel_size=1.0).cache_key(V, F, septal=(i_left, i_right), apex=None) != key
+True
 
 A :class:`FrameSettings` is immutable; ``replace(**changes)`` gives a validated copy. The
 landmarks (septal pair, apex, RV septal-arc vertex) are indices into one mesh, so they are not

@@ -202,9 +202,19 @@ def reference_warp(frame, reference):
     """Warp of ``frame``'s flat domain putting its named landmarks at the study ``reference``
     positions (dict name -> (x, y), e.g. from :func:`landmark_reference`) -> FlatWarp.
 
+    >>> from core import build_frame
+    >>> from core.synthetic import hemisphere, hemisphere_landmarks
+    >>> V, F = hemisphere(30.0, 2.0)
+    >>> il, ir, _ = hemisphere_landmarks(V, F)
+    >>> frame = build_frame(V, F, "LV", (il, ir), voxel_size=2.0, named_landmarks={"pm": 40})
+    >>> ref = landmark_reference([frame])                     # a study's mean positions...
+    >>> ref["pm"] = ref["pm"] + [0.05, 0.0]                   # ...here a little further out
     >>> w = reference_warp(frame, ref)
+    >>> P = np.array([[3.0, 4.0, -20.0]])
     >>> c = frame.forward(P); c[:, :2] = w(c[:, :2])          # study-normalized coordinates
     >>> c[:, :2] = w.inverse(c[:, :2]); P2 = frame.inverse(c)  # and back
+    >>> bool(np.abs(P2 - P).max() < 1e-3)
+    True
 
     Names the frame does not carry are ignored; the septal landmarks and the apex keep their
     places (they already sit at the frame's reference positions).

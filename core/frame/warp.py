@@ -24,9 +24,14 @@ Triangles the coarse warp would fold (it bends inside them) are repaired by movi
 vertices into their kernels, else by a local mean-value harmonic re-placement, else by moving
 the landmarks in small steps; the landmarks and the rim stay exactly where they go.
 
->>> w = landmark_warp("LV", src_xy, tgt_xy)      # (k, 2) flat positions, same order
->>> w(src_xy)                                    # == tgt_xy
->>> w.inverse(w(q))                              # == q
+>>> src_xy = np.array([[0.3, 0.2], [-0.2, -0.4]])       # (k, 2) flat positions in the LV disk
+>>> tgt_xy = np.array([[0.35, 0.1], [-0.25, -0.35]])    # where they go, same order
+>>> w = landmark_warp("LV", src_xy, tgt_xy)
+>>> np.allclose(w(src_xy), tgt_xy)
+True
+>>> q = np.array([[0.1, 0.0], [0.0, 0.5]])
+>>> np.allclose(w.inverse(w(q)), q)
+True
 """
 
 import numpy as np

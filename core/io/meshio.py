@@ -8,9 +8,16 @@ STL, one token array for text formats).  A malformed file raises
 
 Examples
 --------
->>> V, F = read_mesh("data/cobiveco_geo2/heart_endo_lv.ply")      # doctest: +SKIP
->>> V, F, pd = read_mesh("scan.ply", return_point_data=True)        # doctest: +SKIP
->>> write_mesh("out.ply", V, F, point_data={"thickness": t})        # doctest: +SKIP
+>>> import os, tempfile
+>>> from core.synthetic import hemisphere
+>>> V, F = hemisphere(30.0, 3.0)
+>>> tmp = tempfile.TemporaryDirectory()
+>>> path = os.path.join(tmp.name, "cup.ply")
+>>> write_mesh(path, V, F, point_data={"depth": -V[:, 2]})
+>>> V2, F2, pd = read_mesh(path, return_point_data=True)
+>>> V2.shape == V.shape, bool((F2 == F).all()), sorted(pd)
+(True, True, ['depth'])
+>>> tmp.cleanup()
 """
 
 import os

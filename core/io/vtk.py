@@ -8,9 +8,16 @@ Anything unreadable raises :class:`core.errors.InputError` naming the file and t
 
 Examples
 --------
->>> mesh = read_vtk("lv.vtk")                                       # doctest: +SKIP
->>> mesh.V.shape, mesh.F.shape, sorted(mesh.point_data)             # doctest: +SKIP
->>> write_vtp("lv.vtp", mesh.V, mesh.F, mesh.point_data)            # doctest: +SKIP
+>>> import os, tempfile
+>>> from core.synthetic import hemisphere
+>>> V, F = hemisphere(30.0, 3.0)
+>>> tmp = tempfile.TemporaryDirectory()
+>>> path = os.path.join(tmp.name, "cup.vtp")
+>>> write_vtp(path, V, F, {"depth": -V[:, 2]})
+>>> mesh = read_vtk(path)                       # a legacy .vtk file reads the same way
+>>> mesh.V.shape, mesh.F.shape, sorted(mesh.point_data)
+((760, 3), (1446, 3), ['depth'])
+>>> tmp.cleanup()
 """
 
 import base64

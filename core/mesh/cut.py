@@ -162,7 +162,13 @@ def cut_by_plane(V, F, origin, normal, keep="negative", keep_point=None, snap=CU
 
     Examples
     --------
-    >>> V2, F2, info = cut_by_plane(V, F, *propose_base_plane(V, F))   # doctest: +SKIP
+    >>> from core.synthetic import hemisphere
+    >>> V, F = hemisphere(30.0, 3.0)                  # a cup, apex at z = -30 mm
+    >>> V2, F2, info = cut_by_plane(V, F, (0.0, 0.0, -10.0), (0.0, 0.0, 1.0))
+    >>> float(V2[:, 2].max()), len(info.boundary_loops)  # kept: z <= -10 mm, one new rim
+    (-10.0, 1)
+
+    On a ventricle, ``cut_by_plane(V, F, *propose_base_plane(V, F))`` cuts below the valves.
     """
     V, F = _checked(V, F)
     org, nrm, side = _plane(origin, normal, keep)

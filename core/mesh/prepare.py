@@ -283,8 +283,13 @@ def prepare_surface(V, F, max_hole_perimeter=None, fill_holes=True, check_size=T
 
     Examples
     --------
-    >>> V2, F2, report = prepare_surface(V, F)        # doctest: +SKIP
-    >>> print(report.summary())                        # doctest: +SKIP
+    >>> from core.synthetic import hemisphere
+    >>> V, F = hemisphere(30.0, 3.0)
+    >>> V2, F2, report = prepare_surface(V, F)
+    >>> print(report.summary())
+    prepared S: 760 vertices, 1446 faces, 100.00 % of the area kept, 1 opening(s)
+    (perimeters 188 mm), 0 hole(s) filled
+    - nothing to change: the mesh was already a valid S
     """
     V, F = check_arrays(V, F)
     if len(F) == 0 or len(V) < 3:
