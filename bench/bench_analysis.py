@@ -30,16 +30,14 @@ and to ``OUT/tables.md``; pictures and CSV files to ``OUT`` (default ``out/paper
 import argparse
 import os
 import shutil
-import sys
 import time
 
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
+import core
+from core import analysis, synthetic
 
-import core  # noqa: E402
-from core import analysis, synthetic  # noqa: E402
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 LV_SEPTAL = (717, 4468)        # Cobiveco geo2 LV (bench/bench_frame.py)
 TURQUOISE, GREY = (0.10, 0.75, 0.75), (0.80, 0.80, 0.80)

@@ -28,15 +28,13 @@ counts flipped triangles of the source's flat map under every warp.  Tables prin
 
 import argparse
 import os
-import sys
 import time
 
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
+import core
 
-import core                                            # noqa: E402
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 FRAMES = ("000", "005", "010")
 DATA = os.path.join(ROOT, "data", "bivme_patient1")

@@ -18,14 +18,11 @@ Usage: python bench/bench_extract.py [--quick] [--closing 5.0]
 
 import argparse
 import os
-import sys
 import time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
+from core import synthetic as syn
+from core import bounding_surface
 
-from core import synthetic as syn  # noqa: E402
-from core import bounding_surface  # noqa: E402
 
 SIZES = {  # label -> trabeculated_ventricle settings
     "50k": dict(n_planes=8, angle_step=30.0, n_strands=100),

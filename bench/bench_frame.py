@@ -24,11 +24,10 @@ import time
 
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
+import core
+from core import synthetic
 
-import core                                            # noqa: E402
-from core import synthetic                             # noqa: E402
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 LV_PATH = os.path.join(ROOT, "data", "cobiveco_geo2", "heart_endo_lv.ply")
 LV_SEPTAL = (717, 4468)        # Cobiveco geo2 LV: ends of the boundary stretch facing the RV
@@ -231,7 +230,7 @@ def in_child(call):
     """Evaluate ``call`` (an expression on this module as ``b``) in a fresh process ->
     (its JSON result or {"error": ...}, that process's own peak memory in bytes)."""
     here = os.path.dirname(os.path.abspath(__file__))
-    code = (f"import sys, json, resource; sys.path.insert(0, {ROOT!r}); sys.path.insert(0, {here!r});"
+    code = (f"import sys, json, resource; sys.path.insert(0, {here!r});"
             f"import bench_frame as b; r = {call};"
             "print('RESULT' + json.dumps([r, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss]))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

@@ -28,16 +28,13 @@ Usage: python bench/bench_solver.py [--quick] [--full] [--repeat N] [--cases sph
 import argparse
 import importlib.util
 import os
-import sys
 import time
 
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
+import core
+from core import ComputationError, LaplaceSolver, MultigridOptions, conjugate_gradient
 
-import core  # noqa: E402
-from core import ComputationError, LaplaceSolver, MultigridOptions, conjugate_gradient  # noqa: E402
 
 gibou_system = core.synthetic.gibou_system
 

@@ -11,14 +11,12 @@ Usage: python bench/bench_synthetic.py [--quick]
 
 import argparse
 import os
-import sys
 import time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
+from core import read_mesh, triangle_min_angles
+from core import synthetic as syn
 
-from core import read_mesh, triangle_min_angles  # noqa: E402
-from core import synthetic as syn  # noqa: E402
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def _timed(fn, *a, **kw):

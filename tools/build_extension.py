@@ -40,7 +40,8 @@ PLATFORM_TAGS = {
 # The file-name tag of a wheel -> Blender platform (to pick the wheels a build downloaded).
 _WHEEL_PLATFORM = [("manylinux", "linux-x64"), ("win_amd64", "windows-x64"),
                    ("arm64", "macos-arm64"), ("x86_64", "macos-x64")]
-# Not copied into the staging folder at all (the manifest's paths_exclude_pattern does the rest).
+# Not copied into the staging folder at all (the manifest's paths_exclude_pattern does the rest);
+# nor are virtual environments (.venv*) and pip's metadata of `pip install -e .` (*.egg-info).
 _STAGING_SKIP = {".git", "dist", "wheels", "out", "build", "__pycache__", ".pytest_cache"}
 
 
@@ -129,7 +130,8 @@ def stage_source(staging):
     """Copy the extension source into ``staging`` (without VCS, venvs, outputs)."""
     def ignore(folder, names):
         top = Path(folder) == ROOT
-        return [n for n in names if n in _STAGING_SKIP or (top and n.startswith(".venv"))]
+        return [n for n in names if n in _STAGING_SKIP or n.endswith(".egg-info")
+                or (top and n.startswith(".venv"))]
     shutil.copytree(ROOT, staging, ignore=ignore)
 
 

@@ -1,4 +1,5 @@
-"""The test suite's own rules (tests/core/conftest.py, numpy_independent.py)."""
+"""The test suite's own rules (tests/core/conftest.py, numpy_independent.py) and the package
+metadata (pyproject.toml agrees with blender_manifest.toml)."""
 
 import ast
 from pathlib import Path
@@ -33,3 +34,12 @@ def test_numerical_tests_are_not_listed():
 def test_hypothesis_runs_are_reproducible():
     assert settings.default.derandomize and settings.default.database is None
     assert settings.get_current_profile_name() in ("cardiomap", "cardiomap-repeat", "cardiomap-explore")
+
+
+def test_the_package_version_is_the_extensions():
+    import tomllib
+    root = HERE.parents[1]
+    project = tomllib.loads((root / "pyproject.toml").read_text())["project"]
+    manifest = tomllib.loads((root / "blender_manifest.toml").read_text())
+    assert project["version"] == manifest["version"], "pyproject.toml and blender_manifest.toml disagree"
+    assert project["name"] == manifest["id"]
