@@ -2,7 +2,7 @@
 
 d = l_S / (l_S + l_H).  l_S is traced for every point (it also gives the hit point on S).
 l_H, the arc length from a point to H, is a smooth function of position, so it is computed once
-per frame on a coarse grid (spacing ~1.5 mm, an odd multiple of the voxel so that it shares the
+per frame on a coarse grid (spacing ~2.5 mm, an odd multiple of the voxel so that it shares the
 base-plane mirror symmetry) and interpolated with cubic B-splines: every node follows its
 streamline for a short arc length towards H, and
 

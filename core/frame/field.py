@@ -10,9 +10,10 @@ f = -1 on S, f = +1 on H (radius r_H, centred at the origin, z <= 0).  Dirichlet
 treated at sub-voxel precision with the symmetric second-order scheme of Gibou et al. (2002),
 using the exact crossing distances of each grid link with the triangles of S (ray casting along
 the three grid axes) and with the sphere of H.  The system is solved by multigrid-preconditioned
-conjugate gradients (:mod:`core.solver`) to a stated relative residual.  f is then extended a
-few layers beyond the domain (through S, into H) so that its interpolant is smooth across the
-boundaries, and cubic B-spline coefficients of its gradient are prepared for the streamlines.
+conjugate gradients (:mod:`core.frame.solver`) to a stated relative residual.  f is then
+extended a few layers beyond the domain (through S, into H) so that its interpolant is smooth
+across the boundaries: the streamlines' B-splines (:mod:`core.frame.streamlines`) take f's node
+values as cubic and its gradient's node samples as quadratic coefficients.
 """
 
 import os

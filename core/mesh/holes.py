@@ -171,7 +171,7 @@ def fill_hole(V, F, loop, fair=True):
     F : (m, 3) int
         A manifold, consistently wound mesh.
     loop : (k,) int
-        A boundary loop as returned by :func:`core.surface.boundary_loops` (oriented like the
+        A boundary loop as returned by :func:`core.mesh.surface.boundary_loops` (oriented like the
         faces' winding), ``3 <= k <= 400``.
     fair : bool
         Refine and fair the patch (default); ``False`` keeps the bare triangulation.

@@ -36,7 +36,7 @@ class _Region:
         self.centre, self.normal, self.apex = _base_plane(V, self.loop, apex)
         self.base_clearance, self.h_radius = float(base_clearance), float(h_radius)
         # the frame's own base: real rims are not planar, and the field's basal boundary is the
-        # warped plane z' = 0 of core.base (the identity for a planar rim)
+        # warped plane z' = 0 of core.frame.base (the identity for a planar rim)
         self._base = base_frame(V, self.loop, self.apex)
         n = self.normal
         e1 = np.cross(n, [1.0, 0.0, 0.0])

@@ -74,7 +74,7 @@ def tube_mesh(polyline, radius=0.7, closed=None, sides=8, step=None, caps=True):
         between: e.g. a cone).
     closed : bool, optional
         Treat the centreline as a closed loop.  Default: closed iff it repeats its first
-        point at the end (:func:`~core.synthetic.slicing.is_closed`).
+        point at the end (:func:`~core.mesh.slicing.is_closed`).
     sides : int
         Vertices per ring (>= 3).
     step : float, mm, optional

@@ -1,4 +1,4 @@
-"""Tests of core.extract (bounding surface from a detailed mesh) and core.mesh.remesh."""
+"""Tests of core.mesh.extract (bounding surface from a detailed mesh) and core.mesh.remesh."""
 
 import numpy as np
 import pytest
