@@ -32,7 +32,12 @@ def test_numerical_tests_are_not_listed():
 
 
 def test_hypothesis_runs_are_reproducible():
-    assert settings.default.derandomize and settings.default.database is None
+    """The profiles tools/run_tests.py uses draw the same examples every time, the repeat run a
+    quarter of them; only the explicit explore profile draws at random."""
+    full, repeat = settings.get_profile("cardiomap"), settings.get_profile("cardiomap-repeat")
+    assert full.derandomize and repeat.derandomize and full.database is None is repeat.database
+    assert repeat.max_examples * 4 == full.max_examples
+    assert not settings.get_profile("cardiomap-explore").derandomize
     assert settings.get_current_profile_name() in ("cardiomap", "cardiomap-repeat", "cardiomap-explore")
 
 
