@@ -16,10 +16,6 @@ ROOT = Path(__file__).resolve().parents[2]
 ROOMS = ["errors", "constants", "common", "io", "mesh", "frame", "synthetic", "analysis", "cohort"]
 RANK = {room: max(0, i - 1) for i, room in enumerate(ROOMS)}        # errors and constants share 0
 MAX_FUNCTION_LINES = 120
-# functions in the files of the speed work, which splits them; nobody else's
-LONG_ALLOWED_FOR_NOW = set()     # issue 9 split trace and solve_field
-# files of the speed work that still reach into the engine's internals (solver variants)
-INTERNALS_FOR_NOW = set()        # issue 9: bench_solver uses core.LaplaceSolver / MultigridOptions
 
 
 def _module_name(path):
@@ -190,10 +186,7 @@ def _engine_uses(path, tree, public):
 OUTSIDE = [p for p in _sources("cardiomap_addon", "tools", "bench", "examples")]
 
 
-@pytest.mark.parametrize("path", [
-    pytest.param(p, marks=pytest.mark.xfail(strict=False, reason="issue 9 moves the solver variants"))
-    if str(p.relative_to(ROOT)) in INTERNALS_FOR_NOW else p
-    for p in OUTSIDE], ids=lambda p: str(p.relative_to(ROOT)))
+@pytest.mark.parametrize("path", OUTSIDE, ids=lambda p: str(p.relative_to(ROOT)))
 def test_outside_core_only_public_names(path):
     bad = _engine_uses(path, _parse(path), _core_all())
     assert not bad, f"{path.relative_to(ROOT)} uses engine names outside core.__all__: {', '.join(bad)}"
@@ -217,15 +210,8 @@ def _long_functions():
 
 
 def test_no_long_functions():
-    long = [f"{p}::{name} ({n} lines)" for p, name, n in _long_functions()
-            if (p, name) not in LONG_ALLOWED_FOR_NOW]
+    long = [f"{p}::{name} ({n} lines)" for p, name, n in _long_functions()]
     assert not long, f"functions over {MAX_FUNCTION_LINES} lines: " + ", ".join(long)
-
-
-def test_no_long_functions_in_the_speed_work():
-    long = [f"{p}::{name} ({n} lines)" for p, name, n in _long_functions()
-            if (p, name) in LONG_ALLOWED_FOR_NOW]
-    assert not long, ", ".join(long)
 
 
 def test_every_public_name_is_documented():
