@@ -18,11 +18,13 @@ error fails the command (its ruff output is printed) but the tests still run. It
 summary and fails when the lint or any run fails OR a run collects no test (pytest exit 5).
 Extra pytest arguments go after ``--``: ``python tools/run_tests.py addon-5.0 -- -k cache``.
 
-Every run reports its 10 slowest tests (``--durations=10``). The runs go in parallel processes,
-as many at once as the machine has cores (``os.cpu_count()``; on 2 cores: core-np2 and
-core-np1, then the add-on runs as those finish); each run's output is kept and printed whole
-when it ends, so the log reads run by run. ``--jobs N`` (or ``CARDIOMAP_TEST_JOBS=N``) sets how
-many at once; ``--jobs 1`` is the old serial order with live output.
+Every run reports its 10 slowest tests (``--durations=10``); the summary gives each run's wall
+and CPU time (user + system, with every process it started: on a shared machine the wall time
+says little). The runs go in parallel processes, as many at once as the machine has cores
+(``os.cpu_count()``; on 2 cores: core-np2 and core-np1, then the add-on runs as those finish);
+each run's output is kept and printed whole when it ends, so the log reads run by run.
+``--jobs N`` (or ``CARDIOMAP_TEST_JOBS=N``) sets how many at once; ``--jobs 1`` is the old
+serial order with live output.
 
 What each run does once (tests/core/conftest.py): core-np1 leaves out the tests that do not
 depend on numpy's version (architecture, validation messages, orchestration; they run on
@@ -112,8 +114,19 @@ def ensure_env(name, venv_root):
     return py
 
 
+def _wait(proc):
+    """Exit code and CPU seconds (user + system) of a finished child and all it waited for
+    (None where the platform has no ``os.wait4``): on a shared machine the wall time says little."""
+    if not hasattr(os, "wait4"):
+        return proc.wait(), None
+    _, status, usage = os.wait4(proc.pid, 0)
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    return proc.returncode, usage.ru_utime + usage.ru_stime
+
+
 def run_pytest(run, py, pytest_args, live=True):
-    """Run one pytest invocation; return (exit code, seconds, last summary line, output).
+    """Run one pytest invocation; return (exit code, seconds, CPU seconds, last summary line,
+    output).
 
     ``live``: stream the output as it comes (serial runs); otherwise keep it and return it
     whole (parallel runs print it when they end, so the runs do not interleave).
@@ -140,12 +153,12 @@ def run_pytest(run, py, pytest_args, live=True):
                 kept.append(line)
             if _SUMMARY.search(line):
                 last = line.strip().strip("= ").strip()
-        code = proc.wait()
+        code, cpu = _wait(proc)
     finally:
         if proc.poll() is None:                      # interrupted: do not leave pytest behind
             proc.kill()
             proc.wait()
-    return code, time.perf_counter() - t0, last, "".join(kept)
+    return code, time.perf_counter() - t0, cpu, last, "".join(kept)
 
 
 def run_lint(py):
@@ -207,8 +220,8 @@ def main(argv=None):
         lint = (code, seconds, "ruff: all checks passed" if code == 0 else "ruff found problems (above)")
         if jobs == 1:
             for run in runs:
-                code, seconds, summary, _ = run_pytest(run, envs[RUNS[run][0]].result(), pytest_args)
-                results[run] = (code, seconds, summary)
+                code, seconds, cpu, summary, _ = run_pytest(run, envs[RUNS[run][0]].result(), pytest_args)
+                results[run] = (code, seconds, cpu, summary)
         else:
             print(f"\n[run_tests] {len(runs)} runs, {jobs} at a time (--jobs 1: one after another); "
                   f"each run's output follows when it ends", flush=True)
@@ -219,25 +232,28 @@ def main(argv=None):
             with ThreadPoolExecutor(max_workers=jobs) as pool:
                 futures = {pool.submit(one, run): run for run in runs}
                 for fut in as_completed(futures):
-                    code, seconds, summary, output = fut.result()
+                    code, seconds, cpu, summary, output = fut.result()
                     sys.stdout.write(output)
                     sys.stdout.flush()
-                    results[futures[fut]] = (code, seconds, summary)
+                    results[futures[fut]] = (code, seconds, cpu, summary)
 
     print("\n[run_tests] summary" + (f" ({jobs} runs at a time)" if jobs > 1 else ""))
     failed = lint[0] != 0
     print(f"  {'lint':<10} {'ok' if not failed else f'FAILED (ruff exit {lint[0]})':<28} "
           f"{lint[1]:6.1f} s  {lint[2]}")
     for run in runs:
-        code, seconds, summary = results[run]
+        code, seconds, cpu, summary = results[run]
         if code == 0:
             verdict = "ok"
         elif code == PYTEST_NO_TESTS:
             verdict, failed = "FAILED (collected no test)", True
         else:
             verdict, failed = f"FAILED (pytest exit {code})", True
-        print(f"  {run:<10} {verdict:<28} {seconds:6.1f} s  {summary}")
-    print(f"  total {time.perf_counter() - t_all:.0f} s")
+        cpu_text = "" if cpu is None else f"cpu {cpu:6.1f} s  "
+        print(f"  {run:<10} {verdict:<28} {seconds:6.1f} s  {cpu_text}{summary}")
+    cpus = [r[2] for r in results.values()]
+    cpu_total = "" if None in cpus else f", cpu of the runs {sum(cpus):.0f} s"
+    print(f"  total {time.perf_counter() - t_all:.0f} s{cpu_total}")
     return 1 if failed else 0
 
 
