@@ -107,6 +107,6 @@ def main(argv=None, prog="python -m core.cohort"):
     args = parser(prog).parse_args(argv)
     try:
         return _run(args) if args.verb == "run" else _atlas(args)
-    except CardioMapError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    except (CardioMapError, OSError) as exc:       # OSError: an output that cannot be written
+        print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 1

@@ -10,6 +10,7 @@ folder.
 """
 
 import csv
+import io
 import os
 import re
 from dataclasses import dataclass, field
@@ -151,15 +152,25 @@ def read_manifest(path):
     ------
     InputError
         Missing columns, duplicate ids, bad ventricle/landmarks, missing files (the message
-        names the line and the column).
+        names the line and the column); a file that is not UTF-8 CSV text.
     """
     path = os.fspath(path)
     try:
         with open(path, newline="", encoding="utf-8-sig") as fh:
-            rows = list(csv.DictReader(fh))
-            header = rows[0].keys() if rows else []
+            text = fh.read()
+        if "\0" in text:
+            raise InputError(f"{path} holds a NUL character (number {text.index(chr(0))}): it is not a "
+                             "text file; save the manifest as CSV text in UTF-8")
+        rows = list(csv.DictReader(io.StringIO(text, newline="")))
+        header = rows[0].keys() if rows else []
     except OSError as exc:
         raise InputError(f"cannot read the manifest {path}: {exc.strerror}; check the path") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path} is not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset "
+                         f"{exc.start}); save the manifest as CSV in UTF-8") from None
+    except csv.Error as exc:
+        raise InputError(f"{path} is not a readable CSV file ({exc}); save the manifest as plain "
+                         "CSV text, one heart a line") from None
     if not rows:
         raise InputError(f"{path} holds no hearts; write a header line "
                          f"'{','.join(REQUIRED_COLUMNS)}' and one row per heart")

@@ -339,6 +339,20 @@ def _executor(todo, settings, hearts_dir, tick, workers, scheduler, log):
     return _pool(todo, settings, hearts_dir, tick, cap), f"process pool of {cap}{note}", lambda: None
 
 
+def _make_run_folder(out, hearts_dir):
+    """Create the run's folder; InputError when ``out`` (or a folder above it) is a file or the
+    folder cannot be made."""
+    out = os.fspath(out)
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise InputError(f"the run's output {out} is a file, not a folder: give a folder for the "
+                         "run (it is created if missing)")
+    try:
+        os.makedirs(hearts_dir, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cannot create the run's folder {hearts_dir} ({exc.strerror}); give a "
+                         "folder you can write to") from None
+
+
 def run_cohort(manifest, out, workers=None, scheduler=None, settings=None, progress=True,
                retry_failed=False, log=None):
     """Map every heart of ``manifest`` into ``out`` (see the module docstring) -> :class:`CohortRun`.
@@ -366,7 +380,7 @@ def run_cohort(manifest, out, workers=None, scheduler=None, settings=None, progr
         raise InputError(_IN_BLENDER)
     specs = read_manifest(manifest)
     hearts_dir = os.path.join(os.fspath(out), "hearts")
-    os.makedirs(hearts_dir, exist_ok=True)
+    _make_run_folder(out, hearts_dir)
     _sweep(hearts_dir)
     for name in ("summary.csv", "failures.csv"):
         if os.path.exists(os.path.join(out, name)):

@@ -420,3 +420,137 @@ def test_empty_surface_is_extracted_from_m_and_the_lv_alone_rule_applies(tmp_pat
     bad.write_text("id,detailed,surface,ventricle,septal,apex,closing\nx,M.ply,M.ply,LV,,,4\n")
     with pytest.raises(InputError, match="closing applies only when S is extracted"):
         read_manifest(bad)
+
+
+# --- bad manifests and outputs through the command line: one clean line, non-zero exit --------
+def test_cohort_cli_non_utf8_manifest_and_out_a_file(tmp_path, capsys):
+    p = _manifest(tmp_path, ["a,M.ply,S.ply,LV,1;2,"])
+    p.write_bytes(p.read_bytes().replace(b"a,M", b"\xe9a,M"))       # latin-1 'é'
+    with pytest.raises(InputError, match="is not UTF-8 text .*save the manifest as CSV in UTF-8"):
+        read_manifest(p)
+    assert core.cohort.main(["run", str(p), "--out", str(tmp_path / "o"), "--quiet"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "not UTF-8" in err[0], err
+    assert not (tmp_path / "o").exists()                      # nothing made for a bad manifest
+    good = _manifest(tmp_path, ["a,M.ply,S.ply,LV,1;2,"])
+    (tmp_path / "file").write_text("x")
+    for out, words in ((tmp_path / "file", "is a file, not a folder"),
+                       (tmp_path / "file" / "below", "cannot create the run's folder")):
+        assert core.cohort.main(["run", str(good), "--out", str(out), "--workers", "1",
+                                 "--quiet"]) == 1
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and words in err[0], err
+    assert (tmp_path / "file").read_text() == "x"
+
+
+_HEADER = "id,detailed,surface,ventricle,septal,apex,partner,closing"
+_GOOD_ROWS = [["lv", "M.ply", "S.ply", "LV", "1;2", "", "rv", ""],
+              ["rv", "M.ply", "S.ply", "RV", "3;4", "7", "lv", ""]]
+_BAD_VALUES = {   # column -> values that are never valid there
+    "id": ["", "a b", "../up", "x/y", "é", "-lead", ".hidden", "a\tb"],
+    "detailed": ["", "missing.ply", "sub", "M.ply/x", "sub/"],
+    "surface": ["missing.ply", "sub", "S.ply/x"],
+    "ventricle": ["", "XV", "L V", "LVRV", "0", "left", "ÄV"],
+    "septal": ["1", "1;2;3", "a;b", "-1;2", "1.5;2", "3;3", ";", "1;", " ;4", "1,2", "1e3;2",
+               "0x1;2"],
+    "apex": ["x", "-3", "1.5", "nan", "1;2", "--1"],
+    "partner": ["nobody", "lv lv"],
+    "closing": ["0", "-1", "nan", "inf", "abc", "1;2", "-inf", "1e-400"],
+}
+
+
+def _bad_manifests(tmp_path, rng):
+    """(name, bytes) of manifests each with at least one error the reader must name."""
+    cols = _HEADER.split(",")
+
+    def text(rows, header=_HEADER):
+        return (header + "\n" + "\n".join(",".join(r) for r in rows) + "\n").encode()
+
+    cases = []
+    for col, values in _BAD_VALUES.items():
+        k = cols.index(col)
+        for v in values:
+            for row in range(2):
+                rows = [list(r) for r in _GOOD_ROWS]
+                rows[row][k] = v
+                if col == "partner":
+                    rows[1 - row][k] = ""                       # only the bad link
+                cases.append((f"{col}={v!r} row {row}", text(rows)))
+    for row in range(2):                     # partner of the same ventricle, partner itself
+        rows = [list(r) for r in _GOOD_ROWS]
+        rows[row][3] = rows[1 - row][3]
+        cases.append((f"same ventricle {row}", text(rows)))
+        rows = [list(r) for r in _GOOD_ROWS]
+        rows[row][6] = rows[row][0]
+        cases.append((f"partner self {row}", text(rows)))
+        rows = [list(r) for r in _GOOD_ROWS]
+        rows[row][2], rows[row][4], rows[row][5] = "", "", "3"       # apex without a surface
+        cases.append((f"apex without surface {row}", text(rows)))
+        rows = [list(r) for r in _GOOD_ROWS]
+        rows[row][7] = "2.0"                                         # closing with a surface
+        cases.append((f"closing with surface {row}", text(rows)))
+    for col in cols[:6]:                                             # a required column missing
+        keep = [c for c in cols if c != col]
+        rows = [[r[cols.index(c)] for c in keep] for r in _GOOD_ROWS]
+        cases.append((f"no column {col}", text(rows, ",".join(keep))))
+    cases.append(("duplicate id", text([_GOOD_ROWS[0], _GOOD_ROWS[0]])))
+    cases += [("empty", b""), ("header only", (_HEADER + "\n").encode()), ("blank", b"\n\n  \n"),
+              ("one column", b"id\nlv\n"), ("huge field", text([_GOOD_ROWS[0]]) + b"x" * 200_000),
+              ("BOM twice", b"\xef\xbb\xbf\xef\xbb\xbf" + text(_GOOD_ROWS))]
+    good = text(_GOOD_ROWS)
+    for n in range(60):                       # bytes that are not UTF-8, at random places
+        at = int(rng.integers(0, len(good)))
+        junk = bytes(rng.choice([0x80, 0xbf, 0xc0, 0xc3, 0xe9, 0xf5, 0xfe, 0xff],
+                                size=int(rng.integers(1, 4))))
+        if junk[0] in (0xc3,):
+            junk = junk[:1] + b"\x28"          # a lead byte with a bad continuation
+        cases.append((f"not UTF-8 {n}", good[:at] + junk + good[at:]))
+    for n in range(30):                       # NUL bytes, random binary garbage, truncations
+        at = int(rng.integers(0, len(good)))
+        cases.append((f"NUL {n}", good[:at] + b"\x00" + good[at:]))
+    for n in range(20):
+        cases.append((f"garbage {n}", bytes(rng.integers(0, 256, int(rng.integers(1, 400)),
+                                                        dtype=np.uint8))))
+    for n in range(70):
+        rows = [list(r) for r in _GOOD_ROWS]
+        k = int(rng.integers(0, len(cols)))
+        col = cols[k]
+        pool = _BAD_VALUES.get(col) or ["x"]
+        rows[int(rng.integers(0, 2))][k] = pool[int(rng.integers(0, len(pool)))]
+        if col == "partner":
+            for r in rows:
+                r[k] = r[k] if r[k] in _BAD_VALUES["partner"] else ""
+        cases.append((f"random field {n}", text(rows)))
+    return cases
+
+
+def test_fuzz_bad_manifests_through_the_cohort_cli(tmp_path, capsys):
+    """Generated bad manifests: exit 1 with one 'error:' line, never another exception, no run
+    folder made; the good manifest they are made from is read fine (so each case is bad for its
+    own mutation)."""
+    rng = np.random.default_rng(19)
+    (tmp_path / "M.ply").write_bytes(b"")
+    (tmp_path / "S.ply").write_bytes(b"")
+    (tmp_path / "sub").mkdir()
+    good = tmp_path / "good.csv"
+    good.write_text(_HEADER + "\n" + "\n".join(",".join(r) for r in _GOOD_ROWS) + "\n")
+    assert [s.id for s in read_manifest(good)] == ["lv", "rv"]
+    cases = _bad_manifests(tmp_path, rng)
+    assert len(cases) >= 300
+    out = tmp_path / "out"
+    failures = []
+    for k, (name, data) in enumerate(cases):
+        p = tmp_path / f"case{k}.csv"
+        p.write_bytes(data)
+        try:
+            code = core.cohort.main(["run", str(p), "--out", str(out), "--workers", "1", "--quiet"])
+        except Exception as exc:                 # noqa: BLE001 - the point of the test
+            failures.append((name, f"{type(exc).__name__}: {exc}"))
+            continue
+        err = capsys.readouterr().err.strip().splitlines()
+        if code != 1 or len(err) != 1 or not err[0].startswith("error: "):
+            failures.append((name, code, err[-3:]))
+        if out.exists():
+            failures.append((name, "made the run folder"))
+            shutil.rmtree(out)
+    assert not failures, failures[:10]
