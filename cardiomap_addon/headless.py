@@ -9,30 +9,40 @@ Verbs (``transfer`` is the default when the first argument is an option)::
     hemisphere --detailed M --surface S --septal I,J [--apex K] --ventricle LV|RV --out OUT ...
     flatten    --surface S --septal I,J [--apex K] --ventricle LV|RV --out OUT ...
 
-Meshes are read with Blender's own importers (PLY, OBJ, STL; coordinates in mm, axes kept as
-in the file) into an empty scene, every input (files, landmark indices, the cut state of source
-and target) is checked before any frame is built, the CardioMap operators do the work, the
-result is exported with Blender's exporter (PLY keeps the ``cardiomap_*`` attributes; results
-in reference units are written in those units, without their placement beside the source).
-Landmark indices are vertex indices in the order Blender imports the file (the file's order for
-PLY and OBJ). Every error is one line on stderr and exit code 1.
+Before any work the arguments are checked (:func:`parse_args`: unknown options named, lengths
+and counts the engine and Blender accept), the output files are checked writable
+(:func:`check_outputs`) and every mesh file is read and checked with the engine's own reader
+(``core.read_mesh``: header counts, face indices), so a corrupt file never reaches Blender's
+importer. Meshes are then read with Blender's own importers (PLY, OBJ, STL; coordinates in mm,
+axes kept as in the file) into an empty scene; a mesh Blender imports differently from the
+engine's reading (a face dropped, vertices merged) is refused. The cut state of source and
+target and the landmarks are checked before any frame is built, the CardioMap operators do the
+work, the result is exported with Blender's exporter (PLY keeps the ``cardiomap_*`` attributes;
+results in reference units are written in those units, without their placement beside the
+source). Outputs are written under temporary names and renamed only when every one of them is
+done, so a failed run leaves no file half written. Landmark indices are vertex indices in the
+file's order (the order of ``core.read_mesh`` and of Blender's PLY and OBJ importers). Every
+error is one line on stderr and exit code 1.
 """
 
 import argparse
+import difflib
+import math
 import os
 import sys
+import tempfile
 import time
 from contextlib import contextmanager
 
 import bpy
 
-from ..core import CardioMapError
+from ..core import CardioMapError, FrameSettings, InputError, read_mesh
 from ..core.constants import DEFAULT_VOXEL_SIZE
 from . import bridge, render, selection
 from .frame_requests import frame_request
 
-__all__ = ["main", "build_parser", "VERBS", "run_op", "activate", "import_mesh", "export_object",
-           "HeadlessError"]
+__all__ = ["main", "check", "build_parser", "parse_args", "check_outputs", "check_inputs", "VERBS",
+           "run_op", "activate", "import_mesh", "export_object", "HeadlessError"]
 
 VERBS = ("transfer", "reference", "hemisphere", "flatten")
 _IMPORTERS = {".ply": ("ply_import", {}), ".stl": ("stl_import", {}),
@@ -55,16 +65,33 @@ class HeadlessError(Exception):
 class _Parser(argparse.ArgumentParser):
     """argparse whose errors are a HeadlessError (one line), not usage text and exit 2."""
 
+    def __init__(self, *args, **kw):
+        kw.setdefault("allow_abbrev", False)     # --vox is not silently --voxel-size
+        super().__init__(*args, **kw)
+
     def error(self, message):
         raise HeadlessError(f"{message} (see {self.prog} --help)")
 
 
-def _pair(text):
+def _index(text):
     try:
-        i, j = (int(t) for t in text.split(","))
+        value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected two vertex indices I,J, got {text!r}") from None
-    return i, j
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a vertex index (an integer from 0), got {text!r}")
+    return value
+
+
+def _pair(text):
+    parts = text.split(",")
+    try:
+        if len(parts) != 2:
+            raise argparse.ArgumentTypeError("")
+        return tuple(_index(t.strip()) for t in parts)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"expected two vertex indices I,J (integers from 0), "
+                                         f"got {text!r}") from None
 
 
 def _size(text):
@@ -73,6 +100,13 @@ def _size(text):
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, got {text!r}") from None
     return w, h
+
+
+def _mm(text):
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a length in mm, got {text!r}") from None
 
 
 def _mesh_path(text):
@@ -84,8 +118,10 @@ def _mesh_path(text):
 def build_parser(prog="cardiomap"):
     parser = _Parser(prog=prog, description="CardioMap headless mapping")
     sub = parser.add_subparsers(dest="verb", required=True, parser_class=_Parser)
+    parser.verbs = {}
     for verb in VERBS:
         p = sub.add_parser(verb, prog=f"{prog} {verb}")
+        parser.verbs[verb] = p
         if verb != "flatten":
             p.add_argument("--detailed", type=_mesh_path, required=True,
                            help="detailed mesh M (.ply/.obj/.stl, mm)")
@@ -93,17 +129,17 @@ def build_parser(prog="cardiomap"):
                        help="bounding surface S of M (.ply/.obj/.stl, mm)")
         p.add_argument("--septal", type=_pair, required=True, metavar="I,J",
                        help="vertex indices of the septal landmarks P_L,P_R on S's base edge")
-        p.add_argument("--apex", type=int, help="vertex index of S's apex (default: automatic)")
+        p.add_argument("--apex", type=_index, help="vertex index of S's apex (default: automatic)")
         if verb == "transfer":
             p.add_argument("--target", type=_mesh_path, required=True,
                            help="bounding surface of the target heart")
             p.add_argument("--target-septal", type=_pair, required=True, metavar="I,J")
-            p.add_argument("--target-apex", type=int)
+            p.add_argument("--target-apex", type=_index)
         p.add_argument("--ventricle", choices=("LV", "RV"), required=True)
-        p.add_argument("--voxel-size", type=float, default=None,
+        p.add_argument("--voxel-size", type=_mm, default=None,
                        help=f"mm (default: the Preferences' Default Voxel Size, out of the box "
                             f"{DEFAULT_VOXEL_SIZE:g})")
-        p.add_argument("--reference-size", type=float, default=None,
+        p.add_argument("--reference-size", type=_mm, default=None,
                        help="mm given to the unit reference frame (reference/hemisphere/flatten)")
         p.add_argument("--out", required=True, help="result mesh, .ply (with attributes) or .obj")
         p.add_argument("--blend", help="also save the scene as this .blend")
@@ -115,14 +151,147 @@ def build_parser(prog="cardiomap"):
     return parser
 
 
+def _is_number(token):
+    try:
+        float(token)
+    except ValueError:
+        return False
+    return True
+
+
+def _unknown_options(parser, verb, argv):
+    """HeadlessError naming the first option ``verb`` does not have (before argparse's checks
+    of required options, which would hide it)."""
+    known = [o for action in parser.verbs[verb]._actions for o in action.option_strings]
+    value_next = False                   # every option but --help takes one value
+    for token in argv:
+        if token == "--":
+            break
+        if value_next:
+            value_next = False
+            continue
+        if token.startswith("-") and len(token) > 1 and not _is_number(token):
+            name = token.split("=", 1)[0]
+            value_next = "=" not in token and name not in ("-h", "--help")
+            if name not in known:
+                near = difflib.get_close_matches(name, known, n=1)
+                hint = f"did you mean {near[0]}?" if near else f"see {parser.verbs[verb].prog} --help"
+                raise HeadlessError(f"unknown option {name} for '{verb}'; {hint}")
+
+
+def _resolution_range():
+    prop = bpy.types.RenderSettings.bl_rna.properties["resolution_x"]
+    return int(prop.hard_min), int(prop.hard_max)
+
+
+def check_args(args):
+    """Check the parsed arguments (no file is read or written). Raises HeadlessError."""
+    if os.path.splitext(args.out)[1].lower() not in _EXPORTERS:
+        raise HeadlessError(f"--out {args.out}: use .ply (keeps the cardiomap_* attributes) or .obj")
+    for option, path, ext in (("--blend", args.blend, ".blend"), ("--render", args.render, ".png")):
+        if path is not None and os.path.splitext(path)[1].lower() != ext:
+            raise HeadlessError(f"{option} {path}: use a file name ending in {ext}")
+    if args.voxel_size is not None:
+        try:                                  # the engine's own check of a voxel size
+            FrameSettings(ventricle=args.ventricle, voxel_size=args.voxel_size)
+        except InputError as exc:
+            raise HeadlessError(f"--voxel-size {args.voxel_size:g}: {exc}; e.g. --voxel-size "
+                                f"{DEFAULT_VOXEL_SIZE:g}") from None
+    if args.reference_size is not None and not (math.isfinite(args.reference_size)
+                                                and args.reference_size > 0):
+        raise HeadlessError(f"--reference-size {args.reference_size:g}: give a positive length "
+                            "in mm, e.g. --reference-size 40")
+    if args.samples < 1:
+        raise HeadlessError(f"--samples {args.samples}: give at least 1 Cycles sample")
+    lo, hi = _resolution_range()
+    if not all(lo <= n <= hi for n in args.resolution):
+        w, h = args.resolution
+        raise HeadlessError(f"--resolution {w}x{h}: each side must be {lo} to {hi} pixels")
+    inputs = {os.path.realpath(p): o for o, p in _input_paths(args)}
+    for option, path in _output_paths(args):
+        if os.path.realpath(path) in inputs:
+            raise HeadlessError(f"{option} {path} is also the input {inputs[os.path.realpath(path)]}"
+                                ": write the result to another file (inputs are never overwritten)")
+    return args
+
+
 def parse_args(argv, prog="cardiomap"):
+    """Parse and check ``argv`` (no file read or written); raises HeadlessError (one line)."""
     argv = list(argv)
     if not argv or argv[0] not in VERBS and argv[0] not in ("-h", "--help"):
         argv = ["transfer", *argv]
-    args = build_parser(prog).parse_args(argv)
-    if os.path.splitext(args.out)[1].lower() not in _EXPORTERS:
-        raise HeadlessError(f"--out {args.out}: use .ply (keeps the cardiomap_* attributes) or .obj")
-    return args
+    parser = build_parser(prog)
+    if argv[0] in VERBS:
+        _unknown_options(parser, argv[0], argv[1:])
+    return check_args(parser.parse_args(argv))
+
+
+def _input_paths(args):
+    paths = [("--surface", args.surface)]
+    if args.verb != "flatten":
+        paths.append(("--detailed", args.detailed))
+    if args.verb == "transfer":
+        paths.append(("--target", args.target))
+    return paths
+
+
+def _output_paths(args):
+    return [(o, p) for o, p in (("--out", args.out), ("--render", args.render),
+                                ("--blend", args.blend)) if p is not None]
+
+
+def _existing_parent(folder):
+    """The nearest folder or file that exists on the way up from ``folder``."""
+    folder = os.path.abspath(folder)
+    while not os.path.exists(folder):
+        folder = os.path.dirname(folder)
+    return folder
+
+
+def check_outputs(args):
+    """Every output can be written (its folder exists or can be made, is writable, the file is
+    not a folder), before any work. Writes nothing. Raises HeadlessError."""
+    for option, path in _output_paths(args):
+        full = os.path.abspath(path)
+        if os.path.isdir(full):
+            raise HeadlessError(f"{option} {path} is a folder: give a file name")
+        parent = _existing_parent(os.path.dirname(full))
+        if not os.path.isdir(parent):
+            raise HeadlessError(f"{option} {path}: {parent} is a file, not a folder; choose "
+                                "another place for the output")
+        try:
+            fd, probe = tempfile.mkstemp(prefix=".cardiomap-probe-", dir=parent)
+            os.close(fd)
+            os.remove(probe)
+            if os.path.exists(full):
+                with open(full, "ab"):           # opened for writing, nothing written
+                    pass
+        except OSError as exc:
+            where = full if os.path.exists(full) else parent
+            raise HeadlessError(f"{option} {path}: cannot write {where} ({exc.strerror}); choose "
+                                "a file in a folder you can write to") from None
+
+
+def check_inputs(args):
+    """Every input mesh file exists and reads cleanly with the engine's reader, before anything
+    is imported; returns ``{path: (vertices, triangles)}`` (counts). Raises HeadlessError."""
+    counts = {}
+    for option, path in _input_paths(args):
+        if not os.path.isfile(path):
+            raise HeadlessError(f"{option} {path}: no such file")
+        counts[path] = read_checked(path, option)
+    return counts
+
+
+def read_checked(path, option=None):
+    """(vertices, triangles) of mesh file ``path`` read with the engine's reader ``core.read_mesh``
+    (which checks header counts against the file's size and every face index). Raises
+    HeadlessError naming the file and what to do."""
+    try:
+        V, F = read_mesh(path)
+    except CardioMapError as exc:
+        raise HeadlessError(f"{option} {exc}" if option else str(exc)) from None
+    return len(V), len(F)
 
 
 def run_op(idname, **kw):
@@ -149,21 +318,41 @@ def activate(ob):
     selection.activate(bpy.context, ob)
 
 
-def import_mesh(path):
-    """Import one mesh file with Blender's importer; return the new object."""
+def import_mesh(path, option=None, counts=None):
+    """Import one mesh file with Blender's importer; return the new object.
+
+    The file is first read and checked with the engine's reader (``counts``: its vertex and
+    triangle counts when already read); a mesh Blender imports with other counts (a face
+    dropped, vertices merged: landmark indices would not match the file) is refused.
+    """
+    label = f"{option} {path}" if option else path
     if not os.path.isfile(path):
-        raise HeadlessError(f"{path}: no such file")
+        raise HeadlessError(f"{label}: no such file")
+    n_v, n_f = counts if counts is not None else read_checked(path, option)
     op, kw = _IMPORTERS[os.path.splitext(path)[1].lower()]
     before = set(bpy.data.objects)
     run_op(f"wm.{op}", filepath=os.path.abspath(path), **kw)
-    new = [ob for ob in bpy.data.objects if ob not in before and selection.is_mesh(ob)]
-    if len(new) != 1:
-        raise HeadlessError(f"{path}: expected one mesh, the importer made {len(new)}")
-    return new[0]
+    new = [ob for ob in bpy.data.objects if ob not in before]
+    meshes = [ob for ob in new if selection.is_mesh(ob)]
+    if len(meshes) != 1:
+        for ob in new:
+            bpy.data.objects.remove(ob)
+        raise HeadlessError(f"{label}: expected one mesh, the importer made {len(meshes)}")
+    ob = meshes[0]
+    got = (len(ob.data.vertices), len(bridge.triangles(ob.data)))
+    if got != (n_v, n_f):
+        for other in new:
+            bpy.data.objects.remove(other)
+        raise HeadlessError(f"{label}: Blender's importer made {got[0]} vertices and {got[1]} "
+                            f"triangles of the file's {n_v} and {n_f} (it drops degenerate and "
+                            "duplicate faces and faces with bad indices; nothing is dropped "
+                            "silently here): remove them (core.repair_surface, or Repair Surface "
+                            "in Blender) and write the mesh again")
+    return ob
 
 
-def _surface(path, septal, apex, args):
-    ob = import_mesh(path)
+def _surface(path, septal, apex, args, option, counts):
+    ob = import_mesh(path, option, counts.get(path))
     s = ob.cardiomap
     s.role, s.ventricle = 'SURFACE', args.ventricle
     s.septal_left, s.septal_right = septal
@@ -194,35 +383,56 @@ def export_object(ob, path):
         run_op(f"wm.{op}", filepath=os.path.abspath(path), **kw)
 
 
-def _check_inputs(args):
-    """Every input file exists and has a mesh extension we read, before anything is imported."""
-    paths = [("--surface", args.surface)]
-    if args.verb != "flatten":
-        paths.append(("--detailed", args.detailed))
-    if args.verb == "transfer":
-        paths.append(("--target", args.target))
-    for option, path in paths:
-        if not os.path.isfile(path):
-            raise HeadlessError(f"{option} {path}: no such file")
-    for option, path in (("--blend", args.blend), ("--render", args.render)):
-        if path and os.path.splitext(path)[1].lower() != {"--blend": ".blend",
-                                                            "--render": ".png"}[option]:
-            raise HeadlessError(f"{option} {path}: use a {option[2:]} file name ending in "
-                                f"{'.blend' if option == '--blend' else '.png'}")
+class _Outputs:
+    """Output files written under temporary names beside their final ones, renamed together by
+    :meth:`commit` once all are done; :meth:`discard` removes the temporary files (and the
+    folders made for them)."""
+
+    def __init__(self):
+        self.pairs, self.made = [], []
+
+    def staged(self, path):
+        final = os.path.abspath(path)
+        folder = os.path.dirname(final)
+        missing = []
+        while not os.path.exists(folder):
+            missing.append(folder)
+            folder = os.path.dirname(folder)
+        os.makedirs(os.path.dirname(final), exist_ok=True)
+        self.made += reversed(missing)
+        stem, ext = os.path.splitext(os.path.basename(final))
+        tmp = os.path.join(os.path.dirname(final), f".{stem}.cardiomap-partial-{os.getpid()}{ext}")
+        self.pairs.append((tmp, final))
+        return tmp
+
+    def commit(self):
+        for tmp, final in self.pairs:
+            os.replace(tmp, final)
+        self.pairs = []
+
+    def discard(self):
+        for tmp, _ in self.pairs:
+            if os.path.exists(tmp):
+                os.remove(tmp)
+        for folder in reversed(self.made):
+            try:
+                os.rmdir(folder)            # only if still empty
+            except OSError:
+                pass
+        self.pairs = self.made = []
 
 
-def _import_scene(args):
+def _import_scene(args, counts):
     """Import S (and M, T) into the empty scene; return (surface, detailed, target)."""
-    surface = _surface(args.surface, args.septal, args.apex, args)
+    surface = _surface(args.surface, args.septal, args.apex, args, "--surface", counts)
     detailed = target = None
     if args.verb != "flatten":
-        detailed = import_mesh(args.detailed)
-        if len(detailed.data.vertices) == 0:
-            raise HeadlessError(f"--detailed {args.detailed}: the mesh has no vertices")
+        detailed = import_mesh(args.detailed, "--detailed", counts.get(args.detailed))
         detailed.cardiomap.role = 'DETAILED'
         detailed.cardiomap.surface = surface
     if args.verb == "transfer":
-        target = _surface(args.target, args.target_septal, args.target_apex, args)
+        target = _surface(args.target, args.target_septal, args.target_apex, args, "--target",
+                          counts)
         bpy.context.scene.cardiomap.target = target
     for option, ob in (("--surface", surface), ("--target", target)):
         if ob is not None:              # cut state, landmarks: before any frame is built
@@ -233,14 +443,28 @@ def _import_scene(args):
     return surface, detailed, target
 
 
-def run(args):
-    """Run one verb; return the result object. Prints what it did with timings."""
-    _check_inputs(args)
+def check(argv, prog="cardiomap"):
+    """Every check made before any work: arguments, outputs writable, input files read and
+    checked with the engine's reader. Returns ``(args, counts)``; raises HeadlessError (or the
+    engine's CardioMapError). Imports nothing into Blender, writes nothing."""
+    args = parse_args(argv, prog)
+    check_outputs(args)
+    return args, check_inputs(args)
+
+
+def run(args, counts=None):
+    """Run one verb; return the result object. Prints what it did with timings.
+
+    ``counts``: what :func:`check_inputs` returned, when :func:`check` already ran.
+    """
+    if counts is None:
+        check_outputs(args)
+        counts = check_inputs(args)
     bpy.ops.wm.read_homefile(use_empty=True)        # no factory cube, camera or light
     scene = bpy.context.scene
     scene.cardiomap.units = 'MILLIMETRE'
     t0 = time.perf_counter()
-    surface, detailed, target = _import_scene(args)
+    surface, detailed, target = _import_scene(args, counts)
     if args.reference_size is not None:               # mm, in the unit of the mesh mapped
         bridge.set_length_mm(scene.cardiomap, "reference_size", args.reference_size, scene,
                              detailed if detailed is not None else surface)
@@ -256,18 +480,23 @@ def run(args):
     activate(detailed if detailed is not None else surface)
     print(f"cardiomap: {args.verb} in {run_op(op[args.verb]):.1f} s")
     result = next(ob for ob in bpy.data.objects if ob not in before)
-    export_object(result, args.out)
-    print(f"cardiomap: wrote {args.out} ({len(result.data.vertices)} vertices)")
-    if args.render:
-        t1 = time.perf_counter()
-        render.render_png([result], args.render, samples=args.samples,
-                          resolution=args.resolution,
-                          translucent=[target] if target is not None else [])
-        print(f"cardiomap: rendered {args.render} in {time.perf_counter() - t1:.1f} s")
-    if args.blend:
-        os.makedirs(os.path.dirname(os.path.abspath(args.blend)), exist_ok=True)
-        bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(args.blend), check_existing=False)
-        print(f"cardiomap: wrote {args.blend}")
+    outputs = _Outputs()
+    try:
+        export_object(result, outputs.staged(args.out))
+        if args.render:
+            t1 = time.perf_counter()
+            render.render_png([result], outputs.staged(args.render), samples=args.samples,
+                              resolution=args.resolution,
+                              translucent=[target] if target is not None else [])
+            print(f"cardiomap: rendered {args.render} in {time.perf_counter() - t1:.1f} s")
+        if args.blend:
+            bpy.ops.wm.save_as_mainfile(filepath=outputs.staged(args.blend), check_existing=False,
+                                        copy=True)
+        outputs.commit()
+    finally:
+        outputs.discard()
+    print(f"cardiomap: wrote {args.out} ({len(result.data.vertices)} vertices)"
+          + "".join(f", {p}" for p in (args.render, args.blend) if p))
     print(f"cardiomap: done in {time.perf_counter() - t0:.1f} s")
     return result
 
@@ -275,9 +504,10 @@ def run(args):
 def main(argv, prog="cardiomap"):
     """Parse ``argv`` and run; return an exit code. Errors: one line on stderr, code 1."""
     try:
-        run(parse_args(argv, prog))
+        run(*check(argv, prog))
     except (HeadlessError, CardioMapError, OSError) as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
+        text = " ".join(str(exc).split()) or type(exc).__name__
+        print(f"{prog}: error: {text}", file=sys.stderr)
         return 1
     return 0
 
