@@ -141,7 +141,7 @@ def frame_status(context, ob):
     lines = [f"Frame: {s.frame_info}", s.frame_built]
     if key != s.frame_key:
         return lines + ["Stale: the mesh, landmarks or settings changed; press Build Frame"], False
-    if not cache.is_cached(key, cache.frames_dir(context)):
+    if not cache.is_cached(key, cache.frames_dir(context, create=False)):   # draw: never raises
         return lines + ["Not in the cache (deleted): Build Frame rebuilds it"], False
     return lines + ["Cached: mapping reuses it"], True
 

@@ -65,12 +65,40 @@ def _settings(context):
 
 
 def _output_dir(context):
+    """The folder of tables and pictures (created). InputError naming the panel's Folder field
+    when it is a file or cannot be created or written."""
     d = bpy.path.abspath(_settings(context).directory) if _settings(context).directory else ""
-    if not d:
-        d = bpy.path.abspath("//") if bpy.data.filepath else \
-            bpy.utils.extension_path_user(preferences.EXTENSION, path="analysis", create=True)
-    os.makedirs(d, exist_ok=True)
+    try:
+        if not d:
+            d = bpy.path.abspath("//") if bpy.data.filepath else \
+                bpy.utils.extension_path_user(preferences.EXTENSION, path="analysis", create=True)
+        if os.path.exists(d) and not os.path.isdir(d):
+            raise NotADirectoryError(0, "it is a file, not a folder")
+        os.makedirs(d, exist_ok=True)
+        if not os.access(d, os.W_OK | os.X_OK):
+            raise PermissionError(0, "not writable")
+    except OSError as exc:
+        raise InputError(_folder_error(d, exc)) from None
     return d
+
+
+def _folder_error(folder, exc):
+    return (f"cannot write to the analysis folder {folder} ({exc.strerror or exc}): change Folder "
+            "in the CardioMap Analysis panel")
+
+
+def _write_atomically(path, write):
+    """``write(tmp)`` then rename to ``path``: a failed write (full disk, read-only folder)
+    leaves no half file. InputError naming the Folder field."""
+    stem, ext = os.path.splitext(path)
+    tmp = f"{stem}.partial{ext}"
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except OSError as exc:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise InputError(_folder_error(os.path.dirname(path), exc)) from None
 
 
 def _surface_of(context, ob):
@@ -140,14 +168,17 @@ def _face_labels(me, seg):
 
 def _write_labels(ob, seg, lay):
     me = ob.data
+    if len(seg) != len(me.vertices) or len(lay) != len(me.vertices):
+        raise InputError(f"{ob.name} changed while it was being labelled: press Label Segments "
+                         "again")
+    corner = _face_labels(me, seg)                 # everything computed before anything is written
+    rgba = np.column_stack([analysis.colormap(corner, 0, 0, "segments"), np.ones(len(corner))])
     bridge.write_point_attribute(me, "cardiomap_segment", seg.astype(np.int32))
     bridge.write_point_attribute(me, "cardiomap_layer", lay.astype(np.int32))
     old = me.color_attributes.get(SEGMENT_COLOR)
     if old is not None:
         me.color_attributes.remove(old)
     col = me.color_attributes.new(SEGMENT_COLOR, 'FLOAT_COLOR', 'CORNER')
-    corner = _face_labels(me, seg)
-    rgba = np.column_stack([analysis.colormap(corner, 0, 0, "segments"), np.ones(len(corner))])
     col.data.foreach_set("color", rgba.astype(np.float32).ravel())
     me.materials.clear()
     me.materials.append(segment_material())
@@ -168,6 +199,10 @@ class CARDIOMAP_OT_label_segments(worker.JobOperator, bpy.types.Operator):
         return selection.poll(cls, context, reason)
 
     def prepare(self, context):
+        ob = context.active_object
+        if len(ob.data.vertices) == 0:
+            raise InputError(f"{ob.name} has no vertices: there is nothing to label; select the "
+                             "mesh to label")
         ob, req, sectors, bands = _request(context)
         s = ob.cardiomap
         me = ob.data
@@ -235,7 +270,7 @@ class CARDIOMAP_OT_segment_measures(worker.JobOperator, bpy.types.Operator):
             frame, _ = req.get(worker.span(progress, 0.0, 0.3))
             table = segment_measures(frame, V, F, frame_partition(frame, sectors), bands,
                                      progress=worker.span(progress, 0.3, 1.0))
-            table.to_csv(path)
+            _write_atomically(path, table.to_csv)
             return table
 
         def finish(context, table):
@@ -283,11 +318,13 @@ class CARDIOMAP_OT_bullseye(bpy.types.Operator):
                                    f"this table has {len(rows)} regions (see its CSV)")
             return {'CANCELLED'}
         values = {r["segment"]: float(r[st.column]) for r in rows}
-        path = os.path.join(_output_dir(context), f"{bpy.path.clean_name(ob.name)}_{st.column}.png")
         try:
-            bullseye(values, path, title=f"{ob.name}: {label}", units=units)
-        except (InputError, OSError) as exc:
-            self.report({'ERROR'}, f"cannot write {path}: {exc}")
+            path = os.path.join(_output_dir(context),
+                                f"{bpy.path.clean_name(ob.name)}_{st.column}.png")
+            _write_atomically(path, lambda tmp: bullseye(values, tmp, title=f"{ob.name}: {label}",
+                                                         units=units))
+        except InputError as exc:
+            self.report({'ERROR'}, str(exc))
             return {'CANCELLED'}
         ob["cardiomap_bullseye"] = path
         self.report({'INFO'}, f"Wrote {path}")

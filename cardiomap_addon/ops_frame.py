@@ -101,7 +101,11 @@ class CARDIOMAP_OT_clear_frame_cache(bpy.types.Operator):
 
     def execute(self, context):
         cache.clear_memory()
-        n = cache.clear_disk(cache.frames_dir(context))
+        try:
+            n = cache.clear_disk(cache.frames_dir(context, create=False))
+        except InputError as exc:
+            self.report({'ERROR'}, str(exc))
+            return {'CANCELLED'}
         self.report({'INFO'}, f"Deleted {n} cached frame(s); surfaces show their frames as not "
                               "cached until built again")
         return {'FINISHED'}

@@ -23,6 +23,7 @@ import bpy
 from bpy.app.handlers import persistent
 
 from ..core import Cancelled, CardioMapError
+from . import cache
 from .messages import for_ui
 
 __all__ = ["Job", "JobOperator", "busy", "current", "begin", "end", "end_all", "span",
@@ -177,6 +178,8 @@ class JobOperator:
         raise NotImplementedError
 
     def _finish(self, context, job):
+        for level, text in cache.take_notes():     # a cache file rebuilt, a frame not saved
+            self.report({level}, text)
         if isinstance(job.error, Cancelled):
             self.report({'INFO'}, f"{job.label} cancelled; nothing was changed")
             return {'CANCELLED'}

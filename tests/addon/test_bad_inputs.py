@@ -1,9 +1,12 @@
 """Bad inputs give an ERROR report naming the problem and leave every object unchanged."""
 
+import os
+
 import bpy
+import numpy as np
 import pytest
 
-from conftest import Hearts, activate, expect_error, pick, snapshot
+from conftest import Hearts, activate, draw, expect_error, pick, snapshot
 
 
 def _surface_from_primitive(add):
@@ -89,3 +92,104 @@ def test_surface_that_is_not_a_bounding_surface(core):
     hearts.S.cardiomap.role = 'NONE'            # the picker's filter is UI only
     activate(hearts.M)
     expect_error(bpy.ops.cardiomap.map_to_reference, "S is not a bounding surface")
+
+
+# --- analysis on an empty mesh, output folders that cannot be used ----------------------------
+def test_label_segments_refuses_an_empty_detailed_mesh(core):
+    hearts = Hearts(core)
+    empty = bpy.data.objects.new("empty M", bpy.data.meshes.new("empty M"))
+    bpy.context.scene.collection.objects.link(empty)
+    empty.cardiomap.role = 'DETAILED'
+    empty.cardiomap.surface = hearts.S
+    activate(empty)
+    expect_error(bpy.ops.cardiomap.label_segments, "empty M has no vertices")
+    assert len(empty.data.attributes) == 0 and not empty.data.color_attributes
+
+
+def test_measures_and_bullseye_refuse_an_unusable_folder(core, tmp_path):
+    hearts = Hearts(core)
+    st = bpy.context.scene.cardiomap_analysis
+    (tmp_path / "a_file").write_text("x")
+    activate(hearts.M)
+    for folder in (tmp_path / "a_file", tmp_path / "a_file" / "below"):
+        st.directory = str(folder)
+        expect_error(bpy.ops.cardiomap.segment_measures, "cannot write to the analysis folder",
+                     "change Folder in the CardioMap Analysis panel")
+    st.directory = str(tmp_path / "ok")
+    assert bpy.ops.cardiomap.segment_measures() == {'FINISHED'}
+    st.column = "area_mm2"
+    for folder in (tmp_path / "a_file", "/sys/cardiomap"):
+        st.directory = str(folder)
+        expect_error(bpy.ops.cardiomap.bullseye, "cannot write to the analysis folder", "Folder")
+        assert "cardiomap_bullseye" not in hearts.M
+    assert (tmp_path / "a_file").read_text() == "x"
+    assert sorted(os.listdir(tmp_path / "ok")) == ["M_segments.csv"]        # no half files
+
+
+# --- the frame cache: corrupt entries rebuilt, unusable folders one line ----------------------
+def _prefs(addon):
+    return addon.cardiomap_addon.preferences.get(bpy.context)
+
+
+def test_a_corrupt_cached_frame_is_dropped_and_rebuilt(addon, core, capfd):
+    cache = addon.cardiomap_addon.cache
+    hearts = Hearts(core)
+    activate(hearts.S)
+    assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
+    path = cache.frame_path(hearts.S.cardiomap.frame_key, cache.frames_dir(bpy.context))
+    good = open(path, "rb").read()
+    for damage, op in ((b"not a frame", bpy.ops.cardiomap.build_frame),
+                       (good[:len(good) // 2], bpy.ops.cardiomap.flatten_surface),
+                       (good[:200] + bytes(len(good) - 200), bpy.ops.cardiomap.build_frame)):
+        with open(path, "wb") as fh:
+            fh.write(damage)
+        cache.clear_memory()
+        capfd.readouterr()
+        activate(hearts.S)
+        assert op() == {'FINISHED'}
+        out = capfd.readouterr().out
+        notes = [line for line in out.splitlines() if "could not be read" in line]
+        assert len(notes) == 1 and notes[0].startswith("Info: S: the cached frame file"), out
+        assert "deleted it and built the frame again" in notes[0]
+        frame = core.load_frame(path)                    # the file is whole again
+        np.testing.assert_array_equal(frame.surface_uv, cache.MEMORY[frame_key(hearts)].surface_uv)
+
+
+def frame_key(hearts):
+    return hearts.S.cardiomap.frame_key
+
+
+def test_an_unusable_cache_folder_is_one_line_naming_the_preference(addon, core, tmp_path,
+                                                                      capfd):
+    pkg = addon.cardiomap_addon
+    prefs = _prefs(addon)
+    hearts = Hearts(core)
+    activate(hearts.S)
+    assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}     # a frame key for the panel
+    (tmp_path / "a_file").write_text("x")
+    try:
+        for folder in (tmp_path / "a_file", tmp_path / "a_file" / "frames"):
+            prefs.cache_folder = str(folder)
+            pkg.cache.clear_memory()
+            text = expect_error(bpy.ops.cardiomap.build_frame, "frame cache folder",
+                                "change Frame Cache Folder in Edit > Preferences > Add-ons")
+            assert len(text.strip().splitlines()) == 1, text
+            activate(hearts.M)
+            expect_error(bpy.ops.cardiomap.map_to_reference, "Frame Cache Folder")
+            activate(hearts.S)
+            log = draw("CARDIOMAP_PT_frame", bpy.context)          # draws, never raises
+            assert ("operator", "cardiomap.build_frame") in log
+            assert bpy.ops.cardiomap.clear_frame_cache() == {'FINISHED'}
+        assert (tmp_path / "a_file").read_text() == "x"
+        prefs.cache_folder = "/sys"               # exists, but nothing can be written there
+        pkg.cache.clear_memory()
+        capfd.readouterr()
+        assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
+        warnings = [line for line in capfd.readouterr().out.splitlines() if "Warning" in line]
+        assert len(warnings) == 1 and "could not be saved in the cache folder /sys" in warnings[0]
+        assert "kept for this session only: change Frame Cache Folder" in warnings[0]
+        assert hearts.S.cardiomap.frame_key in pkg.cache.MEMORY
+        activate(hearts.M)                         # mapping reuses the frame kept in memory
+        assert bpy.ops.cardiomap.map_to_reference() == {'FINISHED'}
+    finally:
+        prefs.cache_folder = ""

@@ -184,6 +184,7 @@ def test_fuzz_bad_argument_vectors(cli, core, tmp_path):
         soup = [vocab[int(i)] for i in rng.integers(0, len(vocab), int(rng.integers(0, 12)))]
         cases.append((f"soup {n}: {soup}", soup, None))
     assert len(cases) >= 300, len(cases)
+    print(f"{len(cases)} generated argument vectors")
     failures = []
     for name, bad, word in cases:
         try:
