@@ -469,6 +469,9 @@ def run(args, counts=None):
         bridge.set_length_mm(scene.cardiomap, "reference_size", args.reference_size, scene,
                              detailed if detailed is not None else surface)
     print(f"cardiomap: imported and checked in {time.perf_counter() - t0:.1f} s")
+    print(f"cardiomap: note: every surface is mapped as an {args.ventricle} ("
+          f"{'unit disk' if args.ventricle == 'LV' else 'half disk'}, --ventricle); the engine "
+          "does not tell an LV surface from an RV one, so check that option")
     activate(surface)
     print(f"cardiomap: frame of {surface.name} in {run_op('cardiomap.build_frame'):.1f} s")
     if target is not None:

@@ -47,3 +47,19 @@ def test_cohort_refuses_a_pool_inside_blender(addon, core, tmp_path, capsys):
     assert "one heart at a time" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         cli(["cohort", "nonsense"])
+
+
+def test_cohort_bad_manifest_and_out_through_the_blender_command(addon, core, tmp_path, capsys):
+    manifest = core.synthetic.write_synthetic_cohort(tmp_path / "in", 1, seed=2, edge_length=2.5,
+                                                     n_strands=8, n_apical_extra=4)
+    cli = addon.cardiomap_addon.cli._command
+    latin1 = tmp_path / "latin1.csv"
+    latin1.write_bytes(open(manifest, "rb").read().replace(b"heart0000,", b"h\xe9art0000,", 1))
+    (tmp_path / "a_file").write_text("x")
+    for argv, words in ((["cohort", "run", str(latin1), "--out", str(tmp_path / "o")], "not UTF-8"),
+                        (["cohort", "run", manifest, "--out", str(tmp_path / "a_file")],
+                         "is a file, not a folder")):
+        assert cli([*argv, "--quiet"]) == 1
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and words in err[0], err
+    assert not (tmp_path / "o").exists() and (tmp_path / "a_file").read_text() == "x"

@@ -21,13 +21,15 @@ def mesh_files(heart_files):
     return args, paths, n_m
 
 
-def test_cli_pipeline_writes_mesh_blend_and_png(addon, core, mesh_files, tmp_path):
+def test_cli_pipeline_writes_mesh_blend_and_png(addon, core, mesh_files, tmp_path, capsys):
     args, paths, n_m = mesh_files
     out, blend, png = tmp_path / "out" / "moved.ply", tmp_path / "out" / "s.blend", tmp_path / "r.png"
     code = addon.cardiomap_addon.cli._command(
         ["transfer", *args, "--out", str(out), "--blend", str(blend), "--render", str(png),
          "--samples", "2", "--resolution", "96x72"])
     assert code == 0
+    assert "mapped as an LV (unit disk, --ventricle)" in capsys.readouterr().out
+    assert sorted(os.listdir(tmp_path / "out")) == ["moved.ply", "s.blend"]   # no partial files
     result = next(ob for ob in bpy.data.objects if ob.cardiomap.result == 'TRANSFER')
     V, F, pd = core.read_mesh(str(out), return_point_data=True)
     assert len(V) == n_m
