@@ -422,6 +422,16 @@ class _Outputs:
         self.pairs = self.made = []
 
 
+@contextmanager
+def _blender_errors(option, path):
+    """A Blender operator's RuntimeError (render, save) as a HeadlessError naming the output."""
+    try:
+        yield
+    except RuntimeError as exc:
+        text = " ".join(str(exc).split()).removeprefix("Error: ")
+        raise HeadlessError(f"{option} {path}: {text or 'Blender could not write it'}") from None
+
+
 def _import_scene(args, counts):
     """Import S (and M, T) into the empty scene; return (surface, detailed, target)."""
     surface = _surface(args.surface, args.septal, args.apex, args, "--surface", counts)
@@ -488,13 +498,15 @@ def run(args, counts=None):
         export_object(result, outputs.staged(args.out))
         if args.render:
             t1 = time.perf_counter()
-            render.render_png([result], outputs.staged(args.render), samples=args.samples,
-                              resolution=args.resolution,
-                              translucent=[target] if target is not None else [])
+            with _blender_errors("--render", args.render):
+                render.render_png([result], outputs.staged(args.render), samples=args.samples,
+                                  resolution=args.resolution,
+                                  translucent=[target] if target is not None else [])
             print(f"cardiomap: rendered {args.render} in {time.perf_counter() - t1:.1f} s")
         if args.blend:
-            bpy.ops.wm.save_as_mainfile(filepath=outputs.staged(args.blend), check_existing=False,
-                                        copy=True)
+            with _blender_errors("--blend", args.blend):
+                bpy.ops.wm.save_as_mainfile(filepath=outputs.staged(args.blend),
+                                            check_existing=False, copy=True)
         outputs.commit()
     finally:
         outputs.discard()

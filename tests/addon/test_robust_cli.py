@@ -128,7 +128,7 @@ def _bad_values(files, tmp_path):
     }
 
 
-def test_fuzz_bad_argument_vectors(cli, core, tmp_path):
+def test_fuzz_bad_argument_vectors(cli, core, tmp_path, capsys):
     """Generated argument vectors, each with a known defect, through the checks the CLI runs
     before any work (``headless.check``): every one refused with the project's error, on one
     line naming the option; the valid vectors they are made from pass."""
@@ -198,6 +198,14 @@ def test_fuzz_bad_argument_vectors(cli, core, tmp_path):
             failures.append((name, f"does not name {word}: {text}"))
     assert not failures, (len(failures), failures[:12])
     assert not out.exists()                               # the checks write nothing
+    for name, bad, _ in cases[::15]:                      # the same through the whole CLI
+        code = headless.main(bad)
+        captured = capsys.readouterr()
+        err = captured.err.strip().splitlines()
+        if code != 1 or len(err) != 1 or "Traceback" in captured.out + captured.err:
+            failures.append((name, code, err[-3:]))
+    assert not failures, failures[:12]
+    assert not out.exists()
 
 
 def test_argument_messages_name_the_problem(cli, core):
