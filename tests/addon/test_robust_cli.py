@@ -46,6 +46,11 @@ def cli(addon, core, heart_files, tmp_path):
     core.write_mesh(files["stl truncated"], V, F)
     with open(files["stl truncated"], "r+b") as fh:
         fh.truncate(300)
+    files["huge stl"] = str(tmp_path / "huge.stl")          # a binary STL declaring 4e9 triangles
+    core.write_mesh(files["huge stl"], V, F)
+    with open(files["huge stl"], "r+b") as fh:
+        fh.seek(80)
+        fh.write((4_000_000_000).to_bytes(4, "little"))
     (tmp_path / "a_file").write_text("x")
     (tmp_path / "a_dir.ply").mkdir()
     files.update(paths, a_file=str(tmp_path / "a_file"), a_dir=str(tmp_path / "a_dir.ply"))
@@ -104,7 +109,8 @@ def _refused(headless, core, argv):
 
 def _bad_values(files, tmp_path):
     corrupt = [files[k] for k in ("huge", "truncated", "empty", "not ply", "header only",
-                                  "bad count", "bad index", "bad index obj", "stl truncated")]
+                                  "bad count", "bad index", "bad index obj", "stl truncated",
+                                  "huge stl")]
     mesh = [str(tmp_path / "missing.ply"), str(tmp_path / "x.txt"), files["a_dir"], "", "-",
             files["a_file"], *corrupt]
     pair = ["1", "1,2,3", "a,b", "-1,2", "1.5,2", "", ",", "2208.5,3", "1;2", "nan,1", "1,-0x2"]
@@ -227,6 +233,7 @@ def test_bad_mesh_files_stop_before_blender_imports_them(cli, core, capsys):
     cases = [("--surface", files["bad index"], "face index"),
              ("--detailed", files["bad index obj"], "face index"),
              ("--target", files["huge"], "4000000000"),
+             ("--detailed", files["huge stl"], "4000000000"),
              ("--surface", files["degenerate"], "Blender's importer made")]
     for option, path, words in cases:
         before = set(bpy.data.objects)
@@ -291,3 +298,28 @@ def test_bad_runs_of_the_example_script_exit_1_with_one_line(installed, cli, tmp
         assert len(errors) == 1 and words in errors[0], proc.stderr
         assert "Traceback" not in proc.stdout + proc.stderr
     assert not out.exists()
+
+
+def test_valid_polygon_files_are_not_refused(cli, core, tmp_path):
+    """Quads, an n-gon, negative and v/vt/vn OBJ indices, an ASCII PLY with an extra property,
+    an ASCII STL: the engine's counts equal the triangles Blender makes, so they import."""
+    headless = cli[0]
+    obj = tmp_path / "q.obj"
+    obj.write_text("v 0 0 0\nv 1 0 0\nv 2 0 0\nv 0 1 0\nv 1 1 0\nv 2 1 0\nv 1.5 1.8 0\n"
+                   "vt 0 0\nvn 0 0 1\nf 1/1/1 2/1/1 5/1/1 4/1/1\nf 2//1 3//1 6//1 5//1\n"
+                   "f 4 5 7\nf -3 -2 -1\no second\nf 5 6 7 4\n")
+    ply = tmp_path / "q.ply"
+    ply.write_text("ply\nformat ascii 1.0\nelement vertex 5\nproperty float x\nproperty float y\n"
+                   "property float z\nproperty float quality\nelement face 2\n"
+                   "property list uchar int vertex_indices\nend_header\n0 0 0 1\n1 0 0 1\n"
+                   "1 1 0 1\n0 1 0 1\n2 0.5 0 1\n4 0 1 2 3\n3 1 4 2\n")
+    V, F = core.synthetic.lv_ellipsoid(12.0, 11.0, 25.0, 5.0, 1.5)
+    stl = tmp_path / "a.stl"
+    stl.write_text("solid a\n" + "".join(
+        "facet normal 0 0 0\nouter loop\n" + "".join(f"vertex {x!r} {y!r} {z!r}\n"
+                                                     for x, y, z in V[f]) + "endloop\nendfacet\n"
+        for f in F) + "endsolid a\n")
+    for path, n_v, n_tri in ((obj, 7, 8), (ply, 5, 3), (stl, len(V), len(F))):
+        assert headless.read_checked(str(path)) == (n_v, n_tri)
+        ob = headless.import_mesh(str(path))
+        assert len(ob.data.vertices) == n_v, path
