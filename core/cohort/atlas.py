@@ -137,14 +137,18 @@ def _select(run_dir, where):
     if not os.path.exists(os.path.join(os.fspath(run_dir), "summary.csv")):
         raise InputError(f"{run_dir} holds no finished cohort run (no summary.csv); run "
                          "`python -m core.cohort run MANIFEST --out DIR` to the end first")
-    with open(os.path.join(os.fspath(run_dir), "summary.csv"), newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    out = []
-    for r in rows:
-        if r["status"] != "ok" or any(str(r.get(c, "")) != str(v) for c, v in (where or {}).items()):
-            continue
-        with open(os.path.join(hearts, r["id"], "summary.json")) as fh:
-            out.append(json.load(fh))
+    try:
+        with open(os.path.join(os.fspath(run_dir), "summary.csv"), newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        out = []
+        for r in rows:
+            if r["status"] != "ok" or any(str(r.get(c, "")) != str(v) for c, v in (where or {}).items()):
+                continue
+            with open(os.path.join(hearts, r["id"], "summary.json")) as fh:
+                out.append(json.load(fh))
+    except (UnicodeDecodeError, csv.Error, KeyError, TypeError, ValueError) as exc:
+        raise InputError(f"{run_dir} holds a damaged cohort run ({type(exc).__name__}: {exc}); run "
+                         "`python -m core.cohort run MANIFEST --out DIR` again") from None
     return out
 
 

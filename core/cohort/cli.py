@@ -74,6 +74,7 @@ def _run(args):
 
 
 def _compare(args):
+    """The --compare line (computed before anything is written; raises on a bad group)."""
     col, _, groups = args.compare.partition("=")
     a, _, b = groups.partition(":")
     if not (col and a and b):
@@ -81,12 +82,34 @@ def _compare(args):
     vals = [build_atlas(args.dir, args.bins, args.bands, where={**dict(args.where), col: g}).apical
             for g in (a, b)]
     ratio, lo, hi = group_ratio(*vals)
-    print(f"apical density {col}={a} / {col}={b}: {ratio:.3f} (95% bootstrap interval {lo:.3f} .. {hi:.3f}; "
-          f"{len(vals[0])} vs {len(vals[1])} hearts)")
+    return (f"apical density {col}={a} / {col}={b}: {ratio:.3f} (95% bootstrap interval {lo:.3f} .. "
+            f"{hi:.3f}; {len(vals[0])} vs {len(vals[1])} hearts)")
+
+
+def _check_outputs(*options):
+    """Each (option, path) can be written: not a folder, no file where a folder must be."""
+    for option, path in options:
+        if path is None:
+            continue
+        full = os.path.abspath(path)
+        if os.path.isdir(full):
+            raise CardioMapError(f"{option} {path} is a folder: give a file name")
+        parent = os.path.dirname(full)
+        while not os.path.exists(parent):
+            parent = os.path.dirname(parent)
+        if not os.path.isdir(parent):
+            raise CardioMapError(f"{option} {path}: {parent} is a file, not a folder; choose "
+                                 "another place")
 
 
 def _atlas(args):
-    atlas = build_atlas(args.dir, args.bins, args.bands, where=dict(args.where))
+    _check_outputs(("--out", args.out), ("--png", args.png),
+                   ("--blender", None if args.blender is None else args.blender + "_flat.ply"))
+    try:
+        atlas = build_atlas(args.dir, args.bins, args.bands, where=dict(args.where))
+        compare = _compare(args) if args.compare else None
+    except MemoryError as exc:
+        raise CardioMapError(f"not enough memory for this atlas ({exc}); use fewer --bins") from None
     atlas.save(args.out)
     print(f"atlas of {len(atlas.ids)} {atlas.ventricle} hearts -> {args.out}")
     if args.png:
@@ -97,8 +120,8 @@ def _atlas(args):
     if args.blender:
         flat, volume = write_blender_meshes(atlas, args.blender)
         print(f"Blender meshes -> {flat}" + (f", {volume}" if volume else " (no volume cell above 5 %)"))
-    if args.compare:
-        _compare(args)
+    if compare:
+        print(compare)
     return 0
 
 
@@ -108,5 +131,9 @@ def main(argv=None, prog="python -m core.cohort"):
     try:
         return _run(args) if args.verb == "run" else _atlas(args)
     except (CardioMapError, OSError) as exc:       # OSError: an output that cannot be written
-        print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)
+        text = str(exc)
+        if isinstance(exc, OSError) and exc.filename:
+            text = f"{exc.filename}: {exc.strerror}; check the path (the folder must exist or be " \
+                   "creatable, and be writable)"
+        print(f"error: {' '.join(text.split())}", file=sys.stderr)
         return 1

@@ -554,3 +554,52 @@ def test_fuzz_bad_manifests_through_the_cohort_cli(tmp_path, capsys):
             failures.append((name, "made the run folder"))
             shutil.rmtree(out)
     assert not failures, failures[:10]
+
+
+def test_atlas_cli_bad_runs_options_and_outputs(cohort, tmp_path, capsys):
+    """A damaged run folder, bad options, outputs that cannot be written: exit 1, one line."""
+    _, clean, _ = cohort
+    (tmp_path / "a_file").write_text("x")
+    damaged = {}
+    for name, damage in (("latin1", lambda d: _append(os.path.join(d, "summary.csv"), b"\xe9\xff\n")),
+                         ("no status", lambda d: _rewrite(os.path.join(d, "summary.csv"),
+                                                          lambda t: t.replace("status", "state", 1))),
+                         ("bad json", lambda d: _rewrite(_first_summary_json(d), lambda t: t[:len(t) // 2])),
+                         ("no json", lambda d: os.remove(_first_summary_json(d)))):
+        d = str(tmp_path / name)
+        shutil.copytree(clean, d)
+        damage(d)
+        damaged[name] = d
+    out = str(tmp_path / "atlas.npz")
+    inside_file = str(tmp_path / "a_file" / "x")
+    cases = [[d, "--out", out] for d in damaged.values()]
+    cases += [[str(tmp_path / "nope"), "--out", out], [str(tmp_path / "a_file"), "--out", out],
+              [clean, "--out", inside_file + ".npz"], [clean, "--out", str(tmp_path)],
+              [clean, "--out", out, "--png", inside_file + ".png"],
+              [clean, "--out", out, "--blender", inside_file],
+              [clean, "--out", out, "--compare", "group"], [clean, "--out", out, "--where", "group=none"]]
+    cases += [[clean, "--out", out, "--bins", b] for b in ("0", "1", "-5", "100000")]
+    cases += [[clean, "--out", out, "--bands", *b] for b in (("-1", "0.5"), ("nan",), ("0.5", "0.2"),
+                                                              ("0", "2"), ("0.3",))]
+    for argv in cases:
+        code = core.cohort.main(["atlas", *argv])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 1 and len(err) == 1 and err[0].startswith("error: "), (argv, err)
+        assert not os.path.exists(out), argv                    # refused before anything is written
+
+
+def _append(path, data):
+    with open(path, "ab") as fh:
+        fh.write(data)
+
+
+def _rewrite(path, change):
+    with open(path) as fh:
+        text = fh.read()
+    with open(path, "w") as fh:
+        fh.write(change(text))
+
+
+def _first_summary_json(run):
+    hearts = os.path.join(run, "hearts")
+    return os.path.join(hearts, sorted(os.listdir(hearts))[0], "summary.json")
