@@ -193,3 +193,46 @@ def test_an_unusable_cache_folder_is_one_line_naming_the_preference(addon, core,
         assert bpy.ops.cardiomap.map_to_reference() == {'FINISHED'}
     finally:
         prefs.cache_folder = ""
+
+
+@pytest.fixture
+def full_disk(tmp_path):
+    """A 64 kB tmpfs, nearly filled (root with mount rights; skipped elsewhere)."""
+    import subprocess
+    folder = tmp_path / "full"
+    folder.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(folder)],
+                      capture_output=True).returncode != 0:
+        pytest.skip("cannot mount a small tmpfs here (needs root)")
+    try:
+        with open(folder / "filler", "wb") as fh:
+            try:
+                fh.write(b"x" * 60_000)
+            except OSError:
+                pass
+        yield folder
+    finally:
+        subprocess.run(["umount", str(folder)], capture_output=True)
+
+
+def test_a_full_disk_is_one_line_naming_what_to_change(addon, core, full_disk, capfd):
+    pkg = addon.cardiomap_addon
+    prefs = _prefs(addon)
+    hearts = Hearts(core)
+    try:
+        prefs.cache_folder = str(full_disk)
+        pkg.cache.clear_memory()
+        activate(hearts.S)
+        capfd.readouterr()
+        assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
+        warnings = [line for line in capfd.readouterr().out.splitlines() if "Warning" in line]
+        assert len(warnings) == 1 and "No space left on device" in warnings[0], warnings
+        assert "change Frame Cache Folder" in warnings[0]
+        assert sorted(os.listdir(full_disk)) == ["filler"]          # no partial frame file
+    finally:
+        prefs.cache_folder = ""
+    bpy.context.scene.cardiomap_analysis.directory = str(full_disk)
+    activate(hearts.M)
+    expect_error(bpy.ops.cardiomap.segment_measures, "No space left on device",
+                 "change Folder in the CardioMap Analysis panel")
+    assert sorted(os.listdir(full_disk)) == ["filler"]              # no half CSV
