@@ -73,6 +73,9 @@ class _Parser(argparse.ArgumentParser):
         raise HeadlessError(f"{message} (see {self.prog} --help)")
 
 
+_MAX_INDEX = 2**31 - 1          # a Blender int property (landmarks are held in one)
+
+
 def _index(text):
     try:
         value = int(text)
@@ -80,18 +83,23 @@ def _index(text):
         value = -1
     if value < 0:
         raise argparse.ArgumentTypeError(f"expected a vertex index (an integer from 0), got {text!r}")
+    if value > _MAX_INDEX:
+        raise argparse.ArgumentTypeError(f"vertex index {value} is beyond any mesh Blender holds "
+                                         f"(at most {_MAX_INDEX}); give an index of the file's "
+                                         "vertices")
     return value
 
 
 def _pair(text):
     parts = text.split(",")
     try:
-        if len(parts) != 2:
-            raise argparse.ArgumentTypeError("")
-        return tuple(_index(t.strip()) for t in parts)
-    except argparse.ArgumentTypeError:
+        pair = tuple(int(t) for t in parts)
+    except ValueError:
+        pair = ()
+    if len(pair) != 2 or min(pair) < 0:
         raise argparse.ArgumentTypeError(f"expected two vertex indices I,J (integers from 0), "
-                                         f"got {text!r}") from None
+                                         f"got {text!r}")
+    return tuple(_index(str(i)) for i in pair)
 
 
 def _size(text):

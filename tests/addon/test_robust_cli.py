@@ -113,8 +113,9 @@ def _bad_values(files, tmp_path):
                                   "huge stl")]
     mesh = [str(tmp_path / "missing.ply"), str(tmp_path / "x.txt"), files["a_dir"], "", "-",
             files["a_file"], *corrupt]
-    pair = ["1", "1,2,3", "a,b", "-1,2", "1.5,2", "", ",", "2208.5,3", "1;2", "nan,1", "1,-0x2"]
-    index = ["-1", "x", "1.5", "", "1e3", "--"]
+    pair = ["1", "1,2,3", "a,b", "-1,2", "1.5,2", "", ",", "2208.5,3", "1;2", "nan,1", "1,-0x2",
+            "99999999999,1", "2,4294967296", f"{2**31},0"]
+    index = ["-1", "x", "1.5", "", "1e3", "--", "99999999999", str(2**63), str(2**31)]
     proc = "/proc/cardiomap/x"
     return {
         "--detailed": mesh, "--surface": mesh, "--target": mesh,
@@ -224,6 +225,10 @@ def test_argument_messages_name_the_problem(cli, core):
     assert text.startswith("unknown option --voxl-size") and "did you mean --voxel-size" in text
     text = _refused(headless, core, _set(good, "--septal", "2208.5,3"))
     assert "--septal" in text and "2208.5" in text
+    for option, value in (("--septal", "99999999999,1"), ("--target-apex", "4294967296")):
+        text = _refused(headless, core, _set(good, option, value))    # beyond Blender's int32
+        assert option in text and "beyond any mesh Blender holds" in text, text
+        assert headless.main(_set(good, option, value)) == 1
 
 
 def test_bad_mesh_files_stop_before_blender_imports_them(cli, core, capsys):
