@@ -187,9 +187,17 @@ def _unknown_options(parser, verb, argv):
                 raise HeadlessError(f"unknown option {name} for '{verb}'; {hint}")
 
 
+_FLOAT_MAX = 3.4028234663852886e38     # the largest float32: a Blender float property's limit
+
+
+def _property_range(owner, name, default):
+    """``(hard_min, hard_max)`` of Blender property ``name`` of ``owner`` (``default`` without it)."""
+    prop = owner.bl_rna.properties.get(name) if owner is not None else None
+    return (int(prop.hard_min), int(prop.hard_max)) if prop is not None else default
+
+
 def _resolution_range():
-    prop = bpy.types.RenderSettings.bl_rna.properties["resolution_x"]
-    return int(prop.hard_min), int(prop.hard_max)
+    return _property_range(bpy.types.RenderSettings, "resolution_x", (4, 65536))
 
 
 def check_args(args):
@@ -209,8 +217,13 @@ def check_args(args):
                                                 and args.reference_size > 0):
         raise HeadlessError(f"--reference-size {args.reference_size:g}: give a positive length "
                             "in mm, e.g. --reference-size 40")
-    if args.samples < 1:
-        raise HeadlessError(f"--samples {args.samples}: give at least 1 Cycles sample")
+    for option, mm in (("--voxel-size", args.voxel_size), ("--reference-size", args.reference_size)):
+        if mm is not None and mm > _FLOAT_MAX:            # a Blender float property would clamp it
+            raise HeadlessError(f"{option} {mm:g}: larger than Blender holds (at most "
+                                f"{_FLOAT_MAX:.3g} mm); give a length in mm")
+    lo, hi = _property_range(getattr(bpy.context.scene, "cycles", None), "samples", (1, 2**24))
+    if not lo <= args.samples <= hi:
+        raise HeadlessError(f"--samples {args.samples}: give {max(lo, 1)} to {hi} Cycles samples")
     lo, hi = _resolution_range()
     if not all(lo <= n <= hi for n in args.resolution):
         w, h = args.resolution

@@ -121,8 +121,8 @@ def _bad_values(files, tmp_path):
         "--detailed": mesh, "--surface": mesh, "--target": mesh,
         "--septal": pair, "--target-septal": pair, "--apex": index, "--target-apex": index,
         "--ventricle": ["lv", "XV", "", "LVRV", "RV LV"],
-        "--voxel-size": ["0", "-1", "nan", "inf", "-inf", "abc", "", "1e-400", "0x1", "-0"],
-        "--reference-size": ["0", "-5", "nan", "inf", "x", ""],
+        "--voxel-size": ["0", "-1", "nan", "inf", "-inf", "abc", "", "1e-400", "0x1", "-0", "1e308"],
+        "--reference-size": ["0", "-5", "nan", "inf", "x", "", "1e39"],
         "--out": [str(tmp_path / "o.stl"), str(tmp_path / "o.txt"), str(tmp_path / "o"),
                   files["a_dir"], os.path.join(files["a_file"], "o.ply"), proc + ".ply",
                   files["S"], files["M"], ""],
@@ -130,7 +130,7 @@ def _bad_values(files, tmp_path):
                     os.path.join(files["a_file"], "s.blend"), proc + ".blend", "/sys/s.blend"],
         "--render": [str(tmp_path / "r.jpg"), os.path.join(files["a_file"], "r.png"),
                      proc + ".png", "/sys/r.png", ""],
-        "--samples": ["0", "-3", "x", "1.5", ""],
+        "--samples": ["0", "-3", "x", "1.5", "", str(2**24 + 1), str(10**12)],
         "--resolution": ["0x0", "1x1", "100000x10", "axb", "640", "640x", "-4x4", "64x0"],
     }
 
