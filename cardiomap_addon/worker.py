@@ -145,6 +145,8 @@ def end_all(why):
         end(job)
         job.error = job.error if isinstance(job.error, Cancelled) else Cancelled(
             f"{job.label}: cancelled because {why}")
+    if ended:
+        cache.take_notes()        # their operators are gone: not reported by the next job
     return ended
 
 
