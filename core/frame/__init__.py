@@ -15,6 +15,7 @@
 - :mod:`.warp`        fold-free warps of the flat domain honouring landmark pairs exactly
 - :mod:`.warp_coarse` that warp on a triangulation of the landmarks, the apex and rim samples
 - :mod:`.warp_mesh`   such a warp re-expressed on a frame's flat mesh (none of its triangles folds)
+- :mod:`.sequence`    one mesh onto every frame of a sequence (following a shared template)
 - :mod:`.autolandmarks` apex, LV septal landmarks from the RV, RV insertions, sensitivity
 """
 
@@ -23,6 +24,7 @@ from .build import Frame, FrameReport, SolvedField, build_frame, load_frame
 from .transfer import (transfer, correspondence_warp, landmark_pairs, landmark_reference,
                        reference_warp)
 from .warp import FlatWarp, landmark_warp
+from .sequence import transfer_sequence, SequenceTransfer, shared_template
 from .solver import LaplaceSolver, MultigridOptions, conjugate_gradient
 from .align import septal_snap_tolerance
 from .autolandmarks import (LandmarkInfo, Sensitivity, apex_auto, lv_septal_from_rv,
@@ -32,4 +34,5 @@ __all__ = ["FrameSettings", "Frame", "FrameReport", "SolvedField", "build_frame"
            "LandmarkInfo", "Sensitivity", "apex_auto", "lv_septal_from_rv", "propose_rv_insertions",
            "landmark_sensitivity", "FlatWarp", "landmark_warp", "correspondence_warp", "landmark_pairs",
            "landmark_reference", "reference_warp", "septal_snap_tolerance", "LaplaceSolver",
-           "MultigridOptions", "conjugate_gradient"]
+           "MultigridOptions", "conjugate_gradient", "transfer_sequence", "SequenceTransfer",
+           "shared_template"]
