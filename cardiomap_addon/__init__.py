@@ -10,11 +10,12 @@ import atexit
 import bpy
 
 from . import (bridge, cache, cli, frame_requests, headless, landmarks, messages, named_landmarks,
-               ops_analysis, ops_autolandmarks, ops_frame, ops_io, ops_map, ops_prepare, ops_tools,
+               ops_analysis, ops_autolandmarks, ops_frame, ops_io, ops_map, ops_prepare, ops_sequence,
+               ops_tools,
                overlay, panel, preferences, props, render, results, selection, worker)
 
 _MODULES = (preferences, named_landmarks, props, bridge, cache, worker, selection, results, render,
-            landmarks, messages, frame_requests, ops_frame, ops_map, ops_tools, ops_prepare,
+            landmarks, messages, frame_requests, ops_frame, ops_map, ops_sequence, ops_tools, ops_prepare,
             ops_autolandmarks, ops_io, panel, ops_analysis, overlay, headless, cli)
 CLASSES = [cls for module in _MODULES for cls in module.CLASSES]
 
@@ -37,6 +38,7 @@ def register():
         bpy.utils.register_class(cls)
     props.register_pointers()
     ops_analysis.register_pointers()
+    ops_sequence.register_pointers()
     worker.register_handlers()
     ops_io.register_menus()
     overlay.register_overlay()
@@ -52,6 +54,7 @@ def unregister():
     overlay.unregister_overlay()
     ops_io.unregister_menus()
     worker.unregister_handlers()        # ends a running job: no busy state outlives the add-on
+    ops_sequence.unregister_pointers()
     ops_analysis.unregister_pointers()
     props.unregister_pointers()
     for cls in reversed(CLASSES):

@@ -2,7 +2,7 @@
 
 import bpy
 
-from . import bridge, named_landmarks, worker
+from . import bridge, named_landmarks, ops_sequence, worker
 from .frame_requests import frame_status
 from .props import has_role, hemisphere_radius, voxel_size
 from .selection import active_mesh
@@ -169,6 +169,7 @@ class CARDIOMAP_PT_map(_Panel, bpy.types.Panel):
         col.operator("cardiomap.map_to_hemisphere", icon='MESH_UVSPHERE')
         layout.prop(scene_settings, "target")
         layout.operator("cardiomap.transfer", icon='FORWARD')
+        ops_sequence.draw_sequence(layout, context)
 
 
 class CARDIOMAP_PT_prepare(_Panel, bpy.types.Panel):

@@ -37,6 +37,7 @@ RESULTS = [
     ("REFERENCE", "Reference Frame", "Detailed mesh in the normalized cylinder"),
     ("TRANSFER", "Transferred", "Detailed mesh mapped onto another surface"),
     ("HEMISPHERE", "Hemisphere", "Detailed mesh mapped onto a hemisphere"),
+    ("SEQUENCE", "Sequence", "Detailed mesh on every frame of a sequence, a shape key per frame"),
 ]
 LENGTH_UNITS = [
     ("AUTO", "Automatic", "From the mesh's size: 20-300 units across -> mm, 0.02-0.3 -> m, "

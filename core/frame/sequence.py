@@ -46,11 +46,14 @@ class SequenceTransfer:
     positions : (K, n, 3) float mm -- the points on each target frame, in order (NaN where a
         point could not be mapped)
     flags : (K, n) int -- per frame, the OR of the maps' flags (``core.constants.FLAG_*``)
+    coords : (n, 3) float -- the source's reference coordinates of the points (x, y, d; before
+        any landmark warp), as ``core.transfer(..., return_coords=True)`` gives them
     follows_template : bool -- the template rule was used (else one transfer per frame)
     notes : list of str -- why a rule was chosen, for reports
     """
     positions: np.ndarray
     flags: np.ndarray
+    coords: np.ndarray
     follows_template: bool
     notes: list = field(default_factory=list)
 
@@ -117,7 +120,7 @@ def transfer_sequence(points, source_frame, target_frames, landmarks=None, follo
 
     Returns
     -------
-    SequenceTransfer (positions (K, n, 3), flags (K, n), follows_template, notes)
+    SequenceTransfer (positions (K, n, 3), flags (K, n), coords (n, 3), follows_template, notes)
     """
     targets = list(target_frames) if not isinstance(target_frames, (str, bytes)) else None
     if not targets:
@@ -156,15 +159,20 @@ def transfer_sequence(points, source_frame, target_frames, landmarks=None, follo
     out = np.full((K, n, 3), np.nan)
     flags = np.zeros((K, n), np.int32)
     if use_template:
-        _follow(P, source_frame, targets, landmarks, workers, transfer_kwargs, report, out, flags)
+        through = _follow(P, source_frame, targets, landmarks, workers, transfer_kwargs, report, out,
+                          flags)
     else:
         for k, t in enumerate(targets):
             sub = _stage(report, k, K, f"frame {k + 1} of {K}")
-            out[k], flags[k] = transfer(P, source_frame, t, landmarks=landmarks, return_flags=True,
-                                        workers=workers, progress=sub, **transfer_kwargs)
+            res = transfer(P, source_frame, t, landmarks=landmarks, return_flags=True, workers=workers,
+                           progress=sub, return_coords=k == 0, **transfer_kwargs)
+            if k == 0:
+                through, out[k], flags[k] = res
+            else:
+                out[k], flags[k] = res
         report(1.0, "done")
     finish_mapping(out.reshape(-1, 3), flags.reshape(-1), return_flags, "sequence transfer")
-    return SequenceTransfer(out, flags, use_template, notes)
+    return SequenceTransfer(out, flags, through, use_template, notes)
 
 
 def _stage(report, start, total, label):
@@ -173,17 +181,17 @@ def _stage(report, start, total, label):
 
 
 def _follow(P, source, targets, landmarks, workers, kw, report, out, flags):
-    """The template rule (see the module docstring); fills ``out`` and ``flags`` in place."""
+    """The template rule (see the module docstring); fills ``out`` and ``flags`` in place and
+    returns the source's reference coordinates of the points."""
     t0, K = targets[0], len(targets)
     plain = landmarks is None and not kw
     parts = K + (1 if plain else 2)                      # transfer = 2 parts, round trip 1, frames 1 each
     res = transfer(P, source, t0, landmarks=landmarks, return_flags=True, workers=workers,
                    progress=lambda f, m: report(2 * f / parts, f"frame 1 of {K}: {m}"),
-                   return_coords=plain, **kw)
-    if plain:                       # no warp: the source's coordinates are target 0's
-        coords, out[0], flags[0] = res
-    else:                           # a warp in between: target 0's coordinates of the result
-        out[0], flags[0] = res
+                   return_coords=True, **kw)
+    through, out[0], flags[0] = res
+    coords = through                # no warp: the source's coordinates are target 0's
+    if not plain:                   # a warp in between: target 0's coordinates of the result
         ok0 = np.all(np.isfinite(out[0]), axis=1)
         coords, fb = t0.forward(np.where(ok0[:, None], out[0], 0.0), return_flags=True, workers=workers,
                                 progress=_stage(report, 2, parts, "locating on frame 1"))
@@ -203,3 +211,4 @@ def _follow(P, source, targets, landmarks, workers, kw, report, out, flags):
         out[k] = moved
         flags[k] = flags[0] | np.where(ok, fk, 0)
     report(1.0, "done")
+    return through
