@@ -114,3 +114,45 @@ def test_map_panel_offers_it(addon, beating):
     activate(beating[0].M)
     shown = draw("CARDIOMAP_PT_map", bpy.context)
     assert ("prop", "cardiomap_sequence") in shown and ("operator", "cardiomap.transfer_sequence") in shown
+
+
+def test_esc_cancels_and_creates_nothing(addon, core, beating):
+    import time
+    import types
+    from conftest import Event, FakeWindowManager
+    hearts = beating[0]
+    VM, FM = core.synthetic.lv_ellipsoid(9.0, 8.0, 20.0, 4.0, 0.3)     # dense: the job takes seconds
+    big = mesh_object("M dense", VM / MM_PER_UNIT, FM, location=tuple(hearts.M.location))
+    big.rotation_euler = hearts.M.rotation_euler
+    big.cardiomap.role, big.cardiomap.surface = 'DETAILED', hearts.S
+    bpy.context.view_layer.update()
+    activate(big)
+    worker = addon.cardiomap_addon.worker
+    op_cls = addon.cardiomap_addon.ops_sequence.CARDIOMAP_OT_transfer_sequence
+
+    class Op(worker.JobOperator):
+        reports = []
+
+        def report(self, kind, text):
+            self.reports.append(text)
+
+        def prepare(self, context):
+            return addon.cardiomap_addon.ops_sequence.sequence_job(bpy.context, self.report)
+    assert op_cls.poll(bpy.context)
+    before = scene_state()
+    c = bpy.context
+    context = types.SimpleNamespace(window=object(), window_manager=FakeWindowManager(), workspace=None,
+                                    scene=c.scene, view_layer=c.view_layer, preferences=c.preferences)
+    op = Op()
+    assert op.start_modal(context) == {'RUNNING_MODAL'} and worker.busy()
+    t0 = time.perf_counter()
+    while op._job.fraction <= 0.0:
+        assert not op._job.done, op._job.error
+        assert time.perf_counter() - t0 < 60
+        time.sleep(0.005)
+    assert op.modal(context, Event('ESC', 'PRESS')) == {'RUNNING_MODAL'}
+    op._job.join(30)
+    assert op.modal(context, Event('TIMER')) == {'CANCELLED'}
+    assert isinstance(op._job.error, core.Cancelled) and not worker.busy()
+    assert scene_state() == before
+    assert any("cancelled" in text for text in op.reports)
