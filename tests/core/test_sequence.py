@@ -87,7 +87,7 @@ def test_points_inside_keep_their_depth_and_follow_the_flat_map(beat):
         assert np.abs(ck[:, 2] - c0[:, 2]).max() < 1e-4
         foot = np.einsum("ij,ijk->ik", bary, fr.flat_vertices[fr.flat_faces[tri]])  # same triangle
         want = fr.forward(foot)[:, :2]
-        assert np.abs(ck[:, :2] - want).max() < 1e-5
+        assert np.abs(ck[:, :2] - want).max() < 2e-4        # the frames' round trip at depth (~5 um)
     # frame 0 is the plain transfer, bit for bit
     np.testing.assert_array_equal(res.positions[0], core.transfer(P, frames[0], frames[0]))
 
