@@ -17,11 +17,13 @@ each of K target frames (e.g. the phases of one cardiac cycle).  Two rules:
   flattening distorts differently, so between frames the points slide along the wall by up to
   several mm (the template rule is measured against it in bench/bench_sequence.py).
 
-The template rule was chosen over passing every template vertex to :func:`core.transfer` as a
-dense landmark pair (a fold-free warp exact at the pairs): on a shared template that warp is
-the same piecewise-linear map where it succeeds, but it is rebuilt and checked for every frame
-(seconds each, against milliseconds) and a dense set of pairs near the rim can be refused as
-crossing (measured in bench/README, "Transfer to a sequence").
+The template rule was chosen over passing template vertices to :func:`core.transfer` as landmark
+pairs (a fold-free warp exact at the pairs), measured in bench/README ("Transfer to a sequence"):
+every interior vertex as a pair was twice as far from the template's motion on biv-me (that warp
+is piecewise linear in the radially warped flat coordinates, the wall in the flat map's own, and
+rim vertices cannot be pairs) and was refused on every later frame of the population model's
+sequences (pairs around its collapsed apex cross); 64 spread pairs were 10-150x worse.  The
+template rule needs no warp and no thinning rule, and never refuses frames of one template.
 """
 
 import inspect
