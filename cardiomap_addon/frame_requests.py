@@ -13,7 +13,7 @@ from datetime import datetime
 import numpy as np
 
 from .. import core
-from ..core import InputError, check_heart_size, require_bounding_surface, synthetic
+from ..core import InputError, check_heart_size, synthetic
 from . import bridge, cache, preferences
 from .landmarks import check_landmarks, follow_landmarks, landmark_indices
 from .props import hemisphere_radius, voxel_size
@@ -65,7 +65,8 @@ def _cache_place(context):
 
 
 def _checked_surface(context, ob):
-    """(V mm, F, notes) of surface ``ob`` with its landmarks followed and checked."""
+    """(V mm, F, settings, notes) of surface ``ob`` with its landmarks followed and checked by
+    the engine (``core.check_frame_inputs``: base loop, snapping, apex, as Build Frame)."""
     if not is_mesh(ob):
         raise InputError("select a mesh object with the role Bounding Surface")
     if ob.cardiomap.role != 'SURFACE':
@@ -75,16 +76,10 @@ def _checked_surface(context, ob):
     V, F = bridge.mesh_to_arrays(ob, context.scene)
     if len(F) == 0:
         raise InputError(f"{ob.name} is empty (no faces): select the bounding surface's mesh")
-    try:
-        _, _, loops = require_bounding_surface(V, F, openings=True)
-    except InputError as exc:
-        raise InputError(f"{ob.name}: {exc}") from None
-    left = ob.cardiomap.septal_left           # the base: the loop nearest the left landmark
-    loop = (min(loops, key=lambda lp: float(np.linalg.norm(V[lp] - V[left], axis=1).min()))
-            if 0 <= left < len(V) else loops[0])
-    check_landmarks(ob, V, loop)
+    settings = frame_settings(ob, context)
+    check_landmarks(ob, V, F, settings)
     check_heart_size(V, f"{ob.name} (mesh unit {bridge.mesh_unit(ob, context.scene)[1]})")
-    return V, F, notes
+    return V, F, settings, notes
 
 
 def frame_request(context, ob):
@@ -93,10 +88,10 @@ def frame_request(context, ob):
     Landmarks whose vertex moved to another index after an edit are followed (a note says
     so); a landmark whose vertex is gone is cleared and the error says to pick it again.
     """
-    V, F, notes = _checked_surface(context, ob)
+    V, F, settings, notes = _checked_surface(context, ob)
     left, right, apex = landmark_indices(ob)
     folder, limit = _cache_place(context)
-    return FrameRequest(ob.name, V, F, frame_settings(ob, context), (int(left), int(right)),
+    return FrameRequest(ob.name, V, F, settings, (int(left), int(right)),
                         None if apex is None else int(apex), folder, limit, notes=notes)
 
 

@@ -8,19 +8,21 @@ recorded by the operators that set landmarks and adopted on first use for an ind
 otherwise, see :func:`record_position`), so that after an edit that renumbers the vertices
 :func:`follow_landmarks` finds the vertex again, or clears the landmark and says so, instead of
 silently pointing at another vertex. (No property ``update`` callbacks: the bpy 4.2 module
-crashes at exit with them.) Checks raise the engine's
-``InputError`` with the fix in the message.
+crashes at exit with them.) Whether landmarks are valid is the engine's question
+(``core.check_frame_inputs``, the check Build Frame runs): its ``InputError`` is passed on with
+the object's name.
 """
 
 import numpy as np
 from bpy.props import FloatVectorProperty, IntProperty
 
-from ..core import InputError, septal_snap_tolerance
+from .. import core
+from ..core import InputError
 from . import bridge
 
 __all__ = ["LANDMARK_ATTR", "landmark_indices", "position_property", "recorded_property",
            "record_position", "still_there", "tracked_landmarks", "follow_landmarks",
-           "check_landmark", "check_landmarks", "FOLLOW_TOL_REL"]
+           "check_new_landmark", "check_landmarks", "FOLLOW_TOL_REL"]
 
 LANDMARK_ATTR = {"SEPTAL_LEFT": "septal_left", "SEPTAL_RIGHT": "septal_right", "APEX": "apex"}
 FOLLOW_TOL_REL = 1e-6     # a vertex within this x the mesh's size of a landmark's position is it
@@ -138,44 +140,38 @@ def follow_landmarks(ob):
     return notes
 
 
-def _nearest_on_loop(V, loop, i):
-    return int(loop[np.argmin(np.linalg.norm(V[loop] - V[i], axis=1))])
+def _named(ob, exc):
+    """The engine's InputError about ``ob``'s surface, with the object's name in front."""
+    return InputError(f"{ob.name}: {exc}", fix=getattr(exc, "fix", ""))
 
 
-def check_landmark(which, index, V, loop, ob_name):
-    """Raise InputError unless vertex ``index`` can be landmark ``which`` ('SEPTAL_LEFT', ...)."""
-    label = which.replace("_", " ").lower()
-    if index < 0:
-        raise InputError(f"{ob_name}: the {label} landmark is not set; in Edit Mode select one "
+def _require_set(ob, attr):
+    if getattr(ob.cardiomap, attr) < 0:
+        label = _label(attr)
+        raise InputError(f"{ob.name}: the {label} landmark is not set; in Edit Mode select one "
                          f"vertex of the base edge and press '{label.title()}'")
-    if index >= len(V):
-        raise InputError(f"{ob_name}: the {label} landmark is vertex {index} but the mesh has "
-                         f"{len(V)} vertices (was it edited?); pick the landmark again")
-    if which != "APEX" and not np.isin(index, loop):
-        near = _nearest_on_loop(V, loop, index)
-        dist = float(np.linalg.norm(V[near] - V[index]))
-        tol = septal_snap_tolerance(V, loop)
-        if dist <= tol:                     # the engine's rule: snapped onto the base edge, said in a note
-            return
-        raise InputError(f"{ob_name}: vertex {index} is not on the base edge (the open boundary "
-                         f"of the surface) but {dist:.1f} mm from it, farther than the {tol:.1f} mm a "
-                         f"landmark is snapped; select a boundary vertex for the {label} landmark, "
-                         f"e.g. vertex {near}, the nearest one")
 
 
-def check_landmarks(ob, V, loop):
-    """Check all landmarks of surface ``ob`` (V mm, its boundary ``loop``); raise InputError."""
+def check_new_landmark(ob, which, index, V, F):
+    """Raise InputError unless vertex ``index`` can become landmark ``which`` ('SEPTAL_LEFT', ...)
+    of surface ``ob`` (V mm, F); the engine decides (``core.check_frame_inputs``)."""
+    septal = {"SEPTAL_LEFT": (index, None), "SEPTAL_RIGHT": (None, index)}.get(which)
+    try:
+        return core.check_frame_inputs(V, F, septal, index if which == "APEX" else None)
+    except InputError as exc:
+        raise _named(ob, exc) from None
+
+
+def check_landmarks(ob, V, F, settings=None):
+    """Check surface ``ob`` (V mm, F) and all its landmarks as Build Frame will ->
+    ``core.FrameInputs`` (the engine's check, ``core.check_frame_inputs``); raise InputError."""
+    _require_set(ob, "septal_left")
+    _require_set(ob, "septal_right")
     left, right, apex = landmark_indices(ob)
-    check_landmark("SEPTAL_LEFT", left, V, loop, ob.name)
-    check_landmark("SEPTAL_RIGHT", right, V, loop, ob.name)
-    if left == right:
-        raise InputError(f"{ob.name}: septal left and right are the same vertex {left}; pick two "
-                         "different vertices of the base edge")
-    if apex is not None:
-        check_landmark("APEX", apex, V, loop, ob.name)
-        if np.isin(apex, loop):
-            raise InputError(f"{ob.name}: the apex (vertex {apex}) lies on the base edge; pick a "
-                             f"vertex far from the base, or turn Automatic Apex on")
+    try:
+        return core.check_frame_inputs(V, F, (left, right), apex, settings)
+    except InputError as exc:
+        raise _named(ob, exc) from None
 
 
 CLASSES = []

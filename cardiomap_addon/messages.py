@@ -7,7 +7,7 @@ names the button (*Repair Surface*, *Cut at Plane*).  ``(Python: ...)`` asides a
 
 import re
 
-__all__ = ["for_ui", "CLASSES"]
+__all__ = ["for_ui", "ui_level", "CLASSES"]
 
 _P = r"core\.(?:mesh\.)?(?:repair\.|cut\.|openings\.)?"   # core.f, core.mesh.f, core.mesh.repair.f, ...
 _BUTTONS = [   # (function names, button)
@@ -20,6 +20,11 @@ _BUTTONS = [   # (function names, button)
     ("cut_openings", "Cut at Plane (one plane per opening)"),
     (r"bounding_surface(?:\([^)]*\))?", "Extract Bounding Surface"),
 ]
+
+
+def ui_level(note):
+    """``{'WARNING'}`` for an engine note of level "warning", else ``{'INFO'}``."""
+    return {'WARNING'} if getattr(note, "level", "info") == "warning" else {'INFO'}
 
 
 def for_ui(text):

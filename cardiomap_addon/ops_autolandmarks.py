@@ -16,8 +16,9 @@ landmark properties (and the selection) change; no geometry is ever modified.
 import bpy
 
 from .. import core
-from ..core import CardioMapError, InputError, require_bounding_surface
+from ..core import CardioMapError, InputError
 from . import bridge, selection, worker
+from .messages import for_ui, ui_level
 from .frame_requests import frame_settings
 from .landmarks import check_landmarks, follow_landmarks, landmark_indices, record_position
 from .ops_tools import select_elements
@@ -52,13 +53,16 @@ def other_ventricle(context, ob):
 
 
 def _surface_arrays(ob, scene):
-    """World mm V, F and the base loop of surface ``ob``; InputError names the object."""
-    V, F = bridge.mesh_to_arrays(ob, scene)
+    """World mm V, F of surface ``ob`` (the engine checks them, naming the object)."""
+    return bridge.mesh_to_arrays(ob, scene)
+
+
+def _check_surface(ob, V, F):
+    """The engine's check of surface ``ob`` (``core.check_frame_inputs``), errors named after it."""
     try:
-        _, _, loop = require_bounding_surface(V, F)
+        return core.check_frame_inputs(V, F)
     except InputError as exc:
-        raise InputError(f"{ob.name}: {exc}") from None
-    return V, F, loop
+        raise InputError(f"{ob.name}: {exc}", fix=exc.fix) from None
 
 
 def _show_landmarks(context, ob, indices):
@@ -114,8 +118,8 @@ class _AutoLandmarkOperator:
                  "could not enter Edit Mode to select them (is the object hidden?)")
         self.report({'INFO'}, f"{ob.name}: septal left = vertex {left}, right = vertex {right} "
                               f"({lines}); {shown}")
-        for level, note in notes:
-            self.report({level}, f"{ob.name}: {note}")
+        for note in notes:
+            self.report(ui_level(note), f"{ob.name}: {for_ui(note)}")
         return {'FINISHED'}
 
 
@@ -127,13 +131,15 @@ class CARDIOMAP_OT_propose_rv_insertions(_AutoLandmarkOperator, bpy.types.Operat
     ventricle = "RV"
 
     def run(self, context, rv, lv):
-        V_lv, F_lv, _ = _surface_arrays(lv, context.scene)
-        V_rv, F_rv, _ = _surface_arrays(rv, context.scene)
+        V_lv, F_lv = _surface_arrays(lv, context.scene)
+        V_rv, F_rv = _surface_arrays(rv, context.scene)
+        _check_surface(lv, V_lv, F_lv)
+        _check_surface(rv, V_rv, F_rv)
         i, j, info = core.propose_rv_insertions(V_lv, F_lv, V_rv, F_rv)
         d = info.distances
         text = (f"{d[0]:.1f} and {d[1]:.1f} mm from {lv.name}; {len(info.stretch)} base-edge "
                 f"vertices within {info.threshold:.1f} mm of it")
-        return i, j, text, [('INFO', note) for note in info.notes]
+        return i, j, text, list(info.notes)
 
 
 class CARDIOMAP_OT_lv_septal_from_rv(_AutoLandmarkOperator, bpy.types.Operator):
@@ -145,17 +151,16 @@ class CARDIOMAP_OT_lv_septal_from_rv(_AutoLandmarkOperator, bpy.types.Operator):
 
     def run(self, context, lv, rv):
         followed = follow_landmarks(rv)
-        V_rv, _, loop_rv = _surface_arrays(rv, context.scene)
-        check_landmarks(rv, V_rv, loop_rv)
+        V_rv, F_rv = _surface_arrays(rv, context.scene)
+        rv_in = check_landmarks(rv, V_rv, F_rv, frame_settings(rv))
         s = rv.cardiomap
-        V_lv, F_lv, _ = _surface_arrays(lv, context.scene)
-        i, j, info = core.lv_septal_from_rv(V_lv, F_lv,
-                                                     V_rv[[s.septal_left, s.septal_right]])
+        V_lv, F_lv = _surface_arrays(lv, context.scene)
+        _check_surface(lv, V_lv, F_lv)
+        i, j, info = core.lv_septal_from_rv(V_lv, F_lv, V_rv[list(rv_in.septal)])
         d = info.distances
         text = (f"from {rv.name}'s vertices {s.septal_left}, {s.septal_right}; snapped "
                 f"{d[0]:.1f} and {d[1]:.1f} mm onto the base edge")
-        return i, j, text, ([('INFO', note) for note in followed]
-                            + [('WARNING', note) for note in info.notes])
+        return i, j, text, [core.Note(n) for n in followed] + list(rv_in.notes) + list(info.notes)
 
 
 _UNITS = {"left": ("vertex", "vertices"), "right": ("vertex", "vertices"),
@@ -198,10 +203,10 @@ class CARDIOMAP_OT_landmark_sensitivity(worker.JobOperator, bpy.types.Operator):
         ob = context.active_object
         for note in follow_landmarks(ob):
             self.report({'INFO'}, note)
-        V, F, loop = _surface_arrays(ob, context.scene)
-        check_landmarks(ob, V, loop)
-        left, right, apex = landmark_indices(ob)
+        V, F = _surface_arrays(ob, context.scene)
         settings = frame_settings(ob)
+        check_landmarks(ob, V, F, settings)
+        left, right, apex = landmark_indices(ob)
         tol = float(ob.cardiomap.sensitivity_tolerance)
         name = ob.name
 

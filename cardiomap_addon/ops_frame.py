@@ -6,11 +6,11 @@ import bpy
 import numpy as np
 from bpy.props import EnumProperty
 
-from ..core import InputError, require_bounding_surface
+from ..core import InputError
 from . import bridge, cache, results, selection, worker
 from .frame_requests import frame_request, record_frame
-from .landmarks import LANDMARK_ATTR, check_landmark, record_position
-from .messages import for_ui
+from .landmarks import LANDMARK_ATTR, check_new_landmark, record_position
+from .messages import for_ui, ui_level
 from .props import LANDMARKS
 
 __all__ = ["CLASSES", "frame_notes"]
@@ -18,9 +18,7 @@ __all__ = ["CLASSES", "frame_notes"]
 
 def frame_notes(frame, name):
     """``[(level, text)]`` of a frame's remarks: WARNING for those needing attention, else INFO."""
-    attention = set(frame.report.warnings)
-    return [({'WARNING'} if note in attention else {'INFO'}, f"{name}: {note}")
-            for note in frame.report.notes]
+    return [(ui_level(note), f"{name}: {for_ui(note)}") for note in frame.report.notes]
 
 
 def _surface_why_not(context, idle=True):
@@ -48,9 +46,7 @@ class CARDIOMAP_OT_set_landmark(bpy.types.Operator):
             return {'CANCELLED'}
         V, F = bridge.mesh_to_arrays(ob, context.scene)
         try:
-            _, _, loops = require_bounding_surface(V, F, openings=True)
-            loop = min(loops, key=lambda lp: float(np.linalg.norm(V[lp] - V[index], axis=1).min()))
-            check_landmark(self.landmark, index, V, loop, ob.name)
+            check_new_landmark(ob, self.landmark, index, V, F)
         except InputError as exc:
             self.report({'ERROR'}, for_ui(exc))
             return {'CANCELLED'}

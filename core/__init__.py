@@ -19,14 +19,15 @@ The public API is ``__all__`` below (documented in docs/api.md); the add-on, the
 benchmarks import only these names.
 """
 
-from .errors import CardioMapError, InputError, ComputationError, Cancelled, MappingWarning
+from .errors import CardioMapError, InputError, ComputationError, Cancelled, MappingWarning, Note
 from . import constants
 from .io import read_mesh, write_mesh, read_vtk, write_vtk, write_vtp, VtkMesh, MESH_EXTENSIONS
 from .mesh import (validate_surface, require_bounding_surface, SurfaceReport, boundary_loops,
                    repair_surface, RepairLog, cut_by_plane, propose_base_plane, CutInfo,
                    bounding_surface, ExtractReport, prepare_surface, PrepareReport,
                    check_heart_size, propose_annulus_planes, cut_openings)
-from .frame import (septal_snap_tolerance, FrameSettings, Frame, FrameReport, build_frame, load_frame,
+from .frame import (septal_snap_tolerance, check_frame_inputs, FrameInputs, FrameSettings, Frame,
+                    FrameReport, build_frame, load_frame,
                     transfer, apex_auto, lv_septal_from_rv, propose_rv_insertions, landmark_sensitivity,
                     LandmarkInfo, Sensitivity, LaplaceSolver, MultigridOptions, conjugate_gradient)
 from .frame import (FlatWarp, landmark_warp, correspondence_warp, landmark_pairs, landmark_reference,
@@ -41,14 +42,15 @@ from .analysis import (AHA_NAMES, RV_NAMES, aha_segments, rv_segments, frame_par
                        cylinder_top, surface_view)
 from . import cohort
 
-__all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "MappingWarning",
+__all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "MappingWarning", "Note",
            "constants", "synthetic", "cohort",
            "read_mesh", "write_mesh", "read_vtk", "write_vtk", "write_vtp", "VtkMesh", "MESH_EXTENSIONS",
            "validate_surface", "require_bounding_surface", "SurfaceReport", "boundary_loops",
            "repair_surface", "RepairLog", "cut_by_plane", "propose_base_plane", "CutInfo",
            "bounding_surface", "ExtractReport", "prepare_surface", "PrepareReport", "check_heart_size",
            "propose_annulus_planes", "cut_openings",
-           "septal_snap_tolerance", "FrameSettings", "Frame", "FrameReport", "build_frame", "load_frame",
+           "septal_snap_tolerance", "check_frame_inputs", "FrameInputs", "FrameSettings", "Frame",
+           "FrameReport", "build_frame", "load_frame",
            "transfer",
            "apex_auto", "lv_septal_from_rv", "propose_rv_insertions", "landmark_sensitivity",
            "LandmarkInfo", "Sensitivity", "points_inside_closed", "triangle_min_angles",

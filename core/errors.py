@@ -6,7 +6,10 @@ dropped: they are flagged (see :mod:`core.constants` ``FLAG_*``) and, when the
 caller did not ask for the flags, a :class:`MappingWarning` says how many.
 """
 
-__all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "MappingWarning"]
+__all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "MappingWarning", "Note",
+           "NOTE_LEVELS"]
+
+NOTE_LEVELS = ("info", "warning")
 
 
 class CardioMapError(Exception):
@@ -14,7 +17,15 @@ class CardioMapError(Exception):
 
 
 class InputError(CardioMapError, ValueError):
-    """The input (mesh, landmarks, settings) cannot be used; the message says why and what to do."""
+    """The input (mesh, landmarks, settings) cannot be used; the message says why and what to do.
+
+    ``fix``: where the message names one remedy, the name of the public function or setting
+    that applies it (as :attr:`Note.fix`), else ``""``.
+    """
+
+    def __init__(self, *args, fix=""):
+        super().__init__(*args)
+        self.fix = fix
 
 
 class ComputationError(CardioMapError, RuntimeError):
@@ -27,3 +38,57 @@ class Cancelled(CardioMapError):
 
 class MappingWarning(UserWarning):
     """Some points were flagged while mapping (outside S, inside H, stalled, ...)."""
+
+
+class Note(str):
+    """One remark of an engine report: the text (the string itself), its level and its fix.
+
+    ``level``: ``"info"`` (what the engine did, nothing to do) or ``"warning"`` (needs the
+    user's attention). ``fix``: the name of the public function of ``core`` or of the setting
+    (a keyword of the call, or a field of :class:`core.FrameSettings`) that addresses it, or
+    ``""``. A ``Note`` is a ``str``, so reports that listed plain strings read the same;
+    ``note.text`` is the plain string.
+    """
+
+    def __new__(cls, text, level="info", fix=""):
+        if level not in NOTE_LEVELS:
+            raise ValueError(f"a note's level is one of {NOTE_LEVELS}, got {level!r}")
+        self = super().__new__(cls, text)
+        self.level, self.fix = level, str(fix)
+        return self
+
+    @property
+    def text(self):
+        """The note's text, a plain ``str``."""
+        return str.__str__(self)
+
+    @property
+    def warning(self):
+        """True for a note that needs the user's attention."""
+        return self.level == "warning"
+
+    def to_dict(self):
+        """``{"text", "level", "fix"}`` (JSON-ready); :meth:`from_value` reads it back."""
+        return {"text": self.text, "level": self.level, "fix": self.fix}
+
+    @classmethod
+    def from_value(cls, value, level="info"):
+        """A Note from a Note, a :meth:`to_dict` dict or a plain string (then of ``level``)."""
+        if isinstance(value, Note):
+            return value
+        if isinstance(value, dict):
+            return cls(value["text"], value.get("level", level), value.get("fix", ""))
+        return cls(str(value), level)
+
+    def __reduce__(self):
+        return (Note, (self.text, self.level, self.fix))
+
+
+def info(text, fix=""):
+    """A :class:`Note` of level ``"info"``."""
+    return Note(text, "info", fix)
+
+
+def warning(text, fix=""):
+    """A :class:`Note` of level ``"warning"``."""
+    return Note(text, "warning", fix)

@@ -9,6 +9,7 @@
 - :mod:`.streamlines` gradient streamlines to S and H (Dormand-Prince 5(4))
 - :mod:`.depth`       arc length to H, the normalized depth d
 - :mod:`.settings`    :class:`FrameSettings`: validated, immutable, defaults from constants, cache key
+- :mod:`.inputs`      :func:`check_frame_inputs`: what build_frame checks first, for every caller
 - :mod:`.openings`    several openings of S: base loop, temporary closing, holes in the disk, flags
 - :mod:`.build`       :func:`build_frame`, :class:`Frame` (forward / inverse), save / :func:`load_frame`
 - :mod:`.transfer`    points of one heart into another heart's frame (optionally landmark-steered)
@@ -25,11 +26,12 @@ from .transfer import (transfer, correspondence_warp, landmark_pairs, landmark_r
 from .warp import FlatWarp, landmark_warp
 from .solver import LaplaceSolver, MultigridOptions, conjugate_gradient
 from .align import septal_snap_tolerance
+from .inputs import FrameInputs, check_frame_inputs
 from .autolandmarks import (LandmarkInfo, Sensitivity, apex_auto, lv_septal_from_rv,
                             propose_rv_insertions, landmark_sensitivity)
 
 __all__ = ["FrameSettings", "Frame", "FrameReport", "SolvedField", "build_frame", "load_frame", "transfer",
            "LandmarkInfo", "Sensitivity", "apex_auto", "lv_septal_from_rv", "propose_rv_insertions",
            "landmark_sensitivity", "FlatWarp", "landmark_warp", "correspondence_warp", "landmark_pairs",
-           "landmark_reference", "reference_warp", "septal_snap_tolerance", "LaplaceSolver",
-           "MultigridOptions", "conjugate_gradient"]
+           "landmark_reference", "reference_warp", "septal_snap_tolerance", "FrameInputs",
+           "check_frame_inputs", "LaplaceSolver", "MultigridOptions", "conjugate_gradient"]

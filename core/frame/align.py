@@ -24,7 +24,8 @@ from ..mesh.surface import surface_loop
 from .tps import thin_plate_spline_warp
 
 __all__ = ["Landmarks", "boundary_centroid", "apex_auto", "snap_to_boundary",
-           "resolve_landmarks", "radial_warp", "radial_unwarp", "align_flat_map", "AlignedMap"]
+           "resolve_septal", "resolve_landmarks", "radial_warp", "radial_unwarp", "align_flat_map",
+           "AlignedMap"]
 
 
 @dataclass
@@ -85,8 +86,37 @@ def septal_snap_tolerance(V, loop):
     return C.SEPTAL_SNAP_MAX_EDGES * float(np.linalg.norm(P - np.roll(P, -1, axis=0), axis=1).mean())
 
 
+def resolve_septal(V, loop, septal):
+    """Septal landmarks onto the base loop -> ((left, right), (snap mm, snap mm)).
+
+    An entry of ``septal`` may be None (not given; stays None). A landmark off ``loop`` is
+    snapped to its nearest vertex if it lies within :func:`septal_snap_tolerance` of it.
+    Raises InputError for one farther than that, or both on one vertex.
+    """
+    on_b = set(np.asarray(loop).tolist())
+    snaps = [0.0, 0.0]
+    lr = list(septal)
+    tol = septal_snap_tolerance(V, loop)
+    for k, name in enumerate(("left", "right")):
+        if lr[k] is not None and lr[k] not in on_b:
+            near, dist = snap_to_boundary(V, loop, lr[k])
+            if dist > tol:
+                raise InputError(f"the {name} septal landmark (vertex {lr[k]}) is {dist:.1f} mm from the "
+                                 f"base edge, farther than the {tol:.1f} mm ({C.SEPTAL_SNAP_MAX_EDGES:g} "
+                                 f"boundary edge lengths) a landmark is snapped: pick a vertex on the base "
+                                 f"edge, e.g. vertex {near}, the nearest one", fix="septal")
+            lr[k], snaps[k] = near, dist
+    if lr[0] is not None and lr[0] == lr[1]:
+        raise InputError(f"both septal landmarks are the same boundary vertex ({lr[0]}"
+                         f"{', after snapping to the boundary' if any(snaps) else ''}); pick two "
+                         "distinct vertices on the boundary of S where the septum meets the free wall",
+                         fix="septal")
+    return tuple(lr), tuple(snaps)
+
+
 def resolve_landmarks(V, loop, septal, apex=None):
-    """Check and complete the landmarks -> :class:`Landmarks`.
+    """Check and complete the landmarks -> :class:`Landmarks` (one base loop; see
+    :func:`core.check_frame_inputs` for a surface with several openings).
 
     Septal landmarks off the base loop are snapped to its nearest vertex if they lie within
     :func:`septal_snap_tolerance` of it.  Raises InputError for indices out of range, a
@@ -102,28 +132,11 @@ def resolve_landmarks(V, loop, septal, apex=None):
         if not 0 <= i < n:
             raise InputError(f"the {name} landmark {i} is not a vertex of S (it has {n} vertices, "
                              f"indices 0..{n - 1}); pick a vertex of the bounding surface")
-    on_b = set(np.asarray(loop).tolist())
-    snaps = [0.0, 0.0]
-    lr = [i_left, i_right]
-    tol = septal_snap_tolerance(V, loop)
-    for k, name in enumerate(("left", "right")):
-        if lr[k] not in on_b:
-            near, dist = snap_to_boundary(V, loop, lr[k])
-            if dist > tol:
-                raise InputError(f"the {name} septal landmark (vertex {lr[k]}) is {dist:.1f} mm from the "
-                                 f"base "
-                                 f"edge, farther than the {tol:.1f} mm ({C.SEPTAL_SNAP_MAX_EDGES:g} boundary "
-                                 f"edge lengths) a landmark is snapped: pick a vertex on the base edge, e.g. "
-                                 f"vertex {near}, the nearest one")
-            lr[k], snaps[k] = near, dist
-    if lr[0] == lr[1]:
-        raise InputError(f"both septal landmarks are the same boundary vertex ({lr[0]}"
-                         f"{', after snapping to the boundary' if any(snaps) else ''}); pick two "
-                         "distinct vertices on the boundary of S where the septum meets the free wall")
+    lr, snaps = resolve_septal(V, loop, (i_left, i_right))
     if apex is None:
         return Landmarks(lr[0], lr[1], apex_auto(V, loop=loop), True, tuple(snaps))
     apex = int(apex)
-    if apex in on_b:
+    if apex in set(np.asarray(loop).tolist()):
         raise InputError(f"the apex landmark {apex} lies on the boundary of S; the apex must be an "
                          "interior vertex (or leave it automatic)")
     return Landmarks(lr[0], lr[1], apex, False, tuple(snaps))

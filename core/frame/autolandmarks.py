@@ -19,12 +19,15 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
-from ..errors import InputError
+from ..errors import InputError, info, warning
 from ..common.geometry import segment_triangle_intersections
 from ..common.progress import reporter
 from ..constants import DEFAULT_RADIAL_EXPONENT, SENSITIVITY_TOL
 from .align import Landmarks, align_flat_map, apex_auto, boundary_centroid, domain_centre, radial_warp
-from ..mesh.surface import edge_topology, surface_loop
+from .inputs import check_frame_inputs
+from .openings import close_openings
+from .settings import FrameSettings
+from ..mesh.surface import edge_topology
 
 __all__ = ["apex_auto", "lv_septal_from_rv", "propose_rv_insertions", "landmark_sensitivity",
            "LandmarkInfo", "Sensitivity"]
@@ -58,10 +61,14 @@ class LandmarkInfo:
     notes: list = field(default_factory=list)
 
 
-def _lateral(V_lv, loop_lv, towards):
-    """Unit vector a x s (a: LV long axis apex->base, s: from the LV base centre to ``towards``)."""
-    c = boundary_centroid(V_lv, loop_lv)
-    a = c - V_lv[apex_auto(V_lv, loop=loop_lv)]
+def _lateral(fi, towards):
+    """Unit vector a x s (a: LV long axis apex->base, s: from the LV base centre to ``towards``).
+
+    ``fi``: :class:`~core.frame.inputs.FrameInputs` of S_LV (its base loop and apex).
+    """
+    V_lv = fi.vertices
+    c = boundary_centroid(V_lv, fi.loop)
+    a = c - V_lv[fi.apex]
     a /= np.linalg.norm(a)
     s = towards - c
     s -= (s @ a) * a
@@ -69,6 +76,14 @@ def _lateral(V_lv, loop_lv, towards):
         raise InputError("the RV lies on the LV long axis; left and right are undefined. Check "
                          "that both surfaces are of the same heart, in the same coordinates")
     return np.cross(a, s / np.linalg.norm(s))
+
+
+def _surface(V, F, name):
+    """:func:`~core.frame.inputs.check_frame_inputs` of a surface named ``name`` in its errors."""
+    try:
+        return check_frame_inputs(V, F)
+    except InputError as exc:
+        raise InputError(f"{name}: {exc}", fix=exc.fix) from None
 
 
 def lv_septal_from_rv(V, F, rv_landmark_points):
@@ -82,7 +97,8 @@ def lv_septal_from_rv(V, F, rv_landmark_points):
     ----------
     V : (n, 3) float, mm
     F : (m, 3) int
-        S_LV, one boundary loop.
+        S_LV, with one or several openings: the rays start from the centroid of its base loop,
+        the longest (see :func:`core.check_frame_inputs`).
     rv_landmark_points : (2, 3) float, mm
         The RV landmarks (left, right), e.g. ``S_RV_V[[i_left, i_right]]``.
 
@@ -95,9 +111,11 @@ def lv_septal_from_rv(V, F, rv_landmark_points):
     Raises
     ------
     InputError
-        Bad surface (not one loop), bad points, or both rays landing on one boundary vertex.
+        Bad surface, bad points, or both rays landing on one boundary vertex.
     """
-    V, F, loop = surface_loop(V, F, "S_LV")
+    fi = _surface(V, F, "S_LV")
+    V, F, loop = fi.vertices, fi.faces, fi.loop
+    notes = list(fi.notes)
     P = np.asarray(rv_landmark_points, float)
     if P.shape != (2, 3) or not np.all(np.isfinite(P)):
         raise InputError(f"rv_landmark_points must be a finite (2, 3) array (left, right), "
@@ -105,7 +123,7 @@ def lv_septal_from_rv(V, F, rv_landmark_points):
     c = boundary_centroid(V, loop)
     reach = 4.0 * float(np.ptp(V, axis=0).max()) + float(np.linalg.norm(P - c, axis=1).max())
     tri = V[F]
-    out, pts, hit, dist, notes = [], np.zeros((2, 3)), np.zeros(2, bool), np.zeros(2), []
+    out, pts, hit, dist = [], np.zeros((2, 3)), np.zeros(2, bool), np.zeros(2)
     bpts = V[loop]
     for k in range(2):
         d = P[k] - c
@@ -125,17 +143,18 @@ def lv_septal_from_rv(V, F, rv_landmark_points):
             off = np.linalg.norm(bpts - c - along[:, None] * d, axis=1)
             j = int(np.argmin(off))
             pts[k] = c + along[j] * d
-            notes.append(f"the ray towards RV landmark {k} misses S_LV (it leaves through the base); "
-                         f"took the boundary vertex closest to the ray ({off[j]:.2f} mm from it)")
+            notes.append(info(f"the ray towards RV landmark {k} misses S_LV (it leaves through an "
+                              f"opening); took the base vertex closest to the ray ({off[j]:.2f} mm from it)"))
         out.append(int(loop[j]))
         dist[k] = float(np.linalg.norm(V[loop[j]] - pts[k]))
     if out[0] == out[1]:
         raise InputError(f"both RV landmarks map to the same LV boundary vertex {out[0]}; check that "
                          f"S_LV and the RV landmarks are of the same heart, in the same coordinates")
-    lat = _lateral(V, loop, P.mean(0))
+    lat = _lateral(fi, P.mean(0))
     if (V[out[0]] - V[out[1]]) @ lat > 0:
-        notes.append("the given RV landmarks are ordered right-then-left by the convention of "
-                     "core.autolandmarks (left on the side of -(long axis x septal direction))")
+        notes.append(warning("the given RV landmarks are ordered right-then-left (the right, anterior "
+                             "insertion first): the LV landmarks follow their order; swap the RV "
+                             "septal landmarks if that was not meant", fix="septal"))
     return out[0], out[1], LandmarkInfo(points=pts, hit=hit, distances=dist, notes=notes)
 
 
@@ -178,10 +197,11 @@ def propose_rv_insertions(V_lv, F_lv, V_rv, F_rv):
     ----------
     V_lv : (n, 3) float, mm
     F_lv : (m, 3) int
-        S_LV (one boundary loop), same heart and coordinates as S_RV.
+        S_LV, same heart and coordinates as S_RV; one or several openings.
     V_rv : (p, 3) float, mm
     F_rv : (q, 3) int
-        S_RV (one boundary loop).
+        S_RV, one or several openings: the septal stretch is sought on its base loop, the
+        longest (see :func:`core.check_frame_inputs`).
 
     Returns
     -------
@@ -196,8 +216,8 @@ def propose_rv_insertions(V_lv, F_lv, V_rv, F_rv):
     InputError
         Bad surfaces, or no clear septal stretch (the RV boundary is nowhere near the LV).
     """
-    V_lv, F_lv, loop_lv = surface_loop(V_lv, F_lv, "S_LV")
-    V_rv, F_rv, loop_rv = surface_loop(V_rv, F_rv, "S_RV")
+    fi_lv, fi_rv = _surface(V_lv, F_lv, "S_LV"), _surface(V_rv, F_rv, "S_RV")
+    V_lv, V_rv, loop_rv = fi_lv.vertices, fi_rv.vertices, fi_rv.loop
     d, _ = cKDTree(V_lv).query(V_rv[loop_rv])
     thr = _septal_threshold(d)
     near = d <= thr
@@ -210,11 +230,12 @@ def propose_rv_insertions(V_lv, F_lv, V_rv, F_rv):
     idx = (start + np.arange(length)) % len(loop_rv)
     stretch = loop_rv[idx]
     ends = np.array([stretch[0], stretch[-1]])
-    lat = _lateral(V_lv, loop_lv, boundary_centroid(V_rv, loop_rv))
+    lat = _lateral(fi_lv, boundary_centroid(V_rv, loop_rv))
     if (V_rv[ends[0]] - V_rv[ends[1]]) @ lat > 0:
         ends = ends[::-1]
     dist = d[[idx[0], idx[-1]]] if ends[0] == stretch[0] else d[[idx[-1], idx[0]]]
-    notes = [f"septal stretch: {length} of {len(loop_rv)} boundary vertices within {thr:.1f} mm of S_LV"]
+    notes = fi_lv.notes + fi_rv.notes + [
+        info(f"septal stretch: {length} of {len(loop_rv)} base vertices within {thr:.1f} mm of S_LV")]
     return int(ends[0]), int(ends[1]), LandmarkInfo(points=V_rv[ends], hit=np.ones(2, bool),
                                                     distances=dist, threshold=float(thr),
                                                     stretch=stretch, notes=notes)
@@ -259,10 +280,11 @@ def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=SENSITIVITY_TOL
     ----------
     V : (n, 3) float, mm
     F : (m, 3) int
-        S, one boundary loop.
+        S, one or several openings (the base: the loop holding the septal landmarks; the
+        others closed for the flat map as :func:`core.build_frame` does).
     ventricle : {"LV", "RV"}
     septal : (int, int)
-        Boundary vertices (i_left, i_right).
+        Septal landmarks (i_left, i_right), checked and snapped as by :func:`core.check_frame_inputs`.
     apex : int, optional
         Apex vertex (default :func:`apex_auto`).
     tol : float
@@ -280,18 +302,18 @@ def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=SENSITIVITY_TOL
     list of Sensitivity
         For "left", "right", "apex".
     """
-    V, F, loop = surface_loop(V, F, "S")
     if ventricle not in ("LV", "RV"):
-        raise InputError(f"ventricle must be 'LV' or 'RV', got {ventricle!r}")
+        raise InputError(f"ventricle must be 'LV' or 'RV', got {ventricle!r}", fix="ventricle")
     if not tol > 0:
-        raise InputError(f"tol must be > 0, got {tol}")
-    i_l, i_r = int(septal[0]), int(septal[1])
-    a = apex_auto(V, F) if apex is None else int(apex)
+        raise InputError(f"tol must be > 0, got {tol}", fix="tol")
+    if septal is None or None in tuple(septal):
+        raise InputError("septal landmarks are missing: pass septal=(i_left, i_right)", fix="septal")
+    fi = check_frame_inputs(V, F, septal, apex, FrameSettings(ventricle=ventricle))
+    V, loop, inner = fi.vertices, fi.loop, fi.openings
+    Vc, Fc, _ = close_openings(V, fi.faces, inner)      # as build_frame flattens S
+    F = fi.faces
+    (i_l, i_r), a = fi.septal, fi.apex
     pos = {int(v): k for k, v in enumerate(loop)}
-    for name, i in (("left", i_l), ("right", i_r)):
-        if i not in pos:
-            raise InputError(f"the {name} septal landmark {i} is not on the boundary of S; pick a "
-                             f"boundary vertex (core.frame.align.snap_to_boundary)")
     n, b = len(V), len(loop)
 
     expo = DEFAULT_RADIAL_EXPONENT[ventricle] if radial_exponent is None else float(radial_exponent)
@@ -303,7 +325,7 @@ def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=SENSITIVITY_TOL
 
     def uv(l, r, ap):
         tell(where["fraction"], f"flat map with landmarks {l}, {r}, apex {ap}")
-        flat = align_flat_map(V, F, loop, ventricle, Landmarks(l, r, ap, apex is None)).uv[:n]
+        flat = align_flat_map(Vc, Fc, loop, ventricle, Landmarks(l, r, ap, apex is None)).uv[:n]
         return radial_warp(flat, expo, centre)
 
     base = uv(i_l, i_r, a)

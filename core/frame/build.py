@@ -13,12 +13,12 @@ streamline's length L, then trace again and stop exactly at arc length d * L.
 import json
 import time
 import warnings
-from dataclasses import dataclass, field as dc_field, replace as dc_replace
+from dataclasses import dataclass, field as dc_field
 
 import numpy as np
 
 from .. import constants as C
-from ..errors import InputError, MappingWarning
+from ..errors import InputError, MappingWarning, Note, info, warning
 from ..io._common import open_npz
 from .base import BaseFrame, base_frame
 from .settings import FrameSettings
@@ -29,13 +29,14 @@ from ..common.nearest import nearest_on_surface
 from ..common.parallel import map_in_processes
 from .chunked import map_in_chunks
 from ..common.geometry import TriangleLocator2D, TriangleIndex3D, InsideGrid
-from .align import Landmarks, resolve_landmarks, align_flat_map, radial_warp, radial_unwarp, domain_centre
+from .align import Landmarks, align_flat_map, radial_warp, radial_unwarp, domain_centre
 from .depth import ArcLengthField, arc_length_to_h
-from .openings import (apex_of_openings, base_with_openings, beyond_openings, choose_base_loop,
+from .inputs import check_frame_inputs
+from .openings import (base_with_openings, beyond_openings,
                        close_openings, fan_caps, flat_holes, move_out_of_holes, nudge_onto_flat_boundary,
                        opening_geometry)
 from .streamlines import GradientField, trace, STOP_S, STOP_H, STOP_LENGTH, STOP_PASSED
-from ..mesh.surface import require_bounding_surface, boundary_loops
+from ..mesh.surface import boundary_loops
 
 __all__ = ["Frame", "FrameReport", "SolvedField", "build_frame", "load_frame"]
 
@@ -44,16 +45,39 @@ __all__ = ["Frame", "FrameReport", "SolvedField", "build_frame", "load_frame"]
 class FrameReport:
     """What build_frame did: timings (s), solver numbers, flattening notes.
 
-    ``notes`` are all remarks on the surface (each says what the engine did about it);
-    ``warnings`` are those among them that need the user's attention (a landmark moved, a
-    basal rim off its plane by ``RIM_DEVIATION_WARN_REL`` of the apex depth or more); the others
-    are information.
+    ``notes`` are all remarks on the surface, each a :class:`core.Note` (a ``str`` with a
+    ``level`` and a ``fix``); ``warnings`` are the texts of those of level ``"warning"``, that
+    need the user's attention (a landmark moved, a basal rim off its plane by
+    ``RIM_DEVIATION_WARN_REL`` of the apex depth or more); the others are information.
     """
     timings: dict = dc_field(default_factory=dict)
     field: dict = dc_field(default_factory=dict)
     flattening: dict = dc_field(default_factory=dict)
     notes: list = dc_field(default_factory=list)
-    warnings: list = dc_field(default_factory=list)
+
+    def __post_init__(self):
+        self.notes = [Note.from_value(n) for n in self.notes]
+
+    @property
+    def warnings(self):
+        """The notes that need attention (level ``"warning"``), in order."""
+        return [n for n in self.notes if n.warning]
+
+    def to_dict(self):
+        """JSON-ready dict (``notes`` and ``warnings`` as plain strings, ``fixes`` beside them)."""
+        return dict(timings=self.timings, field=self.field, flattening=self.flattening,
+                    notes=[n.text for n in self.notes], warnings=[n.text for n in self.warnings],
+                    fixes=[n.fix for n in self.notes])
+
+    @classmethod
+    def from_dict(cls, d):
+        """Read :meth:`to_dict` back (files of earlier versions: no ``fixes``)."""
+        attention = set(d.get("warnings", ()))
+        fixes = d.get("fixes") or [""] * len(d.get("notes", ()))
+        notes = [Note(t, "warning" if t in attention else "info", fx)
+                 for t, fx in zip(d.get("notes", ()), fixes, strict=True)]
+        return cls(timings=d.get("timings", {}), field=d.get("field", {}),
+                   flattening=d.get("flattening", {}), notes=notes)
 
     def summary(self):
         t = ", ".join(f"{k} {v:.2f} s" for k, v in self.timings.items())
@@ -63,7 +87,7 @@ class FrameReport:
                  f"relative residual {f.get('relative_residual', float('nan')):.1e}",
                  f"flattening: {self.flattening.get('weights')} weights, "
                  f"{self.flattening.get('flipped', 0)} flipped triangles"]
-        return "\n".join(lines + self.notes)
+        return "\n".join(lines + [n.text for n in self.notes])
 
 
 def _start(array, what):
@@ -399,9 +423,7 @@ class Frame:
                                    apex_automatic=lm.apex_automatic,
                                    snap_distances=list(lm.snap_distances), septal_vertex=self.septal_vertex,
                                    named=self.named_landmarks),
-                    report=dict(timings=self.report.timings, field=self.report.field,
-                                flattening=self.report.flattening, notes=self.report.notes,
-                                warnings=self.report.warnings))
+                    report=self.report.to_dict())
         al = self.arc_length
         np.savez_compressed(path, meta=np.array(json.dumps(meta)), vertices=self.vertices, faces=self.faces,
                             flat_vertices=self.flat_vertices, flat_faces=self.flat_faces,
@@ -443,7 +465,7 @@ def load_frame(path):
                  field=SolvedField(a["f"], a["lo"], settings.voxel_size),
                  arc_length=ArcLengthField(a["l1"], a["l1_lo"], float(a["l1_h"]),
                                            json.loads(str(a["l1_info"])), settings.hemisphere_radius),
-                 report=FrameReport(**meta["report"]), settings=settings, septal_vertex=septal_vertex,
+                 report=FrameReport.from_dict(meta["report"]), settings=settings, septal_vertex=septal_vertex,
                  named_landmarks=lm.get("named"))
 
 
@@ -460,15 +482,6 @@ def _settings_of(settings, keywords):
                          f"(got settings= and {', '.join(sorted(given))}); use "
                          f"settings.replace({next(iter(sorted(given)))}=...) to change one")
     return settings
-
-
-def _refuse_apex_on_opening(lm, inner):
-    for lp in inner:
-        if lm.apex in lp:
-            how = ", automatic" if lm.apex_automatic else ""
-            raise InputError(f"the apex (vertex {lm.apex}{how}) lies on "
-                             f"the rim of an inner opening of S ({len(lp)} vertices); the apex must be an "
-                             f"interior vertex: pick it yourself, or fill that hole (Prepare Surface)")
 
 
 def build_frame(vertices, faces, ventricle=None, septal=None, apex=None, voxel_size=None,
@@ -510,45 +523,42 @@ def build_frame(vertices, faces, ventricle=None, septal=None, apex=None, voxel_s
     t0 = time.perf_counter()
     timings = {}
     report(0.0, "checking the bounding surface")
-    V, F, loops = require_bounding_surface(vertices, faces, openings=True)
-    k_base, base_note = choose_base_loop(V, loops, septal, base_loop)
-    loop, inner = loops[k_base], [lp for j, lp in enumerate(loops) if j != k_base]
-    lm = resolve_landmarks(V, loop, septal, apex)
-    if inner and apex is None:
-        lm = dc_replace(lm, apex=apex_of_openings(V, loops))
-    notes, attention = ([base_note] if base_note else []), []
-    _refuse_apex_on_opening(lm, inner)
-    for name, dist in zip(("left", "right"), lm.snap_distances):
-        if dist > 0:
-            attention.append(f"the {name} septal landmark was not on the boundary: snapped "
-                             f"{dist:.3f} mm to the nearest boundary vertex")
-    notes += attention
+    fi = check_frame_inputs(vertices, faces, septal, apex, settings, base_loop=base_loop)
+    if fi.landmarks is None:
+        raise InputError("septal landmarks are missing: pass septal=(i_left, i_right), two boundary "
+                         "vertices of S where the septum meets the free wall", fix="septal")
+    V, F, lm, k_base, loop, inner = fi.vertices, fi.faces, fi.landmarks, fi.base_loop, fi.loop, fi.openings
+    loops = fi.loops
+    notes = list(fi.notes)
     report(0.02, "flattening S")
     Vc, Fc, n_fan = close_openings(V, F, inner)        # inner openings closed for the harmonic map
     am = align_flat_map(Vc, Fc, loop, ventricle, lm, septal_vertex)
-    notes += am.notes
+    notes += [info(n) for n in am.notes]
     fan = ((am.flat.F >= len(V)) & (am.flat.F < len(Vc))).any(axis=1)   # faces at a centre vertex
     flat_F = am.flat.F[~fan]
     if inner:
-        notes.append(f"S has {len(inner)} inner opening(s) ({', '.join(str(len(lp)) for lp in inner)} "
-                     f"vertices): holes in the flat disk, zero-flux caps of the field like the base")
+        notes.append(info(f"S has {len(inner)} inner opening(s) ({', '.join(str(len(lp)) for lp in inner)} "
+                          f"vertices): holes in the flat disk, zero-flux caps of the field like the base"))
     timings["flatten"] = time.perf_counter() - t0
     base = base_with_openings(V, loops, k_base, lm.apex, h) if inner else base_frame(V, loop, lm.apex)
-    if base.warped:
-        notes.append(f"the basal rim deviates up to {base.rim_deviation:.2f} mm from its best-fitting "
-                     f"plane: the field is solved in space warped smoothly along the long axis "
-                     f"(fade length {base.warp_L:.1f} mm) so that the rim is planar"
-                     + (" and the inner openings lie below it" if inner else ""))
     Xl = base.to_local(V)
-    if base.warped and base.rim_deviation >= C.RIM_DEVIATION_WARN_REL * abs(Xl[lm.apex, 2]):
-        attention.append(notes[-1] + "; a rim this uneven for the ventricle's length suggests "
-                         "a ragged base cut: check it (Prepare: Add Cut Plane, Cut at Plane)")
-        notes[-1] = attention[-1]
+    if base.warped:
+        rim = (f"the basal rim deviates up to {base.rim_deviation:.2f} mm from its best-fitting "
+               f"plane: the field is solved in space warped smoothly along the long axis "
+               f"(fade length {base.warp_L:.1f} mm) so that the rim is planar"
+               + (" and the inner openings lie below it" if inner else ""))
+        if base.rim_deviation >= C.RIM_DEVIATION_WARN_REL * abs(Xl[lm.apex, 2]):
+            notes.append(warning(rim + f"; a rim this uneven (over {C.RIM_DEVIATION_WARN_REL:.0%} of the "
+                                 "ventricle's length) suggests a ragged base cut: check it, or cut the "
+                                 "base again below the valve rings", fix="cut_by_plane"))
+        else:
+            notes.append(info(rim))
     clearance = np.linalg.norm(Xl, axis=1).min()
     if clearance <= radius + h:
         raise InputError(f"the hemisphere H (radius {radius:g} mm, at the centre of the base) "
                          f"reaches S, whose nearest vertex is {clearance:.2f} mm from that centre; use a "
-                         f"smaller hemisphere_radius (< {max(clearance - h, 0):.2f} mm)")
+                         f"smaller hemisphere_radius (< {max(clearance - h, 0):.2f} mm)",
+                         fix="hemisphere_radius")
     t1 = time.perf_counter()
     fld = solve_field(V, F, loop, base, h, radius, progress=lambda f, m: report(0.05 + 0.75 * f, m),
                       openings=inner)
@@ -567,7 +577,7 @@ def build_frame(vertices, faces, ventricle=None, septal=None, apex=None, voxel_s
                                      flattening=dict(weights=am.flat.weights, flipped=am.flat.n_flipped,
                                                      degenerate=am.flat.n_degenerate,
                                                      reflected=am.reflected),
-                                     notes=notes, warnings=attention))
+                                     notes=notes))
     timings["interpolant"] = time.perf_counter() - t2
     timings["total"] = time.perf_counter() - t0
     report(1.0, "frame ready")

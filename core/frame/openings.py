@@ -49,18 +49,19 @@ def choose_base_loop(V, loops, septal, base_loop=None):
         return int(base_loop), f"base loop {int(base_loop)} chosen by base_loop ({names})"
     if len(loops) == 1:
         return 0, ""
-    il, ir = int(septal[0]), int(septal[1])
-    holding = [k for k, lp in enumerate(loops) if il in lp and ir in lp]
+    given = [int(i) for i in septal if i is not None]
+    what = "both septal landmarks" if len(given) == 2 else "the septal landmark"
+    holding = [k for k, lp in enumerate(loops) if all(i in lp for i in given)]
     if len(holding) == 1:
-        return holding[0], f"base loop {holding[0]} holds both septal landmarks ({names})"
-    worst = np.array([max(np.linalg.norm(V[lp] - V[il], axis=1).min(),
-                          np.linalg.norm(V[lp] - V[ir], axis=1).min()) for lp in loops])
+        return holding[0], f"base loop {holding[0]} holds {what} ({names})"
+    worst = np.array([max(np.linalg.norm(V[lp] - V[i], axis=1).min() for i in given) for lp in loops])
     k = int(np.argmin(worst))
     if worst[k] <= septal_snap_tolerance(V, loops[k]):
-        return k, f"base loop {k} is the one nearest both septal landmarks ({names})"
-    raise InputError(f"S has {len(loops)} openings ({names}) and no one of them holds both septal landmarks "
-                     f"(vertices {il}, {ir}): pick both landmarks on the base opening, or name the base "
-                     f"with base_loop= (an index into core.boundary_loops(F))")
+        return k, f"base loop {k} is the one nearest {what} ({names})"
+    raise InputError(f"S has {len(loops)} openings ({names}) and no one of them holds {what} "
+                     f"(vertices {', '.join(map(str, given))}): pick the septal landmarks on the base "
+                     f"opening, or name the base with base_loop= (an index into core.boundary_loops(F))",
+                     fix="base_loop")
 
 
 def close_openings(V, F, inner):

@@ -193,3 +193,46 @@ def test_panel_shows_the_automatic_landmark_buttons(heart):
     heart.RV.cardiomap.sensitivity = "Tolerance 0.01:; left 3: under 1 vertex; right 7: 2 vertices"
     log = draw("CARDIOMAP_PT_landmarks", bpy.context)
     assert ("label", "right 7: 2 vertices") in log
+
+
+BIVME = ROOT / "data" / "bivme_patient1"
+
+
+def _prepared(name, ventricle):
+    """A biv-me surface as the README's route makes it: OBJ import, Prepare Surface (no cut)."""
+    before = set(bpy.data.objects)
+    assert bpy.ops.wm.obj_import(filepath=str(BIVME / f"patient1_{name}_ENDOCARDIAL_000.obj")) == {'FINISHED'}
+    (raw,) = [o for o in bpy.data.objects if o not in before]
+    activate(raw)
+    assert bpy.ops.cardiomap.prepare_surface() == {'FINISHED'}
+    ob = bpy.context.active_object
+    assert ob is not raw and ob.cardiomap.role == 'SURFACE'
+    ob.cardiomap.ventricle = ventricle
+    return ob
+
+
+def test_automatic_landmarks_on_prepared_surfaces_with_openings(core, addon, capfd):
+    lv, rv = _prepared("LV", 'LV'), _prepared("RV", 'RV')
+    for ob in (lv, rv):
+        assert len(core.boundary_loops(_faces(ob))) == 2            # valve openings kept
+    activate(rv)
+    lv.select_set(True)
+    assert bpy.ops.cardiomap.propose_rv_insertions() == {'FINISHED'}
+    bpy.ops.object.mode_set(mode='OBJECT')
+    VL, FL = world_mm(lv), _faces(lv)
+    VR, FR = world_mm(rv), _faces(rv)
+    i, j, _ = core.propose_rv_insertions(VL, FL, VR, FR)
+    assert (rv.cardiomap.septal_left, rv.cardiomap.septal_right) == (i, j)
+    lv.cardiomap.other_ventricle = rv
+    activate(lv)
+    assert bpy.ops.cardiomap.lv_septal_from_rv() == {'FINISHED'}
+    bpy.ops.object.mode_set(mode='OBJECT')
+    left, right, _ = core.lv_septal_from_rv(VL, FL, VR[[i, j]])
+    assert (lv.cardiomap.septal_left, lv.cardiomap.septal_right) == (left, right)
+    out = capfd.readouterr().out
+    assert "boundary loops" not in out and "WARNING" not in out, out
+    # and Build Frame takes the same landmarks on the same surfaces
+    for ob in (lv, rv):
+        ob.cardiomap.voxel_size = 1.5
+        activate(ob)
+        assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}

@@ -34,14 +34,14 @@ def test_several_boundary_loops(addon):
         vertices=16, end_fill_type='NOTHING'))
     activate(ob)
     # several openings are accepted (one is the base): here the landmarks lie on different ones
-    expect_error(bpy.ops.cardiomap.build_frame, "not on the base edge")
+    expect_error(bpy.ops.cardiomap.build_frame, "no one of them holds both septal landmarks")
 
 
 def test_landmark_not_on_boundary_or_not_distinct(core):
     hearts = Hearts(core, pick_landmarks=False)
     apex = int(hearts.landmarks_S[2])               # an interior vertex
     before = snapshot(hearts.S)
-    with pytest.raises(RuntimeError, match="not on the base edge.*nearest"):
+    with pytest.raises(RuntimeError, match="from the base edge, farther than.*nearest"):
         pick(hearts.S, apex, "SEPTAL_LEFT")
     with pytest.raises(RuntimeError, match="exactly one vertex"):
         pick(hearts.S, [0, 1], "SEPTAL_LEFT")

@@ -329,7 +329,7 @@ def test_headless_bad_inputs_one_line_no_traceback(addon, headless_files, tmp_pa
     out = tmp_path / "moved.ply"
     cases = {
         "vertices": dict(septal=f"{n_s + 5},1"),                   # index beyond the mesh
-        "same vertex": dict(target_septal=f"{t_left},{t_left}"),   # the same index twice
+        "same boundary vertex": dict(target_septal=f"{t_left},{t_left}"),   # the same index twice
         "boundary": dict(target=paths["closed"]),                   # an uncut target
         "no such file": dict(detailed=str(tmp_path / "missing.ply")),
     }

@@ -130,7 +130,7 @@ def test_septal_landmarks_follow_the_engines_snapping_rule(addon, core):
     assert np.linalg.norm(V[near] - V[loop], axis=1).min() <= core.septal_snap_tolerance(V, loop)
     assert pick(ob, near, "SEPTAL_LEFT") == {'FINISHED'}       # within the tolerance: accepted
     far = int(np.argmax(np.linalg.norm(V - V[loop].mean(axis=0), axis=1)))
-    with pytest.raises(RuntimeError, match=r"not on the base edge.* mm from it.*nearest"):
+    with pytest.raises(RuntimeError, match=r"mm from the base edge, farther than.*the nearest one"):
         pick(ob, far, "SEPTAL_LEFT")
 
 

@@ -69,7 +69,7 @@ def test_bad_inputs():
         lv_septal_from_rv(V, F, np.zeros((3, 3)))
     with pytest.raises(InputError, match="same LV boundary vertex"):
         lv_septal_from_rv(V, F, np.array([[40.0, 0, -2], [41.0, 0, -2]]))
-    with pytest.raises(InputError, match="not on the boundary"):
+    with pytest.raises(InputError, match="from the base edge, farther than"):   # as build_frame
         landmark_sensitivity(V, F, "LV", (0, 1))
     with pytest.raises(InputError, match="ventricle"):
         loop = boundary_loops(F)[0]

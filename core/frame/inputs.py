@@ -1,0 +1,173 @@
+"""What :func:`core.build_frame` checks before it computes anything, as one public function.
+
+:func:`check_frame_inputs` is the composed check: S valid with its openings, the choice of the
+base loop among them, the septal landmarks resolved (range, snapped onto the base loop within
+:func:`~core.frame.align.septal_snap_tolerance`, distinct), the apex (given or automatic, never on
+a rim) and the orientation of the septal pair (:mod:`core.frame.orientation`). ``build_frame``
+runs exactly this function first; callers that need a valid S or valid landmarks (the add-on's
+operators, the automatic landmarks) ask it instead of repeating its rules.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError, info, warning
+from ..mesh.surface import require_bounding_surface
+from .align import Landmarks, apex_auto, resolve_septal
+from .openings import apex_of_openings, choose_base_loop
+
+__all__ = ["FrameInputs", "check_frame_inputs"]
+
+
+@dataclass
+class FrameInputs:
+    """The checked inputs of a frame (see :func:`check_frame_inputs`).
+
+    Attributes
+    ----------
+    vertices : (n, 3) float64, mm; faces : (m, 3) int64 -- S as checked (copies)
+    loops : list of (k,) int64 -- every boundary loop of S, longest first (``core.boundary_loops``)
+    base_loop : int -- index into ``loops`` of the base (the flat disk's boundary)
+    septal : (left, right) -- boundary vertices of the base loop after snapping; an entry is None
+        where that landmark was not given
+    snap_distances : (2,) float, mm -- how far each septal landmark was moved onto the base loop
+    apex : int -- the apex vertex (given, or automatic)
+    apex_automatic : bool
+    notes : list of :class:`core.Note` -- what was chosen or moved, each with its level and fix
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    loops: list
+    base_loop: int
+    septal: tuple
+    snap_distances: tuple
+    apex: int
+    apex_automatic: bool
+    notes: list = field(default_factory=list)
+
+    @property
+    def loop(self):
+        """(b,) int64, the base loop."""
+        return self.loops[self.base_loop]
+
+    @property
+    def openings(self):
+        """list of (k,) int64: the inner openings (every loop but the base)."""
+        return [lp for j, lp in enumerate(self.loops) if j != self.base_loop]
+
+    @property
+    def landmarks(self):
+        """:class:`~core.frame.align.Landmarks` of the frame, or None unless both septal are given."""
+        if None in self.septal:
+            return None
+        return Landmarks(self.septal[0], self.septal[1], self.apex, self.apex_automatic,
+                         tuple(self.snap_distances))
+
+    @property
+    def warnings(self):
+        """The notes that need the user's attention (level ``"warning"``)."""
+        return [n for n in self.notes if n.warning]
+
+
+def _septal_indices(septal):
+    """(left, right) as ints or None from ``septal`` (None, or two indices, either may be None)."""
+    if septal is None:
+        return (None, None)
+    try:
+        pair = tuple(septal)
+        if len(pair) != 2:
+            raise ValueError
+    except (TypeError, ValueError):
+        raise InputError(f"septal must be two vertex indices (i_left, i_right), got {septal!r}",
+                         fix="septal") from None
+    out = []
+    for name, i in zip(("left", "right"), pair):
+        if i is None:
+            out.append(None)
+            continue
+        if isinstance(i, bool) or not float(np.asarray(i, float)).is_integer():
+            raise InputError(f"the {name} septal landmark must be a vertex index (a whole number), "
+                             f"got {i!r}", fix="septal")
+        out.append(int(i))
+    return tuple(out)
+
+
+def _check_apex(V, loops, k_base, apex):
+    n = len(V)
+    if isinstance(apex, bool) or not float(np.asarray(apex, float)).is_integer():
+        raise InputError(f"the apex must be a vertex index (a whole number), got {apex!r}", fix="apex")
+    apex = int(apex)
+    if not 0 <= apex < n:
+        raise InputError(f"the apex landmark {apex} is not a vertex of S (it has {n} vertices, "
+                         f"indices 0..{n - 1}); pick a vertex of the bounding surface", fix="apex")
+    for j, lp in enumerate(loops):
+        if apex in lp:
+            where = ("the boundary of S (the base)" if j == k_base else
+                     f"the rim of an inner opening of S ({len(lp)} vertices)")
+            raise InputError(f"the apex landmark {apex} lies on {where}; the apex must be an interior "
+                             "vertex: pick the vertex at the tip of the ventricle, or leave it automatic",
+                             fix="apex")
+    return apex
+
+
+def check_frame_inputs(vertices, faces, septal=None, apex=None, settings=None, *, base_loop=None):
+    """Check a bounding surface and its landmarks as :func:`core.build_frame` does -> :class:`FrameInputs`.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float, mm; faces : (m, 3) int -- S, with one or several openings
+    septal : (i_left, i_right) or None; either entry may be None (not set yet): what is given is
+        checked and snapped onto the base loop (within ``core.septal_snap_tolerance``)
+    apex : vertex index or None (automatic: the vertex farthest from the centroid of the base
+        loop, or of all rims when S has inner openings)
+    settings : :class:`core.FrameSettings` or None: with both septal landmarks, their order is
+        checked against the handedness convention for ``settings.ventricle`` (default LV)
+    base_loop : int or None, index into ``core.boundary_loops(faces)``; default the loop holding
+        the septal landmarks given, else (no landmark yet) the longest loop
+
+    Returns
+    -------
+    FrameInputs
+
+    Raises
+    ------
+    InputError
+        Whatever ``build_frame`` would refuse before computing: an invalid S, landmarks out of
+        range, off the base or on one vertex, an apex on a rim, a swapped septal pair.
+    """
+    V, F, loops = require_bounding_surface(vertices, faces, openings=True)
+    given = _septal_indices(septal)
+    n = len(V)
+    for name, i in zip(("left septal", "right septal"), given):
+        if i is not None and not 0 <= i < n:
+            raise InputError(f"the {name} landmark {i} is not a vertex of S (it has {n} vertices, "
+                             f"indices 0..{n - 1}); pick a vertex of the bounding surface", fix="septal")
+    notes = []
+    if base_loop is None and len(loops) > 1 and given == (None, None):
+        k_base = 0
+        notes.append(info(f"S has {len(loops)} openings: the longest (loop 0, {len(loops[0])} vertices) is "
+                          f"taken as the base until septal landmarks on another one choose it",
+                          fix="base_loop"))
+    else:
+        k_base, note = choose_base_loop(V, loops, given, base_loop)
+        if note:
+            notes.append(info(note, fix="base_loop"))
+    loop = loops[k_base]
+    resolved, snaps = resolve_septal(V, loop, given)
+    for name, dist in zip(("left", "right"), snaps):
+        if dist > 0:
+            notes.append(warning(f"the {name} septal landmark was not on the boundary: snapped "
+                                 f"{dist:.3f} mm to the nearest boundary vertex", fix="septal"))
+    inner = [lp for j, lp in enumerate(loops) if j != k_base]
+    if apex is None:
+        a = apex_of_openings(V, loops) if inner else apex_auto(V, loop=loop)
+        for lp in inner:
+            if a in lp:
+                raise InputError(f"the automatic apex (vertex {a}) lies on the rim of an inner opening "
+                                 f"of S ({len(lp)} vertices); the apex must be an interior vertex: pick "
+                                 f"it yourself, or fill that hole (prepare_surface)", fix="apex")
+    else:
+        a = _check_apex(V, loops, k_base, apex)
+    return FrameInputs(V, F, loops, k_base, tuple(resolved), tuple(snaps), a, apex is None, notes)
