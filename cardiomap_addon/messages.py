@@ -1,25 +1,48 @@
-"""Engine messages as Blender shows them: the button to press instead of the core function.
+"""Engine notes and errors as Blender shows them: their level, their text, the button for the fix.
 
-The engine's messages name Python functions (``core.repair.make_winding_consistent``,
-``core.cut_by_plane``) so that Python callers know what to call; in Blender the same advice
-names the button (*Repair Surface*, *Cut at Plane*).  ``(Python: ...)`` asides are dropped.
+The engine gives every remark as a ``core.Note`` (a ``str`` with ``level`` "info" / "warning" and
+``fix``, the name of the public function or setting that addresses it) and every refusal as a
+``core.InputError`` with ``fix``. Here nothing reads the prose: the level picks INFO or WARNING and
+``FIX_BUTTONS`` turns the fix's name into the button (or property) to use in Blender.
 """
 
-import re
+__all__ = ["FIX_BUTTONS", "for_ui", "text_of", "ui_level", "report_notes", "CLASSES"]
 
-__all__ = ["for_ui", "ui_level", "CLASSES"]
+# fix name (a public core function, or a setting) -> what to press or set in Blender
+FIX_BUTTONS = {
+    "repair_surface": "Repair Surface",
+    "prepare_surface": "Prepare Surface",
+    "propose_base_plane": "Add Cut Plane",
+    "cut_by_plane": "Add Cut Plane, then Cut at Plane",
+    "cut_openings": "Add Cut Plane, then Cut at Plane (one plane per opening)",
+    "bounding_surface": "Extract Bounding Surface",
+    "septal": "Septal Left / Septal Right (Edit Mode, one vertex selected)",
+    "swap_septal": "Swap Septal",
+    "base_loop": "Septal Left / Septal Right, both on the base opening",
+    "apex": "Apex, or Automatic Apex",
+    "voxel_size": "Voxel Size",
+    "hemisphere_radius": "Hemisphere Radius",
+    "radial_exponent": "Radial Exponent",
+    "ventricle": "Ventricle",
+    "tol": "Tolerance",
+    "max_area_removed": "the input mesh (check what was removed)",
+    "dilation": "Dilation",
+    "closing": "Closing",
+}
 
-_P = r"core\.(?:mesh\.)?(?:repair\.|cut\.|openings\.)?"   # core.f, core.mesh.f, core.mesh.repair.f, ...
-_BUTTONS = [   # (function names, button)
-    ("remove_unreferenced_vertices|remove_degenerate_faces|remove_duplicate_faces|"
-     "merge_duplicate_vertices|keep_largest_component|make_winding_consistent|repair_surface",
-     "Repair Surface"),
-    (r"prepare_surface(?:\([^)]*\))?", "Prepare Surface"),
-    ("propose_base_plane", "Add Cut Plane"),
-    ("cut_by_plane", "Cut at Plane"),
-    ("cut_openings", "Cut at Plane (one plane per opening)"),
-    (r"bounding_surface(?:\([^)]*\))?", "Extract Bounding Surface"),
-]
+
+def text_of(item):
+    """The text of an engine note or error, without the ``(fix: name)`` that Python shows."""
+    if hasattr(item, "text"):
+        return item.text
+    return str(item)
+
+
+def for_ui(item, prefix=""):
+    """``prefix`` + the text of an engine note or error + the button of its fix, if there is one."""
+    text = text_of(item)
+    button = FIX_BUTTONS.get(getattr(item, "fix", ""))
+    return f"{prefix}{text}" + (f" [{button}]" if button else "")
 
 
 def ui_level(note):
@@ -27,12 +50,10 @@ def ui_level(note):
     return {'WARNING'} if getattr(note, "level", "info") == "warning" else {'INFO'}
 
 
-def for_ui(text):
-    """``text`` with core function names replaced by the buttons that do the same."""
-    text = re.sub(r"\s*\(Python: [^()]*(\([^()]*\)[^()]*)*\)", "", str(text))
-    for names, button in _BUTTONS:
-        text = re.sub(_P + "(?:" + names + ")", button, text)
-    return text
+def report_notes(operator, notes, prefix=""):
+    """Report each engine note on ``operator`` at its level, with its fix's button."""
+    for note in notes:
+        operator.report(ui_level(note), for_ui(note, prefix))
 
 
 CLASSES = []

@@ -18,7 +18,7 @@ import bpy
 from .. import core
 from ..core import CardioMapError, InputError
 from . import bridge, selection, worker
-from .messages import for_ui, ui_level
+from .messages import for_ui, report_notes, ui_level
 from .frame_requests import frame_settings
 from .landmarks import check_landmarks, follow_landmarks, landmark_indices, record_position
 from .ops_tools import select_elements
@@ -119,7 +119,7 @@ class _AutoLandmarkOperator:
         self.report({'INFO'}, f"{ob.name}: septal left = vertex {left}, right = vertex {right} "
                               f"({lines}); {shown}")
         for note in notes:
-            self.report(ui_level(note), f"{ob.name}: {for_ui(note)}")
+            self.report(ui_level(note), for_ui(note, f"{ob.name}: "))
         return {'FINISHED'}
 
 
@@ -223,10 +223,8 @@ class CARDIOMAP_OT_landmark_sensitivity(worker.JobOperator, bpy.types.Operator):
             target.cardiomap.sensitivity = "; ".join([f"Tolerance {tol:g}:", *lines])
             self.report({'INFO'}, f"{name}: largest landmark moves with a flat-map change "
                                   f"<= {tol:g}: " + "; ".join(lines))
-            for r, line in zip(results, lines):
-                if r.steps == 0:          # even the smallest move changes the map too much
-                    self.report({'WARNING'}, f"{name}: {line}: place this landmark carefully "
-                                             f"(or raise the Tolerance above {tol:g})")
+            for r in results:            # the engine says which landmark needs care
+                report_notes(self, r.notes, f"{name}: ")
             return {'FINISHED'}
 
         return worker.Job(compute, finish, f"Landmark sensitivity of {name}")

@@ -18,7 +18,7 @@ __all__ = ["CLASSES", "frame_notes"]
 
 def frame_notes(frame, name):
     """``[(level, text)]`` of a frame's remarks: WARNING for those needing attention, else INFO."""
-    return [(ui_level(note), f"{name}: {for_ui(note)}") for note in frame.report.notes]
+    return [(ui_level(note), for_ui(note, f"{name}: ")) for note in frame.report.notes]
 
 
 def _surface_why_not(context, idle=True):

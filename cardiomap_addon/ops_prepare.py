@@ -9,7 +9,7 @@ import bpy
 
 from .. import core
 from . import bridge
-from .messages import for_ui
+from .messages import report_notes
 from .ops_tools import _MeshOperator, _new_surface_object
 
 __all__ = ["CLASSES"]
@@ -28,10 +28,9 @@ class CARDIOMAP_OT_prepare_surface(_MeshOperator, bpy.types.Operator):
         new = _new_surface_object(context, f"{ob.name} prepared", V2, F2, like=ob)
         new.cardiomap.role = 'SURFACE'
         unit = bridge.mesh_unit(ob, context.scene)[1]
-        lines = rep.summary().splitlines()
-        self.report({'INFO'}, f"Added {new.name}: {lines[0].split(': ', 1)[1]}; mesh unit {unit}")
-        for line in lines[1:]:
-            self.report({'WARNING'} if line.startswith("- NOTE") else {'INFO'}, for_ui(line))
+        head = rep.summary().splitlines()[0]
+        self.report({'INFO'}, f"Added {new.name}: {head.split(': ', 1)[1]}; mesh unit {unit}")
+        report_notes(self, rep.all_notes, "- ")
         if len(rep.openings) > 1:
             self.report({'INFO'}, f"{new.name} has {len(rep.openings)} openings: Build Frame keeps the "
                                   f"one holding both septal landmarks as the base and the others as holes; "

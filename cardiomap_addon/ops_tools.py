@@ -16,7 +16,7 @@ from ..core import CardioMapError
 from ..core.constants import (BASE_PLANE_MARGIN, DEFAULT_VOXEL_SIZE, EXTRACT_DILATION,
                               REPAIR_MERGE_TOLERANCE)
 from . import bridge, results, selection, worker
-from .messages import for_ui
+from .messages import for_ui, report_notes, ui_level
 
 __all__ = ["CLASSES", "select_problems", "select_elements", "extract_notes"]
 
@@ -104,7 +104,7 @@ class _MeshOperator:
         try:
             return self.run(context, ob, V, F)
         except CardioMapError as exc:
-            self.report({'ERROR'}, for_ui(f"{ob.name}: {exc}"))
+            self.report({'ERROR'}, for_ui(exc, f"{ob.name}: "))
             return {'CANCELLED'}
 
 
@@ -157,10 +157,10 @@ class CARDIOMAP_OT_validate_surface(bpy.types.Operator):
             note = f" ({n_v} vertices, {n_p} faces selected)"
         else:
             note = ""
-        codes = {p.code for p in report.problems}
-        hint = ("; Prepare Surface fixes these in one step (or Extract Bounding Surface wraps the mesh)"
-                if codes - {"boundary_loops", "closed"} else "")
-        self.report({'WARNING'}, for_ui(f"{ob.name}: {report.summary()}{note}{hint}"))
+        head = report.summary().splitlines()[0]
+        self.report({'INFO'}, f"{ob.name}: {head}{note} (mesh unit "
+                              f"{bridge.mesh_unit(ob, context.scene)[1]})")
+        report_notes(self, report.notes, f"{ob.name}: ")
         return {'FINISHED'}
 
 
@@ -253,8 +253,7 @@ class CARDIOMAP_OT_cut_at_plane(_MeshOperator, bpy.types.Operator):
         V2, F2, info = core.cut_by_plane(V, F, origin, M[:3, 2], keep="negative")
         new = _new_surface_object(context, f"{ob.name} cut", V2, F2, like=ob)
         new.cardiomap.role = 'SURFACE'
-        self.report({'WARNING'} if info.summary().startswith("WARNING") else {'INFO'},
-                    f"Added {new.name}: {info.summary()}")
+        report_notes(self, info.notes, f"Added {new.name}: ")
         return {'FINISHED'}
 
 
@@ -311,9 +310,8 @@ class CARDIOMAP_OT_extract_surface(worker.JobOperator, bpy.types.Operator):
 
 
 def extract_notes(report, name):
-    """``[(level, text)]`` of an extraction's notes: WARNING when vertices of M lie outside S."""
-    return [({'WARNING'} if report.n_outside and "outside S" in note else {'INFO'},
-             f"{name}: {note}") for note in report.notes]
+    """``[(level, text)]`` of an extraction's notes, each at the engine's level."""
+    return [(ui_level(note), for_ui(note, f"{name}: ")) for note in report.notes]
 
 
 CLASSES = [CARDIOMAP_OT_validate_surface, CARDIOMAP_OT_repair_surface, CARDIOMAP_OT_add_cut_plane,

@@ -104,6 +104,9 @@ FRAME_FORMATS_READ = (2, 3)    # versions load_frame reads (2 and 3 give identic
 BASE_PLANE_MARGIN = 2.0           # mm: propose_base_plane puts the base this far below the valve rings
 REPAIR_MERGE_TOLERANCE = 0.0      # mm: repair_surface merges vertices closer than this (0: coincident only)
 SENSITIVITY_TOL = 0.01            # largest acceptable change of the flat map (unit-disk units)
+SENSITIVITY_WARN_GAIN = 3.0       # a landmark whose one-step move changes the flat map this many times
+                                  # as much as the landmark itself moves is worth a warning (the
+                                  # embedded and shared hearts: at most 1.7)
 
 # --- bounding surface extraction (core.mesh.extract, paper §4.2.3) -----------------------------
 EXTRACT_DILATION = 1.0            # mm between M and the extracted S (paper: 1.0 mm)
@@ -148,7 +151,8 @@ AREA_CHANGE_NOTICE = 0.01         # a change of more than this fraction of the a
 SEPTAL_SNAP_MAX_EDGES = 3.0       # septal landmarks snap to the base loop from <= this x its edge length
 ON_SURFACE_TOL_REL = 0.1          # forward: outside S by <= this x the voxel size is on S (d = 0, no flag)
 ON_SURFACE_EXACT_REL = 1e-3       # forward: inside S within this x the voxel size of S: d = 0 exactly
-CUT_REMOVED_NOTICE = 0.10          # a cut removing more than this share of the area says so first
+CUT_REMOVED_WARN = 0.60            # a cut removing more than this share of the area is a warning (the
+                                   # shared hearts' cuts below the valve rings remove 13-48 %)
 
 # --- internal numerics of the stages --------------------------------------------------------
 FIELD_PAD = 4                     # frame.field: grid layers beyond S (extension + spline support)

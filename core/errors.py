@@ -27,6 +27,15 @@ class InputError(CardioMapError, ValueError):
         super().__init__(*args)
         self.fix = fix
 
+    @property
+    def text(self):
+        """The message without the fix's name (what a user interface shows beside its button)."""
+        return str(self.args[0]) if self.args else ""
+
+    def __str__(self):
+        text = self.text
+        return f"{text} (fix: {self.fix})" if self.fix and f"({self.fix}" not in text else text
+
 
 class ComputationError(CardioMapError, RuntimeError):
     """A numerical stage failed on valid-looking input (e.g. a solve that did not converge)."""

@@ -22,7 +22,7 @@ from scipy.spatial import cKDTree
 from ..errors import InputError, info, warning
 from ..common.geometry import segment_triangle_intersections
 from ..common.progress import reporter
-from ..constants import DEFAULT_RADIAL_EXPONENT, SENSITIVITY_TOL
+from ..constants import DEFAULT_RADIAL_EXPONENT, SENSITIVITY_TOL, SENSITIVITY_WARN_GAIN
 from .align import Landmarks, align_flat_map, apex_auto, boundary_centroid, domain_centre, radial_warp
 from .inputs import check_frame_inputs
 from .openings import close_openings
@@ -258,12 +258,21 @@ class Sensitivity:
         The corresponding distance (arc length along ∂S, or straight distance for the apex).
     changes : dict[int, float]
         Max displacement of surface_uv (flat units) for each step tried.
+    gains : dict[int, float]
+        For each step tried, that change over how far the landmark itself moved in the flat
+        map (about 1 where the map follows the landmark; ``SENSITIVITY_WARN_GAIN`` or more:
+        the map amplifies a misplacement).
+    notes : list of :class:`core.Note`
+        A warning where one step's gain reaches ``SENSITIVITY_WARN_GAIN``; information where
+        one step already exceeds ``tol`` (the tolerance is finer than the mesh).
     """
 
     name: str
     steps: int
     distance_mm: float
     changes: dict = field(default_factory=dict)
+    gains: dict = field(default_factory=dict)
+    notes: list = field(default_factory=list)
 
 
 def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=SENSITIVITY_TOL, max_steps=16,
@@ -336,10 +345,10 @@ def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=SENSITIVITY_TOL
     onb[loop] = True
     result = []
     for i_name, name in enumerate(("left", "right", "apex")):
-        changes, ok_steps, ok_mm = {}, 0, 0.0
+        changes, gains, ok_steps, ok_mm = {}, {}, 0, 0.0
         for i_step, s in enumerate(steps_tried):
             where["fraction"] = (i_name + i_step / len(steps_tried)) / 3
-            worst, far_mm = 0.0, np.inf
+            worst, far_mm, gain = 0.0, np.inf, 0.0
             if name == "apex":
                 ring = _ring(A, a, s) & ~onb
                 cand = np.flatnonzero(ring)
@@ -348,7 +357,9 @@ def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=SENSITIVITY_TOL
                 dv = V[cand] - V[a]
                 pick = np.unique([cand[np.argmax(dv @ e)] for e in _tangent_dirs(dv)])
                 for p in pick:
-                    worst = max(worst, _moved(uv(i_l, i_r, int(p)), base))
+                    change = _moved(uv(i_l, i_r, int(p)), base)
+                    worst = max(worst, change)
+                    gain = max(gain, change / max(float(np.linalg.norm(base[p] - base[a])), 1e-12))
                 far_mm = float(np.linalg.norm(V[pick] - V[a], axis=1).min())
             else:
                 k0 = pos[i_l if name == "left" else i_r]
@@ -360,18 +371,39 @@ def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=SENSITIVITY_TOL
                         continue
                     l, r = (moved, i_r) if name == "left" else (i_l, moved)
                     try:
-                        worst = max(worst, _moved(uv(l, r, a), base))
+                        change = _moved(uv(l, r, a), base)
                     except InputError:
-                        worst = np.inf
+                        change = np.inf
+                    worst = max(worst, change)
+                    own = float(np.linalg.norm(base[moved] - base[loop[k0]]))
+                    gain = max(gain, change / max(own, 1e-12))
                     walked = (k0 + np.arange(s)) % b if sgn > 0 else (k0 - 1 - np.arange(s)) % b
                     far_mm = min(far_mm, float(seg[walked].sum()))
-            changes[s] = worst
+            changes[s], gains[s] = worst, gain
             if worst > tol:
                 break
             ok_steps, ok_mm = s, far_mm
-        result.append(Sensitivity(name, ok_steps, float(ok_mm), changes))
+        result.append(Sensitivity(name, ok_steps, float(ok_mm), changes, gains,
+                                  _sensitivity_notes(name, ok_steps, changes, gains, tol)))
     tell(1.0, "landmark sensitivity done")
     return result
+
+
+def _sensitivity_notes(name, steps, changes, gains, tol):
+    """Notes of one landmark's sensitivity (see :class:`Sensitivity`)."""
+    what = "apex" if name == "apex" else f"{name} septal landmark"
+    one = "one ring of neighbours" if name == "apex" else "one base vertex"
+    fix = "apex" if name == "apex" else "septal"
+    first = gains.get(1, 0.0)
+    if first >= SENSITIVITY_WARN_GAIN:
+        return [warning(f"moving the {what} by {one} changes the flat map {first:.1f} x as much as the "
+                        f"landmark itself moves there (from {SENSITIVITY_WARN_GAIN:g} x on the map "
+                        f"amplifies a misplacement): place it carefully", fix=fix)]
+    if steps == 0 and 1 in changes:
+        return [info(f"moving the {what} by {one} already changes the flat map by {changes[1]:.3f}, "
+                     f"more than the tolerance {tol:g}, but no more than the landmark itself moves "
+                     f"(gain {first:.1f}): the tolerance is finer than the mesh", fix="tol")]
+    return []
 
 
 def _moved(uv, base):

@@ -60,7 +60,7 @@ def choose_base_loop(V, loops, septal, base_loop=None):
         return k, f"base loop {k} is the one nearest {what} ({names})"
     raise InputError(f"S has {len(loops)} openings ({names}) and no one of them holds {what} "
                      f"(vertices {', '.join(map(str, given))}): pick the septal landmarks on the base "
-                     f"opening, or name the base with base_loop= (an index into core.boundary_loops(F))",
+                     f"opening, or name the base loop (base_loop, an index into boundary_loops(F))",
                      fix="base_loop")
 
 
@@ -212,11 +212,11 @@ def base_with_openings(V, loops, k, apex, voxel_size):
     if rise <= tol:
         return base
     ok = [j for j in range(len(loops)) if j != k and _rise(V, loops, j, apex, voxel_size)[1] <= tol]
-    fix = (f"choose loop {ok[0]} as the base (base_loop={ok[0]}), which keeps the others below it, or cut "
+    fix = (f"choose loop {ok[0]} as the base (base_loop), which keeps the others below it, or cut "
            if ok else "cut ")
     raise InputError(f"with boundary loop {k} as the base, S rises {rise:.1f} mm above the base plane (an "
                      f"opening beyond the base, e.g. an outflow tract): the field is solved only below it; "
-                     f"{fix}that opening off (Cut at Plane; Python: core.mesh.openings.cut_openings)")
+                     f"{fix}that opening off (cut_openings)", fix="cut_openings")
 
 
 def check_same_openings(source_frame, target_frame):

@@ -15,8 +15,8 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components as _cc
 
 from ..common.geometry import triangle_min_angles
-from ..constants import BASE_CUT_DEPTH, BASE_CUT_FRACTION, BASE_PLANE_MARGIN, CUT_REMOVED_NOTICE, CUT_SNAP_REL
-from ..errors import InputError
+from ..constants import BASE_CUT_DEPTH, BASE_CUT_FRACTION, BASE_PLANE_MARGIN, CUT_REMOVED_WARN, CUT_SNAP_REL
+from ..errors import InputError, Note
 from .holes import classify_loops
 from .surface import (_group_rows, _half_edges, _list, _walk_boundary, check_arrays,
                       connected_components, edge_topology, face_areas, require_indices_in_range)
@@ -81,17 +81,25 @@ class CutInfo:
     area_removed: float = 0.0
 
     @property
+    def notes(self):
+        """[:class:`core.Note`]: the summary, a warning when the cut removed more than
+        ``CUT_REMOVED_WARN`` of the area (the shared hearts' base cuts remove 13-48 %), else
+        information."""
+        level = "warning" if self.area_removed > CUT_REMOVED_WARN else "info"
+        return [Note(self.summary(), level, "propose_base_plane" if level == "warning" else "")]
+
+    @property
     def boundary_loop(self):
         return self.boundary_loops[0] if self.boundary_loops else np.zeros(0, np.int64)
 
     def summary(self):
-        """One line for a user: what the cut removed first (loudly above CUT_REMOVED_NOTICE)."""
+        """One line for a user: what the cut removed first (see :attr:`notes` for its level)."""
         loops = ", ".join(str(len(lp)) for lp in self.boundary_loops) or "none"
         removed = (f"removed {self.n_removed_vertices} vertices ({100 * self.area_removed:.1f} % of "
                    f"the area), {len(self.boundary_loops)} boundary loop(s) left")
-        if self.area_removed > CUT_REMOVED_NOTICE:
-            removed = (f"WARNING: the cut removed {100 * self.area_removed:.1f} % of the area (more "
-                       f"than {100 * CUT_REMOVED_NOTICE:g} %): {removed}; check the plane")
+        if self.area_removed > CUT_REMOVED_WARN:
+            removed += (f"; that is more than {100 * CUT_REMOVED_WARN:g} % of the area (a cut below the "
+                        f"valve rings removes less): check the plane")
         return (f"{removed}; cut: {self.n_new_vertices} new vertices, {len(self.snapped_vertices)} snapped "
                 f"onto the plane (at most {self.max_snap_distance:.3g} mm), boundary loops: "
                 f"{loops}, min angle at the cut {self.min_angle_deg:.1f} deg"
@@ -371,20 +379,19 @@ def _base_rings(V, F):
     loops, bad = _walk_boundary(F, len(V))
     if len(bad):
         raise InputError(f"the boundary has {len(bad)} pinch points (vertices {_list(bad)}), so its "
-                         f"loops are not valve rings: press Prepare Surface first (Python: "
-                         f"core.prepare_surface), then propose the plane")
+                         f"loops are not valve rings: prepare the surface first (prepare_surface), then "
+                         f"propose the plane", fix="prepare_surface")
     if not loops:
         raise InputError("the surface is closed (no boundary loop, no valve ring): the base "
-                         "plane cannot be proposed; give origin and normal to cut_by_plane "
-                         "yourself")
+                         "plane cannot be proposed; place the cut plane yourself", fix="cut_by_plane")
     ring = np.concatenate(loops)
     group, first = _group_rows(V[ring])
     seam = first[group] != np.arange(len(ring))
     if seam.any():
         raise InputError(f"{int(seam.sum())} boundary vertices sit on other boundary vertices: the "
-                         f"boundary is a seam of duplicated vertices, not valve rings; press Prepare "
-                         f"Surface (or Repair Surface) first (Python: core.prepare_surface), then "
-                         f"propose the plane")
+                         f"boundary is a seam of duplicated vertices, not valve rings; prepare the "
+                         f"surface first (prepare_surface merges the seam), then propose the plane",
+                         fix="prepare_surface")
     is_open, per = classify_loops(V, F, loops)
     if not is_open.any():
         is_open[:] = True
@@ -474,8 +481,8 @@ def propose_base_plane(V, F, apex=None, margin=BASE_PLANE_MARGIN, *, rule="valve
     if low <= 0.1 * length:
         raise InputError(f"the boundary reaches down to the apex (its lowest point is {low:.3g} mm above "
                          f"the apex, the valve rings' centre {length:.3g} mm): these loops are not only "
-                         f"valve rings (a seam, a tear or a cut through the wall?); press Prepare "
-                         f"Surface first (Python: core.prepare_surface) or place the plane yourself")
+                         f"valve rings (a seam, a tear or a cut through the wall?); prepare the surface "
+                         f"first (prepare_surface) or place the plane yourself", fix="prepare_surface")
     if low - margin <= 0:
         raise InputError(f"a margin of {margin:g} mm puts the plane beyond the apex (the lowest valve-ring "
                          f"point is {low:.3g} mm above it along the axis): use a margin below {low:.3g} mm")

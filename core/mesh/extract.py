@@ -24,7 +24,7 @@ from scipy.spatial import cKDTree
 from .. import constants as C
 from .remesh import boundary_mask, remesh_uniform, taubin_smooth
 from .cut import cut_by_plane
-from ..errors import ComputationError, InputError
+from ..errors import ComputationError, InputError, info as info_note, warning as warning_note
 from ..common.progress import reporter
 from ..common.geometry import points_inside_closed, triangle_min_angles
 from .surface import check_arrays, connected_components, edge_topology, validate_surface
@@ -497,8 +497,9 @@ def bounding_surface(V, F, voxel_size=C.DEFAULT_VOXEL_SIZE, dilation=C.EXTRACT_D
                                    f"(tried {', '.join(f'{c:g}' for c in cands)} mm): give base_normal "
                                    f"(apex -> base direction) or a larger closing") from None
         c, (SV, SF, report) = works
-        report.notes.insert(0, f"closing {c:g} mm chosen automatically: without it (and with smaller "
-                               f"radii) the dilated M is no cup or solid (gaps between its strands)")
+        report.notes.insert(0, info_note(f"closing {c:g} mm chosen automatically: without it (and with "
+                                         f"smaller radii) the dilated M is no cup or solid (gaps between "
+                                         f"its strands)", fix="closing"))
         return SV, SF, report
 
 
@@ -581,11 +582,13 @@ def _extract(V, F, h, te, dilation, smooth_iterations, base_normal, apex, closin
                              n_marching_cubes_vertices=n_mc, outside_vertices=outside,
                              above_base_vertices=above)
     if n_debris:
-        report.notes.append(f"{n_debris} small separate piece(s) of the extracted surface (parts of M "
-                            f"away from the rest) were left out; their vertices count as outside S")
+        report.notes.append(info_note(f"{n_debris} small separate piece(s) of the extracted surface "
+                                      f"(parts of M away from the rest) were left out; their vertices "
+                                      f"count as outside S"))
     if len(outside):
-        report.notes.append(f"{len(outside)} vertices of M lie outside S (report.outside_vertices): "
-                            f"disconnected pieces or gaps; try a larger dilation or closing")
+        report.notes.append(warning_note(f"{len(outside)} vertices of M lie outside S "
+                                         f"(report.outside_vertices): disconnected pieces or gaps; try a "
+                                         f"larger dilation or closing", fix="dilation"))
     timings["total"] = time.perf_counter() - t_all
     tell(1.0, "done")
     return SV, SF, report
@@ -664,6 +667,6 @@ def _extract_report(SV, SF, rep, timings, **fields):
         surface=rep, timings=timings, **fields)
     drop = fields["plane_lowered"]
     if drop > 0:
-        report.notes.append(f"the base plane was lowered {drop:.2f} mm below the top of M to "
-                            f"separate the outer wall from the inner one")
+        report.notes.append(info_note(f"the base plane was lowered {drop:.2f} mm below the top of M to "
+                                 f"separate the outer wall from the inner one"))
     return report

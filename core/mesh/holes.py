@@ -53,7 +53,7 @@ def _outer_normals(V, F, loop):
     pos = order[np.minimum(np.searchsorted(keys[order], q), len(keys) - 1)]
     found = keys[pos] == q
     if not found.all():
-        raise InputError("fill_hole: the loop is not a boundary loop of the faces (an edge of it is "
+        raise InputError("filling a hole: the loop is not a boundary loop of the faces (an edge of it is "
                          "in no face in the loop's direction); pass a loop from boundary_loops(F)")
     f = pos // 3
     nrm, _ = _unit_normals(V[F[f, 0]], V[F[f, 1]], V[F[f, 2]])
@@ -196,7 +196,7 @@ def fill_hole(V, F, loop, fair=True):
     loop = np.asarray(loop, np.int64)
     k = len(loop)
     if not 3 <= k <= _MAX_HOLE_VERTICES:
-        raise InputError(f"fill_hole: a hole of {k} boundary vertices cannot be filled (3 to "
+        raise InputError(f"filling a hole: a hole of {k} boundary vertices cannot be filled (3 to "
                          f"{_MAX_HOLE_VERTICES}); larger loops are openings: keep them or cut them")
     patch = _triangulate(V, F, loop)
     if fair and k > 3:

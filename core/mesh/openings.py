@@ -86,8 +86,8 @@ def cut_openings(V, F, apex=None, margin=2.0, planes=None):
     V2 : (n2, 3) float64, mm
     F2 : (m2, 3) int64
     infos : list of CutInfo
-        One per cut, in order; ``info.summary()`` starts with what that cut removed (and says so
-        loudly when it is more than ``CUT_REMOVED_NOTICE`` of the area).
+        One per cut, in order; ``info.summary()`` starts with what that cut removed (its
+        ``notes`` warn above ``CUT_REMOVED_WARN`` of the area).
     """
     V, F = _checked(V, F)
     if planes is None:

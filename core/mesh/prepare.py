@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import constants as C
-from ..errors import InputError
+from ..errors import InputError, Note, warning
 from .holes import _MAX_HOLE_VERTICES, fill_hole, hole_perimeter_limit, loop_perimeter
 from .repair import (RepairLog, _compose, _drop_faces, keep_largest_component, make_winding_consistent,
                      merge_duplicate_vertices, remove_degenerate_faces, remove_duplicate_faces,
@@ -86,6 +86,12 @@ class PrepareReport:
     n_vertices: int = 0
     n_faces: int = 0
     notes: list = field(default_factory=list)
+
+    @property
+    def all_notes(self):
+        """``changes`` then ``notes``, each a :class:`core.Note` (a removed or added area above
+        ``AREA_CHANGE_NOTICE``: a warning; the rest information)."""
+        return [Note.from_value(c) for c in self.changes + self.notes]
 
     def summary(self):
         """Human-readable text: the headline, then one line per change."""
@@ -325,17 +331,20 @@ def prepare_surface(V, F, max_hole_perimeter=None, fill_holes=True, check_size=T
     loops, _ = _walk_boundary(F, len(V))
     if not loops:
         raise InputError("prepare_surface: the surface is closed (no opening left): cut it at the base "
-                         "with Add Cut Plane and Cut at Plane (Python: core.propose_base_plane and "
-                         "core.cut_by_plane)" + (f"; {len(filled)} small holes were filled, pass "
-                                                 f"fill_holes=False to keep them" if filled else ""))
+                         "(propose_base_plane proposes the plane, cut_by_plane cuts)"
+                         + (f"; {len(filled)} small holes were filled, pass fill_holes=False to keep "
+                            f"them" if filled else ""), fix="cut_by_plane")
     openings = [Opening(lp, loop_perimeter(V, lp), V[lp].mean(axis=0)) for lp in loops]
     _final_check(V, F)
     changed = max(1.0 - area_kept, area_added)
     if changed > C.AREA_CHANGE_NOTICE:
-        changes.insert(0, f"NOTE: {100 * (1 - area_kept):.1f} % of the area was removed and "
-                          f"{100 * area_added:.1f} % added (more than {100 * C.AREA_CHANGE_NOTICE:g} %)")
+        changes.insert(0, warning(f"{100 * (1 - area_kept):.1f} % of the area was removed and "
+                                  f"{100 * area_added:.1f} % added (more than "
+                                  f"{100 * C.AREA_CHANGE_NOTICE:g} %): check the result",
+                                  fix="max_area_removed"))
     if not changes:
         changes.append("nothing to change: the mesh was already a valid S")
+    changes = [Note.from_value(c) for c in changes]         # the others are information
     rep = PrepareReport(area_kept=area_kept, area_added=area_added, changes=changes, openings=openings,
                         holes_filled=filled, vertex_map=log.vertex_map[:n_in], extent=extent,
                         n_vertices=len(V), n_faces=len(F))

@@ -359,8 +359,7 @@ def make_winding_consistent(V, F):
     dup = np.flatnonzero(first[group] != np.arange(len(F)))
     if len(dup):
         raise InputError(f"make_winding_consistent refused: {len(dup)} duplicate faces (faces "
-                         f"{_list(dup)}); remove them first with "
-                         f"core.mesh.repair.remove_duplicate_faces")
+                         f"{_list(dup)}); remove them first (repair_surface does)", fix="repair_surface")
     _refuse_nonmanifold(V, F, "make_winding_consistent refused")
     m = len(F)
     flip = np.zeros(m, bool)

@@ -23,7 +23,7 @@ from scipy.sparse.csgraph import breadth_first_order, connected_components as _c
 
 from ..common.geometry import face_areas, face_normals
 from ..constants import ZERO_AREA_REL
-from ..errors import InputError
+from ..errors import InputError, Note
 
 __all__ = ["edge_topology", "boundary_loops", "connected_components", "face_areas",
            "face_normals", "Problem", "SurfaceReport", "validate_surface", "surface_loop",
@@ -348,6 +348,19 @@ class Problem:
     message: str
     indices: np.ndarray
     element: str
+    fix: str = ""
+    """The public function of ``core`` that repairs it (``repair_surface``, ``prepare_surface``,
+    ``cut_by_plane``...), or ``""``."""
+
+    @property
+    def level(self):
+        """``"info"`` for several openings (``build_frame`` takes them, one as the base), else
+        ``"warning"``."""
+        return "info" if self.code == "boundary_loops" else "warning"
+
+    def note(self):
+        """This problem as a :class:`core.Note`."""
+        return Note(self.message, self.level, self.fix)
 
 
 def _i(shape=(0,)):
@@ -394,6 +407,16 @@ class SurfaceReport:
         """bool: one component, one boundary loop, manifold, clean, consistently wound, finite."""
         return len(self.problems) == 0
 
+    @property
+    def notes(self):
+        """Every problem as a :class:`core.Note` (level ``"warning"``; several openings: ``"info"``)."""
+        return [p.note() for p in self.problems]
+
+    @property
+    def is_valid_with_openings(self):
+        """bool: valid but for several openings, which ``build_frame`` takes (one is the base)."""
+        return all(p.code == "boundary_loops" for p in self.problems)
+
     def summary(self):
         """Human-readable multi-line text: counts, loops, and each problem with its fix."""
         loops = ", ".join(str(len(lp)) for lp in self.boundary_loops) or "none"
@@ -403,7 +426,7 @@ class SurfaceReport:
         probs = self.problems
         if not probs:
             lines.append("valid bounding surface")
-        lines += [f"- {p.message}" for p in probs]
+        lines += [f"- {p.message}" + (f" (fix: {p.fix})" if p.fix else "") for p in probs]
         return "\n".join(lines)
 
 
@@ -420,10 +443,10 @@ def _list(idx, n=_MAX_LISTED):
 def _problems(r):
     P = []
 
-    def add(code, idx, element, msg):
+    def add(code, idx, element, msg, fix="repair_surface"):
         idx = np.asarray(idx)
         if len(idx):
-            P.append(Problem(code, msg, idx, element))
+            P.append(Problem(code, msg, idx, element, fix))
 
     if r.n_faces == 0:
         P.append(Problem("empty", f"S has no faces ({r.n_vertices} vertices): give a triangle "
@@ -433,64 +456,61 @@ def _problems(r):
     add("out_of_range_faces", r.out_of_range_faces, "face",
         f"{len(r.out_of_range_faces)} faces use vertex indices outside [0, {r.n_vertices}) "
         f"(faces {_list(r.out_of_range_faces)}): the face array does not belong to these "
-        f"vertices; re-export the mesh")
+        f"vertices; re-export the mesh", fix="")
     add("nonfinite_vertices", r.nonfinite_vertices, "vertex",
         f"{len(r.nonfinite_vertices)} vertices have NaN/inf coordinates (vertices "
-        f"{_list(r.nonfinite_vertices)}): fix or delete them before building a frame")
+        f"{_list(r.nonfinite_vertices)}): fix or delete them before building a frame",
+        fix="prepare_surface")
     add("degenerate_faces", r.degenerate_faces, "face",
         f"{len(r.degenerate_faces)} faces repeat a vertex index (faces "
-        f"{_list(r.degenerate_faces)}): remove them with core.mesh.repair.remove_degenerate_faces")
+        f"{_list(r.degenerate_faces)}): remove them")
     add("zero_area_faces", r.zero_area_faces, "face",
         f"{len(r.zero_area_faces)} faces have zero area (faces {_list(r.zero_area_faces)}): "
-        f"remove them with core.mesh.repair.remove_degenerate_faces")
+        f"remove them")
     add("duplicate_faces", r.duplicate_faces, "face",
         f"{len(r.duplicate_faces)} faces duplicate an earlier face (faces "
-        f"{_list(r.duplicate_faces)}): remove them with core.mesh.repair.remove_duplicate_faces")
+        f"{_list(r.duplicate_faces)}): remove them")
     add("duplicate_vertices", r.duplicate_vertices, "vertex",
         f"{len(r.duplicate_vertices)} vertices sit at the same position as an earlier one "
-        f"(pairs {_list(r.duplicate_vertices)}): merge them with "
-        f"core.mesh.repair.merge_duplicate_vertices")
+        f"(pairs {_list(r.duplicate_vertices)}): merge them")
     add("unreferenced_vertices", r.unreferenced_vertices, "vertex",
         f"{len(r.unreferenced_vertices)} vertices belong to no face (vertices "
-        f"{_list(r.unreferenced_vertices)}): remove them with "
-        f"core.mesh.repair.remove_unreferenced_vertices")
+        f"{_list(r.unreferenced_vertices)}): remove them")
     add("nonmanifold_edges", r.nonmanifold_edges, "edge",
         f"{len(r.nonmanifold_edges)} edges are shared by more than two faces (edges "
-        f"{_list(r.nonmanifold_edges)}): S must be a manifold surface; delete the extra "
-        f"faces (not repaired automatically)")
+        f"{_list(r.nonmanifold_edges)}): S must be a manifold surface; remove the "
+        f"faces there (repair_surface does not)", fix="prepare_surface")
     add("nonmanifold_vertices", r.nonmanifold_vertices, "vertex",
         f"{len(r.nonmanifold_vertices)} vertices join separate fans of faces, e.g. a bowtie "
-        f"(vertices {_list(r.nonmanifold_vertices)}): S must be a manifold surface; split or "
-        f"delete the faces there (not repaired automatically)")
+        f"(vertices {_list(r.nonmanifold_vertices)}): S must be a manifold surface; "
+        f"remove the faces there (repair_surface does not)", fix="prepare_surface")
     if len(r.miswound_faces):
         add("inconsistent_winding", r.miswound_faces, "face",
             f"{len(r.miswound_faces)} faces wound against their neighbours (faces "
-            f"{_list(r.miswound_faces)}): fix it with core.mesh.repair.make_winding_consistent")
+            f"{_list(r.miswound_faces)}): rewind them")
     else:
         add("inconsistent_winding", r.inconsistent_winding_edges, "edge",
             f"{len(r.inconsistent_winding_edges)} edges are used twice in the same direction "
-            f"(edges {_list(r.inconsistent_winding_edges)}): the winding flips there; fix it with "
-            f"core.mesh.repair.make_winding_consistent")
+            f"(edges {_list(r.inconsistent_winding_edges)}): the winding flips there; rewind them")
     seam = (" (merge the duplicate vertices first: they may be a seam that joins them)"
             if len(r.duplicate_vertices) else "")
     if r.n_components > 1:
         sizes = ", ".join(str(s) for s in r.component_sizes[:_MAX_LISTED].tolist())
         P.append(Problem("components",
                          f"S has {r.n_components} separate components (faces per component: "
-                         f"{sizes}); keep the largest with core.mesh.repair.keep_largest_component"
-                         + seam, np.flatnonzero(r.component_labels > 0), "vertex"))
+                         f"{sizes}); keep the largest"
+                         + seam, np.flatnonzero(r.component_labels > 0), "vertex", "repair_surface"))
     nl = len(r.boundary_loops)
     if nl == 0 and not len(r.nonmanifold_vertices) and not len(r.nonmanifold_edges):
-        P.append(Problem("closed", "S is closed (no boundary loop); cut it at the base with "
-                         "core.cut_by_plane", np.zeros(0, np.int64), "vertex"))
+        P.append(Problem("closed", "S is closed (no boundary loop); cut it at the base",
+                         np.zeros(0, np.int64), "vertex", "cut_by_plane"))
     elif nl > 1:
         sizes = ", ".join(str(len(lp)) for lp in r.boundary_loops[:_MAX_LISTED])
         P.append(Problem("boundary_loops",
-                         f"S has {nl} boundary loops (sizes {sizes} vertices); a bounding "
-                         f"surface has exactly one, at the base: cut below the valve rings "
-                         f"with core.cut_by_plane (core.propose_base_plane proposes "
-                         f"the plane)" + seam,
-                         np.concatenate(r.boundary_loops[1:]), "vertex"))
+                         f"S has {nl} openings (boundary loops of {sizes} vertices): a frame "
+                         f"takes the one holding both septal landmarks as the base and keeps the "
+                         f"others as holes; for one opening, cut below the valve rings" + seam,
+                         np.concatenate(r.boundary_loops[1:]), "vertex", "cut_by_plane"))
     return P
 
 
@@ -731,12 +751,14 @@ def require_bounding_surface(V, F, openings=False):
     if probs:
         head = ("the mesh is not a valid bounding surface S" if len(probs) > 1 else
                 "the mesh is not a valid bounding surface S:")
-        body = "\n".join(f"- {p.message}" for p in probs)
+        body = "\n".join(f"- {p.message}" + (f" (fix: {p.fix})" if p.fix else "") for p in probs)
         if len(probs) == 1:
             msg = f"{head} {probs[0].message}"
         else:
             msg = f"{head} ({len(probs)} problems):\n{body}"
-        err = InputError(msg)
+        fixes = {p.fix for p in probs}
+        err = InputError(msg, fix=probs[0].fix if len(probs) == 1 else
+                         (fixes.pop() if len(fixes) == 1 else "prepare_surface"))
         err.report = report
         raise err
     return V, F, (report.boundary_loops if openings else report.boundary_loops[0])
@@ -762,5 +784,5 @@ def surface_loop(V, F, name="S"):
     loops = boundary_loops(F)
     if len(loops) != 1:
         raise InputError(f"{name} must have exactly one boundary loop (the base), it has {len(loops)}; "
-                         f"cut it at the base first (core.cut_by_plane)")
+                         f"cut it at the base first", fix="cut_by_plane")
     return V, F, loops[0]

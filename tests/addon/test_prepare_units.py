@@ -110,13 +110,20 @@ def test_validate_reports_a_miswound_patch_in_one_line(addon, core):
     assert sel_faces == len(patch)                           # just the patch, not 99 % of the mesh
 
 
-def test_messages_name_buttons(addon):
-    for_ui = addon.cardiomap_addon.messages.for_ui
-    msg = ("3 faces wound against their neighbours: fix it with core.repair.make_winding_consistent; "
-           "press Prepare Surface first (Python: core.prepare_surface), or cut with core.cut_by_plane")
-    out = for_ui(msg)
-    assert "Repair Surface" in out and "Cut at Plane" in out and "core." not in out
-    assert "(Python" not in out
+def test_messages_name_buttons(addon, core):
+    messages = addon.cardiomap_addon.messages
+    V, F = core.synthetic.hemisphere(20.0, 2.0)
+    F = np.concatenate([F, F[:1]])                             # a duplicate face
+    with pytest.raises(core.InputError) as e:
+        core.require_bounding_surface(V, F)
+    assert e.value.fix == "repair_surface" and "(fix: repair_surface)" in str(e.value)
+    out = messages.for_ui(e.value, "LV: ")
+    assert out == f"LV: {e.value.text} [Repair Surface]" and "core." not in out and "fix:" not in out
+    note = core.Note("the cut removed 70 % of the area", "warning", "propose_base_plane")
+    assert messages.ui_level(note) == {'WARNING'} and messages.for_ui(note).endswith("[Add Cut Plane]")
+    assert messages.ui_level(core.Note("fine")) == {'INFO'} and messages.for_ui("plain") == "plain"
+    import inspect
+    assert "import re" not in inspect.getsource(messages)      # nothing reads the engine's prose
 
 
 def test_septal_landmarks_follow_the_engines_snapping_rule(addon, core):

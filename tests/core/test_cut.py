@@ -139,7 +139,7 @@ def test_triangle_min_angles():
 @pytest.mark.parametrize("frame", FRAMES)
 def test_bivme_lv_cut_is_valid(frame):
     V, F = bivme("LV", frame)
-    with pytest.raises(InputError, match=r"2 boundary loops \(sizes 48, 24"):
+    with pytest.raises(InputError, match=r"2 openings \(boundary loops of 48, 24"):
         require_bounding_surface(V, F)
     V2, F2, info = cut_by_plane(V, F, *propose_base_plane(V, F))
     r = validate_surface(V2, F2)
@@ -152,12 +152,12 @@ def test_bivme_rv_repair_then_cut_is_valid(frame):
     V, F = bivme("RV", frame)
     # as shipped: two sheets (free wall, septum) with a duplicated seam
     with pytest.raises(InputError, match=r"(?s)80 vertices sit at the same position.*2 "
-                                         r"separate components.*4 boundary loops") as e:
+                                         r"separate components.*4 openings") as e:
         require_bounding_surface(V, F)
     assert e.value.report.n_components == 2
     Vr, Fr, log = repair_surface(V, F, steps=("merge_duplicate_vertices",
                                               "make_winding_consistent"))
-    with pytest.raises(InputError, match=r"S has 2 boundary loops \(sizes 40, 32"):
+    with pytest.raises(InputError, match=r"S has 2 openings \(boundary loops of 40, 32"):
         require_bounding_surface(Vr, Fr)
     V2, F2, info = cut_by_plane(Vr, Fr, *propose_base_plane(Vr, Fr))
     r = validate_surface(V2, F2)

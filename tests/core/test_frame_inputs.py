@@ -77,3 +77,18 @@ def test_automatic_landmarks_on_surfaces_with_openings(bivme):
     assert fi.base_loop == 0 and not fi.warnings
     sens = core.landmark_sensitivity(VL, FL, "LV", (left, right), tol=0.2, max_steps=2)
     assert [r.name for r in sens] == ["left", "right", "apex"] and all(r.changes for r in sens)
+
+
+def test_sensitivity_warns_only_where_the_map_amplifies_a_move():
+    V, F = synthetic.hemisphere(20.0, 2.0)
+    il, ir, ap = synthetic.hemisphere_landmarks(V, F)
+    res = core.landmark_sensitivity(V, F, "LV", (il, ir), apex=ap, max_steps=2)
+    assert all(g < core.constants.SENSITIVITY_WARN_GAIN for r in res for g in r.gains.values())
+    assert not any(n.warning for r in res for n in r.notes)
+    loop = core.boundary_loops(F)[0]
+    k = int(np.flatnonzero(loop == il)[0])
+    opposite = int(loop[(k + len(loop) // 2 - 1) % len(loop)])   # almost opposite: the bisector swings
+    res = core.landmark_sensitivity(V, F, "LV", (il, opposite), apex=ap, max_steps=1)
+    left = res[0]
+    assert left.gains[1] >= core.constants.SENSITIVITY_WARN_GAIN
+    assert [n.level for n in left.notes] == ["warning"] and left.notes[0].fix == "septal"

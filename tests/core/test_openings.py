@@ -19,8 +19,9 @@ def _bivme(v, k="000", prepare=True):
 
 def test_raw_rv_seam_asks_for_prepare_surface():
     V, F = _bivme("RV", prepare=False)
-    with pytest.raises(core.InputError, match="seam of duplicated vertices.*Prepare Surface"):
+    with pytest.raises(core.InputError, match="seam of duplicated vertices.*prepare_surface") as e:
         core.propose_base_plane(V, F)
+    assert e.value.fix == "prepare_surface"
 
 
 def test_a_wall_hole_does_not_move_the_plane():
@@ -40,7 +41,9 @@ def test_cut_report_says_what_it_removed_first():
     s = info.summary()
     assert info.n_removed_vertices == np.count_nonzero(info.vertex_map < 0) > 0
     assert 0.3 < info.area_removed < 0.45                 # the whole outflow tract goes
-    assert s.startswith("WARNING: the cut removed") and "% of the area" in s.splitlines()[0]
+    assert s.startswith("removed ") and "% of the area" in s.splitlines()[0] and "WARNING" not in s
+    assert [n.level for n in info.notes] == ["info"]      # a cut below the valve rings: no warning
+    assert info.area_removed < core.constants.CUT_REMOVED_WARN
     assert "boundary loop(s) left" in s
     apex = np.argmin(V[:, 2])
     tip = V[apex] + [0, 0, 3.0]                          # a small cap off the lowest point

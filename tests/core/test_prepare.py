@@ -143,7 +143,7 @@ def test_closed_mesh_says_cut():
     V = np.concatenate([V, V[loop].mean(axis=0)[None]])
     c = len(V) - 1
     cap = np.stack([np.roll(loop, -1), loop, np.full(len(loop), c)], axis=1)
-    with pytest.raises(core.InputError, match="Cut at Plane"):
+    with pytest.raises(core.InputError, match="cut it at the base.*fix: cut_by_plane"):
         prepare_surface(V, np.concatenate([F, cap]), max_hole_perimeter=1.0)
 
 

@@ -83,7 +83,8 @@ def test_square_with_hole_two_loops():
     hole = r.boundary_loops[1]
     x, y = V[hole, 0], V[hole, 1]
     assert 0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y) == pytest.approx(-1.0)
-    with pytest.raises(InputError, match=r"2 boundary loops \(sizes 12, 4"):
+    with pytest.raises(InputError, match=r"2 openings \(boundary loops of 12, 4 vertices\).*"
+                                         r"fix: cut_by_plane"):
         require_bounding_surface(V, F)
 
 
@@ -127,7 +128,7 @@ def test_flipped_face():
     assert codes(r) == {"inconsistent_winding"}
     edges = {tuple(e) for e in r.inconsistent_winding_edges.tolist()}
     assert all(set(e) <= set(F[3].tolist()) for e in edges)
-    with pytest.raises(InputError, match="make_winding_consistent"):
+    with pytest.raises(InputError, match="rewind them.*fix: repair_surface"):
         require_bounding_surface(V, F)
 
 
@@ -137,7 +138,7 @@ def test_duplicate_face_regardless_of_order():
     r = validate_surface(V, F)
     assert r.duplicate_faces.tolist() == [8, 9]
     assert codes(r) == {"duplicate_faces"}    # not also reported as non-manifold
-    with pytest.raises(InputError, match="remove_duplicate_faces"):
+    with pytest.raises(InputError, match="duplicate an earlier face.*fix: repair_surface"):
         require_bounding_surface(V, F)
 
 
@@ -174,7 +175,7 @@ def test_components_and_unreferenced():
     assert r.component_sizes.tolist() == [8, 1]
     comp = [p for p in r.problems if p.code == "components"][0]
     assert comp.indices.tolist() == [9, 10, 11] and comp.element == "vertex"   # to select
-    with pytest.raises(InputError, match="2 separate components.*keep_largest_component"):
+    with pytest.raises(InputError, match="2 separate components.*keep the largest.*fix: repair_surface"):
         require_bounding_surface(V2, F2)
 
 
