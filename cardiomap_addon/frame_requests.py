@@ -16,6 +16,7 @@ from .. import core
 from ..core import InputError, check_heart_size, synthetic
 from . import bridge, cache, preferences
 from .landmarks import check_landmarks, follow_landmarks, landmark_indices
+from .messages import text_of
 from .props import hemisphere_radius, voxel_size
 from .selection import is_mesh
 
@@ -100,7 +101,7 @@ def hemisphere_request(context, surface_req, like=None):
     the mesh mapped), with the source's settings."""
     radius = bridge.reference_size_mm(context.scene, like)
     V, F = synthetic.hemisphere(radius, radius / HEMISPHERE_EDGES_PER_RADIUS)
-    left, right, apex = synthetic.hemisphere_landmarks(V, F)
+    left, right, apex = synthetic.hemisphere_landmarks(V, F, surface_req.settings.ventricle)
     folder, limit = _cache_place(context)
     return FrameRequest(f"hemisphere {radius:g} mm", V, F, surface_req.settings,
                         (int(left), int(right)), int(apex), folder, limit)
@@ -132,7 +133,7 @@ def frame_status(context, ob):
         left, right, apex = landmark_indices(ob)
         key = frame_settings(ob).cache_key(V, F, septal=(left, right), apex=apex)
     except InputError as exc:
-        return [f"Frame: {s.frame_info}", f"Settings need attention: {exc}"], False
+        return [f"Frame: {s.frame_info}", f"Settings need attention: {text_of(exc)}"], False
     lines = [f"Frame: {s.frame_info}", s.frame_built]
     if key != s.frame_key:
         return lines + ["Stale: the mesh, landmarks or settings changed; press Build Frame"], False

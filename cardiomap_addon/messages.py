@@ -28,6 +28,7 @@ FIX_BUTTONS = {
     "max_area_removed": "the input mesh (check what was removed)",
     "dilation": "Dilation",
     "closing": "Closing",
+    "mirror": "mirror the mesh back (Object > Mirror, then Apply Scale)",
 }
 
 

@@ -19,7 +19,8 @@ from bpy.props import IntProperty, StringProperty
 
 from ..core import InputError
 from . import selection
-from .landmarks import follow_landmarks, position_property, record_position, recorded_property, still_there
+from .landmarks import (follow_landmarks, position_property, record_position, recorded_property, still_there,
+                        world_property, world_set_property)
 
 __all__ = ["CLASSES", "CardioMapNamedLandmark", "named_landmarks", "landmark_pairs", "draw"]
 
@@ -31,6 +32,8 @@ class CardioMapNamedLandmark(bpy.types.PropertyGroup):
                         description="Vertex index of this landmark on the bounding surface")
     vertex_at: position_property("vertex")
     vertex_recorded: recorded_property("vertex")
+    vertex_world: world_property("vertex")
+    vertex_world_set: world_set_property("vertex")
 
 
 def named_landmarks(ob):

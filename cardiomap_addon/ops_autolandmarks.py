@@ -62,7 +62,7 @@ def _check_surface(ob, V, F):
     try:
         return core.check_frame_inputs(V, F)
     except InputError as exc:
-        raise InputError(f"{ob.name}: {exc}", fix=exc.fix) from None
+        raise InputError(f"{ob.name}: {exc.text}", fix=exc.fix) from None
 
 
 def _show_landmarks(context, ob, indices):

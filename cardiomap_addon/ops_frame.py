@@ -65,6 +65,35 @@ class CARDIOMAP_OT_set_landmark(bpy.types.Operator):
         return {'FINISHED'}
 
 
+class CARDIOMAP_OT_swap_septal(bpy.types.Operator):
+    """Swap Septal Left and Septal Right (Left is the inferior, Right the anterior RV insertion)"""
+
+    bl_idname = "cardiomap.swap_septal"
+    bl_label = "Swap Septal"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        why = _surface_why_not(context, idle=False)
+        if not why and min(context.active_object.cardiomap.septal_left,
+                           context.active_object.cardiomap.septal_right) < 0:
+            why = "Set both septal landmarks first"
+        return selection.poll(cls, context, why)
+
+    def execute(self, context):
+        ob = context.active_object
+        s = ob.cardiomap
+        for a in ("", "_at", "_recorded"):
+            left, right = getattr(s, "septal_left" + a), getattr(s, "septal_right" + a)
+            left = tuple(left) if a == "_at" else left
+            right = tuple(right) if a == "_at" else right
+            setattr(s, "septal_left" + a, right)
+            setattr(s, "septal_right" + a, left)
+        self.report({'INFO'}, f"{ob.name}: septal left = vertex {s.septal_left}, right = vertex "
+                              f"{s.septal_right} (swapped)")
+        return {'FINISHED'}
+
+
 class CARDIOMAP_OT_clear_landmarks(bpy.types.Operator):
     """Forget the landmarks of the active bounding surface"""
 
@@ -180,5 +209,5 @@ class CARDIOMAP_OT_flatten_surface(_SurfaceJobOperator, bpy.types.Operator):
         return worker.Job(compute, finish, f"Flatten {req.name}")
 
 
-CLASSES = [CARDIOMAP_OT_set_landmark, CARDIOMAP_OT_clear_landmarks, CARDIOMAP_OT_build_frame,
-           CARDIOMAP_OT_flatten_surface, CARDIOMAP_OT_clear_frame_cache]
+CLASSES = [CARDIOMAP_OT_set_landmark, CARDIOMAP_OT_swap_septal, CARDIOMAP_OT_clear_landmarks,
+           CARDIOMAP_OT_build_frame, CARDIOMAP_OT_flatten_surface, CARDIOMAP_OT_clear_frame_cache]

@@ -78,8 +78,8 @@ class CARDIOMAP_PT_landmarks(_SurfacePanel, bpy.types.Panel):
         layout = self.layout
         s = context.active_object.cardiomap
         col = layout.column(align=True)
-        col.label(text=f"Septal left: {_landmark_text(s.septal_left)}")
-        col.label(text=f"Septal right: {_landmark_text(s.septal_right)}")
+        col.label(text=f"Septal left (inferior insertion): {_landmark_text(s.septal_left)}")
+        col.label(text=f"Septal right (anterior insertion): {_landmark_text(s.septal_right)}")
         col.label(text="Apex: automatic" if s.apex_auto else f"Apex: {_landmark_text(s.apex)}")
         if context.mode == 'EDIT_MESH':
             row = layout.row(align=True)
@@ -91,6 +91,7 @@ class CARDIOMAP_PT_landmarks(_SurfacePanel, bpy.types.Panel):
         layout.prop(s, "apex_auto")
         row = layout.row(align=True)
         row.prop(context.scene.cardiomap, "show_landmarks")
+        row.operator("cardiomap.swap_septal", text="", icon='ARROW_LEFTRIGHT')
         row.operator("cardiomap.clear_landmarks", text="", icon='X')
         _draw_automatic_landmarks(layout.box(), s)
         named_landmarks.draw(layout, context, context.active_object)

@@ -13,12 +13,12 @@ on a mesh whose unit is mm (1 unit = 1 mm) the numbers keep their meaning.
 """
 
 import bpy
-from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty,
+from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty, FloatVectorProperty,
                        IntProperty, PointerProperty, StringProperty)
 
 from ..core.constants import DEFAULT_HEMISPHERE_RADIUS, DEFAULT_RADIAL_EXPONENT, SENSITIVITY_TOL
 from . import bridge, preferences
-from .landmarks import position_property, recorded_property
+from .landmarks import position_property, recorded_property, world_property, world_set_property
 from .named_landmarks import CardioMapNamedLandmark
 from .selection import is_mesh
 
@@ -47,8 +47,10 @@ LENGTH_UNITS = [
     ("METRE", "m", "One unit of the mesh is 1 m"),
 ]
 LANDMARKS = [
-    ("SEPTAL_LEFT", "Septal Left", "Left septal landmark P_L on the base edge"),
-    ("SEPTAL_RIGHT", "Septal Right", "Right septal landmark P_R on the base edge"),
+    ("SEPTAL_LEFT", "Septal Left", "P_L: the INFERIOR (posterior) RV insertion on the base edge, where "
+     "the septum meets the free wall towards the diaphragm"),
+    ("SEPTAL_RIGHT", "Septal Right", "P_R: the ANTERIOR RV insertion on the base edge, where the septum "
+     "meets the free wall towards the chest"),
     ("APEX", "Apex", "Apex landmark (automatic unless set)"),
 ]
 
@@ -96,9 +98,11 @@ class CardioMapObjectSettings(bpy.types.PropertyGroup):
     ventricle: EnumProperty(name="Ventricle", items=VENTRICLES, default="LV",
                             description="Which ventricle this surface bounds")
     septal_left: IntProperty(name="Septal Left", default=-1, min=-1,
-                             description="Vertex index of P_L on the base edge (-1: not set)")
+                             description="Vertex index of P_L, the inferior (posterior) RV insertion "
+                                         "on the base edge (-1: not set)")
     septal_right: IntProperty(name="Septal Right", default=-1, min=-1,
-                              description="Vertex index of P_R on the base edge (-1: not set)")
+                              description="Vertex index of P_R, the anterior RV insertion on the "
+                                          "base edge (-1: not set)")
     apex: IntProperty(name="Apex", default=-1, min=-1,
                       description="Vertex index of the apex (used when Automatic Apex is off)")
     septal_left_at: position_property("septal_left")
@@ -107,6 +111,20 @@ class CardioMapObjectSettings(bpy.types.PropertyGroup):
     septal_left_recorded: recorded_property("septal_left")
     septal_right_recorded: recorded_property("septal_right")
     apex_recorded: recorded_property("apex")
+    septal_left_world: world_property("septal_left")
+    septal_right_world: world_property("septal_right")
+    apex_world: world_property("apex")
+    septal_left_world_set: world_set_property("septal_left")
+    septal_right_world_set: world_set_property("septal_right")
+    apex_world_set: world_set_property("apex")
+    landmarks_centroid: FloatVectorProperty(name="Centroid when landmarks were set", size=3,
+                                            options={'HIDDEN'},
+                                            description="Local centroid of the mesh when a landmark was "
+                                                        "last recorded (to tell a whole-mesh transform)")
+    landmarks_vertex_count: IntProperty(name="Vertices when landmarks were set", default=0,
+                                        options={'HIDDEN'},
+                                        description="Vertex count of the mesh when a landmark was "
+                                                    "last recorded (to say which edit removed one)")
     apex_auto: BoolProperty(name="Automatic Apex", default=True,
                             description="Find the apex as the point farthest from the base")
     named_landmarks: CollectionProperty(type=CardioMapNamedLandmark, name="Named Landmarks",

@@ -34,7 +34,7 @@ class InputError(CardioMapError, ValueError):
 
     def __str__(self):
         text = self.text
-        return f"{text} (fix: {self.fix})" if self.fix and f"({self.fix}" not in text else text
+        return f"{text} (fix: {self.fix})" if self.fix and "(fix: " not in text else text
 
 
 class ComputationError(CardioMapError, RuntimeError):

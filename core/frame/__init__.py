@@ -10,6 +10,7 @@
 - :mod:`.depth`       arc length to H, the normalized depth d
 - :mod:`.settings`    :class:`FrameSettings`: validated, immutable, defaults from constants, cache key
 - :mod:`.inputs`      :func:`check_frame_inputs`: what build_frame checks first, for every caller
+- :mod:`.orientation` which septal landmark is which (the handedness convention) and its check
 - :mod:`.openings`    several openings of S: base loop, temporary closing, holes in the disk, flags
 - :mod:`.build`       :func:`build_frame`, :class:`Frame` (forward / inverse), save / :func:`load_frame`
 - :mod:`.transfer`    points of one heart into another heart's frame (optionally landmark-steered)

@@ -83,7 +83,7 @@ def _surface(V, F, name):
     try:
         return check_frame_inputs(V, F)
     except InputError as exc:
-        raise InputError(f"{name}: {exc}", fix=exc.fix) from None
+        raise InputError(f"{name}: {exc.text}", fix=exc.fix) from None
 
 
 def lv_septal_from_rv(V, F, rv_landmark_points):

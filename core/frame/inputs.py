@@ -16,6 +16,7 @@ from ..errors import InputError, info, warning
 from ..mesh.surface import require_bounding_surface
 from .align import Landmarks, apex_auto, resolve_septal
 from .openings import apex_of_openings, choose_base_loop
+from .orientation import check_septal_order
 
 __all__ = ["FrameInputs", "check_frame_inputs"]
 
@@ -170,4 +171,7 @@ def check_frame_inputs(vertices, faces, septal=None, apex=None, settings=None, *
                                  f"it yourself, or fill that hole (prepare_surface)", fix="apex")
     else:
         a = _check_apex(V, loops, k_base, apex)
-    return FrameInputs(V, F, loops, k_base, tuple(resolved), tuple(snaps), a, apex is None, notes)
+    fi = FrameInputs(V, F, loops, k_base, tuple(resolved), tuple(snaps), a, apex is None, notes)
+    if None not in resolved:
+        fi.notes += check_septal_order(fi, "LV" if settings is None else settings.ventricle)
+    return fi

@@ -77,24 +77,26 @@ def _boundary_nearest_azimuth(V, F, azimuths_deg):
     return loop[np.argmin(d, axis=1)]
 
 
-def hemisphere_landmarks(V, F):
+def hemisphere_landmarks(V, F, ventricle="LV"):
     """Suggested landmarks of a :func:`hemisphere`: septal boundary points and apex.
 
     Parameters
     ----------
     V : (n, 3) float, mm
     F : (m, 3) int
+    ventricle : "LV" or "RV": the order follows the septal convention of that ventricle
+        (:mod:`core.frame.orientation`; the RV's septum faces the other way)
 
     Returns
     -------
     i_left, i_right : int
         Boundary vertices nearest to azimuth -60 and +60 degrees (about the centroid of the
-        boundary loop, in the xy plane).
+        boundary loop, in the xy plane); for the RV, +60 and -60.
     apex : int
         The lowest vertex (the pole, index 0 for :func:`hemisphere`).
     """
     V, F = _as_mesh(V, F)
-    i_left, i_right = _boundary_nearest_azimuth(V, F, [-60.0, 60.0])
+    i_left, i_right = _boundary_nearest_azimuth(V, F, [-60.0, 60.0] if ventricle == "LV" else [60.0, -60.0])
     return int(i_left), int(i_right), int(np.argmin(V[:, 2]))
 
 

@@ -35,7 +35,8 @@ def test_build_frame_runs_the_same_check():
     assert fi.septal == (fr.landmarks.left, fr.landmarks.right) and fi.septal[0] != near
     assert fi.apex == fr.landmarks.apex and fi.snap_distances == fr.landmarks.snap_distances
     assert [n.text for n in fi.notes] == [n.text for n in fr.report.notes[:len(fi.notes)]]
-    assert [n.level for n in fi.notes] == ["warning"] and fi.notes[0].fix == "septal"
+    assert [n.level for n in fi.notes[:1]] == ["warning"] and fi.notes[0].fix == "septal"
+    assert [n.fix for n in fi.warnings] == ["septal"]            # the septal order is fine
     for bad, words in (((il, il), "same boundary vertex"), ((il, len(V) + 3), "not a vertex of S"),
                        ((int(ap), ir), "farther than")):
         with pytest.raises(core.InputError, match=words) as e1:

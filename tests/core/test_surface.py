@@ -213,7 +213,7 @@ def test_several_problems_in_one_message():
     with pytest.raises(InputError) as e:
         require_bounding_surface(V, F)
     msg = str(e.value)
-    assert "3 problems" in msg and "NaN/inf" in msg and "duplicate" in msg and "2 boundary" in msg
+    assert "3 problems" in msg and "NaN/inf" in msg and "duplicate" in msg and "2 openings" in msg
 
 
 def test_inputs_not_modified():

@@ -302,7 +302,7 @@ def test_tube_patterns_reject_bad_settings(lv):
         longitudinal_tubes(*lv, apex=10 ** 7)
     V, F = lv
     holed = F[~np.any(F == 0, axis=1)]            # a hole at the apex: two boundary loops
-    with pytest.raises(InputError, match="2 openings"):
+    with pytest.raises(InputError, match="2 boundary loops"):
         circumferential_tubes(V, holed)
 
 
