@@ -60,6 +60,23 @@ def named_landmarks(ob):
     return out
 
 
+def match_text(source_ob, target_ob):
+    """One line saying which named landmarks of two surfaces matched by name (for Transfer)."""
+    a = [item.name.strip() for item in source_ob.cardiomap.named_landmarks if item.vertex >= 0]
+    b = [item.name.strip() for item in target_ob.cardiomap.named_landmarks if item.vertex >= 0]
+    if not a and not b:
+        return "no named landmarks on either surface: the transfer follows the septal landmarks and apex"
+    common = [n for n in a if n in b]
+    only_a, only_b = [n for n in a if n not in b], [n for n in b if n not in a]
+    parts = [f"named landmarks matched by name: {', '.join(common)}" if common else
+             "no named landmark matched by name: the transfer follows the septal landmarks and apex"]
+    if only_a:
+        parts.append(f"only on {source_ob.name}: {', '.join(only_a)}")
+    if only_b:
+        parts.append(f"only on {target_ob.name}: {', '.join(only_b)}")
+    return "; ".join(parts)
+
+
 def landmark_pairs(source_ob, target_ob):
     """(k, 2) int array of (source vertex, target vertex) for the names both surfaces carry,
     or None when they share none; main thread. Raises InputError for bad landmarks."""

@@ -95,7 +95,7 @@ class CARDIOMAP_OT_swap_septal(bpy.types.Operator):
 
 
 class CARDIOMAP_OT_clear_landmarks(bpy.types.Operator):
-    """Forget the landmarks of the active bounding surface"""
+    """Forget the landmarks of the active bounding surface (septal, apex and named ones)"""
 
     bl_idname = "cardiomap.clear_landmarks"
     bl_label = "Clear Landmarks"
@@ -109,7 +109,11 @@ class CARDIOMAP_OT_clear_landmarks(bpy.types.Operator):
         s = context.active_object.cardiomap
         s.septal_left = s.septal_right = s.apex = -1
         s.apex_auto = True
+        n_named = len(s.named_landmarks)
+        s.named_landmarks.clear()
         s.frame_key = ""
+        self.report({'INFO'}, f"{context.active_object.name}: septal landmarks, apex and "
+                              f"{n_named} named landmark(s) cleared")
         return {'FINISHED'}
 
 

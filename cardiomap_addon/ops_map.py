@@ -65,6 +65,9 @@ def map_job(context, kind, report):
              if kind == "TRANSFER" else None)       # names both surfaces carry (issue 13)
     for note in src.notes + (dst.notes if dst is not None else []):
         report({'INFO'}, note)
+    if kind == "TRANSFER":
+        report({'INFO'}, named_landmarks.match_text(context.active_object.cardiomap.surface,
+                                                    context.scene.cardiomap.target))
 
     def compute(progress):
         build_to = 0.3 if dst is None else 0.2

@@ -36,7 +36,7 @@ def _counterparts(core, hearts, s_idx):
     return [int(np.argmin(np.linalg.norm(T.vertices - p, axis=1))) for p in P]
 
 
-def test_named_landmarks_steer_transfer(core, hearts):
+def test_named_landmarks_steer_transfer(core, hearts, capfd):
     s_idx = _interior(core, hearts.S, 2)
     t_idx = _counterparts(core, hearts, s_idx)
     for name, i, j in zip(("pm anterior", "pm posterior"), s_idx[::-1], t_idx):
@@ -50,6 +50,7 @@ def test_named_landmarks_steer_transfer(core, hearts):
     assert len(hearts.S.cardiomap.named_landmarks) == 2
     activate(hearts.M)
     assert bpy.ops.cardiomap.transfer() == {'FINISHED'}
+    assert "named landmarks matched by name: pm anterior, pm posterior" in capfd.readouterr().out
     pairs = np.array([[s_idx[0], t_idx[0]], [s_idx[1], t_idx[1]]])
     S, T = hearts.frame(core, "S"), hearts.frame(core, "T")
     expected = core.transfer(world_mm(hearts.M), S, T, landmarks=pairs, return_flags=True)[0]
@@ -60,10 +61,13 @@ def test_named_landmarks_steer_transfer(core, hearts):
     np.testing.assert_allclose(lands, T.vertices[pairs[:, 1]], atol=1e-6)
 
 
-def test_transfer_without_shared_names_is_the_plain_transfer(core, hearts):
+def test_transfer_without_shared_names_is_the_plain_transfer(core, hearts, capfd):
     assert _name_vertex(hearts.S, _interior(core, hearts.S, 1)[0], "only on S") == {'FINISHED'}
     activate(hearts.M)
+    capfd.readouterr()
     assert bpy.ops.cardiomap.transfer() == {'FINISHED'}
+    out = capfd.readouterr().out
+    assert "no named landmark matched by name" in out and "only on S: only on S" in out, out
     plain = core.transfer(world_mm(hearts.M), hearts.frame(core, "S"), hearts.frame(core, "T"),
                           return_flags=True)[0]
     np.testing.assert_allclose(_transferred(), plain, atol=1e-3)
@@ -152,8 +156,8 @@ def test_named_landmark_whose_vertex_is_deleted_is_cleared_not_moved(core, heart
     assert _name_vertex(hearts.T, _interior(core, hearts.T, 1)[0], "mark") == {'FINISHED'}
     delete_vertex(hearts.S, mark)                       # the landmark's own vertex is gone
     activate(hearts.M)
-    with pytest.raises(RuntimeError, match=f"named landmark 'mark' \\(vertex {mark}\\) no longer "
-                                           "exist.*cleared.*Add Named Landmark 'mark'"):
+    with pytest.raises(RuntimeError, match=f"named landmark 'mark' \\(vertex {mark}: 1 vertices were "
+                                           "deleted.*no longer exist.*cleared.*Add Named Landmark 'mark'"):
         bpy.ops.cardiomap.transfer()
     assert hearts.S.cardiomap.named_landmarks[0].vertex == -1
     with pytest.raises(RuntimeError, match="landmark 'mark' is not set.*pick it again"):
@@ -174,3 +178,11 @@ def test_add_cut_plane_offers_the_consistent_rules(core, rule, kw):
     origin, normal = core.propose_base_plane(V, F, rule=rule, **kw)
     np.testing.assert_allclose(M[:3, 3] * mm, origin, atol=1e-3)
     np.testing.assert_allclose(M[:3, 2] / np.linalg.norm(M[:3, 2]), normal, atol=1e-5)
+
+
+def test_clear_landmarks_clears_the_named_ones_too(core, hearts):
+    assert _name_vertex(hearts.S, _interior(core, hearts.S, 1)[0], "pm anterior") == {'FINISHED'}
+    activate(hearts.S)
+    assert bpy.ops.cardiomap.clear_landmarks() == {'FINISHED'}
+    s = hearts.S.cardiomap
+    assert len(s.named_landmarks) == 0 and (s.septal_left, s.septal_right) == (-1, -1)

@@ -24,7 +24,8 @@ def test_panels_draw_for_each_kind_of_object(core):
     assert ("operator", "cardiomap.extract_surface") in logs["M"]["CARDIOMAP_PT_prepare"]
     assert ("operator", "cardiomap.validate_surface") in logs["S"]["CARDIOMAP_PT_prepare"]
     left = hearts.landmarks_S[0]
-    assert ("label", f"Septal left: vertex {left}") in logs["S"]["CARDIOMAP_PT_landmarks"]
+    assert ("label", f"Septal left (inferior insertion): vertex {left}") in \
+        logs["S"]["CARDIOMAP_PT_landmarks"]
     activate(hearts.S)                          # Edit Mode shows the landmark buttons
     bpy.ops.object.mode_set(mode='EDIT')
     try:
