@@ -13,9 +13,10 @@ from datetime import datetime
 import numpy as np
 
 from .. import core
-from ..core import InputError, check_heart_size, require_bounding_surface, synthetic
+from ..core import InputError, check_heart_size, synthetic
 from . import bridge, cache, preferences
 from .landmarks import check_landmarks, follow_landmarks, landmark_indices
+from .messages import text_of
 from .props import hemisphere_radius, voxel_size
 from .selection import is_mesh
 
@@ -65,7 +66,8 @@ def _cache_place(context):
 
 
 def _checked_surface(context, ob):
-    """(V mm, F, notes) of surface ``ob`` with its landmarks followed and checked."""
+    """(V mm, F, settings, notes) of surface ``ob`` with its landmarks followed and checked by
+    the engine (``core.check_frame_inputs``: base loop, snapping, apex, as Build Frame)."""
     if not is_mesh(ob):
         raise InputError("select a mesh object with the role Bounding Surface")
     if ob.cardiomap.role != 'SURFACE':
@@ -75,16 +77,10 @@ def _checked_surface(context, ob):
     V, F = bridge.mesh_to_arrays(ob, context.scene)
     if len(F) == 0:
         raise InputError(f"{ob.name} is empty (no faces): select the bounding surface's mesh")
-    try:
-        _, _, loops = require_bounding_surface(V, F, openings=True)
-    except InputError as exc:
-        raise InputError(f"{ob.name}: {exc}") from None
-    left = ob.cardiomap.septal_left           # the base: the loop nearest the left landmark
-    loop = (min(loops, key=lambda lp: float(np.linalg.norm(V[lp] - V[left], axis=1).min()))
-            if 0 <= left < len(V) else loops[0])
-    check_landmarks(ob, V, loop)
+    settings = frame_settings(ob, context)
+    check_landmarks(ob, V, F, settings)
     check_heart_size(V, f"{ob.name} (mesh unit {bridge.mesh_unit(ob, context.scene)[1]})")
-    return V, F, notes
+    return V, F, settings, notes
 
 
 def frame_request(context, ob):
@@ -93,10 +89,10 @@ def frame_request(context, ob):
     Landmarks whose vertex moved to another index after an edit are followed (a note says
     so); a landmark whose vertex is gone is cleared and the error says to pick it again.
     """
-    V, F, notes = _checked_surface(context, ob)
+    V, F, settings, notes = _checked_surface(context, ob)
     left, right, apex = landmark_indices(ob)
     folder, limit = _cache_place(context)
-    return FrameRequest(ob.name, V, F, frame_settings(ob, context), (int(left), int(right)),
+    return FrameRequest(ob.name, V, F, settings, (int(left), int(right)),
                         None if apex is None else int(apex), folder, limit, notes=notes)
 
 
@@ -105,7 +101,7 @@ def hemisphere_request(context, surface_req, like=None):
     the mesh mapped), with the source's settings."""
     radius = bridge.reference_size_mm(context.scene, like)
     V, F = synthetic.hemisphere(radius, radius / HEMISPHERE_EDGES_PER_RADIUS)
-    left, right, apex = synthetic.hemisphere_landmarks(V, F)
+    left, right, apex = synthetic.hemisphere_landmarks(V, F, surface_req.settings.ventricle)
     folder, limit = _cache_place(context)
     return FrameRequest(f"hemisphere {radius:g} mm", V, F, surface_req.settings,
                         (int(left), int(right)), int(apex), folder, limit)
@@ -137,7 +133,7 @@ def frame_status(context, ob):
         left, right, apex = landmark_indices(ob)
         key = frame_settings(ob).cache_key(V, F, septal=(left, right), apex=apex)
     except InputError as exc:
-        return [f"Frame: {s.frame_info}", f"Settings need attention: {exc}"], False
+        return [f"Frame: {s.frame_info}", f"Settings need attention: {text_of(exc)}"], False
     lines = [f"Frame: {s.frame_info}", s.frame_built]
     if key != s.frame_key:
         return lines + ["Stale: the mesh, landmarks or settings changed; press Build Frame"], False

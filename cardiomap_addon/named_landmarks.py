@@ -19,7 +19,8 @@ from bpy.props import IntProperty, StringProperty
 
 from ..core import InputError
 from . import selection
-from .landmarks import follow_landmarks, position_property, record_position, recorded_property, still_there
+from .landmarks import (follow_landmarks, position_property, record_position, recorded_property, still_there,
+                        world_property, world_set_property)
 
 __all__ = ["CLASSES", "CardioMapNamedLandmark", "named_landmarks", "landmark_pairs", "draw"]
 
@@ -31,6 +32,8 @@ class CardioMapNamedLandmark(bpy.types.PropertyGroup):
                         description="Vertex index of this landmark on the bounding surface")
     vertex_at: position_property("vertex")
     vertex_recorded: recorded_property("vertex")
+    vertex_world: world_property("vertex")
+    vertex_world_set: world_set_property("vertex")
 
 
 def named_landmarks(ob):
@@ -55,6 +58,23 @@ def named_landmarks(ob):
                              f"{n} vertices (was it edited?); pick it again")
         out[name] = int(item.vertex)
     return out
+
+
+def match_text(source_ob, target_ob):
+    """One line saying which named landmarks of two surfaces matched by name (for Transfer)."""
+    a = [item.name.strip() for item in source_ob.cardiomap.named_landmarks if item.vertex >= 0]
+    b = [item.name.strip() for item in target_ob.cardiomap.named_landmarks if item.vertex >= 0]
+    if not a and not b:
+        return "no named landmarks on either surface: the transfer follows the septal landmarks and apex"
+    common = [n for n in a if n in b]
+    only_a, only_b = [n for n in a if n not in b], [n for n in b if n not in a]
+    parts = [f"named landmarks matched by name: {', '.join(common)}" if common else
+             "no named landmark matched by name: the transfer follows the septal landmarks and apex"]
+    if only_a:
+        parts.append(f"only on {source_ob.name}: {', '.join(only_a)}")
+    if only_b:
+        parts.append(f"only on {target_ob.name}: {', '.join(only_b)}")
+    return "; ".join(parts)
 
 
 def landmark_pairs(source_ob, target_ob):

@@ -6,11 +6,11 @@ import bpy
 import numpy as np
 from bpy.props import EnumProperty
 
-from ..core import InputError, require_bounding_surface
+from ..core import InputError
 from . import bridge, cache, results, selection, worker
 from .frame_requests import frame_request, record_frame
-from .landmarks import LANDMARK_ATTR, check_landmark, record_position
-from .messages import for_ui
+from .landmarks import LANDMARK_ATTR, check_new_landmark, record_position
+from .messages import for_ui, ui_level
 from .props import LANDMARKS
 
 __all__ = ["CLASSES", "frame_notes"]
@@ -18,9 +18,7 @@ __all__ = ["CLASSES", "frame_notes"]
 
 def frame_notes(frame, name):
     """``[(level, text)]`` of a frame's remarks: WARNING for those needing attention, else INFO."""
-    attention = set(frame.report.warnings)
-    return [({'WARNING'} if note in attention else {'INFO'}, f"{name}: {note}")
-            for note in frame.report.notes]
+    return [(ui_level(note), for_ui(note, f"{name}: ")) for note in frame.report.notes]
 
 
 def _surface_why_not(context, idle=True):
@@ -48,9 +46,7 @@ class CARDIOMAP_OT_set_landmark(bpy.types.Operator):
             return {'CANCELLED'}
         V, F = bridge.mesh_to_arrays(ob, context.scene)
         try:
-            _, _, loops = require_bounding_surface(V, F, openings=True)
-            loop = min(loops, key=lambda lp: float(np.linalg.norm(V[lp] - V[index], axis=1).min()))
-            check_landmark(self.landmark, index, V, loop, ob.name)
+            check_new_landmark(ob, self.landmark, index, V, F)
         except InputError as exc:
             self.report({'ERROR'}, for_ui(exc))
             return {'CANCELLED'}
@@ -69,8 +65,37 @@ class CARDIOMAP_OT_set_landmark(bpy.types.Operator):
         return {'FINISHED'}
 
 
+class CARDIOMAP_OT_swap_septal(bpy.types.Operator):
+    """Swap Septal Left and Septal Right (Left is the inferior, Right the anterior RV insertion)"""
+
+    bl_idname = "cardiomap.swap_septal"
+    bl_label = "Swap Septal"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        why = _surface_why_not(context, idle=False)
+        if not why and min(context.active_object.cardiomap.septal_left,
+                           context.active_object.cardiomap.septal_right) < 0:
+            why = "Set both septal landmarks first"
+        return selection.poll(cls, context, why)
+
+    def execute(self, context):
+        ob = context.active_object
+        s = ob.cardiomap
+        for a in ("", "_at", "_recorded"):
+            left, right = getattr(s, "septal_left" + a), getattr(s, "septal_right" + a)
+            left = tuple(left) if a == "_at" else left
+            right = tuple(right) if a == "_at" else right
+            setattr(s, "septal_left" + a, right)
+            setattr(s, "septal_right" + a, left)
+        self.report({'INFO'}, f"{ob.name}: septal left = vertex {s.septal_left}, right = vertex "
+                              f"{s.septal_right} (swapped)")
+        return {'FINISHED'}
+
+
 class CARDIOMAP_OT_clear_landmarks(bpy.types.Operator):
-    """Forget the landmarks of the active bounding surface"""
+    """Forget the landmarks of the active bounding surface (septal, apex and named ones)"""
 
     bl_idname = "cardiomap.clear_landmarks"
     bl_label = "Clear Landmarks"
@@ -84,7 +109,11 @@ class CARDIOMAP_OT_clear_landmarks(bpy.types.Operator):
         s = context.active_object.cardiomap
         s.septal_left = s.septal_right = s.apex = -1
         s.apex_auto = True
+        n_named = len(s.named_landmarks)
+        s.named_landmarks.clear()
         s.frame_key = ""
+        self.report({'INFO'}, f"{context.active_object.name}: septal landmarks, apex and "
+                              f"{n_named} named landmark(s) cleared")
         return {'FINISHED'}
 
 
@@ -188,5 +217,5 @@ class CARDIOMAP_OT_flatten_surface(_SurfaceJobOperator, bpy.types.Operator):
         return worker.Job(compute, finish, f"Flatten {req.name}")
 
 
-CLASSES = [CARDIOMAP_OT_set_landmark, CARDIOMAP_OT_clear_landmarks, CARDIOMAP_OT_build_frame,
-           CARDIOMAP_OT_flatten_surface, CARDIOMAP_OT_clear_frame_cache]
+CLASSES = [CARDIOMAP_OT_set_landmark, CARDIOMAP_OT_swap_septal, CARDIOMAP_OT_clear_landmarks,
+           CARDIOMAP_OT_build_frame, CARDIOMAP_OT_flatten_surface, CARDIOMAP_OT_clear_frame_cache]

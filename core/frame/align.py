@@ -23,8 +23,9 @@ from ..common.geometry import signed_areas_2d
 from ..mesh.surface import surface_loop
 from .tps import thin_plate_spline_warp
 
-__all__ = ["Landmarks", "boundary_centroid", "apex_auto", "snap_to_boundary", "landmark_indices",
-           "resolve_landmarks", "radial_warp", "radial_unwarp", "align_flat_map", "AlignedMap"]
+__all__ = ["Landmarks", "boundary_centroid", "apex_auto", "snap_to_boundary", "given_septal",
+           "landmark_indices", "resolve_septal", "resolve_landmarks", "radial_warp", "radial_unwarp",
+           "align_flat_map", "AlignedMap"]
 
 
 @dataclass
@@ -97,63 +98,96 @@ def _vertex_index(i):
     return int(f)
 
 
+def given_septal(V, septal):
+    """The septal landmarks given so far as vertex indices of ``V`` -> (left or None, right or None).
+
+    ``septal`` is None or a pair whose entries are vertex indices or None (not set yet).  Raises
+    InputError for anything else: an index must be an integer (a float of integral value counts;
+    2208.5 is refused, never taken as 2208) and a vertex of ``V``.
+    """
+    if septal is None:
+        return (None, None)
+    try:
+        pair = tuple(septal)
+        if len(pair) != 2:
+            raise ValueError("not a pair")
+        pair = tuple(None if i is None else _vertex_index(i) for i in pair)
+    except (TypeError, ValueError, IndexError, KeyError, OverflowError):
+        raise InputError(f"septal must be two vertex indices (i_left, i_right), integers, got {septal!r}",
+                         fix="septal") from None
+    n = len(V)
+    for name, i in zip(("left septal", "right septal"), pair):
+        if i is not None and not 0 <= i < n:
+            raise InputError(f"the {name} landmark {i} is not a vertex of S (it has {n} vertices, "
+                             f"indices 0..{n - 1}); pick a vertex of the bounding surface", fix="septal")
+    return pair
+
+
 def landmark_indices(V, septal, apex=None):
     """Septal pair and apex as vertex indices of ``V`` -> (i_left, i_right, apex or None).
 
     Raises InputError for anything but two integers (a float of integral value counts) and an
-    optional third, each a vertex of ``V``: 2208.5 is refused, never taken as 2208.
+    optional third, each a vertex of ``V`` (see :func:`given_septal`).
     """
-    n = len(V)
-    try:
-        i_left, i_right = (_vertex_index(septal[0]), _vertex_index(septal[1]))
-        if len(septal) != 2:
-            raise ValueError("not a pair")
-    except (TypeError, ValueError, IndexError, KeyError, OverflowError):
-        raise InputError(f"septal must be two vertex indices (i_left, i_right), integers, got {septal!r}") \
-            from None
+    i_left, i_right = given_septal(V, septal)
+    if i_left is None or i_right is None:
+        raise InputError(f"septal must be two vertex indices (i_left, i_right), integers, got {septal!r}",
+                         fix="septal")
     if apex is not None:
         try:
             apex = _vertex_index(apex)
         except (TypeError, ValueError, OverflowError):
-            raise InputError(f"the apex must be a vertex index (an integer) or None, got {apex!r}") from None
-    named = (("left septal", i_left), ("right septal", i_right))
-    for name, i in named + ((("apex", apex),) if apex is not None else ()):
-        if not 0 <= i < n:
-            raise InputError(f"the {name} landmark {i} is not a vertex of S (it has {n} vertices, "
-                             f"indices 0..{n - 1}); pick a vertex of the bounding surface")
+            raise InputError(f"the apex must be a vertex index (an integer) or None, got {apex!r}",
+                             fix="apex") from None
+        n = len(V)
+        if not 0 <= apex < n:
+            raise InputError(f"the apex landmark {apex} is not a vertex of S (it has {n} vertices, "
+                             f"indices 0..{n - 1}); pick a vertex of the bounding surface", fix="apex")
     return i_left, i_right, apex
 
 
+def resolve_septal(V, loop, septal):
+    """Septal landmarks onto the base loop -> ((left, right), (snap mm, snap mm)).
+
+    An entry of ``septal`` may be None (not given; stays None). A landmark off ``loop`` is
+    snapped to its nearest vertex if it lies within :func:`septal_snap_tolerance` of it.
+    Raises InputError for one farther than that, or both on one vertex.
+    """
+    on_b = set(np.asarray(loop).tolist())
+    snaps = [0.0, 0.0]
+    lr = list(septal)
+    tol = septal_snap_tolerance(V, loop)
+    for k, name in enumerate(("left", "right")):
+        if lr[k] is not None and lr[k] not in on_b:
+            near, dist = snap_to_boundary(V, loop, lr[k])
+            if dist > tol:
+                raise InputError(f"the {name} septal landmark (vertex {lr[k]}) is {dist:.1f} mm from the "
+                                 f"base edge, farther than the {tol:.1f} mm ({C.SEPTAL_SNAP_MAX_EDGES:g} "
+                                 f"boundary edge lengths) a landmark is snapped: pick a vertex on the base "
+                                 f"edge, e.g. vertex {near}, the nearest one", fix="septal")
+            lr[k], snaps[k] = near, dist
+    if lr[0] is not None and lr[0] == lr[1]:
+        raise InputError(f"both septal landmarks are the same boundary vertex ({lr[0]}"
+                         f"{', after snapping to the boundary' if any(snaps) else ''}); pick two "
+                         "distinct vertices on the boundary of S where the septum meets the free wall",
+                         fix="septal")
+    return tuple(lr), tuple(snaps)
+
+
 def resolve_landmarks(V, loop, septal, apex=None):
-    """Check and complete the landmarks -> :class:`Landmarks`.
+    """Check and complete the landmarks -> :class:`Landmarks` (one base loop; see
+    :func:`core.check_frame_inputs` for a surface with several openings).
 
     Septal landmarks off the base loop are snapped to its nearest vertex if they lie within
     :func:`septal_snap_tolerance` of it.  Raises InputError for indices out of range, a
     septal landmark farther from the base loop than that, or both septal landmarks on one vertex.
     """
     i_left, i_right, apex = landmark_indices(V, septal, apex)
-    on_b = set(np.asarray(loop).tolist())
-    snaps = [0.0, 0.0]
-    lr = [i_left, i_right]
-    tol = septal_snap_tolerance(V, loop)
-    for k, name in enumerate(("left", "right")):
-        if lr[k] not in on_b:
-            near, dist = snap_to_boundary(V, loop, lr[k])
-            if dist > tol:
-                raise InputError(f"the {name} septal landmark (vertex {lr[k]}) is {dist:.1f} mm from the "
-                                 f"base "
-                                 f"edge, farther than the {tol:.1f} mm ({C.SEPTAL_SNAP_MAX_EDGES:g} boundary "
-                                 f"edge lengths) a landmark is snapped: pick a vertex on the base edge, e.g. "
-                                 f"vertex {near}, the nearest one")
-            lr[k], snaps[k] = near, dist
-    if lr[0] == lr[1]:
-        raise InputError(f"both septal landmarks are the same boundary vertex ({lr[0]}"
-                         f"{', after snapping to the boundary' if any(snaps) else ''}); pick two "
-                         "distinct vertices on the boundary of S where the septum meets the free wall")
+    lr, snaps = resolve_septal(V, loop, (i_left, i_right))
     if apex is None:
         return Landmarks(lr[0], lr[1], apex_auto(V, loop=loop), True, tuple(snaps))
     apex = int(apex)
-    if apex in on_b:
+    if apex in set(np.asarray(loop).tolist()):
         raise InputError(f"the apex landmark {apex} lies on the boundary of S; the apex must be an "
                          "interior vertex (or leave it automatic)")
     return Landmarks(lr[0], lr[1], apex, False, tuple(snaps))

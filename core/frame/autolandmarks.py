@@ -19,12 +19,15 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
-from ..errors import InputError
+from ..errors import InputError, info, warning
 from ..common.geometry import segment_triangle_intersections
 from ..common.progress import reporter
-from ..constants import DEFAULT_RADIAL_EXPONENT, SENSITIVITY_TOL
+from ..constants import DEFAULT_RADIAL_EXPONENT, SENSITIVITY_TOL, SENSITIVITY_WARN_GAIN
 from .align import Landmarks, align_flat_map, apex_auto, boundary_centroid, domain_centre, radial_warp
-from ..mesh.surface import edge_topology, surface_loop
+from .inputs import check_frame_inputs
+from .openings import close_openings
+from .settings import FrameSettings
+from ..mesh.surface import edge_topology
 
 __all__ = ["apex_auto", "lv_septal_from_rv", "propose_rv_insertions", "landmark_sensitivity",
            "LandmarkInfo", "Sensitivity"]
@@ -58,10 +61,14 @@ class LandmarkInfo:
     notes: list = field(default_factory=list)
 
 
-def _lateral(V_lv, loop_lv, towards):
-    """Unit vector a x s (a: LV long axis apex->base, s: from the LV base centre to ``towards``)."""
-    c = boundary_centroid(V_lv, loop_lv)
-    a = c - V_lv[apex_auto(V_lv, loop=loop_lv)]
+def _lateral(fi, towards):
+    """Unit vector a x s (a: LV long axis apex->base, s: from the LV base centre to ``towards``).
+
+    ``fi``: :class:`~core.frame.inputs.FrameInputs` of S_LV (its base loop and apex).
+    """
+    V_lv = fi.vertices
+    c = boundary_centroid(V_lv, fi.loop)
+    a = c - V_lv[fi.apex]
     a /= np.linalg.norm(a)
     s = towards - c
     s -= (s @ a) * a
@@ -69,6 +76,14 @@ def _lateral(V_lv, loop_lv, towards):
         raise InputError("the RV lies on the LV long axis; left and right are undefined. Check "
                          "that both surfaces are of the same heart, in the same coordinates")
     return np.cross(a, s / np.linalg.norm(s))
+
+
+def _surface(V, F, name):
+    """:func:`~core.frame.inputs.check_frame_inputs` of a surface named ``name`` in its errors."""
+    try:
+        return check_frame_inputs(V, F)
+    except InputError as exc:
+        raise InputError(f"{name}: {exc.text}", fix=exc.fix) from None
 
 
 def lv_septal_from_rv(V, F, rv_landmark_points):
@@ -82,7 +97,8 @@ def lv_septal_from_rv(V, F, rv_landmark_points):
     ----------
     V : (n, 3) float, mm
     F : (m, 3) int
-        S_LV, one boundary loop.
+        S_LV, with one or several openings: the rays start from the centroid of its base loop,
+        the longest (see :func:`core.check_frame_inputs`).
     rv_landmark_points : (2, 3) float, mm
         The RV landmarks (left, right), e.g. ``S_RV_V[[i_left, i_right]]``.
 
@@ -95,9 +111,11 @@ def lv_septal_from_rv(V, F, rv_landmark_points):
     Raises
     ------
     InputError
-        Bad surface (not one loop), bad points, or both rays landing on one boundary vertex.
+        Bad surface, bad points, or both rays landing on one boundary vertex.
     """
-    V, F, loop = surface_loop(V, F, "S_LV")
+    fi = _surface(V, F, "S_LV")
+    V, F, loop = fi.vertices, fi.faces, fi.loop
+    notes = list(fi.notes)
     P = np.asarray(rv_landmark_points, float)
     if P.shape != (2, 3) or not np.all(np.isfinite(P)):
         raise InputError(f"rv_landmark_points must be a finite (2, 3) array (left, right), "
@@ -105,7 +123,7 @@ def lv_septal_from_rv(V, F, rv_landmark_points):
     c = boundary_centroid(V, loop)
     reach = 4.0 * float(np.ptp(V, axis=0).max()) + float(np.linalg.norm(P - c, axis=1).max())
     tri = V[F]
-    out, pts, hit, dist, notes = [], np.zeros((2, 3)), np.zeros(2, bool), np.zeros(2), []
+    out, pts, hit, dist = [], np.zeros((2, 3)), np.zeros(2, bool), np.zeros(2)
     bpts = V[loop]
     for k in range(2):
         d = P[k] - c
@@ -125,17 +143,18 @@ def lv_septal_from_rv(V, F, rv_landmark_points):
             off = np.linalg.norm(bpts - c - along[:, None] * d, axis=1)
             j = int(np.argmin(off))
             pts[k] = c + along[j] * d
-            notes.append(f"the ray towards RV landmark {k} misses S_LV (it leaves through the base); "
-                         f"took the boundary vertex closest to the ray ({off[j]:.2f} mm from it)")
+            notes.append(info(f"the ray towards RV landmark {k} misses S_LV (it leaves through an "
+                              f"opening); took the base vertex closest to the ray ({off[j]:.2f} mm from it)"))
         out.append(int(loop[j]))
         dist[k] = float(np.linalg.norm(V[loop[j]] - pts[k]))
     if out[0] == out[1]:
         raise InputError(f"both RV landmarks map to the same LV boundary vertex {out[0]}; check that "
                          f"S_LV and the RV landmarks are of the same heart, in the same coordinates")
-    lat = _lateral(V, loop, P.mean(0))
+    lat = _lateral(fi, P.mean(0))
     if (V[out[0]] - V[out[1]]) @ lat > 0:
-        notes.append("the given RV landmarks are ordered right-then-left by the convention of "
-                     "core.autolandmarks (left on the side of -(long axis x septal direction))")
+        notes.append(warning("the given RV landmarks are ordered right-then-left (the right, anterior "
+                             "insertion first): the LV landmarks follow their order; swap the RV "
+                             "septal landmarks if that was not meant", fix="septal"))
     return out[0], out[1], LandmarkInfo(points=pts, hit=hit, distances=dist, notes=notes)
 
 
@@ -178,10 +197,11 @@ def propose_rv_insertions(V_lv, F_lv, V_rv, F_rv):
     ----------
     V_lv : (n, 3) float, mm
     F_lv : (m, 3) int
-        S_LV (one boundary loop), same heart and coordinates as S_RV.
+        S_LV, same heart and coordinates as S_RV; one or several openings.
     V_rv : (p, 3) float, mm
     F_rv : (q, 3) int
-        S_RV (one boundary loop).
+        S_RV, one or several openings: the septal stretch is sought on its base loop, the
+        longest (see :func:`core.check_frame_inputs`).
 
     Returns
     -------
@@ -196,8 +216,8 @@ def propose_rv_insertions(V_lv, F_lv, V_rv, F_rv):
     InputError
         Bad surfaces, or no clear septal stretch (the RV boundary is nowhere near the LV).
     """
-    V_lv, F_lv, loop_lv = surface_loop(V_lv, F_lv, "S_LV")
-    V_rv, F_rv, loop_rv = surface_loop(V_rv, F_rv, "S_RV")
+    fi_lv, fi_rv = _surface(V_lv, F_lv, "S_LV"), _surface(V_rv, F_rv, "S_RV")
+    V_lv, V_rv, loop_rv = fi_lv.vertices, fi_rv.vertices, fi_rv.loop
     d, _ = cKDTree(V_lv).query(V_rv[loop_rv])
     thr = _septal_threshold(d)
     near = d <= thr
@@ -210,11 +230,12 @@ def propose_rv_insertions(V_lv, F_lv, V_rv, F_rv):
     idx = (start + np.arange(length)) % len(loop_rv)
     stretch = loop_rv[idx]
     ends = np.array([stretch[0], stretch[-1]])
-    lat = _lateral(V_lv, loop_lv, boundary_centroid(V_rv, loop_rv))
+    lat = _lateral(fi_lv, boundary_centroid(V_rv, loop_rv))
     if (V_rv[ends[0]] - V_rv[ends[1]]) @ lat > 0:
         ends = ends[::-1]
     dist = d[[idx[0], idx[-1]]] if ends[0] == stretch[0] else d[[idx[-1], idx[0]]]
-    notes = [f"septal stretch: {length} of {len(loop_rv)} boundary vertices within {thr:.1f} mm of S_LV"]
+    notes = fi_lv.notes + fi_rv.notes + [
+        info(f"septal stretch: {length} of {len(loop_rv)} base vertices within {thr:.1f} mm of S_LV")]
     return int(ends[0]), int(ends[1]), LandmarkInfo(points=V_rv[ends], hit=np.ones(2, bool),
                                                     distances=dist, threshold=float(thr),
                                                     stretch=stretch, notes=notes)
@@ -237,12 +258,21 @@ class Sensitivity:
         The corresponding distance (arc length along ∂S, or straight distance for the apex).
     changes : dict[int, float]
         Max displacement of surface_uv (flat units) for each step tried.
+    gains : dict[int, float]
+        For each step tried, that change over how far the landmark itself moved in the flat
+        map (about 1 where the map follows the landmark; ``SENSITIVITY_WARN_GAIN`` or more:
+        the map amplifies a misplacement).
+    notes : list of :class:`core.Note`
+        A warning where one step's gain reaches ``SENSITIVITY_WARN_GAIN``; information where
+        one step already exceeds ``tol`` (the tolerance is finer than the mesh).
     """
 
     name: str
     steps: int
     distance_mm: float
     changes: dict = field(default_factory=dict)
+    gains: dict = field(default_factory=dict)
+    notes: list = field(default_factory=list)
 
 
 def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=SENSITIVITY_TOL, max_steps=16,
@@ -259,10 +289,11 @@ def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=SENSITIVITY_TOL
     ----------
     V : (n, 3) float, mm
     F : (m, 3) int
-        S, one boundary loop.
+        S, one or several openings (the base: the loop holding the septal landmarks; the
+        others closed for the flat map as :func:`core.build_frame` does).
     ventricle : {"LV", "RV"}
     septal : (int, int)
-        Boundary vertices (i_left, i_right).
+        Septal landmarks (i_left, i_right), checked and snapped as by :func:`core.check_frame_inputs`.
     apex : int, optional
         Apex vertex (default :func:`apex_auto`).
     tol : float
@@ -280,18 +311,18 @@ def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=SENSITIVITY_TOL
     list of Sensitivity
         For "left", "right", "apex".
     """
-    V, F, loop = surface_loop(V, F, "S")
     if ventricle not in ("LV", "RV"):
-        raise InputError(f"ventricle must be 'LV' or 'RV', got {ventricle!r}")
+        raise InputError(f"ventricle must be 'LV' or 'RV', got {ventricle!r}", fix="ventricle")
     if not tol > 0:
-        raise InputError(f"tol must be > 0, got {tol}")
-    i_l, i_r = int(septal[0]), int(septal[1])
-    a = apex_auto(V, F) if apex is None else int(apex)
+        raise InputError(f"tol must be > 0, got {tol}", fix="tol")
+    if septal is None or None in tuple(septal):
+        raise InputError("septal landmarks are missing: pass septal=(i_left, i_right)", fix="septal")
+    fi = check_frame_inputs(V, F, septal, apex, FrameSettings(ventricle=ventricle))
+    V, loop, inner = fi.vertices, fi.loop, fi.openings
+    Vc, Fc, _ = close_openings(V, fi.faces, inner)      # as build_frame flattens S
+    F = fi.faces
+    (i_l, i_r), a = fi.septal, fi.apex
     pos = {int(v): k for k, v in enumerate(loop)}
-    for name, i in (("left", i_l), ("right", i_r)):
-        if i not in pos:
-            raise InputError(f"the {name} septal landmark {i} is not on the boundary of S; pick a "
-                             f"boundary vertex (core.frame.align.snap_to_boundary)")
     n, b = len(V), len(loop)
 
     expo = DEFAULT_RADIAL_EXPONENT[ventricle] if radial_exponent is None else float(radial_exponent)
@@ -303,7 +334,7 @@ def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=SENSITIVITY_TOL
 
     def uv(l, r, ap):
         tell(where["fraction"], f"flat map with landmarks {l}, {r}, apex {ap}")
-        flat = align_flat_map(V, F, loop, ventricle, Landmarks(l, r, ap, apex is None)).uv[:n]
+        flat = align_flat_map(Vc, Fc, loop, ventricle, Landmarks(l, r, ap, apex is None)).uv[:n]
         return radial_warp(flat, expo, centre)
 
     base = uv(i_l, i_r, a)
@@ -314,10 +345,10 @@ def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=SENSITIVITY_TOL
     onb[loop] = True
     result = []
     for i_name, name in enumerate(("left", "right", "apex")):
-        changes, ok_steps, ok_mm = {}, 0, 0.0
+        changes, gains, ok_steps, ok_mm = {}, {}, 0, 0.0
         for i_step, s in enumerate(steps_tried):
             where["fraction"] = (i_name + i_step / len(steps_tried)) / 3
-            worst, far_mm = 0.0, np.inf
+            worst, far_mm, gain = 0.0, np.inf, 0.0
             if name == "apex":
                 ring = _ring(A, a, s) & ~onb
                 cand = np.flatnonzero(ring)
@@ -326,7 +357,9 @@ def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=SENSITIVITY_TOL
                 dv = V[cand] - V[a]
                 pick = np.unique([cand[np.argmax(dv @ e)] for e in _tangent_dirs(dv)])
                 for p in pick:
-                    worst = max(worst, _moved(uv(i_l, i_r, int(p)), base))
+                    change = _moved(uv(i_l, i_r, int(p)), base)
+                    worst = max(worst, change)
+                    gain = max(gain, change / max(float(np.linalg.norm(base[p] - base[a])), 1e-12))
                 far_mm = float(np.linalg.norm(V[pick] - V[a], axis=1).min())
             else:
                 k0 = pos[i_l if name == "left" else i_r]
@@ -338,18 +371,39 @@ def landmark_sensitivity(V, F, ventricle, septal, apex=None, tol=SENSITIVITY_TOL
                         continue
                     l, r = (moved, i_r) if name == "left" else (i_l, moved)
                     try:
-                        worst = max(worst, _moved(uv(l, r, a), base))
+                        change = _moved(uv(l, r, a), base)
                     except InputError:
-                        worst = np.inf
+                        change = np.inf
+                    worst = max(worst, change)
+                    own = float(np.linalg.norm(base[moved] - base[loop[k0]]))
+                    gain = max(gain, change / max(own, 1e-12))
                     walked = (k0 + np.arange(s)) % b if sgn > 0 else (k0 - 1 - np.arange(s)) % b
                     far_mm = min(far_mm, float(seg[walked].sum()))
-            changes[s] = worst
+            changes[s], gains[s] = worst, gain
             if worst > tol:
                 break
             ok_steps, ok_mm = s, far_mm
-        result.append(Sensitivity(name, ok_steps, float(ok_mm), changes))
+        result.append(Sensitivity(name, ok_steps, float(ok_mm), changes, gains,
+                                  _sensitivity_notes(name, ok_steps, changes, gains, tol)))
     tell(1.0, "landmark sensitivity done")
     return result
+
+
+def _sensitivity_notes(name, steps, changes, gains, tol):
+    """Notes of one landmark's sensitivity (see :class:`Sensitivity`)."""
+    what = "apex" if name == "apex" else f"{name} septal landmark"
+    one = "one ring of neighbours" if name == "apex" else "one base vertex"
+    fix = "apex" if name == "apex" else "septal"
+    first = gains.get(1, 0.0)
+    if first >= SENSITIVITY_WARN_GAIN:
+        return [warning(f"moving the {what} by {one} changes the flat map {first:.1f} x as much as the "
+                        f"landmark itself moves there (from {SENSITIVITY_WARN_GAIN:g} x on the map "
+                        f"amplifies a misplacement): place it carefully", fix=fix)]
+    if steps == 0 and 1 in changes:
+        return [info(f"moving the {what} by {one} already changes the flat map by {changes[1]:.3f}, "
+                     f"more than the tolerance {tol:g}, but no more than the landmark itself moves "
+                     f"(gain {first:.1f}): the tolerance is finer than the mesh", fix="tol")]
+    return []
 
 
 def _moved(uv, base):

@@ -16,7 +16,7 @@ import numpy as np
 
 from .. import constants as C
 from ..errors import InputError, MappingWarning
-from .align import landmark_indices, septal_snap_tolerance
+from .align import given_septal, septal_snap_tolerance
 from .base import base_frame
 
 __all__ = ["OpeningGeometry", "choose_base_loop", "close_openings", "fan_caps", "opening_geometry",
@@ -49,18 +49,19 @@ def choose_base_loop(V, loops, septal, base_loop=None):
         return int(base_loop), f"base loop {int(base_loop)} chosen by base_loop ({names})"
     if len(loops) == 1:
         return 0, ""
-    il, ir, _ = landmark_indices(V, septal)
-    holding = [k for k, lp in enumerate(loops) if il in lp and ir in lp]
+    given = [i for i in given_septal(V, septal) if i is not None]
+    what = "both septal landmarks" if len(given) == 2 else "the septal landmark"
+    holding = [k for k, lp in enumerate(loops) if all(i in lp for i in given)]
     if len(holding) == 1:
-        return holding[0], f"base loop {holding[0]} holds both septal landmarks ({names})"
-    worst = np.array([max(np.linalg.norm(V[lp] - V[il], axis=1).min(),
-                          np.linalg.norm(V[lp] - V[ir], axis=1).min()) for lp in loops])
+        return holding[0], f"base loop {holding[0]} holds {what} ({names})"
+    worst = np.array([max(np.linalg.norm(V[lp] - V[i], axis=1).min() for i in given) for lp in loops])
     k = int(np.argmin(worst))
     if worst[k] <= septal_snap_tolerance(V, loops[k]):
-        return k, f"base loop {k} is the one nearest both septal landmarks ({names})"
-    raise InputError(f"S has {len(loops)} openings ({names}) and no one of them holds both septal landmarks "
-                     f"(vertices {il}, {ir}): pick both landmarks on the base opening, or name the base "
-                     f"with base_loop= (an index into core.boundary_loops(F))")
+        return k, f"base loop {k} is the one nearest {what} ({names})"
+    raise InputError(f"S has {len(loops)} openings ({names}) and no one of them holds {what} "
+                     f"(vertices {', '.join(map(str, given))}): pick the septal landmarks on the base "
+                     f"opening, or name the base loop (base_loop, an index into boundary_loops(F))",
+                     fix="base_loop")
 
 
 def close_openings(V, F, inner):
@@ -211,11 +212,11 @@ def base_with_openings(V, loops, k, apex, voxel_size):
     if rise <= tol:
         return base
     ok = [j for j in range(len(loops)) if j != k and _rise(V, loops, j, apex, voxel_size)[1] <= tol]
-    fix = (f"choose loop {ok[0]} as the base (base_loop={ok[0]}), which keeps the others below it, or cut "
+    fix = (f"choose loop {ok[0]} as the base (base_loop), which keeps the others below it, or cut "
            if ok else "cut ")
     raise InputError(f"with boundary loop {k} as the base, S rises {rise:.1f} mm above the base plane (an "
                      f"opening beyond the base, e.g. an outflow tract): the field is solved only below it; "
-                     f"{fix}that opening off (Cut at Plane; Python: core.mesh.openings.cut_openings)")
+                     f"{fix}that opening off (cut_openings)", fix="cut_openings")
 
 
 def check_same_openings(source_frame, target_frame):

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import constants as C
-from ..errors import InputError
+from ..errors import InputError, Note, warning
 from .holes import _MAX_HOLE_VERTICES, classify_loops, fill_hole
 from .repair import (RepairLog, _compose, _drop_faces, keep_largest_component, make_winding_consistent,
                      merge_duplicate_vertices, remove_degenerate_faces, remove_duplicate_faces,
@@ -93,6 +93,12 @@ class PrepareReport:
     n_faces: int = 0
     notes: list = field(default_factory=list)
     holes_kept: list = field(default_factory=list)
+
+    @property
+    def all_notes(self):
+        """``changes`` then ``notes``, each a :class:`core.Note` (a removed or added area above
+        ``AREA_CHANGE_NOTICE``: a warning; the rest information)."""
+        return [Note.from_value(c) for c in self.changes + self.notes]
 
     def summary(self):
         """Human-readable text: the headline, then one line per change."""
@@ -345,24 +351,28 @@ def prepare_surface(V, F, max_hole_perimeter=None, fill_holes=True, check_size=T
     loops, _ = _walk_boundary(F, len(V))
     if not loops:
         raise InputError("prepare_surface: the surface is closed (no opening left): cut it at the base "
-                         "with Add Cut Plane and Cut at Plane (Python: core.propose_base_plane and "
-                         "core.cut_by_plane)" + (f"; {len(filled)} small holes were filled, pass "
-                                                 f"fill_holes=False to keep them" if filled else ""))
+                         "(propose_base_plane proposes the plane, cut_by_plane cuts)"
+                         + (f"; {len(filled)} small holes were filled, pass fill_holes=False to keep "
+                            f"them" if filled else ""), fix="cut_by_plane")
     is_open, per = classify_loops(V, F, loops, max_hole_perimeter)
     kept = [(Opening(lp, p, V[lp].mean(axis=0)), o) for lp, p, o in zip(loops, per, is_open, strict=True)]
     openings, holes = [k for k, o in kept if o], [k for k, o in kept if not o]
     if holes:                          # never reported as openings: build_frame refuses them
-        changes.append(f"kept {len(holes)} hole(s) unfilled (perimeters "
-                       f"{', '.join(f'{h.perimeter:.1f}' for h in holes)} mm"
-                       + (", fill_holes=False" if not fill_holes else "") + "): they are holes, not "
-                       "openings, and build_frame refuses them; fill them (fill_holes=True) or cut them off")
+        changes.append(warning(f"kept {len(holes)} hole(s) unfilled (perimeters "
+                               f"{', '.join(f'{h.perimeter:.1f}' for h in holes)} mm"
+                               + (", fill_holes=False" if not fill_holes else "") + "): they are holes, "
+                               "not openings, and build_frame refuses them; fill them (fill_holes=True) "
+                               "or cut them off", fix="prepare_surface"))
     _final_check(V, F)
     changed = max(1.0 - area_kept, area_added)
     if changed > C.AREA_CHANGE_NOTICE:
-        changes.insert(0, f"NOTE: {100 * (1 - area_kept):.1f} % of the area was removed and "
-                          f"{100 * area_added:.1f} % added (more than {100 * C.AREA_CHANGE_NOTICE:g} %)")
+        changes.insert(0, warning(f"{100 * (1 - area_kept):.1f} % of the area was removed and "
+                                  f"{100 * area_added:.1f} % added (more than "
+                                  f"{100 * C.AREA_CHANGE_NOTICE:g} %): check the result",
+                                  fix="max_area_removed"))
     if not changes:
         changes.append("nothing to change: the mesh was already a valid S")
+    changes = [Note.from_value(c) for c in changes]         # the others are information
     rep = PrepareReport(area_kept=area_kept, area_added=area_added, changes=changes, openings=openings,
                         holes_filled=filled, vertex_map=log.vertex_map[:n_in], extent=extent,
                         n_vertices=len(V), n_faces=len(F), holes_kept=holes)

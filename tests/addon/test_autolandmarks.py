@@ -193,3 +193,80 @@ def test_panel_shows_the_automatic_landmark_buttons(heart):
     heart.RV.cardiomap.sensitivity = "Tolerance 0.01:; left 3: under 1 vertex; right 7: 2 vertices"
     log = draw("CARDIOMAP_PT_landmarks", bpy.context)
     assert ("label", "right 7: 2 vertices") in log
+
+
+BIVME = ROOT / "data" / "bivme_patient1"
+
+
+def _prepared(name, ventricle):
+    """A biv-me surface as the README's route makes it: OBJ import, Prepare Surface (no cut)."""
+    before = set(bpy.data.objects)
+    assert bpy.ops.wm.obj_import(filepath=str(BIVME / f"patient1_{name}_ENDOCARDIAL_000.obj")) == {'FINISHED'}
+    (raw,) = [o for o in bpy.data.objects if o not in before]
+    activate(raw)
+    assert bpy.ops.cardiomap.prepare_surface() == {'FINISHED'}
+    ob = bpy.context.active_object
+    assert ob is not raw and ob.cardiomap.role == 'SURFACE'
+    ob.cardiomap.ventricle = ventricle
+    return ob
+
+
+def test_automatic_landmarks_on_prepared_surfaces_with_openings(core, addon, capfd):
+    lv, rv = _prepared("LV", 'LV'), _prepared("RV", 'RV')
+    for ob in (lv, rv):
+        assert len(core.boundary_loops(_faces(ob))) == 2            # valve openings kept
+    activate(rv)
+    lv.select_set(True)
+    assert bpy.ops.cardiomap.propose_rv_insertions() == {'FINISHED'}
+    bpy.ops.object.mode_set(mode='OBJECT')
+    VL, FL = world_mm(lv), _faces(lv)
+    VR, FR = world_mm(rv), _faces(rv)
+    i, j, _ = core.propose_rv_insertions(VL, FL, VR, FR)
+    assert (rv.cardiomap.septal_left, rv.cardiomap.septal_right) == (i, j)
+    lv.cardiomap.other_ventricle = rv
+    activate(lv)
+    assert bpy.ops.cardiomap.lv_septal_from_rv() == {'FINISHED'}
+    bpy.ops.object.mode_set(mode='OBJECT')
+    left, right, _ = core.lv_septal_from_rv(VL, FL, VR[[i, j]])
+    assert (lv.cardiomap.septal_left, lv.cardiomap.septal_right) == (left, right)
+    out = capfd.readouterr().out
+    assert "boundary loops" not in out and "WARNING" not in out, out
+    # and Build Frame takes the same landmarks on the same surfaces
+    for ob in (lv, rv):
+        ob.cardiomap.voxel_size = 1.5
+        activate(ob)
+        assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
+
+
+def test_swapped_septal_landmarks_are_reported_and_swap_septal_fixes_them(core, addon, heart):
+    VL, FL = heart.arrays("LV")
+    VR, FR = heart.arrays("RV")
+    i, j, _ = core.propose_rv_insertions(VL, FL, VR, FR)
+    left, right, _ = core.lv_septal_from_rv(VL, FL, VR[[i, j]])
+    addon_ = addon.cardiomap_addon
+    s = heart.LV.cardiomap
+
+    def warnings():
+        activate(heart.LV)
+        ob = heart.LV
+        V, F = addon_.bridge.mesh_to_arrays(ob, bpy.context.scene)
+        fi = addon_.landmarks.check_landmarks(ob, V, F, addon_.frame_requests.frame_settings(ob))
+        return [addon_.messages.for_ui(w) for w in fi.warnings]
+
+    assert pick(heart.LV, right, "SEPTAL_LEFT") == {'FINISHED'}        # each is a valid base vertex
+    assert pick(heart.LV, left, "SEPTAL_RIGHT") == {'FINISHED'}
+    (w,) = warnings()                                                   # what Build Frame reports
+    assert "septal landmarks look swapped" in w and w.endswith("[Swap Septal]") and "fix:" not in w
+    activate(heart.LV)
+    assert bpy.ops.cardiomap.swap_septal() == {'FINISHED'}
+    assert (s.septal_left, s.septal_right) == (left, right)
+    assert warnings() == []
+    # a mirror image (negative scale: left-handed world coordinates) of the same heart
+    heart.LV.scale = (-0.1, 0.1, 0.1)
+    bpy.context.view_layer.update()
+    (w,) = warnings()
+    assert "swapped" in w and "unless the mesh is mirrored" in w
+    activate(heart.LV)
+    log = draw("CARDIOMAP_PT_landmarks", bpy.context)
+    assert ("operator", "cardiomap.swap_septal") in log
+    assert any(kind == "label" and "inferior insertion" in str(text) for kind, text in log)
