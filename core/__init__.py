@@ -30,7 +30,7 @@ from .frame import (septal_snap_tolerance, FrameSettings, Frame, FrameReport, bu
                     transfer, apex_auto, lv_septal_from_rv, propose_rv_insertions, landmark_sensitivity,
                     LandmarkInfo, Sensitivity, LaplaceSolver, MultigridOptions, conjugate_gradient)
 from .frame import (FlatWarp, landmark_warp, correspondence_warp, landmark_pairs, landmark_reference,
-                    reference_warp)
+                    reference_warp, refine_warp, RefineReport)
 from .common import points_inside_closed, triangle_min_angles, nearest_on_surface
 from . import synthetic
 from . import analysis
@@ -58,5 +58,5 @@ __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "Map
            "cerqueira_segments", "disk_vs_planes", "segment_measures", "bullseye", "flat_map",
            "cylinder_top", "surface_view",
            "FlatWarp", "landmark_warp", "correspondence_warp", "landmark_pairs", "landmark_reference",
-           "reference_warp", "nearest_on_surface",
+           "reference_warp", "refine_warp", "RefineReport", "nearest_on_surface",
            "LaplaceSolver", "MultigridOptions", "conjugate_gradient"]

@@ -164,3 +164,11 @@ EXTRACT_EDT_FRACTION = 0.25       # mesh.extract: band share of the grid above w
 MIN_POINTS_PER_WORKER = 5000      # common.parallel: forked workers only pay off above this
 PROGRESS_PIECES_PER_WORKER = 16   # common.parallel: pieces per worker with a progress callback
 MIN_ITEMS_PER_THREAD = 2048       # common.parallel: points per interpolation thread, at least
+
+# --- automatic correspondence refinement (core.refine_warp, issue 20) ------------------------
+REFINE_STIFFNESS = (3000.0, 1000.0, 300.0, 300.0, 300.0)   # bending weight per round, x data scale
+REFINE_POSE_REFIT = (3,)          # re-fit the common (affine) pose before these rounds
+REFINE_MIN_AREA_REL = 0.05        # a flat triangle must keep this share of its area (fold margin)
+REFINE_RTOL = 1e-10               # relative residual of each round's Jacobi-PCG solve
+REFINE_MAXITER = 20000            # PCG iterations allowed per round
+REFINE_BACKOFF = 12               # halvings of a folding step before the round is skipped

@@ -12,6 +12,7 @@
 - :mod:`.openings`    several openings of S: base loop, temporary closing, holes in the disk, flags
 - :mod:`.build`       :func:`build_frame`, :class:`Frame` (forward / inverse), save / :func:`load_frame`
 - :mod:`.transfer`    points of one heart into another heart's frame (optionally landmark-steered)
+- :mod:`.refine`      automatic correspondence refinement: the flat-domain warp fitting two hearts
 - :mod:`.warp`        fold-free warps of the flat domain honouring landmark pairs exactly
 - :mod:`.warp_coarse` that warp on a triangulation of the landmarks, the apex and rim samples
 - :mod:`.warp_mesh`   such a warp re-expressed on a frame's flat mesh (none of its triangles folds)
@@ -21,8 +22,9 @@
 from .settings import FrameSettings
 from .build import Frame, FrameReport, SolvedField, build_frame, load_frame
 from .transfer import (transfer, correspondence_warp, landmark_pairs, landmark_reference,
-                       reference_warp)
+                       reference_warp, refine_warp)
 from .warp import FlatWarp, landmark_warp
+from .refine import RefineReport
 from .solver import LaplaceSolver, MultigridOptions, conjugate_gradient
 from .align import septal_snap_tolerance
 from .autolandmarks import (LandmarkInfo, Sensitivity, apex_auto, lv_septal_from_rv,
@@ -31,5 +33,5 @@ from .autolandmarks import (LandmarkInfo, Sensitivity, apex_auto, lv_septal_from
 __all__ = ["FrameSettings", "Frame", "FrameReport", "SolvedField", "build_frame", "load_frame", "transfer",
            "LandmarkInfo", "Sensitivity", "apex_auto", "lv_septal_from_rv", "propose_rv_insertions",
            "landmark_sensitivity", "FlatWarp", "landmark_warp", "correspondence_warp", "landmark_pairs",
-           "landmark_reference", "reference_warp", "septal_snap_tolerance", "LaplaceSolver",
-           "MultigridOptions", "conjugate_gradient"]
+           "landmark_reference", "reference_warp", "refine_warp", "RefineReport", "septal_snap_tolerance",
+           "LaplaceSolver", "MultigridOptions", "conjugate_gradient"]

@@ -18,12 +18,14 @@ from .align import radial_warp
 from .build import finish_mapping
 from .warp import check_named_landmarks, landmark_warp, rim_parameter, rim_point
 from .openings import check_same_openings
+from .refine import cached, check_refinable, fit_warp, remember
 
-__all__ = ["transfer", "correspondence_warp", "landmark_pairs", "landmark_reference", "reference_warp"]
+__all__ = ["transfer", "refine_warp", "correspondence_warp", "landmark_pairs", "landmark_reference",
+           "reference_warp"]
 
 
 def transfer(points, source_frame, target_frame, return_flags=False, workers=1, landmarks=None,
-             progress=None, return_coords=False):
+             progress=None, return_coords=False, refine=False):
     """Map points (n, 3) mm inside the source's S to the corresponding points inside the target's S.
 
     Parameters
@@ -41,6 +43,10 @@ def transfer(points, source_frame, target_frame, return_flags=False, workers=1, 
         with ``Cancelled``.
     return_coords : also return (first) the source's reference coordinates (n, 3) the points
         passed through (before any landmark warp).
+    refine : also warp the flat domain so that the two hearts' surfaces coincide
+        (:func:`core.refine_warp`: automatic, fold-free, exactly invertible; the landmark pairs
+        are its hard constraints).  Computed once per pair of frames and landmark pairs, then
+        cached.  False (default): the plain map, unchanged.
 
     Returns
     -------
@@ -52,7 +58,10 @@ def transfer(points, source_frame, target_frame, return_flags=False, workers=1, 
                          f"{target_frame.ventricle} frame: their planar domains differ (disk / half "
                          "disk); build the target frame with the same ventricle type")
     check_same_openings(source_frame, target_frame)
-    warp = None if landmarks is None else correspondence_warp(source_frame, target_frame, landmarks)
+    if refine:
+        warp = refine_warp(source_frame, target_frame, landmarks)
+    else:
+        warp = None if landmarks is None else correspondence_warp(source_frame, target_frame, landmarks)
     report = reporter(progress, "transfer")
     halves = (None, None) if progress is None else (lambda f, m: report(0.5 * f, m),
                                                     lambda f, m: report(0.5 + 0.5 * f, m))
@@ -72,6 +81,31 @@ def transfer(points, source_frame, target_frame, return_flags=False, workers=1, 
     if not return_coords:
         return result
     return (through, *result) if return_flags else (through, result)
+
+
+def refine_warp(source_frame, target_frame, landmarks=None):
+    """Automatic correspondence refinement: the warp :func:`transfer` applies with ``refine=True``.
+
+    A fold-free, exactly invertible warp of the flat domain (piecewise linear on the source's
+    flat mesh) fitted so that the source's surface lands on the target's; see
+    :mod:`core.frame.refine`.  ``landmarks`` as in :func:`transfer`: the pairs are hard
+    constraints of the fit (each source vertex lands exactly on its target vertex) and are
+    checked, and refused, before any work.  Cached with the pair of frames and the pairs.
+
+    Returns
+    -------
+    FlatWarp, with ``.refine_report`` (:class:`core.RefineReport`: how far apart the surfaces
+    were before and after).
+    """
+    check_refinable(source_frame, target_frame)
+    pairs = (np.zeros((0, 2), np.int64) if landmarks is None
+             else landmark_pairs(source_frame, target_frame, landmarks)[0])
+    warp = cached(source_frame, target_frame, pairs)
+    if warp is None:
+        start = correspondence_warp(source_frame, target_frame, pairs)   # checks; fold-free start
+        warp = fit_warp(source_frame, target_frame, pairs, start)
+        remember(source_frame, target_frame, pairs, warp)
+    return warp
 
 
 def landmark_pairs(source_frame, target_frame, landmarks):

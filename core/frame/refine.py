@@ -1,0 +1,347 @@
+"""Automatic correspondence refinement between two hearts' frames (issue 20).
+
+The plain transfer (source forward map, target inverse map) pairs the two hearts through their
+harmonic disks; that pairing is patient independent only up to a shape-dependent distortion of
+the flat domain (0.01-0.04 disk units between people, millimetres on the surface).
+:func:`refine_warp` computes a warp W of the flat domain that removes it: with W between the
+two maps, the source's surface point at flat position u lands on the target's surface point at
+W(u), and W is chosen so that the two surfaces coincide as well as possible.
+
+How (all deterministic, no manual alignment):
+
+1. Common pose.  The plain map already pairs every source vertex p_i with a target surface
+   point T(u_i) (T: the target's flat position -> its surface point, barycentric in its flat
+   map); the frames' apex, septal landmarks and long axis fix that pairing.  The affine map A
+   minimising sum_i a_i |A p_i - T(u_i)|^2 (a_i: vertex areas) puts the source in the target's
+   pose, size and proportions, whatever pose either heart was given in.  It is re-fitted once
+   from the refined pairing.
+2. Non-rigid fit in the flat domain (an ICP in the parameter domain, Amberg et al. 2007 style).
+   The unknowns are the warped flat positions Y_i of the source's flat-mesh vertices.  Each
+   round pairs every source vertex with the closest point of the target surface to A p_i (flat
+   position z_i) and every target vertex t_j with the closest point of the source surface to
+   A^-1 t_j (a barycentric combination of source vertices), and solves the sparse linear
+   least-squares problem
+
+       sum_i a_i |Y_i - z_i|^2_M + sum_j b_j |sum_k beta_jk Y_k - uv_j|^2_M
+       + lambda |L (Y - X)|^2
+
+   where |.|_M measures flat displacements in mm on the target (the 2x2 metric J^T J of its
+   triangle), L is the cotangent Laplacian of the source surface (a thin-plate bending energy
+   of the displacement from the plain map X) and lambda decreases over the rounds
+   (``constants.REFINE_STIFFNESS``).  Landmark pairs (the frame's septal pair and the user's) are pinned:
+   hard constraints of the same problem.  Rim vertices slide along the rim (one tangential
+   unknown each, projected back onto the rim).  The apex stays at the centre, as in every
+   frame.
+3. Fold check.  After each round every flat triangle must keep its orientation (and a
+   minimum share of its area); otherwise the step is halved back towards the previous
+   fold-free positions until it does.  The result is a :class:`FlatWarp`: piecewise linear on
+   the source's flat mesh, exactly invertible, fold-free, landmarks exactly on their targets.
+
+Why piecewise linear on the flat mesh: it is the representation in which the data term is
+linear per vertex, the landmark constraints are exact vertex pins, the fold check is a sign
+test per triangle and the inverse is exact (the :class:`FlatWarp` machinery the landmark
+warps already use).  A smooth global basis (B-spline or thin-plate on the disk) cannot pin
+landmarks at vertices exactly without extra interpolation and gives no cheap fold guarantee;
+the mesh has as many degrees of freedom as the surfaces have detail, and the bending term
+gives the smoothness a spline basis would.
+
+Depth d is left unchanged (the frames' own transmural coordinate).
+
+>>> W = core.refine_warp(src, tgt)         # cached with the pair of frames
+>>> P2 = core.transfer(P, src, tgt, refine=True)
+"""
+
+import time
+import weakref
+
+import numpy as np
+import scipy.sparse as sp
+
+from .. import constants as C
+from ..common.geometry import signed_areas_2d
+from ..common.nearest import nearest_on_surface
+from ..errors import InputError
+from .align import radial_warp
+from .flatten import cotangent_weights
+from .solver import conjugate_gradient
+from .warp_coarse import FlatWarp, _Step, rim_parameter, rim_point
+from .warp_mesh import _rim_order
+
+__all__ = ["RefineReport", "fit_warp", "cached", "remember", "check_refinable"]
+
+_CACHE = weakref.WeakKeyDictionary()
+
+
+class RefineReport:
+    """How far the two surfaces were apart before and after refinement (mm, in the common pose).
+
+    Attributes: ``before``, ``after`` (mean distance from each source vertex, posed, to its
+    partner on the target surface), ``rounds``, ``backoffs`` (halved steps), ``seconds``.
+    """
+
+    def __init__(self, before, after, rounds, backoffs, seconds):
+        self.before, self.after, self.rounds = before, after, rounds
+        self.backoffs, self.seconds = backoffs, seconds
+
+    def summary(self):
+        return (f"surfaces {self.before:.2f} mm apart before refinement, {self.after:.2f} mm after "
+                f"({self.rounds} rounds, {self.seconds:.2f} s)")
+
+
+def cached(source_frame, target_frame, pairs):
+    """The warp cached for these frames and landmark pairs ((k, 2) int64), or None."""
+    hit = _CACHE.get(source_frame, {}).get((id(target_frame), pairs.tobytes()))
+    return hit[1] if hit is not None and hit[0]() is target_frame else None
+
+
+def remember(source_frame, target_frame, pairs, warp):
+    """Cache ``warp`` with the pair of frames (held weakly: it goes with them) and the pairs."""
+    _CACHE.setdefault(source_frame, {})[id(target_frame), pairs.tobytes()] = (weakref.ref(target_frame), warp)
+
+
+def check_refinable(source_frame, target_frame):
+    """Refuse frames the refinement cannot pair (before any work)."""
+    if source_frame.ventricle != target_frame.ventricle:
+        raise InputError(f"cannot refine from an {source_frame.ventricle} frame to an "
+                         f"{target_frame.ventricle} frame; build both with the same ventricle type")
+    for f, who in ((source_frame, "source"), (target_frame, "target")):
+        if f.openings:
+            raise InputError(f"refinement needs a {who} surface with one opening (the base); this one "
+                             f"has {1 + len(f.openings)}: cut it at the base first (Cut at Plane; "
+                             "Python core.cut_by_plane) or transfer without refine")
+
+
+# --- pieces ---------------------------------------------------------------------------------
+
+def _vertex_areas(V, F):
+    a = 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
+    out = np.zeros(len(V))
+    np.add.at(out, F.ravel(), np.repeat(a / 3.0, 3))
+    return out
+
+
+def _jacobian(V3, X2, F):
+    """Per-triangle Jacobian J of the map flat (X2) -> surface (V3) -> (m, 3, 2)."""
+    e1, e2 = V3[F[:, 1]] - V3[F[:, 0]], V3[F[:, 2]] - V3[F[:, 0]]
+    d1, d2 = X2[F[:, 1]] - X2[F[:, 0]], X2[F[:, 2]] - X2[F[:, 0]]
+    D = np.stack([d1, d2], axis=2)                       # (m, 2, 2): columns are flat edges
+    E = np.stack([e1, e2], axis=2)                       # (m, 3, 2)
+    det = D[:, 0, 0] * D[:, 1, 1] - D[:, 0, 1] * D[:, 1, 0]
+    ok = np.abs(det) > 1e-300
+    Dinv = np.zeros_like(D)
+    Dinv[ok, 0, 0], Dinv[ok, 1, 1] = D[ok, 1, 1] / det[ok], D[ok, 0, 0] / det[ok]
+    Dinv[ok, 0, 1], Dinv[ok, 1, 0] = -D[ok, 0, 1] / det[ok], -D[ok, 1, 0] / det[ok]
+    return E @ Dinv                                       # (m, 3, 2)
+
+
+def _affine_fit(P, Q, w):
+    """Weighted least-squares affine map A (3x4) with A [p; 1] ~ q."""
+    H = np.column_stack([P, np.ones(len(P))])
+    sw = np.sqrt(w)[:, None]
+    A, *_ = np.linalg.lstsq(H * sw, Q * sw, rcond=None)
+    return A.T
+
+
+def _apply(A, P):
+    return P @ A[:, :3].T + A[:, 3]
+
+
+def _inverse_affine(A):
+    Ri = np.linalg.inv(A[:, :3])
+    return np.column_stack([Ri, -Ri @ A[:, 3]])
+
+
+def _blocks(rows, cols, M, shape_n, shape_m):
+    """Sparse (2n x 2m) matrix from 2x2 blocks M (k, 2, 2) at (rows, cols), stacked [x; y] order."""
+    r = np.concatenate([rows, rows, rows + shape_n, rows + shape_n])
+    c = np.concatenate([cols, cols + shape_m, cols, cols + shape_m])
+    v = np.concatenate([M[:, 0, 0], M[:, 0, 1], M[:, 1, 0], M[:, 1, 1]])
+    return sp.coo_matrix((v, (r, c)), shape=(2 * shape_n, 2 * shape_m)).tocsr()
+
+
+class _Target:
+    """What the refinement needs of the target: surface lookup from flat positions, metric."""
+
+    def __init__(self, frame):
+        self.frame = frame
+        self.V = np.asarray(frame.flat_vertices, float)
+        self.F = np.asarray(frame.flat_faces, np.int64)
+        self.uv = radial_warp(frame.flat_uv, frame.radial_exponent, frame.centre)
+        self.J = _jacobian(self.V, self.uv, self.F)
+        self.M = np.einsum("mki,mkj->mij", self.J, self.J)
+        self.area = _vertex_areas(self.V, self.F)
+        self.n = len(self.V)
+
+    def lift(self, Y):
+        """Surface points (k, 3) of the target at warped flat positions Y (k, 2), and triangles."""
+        tri, bary, _ = self.frame.locate(Y)
+        return np.einsum("ij,ijk->ik", bary, self.V[self.F[tri]]), tri
+
+    def nearest_flat(self, Q):
+        """Closest target surface points of Q (k, 3) -> (flat positions (k, 2), triangles, distance)."""
+        near, tri, bary = nearest_on_surface(self.V, self.F, Q)
+        uv = np.einsum("ij,ijk->ik", bary, self.frame.flat_uv[self.F[tri]])
+        return (radial_warp(uv, self.frame.radial_exponent, self.frame.centre), tri,
+                np.linalg.norm(near - Q, axis=1))
+
+
+def _rim_tangents(v, Y):
+    """Unit tangents of the domain's edge at rim points Y (k, 2)."""
+    c = np.asarray(C.LV_APEX_UV if v == "LV" else C.RV_CENTER_UV, float)
+    d = Y - c
+    t = np.column_stack([-d[:, 1], d[:, 0]])
+    if v == "RV":
+        straight = np.abs(d[:, 0]) <= C.WARP_RIM_TOL
+        t[straight] = (0.0, 1.0)
+    return t / np.maximum(np.linalg.norm(t, axis=1), 1e-300)[:, None]
+
+
+def _onto_rim(v, Y, straight):
+    """Rim points back onto the edge, each on its own part (RV: straight edge / semicircle)."""
+    if v == "LV":
+        return Y / np.linalg.norm(Y, axis=1)[:, None]
+    out = Y.copy()
+    c = np.asarray(C.RV_CENTER_UV, float)
+    out[straight, 0] = c[0]
+    out[straight, 1] = np.clip(Y[straight, 1], -1.0, 1.0)
+    arc = ~straight
+    d = Y[arc] - c
+    d[:, 0] = np.maximum(d[:, 0], 0.0)
+    out[arc] = c + d / np.maximum(np.linalg.norm(d, axis=1), 1e-300)[:, None]
+    return out
+
+
+def fit_warp(src, tgt, pairs, start):
+    """The refinement itself (see the module docstring) -> FlatWarp with ``.refine_report``.
+
+    ``pairs``: checked landmark pairs (k, 2); ``start``: the fold-free landmark warp that puts
+    them (and the LV's septal pair) in place, the starting point.
+    """
+    t0 = time.perf_counter()
+    v = src.ventricle
+    Vs = np.asarray(src.flat_vertices, float)
+    F = np.array(src.flat_faces, np.int64)
+    X = radial_warp(src.flat_uv, src.radial_exponent, src.centre)
+    neg = signed_areas_2d(X, F) < 0
+    F[neg] = F[neg][:, [0, 2, 1]]
+    n = len(X)
+    T = _Target(tgt)
+    area_s = _vertex_areas(Vs, F)
+    a_src0 = signed_areas_2d(X, F)
+
+    rim = np.asarray(src.boundary, np.int64)
+    Y, pinned = _pinned_start(src, tgt, pairs, start(X), rim)
+    is_rim = np.zeros(n, bool)
+    is_rim[rim] = True
+    straight = is_rim & (np.abs(X[:, 0] - C.RV_CENTER_UV[0]) <= C.WARP_RIM_TOL) if v == "RV" else \
+        np.zeros(n, bool)
+
+    # smoothness: bending energy of the displacement on the source surface (cotangent Laplacian)
+    W = cotangent_weights(Vs, F)
+    Lc = sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W
+    mass = np.maximum(area_s, 1e-12)
+    K1 = (Lc.T @ sp.diags(1.0 / mass) @ Lc).tocsr()
+    K = sp.block_diag([K1, K1]).tocsr()
+
+    # reduced unknowns: free interior vertices (x, y), free rim vertices (tangential)
+    free_in = np.flatnonzero(~pinned & ~is_rim)
+    free_rim = np.flatnonzero(~pinned & is_rim)
+
+    def basis(Yc):
+        tan = _rim_tangents(v, Yc[free_rim])
+        k_in = len(free_in)
+        r = np.concatenate([free_in, free_in + n, free_rim, free_rim + n])
+        c = np.concatenate([np.arange(k_in), k_in + np.arange(k_in),
+                            2 * k_in + np.arange(len(free_rim)), 2 * k_in + np.arange(len(free_rim))])
+        val = np.concatenate([np.ones(2 * k_in), tan[:, 0], tan[:, 1]])
+        return sp.coo_matrix((val, (r, c)), shape=(2 * n, 2 * k_in + len(free_rim))).tocsr()
+
+    def folded(Yc):
+        return signed_areas_2d(Yc, F) <= C.REFINE_MIN_AREA_REL * a_src0
+
+    lifted, _ = T.lift(Y)
+    A = _affine_fit(Vs, lifted, area_s)
+    before = float(np.average(np.linalg.norm(_apply(A, Vs) - lifted, axis=1), weights=area_s))
+    if folded(Y).any():
+        raise InputError("refinement could not start: the landmark warp folds the flat map")
+    backoffs = 0
+    Xv = np.concatenate([X[:, 0], X[:, 1]])
+    for rnd, lam in enumerate(C.REFINE_STIFFNESS):
+        if rnd in C.REFINE_POSE_REFIT:
+            lifted, _ = T.lift(Y)
+            A = _affine_fit(Vs, lifted, area_s)
+        Hd, bd = _data_system(T, Vs, F, A, area_s)
+        scale = Hd.diagonal().sum() / max(K.diagonal().sum(), 1e-300)
+        Hs = Hd + (lam * scale) * K
+        bs = bd + (lam * scale) * (K @ Xv)
+        Yv = np.concatenate([Y[:, 0], Y[:, 1]])
+        B = basis(Y)
+        lhs = (B.T @ Hs @ B).tocsr()
+        rhs = B.T @ (bs - Hs @ Yv)
+        if not np.any(rhs):
+            break
+        inv_d = 1.0 / lhs.diagonal()
+        step, _, _ = conjugate_gradient(lhs, rhs, precondition=lambda r: inv_d * r,
+                                        rtol=C.REFINE_RTOL, maxiter=C.REFINE_MAXITER)
+        dY = (B @ step).reshape(2, n).T
+        alpha = 1.0
+        for _ in range(C.REFINE_BACKOFF):
+            Yn = Y + alpha * dY
+            Yn[free_rim] = _onto_rim(v, Yn[free_rim], straight[free_rim])
+            if not folded(Yn).any():
+                Y = Yn
+                break
+            alpha *= 0.5
+            backoffs += 1
+    lifted, _ = T.lift(Y)
+    after = float(np.average(np.linalg.norm(_apply(A, Vs) - lifted, axis=1), weights=area_s))
+    arc = _rim_order(v, X, rim)
+    report = RefineReport(before, after, len(C.REFINE_STIFFNESS), backoffs, time.perf_counter() - t0)
+    notes = list(start.notes) + [report.summary()]
+    warp = FlatWarp(v, start.sources, start.targets, [_Step(v, X, Y, F, arc)], notes)
+    warp.refine_report = report
+    return warp
+
+
+def _pinned_start(src, tgt, pairs, Y, rim):
+    """Start positions (the landmark warp's, rim exactly on the rim) and the pinned vertices:
+    the apex, the septal pair (on the target's septal pair) and the landmark pairs."""
+    v = src.ventricle
+    Y[rim] = rim_point(v, rim_parameter(v, Y[rim]))
+    pinned = np.zeros(len(Y), bool)
+    ls, lt = src.landmarks, tgt.landmarks
+    sept = [ls.left, ls.right]
+    pinned[[ls.apex] + sept] = True
+    if len(pairs):
+        pinned[pairs[:, 0]] = True
+        tuv = tgt.surface_uv[pairs[:, 1]]
+        Y[pairs[:, 0]] = tuv
+        on = np.isin(pairs[:, 0], rim)
+        Y[pairs[on, 0]] = rim_point(v, rim_parameter(v, tuv[on]))
+    Y[ls.left], Y[ls.right] = tgt.surface_uv[lt.left], tgt.surface_uv[lt.right]
+    Y[sept] = rim_point(v, rim_parameter(v, Y[sept]))
+    return Y, pinned
+
+
+def _data_system(T, Vs, F, A, area_s):
+    """Normal equations (H, b) of both closest-point terms for the flat positions [x; y] (2n)."""
+    n = len(Vs)
+    idx = np.arange(n)
+    z, tri_t, _ = T.nearest_flat(_apply(A, Vs))          # source -> target
+    H_f = _blocks(idx, idx, T.M[tri_t] * (area_s / area_s.sum())[:, None, None], n, n)
+    b_f = H_f @ np.concatenate([z[:, 0], z[:, 1]])
+    _, tri_s, bary = nearest_on_surface(Vs, F, _apply(_inverse_affine(A), T.V))   # target -> source
+    Mr = T.M[_vertex_tri(T.F, T.n)] * (T.area / T.area.sum())[:, None, None]
+    S = sp.coo_matrix((bary.ravel(), (np.repeat(np.arange(T.n), 3), F[tri_s].ravel())),
+                      shape=(T.n, n)).tocsr()
+    Sb = sp.block_diag([S, S]).tocsr()
+    Wr = _blocks(np.arange(T.n), np.arange(T.n), Mr, T.n, T.n)
+    uvt = np.concatenate([T.uv[:, 0], T.uv[:, 1]])
+    return H_f + Sb.T @ Wr @ Sb, b_f + Sb.T @ (Wr @ uvt)
+
+
+def _vertex_tri(F, n):
+    """One triangle of each vertex (the last one listing it)."""
+    out = np.zeros(n, np.int64)
+    out[F.ravel()] = np.repeat(np.arange(len(F)), 3)
+    return out
