@@ -256,13 +256,17 @@ def fit_warp(src, tgt, pairs, start):
         val = np.concatenate([np.ones(2 * k_in), tan[:, 0], tan[:, 1]])
         return sp.coo_matrix((val, (r, c)), shape=(2 * n, 2 * k_in + len(free_rim))).tocsr()
 
+    # fold margin: a triangle keeps REFINE_MIN_AREA_REL of its flat area, or half of what the
+    # landmark warp (the start) left it, whichever is less
+    floor = np.minimum(C.REFINE_MIN_AREA_REL * a_src0, 0.5 * signed_areas_2d(Y, F))
+
     def folded(Yc):
-        return signed_areas_2d(Yc, F) <= C.REFINE_MIN_AREA_REL * a_src0
+        return signed_areas_2d(Yc, F) <= floor
 
     lifted, _ = T.lift(Y)
     A = _affine_fit(Vs, lifted, area_s)
     before = float(np.average(np.linalg.norm(_apply(A, Vs) - lifted, axis=1), weights=area_s))
-    if folded(Y).any():
+    if np.any(floor <= 0):
         raise InputError("refinement could not start: the landmark warp folds the flat map")
     backoffs = 0
     Xv = np.concatenate([X[:, 0], X[:, 1]])
