@@ -207,15 +207,20 @@ def measure(src, tgt, ts, tt, pairs_k, plain_pairs):
         moved = core.transfer(P, src, tgt, landmarks=lm, return_flags=True, refine=True)[0]
         row["refined", k] = stats(np.linalg.norm(moved - Q, axis=1))
         row["apart", k] = (w.refine_report.before, w.refine_report.after)
-        land = 0.0
+        land, land_mm, flagged = 0.0, 0.0, 0
         if lm is not None:
-            own = core.transfer(src.vertices[lm[:, 0]], src, tgt, landmarks=lm, return_flags=True,
-                                refine=True)[0]
-            land = float(np.linalg.norm(own - tgt.vertices[lm[:, 1]], axis=1).max())
+            land = float(np.abs(w(src.surface_uv[lm[:, 0]]) - tgt.surface_uv[lm[:, 1]]).max())
+            own, fl = core.transfer(src.vertices[lm[:, 0]], src, tgt, landmarks=lm, return_flags=True,
+                                    refine=True)
+            ok = fl == 0                                 # a flagged forward map is not the warp's
+            flagged = int(np.count_nonzero(~ok))
+            if ok.any():
+                land_mm = float(np.linalg.norm(own[ok] - tgt.vertices[lm[ok, 1]], axis=1).max())
             if plain_pairs:
                 row["plain", k] = stats(np.linalg.norm(
                     core.transfer(P, src, tgt, landmarks=lm, return_flags=True)[0] - Q, axis=1))
-        checks.append(dict(k=k, land=land, backoffs=w.refine_report.backoffs,
+        checks.append(dict(k=k, land=land, land_mm=land_mm, flagged=flagged,
+                           backoffs=w.refine_report.backoffs,
                            flipped=len(w.folded_triangles(src.surface_uv, src.faces))))
     return row, checks, times
 
@@ -337,7 +342,10 @@ def main():
         print(f"| {g} | {len(rs)} | " + " | ".join(cells) + " |")
     checks = [c for r in rows for c in r["checks"]]
     t_ref = [t for r in rows for t in r["t_refine"][:1]]
-    print(f"\nlandmark vertices: max distance to their counterparts {max(c['land'] for c in checks):.2e} mm; "
+    worst = max(c["land"] for c in checks)
+    print(f"\nlandmark vertices: warped flat position off its target's by at most {worst:.1e}; "
+          f"transferred, at most {max(c['land_mm'] for c in checks):.1e} mm from their counterparts "
+          f"({sum(c['flagged'] for c in checks)} whose forward map was flagged left out); "
           f"flipped flat triangles under the refined warps: {sum(c['flipped'] for c in checks)}; "
           f"halved steps: {sum(c['backoffs'] for c in checks)}")
     print(f"refinement (no pairs, first call): median {np.median(t_ref):.2f} s, max {np.max(t_ref):.2f} s "

@@ -3,7 +3,8 @@
 The plain transfer (source forward map, target inverse map) pairs the two hearts through their
 harmonic disks; that pairing is patient independent only up to a shape-dependent distortion of
 the flat domain (0.01-0.04 disk units between people, millimetres on the surface).
-:func:`refine_warp` computes a warp W of the flat domain that removes it: with W between the
+:func:`core.refine_warp` (in :mod:`.transfer`, which checks the pairs and caches the result;
+this module fits) computes a warp W of the flat domain that removes it: with W between the
 two maps, the source's surface point at flat position u lands on the target's surface point at
 W(u), and W is chosen so that the two surfaces coincide as well as possible.
 
@@ -28,10 +29,11 @@ How (all deterministic, no manual alignment):
    where |.|_M measures flat displacements in mm on the target (the 2x2 metric J^T J of its
    triangle), L is the cotangent Laplacian of the source surface (a thin-plate bending energy
    of the displacement from the plain map X) and lambda decreases over the rounds
-   (``constants.REFINE_STIFFNESS``).  Landmark pairs (the frame's septal pair and the user's) are pinned:
-   hard constraints of the same problem.  Rim vertices slide along the rim (one tangential
-   unknown each, projected back onto the rim).  The apex stays at the centre, as in every
-   frame.
+   (``constants.REFINE_STIFFNESS``, scaled by the data term's trace).  Landmark pairs (the
+   frame's septal pair and the user's) are pinned: hard constraints of the same problem,
+   started from the fold-free landmark warp that already puts them in place.  Rim vertices
+   slide along the rim (one tangential unknown each, projected back onto the rim).  The apex
+   stays at the centre, as in every frame.
 3. Fold check.  After each round every flat triangle must keep its orientation (and a
    minimum share of its area); otherwise the step is halved back towards the previous
    fold-free positions until it does.  The result is a :class:`FlatWarp`: piecewise linear on
@@ -46,6 +48,15 @@ the mesh has as many degrees of freedom as the surfaces have detail, and the ben
 gives the smoothness a spline basis would.
 
 Depth d is left unchanged (the frames' own transmural coordinate).
+
+Measured on 9 of the population pairs of bench/bench_correspondence.py (ratio of the mean error to the
+nearest point's) and kept out: affine ICP of the pose (symmetric closest points, 5-30 rounds,
+also with rim matches rejected) -- it recovers an exactly affine pair (0.14 mm from 5.2) but
+slides real hearts of different shape along each other (median 1.28x -> 1.46-1.66x); a
+point-to-plane data term with the source's normals (worse on both); a weak bending term
+(lambda 0.3: median 1.44x, and it spoils a pair the plain map already gets right); membrane
+instead of bending energy (no better).  Where the plain map is already good the stiff schedule
+keeps the warp near it.
 
 >>> W = core.refine_warp(src, tgt)         # cached with the pair of frames
 >>> P2 = core.transfer(P, src, tgt, refine=True)
