@@ -130,3 +130,26 @@ def test_refusals(hearts):
         core.refine_warp(src, rv_like)
     with pytest.raises(InputError, match="not a vertex"):
         core.refine_warp(src, tgt, landmarks=[[10 ** 6, 3]])
+
+
+def test_rv_half_disk_refinement_is_fold_free_invertible_and_keeps_pairs():
+    V, F = core.synthetic.rv_crescent(a=16.0, b=26.0, c=40.0, edge_length=2.5)
+    left, right, apex = core.synthetic.rv_crescent_landmarks(V, F)
+    rng = np.random.default_rng(3)
+    Vt = (V @ np.diag([1.1, 0.9, 1.2]).T) @ _rotation(rng).T + rng.normal(scale=30.0, size=3)
+    kw = dict(ventricle="RV", voxel_size=2.0, septal=(left, right), apex=apex)
+    src, tgt = core.build_frame(V, F, **kw), core.build_frame(Vt, F, **kw)
+    cand = np.setdiff1d(np.arange(len(V)), np.concatenate([src.boundary, [apex]]))
+    pick = cand[np.linspace(0, len(cand) - 1, 4).astype(int)]
+    for pairs in (None, np.column_stack([pick, pick])):
+        w = core.refine_warp(src, tgt, landmarks=pairs)
+        assert len(w.folded_triangles(src.surface_uv, src.faces)) == 0
+        q = src.surface_uv
+        assert np.abs(w.inverse(w(q)) - q).max() < 1e-9
+        corners = src.surface_uv[[left, right]]                 # the half disk's corners stay
+        assert np.abs(w(corners) - corners).max() < 1e-12
+        if pairs is not None:
+            assert np.abs(w(q[pick]) - tgt.surface_uv[pick]).max() < 1e-12
+    plain = _err(core.transfer(V, src, tgt, return_flags=True)[0], tgt).mean()
+    refined = _err(core.transfer(V, src, tgt, return_flags=True, refine=True)[0], tgt).mean()
+    assert refined < plain
