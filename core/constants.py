@@ -168,6 +168,7 @@ MIN_ITEMS_PER_THREAD = 2048       # common.parallel: points per interpolation th
 # --- automatic correspondence refinement (core.refine_warp, issue 20) ------------------------
 REFINE_STIFFNESS = (3000.0, 1000.0, 300.0, 300.0, 300.0)   # bending weight per round, x data scale
 REFINE_POSE_REFIT = (3,)          # re-fit the common (affine) pose before these rounds
+REFINE_POSE_LANDMARK_WEIGHT = 0.25   # weight of each landmark pair in the pose fit, x the surface's
 REFINE_MIN_AREA_REL = 0.05        # a flat triangle must keep this share of its area (fold margin)
 REFINE_RTOL = 1e-10               # relative residual of each round's Jacobi-PCG solve
 REFINE_MAXITER = 20000            # PCG iterations allowed per round

@@ -15,7 +15,10 @@ How (all deterministic, no manual alignment):
    map); the frames' apex, septal landmarks and long axis fix that pairing.  The affine map A
    minimising sum_i a_i |A p_i - T(u_i)|^2 (a_i: vertex areas) puts the source in the target's
    pose, size and proportions, whatever pose either heart was given in.  It is re-fitted once
-   from the refined pairing.
+   from the refined pairing.  Landmark pairs are known correspondences: each weighs
+   ``constants.REFINE_POSE_LANDMARK_WEIGHT`` x the whole surface in that fit (with 4 pairs,
+   refined + 4 on the population went from 1.43 / 1.15 / 1.00 / 1.20 x the nearest point's
+   error to 1.22 / 0.82 / 0.88 / 1.05 x on the four pairs tried).
 2. Non-rigid fit in the flat domain (an ICP in the parameter domain, Amberg et al. 2007 style).
    The unknowns are the warped flat positions Y_i of the source's flat-mesh vertices.  Each
    round pairs every source vertex with the closest point of the target surface to A p_i (flat
@@ -274,8 +277,11 @@ def fit_warp(src, tgt, pairs, start):
     def folded(Yc):
         return signed_areas_2d(Yc, F) <= floor
 
+    w_pose = area_s.copy()                  # the landmark pairs are known: they steer the pose
+    if len(pairs):
+        w_pose[pairs[:, 0]] += C.REFINE_POSE_LANDMARK_WEIGHT * area_s.sum()
     lifted, _ = T.lift(Y)
-    A = _affine_fit(Vs, lifted, area_s)
+    A = _affine_fit(Vs, lifted, w_pose)
     before = float(np.average(np.linalg.norm(_apply(A, Vs) - lifted, axis=1), weights=area_s))
     if np.any(floor <= 0):
         raise InputError("refinement could not start: the landmark warp folds the flat map")
@@ -284,7 +290,7 @@ def fit_warp(src, tgt, pairs, start):
     for rnd, lam in enumerate(C.REFINE_STIFFNESS):
         if rnd in C.REFINE_POSE_REFIT:
             lifted, _ = T.lift(Y)
-            A = _affine_fit(Vs, lifted, area_s)
+            A = _affine_fit(Vs, lifted, w_pose)
         Hd, bd = _data_system(T, Vs, F, A, area_s)
         scale = Hd.diagonal().sum() / max(K.diagonal().sum(), 1e-300)
         Hs = Hd + (lam * scale) * K
