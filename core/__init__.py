@@ -32,7 +32,8 @@ from .frame import (septal_snap_tolerance, check_frame_inputs, FrameInputs, Fram
                     transfer, apex_auto, lv_septal_from_rv, propose_rv_insertions, landmark_sensitivity,
                     LandmarkInfo, Sensitivity, LaplaceSolver, MultigridOptions, conjugate_gradient)
 from .frame import (FlatWarp, landmark_warp, correspondence_warp, landmark_pairs, landmark_reference,
-                    reference_warp, transfer_sequence, SequenceTransfer, shared_template)
+                    reference_warp, refine_warp, RefineReport, transfer_sequence, SequenceTransfer,
+                    shared_template)
 from .common import points_inside_closed, triangle_min_angles, nearest_on_surface
 from . import synthetic
 from . import analysis
@@ -62,5 +63,6 @@ __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "Map
            "cerqueira_segments", "disk_vs_planes", "segment_measures", "bullseye", "flat_map",
            "cylinder_top", "surface_view",
            "FlatWarp", "landmark_warp", "correspondence_warp", "landmark_pairs", "landmark_reference",
-           "reference_warp", "nearest_on_surface", "transfer_sequence", "SequenceTransfer", "shared_template",
+           "reference_warp", "refine_warp", "RefineReport", "nearest_on_surface", "transfer_sequence",
+           "SequenceTransfer", "shared_template",
            "LaplaceSolver", "MultigridOptions", "conjugate_gradient"]
