@@ -354,15 +354,7 @@ def prepare_surface(V, F, max_hole_perimeter=None, fill_holes=True, check_size=T
                          "(propose_base_plane proposes the plane, cut_by_plane cuts)"
                          + (f"; {len(filled)} small holes were filled, pass fill_holes=False to keep "
                             f"them" if filled else ""), fix="cut_by_plane")
-    is_open, per = classify_loops(V, F, loops, max_hole_perimeter)
-    kept = [(Opening(lp, p, V[lp].mean(axis=0)), o) for lp, p, o in zip(loops, per, is_open, strict=True)]
-    openings, holes = [k for k, o in kept if o], [k for k, o in kept if not o]
-    if holes:                          # never reported as openings: build_frame refuses them
-        changes.append(warning(f"kept {len(holes)} hole(s) unfilled (perimeters "
-                               f"{', '.join(f'{h.perimeter:.1f}' for h in holes)} mm"
-                               + (", fill_holes=False" if not fill_holes else "") + "): they are holes, "
-                               "not openings, and build_frame refuses them; fill them (fill_holes=True) "
-                               "or cut them off", fix="prepare_surface"))
+    openings, holes = _openings_and_holes(V, F, loops, max_hole_perimeter, fill_holes, changes)
     _final_check(V, F)
     changed = max(1.0 - area_kept, area_added)
     if changed > C.AREA_CHANGE_NOTICE:
@@ -377,6 +369,21 @@ def prepare_surface(V, F, max_hole_perimeter=None, fill_holes=True, check_size=T
                         holes_filled=filled, vertex_map=log.vertex_map[:n_in], extent=extent,
                         n_vertices=len(V), n_faces=len(F), holes_kept=holes)
     return V, F, rep
+
+
+def _openings_and_holes(V, F, loops, max_hole_perimeter, fill_holes, changes):
+    """The boundary loops left, as (openings, holes) lists of :class:`Opening`; holes are said in
+    ``changes`` and never reported as openings (build_frame refuses them)."""
+    is_open, per = classify_loops(V, F, loops, max_hole_perimeter)
+    kept = [(Opening(lp, p, V[lp].mean(axis=0)), o) for lp, p, o in zip(loops, per, is_open, strict=True)]
+    openings, holes = [k for k, o in kept if o], [k for k, o in kept if not o]
+    if holes:
+        changes.append(warning(f"kept {len(holes)} hole(s) unfilled (perimeters "
+                               f"{', '.join(f'{h.perimeter:.1f}' for h in holes)} mm"
+                               + (", fill_holes=False" if not fill_holes else "") + "): they are holes, "
+                               "not openings, and build_frame refuses them; fill them (fill_holes=True) "
+                               "or cut them off", fix="prepare_surface"))
+    return openings, holes
 
 
 def _final_check(V, F):
