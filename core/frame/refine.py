@@ -61,8 +61,10 @@ point-to-plane data term with the source's normals (worse on both); a weak bendi
 instead of bending energy (no better).  Where the plain map is already good the stiff schedule
 keeps the warp near it.
 
->>> W = core.refine_warp(src, tgt)         # cached with the pair of frames
->>> P2 = core.transfer(P, src, tgt, refine=True)
+Use (``src``, ``tgt``: two frames of one ventricle type, ``P``: points inside the source's S)::
+
+    W = core.refine_warp(src, tgt)         # cached with the pair of frames
+    P2 = core.transfer(P, src, tgt, refine=True)
 """
 
 import time

@@ -220,20 +220,25 @@ def hole_perimeter_limit(V, F):
     return C.HOLE_MAX_PERIMETER_REL * float(np.sqrt(face_areas(V, F).sum()))
 
 
-def loop_width(V, loop):
-    """Mean width of a closed loop (mm): 2 x the area it encloses in its best-fit plane / perimeter.
+def loop_width(V, loop, with_edge=False):
+    """Mean width of a closed loop (mm): 2 x the area it encloses in its best-fit plane / its
+    perimeter in that plane.
 
     A round loop of radius r has width r; a slit one triangle wide has about one edge length.
+    Both are measured in the plane, so a rim that zigzags out of its plane (a ragged base cut)
+    keeps the width of its outline.  ``with_edge``: also return the loop's mean edge length in
+    the plane (mm), what the width is compared with.
     """
     P = V[np.asarray(loop, np.int64)]
-    per = loop_perimeter(V, loop)
-    if len(P) < 3 or not per > 0:
-        return 0.0
+    if len(P) < 3 or not loop_perimeter(V, loop) > 0:
+        return (0.0, 0.0) if with_edge else 0.0
     c = P.mean(axis=0)
     _, _, vt = np.linalg.svd(P - c, full_matrices=False)
     Q = (P - c) @ vt[:2].T
     area = 0.5 * abs(float(np.sum(Q[:, 0] * np.roll(Q[:, 1], -1) - np.roll(Q[:, 0], -1) * Q[:, 1])))
-    return 2.0 * area / per
+    per = float(np.linalg.norm(Q - np.roll(Q, -1, axis=0), axis=1).sum())
+    width = 2.0 * area / per if per > 0 else 0.0
+    return (width, per / len(P)) if with_edge else width
 
 
 def hole_reasons(V, F, loops, max_hole_perimeter=None):
@@ -247,7 +252,8 @@ def hole_reasons(V, F, loops, max_hole_perimeter=None):
       longest loop's (a hole next to the base or a valve annulus);
     - it has fewer than ``OPENING_MIN_VERTICES`` vertices (a few missing triangles);
     - its mean width (:func:`loop_width`) is below ``OPENING_MIN_WIDTH_EDGES`` x its own mean
-      edge length (a slit or a crack; a round loop of k vertices has about k / (2 pi) of them);
+      edge length, both in its best-fit plane (a slit or a crack; a round loop of k vertices
+      has about k / (2 pi) of them);
 
     else it is an **opening** (a valve annulus, an outflow tract, the base).  With
     ``max_hole_perimeter`` (mm) given, only the perimeter counts: shorter is a hole.
@@ -277,7 +283,7 @@ def hole_reasons(V, F, loops, max_hole_perimeter=None):
         if k != longest and per[k] < C.HOLE_MAX_PERIMETER_LOOP_REL * per[longest]:
             why.append(f"perimeter < {C.HOLE_MAX_PERIMETER_LOOP_REL:g} x the longest loop's "
                        f"{per[longest]:.1f} mm")
-        width, edge = loop_width(V, lp), per[k] / max(len(lp), 1)
+        width, edge = loop_width(V, lp, with_edge=True)
         if width < C.OPENING_MIN_WIDTH_EDGES * edge:
             why.append(f"width {width:.2f} mm < {C.OPENING_MIN_WIDTH_EDGES:g} x its mean edge length "
                        f"{edge:.2f} mm")
