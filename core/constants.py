@@ -77,12 +77,13 @@ MAP_CHUNK_MIN_POINTS = 256        # nor smaller (each trace call has a fixed cos
 FLAG_OK = 0
 FLAG_OUTSIDE_S = 1        # point lies outside S: clamped to d = 0 at the nearest point of S
 FLAG_INSIDE_H = 2         # point lies inside H: clamped to d = 1
-FLAG_ABOVE_BASE = 4       # point lies beyond the base plane: projected onto it first
+FLAG_ABOVE_BASE = 4       # beyond the base (above the rim's surface of closure): projected onto it first
 FLAG_STALLED = 8          # streamline stalled (vanishing gradient / step limit)
 FLAG_OUTSIDE_DISK = 16    # inverse: (x, y) outside the planar domain, moved onto its edge
 FLAG_DEPTH_CLAMPED = 32   # inverse: d outside [0, 1], clamped
 FLAG_NONFINITE = 64       # NaN/inf input: output is NaN
-FLAG_BEYOND_OPENING = 128  # point lies beyond an inner opening of S: mapped to the nearest point of S, d = 0
+FLAG_BEYOND_OPENING = 128  # point lies beyond an inner opening of S (or its streamline left S past the
+                          # opening's edge): mapped to the nearest point of S
 FLAG_IN_OPENING = 256     # inverse: (x, y) inside a hole of the flat disk (an opening), moved to its edge
 FLAG_NAMES = {
     FLAG_OUTSIDE_S: "outside S",
@@ -96,9 +97,9 @@ FLAG_NAMES = {
     FLAG_IN_OPENING: "inside an opening of the flat disk",
 }
 
-FRAME_FORMAT_VERSION = 3       # 2: quadratic gradient interpolant (results differ from 1); 3: settings saved
-                               # as FrameSettings
-FRAME_FORMATS_READ = (2, 3)    # versions load_frame reads (2 and 3 give identical frames)
+FRAME_FORMAT_VERSION = 4       # 2: quadratic gradient interpolant (results differ from 1); 3: settings saved
+                               # as FrameSettings; 4: a rim warp that cannot overshoot (warped 2-3 refused)
+FRAME_FORMATS_READ = (2, 3, 4)  # versions load_frame reads (2-4 alike for a planar rim; warped 2-3 refused)
 
 # --- preparing and checking a surface ------------------------------------------------------
 BASE_PLANE_MARGIN = 2.0           # mm: propose_base_plane puts the base this far below the valve rings

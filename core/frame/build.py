@@ -16,6 +16,7 @@ import warnings
 from dataclasses import dataclass, field as dc_field, replace as dc_replace
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from .. import constants as C
 from ..errors import InputError, MappingWarning
@@ -203,6 +204,24 @@ class Frame:
         Q, tri, bary = nearest_on_surface(self._local, self.flat_faces, X, index=self._index)
         return tri, bary, np.linalg.norm(Q - X, axis=1)
 
+    def _nearer_an_opening(self, X):
+        """(k,) bool: local points X nearer the rim of an inner opening than the basal rim.
+
+        A streamline towards S that leaves S without crossing it (``STOP_PASSED``) is mapped to
+        the nearest point of S: right where it slipped past the basal rim's edge (the base is a
+        mirror plane of the field), but near an inner opening it passed that opening's edge or
+        crossed its zero-flux cap, and the nearest point of S can be tens of mm from where the
+        streamline would have ended (biv-me RV 000: 335 of 4185 points near the opening, up to
+        43 mm round trip), so those are flagged ``FLAG_BEYOND_OPENING``.
+        """
+        if not hasattr(self, "_rim_tree"):
+            rims = [self.boundary] + list(self.openings)
+            self._rim_tree = cKDTree(self._local[np.concatenate(rims)])
+            self._rim_label = np.concatenate([np.full(len(lp), k) for k, lp in enumerate(rims)])
+        if len(X) == 0:
+            return np.zeros(0, bool)
+        return self._rim_label[self._rim_tree.query(X)[1]] > 0
+
     def _on_s(self, X):
         """Points within ``ON_SURFACE_EXACT_REL`` x voxel size of S -> (mask, tri, bary) of those."""
         tol = C.ON_SURFACE_EXACT_REL * self.voxel_size
@@ -221,7 +240,8 @@ class Frame:
 
         d = 0 on S, 1 on H.  Points that cannot be mapped cleanly are flagged (bit field, see
         ``core.constants.FLAG_*``) and mapped sensibly: outside S -> nearest point of S, d = 0;
-        inside H -> d = 1; beyond the base plane -> projected onto it first.
+        inside H -> d = 1; beyond the base (above the rim's surface of closure z' = 0, see
+        :mod:`core.frame.base`) -> projected onto it first.
         With ``return_flags`` returns ``(coords, flags)``; otherwise flagged points raise a
         :class:`MappingWarning` saying how many and why.  ``workers`` > 1 maps large point sets
         in that many forked processes where that is safe (Linux, outside Blender; see
@@ -276,6 +296,10 @@ class Frame:
             if len(miss):                   # passed S at its rim edge, or stalled: nearest point of S
                 flags[m[(to_s.stop != STOP_S) & (to_s.stop != STOP_PASSED)]] |= C.FLAG_STALLED
                 tri[miss], bary[miss] = self._nearest_on_s(to_s.point[~hit])[:2]
+                if self.openings:           # past an inner opening's edge or through its cap: flagged
+                    passed = np.flatnonzero(to_s.stop[~hit] == STOP_PASSED)
+                    at = passed[self._nearer_an_opening(to_s.point[~hit][passed])]
+                    flags[miss[at]] |= C.FLAG_BEYOND_OPENING
             regular = ~in_h[m]
             d[m[~regular]] = 1.0
             mr = m[regular]
@@ -432,6 +456,10 @@ def load_frame(path):
             raise InputError(f"{path} has frame format version {meta.get('format_version')}, this "
                              f"CardioMap reads version {C.FRAME_FORMAT_VERSION}: rebuild the frame")
         a = {k: z[k] for k in z.files if k != "meta"}
+    if meta["format_version"] < 4 and len(a["warp_ctrl"]):
+        raise InputError(f"{path} was built by an older CardioMap whose rim warp (a thin plate spline "
+                         f"through the rim heights) overshoots inside a non-planar basal rim and misplaces "
+                         f"H and the base: rebuild the frame")
     lm = meta["landmarks"]
     settings, septal_vertex = _saved_settings(meta)
     return Frame(vertices=a["vertices"], faces=a["faces"], flat_vertices=a["flat_vertices"],
@@ -546,8 +574,9 @@ def build_frame(vertices, faces, ventricle=None, septal=None, apex=None, voxel_s
         notes[-1] = attention[-1]
     clearance = np.linalg.norm(Xl, axis=1).min()
     if clearance <= radius + h:
-        raise InputError(f"the hemisphere H (radius {radius:g} mm, at the centre of the base) "
-                         f"reaches S, whose nearest vertex is {clearance:.2f} mm from that centre; use a "
+        raise InputError(f"the hemisphere H (radius {radius:g} mm, centred on the base's surface of closure "
+                         f"above the centroid of the rim) reaches S, whose nearest vertex is "
+                         f"{clearance:.2f} mm from that centre; use a "
                          f"smaller hemisphere_radius (< {max(clearance - h, 0):.2f} mm)")
     t1 = time.perf_counter()
     fld = solve_field(V, F, loop, base, h, radius, progress=lambda f, m: report(0.05 + 0.75 * f, m),
