@@ -135,3 +135,19 @@ def test_base_loop_choice_and_save_load(tmp_path):
     assert [len(o) for o in g.openings] == [len(o) for o in fr.openings]
     P, coords = _inner_points(V, fr, 300)
     np.testing.assert_array_equal(g.forward(P), coords)
+
+
+def test_streamlines_past_an_opening_are_flagged_not_given_the_nearest_point():
+    """Near the RV's inner opening, streamlines towards S that leave S past the opening's edge or
+    through its cap (no crossing) used to get the nearest point of S without a flag (round trips
+    up to 30 mm): now FLAG_BEYOND_OPENING; every unflagged point still maps back."""
+    V, F, fr = frame_of("RV", "000")
+    lp = fr.openings[0]
+    rng = np.random.default_rng(0)
+    P = V[lp][rng.integers(0, len(lp), 6000)] + rng.normal(0, 3.0, (6000, 3))
+    coords, flags = fr.forward(P, return_flags=True)
+    ok = flags == 0
+    assert ok.sum() > 1000 and np.count_nonzero(flags & C.FLAG_BEYOND_OPENING) > 0
+    back, fl = fr.inverse(coords[ok], return_flags=True)
+    err = np.linalg.norm(back - P[ok], axis=1)
+    assert np.count_nonzero(fl) == 0 and err.max() < 0.5, (np.count_nonzero(err > 0.5), err.max())
