@@ -46,12 +46,12 @@ def main():
     a = ap.parse_args()
     cases = base_region.cases()
     names = a.only or list(cases)
-    rows = [row(n, cases[n], a.voxel) for n in names]
-    cols = list(rows[0])
-    print("| " + " | ".join(cols) + " |")
-    print("|" + "---|" * len(cols))
-    for r in rows:
-        print("| " + " | ".join(str(r[c]) for c in cols) + " |", flush=True)
+    for k, n in enumerate(names):
+        r = row(n, cases[n], a.voxel)
+        if k == 0:
+            print("| " + " | ".join(r) + " |")
+            print("|" + "---|" * len(r))
+        print("| " + " | ".join(str(v) for v in r.values()) + " |", flush=True)
 
 
 if __name__ == "__main__":

@@ -19,11 +19,11 @@ of the rim's own heights, so it cannot overshoot anywhere in the plane (min <= u
 the rim and outside it), it takes the rim's height along every rim edge (every rim vertex lands
 on z' = 0 to rounding) and it is smooth (real-analytic) off the rim, continuous across it.
 Inner openings of S (and other parts of S that must stay below the base, see
-:func:`~core.frame.openings.base_with_openings`) enter as point heights with 1 / distance^2
-weights: each of their vertices lands exactly where the constraint puts it, and the base centre
-keeps the rim's own closure height (a point value too).  With L at least
-twice the largest height |u| has to carry (so |c| <= 0.64 L), z -> z' is strictly increasing
-(dz'/dz >= 0.45).  The warp is the identity for a planar rim, fades out with depth, and is
+:func:`~core.frame.openings.base_with_openings`) that the rim's closure leaves too high are
+lowered by a thin plate spline of the extra lowering, zero on every rim vertex and at the base
+centre: each of their vertices lands exactly on its target.  With L at least
+twice the largest height |u| has to carry (so |c| <= 0.64 L without openings), z -> z' is
+strictly increasing (dz'/dz >= 0.45).  The warp is the identity for a planar rim, fades out with depth, and is
 inverted exactly (Newton).  Laplace's equation and the streamlines live in the warped space;
 the flat map of S does not depend on it.
 
@@ -34,10 +34,10 @@ The *base centre* is the point of the surface of closure above the rim's centroi
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .align import boundary_centroid
 from ..common.parallel import thread_map
+from .tps import thin_plate_spline_fit, thin_plate_spline_eval
 from ..constants import RIM_PLANAR_TOL as PLANAR_TOL
 
 __all__ = ["BaseFrame", "base_frame", "rim_interpolant"]
@@ -110,10 +110,14 @@ class BaseFrame:
     warp_ctrl: np.ndarray = None
     warp_coef: np.ndarray = None
     warp_L: float = 1.0
+    lift_ctrl: np.ndarray = None
+    lift_coef: np.ndarray = None
 
     def __post_init__(self):
         self.warp_ctrl = np.zeros((0, 2)) if self.warp_ctrl is None else np.asarray(self.warp_ctrl, float)
         self.warp_coef = np.zeros((0, 2)) if self.warp_coef is None else np.asarray(self.warp_coef, float)
+        self.lift_ctrl = np.zeros((0, 2)) if self.lift_ctrl is None else np.asarray(self.lift_ctrl, float)
+        self.lift_coef = np.zeros((0, 1)) if self.lift_coef is None else np.asarray(self.lift_coef, float)
 
     @property
     def warped(self):
@@ -121,7 +125,10 @@ class BaseFrame:
 
     def _c(self, xy):
         u = rim_interpolant(self.warp_ctrl, self.warp_coef, xy)      # height of the closure
-        return u * np.exp((u / self.warp_L) ** 2)                     # so that z = u lands on z' = 0
+        c = u * np.exp((u / self.warp_L) ** 2)                        # so that z = u lands on z' = 0
+        if len(self.lift_ctrl):                                       # inner openings lowered
+            c += thin_plate_spline_eval(self.lift_ctrl, self.lift_coef, xy)[:, 0]
+        return c
 
     def closure_height(self, xy):
         """Height z (local, before the warp) of the rim's surface of closure z' = 0 over plane
@@ -170,28 +177,6 @@ class BaseFrame:
         return X @ self.axes + self.origin
 
 
-def _closure_for(lift, e, L):
-    """Closure heights u with u exp((u / L)^2) = lift / e (a point at z lands lift below z' = 0)."""
-    c = lift / e
-    u = c.copy()
-    for _ in range(60):                                      # Newton; u exp((u/L)^2) is increasing
-        g = np.exp((u / L) ** 2)
-        du = (u * g - c) / (g * (1.0 + 2.0 * (u / L) ** 2))
-        u -= du
-        if np.all(np.abs(du) <= 1e-14 * (1.0 + np.abs(u))):
-            break
-    return u
-
-
-def _point_weight(Q):
-    """Weight length of isolated constraint points (k, 2): their median spacing, mm."""
-    if len(Q) < 2:
-        return 1.0
-    d = cKDTree(Q).query(Q, k=2)[0][:, 1]
-    d = d[d > 0]
-    return float(np.median(d)) if len(d) else 1.0
-
-
 def base_frame(V, loop, apex, openings=(), clearance=0.0):
     """Base frame of S from its boundary loop and apex -> :class:`BaseFrame`.
 
@@ -224,15 +209,17 @@ def base_frame(V, loop, apex, openings=(), clearance=0.0):
     L = max(15.0, 2.0 * max(dev, rise))
     ctrl = X[loop, :2]
     coef = np.column_stack([zr, np.zeros(len(loop))])        # the closure passes through the rim
+    lift_ctrl = lift_coef = None
     if len(inner):
         Q = X[inner, :2]
-        ui = rim_interpolant(ctrl, coef, Q)                  # the rim's own closure there...
+        ui = rim_interpolant(ctrl, coef, Q)                  # the rim's own closure there
         e = np.exp(-(zi / L) ** 2)
-        high = zi - ui * np.exp((ui / L) ** 2) * e > -clearance
-        ui[high] = _closure_for(zi[high] + clearance, e[high], L)   # ...or lowered to the clearance
-        # and the base centre (above the rim's centroid) keeps the rim's own closure height
-        Q = np.vstack([Q, np.zeros((1, 2))])
-        ui = np.append(ui, rim_interpolant(ctrl, coef, Q[-1:]))
-        ctrl = np.concatenate([ctrl, Q])
-        coef = np.concatenate([coef, np.column_stack([ui, np.full(len(Q), _point_weight(Q))])])
-    return BaseFrame(origin=c, axes=axes, rim_deviation=dev, warp_ctrl=ctrl, warp_coef=coef, warp_L=L)
+        lift = np.maximum(zi + clearance - ui * np.exp((ui / L) ** 2) * e, 0.0) / e   # extra c needed
+        if np.any(lift > 0):
+            # a thin plate spline of the extra lowering: zero on the rim vertices and at the base
+            # centre, smooth over the inner openings (their vertices land exactly on their targets)
+            lift_ctrl = np.concatenate([ctrl, Q, np.zeros((1, 2))])
+            vals = np.concatenate([np.zeros(len(loop)), lift, [0.0]])
+            lift_coef = thin_plate_spline_fit(lift_ctrl, vals[:, None])
+    return BaseFrame(origin=c, axes=axes, rim_deviation=dev, warp_ctrl=ctrl, warp_coef=coef, warp_L=L,
+                     lift_ctrl=lift_ctrl, lift_coef=lift_coef)

@@ -432,7 +432,8 @@ class Frame:
                             flat_uv=self.flat_uv, origin=self.base.origin, axes=self.base.axes,
                             rim_deviation=np.array(self.base.rim_deviation),
                             warp_ctrl=self.base.warp_ctrl, warp_coef=self.base.warp_coef,
-                            warp_L=np.array(self.base.warp_L), f=self.field.values, lo=self.field.lo,
+                            warp_L=np.array(self.base.warp_L), lift_ctrl=self.base.lift_ctrl,
+                            lift_coef=self.base.lift_coef, f=self.field.values, lo=self.field.lo,
                             l1=al.values, l1_lo=al.lo, l1_h=np.array(al.h),
                             l1_info=np.array(json.dumps(al.info)))
 
@@ -467,7 +468,7 @@ def load_frame(path):
                  landmarks=Landmarks(lm["left"], lm["right"], lm["apex"], lm["apex_automatic"],
                                      tuple(lm["snap_distances"])),
                  base=BaseFrame(a["origin"], a["axes"], float(a["rim_deviation"]), a["warp_ctrl"],
-                                a["warp_coef"], float(a["warp_L"])),
+                                a["warp_coef"], float(a["warp_L"]), a.get("lift_ctrl"), a.get("lift_coef")),
                  field=SolvedField(a["f"], a["lo"], settings.voxel_size),
                  arc_length=ArcLengthField(a["l1"], a["l1_lo"], float(a["l1_h"]),
                                            json.loads(str(a["l1_info"])), settings.hemisphere_radius),
