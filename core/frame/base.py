@@ -21,7 +21,8 @@ on z' = 0 to rounding) and it is smooth (real-analytic) off the rim, continuous 
 Inner openings of S (and other parts of S that must stay below the base, see
 :func:`~core.frame.openings.base_with_openings`) that the rim's closure leaves too high are
 lowered by a thin plate spline of the extra lowering, zero on every rim vertex and at the base
-centre: each of their vertices lands exactly on its target.  With L at least
+centre, cut at zero: each of their vertices lands exactly on its target and the closure never
+dips below the rim's own (continuous, not smooth, where the cut sets in).  With L at least
 twice the largest height |u| has to carry (so |c| <= 0.64 L without openings), z -> z' is
 strictly increasing (dz'/dz >= 0.45).  The warp is the identity for a planar rim, fades out with depth, and is
 inverted exactly (Newton).  Laplace's equation and the streamlines live in the warped space;
@@ -126,8 +127,8 @@ class BaseFrame:
     def _c(self, xy):
         u = rim_interpolant(self.warp_ctrl, self.warp_coef, xy)      # height of the closure
         c = u * np.exp((u / self.warp_L) ** 2)                        # so that z = u lands on z' = 0
-        if len(self.lift_ctrl):                                       # inner openings lowered
-            c += thin_plate_spline_eval(self.lift_ctrl, self.lift_coef, xy)[:, 0]
+        if len(self.lift_ctrl):                   # inner openings lowered; never raised (>= 0)
+            c += np.maximum(thin_plate_spline_eval(self.lift_ctrl, self.lift_coef, xy)[:, 0], 0.0)
         return c
 
     def closure_height(self, xy):
@@ -216,8 +217,9 @@ def base_frame(V, loop, apex, openings=(), clearance=0.0):
         e = np.exp(-(zi / L) ** 2)
         lift = np.maximum(zi + clearance - ui * np.exp((ui / L) ** 2) * e, 0.0) / e   # extra c needed
         if np.any(lift > 0):
-            # a thin plate spline of the extra lowering: zero on the rim vertices and at the base
-            # centre, smooth over the inner openings (their vertices land exactly on their targets)
+            # the extra lowering: a thin plate spline, zero on the rim vertices and at the base
+            # centre, through the lowering of each inner vertex (each lands exactly on its target),
+            # cut at zero where it would dip (the closure never goes below the rim's own)
             lift_ctrl = np.concatenate([ctrl, Q, np.zeros((1, 2))])
             vals = np.concatenate([np.zeros(len(loop)), lift, [0.0]])
             lift_coef = thin_plate_spline_fit(lift_ctrl, vals[:, None])
