@@ -24,8 +24,8 @@ lowered by a thin plate spline of the extra lowering, zero on every rim vertex a
 centre, cut at zero: each of their vertices lands exactly on its target and the closure never
 dips below the rim's own (continuous, not smooth, where the cut sets in).  With L at least
 twice the largest height |u| has to carry (so |c| <= 0.64 L without openings), z -> z' is
-strictly increasing (dz'/dz >= 0.45).  The warp is the identity for a planar rim, fades out with depth, and is
-inverted exactly (Newton).  Laplace's equation and the streamlines live in the warped space;
+strictly increasing (dz'/dz >= 0.45).  The warp is the identity for a planar rim, fades out
+with depth, and is inverted exactly (Newton).  Laplace's equation and the streamlines live in the warped space;
 the flat map of S does not depend on it.
 
 The *base centre* is the point of the surface of closure above the rim's centroid: world
@@ -104,6 +104,8 @@ class BaseFrame:
     local = warp((world - origin) @ axes.T).  The warp's c(x, y) is :func:`rim_interpolant` of
     ``warp_ctrl`` (r, 2) and ``warp_coef`` (r, 2), evaluated exactly (every rim vertex lands on
     z' = 0 to rounding); empty for a planar rim.  ``warp_L`` is the fade length, mm.
+    ``lift_ctrl`` (r, 2) / ``lift_coef`` (r + 3, 1): the thin plate spline of the inner openings'
+    extra lowering (added to c where positive); empty without inner openings.
     """
     origin: np.ndarray
     axes: np.ndarray
