@@ -25,8 +25,8 @@ centre, cut at zero: each of their vertices lands exactly on its target and the 
 dips below the rim's own (continuous, not smooth, where the cut sets in).  With L at least
 twice the largest height |u| has to carry (so |c| <= 0.64 L without openings), z -> z' is
 strictly increasing (dz'/dz >= 0.45).  The warp is the identity for a planar rim, fades out
-with depth, and is inverted exactly (Newton).  Laplace's equation and the streamlines live in the warped space;
-the flat map of S does not depend on it.
+with depth, and is inverted exactly (Newton).  Laplace's equation and the streamlines live in
+the warped space; the flat map of S does not depend on it.
 
 The *base centre* is the point of the surface of closure above the rim's centroid: world
 ``origin + u(0, 0) axes[2]``, the local origin (0, 0, 0).  H is centred there.
