@@ -671,7 +671,8 @@ def build_frame(vertices, faces, ventricle=None, septal=None, apex=None, voxel_s
     if clearance <= radius + h:
         raise InputError(f"the hemisphere H (radius {radius:g} mm, centred on the base's surface of closure "
                          f"above the centroid of the rim) and one voxel ({h:g} mm) reach S, whose nearest "
-                         f"vertex is {clearance:.2f} mm from that centre; " + _clearance_fix(clearance, radius, h),
+                         f"vertex is {clearance:.2f} mm from that centre; "
+                         + _clearance_fix(clearance, radius, h),
                          fix="hemisphere_radius")
     t1 = time.perf_counter()
     fld = solve_field(V, F, loop, base, h, radius, progress=lambda f, m: report(0.05 + 0.75 * f, m),
