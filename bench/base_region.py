@@ -12,14 +12,14 @@ frame's warp, and closes S for an independent ray-parity inside test.
 """
 
 import os
+import sys as _sys
 
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import spsolve
 
-import sys as _sys
 _sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
-import core                                            # noqa: E402
+import core  # noqa: E402
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 DATA = os.path.join(ROOT, "data")

@@ -19,9 +19,10 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import base_region                                     # noqa: E402
-import core                                            # noqa: E402
-import numpy as np                                     # noqa: E402
+import base_region  # noqa: E402
+import numpy as np  # noqa: E402
+
+import core  # noqa: E402
 
 
 def row(name, make, voxel):

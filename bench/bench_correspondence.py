@@ -144,7 +144,7 @@ def population_surfaces(keys):
         V2, F2, rep = core.prepare_surface(V, F)
         out[subj, ph] = (V2, F2, rep.vertex_map)
     first = next(iter(out.values()))
-    for k, (V2, F2, vm) in out.items():
+    for k, (_V2, F2, vm) in out.items():
         if not (np.array_equal(F2, first[1]) and np.array_equal(vm, first[2])):
             raise SystemExit(f"{k}: prepare_surface merged differently; vertex i no longer corresponds")
     F0 = first[1]

@@ -20,9 +20,7 @@ import argparse
 import os
 import time
 
-from core import synthetic as syn
-from core import bounding_surface
-
+from core import bounding_surface, synthetic as syn
 
 SIZES = {  # label -> trabeculated_ventricle settings
     "50k": dict(n_planes=8, angle_step=30.0, n_strands=100),

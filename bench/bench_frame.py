@@ -101,7 +101,7 @@ def _profile_summary(fn, top=5):
     total = max(st.total_tt, 1e-9)
     rows = sorted(st.stats.items(), key=lambda kv: -kv[1][2])[:top]
     out = []
-    for (path, line, name), (_, _, tt, _, _) in rows:
+    for (path, _line, name), (_, _, tt, _, _) in rows:
         if path == "~":           # a builtin: its last dotted name (map_coordinates runs in C's
             where = name.strip("<>").split(" ")[-1].split(".")[-1]         # geometric_transform)
             where = where.replace("geometric_transform", "map_coordinates")

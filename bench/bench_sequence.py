@@ -61,7 +61,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-import core                                            # noqa: E402
+import core  # noqa: E402
 
 BIVME = os.path.join(ROOT, "data", "bivme_patient1")
 POP = os.path.join(ROOT, "data", "cap_lv_population")

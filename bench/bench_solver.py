@@ -35,7 +35,6 @@ import numpy as np
 import core
 from core import ComputationError, LaplaceSolver, MultigridOptions, conjugate_gradient
 
-
 gibou_system = core.synthetic.gibou_system
 
 RTOL = 1e-10

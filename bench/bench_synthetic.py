@@ -13,8 +13,7 @@ import argparse
 import os
 import time
 
-from core import read_mesh, triangle_min_angles
-from core import synthetic as syn
+from core import read_mesh, synthetic as syn, triangle_min_angles
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

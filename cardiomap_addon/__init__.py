@@ -9,10 +9,32 @@ import atexit
 
 import bpy
 
-from . import (bridge, cache, cli, frame_requests, headless, landmarks, messages, named_landmarks,
-               ops_analysis, ops_autolandmarks, ops_frame, ops_io, ops_map, ops_prepare, ops_sequence,
-               ops_tools,
-               overlay, panel, preferences, props, render, results, selection, worker)
+from . import (
+    bridge,
+    cache,
+    cli,
+    frame_requests,
+    headless,
+    landmarks,
+    messages,
+    named_landmarks,
+    ops_analysis,
+    ops_autolandmarks,
+    ops_frame,
+    ops_io,
+    ops_map,
+    ops_prepare,
+    ops_sequence,
+    ops_tools,
+    overlay,
+    panel,
+    preferences,
+    props,
+    render,
+    results,
+    selection,
+    worker,
+)
 
 _MODULES = (preferences, named_landmarks, props, bridge, cache, worker, selection, results, render,
             landmarks, messages, frame_requests, ops_frame, ops_map, ops_sequence, ops_tools, ops_prepare,

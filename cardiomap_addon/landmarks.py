@@ -13,8 +13,8 @@ crashes at exit with them.) Whether landmarks are valid is the engine's question
 the object's name.
 """
 
-import numpy as np
 import bpy
+import numpy as np
 from bpy.props import BoolProperty, FloatVectorProperty, IntProperty
 
 from .. import core

@@ -19,8 +19,15 @@ from bpy.props import IntProperty, StringProperty
 
 from ..core import InputError
 from . import selection
-from .landmarks import (follow_landmarks, position_property, record_position, recorded_property, still_there,
-                        world_property, world_set_property)
+from .landmarks import (
+    follow_landmarks,
+    position_property,
+    record_position,
+    recorded_property,
+    still_there,
+    world_property,
+    world_set_property,
+)
 
 __all__ = ["CLASSES", "CardioMapNamedLandmark", "named_landmarks", "landmark_pairs", "draw"]
 

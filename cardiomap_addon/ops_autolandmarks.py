@@ -18,9 +18,9 @@ import bpy
 from .. import core
 from ..core import CardioMapError, InputError
 from . import bridge, selection, worker
-from .messages import for_ui, report_notes, ui_level
 from .frame_requests import frame_settings
 from .landmarks import check_landmarks, follow_landmarks, landmark_indices, record_position
+from .messages import for_ui, report_notes, ui_level
 from .ops_tools import select_elements
 from .props import has_role
 

@@ -143,7 +143,7 @@ def shape_key_fcurves(key):
         return []
     if hasattr(ad.action, "fcurves"):         # 4.2: the action holds them
         return list(ad.action.fcurves)
-    from bpy_extras import anim_utils       # 4.4+: layered actions, one channel bag per slot
+    from bpy_extras import anim_utils  # 4.4+: layered actions, one channel bag per slot
     bag = anim_utils.action_get_channelbag_for_slot(ad.action, ad.action_slot)
     return [] if bag is None else list(bag.fcurves)
 

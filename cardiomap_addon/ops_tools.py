@@ -13,8 +13,7 @@ from mathutils import Matrix, Vector
 
 from .. import core
 from ..core import CardioMapError
-from ..core.constants import (BASE_PLANE_MARGIN, DEFAULT_VOXEL_SIZE, EXTRACT_DILATION,
-                              REPAIR_MERGE_TOLERANCE)
+from ..core.constants import BASE_PLANE_MARGIN, DEFAULT_VOXEL_SIZE, EXTRACT_DILATION, REPAIR_MERGE_TOLERANCE
 from . import bridge, results, selection, worker
 from .messages import for_ui, report_notes, ui_level
 

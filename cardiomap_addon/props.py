@@ -13,8 +13,16 @@ on a mesh whose unit is mm (1 unit = 1 mm) the numbers keep their meaning.
 """
 
 import bpy
-from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty, FloatVectorProperty,
-                       IntProperty, PointerProperty, StringProperty)
+from bpy.props import (
+    BoolProperty,
+    CollectionProperty,
+    EnumProperty,
+    FloatProperty,
+    FloatVectorProperty,
+    IntProperty,
+    PointerProperty,
+    StringProperty,
+)
 
 from ..core.constants import DEFAULT_HEMISPHERE_RADIUS, DEFAULT_RADIAL_EXPONENT, SENSITIVITY_TOL
 from . import bridge, preferences

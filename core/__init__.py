@@ -19,30 +19,91 @@ The public API is ``__all__`` below (documented in docs/api.md); the add-on, the
 benchmarks import only these names.
 """
 
-from .errors import CardioMapError, InputError, ComputationError, Cancelled, MappingWarning, Note
-from . import constants
-from .io import (read_mesh, write_mesh, check_mesh_file, read_vtk, write_vtk, write_vtp, VtkMesh,
-                 MESH_EXTENSIONS)
-from .mesh import (validate_surface, require_bounding_surface, SurfaceReport, boundary_loops,
-                   repair_surface, RepairLog, cut_by_plane, propose_base_plane, CutInfo,
-                   bounding_surface, ExtractReport, prepare_surface, PrepareReport,
-                   check_heart_size, propose_annulus_planes, cut_openings)
-from .frame import (septal_snap_tolerance, check_frame_inputs, FrameInputs, FrameSettings, Frame,
-                    FrameReport, build_frame, load_frame,
-                    transfer, apex_auto, lv_septal_from_rv, propose_rv_insertions, landmark_sensitivity,
-                    LandmarkInfo, Sensitivity, LaplaceSolver, MultigridOptions, conjugate_gradient)
-from .frame import (FlatWarp, landmark_warp, correspondence_warp, landmark_pairs, landmark_reference,
-                    reference_warp, refine_warp, RefineReport, transfer_sequence, SequenceTransfer,
-                    shared_template)
-from .common import points_inside_closed, triangle_min_angles, nearest_on_surface
-from . import synthetic
-from . import analysis
-from .analysis import (AHA_NAMES, RV_NAMES, aha_segments, rv_segments, frame_partition,
-                       aha_partition, rv_partition, ring_sector_partition, polygon_partition,
-                       label_points, surface_labels, layers, layers_mm, area_shares,
-                       cerqueira_segments, disk_vs_planes, segment_measures, bullseye, flat_map,
-                       cylinder_top, surface_view)
-from . import cohort
+from . import analysis, cohort, constants, synthetic
+from .analysis import (
+                 AHA_NAMES,
+                 RV_NAMES,
+                 aha_partition,
+                 aha_segments,
+                 area_shares,
+                 bullseye,
+                 cerqueira_segments,
+                 cylinder_top,
+                 disk_vs_planes,
+                 flat_map,
+                 frame_partition,
+                 label_points,
+                 layers,
+                 layers_mm,
+                 polygon_partition,
+                 ring_sector_partition,
+                 rv_partition,
+                 rv_segments,
+                 segment_measures,
+                 surface_labels,
+                 surface_view,
+)
+from .common import nearest_on_surface, points_inside_closed, triangle_min_angles
+from .errors import Cancelled, CardioMapError, ComputationError, InputError, MappingWarning, Note
+from .frame import (
+                 FlatWarp,
+                 Frame,
+                 FrameInputs,
+                 FrameReport,
+                 FrameSettings,
+                 LandmarkInfo,
+                 LaplaceSolver,
+                 MultigridOptions,
+                 RefineReport,
+                 Sensitivity,
+                 SequenceTransfer,
+                 apex_auto,
+                 build_frame,
+                 check_frame_inputs,
+                 conjugate_gradient,
+                 correspondence_warp,
+                 landmark_pairs,
+                 landmark_reference,
+                 landmark_sensitivity,
+                 landmark_warp,
+                 load_frame,
+                 lv_septal_from_rv,
+                 propose_rv_insertions,
+                 reference_warp,
+                 refine_warp,
+                 septal_snap_tolerance,
+                 shared_template,
+                 transfer,
+                 transfer_sequence,
+)
+from .io import (
+                 MESH_EXTENSIONS,
+                 VtkMesh,
+                 check_mesh_file,
+                 read_mesh,
+                 read_vtk,
+                 write_mesh,
+                 write_vtk,
+                 write_vtp,
+)
+from .mesh import (
+                 CutInfo,
+                 ExtractReport,
+                 PrepareReport,
+                 RepairLog,
+                 SurfaceReport,
+                 boundary_loops,
+                 bounding_surface,
+                 check_heart_size,
+                 cut_by_plane,
+                 cut_openings,
+                 prepare_surface,
+                 propose_annulus_planes,
+                 propose_base_plane,
+                 repair_surface,
+                 require_bounding_surface,
+                 validate_surface,
+)
 
 __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "MappingWarning", "Note",
            "constants", "synthetic", "cohort",

@@ -42,6 +42,7 @@ DEFAULT_VOXEL, QUICK_VOXEL = 0.5, 1.0
 if str(TOOLS) not in sys.path:       # run_tests, blender_install, _demo_render (also from a test)
     sys.path.insert(0, str(TOOLS))
 from blender_install import PKG, InstallError, build_zip, install, use_temporary_user_folder  # noqa: E402
+
 REFERENCE_SIZE = 40.0          # mm given to the unit reference frame (cylinder radius and height)
 VIEWS = ("source", "reference", "target")
 DEFAULT_SAMPLES, DEFAULT_RESOLUTION = 8, (640, 480)    # Cycles samples (denoised), pixels
@@ -214,7 +215,7 @@ def run_demo(out_dir, voxel_size=DEFAULT_VOXEL, samples=DEFAULT_SAMPLES,
         headless.export_object(ob, files[key])
     log.add("PLY export", time.perf_counter() - t0, f"{len(objects)} meshes")
     t0 = time.perf_counter()
-    from _demo_render import render_views     # tools/ (imports bpy: only here)
+    from _demo_render import render_views  # tools/ (imports bpy: only here)
     files.update(render_views(core, addon, objects, septal_S, septal_T, out, samples,
                               resolution))
     log.add("renders (Cycles CPU)", time.perf_counter() - t0,

@@ -19,9 +19,16 @@ import sys
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from core import read_mesh, synthetic, write_mesh  # noqa: E402
-from core import (cut_by_plane, lv_septal_from_rv, propose_base_plane, propose_rv_insertions,  # noqa: E402
-                  repair_surface)
+from core import (  # noqa: E402  # noqa: E402
+    cut_by_plane,
+    lv_septal_from_rv,
+    propose_base_plane,
+    propose_rv_insertions,
+    read_mesh,
+    repair_surface,
+    synthetic,
+    write_mesh,
+)
 
 
 def _data(*parts):

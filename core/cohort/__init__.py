@@ -10,12 +10,12 @@ Command line: ``python -m core.cohort run|atlas ...`` (see :mod:`.__main__`).  D
 matplotlib are optional dependencies of this room only, imported when used.
 """
 
-from .manifest import HeartSpec, read_manifest, REQUIRED_COLUMNS
-from .heart import map_heart, heart_key, estimate_bytes
-from .runner import CohortRun, run_cohort
-from .atlas import Atlas, build_atlas, load_atlas, group_ratio, write_blender_meshes, DEPTH_BANDS
-from .picture import plot_atlas
+from .atlas import DEPTH_BANDS, Atlas, build_atlas, group_ratio, load_atlas, write_blender_meshes
 from .cli import main
+from .heart import estimate_bytes, heart_key, map_heart
+from .manifest import REQUIRED_COLUMNS, HeartSpec, read_manifest
+from .picture import plot_atlas
+from .runner import CohortRun, run_cohort
 
 __all__ = ["HeartSpec", "read_manifest", "REQUIRED_COLUMNS", "map_heart", "heart_key",
            "estimate_bytes", "CohortRun", "run_cohort", "Atlas", "build_atlas", "load_atlas",

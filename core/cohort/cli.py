@@ -17,8 +17,8 @@ import sys
 
 from .. import constants as C
 from ..errors import CardioMapError
-from .atlas import DEPTH_BANDS, build_atlas, group_ratio, write_blender_meshes
 from ..frame.settings import FrameSettings
+from .atlas import DEPTH_BANDS, build_atlas, group_ratio, write_blender_meshes
 from .runner import run_cohort
 
 __all__ = ["main", "parser"]

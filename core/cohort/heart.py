@@ -28,14 +28,14 @@ import uuid
 import numpy as np
 
 from .. import constants as C
-from ..errors import InputError
 from ..common.parallel import thread_limit
+from ..errors import InputError
 from ..frame.align import boundary_centroid
 from ..frame.autolandmarks import apex_auto, lv_septal_from_rv, propose_rv_insertions
 from ..frame.base import base_frame
 from ..frame.build import build_frame
-from ..frame.settings import FrameSettings
 from ..frame.field import grid_bytes
+from ..frame.settings import FrameSettings
 from ..io import read_mesh, write_mesh
 from ..mesh.extract import bounding_surface, long_axis
 from ..mesh.surface import boundary_loops

@@ -5,8 +5,8 @@ matplotlib is an optional dependency of the cohort tool (imported here only).
 
 import numpy as np
 
-from ..errors import InputError
 from ..analysis import bullseye
+from ..errors import InputError
 from ._regions import partition
 
 __all__ = ["plot_atlas", "write_bullseyes"]

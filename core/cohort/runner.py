@@ -30,9 +30,9 @@ from ..constants import MAX_GRID_BYTES_FRACTION
 from ..errors import InputError
 from ..frame.field import available_memory
 from ..frame.settings import FrameSettings
+from ._regions import segment_labels_of
 from .heart import estimate_bytes, heart_key, map_heart, record_failure
 from .manifest import read_manifest
-from ._regions import segment_labels_of
 
 __all__ = ["run_cohort", "CohortRun", "SUMMARY_COLUMNS"]
 

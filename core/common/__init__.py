@@ -8,13 +8,25 @@
 - :mod:`.parallel`  fork-based process parallelism for large point sets
 """
 
-from .geometry import (cross_rows, face_normals, face_areas, vertex_normals, corner_angles,
-                       triangle_angles, triangle_min_angles, signed_areas_2d, barycentric_2d,
-                       TriangleLocator2D, TriangleIndex3D, segment_triangle_intersections,
-                       closest_points_on_triangles, points_inside_closed)
+from .geometry import (
+                       TriangleIndex3D,
+                       TriangleLocator2D,
+                       barycentric_2d,
+                       closest_points_on_triangles,
+                       corner_angles,
+                       cross_rows,
+                       face_areas,
+                       face_normals,
+                       points_inside_closed,
+                       segment_triangle_intersections,
+                       signed_areas_2d,
+                       triangle_angles,
+                       triangle_min_angles,
+                       vertex_normals,
+)
 from .nearest import nearest_on_surface
-from .progress import reporter
 from .parallel import can_fork, map_in_processes
+from .progress import reporter
 
 __all__ = ["cross_rows", "face_normals", "face_areas", "vertex_normals", "corner_angles",
            "triangle_angles", "triangle_min_angles", "signed_areas_2d", "barycentric_2d",

@@ -266,7 +266,7 @@ class TriangleIndex3D:
     def prepare(self):
         """Build the lazily computed tables (planes, bucket grid) now, e.g. before threads share
         the index; returns self."""
-        self.planes                # (a property: computed on first use)
+        _ = self.planes            # (a property: computed on first use)
         self._buckets()
         return self
 

@@ -22,7 +22,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from ..constants import MIN_POINTS_PER_WORKER, PROGRESS_PIECES_PER_WORKER, MIN_ITEMS_PER_THREAD
+from ..constants import MIN_ITEMS_PER_THREAD, MIN_POINTS_PER_WORKER, PROGRESS_PIECES_PER_WORKER
 
 __all__ = ["can_fork", "map_in_processes", "thread_count", "thread_limit", "thread_map", "thread_chunks"]
 

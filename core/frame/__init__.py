@@ -22,18 +22,30 @@
 - :mod:`.autolandmarks` apex, LV septal landmarks from the RV, RV insertions, sensitivity
 """
 
-from .settings import FrameSettings
-from .build import Frame, FrameReport, SolvedField, build_frame, load_frame
-from .transfer import (transfer, correspondence_warp, landmark_pairs, landmark_reference,
-                       reference_warp, refine_warp)
-from .warp import FlatWarp, landmark_warp
-from .sequence import transfer_sequence, SequenceTransfer, shared_template
-from .refine import RefineReport
-from .solver import LaplaceSolver, MultigridOptions, conjugate_gradient
 from .align import septal_snap_tolerance
+from .autolandmarks import (
+                       LandmarkInfo,
+                       Sensitivity,
+                       apex_auto,
+                       landmark_sensitivity,
+                       lv_septal_from_rv,
+                       propose_rv_insertions,
+)
+from .build import Frame, FrameReport, SolvedField, build_frame, load_frame
 from .inputs import FrameInputs, check_frame_inputs
-from .autolandmarks import (LandmarkInfo, Sensitivity, apex_auto, lv_septal_from_rv,
-                            propose_rv_insertions, landmark_sensitivity)
+from .refine import RefineReport
+from .sequence import SequenceTransfer, shared_template, transfer_sequence
+from .settings import FrameSettings
+from .solver import LaplaceSolver, MultigridOptions, conjugate_gradient
+from .transfer import (
+                       correspondence_warp,
+                       landmark_pairs,
+                       landmark_reference,
+                       reference_warp,
+                       refine_warp,
+                       transfer,
+)
+from .warp import FlatWarp, landmark_warp
 
 __all__ = ["FrameSettings", "Frame", "FrameReport", "SolvedField", "build_frame", "load_frame", "transfer",
            "LandmarkInfo", "Sensitivity", "apex_auto", "lv_septal_from_rv", "propose_rv_insertions",

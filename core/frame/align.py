@@ -16,11 +16,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import constants as C
-from ..constants import LV_APEX_UV, RV_APEX_UV, RV_CENTER_UV, MIN_FLAT_AREA_REL
-from ..errors import InputError
-from .flatten import FlatMap, flatten_surface, harmonic_map, mean_value_weights
 from ..common.geometry import signed_areas_2d
+from ..constants import LV_APEX_UV, MIN_FLAT_AREA_REL, RV_APEX_UV, RV_CENTER_UV
+from ..errors import InputError
 from ..mesh.surface import surface_loop
+from .flatten import FlatMap, flatten_surface, harmonic_map, mean_value_weights
 from .tps import thin_plate_spline_warp
 
 __all__ = ["Landmarks", "boundary_centroid", "apex_auto", "snap_to_boundary", "given_septal",

@@ -19,15 +19,15 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
-from ..errors import InputError, info, warning
 from ..common.geometry import segment_triangle_intersections
 from ..common.progress import reporter
 from ..constants import DEFAULT_RADIAL_EXPONENT, SENSITIVITY_TOL, SENSITIVITY_WARN_GAIN
+from ..errors import InputError, info, warning
+from ..mesh.surface import edge_topology
 from .align import Landmarks, align_flat_map, apex_auto, boundary_centroid, domain_centre, radial_warp
 from .inputs import check_frame_inputs
 from .openings import close_openings
 from .settings import FrameSettings
-from ..mesh.surface import edge_topology
 
 __all__ = ["apex_auto", "lv_septal_from_rv", "propose_rv_insertions", "landmark_sensitivity",
            "LandmarkInfo", "Sensitivity"]

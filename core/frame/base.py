@@ -36,10 +36,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .align import boundary_centroid
 from ..common.parallel import thread_map
-from .tps import thin_plate_spline_fit, thin_plate_spline_eval
 from ..constants import RIM_PLANAR_TOL as PLANAR_TOL
+from .align import boundary_centroid
+from .tps import thin_plate_spline_eval, thin_plate_spline_fit
 
 __all__ = ["BaseFrame", "base_frame", "rim_interpolant"]
 

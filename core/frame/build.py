@@ -26,25 +26,32 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .. import constants as C
-from ..errors import InputError, MappingWarning, Note, info, warning
-from ..io._common import open_npz
-from .base import BaseFrame, base_frame
-from .settings import FrameSettings
-from .warp import check_named_landmarks
-from .field import solve_field
-from ..common.progress import reporter
+from ..common.geometry import InsideGrid, TriangleIndex3D, TriangleLocator2D
 from ..common.nearest import nearest_on_surface
 from ..common.parallel import map_in_processes
-from .chunked import map_in_chunks
-from ..common.geometry import TriangleLocator2D, TriangleIndex3D, InsideGrid
-from .align import Landmarks, align_flat_map, radial_warp, radial_unwarp, domain_centre
-from .depth import ArcLengthField, arc_length_to_h
-from .inputs import check_frame_inputs
-from .openings import (base_with_openings, beyond_openings,
-                       close_openings, fan_caps, flat_holes, move_out_of_holes, nudge_onto_flat_boundary,
-                       opening_geometry)
-from .streamlines import GradientField, trace, STOP_S, STOP_H, STOP_LENGTH, STOP_PASSED
+from ..common.progress import reporter
+from ..errors import InputError, MappingWarning, Note, info, warning
+from ..io._common import open_npz
 from ..mesh.surface import boundary_loops
+from .align import Landmarks, align_flat_map, domain_centre, radial_unwarp, radial_warp
+from .base import BaseFrame, base_frame
+from .chunked import map_in_chunks
+from .depth import ArcLengthField, arc_length_to_h
+from .field import solve_field
+from .inputs import check_frame_inputs
+from .openings import (
+    base_with_openings,
+    beyond_openings,
+    close_openings,
+    fan_caps,
+    flat_holes,
+    move_out_of_holes,
+    nudge_onto_flat_boundary,
+    opening_geometry,
+)
+from .settings import FrameSettings
+from .streamlines import STOP_H, STOP_LENGTH, STOP_PASSED, STOP_S, GradientField, trace
+from .warp import check_named_landmarks
 
 __all__ = ["Frame", "FrameReport", "SolvedField", "build_frame", "load_frame"]
 

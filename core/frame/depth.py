@@ -18,10 +18,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from ..constants import FIELD_EXTEND as EXTEND, L1_COARSE_SPACING as COARSE_SPACING, L1_TOL
 from ..errors import ComputationError
 from .field import extend_grid, layers_below_base
-from .streamlines import trace, spline_values, STOP_H, STOP_LENGTH
-from ..constants import L1_COARSE_SPACING as COARSE_SPACING, L1_TOL, FIELD_EXTEND as EXTEND
+from .streamlines import STOP_H, STOP_LENGTH, spline_values, trace
 
 __all__ = ["ArcLengthField", "arc_length_to_h"]
 

@@ -23,14 +23,21 @@ import numpy as np
 import scipy.sparse as sp
 from scipy import ndimage
 
-from ..constants import (BYTES_PER_GRID_NODE, BYTES_PER_UNKNOWN, BUILD_FIXED_BYTES, MAX_GRID_BYTES_FRACTION,
-                         SOLVER_RTOL)
-from ..errors import InputError
 from ..common.geometry import grid_line_crossings, grid_line_key
+from ..constants import (
+    BUILD_FIXED_BYTES,
+    BYTES_PER_GRID_NODE,
+    BYTES_PER_UNKNOWN,
+    FIELD_EXTEND as EXTEND,
+    FIELD_MIRROR as MIRROR,
+    FIELD_PAD as PAD,
+    MAX_GRID_BYTES_FRACTION,
+    SOLVER_RTOL,
+)
+from ..errors import InputError
 from ..mesh.prepare import check_heart_size
 from .openings import fan_caps
 from .solver import LaplaceSolver
-from ..constants import FIELD_PAD as PAD, FIELD_MIRROR as MIRROR, FIELD_EXTEND as EXTEND
 
 __all__ = ["LaplaceField", "solve_field", "extend_grid", "available_memory", "estimate_build_bytes",
            "estimate_unknowns", "check_grid_memory", "grid_bytes"]

@@ -14,9 +14,9 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..constants import RV_CENTER_UV, RV_LEFT_UV, RV_RIGHT_UV, MIN_FLAT_AREA_REL
-from ..errors import InputError
 from ..common.geometry import signed_areas_2d
+from ..constants import MIN_FLAT_AREA_REL, RV_CENTER_UV, RV_LEFT_UV, RV_RIGHT_UV
+from ..errors import InputError
 
 __all__ = ["FlatMap", "cotangent_weights", "mean_value_weights", "harmonic_map",
            "split_straight_edge_chords", "disk_boundary", "half_disk_boundary", "flatten_surface"]
@@ -207,7 +207,7 @@ def split_straight_edge_chords(V, F, on_line):
         newF = [F[~used]]
         newV = [V]
         on_new = []
-        for k, rows in enumerate(split_rows):
+        for _k, rows in enumerate(split_rows):
             a, b = uniq[inv[rows[0]]]
             m = len(V) + sum(len(x) for x in newV[1:])
             newV.append(0.5 * (V[a] + V[b])[None])

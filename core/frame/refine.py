@@ -304,7 +304,7 @@ def fit_warp(src, tgt, pairs, start):
         if not np.any(rhs):
             break
         inv_d = 1.0 / lhs.diagonal()
-        step, _, _ = conjugate_gradient(lhs, rhs, precondition=lambda r: inv_d * r,
+        step, _, _ = conjugate_gradient(lhs, rhs, precondition=lambda r, inv_d=inv_d: inv_d * r,
                                         rtol=C.REFINE_RTOL, maxiter=C.REFINE_MAXITER)
         dY = (B @ step).reshape(2, n).T
         alpha = 1.0

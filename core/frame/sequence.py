@@ -31,8 +31,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError
 from ..common.progress import reporter
+from ..errors import InputError
 from .align import radial_warp
 from .build import finish_mapping
 from .openings import check_same_openings

@@ -32,9 +32,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from ..constants import MULTIGRID_MAX_LEVELS as _MAX_LEVELS, SOLVER_RTOL
 from ..errors import ComputationError, InputError
-from ..constants import SOLVER_RTOL
-from ..constants import MULTIGRID_MAX_LEVELS as _MAX_LEVELS
 
 __all__ = ["LaplaceSolver", "MultigridOptions", "SolveInfo", "solve_laplace", "conjugate_gradient"]
 

@@ -34,10 +34,18 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from ..constants import (TRACE_RTOL, TRACE_MAX_STEP, TRACE_MIN_STEP, TRACE_MAX_STEPS, TRACE_RESORT_EVERY,
-                         TRACE_MIN_POINTS_PER_THREAD, TRACE_FIRST_STEP, DEPTH_STOP_GTOL)
 from ..common.geometry import TriangleIndex3D, segment_triangle_intersections
 from ..common.parallel import thread_chunks, thread_count, thread_limit, thread_map
+from ..constants import (
+    DEPTH_STOP_GTOL,
+    TRACE_FIRST_STEP,
+    TRACE_MAX_STEP,
+    TRACE_MAX_STEPS,
+    TRACE_MIN_POINTS_PER_THREAD,
+    TRACE_MIN_STEP,
+    TRACE_RESORT_EVERY,
+    TRACE_RTOL,
+)
 
 __all__ = ["GradientField", "TraceResult", "trace", "spline_values", "STOP_S", "STOP_H", "STOP_LENGTH",
            "STOP_STALLED", "STOP_PASSED"]

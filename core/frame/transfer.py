@@ -12,13 +12,13 @@ counterpart; for the LV the two septal landmarks are paired too (the rim is othe
 
 import numpy as np
 
-from ..errors import InputError
 from ..common.progress import reporter
+from ..errors import InputError
 from .align import radial_warp
 from .build import finish_mapping
-from .warp import check_named_landmarks, landmark_warp, rim_parameter, rim_point
 from .openings import check_same_openings
 from .refine import cached, check_refinable, fit_warp, remember
+from .warp import check_named_landmarks, landmark_warp, rim_parameter, rim_point
 
 __all__ = ["transfer", "refine_warp", "correspondence_warp", "landmark_pairs", "landmark_reference",
            "reference_warp"]

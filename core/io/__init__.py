@@ -4,7 +4,7 @@
 their checks and error messages (:mod:`._common`). Point-data arrays travel both ways.
 """
 
-from .meshio import read_mesh, write_mesh, check_mesh_file, MESH_EXTENSIONS
+from .meshio import MESH_EXTENSIONS, check_mesh_file, read_mesh, write_mesh
 from .vtk import VtkMesh, read_vtk, write_vtk, write_vtp
 
 __all__ = ["read_mesh", "write_mesh", "check_mesh_file", "MESH_EXTENSIONS", "VtkMesh", "read_vtk",

@@ -28,8 +28,16 @@ import warnings
 import numpy as np
 
 from ..errors import InputError
-from ._common import (_as_float, _as_int, _check_faces, _fail, _fan_triangulate, _parse_guarded, _text_rows,
-                      _validate_arrays)
+from ._common import (
+    _as_float,
+    _as_int,
+    _check_faces,
+    _fail,
+    _fan_triangulate,
+    _parse_guarded,
+    _text_rows,
+    _validate_arrays,
+)
 from .vtk import read_vtk, write_vtk, write_vtp
 
 __all__ = ["read_mesh", "write_mesh", "check_mesh_file", "MESH_EXTENSIONS"]
@@ -119,7 +127,7 @@ def _ply_binary_element(data, pos, count, props, endian, path, name):
         rows = np.frombuffer(data, dt, count, pos)
         if all(np.all(rows[f[0]] == rows[f[0]][0]) for f in fields if f[0].endswith("#n")):
             out = {}
-            for pname, ctype, itype in props:
+            for pname, _ctype, itype in props:
                 if itype is None:
                     out[pname] = rows[pname]
                 else:
@@ -260,7 +268,7 @@ def _write_ply(path, V, F, pd, binary=True):
         else:
             cols += [(f"{name}_{j}", arr[:, j]) for j in range(arr.shape[1])]
     vtypes = []
-    for name, arr in cols[3:]:
+    for _name, arr in cols[3:]:
         code = np.dtype(arr.dtype).str[1:]
         if code not in _PLY_NAMES:     # int64 / float16 / ...: widen or narrow to a PLY type
             code = "f8" if np.issubdtype(arr.dtype, np.floating) else "i4"
@@ -276,7 +284,7 @@ def _write_ply(path, V, F, pd, binary=True):
         fh.write(("\n".join(head) + "\n").encode("ascii"))
         if binary:
             vrec = np.empty(len(V), np.dtype([(c[0], "<" + t) for t, c in zip(vtypes, cols)]))
-            for t, c in zip(vtypes, cols):
+            for _t, c in zip(vtypes, cols):
                 vrec[c[0]] = c[1]
             frec = np.empty(len(F), np.dtype([("n", "u1"), ("i", "<i4", (3,))]))
             frec["n"], frec["i"] = 3, F

@@ -30,8 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
-from ._common import (_check_faces, _fail, _fan_triangulate, _parse_guarded, _text_rows,
-                     _validate_arrays)
+from ._common import _check_faces, _fail, _fan_triangulate, _parse_guarded, _text_rows, _validate_arrays
 
 __all__ = ["VtkMesh", "read_vtk", "write_vtk", "write_vtp"]
 

@@ -11,16 +11,26 @@
 - :mod:`.slicing`   plane sections of a mesh as ordered polylines
 """
 
-from .surface import (check_arrays, edge_topology, boundary_loops, connected_components, face_areas,
-                      face_normals, Problem, SurfaceReport, validate_surface, require_bounding_surface,
-                      nonmanifold_elements)
-from .repair import RepairLog, repair_surface
-from .holes import fill_hole, loop_perimeter
-from .prepare import Opening, PrepareReport, check_heart_size, prepare_surface
 from .cut import CutInfo, cut_by_plane, propose_base_plane
-from .openings import propose_annulus_planes, cut_openings
 from .extract import ExtractReport, bounding_surface, long_axis
-from .slicing import slice_mesh, is_closed
+from .holes import fill_hole, loop_perimeter
+from .openings import cut_openings, propose_annulus_planes
+from .prepare import Opening, PrepareReport, check_heart_size, prepare_surface
+from .repair import RepairLog, repair_surface
+from .slicing import is_closed, slice_mesh
+from .surface import (
+                      Problem,
+                      SurfaceReport,
+                      boundary_loops,
+                      check_arrays,
+                      connected_components,
+                      edge_topology,
+                      face_areas,
+                      face_normals,
+                      nonmanifold_elements,
+                      require_bounding_surface,
+                      validate_surface,
+)
 
 __all__ = ["check_arrays", "edge_topology", "boundary_loops", "connected_components", "face_areas",
            "face_normals", "Problem", "SurfaceReport", "validate_surface", "require_bounding_surface",

@@ -18,8 +18,17 @@ from ..common.geometry import triangle_min_angles
 from ..constants import BASE_CUT_DEPTH, BASE_CUT_FRACTION, BASE_PLANE_MARGIN, CUT_REMOVED_WARN, CUT_SNAP_REL
 from ..errors import InputError, Note
 from .holes import classify_loops
-from .surface import (_group_rows, _half_edges, _list, _walk_boundary, check_arrays,
-                      connected_components, edge_topology, face_areas, require_indices_in_range)
+from .surface import (
+    _group_rows,
+    _half_edges,
+    _list,
+    _walk_boundary,
+    check_arrays,
+    connected_components,
+    edge_topology,
+    face_areas,
+    require_indices_in_range,
+)
 
 __all__ = ["CutInfo", "cut_by_plane", "propose_base_plane"]
 

@@ -22,13 +22,13 @@ import scipy.ndimage as ndi
 from scipy.spatial import cKDTree
 
 from .. import constants as C
-from .remesh import boundary_mask, remesh_uniform, taubin_smooth
-from .cut import cut_by_plane
-from ..errors import ComputationError, InputError, info as info_note, warning as warning_note
-from ..common.progress import reporter
 from ..common.geometry import points_inside_closed, triangle_min_angles
-from .surface import check_arrays, connected_components, edge_topology, validate_surface
+from ..common.progress import reporter
 from ..constants import EXTRACT_EDT_FRACTION as _EDT_FRACTION
+from ..errors import ComputationError, InputError, info as info_note, warning as warning_note
+from .cut import cut_by_plane
+from .remesh import boundary_mask, remesh_uniform, taubin_smooth
+from .surface import check_arrays, connected_components, edge_topology, validate_surface
 
 __all__ = ["ExtractReport", "bounding_surface", "long_axis"]
 
@@ -636,7 +636,7 @@ def _grid(V, h, dilation, closing):
 def _marching_cubes(fld, origin, h):
     """Zero level set of the grid field ``fld`` -> (SV mm, SF)."""
     try:
-        import mcubes                              # bundled wheel (requirements-bundle.txt)
+        import mcubes  # bundled wheel (requirements-bundle.txt)
     except ImportError:
         raise ComputationError("marching cubes needs the PyMCubes package (import name 'mcubes'), "
                                "which ships inside the CardioMap extension; outside Blender install "

@@ -21,10 +21,10 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .. import constants as C
+from ..constants import HOLE_MAX_VERTICES as _MAX_HOLE_VERTICES, HOLE_REFINE_ROUNDS as _MAX_REFINE_ROUNDS
 from ..errors import InputError
 from .remesh import flip_to_delaunay
 from .surface import _half_edges, edge_topology, face_areas
-from ..constants import HOLE_REFINE_ROUNDS as _MAX_REFINE_ROUNDS, HOLE_MAX_VERTICES as _MAX_HOLE_VERTICES
 
 __all__ = ["fill_hole", "loop_perimeter", "loop_width", "hole_perimeter_limit", "hole_reasons",
            "classify_loops", "require_no_holes"]

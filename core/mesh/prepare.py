@@ -19,11 +19,28 @@ import numpy as np
 from .. import constants as C
 from ..errors import InputError, Note, warning
 from .holes import _MAX_HOLE_VERTICES, classify_loops, fill_hole
-from .repair import (RepairLog, _compose, _drop_faces, keep_largest_component, make_winding_consistent,
-                     merge_duplicate_vertices, remove_degenerate_faces, remove_duplicate_faces,
-                     remove_unreferenced_vertices)
-from .surface import (_group_rows, _list, _repeated_index, _walk_boundary, check_arrays, face_areas,
-                      nonmanifold_elements, require_indices_in_range, validate_surface)
+from .repair import (
+    RepairLog,
+    _compose,
+    _drop_faces,
+    keep_largest_component,
+    make_winding_consistent,
+    merge_duplicate_vertices,
+    remove_degenerate_faces,
+    remove_duplicate_faces,
+    remove_unreferenced_vertices,
+)
+from .surface import (
+    _group_rows,
+    _list,
+    _repeated_index,
+    _walk_boundary,
+    check_arrays,
+    face_areas,
+    nonmanifold_elements,
+    require_indices_in_range,
+    validate_surface,
+)
 
 __all__ = ["Opening", "PrepareReport", "prepare_surface", "check_heart_size"]
 

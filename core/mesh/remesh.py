@@ -11,8 +11,8 @@ collapse to their midpoints (exact for the planar base loop of a cut surface).
 import numpy as np
 import scipy.sparse as sp
 
-from ..constants import REMESH_FLIP_MAX_DIHEDRAL_COS
 from ..common.geometry import corner_angles, cross_rows, face_normals, vertex_normals
+from ..constants import REMESH_FLIP_MAX_DIHEDRAL_COS
 from .surface import edge_topology as _edges
 
 __all__ = ["flip_pass", "flip_to_delaunay", "remesh_uniform", "taubin_smooth", "boundary_mask"]

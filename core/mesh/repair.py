@@ -22,9 +22,16 @@ from scipy.spatial import cKDTree
 
 from ..constants import REPAIR_MERGE_TOLERANCE
 from ..errors import InputError
-from .surface import (_group_rows, _list, _orientation_flips, check_arrays,
-                      connected_components, degenerate_and_zero_area, nonmanifold_elements,
-                      require_indices_in_range)
+from .surface import (
+    _group_rows,
+    _list,
+    _orientation_flips,
+    check_arrays,
+    connected_components,
+    degenerate_and_zero_area,
+    nonmanifold_elements,
+    require_indices_in_range,
+)
 
 __all__ = ["RepairLog", "merge_duplicate_vertices", "remove_degenerate_faces",
            "remove_duplicate_faces", "keep_largest_component", "make_winding_consistent",

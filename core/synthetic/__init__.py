@@ -26,14 +26,22 @@ with a denser apical network planted in the ``"dense"`` group) and
 :func:`write_synthetic_cohort` (meshes + manifest for ``python -m core.cohort run``).
 """
 
-from .shapes import (hemisphere, hemisphere_landmarks, lv_ellipsoid, lv_ellipsoid_landmarks,
-                     rv_crescent, rv_crescent_landmarks, bumpy, bumpy_limit)
-from ..mesh.slicing import slice_mesh, is_closed
-from .tubes import tube_mesh, circumferential_tubes, longitudinal_tubes
-from .network import Strand, trabecular_network, trabeculated_ventricle, PART_LABELS
-from .reference import hemisphere_exact_coords
-from .laplace import gibou_system
+from ..mesh.slicing import is_closed, slice_mesh
 from .cohort import CohortHeart, synthetic_cohort, synthetic_heart, write_synthetic_cohort
+from .laplace import gibou_system
+from .network import PART_LABELS, Strand, trabecular_network, trabeculated_ventricle
+from .reference import hemisphere_exact_coords
+from .shapes import (
+                     bumpy,
+                     bumpy_limit,
+                     hemisphere,
+                     hemisphere_landmarks,
+                     lv_ellipsoid,
+                     lv_ellipsoid_landmarks,
+                     rv_crescent,
+                     rv_crescent_landmarks,
+)
+from .tubes import circumferential_tubes, longitudinal_tubes, tube_mesh
 
 __all__ = ["hemisphere", "hemisphere_landmarks", "lv_ellipsoid", "lv_ellipsoid_landmarks",
            "rv_crescent", "rv_crescent_landmarks", "bumpy", "bumpy_limit", "slice_mesh", "is_closed",

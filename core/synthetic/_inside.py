@@ -7,8 +7,8 @@ rotated first) so that rays do not run along the base cap or through mesh edges.
 
 import numpy as np
 
-from ..frame.base import base_frame
 from ..common.geometry import points_inside_closed
+from ..frame.base import base_frame
 from ._mesh import _base_plane, _boundary_loop
 
 __all__ = []

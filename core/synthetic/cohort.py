@@ -21,8 +21,14 @@ from ..io import write_mesh
 from ..mesh.surface import boundary_loops
 from ._mesh import _merge
 from .network import trabecular_network
-from .shapes import (bumpy, bumpy_limit, lv_ellipsoid, lv_ellipsoid_landmarks, rv_crescent,
-                     rv_crescent_landmarks)
+from .shapes import (
+    bumpy,
+    bumpy_limit,
+    lv_ellipsoid,
+    lv_ellipsoid_landmarks,
+    rv_crescent,
+    rv_crescent_landmarks,
+)
 
 __all__ = ["CohortHeart", "synthetic_cohort", "synthetic_heart", "write_synthetic_cohort",
            "APICAL_FRACTION", "GROUPS"]

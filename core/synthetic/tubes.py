@@ -10,10 +10,10 @@ import numpy as np
 
 from ..constants import DEFAULT_HEMISPHERE_RADIUS
 from ..errors import InputError
-from ._inside import _Region
-from ..mesh.surface import as_mesh as _as_mesh
-from ._mesh import _merge
 from ..mesh.slicing import is_closed, slice_mesh
+from ..mesh.surface import as_mesh as _as_mesh
+from ._inside import _Region
+from ._mesh import _merge
 
 __all__ = ["tube_mesh", "circumferential_tubes", "longitudinal_tubes"]
 

@@ -5,6 +5,7 @@ import os
 
 import bpy
 import numpy as np
+
 from conftest import activate, draw, world_mm
 
 

@@ -3,8 +3,18 @@
 import bpy
 import pytest
 
-from conftest import (ROOT, activate, draw, expect_error, import_ply as _import_ply, pick, scene_state,
-                      snapshot, triangles_of as _faces, world_mm)
+from conftest import (
+    ROOT,
+    activate,
+    draw,
+    expect_error,
+    import_ply as _import_ply,
+    pick,
+    scene_state,
+    snapshot,
+    triangles_of as _faces,
+    world_mm,
+)
 
 DATA = ROOT / "data" / "cobiveco_geo2"
 PLACE = dict(scale=(0.1, 0.1, 0.1), rotation_euler=(0.4, -0.2, 1.0), location=(3.0, -1.0, 2.0))

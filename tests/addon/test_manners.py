@@ -12,8 +12,20 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import (FRAME, MM_PER_UNIT, REFERENCE_SIZE, ROOT, Event, FakeWindowManager, Hearts,
-                      activate, delete_vertex, draw, mesh_object, scene_state)
+from conftest import (
+    FRAME,
+    MM_PER_UNIT,
+    REFERENCE_SIZE,
+    ROOT,
+    Event,
+    FakeWindowManager,
+    Hearts,
+    activate,
+    delete_vertex,
+    draw,
+    mesh_object,
+    scene_state,
+)
 
 N_BIG = 55_000                  # vertices of the large detailed mesh (the issue: >= 50 k)
 CANCEL_SECONDS = 0.5

@@ -5,8 +5,16 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import ROOT, activate, draw, expect_error, mesh_object, pick
-from conftest import import_ply as _import_ply, triangles_of as _faces
+from conftest import (
+    ROOT,
+    activate,
+    draw,
+    expect_error,
+    import_ply as _import_ply,
+    mesh_object,
+    pick,
+    triangles_of as _faces,
+)
 
 DATA = ROOT / "data"
 

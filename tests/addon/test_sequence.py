@@ -9,8 +9,18 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import (FRAME, MM_PER_UNIT, Hearts, activate, expect_error, mesh_object, pick,
-                      scene_state, snapshot, world_mm)
+from conftest import (
+    FRAME,
+    MM_PER_UNIT,
+    Hearts,
+    activate,
+    expect_error,
+    mesh_object,
+    pick,
+    scene_state,
+    snapshot,
+    world_mm,
+)
 
 NAMES = ("T 10", "T 2", "T 1")          # in the sequence: T 1, T 2, T 10
 
@@ -119,6 +129,7 @@ def test_map_panel_offers_it(addon, beating):
 def test_esc_cancels_and_creates_nothing(addon, core, beating):
     import time
     import types
+
     from conftest import Event, FakeWindowManager
     hearts = beating[0]
     VM, FM = core.synthetic.lv_ellipsoid(9.0, 8.0, 20.0, 4.0, 0.3)     # dense: the job takes seconds

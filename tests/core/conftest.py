@@ -24,6 +24,7 @@ from core import synthetic
 from core.frame.base import base_frame
 from core.frame.field import solve_field
 from core.mesh import boundary_loops
+
 from exact_case import R_H, R_S
 from numpy_independent import is_numpy_independent
 

@@ -6,9 +6,7 @@ import numpy as np
 import pytest
 
 import core
-from core import analysis as A
-from core import constants as C
-from core import synthetic
+from core import analysis as A, constants as C, synthetic
 from core.errors import InputError
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "..", "data")

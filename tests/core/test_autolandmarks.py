@@ -7,10 +7,9 @@ import pytest
 from scipy.spatial import cKDTree
 
 from core import synthetic as syn
-from core.frame.autolandmarks import (apex_auto, landmark_sensitivity, lv_septal_from_rv,
-                                propose_rv_insertions)
 from core.errors import InputError
 from core.frame.align import boundary_centroid
+from core.frame.autolandmarks import apex_auto, landmark_sensitivity, lv_septal_from_rv, propose_rv_insertions
 from core.io.meshio import read_mesh
 from core.mesh.surface import boundary_loops
 
@@ -122,8 +121,8 @@ def test_lv_landmarks_from_rv_on_cobiveco(heart):
 
 def test_sensitivity_measures_the_frames_surface_uv():
     """The map whose change is measured is exactly Frame.surface_uv (flat map + radial warp)."""
-    from core.frame.build import build_frame
     from core.frame.align import Landmarks, align_flat_map, domain_centre, radial_warp
+    from core.frame.build import build_frame
     V, F = syn.hemisphere(15.0, 2.5)
     il, ir, ap = syn.hemisphere_landmarks(V, F)
     frame = build_frame(V, F, "LV", septal=(il, ir), apex=ap, voxel_size=1.5, hemisphere_radius=3.0)

@@ -16,8 +16,7 @@ import numpy as np
 import pytest
 
 import core
-from core import constants as C
-from core import synthetic
+from core import constants as C, synthetic
 from core.frame.base import base_frame, rim_interpolant
 from core.mesh import boundary_loops
 

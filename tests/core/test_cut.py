@@ -7,9 +7,9 @@ import pytest
 from hypothesis import assume, given, settings, strategies as st
 
 from core.common.geometry import triangle_min_angles
-from core.mesh.cut import cut_by_plane, propose_base_plane
 from core.errors import InputError
 from core.io.meshio import read_mesh
+from core.mesh.cut import cut_by_plane, propose_base_plane
 from core.mesh.repair import repair_surface
 from core.mesh.surface import face_areas, require_bounding_surface, validate_surface
 

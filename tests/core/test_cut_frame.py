@@ -10,10 +10,11 @@ import os
 
 import numpy as np
 import pytest
+
 from core import build_frame
 from core.constants import RV_CENTER_UV, RV_LEFT_UV, RV_RIGHT_UV
-from core.mesh.cut import cut_by_plane, propose_base_plane
 from core.io.meshio import read_mesh
+from core.mesh.cut import cut_by_plane, propose_base_plane
 from core.mesh.repair import repair_surface
 from core.mesh.surface import connected_components
 

@@ -6,9 +6,10 @@ On the exact case the streamlines are rays, so L1 = r - 5 and d = (30 - r) / 25.
 import numpy as np
 import pytest
 
-from core.frame.depth import ArcLengthField, arc_length_to_h
 from core.frame import SolvedField
+from core.frame.depth import ArcLengthField, arc_length_to_h
 from core.frame.field import solve_field
+
 from exact_case import R_H, R_S, cavity_points
 
 

@@ -5,10 +5,10 @@ import pytest
 from scipy.spatial import cKDTree
 
 from core import synthetic as syn
-from core.mesh.remesh import remesh_uniform, taubin_smooth, boundary_mask
 from core.common.geometry import triangle_min_angles as triangle_angles
 from core.errors import InputError
 from core.mesh.extract import ExtractReport, bounding_surface, long_axis
+from core.mesh.remesh import boundary_mask, remesh_uniform, taubin_smooth
 from core.mesh.surface import validate_surface
 
 
@@ -178,6 +178,7 @@ def test_extracted_surface_frames_every_vertex_of_m():
 def test_real_surfaces_as_m(name):
     """The Cobiveco endocardia (flat-ish cut base) as M: the axis is the rim normal, S wraps them."""
     import os
+
     from core.io.meshio import read_mesh
     MV, MF = read_mesh(os.path.join(os.path.dirname(__file__), "..", "..", "data", "cobiveco_geo2",
                                     name + ".ply"))

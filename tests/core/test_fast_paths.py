@@ -12,8 +12,13 @@ import pytest
 
 import core
 from core import synthetic
-from core.common.geometry import (InsideGrid, TriangleIndex3D, closest_points_on_triangles,
-                                  grid_line_crossings, points_inside_closed)
+from core.common.geometry import (
+    InsideGrid,
+    TriangleIndex3D,
+    closest_points_on_triangles,
+    grid_line_crossings,
+    points_inside_closed,
+)
 from core.frame.field import _grid_geometry, _inside_nodes, estimate_unknowns
 from core.frame.tps import thin_plate_spline_eval, thin_plate_spline_fit
 
@@ -186,6 +191,7 @@ def test_threaded_gradient_gives_the_same_numbers(monkeypatch):
     # a thread_limit (as a cohort worker sets it) wins over the environment, only in its block
     # and only for the thread that set it
     import threading
+
     from core.common.parallel import thread_count, thread_limit
     seen = []
     with thread_limit(1):

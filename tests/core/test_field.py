@@ -10,6 +10,7 @@ import pytest
 from core import InputError, constants as C
 from core.frame.field import LaplaceField, solve_field
 from core.frame.streamlines import GradientField
+
 from exact_case import R_H, cavity_points, exact_f, exact_grad
 
 

@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 
 from core import synthetic
-from core.constants import RV_APEX_UV, RV_LEFT_UV, RV_RIGHT_UV, RV_CENTER_UV
-from core.errors import InputError
-from core.frame.flatten import mean_value_weights, harmonic_map, split_straight_edge_chords, flatten_surface
 from core.common.geometry import signed_areas_2d
-from core.frame.align import resolve_landmarks, align_flat_map, radial_warp, radial_unwarp
-from core.mesh.surface import require_bounding_surface, boundary_loops
+from core.constants import RV_APEX_UV, RV_CENTER_UV, RV_LEFT_UV, RV_RIGHT_UV
+from core.errors import InputError
+from core.frame.align import align_flat_map, radial_unwarp, radial_warp, resolve_landmarks
+from core.frame.flatten import flatten_surface, harmonic_map, mean_value_weights, split_straight_edge_chords
+from core.mesh.surface import boundary_loops, require_bounding_surface
 
 
 @pytest.fixture(scope="module")

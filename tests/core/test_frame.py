@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import core
-from core import synthetic, constants as C
-from core.errors import InputError, Cancelled, MappingWarning
+from core import constants as C, synthetic
+from core.errors import Cancelled, InputError, MappingWarning
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "..", "data")
 

@@ -3,7 +3,7 @@
 import numpy as np
 
 import core
-from core import synthetic, constants as C
+from core import constants as C, synthetic
 
 
 def test_clean_surface_has_no_warnings_and_snapped_landmark_warns():

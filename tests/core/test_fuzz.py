@@ -27,13 +27,12 @@ import zipfile
 
 import numpy as np
 import pytest
+from fuzz_meshes import DEGRADE, degrade, small_mesh
+from test_surface_fuzz import CORRUPTIONS, base_mesh, corrupt
 
 import core
 from core import constants as C, synthetic
 from core.mesh.holes import hole_reasons
-
-from fuzz_meshes import DEGRADE, degrade, small_mesh
-from test_surface_fuzz import CORRUPTIONS, base_mesh, corrupt
 
 N_SURFACE, N_BUILD, N_MAP, N_FILES, N_FRAMES, N_SETTINGS = 300, 150, 200, 350, 150, 100
 

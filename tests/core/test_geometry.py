@@ -4,10 +4,22 @@ import numpy as np
 import pytest
 
 from core import synthetic
-from core.common.geometry import (TriangleIndex3D, TriangleLocator2D, barycentric_2d,
-                                  closest_points_on_triangles, corner_angles, cross_rows, face_areas,
-                                  face_normals, points_inside_closed, segment_triangle_intersections,
-                                  signed_areas_2d, triangle_angles, triangle_min_angles, vertex_normals)
+from core.common.geometry import (
+    TriangleIndex3D,
+    TriangleLocator2D,
+    barycentric_2d,
+    closest_points_on_triangles,
+    corner_angles,
+    cross_rows,
+    face_areas,
+    face_normals,
+    points_inside_closed,
+    segment_triangle_intersections,
+    signed_areas_2d,
+    triangle_angles,
+    triangle_min_angles,
+    vertex_normals,
+)
 
 TET_V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
 TET_F = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])      # outward winding

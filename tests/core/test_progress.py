@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import core
-from core import synthetic, constants as C
+from core import constants as C, synthetic
 from core.errors import Cancelled
 
 

@@ -4,9 +4,15 @@ import numpy as np
 import pytest
 
 from core.errors import InputError
-from core.mesh.repair import (keep_largest_component, make_winding_consistent,
-                         merge_duplicate_vertices, remove_degenerate_faces,
-                         remove_duplicate_faces, remove_unreferenced_vertices, repair_surface)
+from core.mesh.repair import (
+    keep_largest_component,
+    make_winding_consistent,
+    merge_duplicate_vertices,
+    remove_degenerate_faces,
+    remove_duplicate_faces,
+    remove_unreferenced_vertices,
+    repair_surface,
+)
 from core.mesh.surface import validate_surface
 
 from surface_meshes import grid
@@ -153,6 +159,7 @@ def test_repair_biv_me_rv_seam():
     """The biv-me RV is two sheets (free wall, septum) with 80 duplicated seam vertices and
     opposite windings: repairing gives one consistently wound component with 2 openings."""
     import os
+
     from core.io.meshio import read_mesh
     V, F = read_mesh(os.path.join(os.path.dirname(__file__), "..", "..", "data",
                                   "bivme_patient1", "patient1_RV_ENDOCARDIAL_000.obj"))

@@ -9,8 +9,16 @@ import numpy as np
 import pytest
 
 from core.frame.depth import ArcLengthField
-from core.frame.streamlines import (STOP_H, STOP_LENGTH, STOP_S, STOP_STALLED, GradientField,
-                                    TraceResult, trace)
+from core.frame.streamlines import (
+    STOP_H,
+    STOP_LENGTH,
+    STOP_S,
+    STOP_STALLED,
+    GradientField,
+    TraceResult,
+    trace,
+)
+
 from exact_case import R_H, cavity_points, exact_f, exact_grad, grid
 
 G_LIN = np.array([0.1, 0.2, -0.3])

@@ -4,8 +4,15 @@ import numpy as np
 import pytest
 
 from core.errors import InputError
-from core.mesh.surface import (boundary_loops, connected_components, edge_topology, face_areas,
-                          face_normals, require_bounding_surface, validate_surface)
+from core.mesh.surface import (
+    boundary_loops,
+    connected_components,
+    edge_topology,
+    face_areas,
+    face_normals,
+    require_bounding_surface,
+    validate_surface,
+)
 
 from surface_meshes import grid
 

@@ -3,19 +3,31 @@
 import numpy as np
 import pytest
 
-from core.errors import InputError
-from core.mesh.surface import validate_surface, boundary_loops
-from core.synthetic import (hemisphere, hemisphere_landmarks, lv_ellipsoid,
-                            lv_ellipsoid_landmarks, rv_crescent, rv_crescent_landmarks, bumpy, bumpy_limit,
-                            slice_mesh, is_closed, tube_mesh, circumferential_tubes,
-                            longitudinal_tubes, trabecular_network, trabeculated_ventricle,
-                            PART_LABELS)
-from core.io.meshio import read_mesh
-from core.mesh.surface import edge_topology, connected_components
-from core.synthetic._inside import _Region
-from core.frame.align import boundary_centroid
 from core.common.geometry import triangle_angles as _triangle_angles
+from core.errors import InputError
+from core.frame.align import boundary_centroid
+from core.io.meshio import read_mesh
 from core.mesh.remesh import flip_to_delaunay as _flip_to_delaunay
+from core.mesh.surface import boundary_loops, connected_components, edge_topology, validate_surface
+from core.synthetic import (
+    PART_LABELS,
+    bumpy,
+    bumpy_limit,
+    circumferential_tubes,
+    hemisphere,
+    hemisphere_landmarks,
+    is_closed,
+    longitudinal_tubes,
+    lv_ellipsoid,
+    lv_ellipsoid_landmarks,
+    rv_crescent,
+    rv_crescent_landmarks,
+    slice_mesh,
+    trabecular_network,
+    trabeculated_ventricle,
+    tube_mesh,
+)
+from core.synthetic._inside import _Region
 
 
 @pytest.fixture(scope="module")

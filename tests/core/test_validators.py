@@ -8,8 +8,14 @@ import numpy as np
 import pytest
 
 from core import InputError, apex_auto, require_bounding_surface, synthetic
-from core.mesh.surface import (as_mesh, check_arrays, degenerate_and_zero_area, nonmanifold_elements,
-                               require_indices_in_range, surface_loop)
+from core.mesh.surface import (
+    as_mesh,
+    check_arrays,
+    degenerate_and_zero_area,
+    nonmanifold_elements,
+    require_indices_in_range,
+    surface_loop,
+)
 
 QUAD_V = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]])
 QUAD_F = np.array([[0, 1, 2], [0, 2, 3]])
