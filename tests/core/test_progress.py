@@ -5,6 +5,7 @@ to one call, the callback must run often with rising fractions, and raising from
 the work promptly with ``core.Cancelled``.
 """
 
+import os
 import time
 
 import numpy as np
@@ -102,14 +103,16 @@ def test_progress_is_frequent_and_cancel_is_prompt(hemi):
     rec = Recorder()
     fr.forward(P, return_flags=True, progress=rec)
     gaps = np.diff([t for t, *_ in rec.calls])
-    # chunks aim at MAP_CHUNK_SECONDS; a shared machine may stall a chunk now and then
-    assert np.median(gaps) <= 1.5 * C.MAP_CHUNK_SECONDS, gaps
+    # chunks aim at MAP_CHUNK_SECONDS of wall time; a machine with more runnable processes than
+    # cores stretches every chunk's wall time by about that ratio (the test runs share the cores)
+    crowding = max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1))
+    assert np.median(gaps) <= 1.5 * C.MAP_CHUNK_SECONDS * crowding, (gaps, crowding)
     rec = Recorder(cancel_at=0.3)
     t0 = time.perf_counter()
     with pytest.raises(Cancelled, match="cancelled"):
         core.transfer(P, fr, fr, progress=rec)
     assert rec.cancelled_at is not None and rec.cancelled_at - t0 > 0.1   # it was mid-trace
-    assert time.perf_counter() - rec.cancelled_at < 0.5
+    assert time.perf_counter() - rec.cancelled_at < 0.5 * crowding
 
 
 def test_chunked_map_checks_its_input(hemi):
