@@ -3,7 +3,10 @@
 Each adds a new object (M's mesh copied, vertices moved) to the "CardioMap" collection and
 never changes M or the surfaces; points that could not be mapped cleanly are kept, flagged in
 ``cardiomap_flag`` and counted in a WARNING report. The engine does the mapping
-(``Frame.forward``, ``core.transfer``), with progress and ESC to cancel.
+(``Frame.forward``, ``core.transfer``), with progress and ESC to cancel. With the scene's
+*Refine Correspondence* (off by default) Transfer to Target fits ``core.refine_warp`` first, as a
+stage of its own (it takes no progress callback: ESC stops the job when the fit ends), and
+reports how far apart the surfaces were before and after from its ``RefineReport``.
 """
 
 import bpy
@@ -15,7 +18,7 @@ from ..core.constants import describe_flags
 from . import bridge, named_landmarks, preferences, results, selection, worker
 from .frame_requests import frame_request, hemisphere_request
 
-__all__ = ["CLASSES", "map_job"]
+__all__ = ["CLASSES", "map_job", "refine_text"]
 
 
 def _detailed_request(context):
@@ -51,6 +54,12 @@ def _target_request(context, kind, src):
     return req
 
 
+def refine_text(fit, where=""):
+    """The report line of a refinement (``fit``: a core.RefineReport)."""
+    return (f"Refine Correspondence{where}: the surfaces were {fit.before:.2f} mm apart before "
+            f"refinement, {fit.after:.2f} mm after ({fit.rounds} rounds, {fit.seconds:.1f} s)")
+
+
 _VERB = {"REFERENCE": "reference", "TRANSFER": "transferred", "HEMISPHERE": "hemisphere"}
 
 
@@ -60,6 +69,7 @@ def map_job(context, kind, report):
     name, V, src = _detailed_request(context)
     dst = _target_request(context, kind, src)
     workers = int(preferences.get(context).workers)
+    refine = kind == "TRANSFER" and context.scene.cardiomap.refine_correspondence
     pairs = (named_landmarks.landmark_pairs(context.active_object.cardiomap.surface,
                                             context.scene.cardiomap.target)
              if kind == "TRANSFER" else None)       # names both surfaces carry (issue 13)
@@ -75,15 +85,21 @@ def map_job(context, kind, report):
         if dst is None:
             coords, flags = frame.forward(V, return_flags=True, workers=workers,
                                           progress=worker.span(progress, build_to, 1.0))
-            return coords, flags, None
+            return coords, flags, None, None
         target, _ = dst.get(worker.span(progress, build_to, 2 * build_to))
+        start = 2 * build_to
+        fit = None
+        if refine:              # the fit takes no progress callback: a stage of its own
+            start = 0.7
+            progress(2 * build_to, "refining the correspondence (fitting the warp of the flat map)")
+            fit = core.refine_warp(frame, target, pairs).refine_report   # cached with the frames
         coords, moved, flags = core.transfer(V, frame, target, return_flags=True, landmarks=pairs,
-                                             return_coords=True, workers=workers,
-                                             progress=worker.span(progress, 2 * build_to, 1.0))
-        return coords, flags, moved
+                                             return_coords=True, workers=workers, refine=refine,
+                                             progress=worker.span(progress, start, 1.0))
+        return coords, flags, moved, fit
 
     def finish(context, result):
-        coords, flags, moved = result
+        coords, flags, moved, fit = result
         src_ob = bpy.data.objects.get(name)
         if src_ob is None:
             raise InputError(f"{name} was removed while it was being mapped")
@@ -100,6 +116,8 @@ def map_job(context, kind, report):
                                        beside=beside)
         where = "inside the target" if kind == "TRANSFER" else f"beside {name}"
         report({'INFO'}, f"Added {ob.name} ({where}): {len(coords)} vertices of {name} mapped")
+        if fit is not None:
+            report({'INFO'}, refine_text(fit))
         n_bad = int(np.count_nonzero(flags))
         if n_bad:
             report({'WARNING'}, f"{n_bad} of {len(flags)} vertices could not be mapped cleanly "

@@ -24,7 +24,7 @@ from ..core import InputError
 from ..core.constants import describe_flags
 from . import bridge, named_landmarks, preferences, results, selection, worker
 from .frame_requests import frame_request
-from .ops_map import _detailed_request
+from .ops_map import _detailed_request, refine_text
 
 __all__ = ["CLASSES", "sequence_job", "sequence_targets", "draw_sequence", "shape_key_fcurves",
            "register_pointers", "unregister_pointers"]
@@ -69,6 +69,7 @@ def sequence_job(context, report, step=1):
     pairs = named_landmarks.landmark_pairs(context.active_object.cardiomap.surface, targets[0])
     names = [ob.name for ob in targets]
     workers = int(preferences.get(context).workers)
+    refine = context.scene.cardiomap.refine_correspondence
     for note in src.notes + [n for r in reqs for n in r.notes]:
         report({'INFO'}, note)
     builds = 1 + len(reqs)
@@ -80,10 +81,22 @@ def sequence_job(context, report, step=1):
         for k, req in enumerate(reqs, start=1):
             frames.append(req.get(worker.span(progress, build_to * k / builds,
                                               build_to * (k + 1) / builds))[0])
-        return core.transfer_sequence(V, frame, frames, landmarks=pairs, workers=workers,
-                                      progress=worker.span(progress, build_to, 1.0))
+        start, extra = build_to, {}
+        if refine:              # extra={} keeps the plain sequence bit-identical
+            extra = {"refine": True}
+            start = build_to + 0.5 * (1.0 - build_to) / len(frames)
+            progress(build_to, "refining the correspondence onto frame 1 (fitting the warp)")
+            core.refine_warp(frame, frames[0], pairs)        # cached: the sequence reuses it
+        res = core.transfer_sequence(V, frame, frames, landmarks=pairs, workers=workers,
+                                     progress=worker.span(progress, start, 1.0), **extra)
+        fits = []
+        if refine:              # the warps the sequence used, from the cache (no new work)
+            used = frames[:1] if res.follows_template else frames
+            fits = [core.refine_warp(frame, t, pairs).refine_report for t in used]
+        return res, fits
 
-    def finish(context, res):
+    def finish(context, result):
+        res, fits = result
         src_ob = bpy.data.objects.get(name)
         if src_ob is None:
             raise InputError(f"{name} was removed while it was being mapped")
@@ -103,6 +116,8 @@ def sequence_job(context, report, step=1):
                          f"{context.scene.frame_start}-{last}")
         for note in res.notes:
             report({'INFO'}, note)
+        for k, fit in enumerate(fits):
+            report({'INFO'}, refine_text(fit, f" onto {names[k]}"))
         n_bad = int(np.count_nonzero(flags))
         if n_bad:
             report({'WARNING'}, f"{n_bad} of {len(flags)} vertices could not be mapped cleanly on some "

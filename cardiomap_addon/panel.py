@@ -169,6 +169,7 @@ class CARDIOMAP_PT_map(_Panel, bpy.types.Panel):
         col.operator("cardiomap.map_to_reference", icon='MESH_CYLINDER')
         col.operator("cardiomap.map_to_hemisphere", icon='MESH_UVSPHERE')
         layout.prop(scene_settings, "target")
+        layout.prop(scene_settings, "refine_correspondence")
         layout.operator("cardiomap.transfer", icon='FORWARD')
         ops_sequence.draw_sequence(layout, context)
 

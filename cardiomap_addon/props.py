@@ -187,6 +187,12 @@ class CardioMapSceneSettings(bpy.types.PropertyGroup):
                                               f"{bridge.REFERENCE_SIZE_MM:g} mm)")
     show_landmarks: BoolProperty(name="Show Landmarks", default=True,
                                  description="Draw the landmarks of surfaces in the viewport")
+    refine_correspondence: BoolProperty(
+        name="Refine Correspondence", default=False,
+        description="Transfer to Target and Transfer to Sequence also warp the flat map so that "
+                    "the two hearts' surfaces coincide (slower; the warp is computed once per pair "
+                    "of surfaces). Off by default: on the correspondence bench it is closer than the "
+                    "plain transfer on most pairs of hearts but further on some (bench/README)")
 
 
 CLASSES = [CardioMapObjectSettings, CardioMapSceneSettings]
