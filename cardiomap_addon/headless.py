@@ -4,6 +4,7 @@ Verbs (``transfer`` is the default when the first argument is an option)::
 
     transfer   --detailed M --surface S --septal I,J [--apex K] --target T --target-septal I,J
                [--target-apex K] --ventricle LV|RV [--voxel-size MM] --out OUT.(ply|obj)
+               [--landmark NAME=I ... --target-landmark NAME=J ...] [--refine]
                [--blend OUT.blend] [--render OUT.png]
     reference  --detailed M --surface S --septal I,J [--apex K] --ventricle LV|RV --out OUT ...
     hemisphere --detailed M --surface S --septal I,J [--apex K] --ventricle LV|RV --out OUT ...
@@ -40,6 +41,7 @@ from ..core import CardioMapError, FrameSettings, InputError, read_mesh
 from ..core.constants import DEFAULT_VOXEL_SIZE
 from . import bridge, render, selection
 from .frame_requests import frame_request
+from .landmarks import record_position
 
 __all__ = ["main", "check", "build_parser", "parse_args", "check_outputs", "check_inputs", "VERBS",
            "run_op", "activate", "import_mesh", "export_object", "HeadlessError"]
@@ -102,6 +104,17 @@ def _pair(text):
     return tuple(_index(str(i)) for i in pair)
 
 
+def _named(text):
+    name, sep, index = text.partition("=")
+    if not sep or not name.strip():
+        raise argparse.ArgumentTypeError(f"expected NAME=INDEX (a landmark name and a vertex index), "
+                                         f"got {text!r}")
+    try:
+        return name.strip(), _index(index.strip())
+    except argparse.ArgumentTypeError as exc:
+        raise argparse.ArgumentTypeError(f"{text!r}: {exc} (NAME=INDEX)") from None
+
+
 def _size(text):
     try:
         w, h = (int(t) for t in text.lower().split("x"))
@@ -143,6 +156,14 @@ def build_parser(prog="cardiomap"):
                            help="bounding surface of the target heart")
             p.add_argument("--target-septal", type=_pair, required=True, metavar="I,J")
             p.add_argument("--target-apex", type=_index)
+            p.add_argument("--landmark", type=_named, action="append", default=[],
+                           metavar="NAME=I", help="a named landmark of S (repeat for more); "
+                           "each needs a --target-landmark of the same name")
+            p.add_argument("--target-landmark", type=_named, action="append", default=[],
+                           metavar="NAME=J", help="the target's landmark of that name")
+            p.add_argument("--refine", action="store_true",
+                           help="refine the correspondence (core.transfer(..., refine=True); both "
+                                "surfaces cut at the base); default off: the plain transfer")
         p.add_argument("--ventricle", choices=("LV", "RV"), required=True)
         p.add_argument("--voxel-size", type=_mm, default=None,
                        help=f"mm (default: the Preferences' Default Voxel Size, out of the box "
@@ -171,7 +192,9 @@ def _unknown_options(parser, verb, argv):
     """HeadlessError naming the first option ``verb`` does not have (before argparse's checks
     of required options, which would hide it)."""
     known = [o for action in parser.verbs[verb]._actions for o in action.option_strings]
-    value_next = False                   # every option but --help takes one value
+    flags = [o for action in parser.verbs[verb]._actions if action.nargs == 0
+             for o in action.option_strings]   # --help, --refine: no value
+    value_next = False
     for token in argv:
         if token == "--":
             break
@@ -180,7 +203,7 @@ def _unknown_options(parser, verb, argv):
             continue
         if token.startswith("-") and len(token) > 1 and not _is_number(token):
             name = token.split("=", 1)[0]
-            value_next = "=" not in token and name not in ("-h", "--help")
+            value_next = "=" not in token and name not in flags
             if name not in known:
                 near = difflib.get_close_matches(name, known, n=1)
                 hint = f"did you mean {near[0]}?" if near else f"see {parser.verbs[verb].prog} --help"
@@ -228,12 +251,41 @@ def check_args(args):
     if not all(lo <= n <= hi for n in args.resolution):
         w, h = args.resolution
         raise HeadlessError(f"--resolution {w}x{h}: each side must be {lo} to {hi} pixels")
+    if args.verb == "transfer":
+        _check_named(args)
     inputs = {os.path.realpath(p): o for o, p in _input_paths(args)}
     for option, path in _output_paths(args):
         if os.path.realpath(path) in inputs:
             raise HeadlessError(f"{option} {path} is also the input {inputs[os.path.realpath(path)]}"
                                 ": write the result to another file (inputs are never overwritten)")
     return args
+
+
+def _check_named(args):
+    """Named landmarks: unique names, each given on both surfaces (no name ignored silently)."""
+    for option, given in (("--landmark", args.landmark), ("--target-landmark", args.target_landmark)):
+        names = [n for n, _ in given]
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise HeadlessError(f"{option} {twice[0]} is given twice; give each name once")
+    a, b = dict(args.landmark), dict(args.target_landmark)
+    for option, mine, other, theirs in (("--landmark", a, b, "--target-landmark"),
+                                        ("--target-landmark", b, a, "--landmark")):
+        lone = [n for n in mine if n not in other]
+        if lone:
+            raise HeadlessError(f"{option} {lone[0]}={mine[lone[0]]} has no {theirs} of that name: "
+                                f"give {theirs} {lone[0]}=INDEX too, or leave it out")
+
+
+def _check_named_indices(args, counts):
+    """Named landmark indices within their file's vertices (counts from :func:`check_inputs`)."""
+    for option, path, given in (("--landmark", args.surface, args.landmark),
+                                ("--target-landmark", args.target, args.target_landmark)):
+        n = counts[path][0]
+        for name, index in given:
+            if index >= n:
+                raise HeadlessError(f"{option} {name}={index}: {path} has {n} vertices (0 to "
+                                    f"{n - 1}); give a vertex index of that file")
 
 
 def parse_args(argv, prog="cardiomap"):
@@ -384,6 +436,14 @@ def _surface(path, septal, apex, args, option, counts):
     return ob
 
 
+def _add_named(ob, given):
+    """The named landmarks ``[(name, vertex)]`` on surface ``ob``, as Add Named Landmark sets them."""
+    for name, index in given:
+        item = ob.cardiomap.named_landmarks.add()
+        item.name, item.vertex = name, index
+        record_position(item, "vertex")
+
+
 @contextmanager
 def _at_origin(ob):
     """``ob`` at the identity transform meanwhile (results in reference units are exported so)."""
@@ -465,6 +525,9 @@ def _import_scene(args, counts):
         target = _surface(args.target, args.target_septal, args.target_apex, args, "--target",
                           counts)
         bpy.context.scene.cardiomap.target = target
+        _add_named(surface, args.landmark)
+        _add_named(target, args.target_landmark)
+        bpy.context.scene.cardiomap.refine_correspondence = args.refine
     for option, ob in (("--surface", surface), ("--target", target)):
         if ob is not None:              # cut state, landmarks: before any frame is built
             try:
@@ -480,7 +543,10 @@ def check(argv, prog="cardiomap"):
     engine's CardioMapError). Imports nothing into Blender, writes nothing."""
     args = parse_args(argv, prog)
     check_outputs(args)
-    return args, check_inputs(args)
+    counts = check_inputs(args)
+    if args.verb == "transfer":
+        _check_named_indices(args, counts)
+    return args, counts
 
 
 def run(args, counts=None):
