@@ -5,7 +5,8 @@
 
 ARGS: --detailed M.(ply|obj|stl) --surface S.(ply|obj|stl) --septal I,J [--apex K]
       --target T.(ply|obj|stl) --target-septal I,J [--target-apex K] --ventricle LV|RV
-      [--voxel-size 0.5] --out OUT.(ply|obj) [--blend OUT.blend] [--render OUT.png]
+      [--voxel-size 0.5] [--landmark NAME=I ... --target-landmark NAME=J ...] [--refine]
+      --out OUT.(ply|obj) [--blend OUT.blend] [--render OUT.png]
 
 Meshes are imported with Blender's own importers, the CardioMap operators build both frames
 (cached) and transfer M, and the result is exported (PLY keeps the cardiomap_x / _y / _depth /
