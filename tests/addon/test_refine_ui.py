@@ -9,6 +9,9 @@ import bpy
 import numpy as np
 
 from conftest import MM_PER_UNIT, activate, draw, snapshot, world_mm
+import test_sequence
+
+beating = test_sequence.beating     # the fixture: three frames of one template, in a Frames collection
 
 
 def _result(kind):
@@ -114,3 +117,25 @@ def test_sequence_passes_the_option_through(addon, core, hearts, capfd):
     fit = core.refine_warp(S, T).refine_report
     out = capfd.readouterr()
     assert f"onto T: the surfaces were {fit.before:.2f} mm apart" in out.out + out.err
+
+
+def test_sequence_on_a_shared_template_refines_onto_the_first_frame(addon, core, beating, capfd):
+    from conftest import FRAME
+    hearts, frames, septal = beating
+    bpy.context.scene.cardiomap.refine_correspondence = True
+    activate(hearts.M)
+    assert bpy.ops.cardiomap.transfer_sequence() == {'FINISHED'}
+    blocks = _result("SEQUENCE").data.shape_keys.key_blocks
+    src = hearts.frame(core, "S")
+    F = np.array([tuple(p.vertices) for p in frames[0].data.polygons], dtype=np.int64)
+    direct = [core.build_frame(world_mm(f), F, "LV", septal, None, **FRAME) for f in frames]
+    want = core.transfer_sequence(world_mm(hearts.M), src, direct, refine=True)
+    plain = core.transfer_sequence(world_mm(hearts.M), src, direct)
+    assert want.follows_template
+    for block, P, P0 in zip(blocks[1:], want.positions, plain.positions):
+        co = np.array([tuple(d.co) for d in block.data]) * MM_PER_UNIT
+        np.testing.assert_allclose(co, P, atol=1e-3)
+        assert np.nanmax(np.abs(P - P0)) > 0.05
+    text = "".join(capfd.readouterr())
+    assert text.count("mm apart before refinement") == 1          # one warp: onto frame 1
+    assert "onto T 1: the surfaces were" in text
