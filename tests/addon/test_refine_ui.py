@@ -7,9 +7,9 @@ on the same frames and a report line says how far apart the surfaces were before
 
 import bpy
 import numpy as np
+import test_sequence
 
 from conftest import MM_PER_UNIT, activate, draw, snapshot, world_mm
-import test_sequence
 
 beating = test_sequence.beating     # the fixture: three frames of one template, in a Frames collection
 
