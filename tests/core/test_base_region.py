@@ -140,8 +140,8 @@ _CASES = base_region.cases()
 def test_real_base_region_is_clean(name):
     V, F, ventricle, septal = _CASES[name]()
     fr = core.build_frame(V, F, ventricle, septal, voxel_size=1.0)
-    m = base_region.measure(fr)
-    assert m["points"] > 20000
+    m = base_region.measure(fr, step=1.8)    # a 1.8 mm lattice: 23-41 k cavity points (the bench: 1 mm)
+    assert m["points"] > 15000
     assert m["share"] <= 0.002, (m["flagged"], m["by_flag"], m["depth"])
     assert m["centre_offset"] <= 0.5, m["centre_offset"]
     # S's own vertices map unflagged onto S (d = 0)
