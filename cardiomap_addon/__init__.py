@@ -40,6 +40,7 @@ def register():
     ops_analysis.register_pointers()
     ops_sequence.register_pointers()
     worker.register_handlers()
+    frame_requests.register_handlers()
     ops_io.register_menus()
     overlay.register_overlay()
     cli.register_cli()
@@ -53,6 +54,7 @@ def unregister():
     cli.unregister_cli()
     overlay.unregister_overlay()
     ops_io.unregister_menus()
+    frame_requests.unregister_handlers()
     worker.unregister_handlers()        # ends a running job: no busy state outlives the add-on
     ops_sequence.unregister_pointers()
     ops_analysis.unregister_pointers()

@@ -4,13 +4,16 @@
 its ``core.FrameSettings`` from the object's properties and asks the engine for the cache key;
 the resulting :class:`FrameRequest` holds no Blender data, so a worker thread can build or load
 the frame (:meth:`FrameRequest.get`). :func:`frame_status` says in words whether the frame last
-built for a surface still matches it and is cached.
+built for a surface still matches it and is cached; :func:`panel_status` says the same for the
+Frame panel, reading and hashing the mesh only once per change.
 """
 
 from dataclasses import dataclass, field
 from datetime import datetime
 
+import bpy
 import numpy as np
+from bpy.app.handlers import persistent
 
 from .. import core
 from ..core import InputError, check_heart_size, synthetic
@@ -21,7 +24,8 @@ from .props import hemisphere_radius, voxel_size
 from .selection import is_mesh
 
 __all__ = ["FrameRequest", "frame_settings", "frame_request", "hemisphere_request",
-           "frame_status", "record_frame", "HEMISPHERE_EDGES_PER_RADIUS"]
+           "frame_status", "panel_status", "record_frame", "register_handlers",
+           "unregister_handlers", "HEMISPHERE_EDGES_PER_RADIUS"]
 
 HEMISPHERE_EDGES_PER_RADIUS = 24   # target edge length of the hemisphere = radius / this
 
@@ -121,25 +125,113 @@ def record_frame(ob, req, origin, seconds):
         s.frame_built = f"built earlier, loaded from the cache {stamp}"
 
 
-def frame_status(context, ob):
-    """``(lines, ok)``: the frame of surface ``ob`` in words; ``ok`` when current and cached."""
+def _key_and_lines(context, ob):
+    """``(key, lines)`` of surface ``ob`` out of Edit Mode: the engine's cache key of the mesh as
+    it is now (None when its settings need attention) and the status lines before the verdict.
+    Reads and hashes the whole mesh: the panel calls it once per change (:func:`panel_status`)."""
+    s = ob.cardiomap
+    try:
+        V, F = bridge.mesh_to_arrays(ob, context.scene)
+        left, right, apex = landmark_indices(ob)
+        key = frame_settings(ob, context).cache_key(V, F, septal=(left, right), apex=apex)
+    except InputError as exc:
+        return None, [f"Frame: {s.frame_info}", f"Settings need attention: {text_of(exc)}"]
+    return key, [f"Frame: {s.frame_info}", s.frame_built]
+
+
+def _verdict(context, ob, key, lines):
+    if key is None:
+        return lines, False
+    if key != ob.cardiomap.frame_key:
+        return lines + ["Stale: the mesh, landmarks or settings changed; press Build Frame"], False
+    if not cache.is_cached(key, cache.frames_dir(context, create=False)):   # draw: never raises
+        return lines + ["Not in the cache (deleted): Build Frame rebuilds it"], False
+    return lines + ["Cached: mapping reuses it"], True
+
+
+def _unchecked(ob):
+    """The status lines that need no look at the mesh, or None."""
     s = ob.cardiomap
     if not s.frame_key:
         return ["No frame yet: press Build Frame"], False
     if ob.mode == 'EDIT':
         return [f"Frame: {s.frame_info}", "(leave Edit Mode to check it against the mesh)"], False
-    try:
-        V, F = bridge.mesh_to_arrays(ob, context.scene)
-        left, right, apex = landmark_indices(ob)
-        key = frame_settings(ob).cache_key(V, F, septal=(left, right), apex=apex)
-    except InputError as exc:
-        return [f"Frame: {s.frame_info}", f"Settings need attention: {text_of(exc)}"], False
-    lines = [f"Frame: {s.frame_info}", s.frame_built]
-    if key != s.frame_key:
-        return lines + ["Stale: the mesh, landmarks or settings changed; press Build Frame"], False
-    if not cache.is_cached(key, cache.frames_dir(context, create=False)):   # draw: never raises
-        return lines + ["Not in the cache (deleted): Build Frame rebuilds it"], False
-    return lines + ["Cached: mapping reuses it"], True
+    return None
+
+
+def frame_status(context, ob):
+    """``(lines, ok)``: the frame of surface ``ob`` in words; ``ok`` when current and cached.
+
+    Hashes the mesh every call; panels use :func:`panel_status`."""
+    return _unchecked(ob) or _verdict(context, ob, *_key_and_lines(context, ob))
+
+
+# --- the Frame panel's status, computed once per change ---------------------------------------
+# A panel is redrawn several times a second (every 0.2 s during a job); hashing a 150 k-vertex
+# surface costs ~0.1 s. So the key is computed only when a cheap signature changes: the object's
+# and mesh's names, element counts, transform, unit, settings, landmarks, recorded frame, and
+# counters that a depsgraph handler bumps when the object's or mesh's geometry is updated (an
+# edit, a modifier, leaving Edit Mode) and that undo, redo and loading a file bump for all.
+_GEOMETRY = {}         # object or mesh name -> geometry updates seen
+_EPOCH = [0]           # undo / redo / file loads
+_STATUS = {}           # object name -> (signature, key or None, lines before the verdict)
+
+
+def _signature(context, ob):
+    s, me = ob.cardiomap, ob.data
+    return (me.name, len(me.vertices), len(me.polygons), len(me.loops), _EPOCH[0],
+            _GEOMETRY.get(ob.name, 0), _GEOMETRY.get(me.name, 0),
+            tuple(x for row in ob.matrix_world for x in row),
+            bridge.mesh_unit(ob, context.scene)[0], frame_settings(ob, context),
+            landmark_indices(ob), s.frame_key, s.frame_info, s.frame_built)
+
+
+def panel_status(context, ob):
+    """:func:`frame_status` for drawing: the mesh is read and hashed only when its signature
+    changed since the last call for ``ob`` (once per change), else the remembered key is
+    compared with the recorded frame and the cache (a file lookup)."""
+    quick = _unchecked(ob)
+    if quick is not None:
+        return quick
+    sig = _signature(context, ob)
+    known = _STATUS.get(ob.name)
+    if known is None or known[0] != sig:
+        known = (sig, *_key_and_lines(context, ob))
+        _STATUS[ob.name] = known
+    return _verdict(context, ob, known[1], list(known[2]))
+
+
+@persistent
+def _geometry_updated(_scene, depsgraph):
+    for update in depsgraph.updates:
+        if update.is_updated_geometry:
+            name = update.id.name
+            _GEOMETRY[name] = _GEOMETRY.get(name, 0) + 1
+
+
+@persistent
+def _everything_may_differ(*_args):
+    _EPOCH[0] += 1
+    _STATUS.clear()
+
+
+_HANDLERS = (("depsgraph_update_post", _geometry_updated), ("undo_post", _everything_may_differ),
+             ("redo_post", _everything_may_differ), ("load_post", _everything_may_differ))
+
+
+def register_handlers():
+    for name, fn in _HANDLERS:
+        handlers = getattr(bpy.app.handlers, name)
+        if fn not in handlers:
+            handlers.append(fn)
+
+
+def unregister_handlers():
+    for name, fn in _HANDLERS:
+        handlers = getattr(bpy.app.handlers, name)
+        while fn in handlers:
+            handlers.remove(fn)
+    _STATUS.clear()
 
 
 CLASSES = []

@@ -3,7 +3,7 @@
 import bpy
 
 from . import bridge, named_landmarks, ops_sequence, worker
-from .frame_requests import frame_status
+from .frame_requests import panel_status
 from .props import has_role, hemisphere_radius, voxel_size
 from .selection import active_mesh
 
@@ -137,7 +137,7 @@ class CARDIOMAP_PT_frame(_SurfacePanel, bpy.types.Panel):
         col = layout.column(align=True)
         col.operator("cardiomap.build_frame", icon='MOD_LATTICE')
         col.operator("cardiomap.flatten_surface", icon='MESH_CIRCLE')
-        lines, ok = frame_status(context, context.active_object)
+        lines, ok = panel_status(context, context.active_object)
         box = layout.box()
         row = box.row(align=True)
         row.label(text=lines[0], icon='CHECKMARK' if ok else 'FILE_CACHE')
