@@ -7,12 +7,14 @@ the user picked) into world-space mm;
 ``positions_from_mm`` and ``new_mesh_object`` go back. Arrays cross with ``foreach_get`` /
 ``foreach_set`` on contiguous float32 / int32 buffers.
 
-Length properties (voxel size, hemisphere radius, margins, Reference Size, ...) have Blender's
-length subtype: they hold Blender units of the mesh they apply to, which Blender shows in the
-scene's units, and cross to the engine's mm here only (:func:`length_mm`, :func:`length_to_mm`,
-:func:`length_from_mm`): a length is as many mm as its units are in that mesh's unit, so on a
-mesh in mm (1 unit = 1 mm) the stored number is the mm value, as in files saved before lengths
-had the subtype.
+Length properties (voxel size, hemisphere radius, margins, Reference Size, ...) hold
+millimetres of the heart, whatever the scene's unit system and the mesh's unit: they have
+Blender's camera-length unit (:data:`LENGTH_PROPERTY`), which Blender shows in mm and which
+takes typed units for what they say ("1 mm" is 1, "0.1 cm" is 1, "0.001 m" is 1), independent
+of the scene's unit scale. (Blender's scene-length subtype would show 1 mm of a mm heart in a
+default scene as "1 m", and store a typed "1 mm" as 0.001.) They cross to the engine here only
+(:func:`length_mm`, :func:`length_to_mm`, :func:`length_from_mm`); the mesh unit converts
+positions, not these lengths.
 """
 
 import bpy
@@ -24,11 +26,15 @@ __all__ = ["mm_per_unit", "scene_mm_per_unit", "mesh_unit", "object_extent", "me
            "vertex_positions", "triangles", "set_positions",
            "write_point_attribute", "read_point_attribute", "positions_from_mm",
            "reference_positions", "mesh_from_arrays", "length_to_mm", "length_from_mm",
-           "length_mm", "set_length_mm", "fill_lengths", "reference_size_mm",
-           "REFERENCE_SIZE_MM"]
+           "length_mm", "set_length_mm", "typed_length_mm", "fill_lengths", "reference_size_mm",
+           "REFERENCE_SIZE_MM", "LENGTH_PROPERTY"]
 
 
 REFERENCE_SIZE_MM = 40.0   # default Reference Size: radius/height of the unit frame's results, mm
+
+LENGTH_PROPERTY = {"subtype": 'DISTANCE_CAMERA', "unit": 'CAMERA'}
+"""Keyword arguments of every length ``FloatProperty``: a value in mm, shown as "1.5 mm", typed
+units converted (Blender's camera-length unit, which ignores the scene's unit scale)."""
 
 _UNIT_MM = {"MILLIMETRE": 1.0, "CENTIMETRE": 10.0, "METRE": 1000.0}
 _UNIT_NAME = {1.0: "mm", 10.0: "cm", 1000.0: "m"}
@@ -51,9 +57,10 @@ def object_extent(ob):
 def mesh_unit(ob, scene):
     """``(mm per unit, text)`` of mesh object ``ob``: its length unit (``Object.cardiomap.length_unit``).
 
-    Automatic, from the size of ``ob`` (a heart is 20-300 mm across): 20-300 units across -> mm
-    (a PLY/OBJ/STL/VTK file in mm, whatever the scene), 0.02-0.3 -> m, otherwise the scene's
-    unit.  ``text`` says which, e.g. ``"mm (automatic: 94 units across)"``.
+    Automatic, from the size of ``ob`` (a heart is 20-300 mm across): the first of mm, m and cm
+    that makes it heart-sized (20-300 units across -> mm, a PLY/OBJ/STL/VTK file in mm whatever
+    the scene; 0.02-0.3 -> m; 2-30 -> cm), otherwise the scene's unit.  ``text`` says which,
+    e.g. ``"mm (automatic: 94 units across)"``.
     """
     choice = ob.cardiomap.length_unit if ob is not None else 'SCENE'
     if choice in _UNIT_MM:
@@ -64,7 +71,7 @@ def mesh_unit(ob, scene):
         return sc, f"{sc:g} mm (scene)"
     ext = object_extent(ob)
     lo, hi = core.constants.HEART_SIZE_MM
-    for mm in (1.0, 1000.0):
+    for mm in (1.0, 1000.0, 10.0):
         if lo <= ext * mm <= hi:
             return mm, f"{_UNIT_NAME[mm]} (automatic: {ext:.3g} units across)"
     return sc, f"{sc:g} mm (scene; automatic: {ext:.3g} units across)"
@@ -75,23 +82,30 @@ def mm_per_unit(scene, ob=None):
     return mesh_unit(ob, scene)[0] if ob is not None else scene_mm_per_unit(scene)
 
 
-def length_to_mm(value, scene, ob=None):
-    """A length in Blender units of mesh object ``ob`` (else the scene's) -> mm.
+def length_to_mm(value, _scene=None, _ob=None):
+    """The mm of a length property's value (:data:`LENGTH_PROPERTY`: it holds mm for meshes of
+    any unit in scenes of any unit; ``scene`` and ``ob`` are not needed).
 
     The float32 nearest (a property holds float32), i.e. exactly the number a length typed in mm
-    was stored as: 1.5 units of a mesh in mm -> 1.5, 0.0015 units of a mesh in m -> 1.5.
+    was stored as: "1.5 mm" typed -> 1.5, "0.15 cm" -> 1.5.
     """
-    return float(np.float32(float(value) * mm_per_unit(scene, ob)))
+    return float(np.float32(float(value)))
 
 
-def length_from_mm(mm, scene, ob=None):
-    """mm -> Blender units of mesh object ``ob`` (else the scene's): what a length property holds."""
-    return float(mm) / mm_per_unit(scene, ob)
+def length_from_mm(mm, _scene=None, _ob=None):
+    """mm -> what a length property holds (mm: :data:`LENGTH_PROPERTY`)."""
+    return float(mm)
+
+
+def typed_length_mm(text):
+    """The mm that Blender stores when ``text`` (e.g. ``"1 mm"``, ``"0.1 cm"``, ``"2"``) is typed
+    into a length property: Blender's own unit parser for :data:`LENGTH_PROPERTY`."""
+    return float(bpy.utils.units.to_value('METRIC', LENGTH_PROPERTY["unit"], text))
 
 
 def length_mm(owner, name, default_mm, scene, ob=None, zero_is_default=False):
-    """mm of length property ``name`` of ``owner`` (a property group or ``Operator.properties``)
-    in the units of mesh object ``ob``; ``default_mm`` (from ``core.constants``) while it is not
+    """mm of length property ``name`` of ``owner`` (a property group or ``Operator.properties``);
+    ``default_mm`` (from ``core.constants``) while it is not
     set, or is 0 where ``zero_is_default``."""
     value = float(getattr(owner, name))
     if not owner.is_property_set(name) or (zero_is_default and value <= 0.0):
@@ -100,13 +114,13 @@ def length_mm(owner, name, default_mm, scene, ob=None, zero_is_default=False):
 
 
 def set_length_mm(owner, name, mm, scene, ob=None):
-    """Set length property ``name`` of ``owner`` to ``mm`` millimetres in the units of ``ob``."""
+    """Set length property ``name`` of ``owner`` to ``mm`` millimetres."""
     setattr(owner, name, length_from_mm(mm, scene, ob))
 
 
 def fill_lengths(owner, defaults_mm, scene, ob=None):
-    """Set each length property of ``owner`` not set yet to its default (``{name: mm}``), in the
-    units of ``ob``: an operator's dialog then shows its defaults in the scene's units."""
+    """Set each length property of ``owner`` not set yet to its default (``{name: mm}``): an
+    operator's dialog then shows its defaults."""
     for name, mm in defaults_mm.items():
         if not owner.is_property_set(name):
             set_length_mm(owner, name, mm, scene, ob)
@@ -161,7 +175,7 @@ def positions_from_mm(V_mm, scene, like=None):
 
 
 def reference_size_mm(scene, like=None):
-    """Reference Size in mm, in the length unit of mesh object ``like`` (the result's source)."""
+    """Reference Size in mm (of the result's source ``like``: a length in mm, whatever its unit)."""
     return length_mm(scene.cardiomap, "reference_size", REFERENCE_SIZE_MM, scene, like,
                      zero_is_default=True)
 

@@ -63,11 +63,11 @@ def select_elements(ob, verts, faces=()):
 
 
 def _length(**kw):
-    """A length property of an operator: Blender units of the active mesh, shown in the scene's
-    units, not remembered between runs (meshes differ in unit). Unset, it gets its default (mm,
-    ``LENGTHS``) in the mesh's units when the operator runs (:func:`_fill_lengths`: the redo
-    panel then shows it in the scene's units); it is read in mm with ``bridge.length_mm``."""
-    return FloatProperty(subtype='DISTANCE', unit='LENGTH', options={'SKIP_SAVE'}, precision=3,
+    """A length property of an operator: mm of the heart, shown in mm and typed in any metric
+    unit (``bridge.LENGTH_PROPERTY``), not remembered between runs. Unset, it gets its default
+    (mm, ``LENGTHS``) when the operator runs (:func:`_fill_lengths`: the redo panel then shows
+    it); it is read in mm with ``bridge.length_mm``."""
+    return FloatProperty(**bridge.LENGTH_PROPERTY, options={'SKIP_SAVE'}, precision=3,
                          **kw)
 
 
@@ -80,7 +80,7 @@ class _MeshOperator:
     """Operators on the active mesh in Object Mode: ``run(context, ob, V mm, F)``, errors reported.
 
     ``LENGTHS`` (``{property: default mm}``): the length properties, filled with their defaults
-    in the mesh's units when it runs; :meth:`mm` reads one in mm.
+    when it runs; :meth:`mm` reads one in mm.
     """
 
     LENGTHS = {}
@@ -114,7 +114,7 @@ def _new_surface_object(context, name, V_mm, F, like=None):
     if like is not None:
         ob.cardiomap.role = like.cardiomap.role
         ob.cardiomap.ventricle = like.cardiomap.ventricle
-        for name in ("voxel_size", "hemisphere_radius"):    # the same mm in ob's own unit
+        for name in ("voxel_size", "hemisphere_radius"):    # the same mm
             if like.cardiomap.is_property_set(name) and getattr(like.cardiomap, name) > 0:
                 mm = bridge.length_to_mm(getattr(like.cardiomap, name), context.scene, like)
                 bridge.set_length_mm(ob.cardiomap, name, mm, context.scene, ob)

@@ -35,8 +35,7 @@ class CardioMapPreferences(bpy.types.AddonPreferences):
         name="Default Voxel Size (mm)", default=DEFAULT_VOXEL_SIZE, min=0.05, soft_max=5.0,
         precision=2,
         description="Voxel size of a bounding surface whose own Voxel Size is 0 (not set), in "
-                    "millimetres whatever the mesh's unit (a surface's own Voxel Size is a "
-                    "length of its mesh, shown in the scene's units)")
+                    "millimetres whatever the mesh's unit (as a surface's own Voxel Size)")
     workers: IntProperty(
         name="Worker Processes", default=1, min=1, max=MAX_WORKERS,
         description="Processes that map large point sets (tens of thousands of vertices) where "

@@ -5,11 +5,9 @@ with its vertex's position, see :mod:`.landmarks`), frame settings (on the surfa
 what frame was last built. Defaults come from ``core.constants``; a surface whose Voxel Size
 was never set (or is 0) uses the Preferences' Default Voxel Size (:func:`voxel_size`).
 
-Lengths (Voxel Size, Hemisphere Radius, Reference Size) have Blender's length subtype: they hold
-Blender units of the mesh they apply to (shown in the scene's units) and reach the engine as mm
-through :mod:`.bridge` only. 0, their default, means the default length in mm (a fixed default
-in units could not be right for meshes in mm and in m at once). Files saved before stored mm:
-on a mesh whose unit is mm (1 unit = 1 mm) the numbers keep their meaning.
+Lengths (Voxel Size, Hemisphere Radius, Reference Size) hold mm of the heart whatever the scene's
+and the mesh's units (``bridge.LENGTH_PROPERTY``: shown "1.5 mm", typed units converted) and
+reach the engine through :mod:`.bridge` only. 0, their default, means the default length in mm.
 """
 
 import bpy
@@ -40,8 +38,9 @@ RESULTS = [
     ("SEQUENCE", "Sequence", "Detailed mesh on every frame of a sequence, a shape key per frame"),
 ]
 LENGTH_UNITS = [
-    ("AUTO", "Automatic", "From the mesh's size: 20-300 units across -> mm, 0.02-0.3 -> m, "
-                          "otherwise the scene's unit"),
+    ("AUTO", "Automatic", "From the mesh's size, the first of mm, m, cm that makes it heart-sized: "
+                          "20-300 units across -> mm, 0.02-0.3 -> m, 2-30 -> cm; otherwise the "
+                          "scene's unit"),
     ("SCENE", "Scene Units", "The scene's unit scale (CardioMap panel, Units)"),
     ("MILLIMETRE", "mm", "One unit of the mesh is 1 mm (segmentation exports, PLY/OBJ/STL in mm)"),
     ("CENTIMETRE", "cm", "One unit of the mesh is 1 cm"),
@@ -93,7 +92,7 @@ class CardioMapObjectSettings(bpy.types.PropertyGroup):
     length_unit: EnumProperty(
         name="Mesh Unit", items=LENGTH_UNITS, default="AUTO",
         description="What one unit of this mesh's coordinates is; automatic: from its size (a heart "
-                    "is 20-300 mm across: 20-300 units -> mm, 0.02-0.3 -> m)")
+                    "is 20-300 mm across: 20-300 units -> mm, 0.02-0.3 -> m, 2-30 -> cm)")
     surface: PointerProperty(name="Surface", type=bpy.types.Object, **_SURFACE_POLL,
                              description="Bounding surface S this detailed mesh lies in")
     ventricle: EnumProperty(name="Ventricle", items=VENTRICLES, default="LV",
@@ -131,14 +130,15 @@ class CardioMapObjectSettings(bpy.types.PropertyGroup):
     named_landmarks: CollectionProperty(type=CardioMapNamedLandmark, name="Named Landmarks",
                                         description="Extra landmarks that Transfer matches by name")
     voxel_size: FloatProperty(name="Voxel Size", default=0.0, min=0.0, precision=3,
-                              subtype='DISTANCE', unit='LENGTH',
-                              description="Grid spacing of the Laplace solve (a length of this "
-                                          "mesh); smaller is more accurate and slower (0: the "
-                                          "Preferences' Default Voxel Size applies)")
+                              **bridge.LENGTH_PROPERTY,
+                              description="Grid spacing of the Laplace solve (mm of the heart, "
+                                          "typed units converted); smaller is more accurate "
+                                          "and slower (0: the Preferences' Default Voxel Size "
+                                          "applies)")
     hemisphere_radius: FloatProperty(name="Hemisphere Radius", default=0.0, min=0.0, precision=3,
-                                     subtype='DISTANCE', unit='LENGTH',
-                                     description="Radius of the inner hemisphere H (a length of "
-                                                 "this mesh; 0: "
+                                     **bridge.LENGTH_PROPERTY,
+                                     description="Radius of the inner hemisphere H (mm of the "
+                                                 "heart; 0: "
                                                  f"{DEFAULT_HEMISPHERE_RADIUS:g} mm)")
     radial_exponent_auto: BoolProperty(name="Default Radial Exponent", default=True,
                                        description="Use the paper's exponent (LV 1/3, RV 1)")
@@ -180,10 +180,10 @@ class CardioMapSceneSettings(bpy.types.PropertyGroup):
                ("MILLIMETRE", "1 Unit = 1 mm", "Meshes imported straight from segmentations")],
         default="SCENE", description="How Blender lengths convert to the engine's millimetres")
     reference_size: FloatProperty(name="Reference Size", default=0.0, min=0.0, precision=3,
-                                  subtype='DISTANCE', unit='LENGTH',
+                                  **bridge.LENGTH_PROPERTY,
                                   description="Radius/height given to the unit reference frame "
-                                              "(flat disk, normalized cylinder, hemisphere), a "
-                                              "length of the mesh mapped (0: "
+                                              "(flat disk, normalized cylinder, hemisphere), in "
+                                              "mm of the heart mapped (0: "
                                               f"{bridge.REFERENCE_SIZE_MM:g} mm)")
     show_landmarks: BoolProperty(name="Show Landmarks", default=True,
                                  description="Draw the landmarks of surfaces in the viewport")

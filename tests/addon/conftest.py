@@ -227,7 +227,9 @@ def world_mm(ob):
     import numpy as np
     co = np.array([tuple(v.co) for v in ob.data.vertices], dtype=np.float64)
     M = np.array(ob.matrix_world)
-    mm = bpy.context.scene.unit_settings.scale_length * 1000.0   # float32 0.01 -> ~10
+    # the scene's unit as typed (float32 0.01 -> 10 mm, 0.001 -> 1 mm): the hearts' Automatic
+    # mesh unit (cm, mm), which these tests' meshes are sized for
+    mm = round(bpy.context.scene.unit_settings.scale_length * 1000.0, 6)
     return (co @ M[:3, :3].T + M[:3, 3]) * mm
 
 
@@ -293,13 +295,13 @@ class Hearts:
         bpy.context.view_layer.update()
         for ob in (self.S, self.T):
             ob.cardiomap.role = 'SURFACE'
-            # lengths are Blender units of the mesh (10 mm here), the engine gets FRAME's mm
-            ob.cardiomap.voxel_size = FRAME["voxel_size"] / MM_PER_UNIT
-            ob.cardiomap.hemisphere_radius = FRAME["hemisphere_radius"] / MM_PER_UNIT
+            # lengths are mm whatever the mesh's unit (10 mm here): the engine gets FRAME's mm
+            ob.cardiomap.voxel_size = FRAME["voxel_size"]
+            ob.cardiomap.hemisphere_radius = FRAME["hemisphere_radius"]
         self.M.cardiomap.role = 'DETAILED'
         self.M.cardiomap.surface = self.S
         bpy.context.scene.cardiomap.target = self.T
-        bpy.context.scene.cardiomap.reference_size = REFERENCE_SIZE / MM_PER_UNIT
+        bpy.context.scene.cardiomap.reference_size = REFERENCE_SIZE
         if pick_landmarks:
             for ob, (left, right, _apex) in ((self.S, self.landmarks_S), (self.T, self.landmarks_T)):
                 assert pick(ob, int(left), "SEPTAL_LEFT") == {'FINISHED'}

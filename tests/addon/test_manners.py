@@ -249,10 +249,10 @@ def test_frame_status_in_words_and_stale_after_a_setting(addon, core):
     assert lines[1].startswith(("built 20", "built earlier"))      # a date, not a hash
     log = draw("CARDIOMAP_PT_frame", bpy.context)
     assert ("label", lines[0]) in log and not any(len(t) == 8 for _, t in log if _ == "label")
-    hearts.S.cardiomap.voxel_size = 0.125                       # a changed setting: stale
+    hearts.S.cardiomap.voxel_size = 1.25                        # a changed setting: stale
     lines, ok = status(bpy.context, hearts.S)
     assert not ok and "Stale" in lines[-1]
-    hearts.S.cardiomap.voxel_size = FRAME["voxel_size"] / MM_PER_UNIT
+    hearts.S.cardiomap.voxel_size = FRAME["voxel_size"]
     assert status(bpy.context, hearts.S)[1]
     assert bpy.ops.cardiomap.clear_frame_cache() == {'FINISHED'}
     lines, ok = status(bpy.context, hearts.S)                   # as the cache really is
@@ -383,7 +383,7 @@ def test_preferences_voxel_size_and_cache_eviction(addon, core, tmp_path):
         ob.cardiomap.role = 'SURFACE'
         settings = pkg.frame_requests.frame_settings(ob)
         assert abs(settings.voxel_size - 0.8) < 1e-6          # not set on the surface: the default
-        ob.cardiomap.voxel_size = 0.0015     # a 2 m plane: the scene's unit, 1 unit = 1 m
+        ob.cardiomap.voxel_size = 1.5        # a 2 m plane (the scene's unit): lengths are mm
         assert pkg.frame_requests.frame_settings(ob).voxel_size == 1.5
     finally:
         prefs.default_voxel_size = core.constants.DEFAULT_VOXEL_SIZE

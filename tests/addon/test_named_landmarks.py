@@ -168,8 +168,7 @@ def test_named_landmark_whose_vertex_is_deleted_is_cleared_not_moved(core, heart
 def test_add_cut_plane_offers_the_consistent_rules(core, rule, kw):
     hearts = Hearts(core, pick_landmarks=False)
     activate(hearts.S)
-    lengths = {k: v / MM_PER_UNIT if k == "depth" else v for k, v in kw.items()}   # units: 10 mm
-    assert bpy.ops.cardiomap.add_cut_plane(rule=rule, **lengths) == {'FINISHED'}
+    assert bpy.ops.cardiomap.add_cut_plane(rule=rule, **kw) == {'FINISHED'}   # depth in mm
     plane = hearts.S.cardiomap.cut_plane
     M = np.array(plane.matrix_world)
     mm = bpy.context.scene.unit_settings.scale_length * 1000.0

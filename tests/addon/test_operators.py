@@ -66,7 +66,7 @@ def test_build_frame_caches_in_memory_and_on_disk(addon, hearts):
     moved = request(bpy.context, hearts.S).key
     hearts.S.location.x -= 0.1
     bpy.context.view_layer.update()
-    hearts.S.cardiomap.voxel_size = 0.125                  # 1.25 mm
+    hearts.S.cardiomap.voxel_size = 1.25                   # mm
     assert len({key, moved, request(bpy.context, hearts.S).key}) == 3
 
 

@@ -5,7 +5,7 @@ import time
 
 import bpy
 
-from conftest import FRAME, MM_PER_UNIT, Hearts, activate, draw, mesh_object
+from conftest import FRAME, Hearts, activate, draw, mesh_object
 
 
 def _verdict(log):
@@ -64,9 +64,9 @@ def test_frame_panel_follows_builds_settings_edits_and_the_cache(addon, core):
     assert _verdict(draw("CARDIOMAP_PT_frame", bpy.context)) == []    # no frame yet
     assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
     assert _verdict(draw("CARDIOMAP_PT_frame", bpy.context)) == ["Cached: mapping reuses it"]
-    S.cardiomap.voxel_size = 0.125                              # a setting
+    S.cardiomap.voxel_size = 1.25                               # a setting
     assert _verdict(draw("CARDIOMAP_PT_frame", bpy.context))[0].startswith("Stale")
-    S.cardiomap.voxel_size = FRAME["voxel_size"] / MM_PER_UNIT
+    S.cardiomap.voxel_size = FRAME["voxel_size"]
     assert _verdict(draw("CARDIOMAP_PT_frame", bpy.context)) == ["Cached: mapping reuses it"]
     x = S.location.x
     S.location.x += 0.1                                         # the transform

@@ -141,19 +141,18 @@ def test_septal_landmarks_follow_the_engines_snapping_rule(addon, core):
         pick(ob, far, "SEPTAL_LEFT")
 
 
-# --- length properties: Blender's length subtype, Blender units of the mesh, mm for the engine --
+# --- length properties: mm of the heart, shown in mm, typed units converted -------------------
 def _request(addon, ob):
     activate(ob)
     return addon.cardiomap_addon.frame_requests.frame_request(bpy.context, ob)
 
 
 def _shown(value):
-    """A length property's value as Blender shows it (scene units, unit scale applied)."""
-    us = bpy.context.scene.unit_settings
-    return bpy.utils.units.to_string('METRIC', 'LENGTH', value * us.scale_length, precision=4)
+    """A length property's value as Blender shows it (its camera-length unit: mm, any scene)."""
+    return bpy.utils.units.to_string('METRIC', 'CAMERA', value, precision=4)
 
 
-def test_length_properties_have_the_length_subtype(addon):
+def test_length_properties_hold_mm_whatever_the_scene(addon):
     ob = mesh_object("any", np.zeros((3, 3)), np.array([[0, 1, 2]]))
     ops = bpy.ops.cardiomap
     for rna, name in ((ob.cardiomap.bl_rna, "voxel_size"),
@@ -166,38 +165,69 @@ def test_length_properties_have_the_length_subtype(addon):
                       (ops.extract_surface.get_rna_type(), "dilation"),
                       (ops.extract_surface.get_rna_type(), "closing")):
         prop = rna.properties[name]
-        assert (prop.subtype, prop.unit) == ('DISTANCE', 'LENGTH'), (rna, name)
-        assert "(mm)" not in prop.name
+        assert (prop.subtype, prop.unit) == ('DISTANCE_CAMERA', 'CAMERA'), (rna, name)
+        assert "(mm)" not in prop.name                  # Blender shows the mm itself
 
 
-def test_voxel_size_in_a_default_scene_for_mesh_units_mm_and_m(addon, core):
-    """1 unit = 1 m: the mm heart's 1.5 units and the m heart's 0.0015 units are both 1.5 mm."""
+def test_typed_units_do_what_they_say(addon):
+    typed = addon.cardiomap_addon.bridge.typed_length_mm
+    for text, mm in (("1 mm", 1.0), ("1", 1.0), ("0.1 cm", 1.0), ("0.001 m", 1.0),
+                     ("1.5mm", 1.5), ("2 cm", 20.0), ("500 um", 0.5)):
+        assert typed(text) == pytest.approx(mm, rel=1e-6), text
+    for scale in (1.0, 0.01, 0.001):                   # the scene's unit scale changes nothing
+        bpy.context.scene.unit_settings.scale_length = scale
+        assert typed("1 mm") == pytest.approx(1.0) and _shown(1.0) == "1 mm"
+
+
+def test_typed_1_mm_voxel_on_a_mm_heart_in_a_default_scene_builds_a_1_mm_frame(addon, core):
+    us = bpy.context.scene.unit_settings
+    assert (us.system, us.scale_length) == ('METRIC', 1.0)         # 1 unit = 1 m
+    pkg = addon.cardiomap_addon
+    lv = _import_ply(DATA / "cobiveco_geo2" / "heart_endo_lv.ply", "LV mm")
+    assert pkg.bridge.mesh_unit(lv, bpy.context.scene)[1].startswith("mm (automatic")
+    lv.cardiomap.role = 'SURFACE'
+    assert pick(lv, 717, "SEPTAL_LEFT") == {'FINISHED'}
+    assert pick(lv, 4468, "SEPTAL_RIGHT") == {'FINISHED'}
+    lv.cardiomap.voxel_size = pkg.bridge.typed_length_mm("1 mm")   # what the field stores
+    assert _shown(lv.cardiomap.voxel_size) == "1 mm"
+    activate(lv)
+    assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
+    assert lv.cardiomap.frame_info.startswith("LV, 1 mm voxels")
+    direct = core.FrameSettings(ventricle="LV", voxel_size=1.0)
+    assert lv.cardiomap.frame_key == direct.cache_key(_world(lv), _faces(lv), septal=(717, 4468))
+    log = draw("CARDIOMAP_PT_frame", bpy.context)
+    assert ("label", f"For the engine: 1 mm voxels, hemisphere "
+                     f"{core.constants.DEFAULT_HEMISPHERE_RADIUS:g} mm") in log
+    assert ("label", "Cached: mapping reuses it") in log
+
+
+def test_voxel_size_in_a_default_scene_for_mesh_units_mm_m_and_cm(addon, core):
+    """1 unit = 1 m: 1.5 on the mm, m and cm hearts is 1.5 mm for each, shown "1.5 mm"."""
     assert bpy.context.scene.unit_settings.scale_length == 1.0
     lv = _import_ply(DATA / "cobiveco_geo2" / "heart_endo_lv.ply", "LV mm")
     V, F = _world(lv), _faces(lv)
-    lv_m = mesh_object("LV m", V / 1000.0, F)
     bridge = addon.cardiomap_addon.bridge
-    assert bridge.mesh_unit(lv_m, bpy.context.scene)[1].startswith("m (automatic")
+    obs = [(lv, 1.0, "mm"), (mesh_object("LV m", V / 1000.0, F), 1000.0, "m"),
+           (mesh_object("LV cm", V / 10.0, F), 10.0, "cm")]
     expected = core.FrameSettings(ventricle="LV", voxel_size=1.5)
-    keys = []
-    for ob, value in ((lv, 1.5), (lv_m, 0.0015)):
+    for ob, mm, unit in obs:
+        text = bridge.mesh_unit(ob, bpy.context.scene)[1]
+        assert text.startswith(f"{unit} (automatic"), text
         ob.cardiomap.role = 'SURFACE'
-        ob.cardiomap.voxel_size = value
+        ob.cardiomap.voxel_size = 1.5
+        assert _shown(ob.cardiomap.voxel_size) == "1.5 mm"
         assert pick(ob, 717, "SEPTAL_LEFT") == {'FINISHED'}
         assert pick(ob, 4468, "SEPTAL_RIGHT") == {'FINISHED'}
         req = _request(addon, ob)
         assert req.settings == expected           # voxel 1.5 mm, default hemisphere (mm)
-        assert req.settings.voxel_size == 1.5     # the float32 nearest, exactly as typed in mm
-        keys.append((req.key, expected.cache_key(req.V, req.F, septal=(717, 4468))))
+        assert req.settings.voxel_size == 1.5     # the float32 nearest, exactly as typed
+        np.testing.assert_allclose(req.V, V, atol=1e-3)                # positions in mm
+        assert req.key == expected.cache_key(req.V, req.F, septal=(717, 4468))
         log = draw("CARDIOMAP_PT_frame", bpy.context)
         assert ("label", f"For the engine: 1.5 mm voxels, hemisphere "
                          f"{core.constants.DEFAULT_HEMISPHERE_RADIUS:g} mm") in log
-    assert _shown(lv_m.cardiomap.voxel_size) == "1.5 mm"       # the m heart: shown in mm
-    assert _shown(lv.cardiomap.voxel_size) == "1.5 m"          # the mm heart is 90 m to Blender
-    for key, direct in keys:                    # the same key as the engine's own settings
-        assert key == direct
-    direct = core.FrameSettings(ventricle="LV", voxel_size=1.5).cache_key(V, F, septal=(717, 4468))
-    assert keys[0][0] == direct                  # the mm heart: the direct engine call on the file
+    direct = expected.cache_key(V, F, septal=(717, 4468))
+    assert _request(addon, lv).key == direct     # the mm heart: the direct engine call on the file
 
 
 def test_voxel_size_in_a_scene_in_millimetres(addon, core):
@@ -222,7 +252,7 @@ def test_voxel_size_in_a_scene_in_millimetres(addon, core):
 
 
 def test_operator_lengths_follow_the_mesh_unit(addon, core):
-    """Add Cut Plane's margin: its default (mm) in the units of each mesh; the same plane."""
+    """Add Cut Plane's margin: mm, for meshes in mm and in m alike; the same plane."""
     V, F = core.read_mesh(DATA / "cobiveco_geo2" / "heart_endo_lv.ply")[:2]
     origins = []
     for name, scale in (("mm", 1.0), ("m", 1e-3)):
@@ -230,8 +260,8 @@ def test_operator_lengths_follow_the_mesh_unit(addon, core):
         activate(ob)
         assert bpy.ops.cardiomap.add_cut_plane('INVOKE_DEFAULT') == {'FINISHED'}
         origins.append(np.array(ob.cardiomap.cut_plane.matrix_world)[:3, 3] / scale)
-        activate(ob)                                  # an explicit margin: units of the mesh
-        assert bpy.ops.cardiomap.add_cut_plane(margin=4.0 * scale) == {'FINISHED'}
+        activate(ob)                                  # an explicit margin: mm for both
+        assert bpy.ops.cardiomap.add_cut_plane(margin=4.0) == {'FINISHED'}
         origins.append(np.array(ob.cardiomap.cut_plane.matrix_world)[:3, 3] / scale)
     np.testing.assert_allclose(origins[2], origins[0], atol=1e-3)
     np.testing.assert_allclose(origins[3], origins[1], atol=1e-3)

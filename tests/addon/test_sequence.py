@@ -39,8 +39,8 @@ def beating(core):
         bpy.context.scene.collection.objects.unlink(ob)
         coll.objects.link(ob)
         ob.cardiomap.role = 'SURFACE'
-        ob.cardiomap.voxel_size = FRAME["voxel_size"] / MM_PER_UNIT
-        ob.cardiomap.hemisphere_radius = FRAME["hemisphere_radius"] / MM_PER_UNIT
+        ob.cardiomap.voxel_size = FRAME["voxel_size"]
+        ob.cardiomap.hemisphere_radius = FRAME["hemisphere_radius"]
         assert pick(ob, int(left), "SEPTAL_LEFT") == {'FINISHED'}
         assert pick(ob, int(right), "SEPTAL_RIGHT") == {'FINISHED'}
         frames[name] = ob

@@ -56,7 +56,7 @@ def test_cut_plane_then_cut_keeps_the_apex_side(core):
     hearts = Hearts(core, pick_landmarks=False)
     before = snapshot(hearts.S)
     activate(hearts.S)
-    assert bpy.ops.cardiomap.add_cut_plane(margin=0.3) == {'FINISHED'}   # 3 mm: 1 unit = 10 mm
+    assert bpy.ops.cardiomap.add_cut_plane(margin=3.0) == {'FINISHED'}   # mm
     plane = hearts.S.cardiomap.cut_plane
     assert plane is not None
     activate(hearts.S)
