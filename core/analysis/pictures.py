@@ -1,8 +1,9 @@
 """Pictures of the analysis, headless and without matplotlib (paper Fig. 18, 21, 23).
 
 - :func:`bullseye`: the AHA bull's-eye of any per-segment value (seen from the apex: anterior
-  up, septum left, numbering 1..17 counter-clockwise from the anterior), colour bar, title,
-  units; returns where it drew (for sampling pixels).
+  up, septum left, numbering 1..17 counter-clockwise from the anterior), or the 6 RV regions on
+  the RV half disk in the same look; colour bar, title, units, a caption line (the sector rule);
+  returns where it drew (for sampling pixels).
 - :func:`flat_map`: S laid on its planar domain, coloured by any per-vertex value, with the
   boundaries of a partition drawn.
 - :func:`cylinder_top`: M in the reference cylinder seen from above (points coloured by depth,
@@ -78,39 +79,55 @@ def _label_numbers(cv, lab, names):
 
 
 def bullseye(values, path, title="", units="", partition=None, vmin=None, vmax=None, cmap="viridis",
-             width=560, height=470, numbers=True):
+             width=560, height=470, numbers=True, caption=""):
     """Write the bull's-eye plot of per-segment values as PNG -> :class:`Layout`.
 
     Parameters
     ----------
-    values : dict {segment: value} or 17 values (segment k at index k - 1); NaN = no data (grey)
+    values : dict {segment: value} or one value per region (region k at index k - 1); NaN = no
+        data (grey)
     path : str, .png file
     title, units : str (units label the colour bar)
-    partition : PolarPartition of the disk or None (the standard AHA bull's-eye: 60 degree
-        sectors, ring radii ``constants.AHA_RING_RADII``)
+    partition : PolarPartition of the LV disk, an RVPartition (``ventricle == "RV"``) or None (the
+        standard AHA bull's-eye: 60 degree sectors, ring radii ``constants.AHA_RING_RADII``).
+        An RV partition is drawn on the RV half disk in the same look: septal edge on the left,
+        outlet (P_R, anterior) up, inlet (P_L) down, the arc of the free wall on the right.
     vmin, vmax : colour range (default the values' range); cmap : "viridis" or "segments"
+    caption : str, one line written under the plot (e.g. the sector rule the values used)
     """
     part = aha_partition(np.pi / 3) if partition is None else partition
     vals = _values_by_label(values, sorted(part.names))
     lo, hi = _range(vals.values(), vmin, vmax)
-    cv = Canvas(width, height)
-    top = 40 if title else 12
-    R = min(width - 130, height - top - 16) / 2
-    cx, cy = 16 + R, top + R
-    layout = Layout((cx, cy), R, (0.0, 0.0), str(path))
-    X, Y = cv.grid()
-    b = np.column_stack([((X - cx) / R).ravel(), ((cy - Y) / R).ravel()])
-    inside = (np.hypot(b[:, 0], b[:, 1]) <= 1.0).reshape(X.shape)
-    lab = np.zeros(X.shape, np.int64)
-    lab[inside] = part.labels(to_bullseye(b[inside.ravel()]))
+    bottom = 30 if caption else 0
+    if getattr(part, "ventricle", "LV") == "RV":
+        cv, layout, xy, inside, top = _domain_canvas("RV", width, height - bottom, title,
+                                                     full_height=height)
+        lab = np.zeros(inside.shape, np.int64)
+        lab[inside] = part.labels(xy[inside.ravel()])
+        span = (top + 20, height - bottom - 30)
+    else:
+        cv = Canvas(width, height)
+        top = 40 if title else 12
+        R = min(width - 130, height - bottom - top - 16) / 2
+        cx, cy = 16 + R, top + R
+        layout = Layout((cx, cy), R, (0.0, 0.0), "")
+        X, Y = cv.grid()
+        b = np.column_stack([((X - cx) / R).ravel(), ((cy - Y) / R).ravel()])
+        inside = (np.hypot(b[:, 0], b[:, 1]) <= 1.0).reshape(X.shape)
+        lab = np.zeros(X.shape, np.int64)
+        lab[inside] = part.labels(to_bullseye(b[inside.ravel()]))
+        span = (top + 0.1 * R, top + 1.9 * R)
     v = np.array([vals.get(int(k), np.nan) for k in lab[inside]])
     cv.paint(inside, colormap(v if cmap != "segments" else lab[inside], lo, hi, cmap))
     cv.boundaries(np.where(inside, lab, -1), (0.15, 0.15, 0.15), 1.2)
     if numbers:
         _label_numbers(cv, np.where(inside, lab, 0), part.names)
     _header(cv, title, 16)
+    if caption:
+        cv.text(width / 2, height - 10, caption, 12, (0.2, 0.2, 0.2), anchor="center")
     if cmap != "segments":
-        cv.colourbar(width - 100, top + 0.1 * R, width - 80, top + 1.9 * R, lo, hi, units)
+        cv.colourbar(width - 100, span[0], width - 80, span[1], lo, hi, units)
+    layout.path = str(path)
     cv.save(path)
     return layout
 
@@ -129,8 +146,8 @@ def _in_domain(xy, ventricle):
     return (d[:, 0] >= 0) & (np.hypot(d[:, 0], d[:, 1]) <= 1.0)
 
 
-def _domain_canvas(ventricle, width, height, title):
-    cv = Canvas(width, height)
+def _domain_canvas(ventricle, width, height, title, full_height=None):
+    cv = Canvas(width, height if full_height is None else full_height)
     top = 40 if title else 12
     lo, hi = _domain_box(ventricle)
     scale = min((width - 130) / (hi - lo)[0], (height - top - 16) / (hi - lo)[1])

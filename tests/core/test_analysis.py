@@ -213,6 +213,42 @@ def test_bullseye_png_has_17_colours_in_place(tmp_path, cmap):
     assert np.abs(got - want).max() <= 2
 
 
+RV_POINTS = {1: (1.30, -0.80), 2: (1.90, -0.70), 3: (1.50, 0.05), 4: (2.00, 0.05),
+             5: (1.30, 0.80), 6: (1.90, 0.70)}     # one point inside each RV region (half disk)
+
+
+@pytest.mark.parametrize("cmap", ["viridis", "segments"])
+def test_rv_bullseye_has_its_6_regions_in_place(tmp_path, cmap):
+    part = core.rv_partition()
+    pts = np.array([RV_POINTS[k] for k in range(1, 7)])
+    np.testing.assert_array_equal(part.labels(pts), np.arange(1, 7))     # the points are right
+    path = tmp_path / "rv.png"
+    lay = core.bullseye({k: float(k) for k in range(1, 7)}, str(path), title="RV", units="mm",
+                        partition=part, cmap=cmap, numbers=False)
+    img = A.read_png(path)
+    assert img.shape == (470, 560, 3)
+    px = np.round(lay.pixel(pts)).astype(int)
+    got = img[px[:, 1], px[:, 0]].astype(int)
+    want = np.round(A.colormap(np.arange(1, 7), 1, 6, cmap) * 255)
+    assert np.abs(got - want).max() <= 2
+    # outside the half disk (left of the septal edge, beyond the arc): background white
+    out = np.round(lay.pixel(np.array([[1.15, 0.0], [2.3, 0.0]]))).astype(int)
+    assert (img[out[:, 1], out[:, 0]] == 255).all()
+    with pytest.raises(InputError, match="one value per segment is needed \\(6\\)"):
+        core.bullseye([1.0] * 17, str(path), partition=part)
+
+
+def test_bullseye_caption_is_drawn_under_the_plot(tmp_path):
+    values = {k: float(k) for k in range(1, 18)}
+    plain, captioned = tmp_path / "a.png", tmp_path / "b.png"
+    core.bullseye(values, str(plain), title="LV")
+    core.bullseye(values, str(captioned), title="LV", caption="Sectors: six equal 60 degree sectors")
+    a, b = A.read_png(plain), A.read_png(captioned)
+    assert (a[-14:] == 255).all()                       # no caption: white bottom band
+    dark = (b[-14:].astype(int).sum(axis=2) < 300).sum()
+    assert dark > 100                                    # the caption's letters
+
+
 def test_flat_map_and_cylinder_top(lv, tmp_path):
     part = core.aha_partition(A.septal_half_angle(lv))
     seg = core.surface_labels(lv, part)
