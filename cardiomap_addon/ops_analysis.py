@@ -8,9 +8,11 @@
   flat disk and in the cylinder.  S is labelled from its flat map, M through the forward map,
   a result from its stored ``cardiomap_x`` / ``_y`` / ``_depth``.
 - *Segment Measures* (on M): the per-segment and per-layer table of ``core.segment_measures``
-  written as CSV and shown in the panel.
-- *Bull's-eye PNG* (on M, LV): one column of that table as a bull's-eye picture, drawn by the
-  engine with numpy (no matplotlib in Blender).
+  written as ``<M>_<partition>_segments.csv`` next to the saved .blend or into the Analysis
+  Folder (never the extension's user folder) and shown in the panel as an aligned table.
+- *Bull's-eye PNG* (on M, LV or RV): one column of that table as a bull's-eye picture, drawn by
+  the engine with numpy (no matplotlib in Blender), the sector rule written under it; loaded
+  as the packed image ``<M> <partition> <column>`` and shown in the Image Editors.
 """
 
 import json
@@ -26,9 +28,10 @@ from ..core import (
     bullseye,
     frame_partition,
     layers,
+    rv_partition,
     segment_measures,
 )
-from . import bridge, preferences, results, selection, worker
+from . import bridge, results, selection, worker
 from .frame_requests import frame_request
 from .props import has_role
 
@@ -55,9 +58,9 @@ class CardioMapAnalysisSettings(bpy.types.PropertyGroup):
                              description="Number of equal transmural bands of depth d")
     column: EnumProperty(name="Value", items=[c[:3] for c in COLUMNS], default="fractal_dimension",
                          description="The measure the bull's-eye shows")
-    directory: StringProperty(name="Folder", subtype='DIR_PATH', default="",
-                              description="Where tables and pictures are written (empty: next to "
-                                          "the .blend file, or the extension's user folder)")
+    directory: StringProperty(name="Analysis Folder", subtype='DIR_PATH', default="",
+                              description="Where the measures CSV and the bull's-eye PNG are "
+                                          "written (empty: next to the saved .blend file)")
 
 
 def _settings(context):
@@ -68,10 +71,13 @@ def _output_dir(context):
     """The folder of tables and pictures (created). InputError naming the panel's Folder field
     when it is a file or cannot be created or written."""
     d = bpy.path.abspath(_settings(context).directory) if _settings(context).directory else ""
+    if not d and not bpy.data.filepath:
+        raise InputError("this .blend file is not saved, so there is no folder next to it for the "
+                         "tables and pictures: save the file (File > Save) or choose an Analysis "
+                         "Folder in the CardioMap Analysis panel")
     try:
         if not d:
-            d = bpy.path.abspath("//") if bpy.data.filepath else \
-                bpy.utils.extension_path_user(preferences.EXTENSION, path="analysis", create=True)
+            d = bpy.path.abspath("//")
         if os.path.exists(d) and not os.path.isdir(d):
             raise NotADirectoryError(0, "it is a file, not a folder")
         os.makedirs(d, exist_ok=True)
@@ -83,8 +89,8 @@ def _output_dir(context):
 
 
 def _folder_error(folder, exc):
-    return (f"cannot write to the analysis folder {folder} ({exc.strerror or exc}): change Folder "
-            "in the CardioMap Analysis panel")
+    return (f"cannot write to the analysis folder {folder} ({exc.strerror or exc}): change "
+            "Analysis Folder in the CardioMap Analysis panel")
 
 
 def _write_atomically(path, write):
@@ -99,6 +105,45 @@ def _write_atomically(path, write):
         if os.path.exists(tmp):
             os.remove(tmp)
         raise InputError(_folder_error(os.path.dirname(path), exc)) from None
+
+
+def partition_key(ventricle, sectors):
+    """The partition as it appears in file and image names: AHA-landmarks, AHA-equal or RV-6."""
+    return "RV-6" if ventricle == "RV" else f"AHA-{sectors}"
+
+
+def sector_rule(ventricle, sectors):
+    """One line stating how the regions were cut (written under the bull's-eye)."""
+    if ventricle == "RV":
+        p = rv_partition()
+        return (f"RV regions: apical within {p.apical_radius:g} of the apex, septal = first "
+                f"{100 * p.septal_fraction:g}% from the septal edge")
+    if sectors == "equal":
+        return "AHA sectors: six equal 60° sectors from the mid septum"
+    return "AHA sectors: landmark rule (septal segments between the RV insertions)"
+
+
+IMAGE_RULE = "cardiomap_sector_rule"       # image ID property: the sector rule of the picture
+
+
+def load_image(context, path, name, rule):
+    """Load the PNG at ``path`` as the packed image datablock ``name`` (replacing an older one of
+    that name everywhere it is used) and show it in every Image Editor of the screen."""
+    old = bpy.data.images.get(name)
+    img = bpy.data.images.load(path, check_existing=False)
+    img.pack()                                   # kept inside the .blend: survives save and reopen
+    if old is not None:
+        old.user_remap(img)
+        bpy.data.images.remove(old)
+    img.name = name
+    img.use_fake_user = True                     # saved even when no Image Editor shows it
+    img[IMAGE_RULE] = rule
+    shown = 0
+    for area in (context.screen.areas if context.screen else ()):
+        if area.type == 'IMAGE_EDITOR':
+            area.spaces.active.image = img
+            shown += 1
+    return img, shown
 
 
 def _surface_of(context, ob):
@@ -263,22 +308,26 @@ class CARDIOMAP_OT_segment_measures(worker.JobOperator, bpy.types.Operator):
     def prepare(self, context):
         ob, req, sectors, bands = _request(context)
         V, F = bridge.mesh_to_arrays(ob, context.scene)
-        path = os.path.join(_output_dir(context), f"{bpy.path.clean_name(ob.name)}_segments.csv")
+        folder = _output_dir(context)
         name = ob.name
 
         def compute(progress):
             frame, _ = req.get(worker.span(progress, 0.0, 0.3))
             table = segment_measures(frame, V, F, frame_partition(frame, sectors), bands,
                                      progress=worker.span(progress, 0.3, 1.0))
+            key = partition_key(frame.ventricle, sectors)
+            path = os.path.join(folder, f"{bpy.path.clean_name(name)}_{key}_segments.csv")
             _write_atomically(path, table.to_csv)
-            return table
+            return table, path, frame.ventricle
 
-        def finish(context, table):
+        def finish(context, result):
+            table, path, ventricle = result
             target = bpy.data.objects.get(name)
             if target is None:
                 raise InputError(f"{name} was removed while it was being measured")
             target[MEASURES_KEY] = json.dumps({"path": path, "box_sizes": table.box_sizes,
-                                               "rows": table.rows})
+                                               "rows": table.rows, "ventricle": ventricle,
+                                               "sectors": sectors})
             self.report({'INFO'}, f"{name}: measures of {len(table.rows)} regions written to {path}")
             for note in table.notes:
                 self.report({'WARNING'}, note)
@@ -294,7 +343,8 @@ def stored_measures(ob):
 
 
 class CARDIOMAP_OT_bullseye(bpy.types.Operator):
-    """Write the bull's-eye plot (PNG) of one per-segment measure of the detailed mesh"""
+    """Write the bull's-eye plot (PNG) of one per-segment measure of the detailed mesh and load it
+    as a packed image (shown in an Image Editor)"""
 
     bl_idname = "cardiomap.bullseye"
     bl_label = "Bull's-eye PNG"
@@ -313,21 +363,31 @@ class CARDIOMAP_OT_bullseye(bpy.types.Operator):
         st = _settings(context)
         label, units = next((c[1], c[3]) for c in COLUMNS if c[0] == st.column)
         rows = [r for r in data["rows"] if r["layer"] == 0]
-        if len(rows) != 17:
-            self.report({'ERROR'}, f"{ob.name}: the bull's-eye shows the 17 AHA segments of an LV; "
-                                   f"this table has {len(rows)} regions (see its CSV)")
+        # tables written before the ventricle was stored: an LV with the landmark rule
+        ventricle, sectors = data.get("ventricle", "LV"), data.get("sectors", "landmarks")
+        expected = 6 if ventricle == "RV" else 17
+        if len(rows) != expected:
+            self.report({'ERROR'}, f"{ob.name}: the {ventricle} bull's-eye shows {expected} regions; "
+                                   f"this table has {len(rows)} (see its CSV): press Segment "
+                                   "Measures again")
             return {'CANCELLED'}
         values = {r["segment"]: float(r[st.column]) for r in rows}
+        key = partition_key(ventricle, sectors)
+        rule = sector_rule(ventricle, sectors)
+        part = rv_partition() if ventricle == "RV" else None
         try:
             path = os.path.join(_output_dir(context),
-                                f"{bpy.path.clean_name(ob.name)}_{st.column}.png")
-            _write_atomically(path, lambda tmp: bullseye(values, tmp, title=f"{ob.name}: {label}",
-                                                         units=units))
+                                f"{bpy.path.clean_name(ob.name)}_{key}_{st.column}.png")
+            _write_atomically(path, lambda tmp: bullseye(
+                values, tmp, title=f"{ob.name}: {label}" + (f" ({units})" if units else ""),
+                units=units, partition=part, caption=rule))
         except InputError as exc:
             self.report({'ERROR'}, str(exc))
             return {'CANCELLED'}
         ob["cardiomap_bullseye"] = path
-        self.report({'INFO'}, f"Wrote {path}")
+        img, shown = load_image(context, path, f"{ob.name} {key} {st.column}", rule)
+        where = "shown in the Image Editor" if shown else "open an Image Editor to see it"
+        self.report({'INFO'}, f"Wrote {path}; image {img.name!r} packed in the .blend ({where})")
         return {'FINISHED'}
 
 
@@ -361,13 +421,33 @@ class CARDIOMAP_PT_analysis(bpy.types.Panel):
                 row = layout.row(align=True)
                 row.prop(st, "column", text="")
                 row.operator("cardiomap.bullseye", text="Bull's-eye", icon='IMAGE_DATA')
-                col = layout.column(align=True)
-                col.label(text="seg  verts  area  d p95  FD")
-                for r in data["rows"]:
-                    if r["layer"] == 0:
-                        col.label(text=f"{r['segment']:>2} {r['name'][:18]}: {r['vertices']}  "
-                                       f"{r['area_mm2']:.0f}  {r['depth_p95']:.2f}  "
-                                       f"{r['fractal_dimension']:.2f}")
+                _draw_table(layout.box(), data["rows"])
+
+
+TABLE = [("vertices", "Verts", "{:d}"), ("area_mm2", "Area", "{:.0f}"),
+         ("depth_p95", "d p95", "{:.2f}"), ("fractal_dimension", "FD", "{:.2f}")]
+NAME_FACTOR = 0.46                # of the panel's width: "18 basal inferolateral" fits at 300 px
+
+
+def _table_row(layout, first, cells):
+    """One aligned row: the first text in a fixed share of the width, the rest in equal columns."""
+    split = layout.split(factor=NAME_FACTOR, align=True)
+    split.label(text=first)
+    cols = split.row(align=True)                     # labels in a row share its width equally
+    for text in cells:
+        cols.label(text=text)
+
+
+def _draw_table(layout, rows):
+    """The measures of all layers per segment: full names, units in the header, aligned columns."""
+    units = {c[0]: c[3] for c in COLUMNS}
+    col = layout.column(align=True)
+    _table_row(col, "Segment", [h for _k, h, _f in TABLE])
+    _table_row(col, "", [units[k] or "-" for k, _h, _f in TABLE])
+    for r in rows:
+        if r["layer"] == 0:
+            _table_row(col, f"{r['segment']:>2} {r['name']}",
+                       [f.format(r[k]) if r[k] == r[k] else "n/a" for k, _h, f in TABLE])
 
 
 def register_pointers():

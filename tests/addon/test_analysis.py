@@ -6,7 +6,7 @@ import os
 import bpy
 import numpy as np
 
-from conftest import activate, draw, world_mm
+from conftest import activate, draw, expect_error, world_mm
 
 
 def _read(addon, ob, name):
@@ -71,13 +71,84 @@ def test_measures_table_and_bullseye(addon, core, hearts, tmp_path):
         g = got[(r["segment"], r["layer"])]
         assert abs(g["vertices"] - r["vertices"]) <= 2
         assert np.isclose(g["area_mm2"], r["area_mm2"], rtol=0.02, atol=0.5)
+    assert os.path.dirname(data["path"]) == str(tmp_path)
+    assert os.path.basename(data["path"]) == "M_AHA-landmarks_segments.csv"
     log = draw("CARDIOMAP_PT_analysis", bpy.context)
     assert ("operator", "cardiomap.bullseye") in log
-    assert any(kind == "label" and text.startswith("17 apex") for kind, text in log)
+    labels = [text for kind, text in log if kind == "label"]
+    for k, name in core.AHA_NAMES.items():              # full names, never cut
+        assert f"{k:>2} {name}" in labels
+    assert {"Verts", "Area", "d p95", "FD", "mm²"} <= set(labels)          # header and units
     bpy.context.scene.cardiomap_analysis.column = "area_mm2"
     assert bpy.ops.cardiomap.bullseye() == {'FINISHED'}
-    img = core.analysis.read_png(hearts.M["cardiomap_bullseye"])
+    path = hearts.M["cardiomap_bullseye"]
+    assert os.path.basename(path) == "M_AHA-landmarks_area_mm2.png"
+    img = core.analysis.read_png(path)
     assert img.shape == (470, 560, 3) and len(np.unique(img.reshape(-1, 3), axis=0)) > 17
+    assert (img[-14:].astype(int).sum(axis=2) < 300).sum() > 100          # the sector rule line
+    _check_image("M AHA-landmarks area_mm2", img, "landmark rule")
+    assert bpy.ops.cardiomap.bullseye() == {'FINISHED'}                   # again: replaced, not .001
+    assert [i.name for i in bpy.data.images] == ["M AHA-landmarks area_mm2"]
+    blend = str(tmp_path / "figures.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=blend)
+    os.remove(path)                                    # the picture lives in the .blend now
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    assert not bpy.data.images
+    bpy.ops.wm.open_mainfile(filepath=blend)
+    _check_image("M AHA-landmarks area_mm2", img, "landmark rule")
+
+
+def _check_image(name, png, rule):
+    """The image datablock ``name`` is packed and holds the pixels of the PNG ``png``."""
+    im = bpy.data.images[name]
+    assert im.packed_file is not None and tuple(im.size) == (png.shape[1], png.shape[0])
+    assert rule in im["cardiomap_sector_rule"]
+    px = np.empty(4 * im.size[0] * im.size[1], np.float32)
+    im.pixels.foreach_get(px)
+    rgb = px.reshape(im.size[1], im.size[0], 4)[::-1, :, :3]               # Blender: bottom row first
+    assert np.abs(rgb * 255 - png).max() <= 1.5
+
+
+def test_csv_next_to_the_saved_blend_never_in_the_user_folder(addon, core, hearts, tmp_path):
+    activate(hearts.M)
+    bpy.context.scene.cardiomap_analysis.directory = ""
+    user = bpy.utils.extension_path_user(addon.cardiomap_addon.preferences.EXTENSION)
+    before = sorted(os.listdir(user)) if os.path.isdir(user) else []
+    expect_error(bpy.ops.cardiomap.segment_measures, "not saved", "Analysis Folder")
+    assert (sorted(os.listdir(user)) if os.path.isdir(user) else []) == before
+    blend = tmp_path / "saved" / "heart.blend"
+    blend.parent.mkdir()
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    activate(bpy.data.objects["M"])
+    assert bpy.ops.cardiomap.segment_measures() == {'FINISHED'}
+    assert set(os.listdir(blend.parent)) == {"heart.blend", "M_AHA-landmarks_segments.csv"}
+
+
+def test_rv_bullseye_image(addon, core, hearts, tmp_path):
+    """An RV table (6 regions) gives the RV bull's-eye, its regions in their colours."""
+    bpy.context.scene.cardiomap_analysis.directory = str(tmp_path)
+    bpy.context.scene.cardiomap_analysis.column = "depth_mean"
+    rows = [{"segment": k, "layer": 0, "name": n, "vertices": 10 * k, "area_mm2": float(k),
+             "volume_mm3": float("nan"), "depth_mean": 0.1 * k, "depth_p95": 0.2,
+             "fractal_dimension": 2.0} for k, n in core.RV_NAMES.items()]
+    hearts.M["cardiomap_measures"] = json.dumps({"path": "", "box_sizes": [], "rows": rows,
+                                                 "ventricle": "RV", "sectors": "landmarks"})
+    activate(hearts.M)
+    log = draw("CARDIOMAP_PT_analysis", bpy.context)
+    assert " 1 inlet septal" in [text for _kind, text in log]
+    assert bpy.ops.cardiomap.bullseye() == {'FINISHED'}
+    path = hearts.M["cardiomap_bullseye"]
+    assert os.path.basename(path) == "M_RV-6_depth_mean.png"
+    png = core.analysis.read_png(path)
+    direct = tmp_path / "direct.png"
+    core.bullseye({r["segment"]: r["depth_mean"] for r in rows}, str(direct),
+                  title="M: Mean Depth (d)", units="d", partition=core.rv_partition(),
+                  caption=bpy.data.images["M RV-6 depth_mean"]["cardiomap_sector_rule"])
+    np.testing.assert_array_equal(png, core.analysis.read_png(direct))
+    _check_image("M RV-6 depth_mean", png, "RV regions")
+    hearts.M["cardiomap_measures"] = json.dumps({"path": "", "box_sizes": [], "rows": rows[:5],
+                                                 "ventricle": "RV", "sectors": "landmarks"})
+    expect_error(bpy.ops.cardiomap.bullseye, "RV bull's-eye shows 6 regions", "Segment Measures")
 
 
 def test_label_segments_needs_a_role(addon):

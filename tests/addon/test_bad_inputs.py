@@ -114,7 +114,7 @@ def test_measures_and_bullseye_refuse_an_unusable_folder(core, tmp_path):
     for folder in (tmp_path / "a_file", tmp_path / "a_file" / "below"):
         st.directory = str(folder)
         expect_error(bpy.ops.cardiomap.segment_measures, "cannot write to the analysis folder",
-                     "change Folder in the CardioMap Analysis panel")
+                     "change Analysis Folder in the CardioMap Analysis panel")
     st.directory = str(tmp_path / "ok")
     assert bpy.ops.cardiomap.segment_measures() == {'FINISHED'}
     st.column = "area_mm2"
@@ -123,7 +123,7 @@ def test_measures_and_bullseye_refuse_an_unusable_folder(core, tmp_path):
         expect_error(bpy.ops.cardiomap.bullseye, "cannot write to the analysis folder", "Folder")
         assert "cardiomap_bullseye" not in hearts.M
     assert (tmp_path / "a_file").read_text() == "x"
-    assert sorted(os.listdir(tmp_path / "ok")) == ["M_segments.csv"]        # no half files
+    assert sorted(os.listdir(tmp_path / "ok")) == ["M_AHA-landmarks_segments.csv"]        # no half files
 
 
 # --- the frame cache: corrupt entries rebuilt, unusable folders one line ----------------------
@@ -234,5 +234,5 @@ def test_a_full_disk_is_one_line_naming_what_to_change(addon, core, full_disk, c
     bpy.context.scene.cardiomap_analysis.directory = str(full_disk)
     activate(hearts.M)
     expect_error(bpy.ops.cardiomap.segment_measures, "No space left on device",
-                 "change Folder in the CardioMap Analysis panel")
+                 "change Analysis Folder in the CardioMap Analysis panel")
     assert sorted(os.listdir(full_disk)) == ["filler"]              # no half CSV
