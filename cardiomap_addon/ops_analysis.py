@@ -26,6 +26,7 @@ from ..core import (
     InputError,
     analysis,
     bullseye,
+    flat_map,
     frame_partition,
     layers,
     rv_partition,
@@ -391,6 +392,47 @@ class CARDIOMAP_OT_bullseye(bpy.types.Operator):
         return {'FINISHED'}
 
 
+class CARDIOMAP_OT_flat_map(worker.JobOperator, bpy.types.Operator):
+    """Draw the bounding surface's flat map with its segments (PNG) and load it as a packed image
+    (shown in an Image Editor)"""
+
+    bl_idname = "cardiomap.flat_map"
+    bl_label = "Flat Map PNG"
+    bl_options = {'REGISTER'}
+
+    @classmethod
+    def poll(cls, context):
+        reason = selection.why_not(context, idle=True)
+        if not reason and not _labelable(context.active_object):
+            reason = "Select a bounding surface, a detailed mesh or a CardioMap result"
+        return selection.poll(cls, context, reason)
+
+    def prepare(self, context):
+        ob, req, sectors, _bands = _request(context)
+        surface = _surface_of(context, ob).name
+        folder = _output_dir(context)
+
+        def compute(progress):
+            frame, _ = req.get(progress)
+            part = frame_partition(frame, sectors)
+            key = partition_key(frame.ventricle, sectors)
+            rule = sector_rule(frame.ventricle, sectors)
+            path = os.path.join(folder, f"{bpy.path.clean_name(surface)}_{key}_flat_segments.png")
+            _write_atomically(path, lambda tmp: flat_map(
+                frame, part.labels(frame.surface_uv), tmp, title=f"{surface}: segments, flat map",
+                partition=part, cmap="segments", caption=rule))
+            return path, key, rule
+
+        def finish(context, result):
+            path, key, rule = result
+            img, shown = load_image(context, path, f"{surface} {key} flat segments", rule)
+            where = "shown in the Image Editor" if shown else "open an Image Editor to see it"
+            self.report({'INFO'}, f"Wrote {path}; image {img.name!r} packed in the .blend ({where})")
+            return {'FINISHED'}
+
+        return worker.Job(compute, finish, f"{self.bl_label}: {surface}")
+
+
 class CARDIOMAP_PT_analysis(bpy.types.Panel):
     """Segments, layers and per-segment measures in the reference frame"""
 
@@ -413,8 +455,9 @@ class CARDIOMAP_PT_analysis(bpy.types.Panel):
         row.prop(st, "sectors", text="")
         row.prop(st, "layer_bands")
         layout.operator("cardiomap.label_segments", icon='MESH_CIRCLE')
+        layout.prop(st, "directory")
+        layout.operator("cardiomap.flat_map", icon='IMAGE_DATA')
         if has_role(ob, 'DETAILED') and ob.cardiomap.result == 'NONE':
-            layout.prop(st, "directory")
             layout.operator("cardiomap.segment_measures", icon='SPREADSHEET')
             data = stored_measures(ob)
             if data is not None:
@@ -459,4 +502,4 @@ def unregister_pointers():
 
 
 CLASSES = [CardioMapAnalysisSettings, CARDIOMAP_OT_label_segments, CARDIOMAP_OT_segment_measures,
-           CARDIOMAP_OT_bullseye, CARDIOMAP_PT_analysis]
+           CARDIOMAP_OT_bullseye, CARDIOMAP_OT_flat_map, CARDIOMAP_PT_analysis]

@@ -160,7 +160,7 @@ def _domain_canvas(ventricle, width, height, title, full_height=None):
     return cv, layout, xy, inside, top
 
 
-def _finish(cv, layout, xy, inside, partition, title, units, lo, hi, cmap, top, path):
+def _finish(cv, layout, xy, inside, partition, title, units, lo, hi, cmap, top, path, caption=""):
     if partition is not None:
         lab = np.zeros(inside.shape, np.int64)
         lab[inside] = partition.labels(xy[inside.ravel()])
@@ -168,19 +168,23 @@ def _finish(cv, layout, xy, inside, partition, title, units, lo, hi, cmap, top, 
     else:
         cv.boundaries(inside.astype(np.int64), (0.1, 0.1, 0.1), 1.0)
     _header(cv, title, 16)
+    bottom = 30 if caption else 0
+    if caption:
+        cv.text(cv.width / 2, cv.height - 10, caption, 12, (0.2, 0.2, 0.2), anchor="center")
     if cmap != "segments":
-        cv.colourbar(cv.width - 100, top + 20, cv.width - 80, cv.height - 30, lo, hi, units)
+        cv.colourbar(cv.width - 100, top + 20, cv.width - 80, cv.height - 30 - bottom, lo, hi, units)
     layout.path = str(path)
     cv.save(path)
     return layout
 
 
 def flat_map(frame, values, path, title="", units="", partition=None, vmin=None, vmax=None,
-             cmap="viridis", width=560, height=470):
+             cmap="viridis", width=560, height=470, caption=""):
     """Write S on its planar domain coloured by a per-vertex value (PNG) -> :class:`Layout`.
 
     ``values`` : (len(frame.vertices),) float (or labels with ``cmap="segments"``), interpolated
-    linearly inside the flat triangles; the boundaries of ``partition`` are drawn on top.
+    linearly inside the flat triangles; the boundaries of ``partition`` are drawn on top;
+    ``caption`` one line under the map (e.g. the sector rule).
     """
     vals = np.asarray(values, float).ravel()
     n = len(frame.vertices)
@@ -191,7 +195,8 @@ def flat_map(frame, values, path, title="", units="", partition=None, vmin=None,
         _, j = cKDTree(frame.vertices).query(frame.flat_vertices[n:])
         vals = np.concatenate([vals, vals[j]])
     lo, hi = _range(vals, vmin, vmax)
-    cv, layout, xy, inside, top = _domain_canvas(frame.ventricle, width, height, title)
+    cv, layout, xy, inside, top = _domain_canvas(frame.ventricle, width, height - (30 if caption else 0),
+                                                 title, full_height=height)
     mask, tri, bary = cv.triangles(layout.pixel(warp(frame, frame.flat_uv)), frame.flat_faces)
     inside &= mask
     tv, b = vals[frame.flat_faces[tri[inside]]], bary[inside]
@@ -200,7 +205,7 @@ def flat_map(frame, values, path, title="", units="", partition=None, vmin=None,
     else:
         v = np.einsum("ij,ij->i", b, tv)
     cv.paint(inside, colormap(v, lo, hi, cmap))
-    return _finish(cv, layout, xy, inside, partition, title, units, lo, hi, cmap, top, path)
+    return _finish(cv, layout, xy, inside, partition, title, units, lo, hi, cmap, top, path, caption)
 
 
 def cylinder_top(coords, path, ventricle="LV", values=None, title="", units="", partition=None,

@@ -216,3 +216,24 @@ def test_segment_material_renders_the_segments_on_the_disk(addon, core, hearts):
         c = px[row, col]
         nearest = 1 + int(np.argmin(np.linalg.norm(chroma - c / max(c.sum(), 1e-6), axis=1)))
         assert nearest == seg, (seg, c)
+
+
+def test_flat_map_image(addon, core, hearts, tmp_path):
+    bpy.context.scene.cardiomap_analysis.directory = str(tmp_path)
+    activate(hearts.S)
+    assert ("operator", "cardiomap.flat_map") in draw("CARDIOMAP_PT_analysis", bpy.context)
+    assert bpy.ops.cardiomap.flat_map() == {'FINISHED'}
+    path = tmp_path / "S_AHA-landmarks_flat_segments.png"
+    png = core.analysis.read_png(path)
+    _check_image("S AHA-landmarks flat segments", png, "landmark rule")
+    frame = hearts.frame(core, "S")
+    direct = tmp_path / "direct.png"
+    part = core.frame_partition(frame)
+    lay = core.flat_map(frame, part.labels(frame.surface_uv), str(direct), partition=part,
+                        cmap="segments", title="S: segments, flat map",
+                        caption=bpy.data.images["S AHA-landmarks flat segments"]["cardiomap_sector_rule"])
+    want = core.analysis.read_png(direct)
+    assert np.mean(np.any(png != want, axis=2)) < 0.01       # the same picture (float32 positions)
+    px = np.round(lay.pixel(np.array([[0.0, 0.0]]))).astype(int)[0]
+    apex = np.round(core.analysis.SEGMENT_COLOURS[17] * 255)
+    assert np.abs(png[px[1], px[0]].astype(int) - apex).max() <= 2

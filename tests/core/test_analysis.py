@@ -257,6 +257,10 @@ def test_flat_map_and_cylinder_top(lv, tmp_path):
     px = np.round(lay.pixel(np.array([[0.0, 0.0], [0.9 * np.cos(0.3), 0.9 * np.sin(0.3)]]))).astype(int)
     want = np.round(A.SEGMENT_COLOURS[[17, 2]] * 255)
     assert np.abs(img[px[:, 1], px[:, 0]].astype(int) - want).max() <= 2
+    core.flat_map(lv, seg, str(tmp_path / "cap.png"), "segments", partition=part, cmap="segments",
+                  caption="AHA sectors: landmark rule")
+    cap = A.read_png(tmp_path / "cap.png")
+    assert (img[-14:] == 255).all() and (cap[-14:].astype(int).sum(axis=2) < 300).sum() > 50
     c = np.array([[0.5, 0.5, 0.3], [-0.5, 0.1, 0.7]])
     core.cylinder_top(c, str(tmp_path / "top.png"), partition=part)
     assert A.read_png(tmp_path / "top.png").shape == (470, 560, 3)
