@@ -5,8 +5,9 @@ import os
 
 import bpy
 import numpy as np
+from test_operators import _rv_surface
 
-from conftest import activate, draw, expect_error, world_mm
+from conftest import activate, draw, expect_error, mesh_object, world_mm
 
 
 def _read(addon, ob, name):
@@ -237,3 +238,25 @@ def test_flat_map_image(addon, core, hearts, tmp_path):
     px = np.round(lay.pixel(np.array([[0.0, 0.0]]))).astype(int)[0]
     apex = np.round(core.analysis.SEGMENT_COLOURS[17] * 255)
     assert np.abs(png[px[1], px[0]].astype(int) - apex).max() <= 2
+
+
+def test_rv_measures_bullseye_and_flat_map_of_a_real_rv_frame(addon, core, tmp_path):
+    """An RV surface (synthetic crescent) and a copy of it as M: 6 regions, RV-6 pictures."""
+    rv, V, F, _septal = _rv_surface(core)
+    m = mesh_object("RV M", V, F)
+    m.cardiomap.role, m.cardiomap.surface = 'DETAILED', rv
+    st = bpy.context.scene.cardiomap_analysis
+    st.directory, st.column = str(tmp_path), "area_mm2"
+    activate(m)
+    assert bpy.ops.cardiomap.segment_measures() == {'FINISHED'}
+    data = json.loads(m["cardiomap_measures"])
+    assert data["ventricle"] == "RV" and os.path.basename(data["path"]) == "RV_M_RV-6_segments.csv"
+    rows = [r for r in data["rows"] if r["layer"] == 0]
+    assert [r["name"] for r in rows] == list(core.RV_NAMES.values())
+    assert bpy.ops.cardiomap.bullseye() == {'FINISHED'}
+    png = core.analysis.read_png(m["cardiomap_bullseye"])
+    _check_image("RV M RV-6 area_mm2", png, "RV regions")
+    activate(rv)
+    assert bpy.ops.cardiomap.flat_map() == {'FINISHED'}
+    _check_image("RV RV-6 flat segments",
+                 core.analysis.read_png(tmp_path / "RV_RV-6_flat_segments.png"), "RV regions")
