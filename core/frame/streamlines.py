@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from ..common.accel import gradient_kernel
 from ..common.geometry import TriangleIndex3D, segment_triangle_intersections
 from ..common.parallel import thread_chunks, thread_count, thread_limit, thread_map
 from ..constants import (
@@ -104,9 +105,16 @@ class GradientField:
 
     def gradient(self, X):
         """grad f at local points X (k, 3) -> (k, 3) (a view of a (3, k) array), the points
-        split over the cores (map_coordinates releases the GIL; same numbers as serially)."""
+        split over the cores (map_coordinates releases the GIL; same numbers as serially); with
+        numba importable, one fused pass instead of three calls, bit for bit the same
+        (:mod:`core.common.accel`)."""
         idx = self._idx(X)
         out = np.empty((3, idx.shape[1]))
+        kernel = gradient_kernel() if GRADIENT_ORDER == 2 else None
+        if kernel is not None:          # numba, when importable: the same numbers in one pass
+            c0, c1, c2 = (np.ascontiguousarray(c, np.float32) for c in self.gcoef)   # no copy
+            thread_chunks(lambda s, e: kernel(c0, c1, c2, idx, out, s, e), idx.shape[1])
+            return out.T
 
         def part(s, e):
             for a, c in enumerate(self.gcoef):

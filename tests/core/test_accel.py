@@ -1,0 +1,126 @@
+"""The optional numba gradient kernel (core.common.accel): bit for bit the scipy path on random
+points and on a real frame, and the scipy fallback when numba is missing or disabled.
+
+core-np2 (requirements/test-numpy2.txt installs numba) runs the kernel tests; core-np1 has no
+numba and runs the fallback ones (the kernel tests skip there)."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import core.common.accel as accel
+from core.frame.streamlines import GradientField
+
+
+@pytest.fixture
+def fresh_accel(monkeypatch):
+    """accel with its cached kernel state reset (restored after the test)."""
+    monkeypatch.setattr(accel, "_KERNEL", None)
+    return accel
+
+
+def _needs_numba():
+    """Skip unless numba is installed (a folder named numba on sys.path is not numba)."""
+    numba = pytest.importorskip("numba")
+    if not hasattr(numba, "njit"):
+        pytest.skip("numba is not installed")
+
+
+def _gradients(g, P, monkeypatch, numba_on):
+    monkeypatch.setenv("CARDIOMAP_NUMBA", "1" if numba_on else "0")
+    return np.array(g.gradient(P))
+
+
+def _random_field(rng, shape=(23, 17, 29), h=0.7):
+    lo = np.array([-3.0, 1.0, -8.0])
+    f = rng.standard_normal(shape).cumsum(0).cumsum(1)      # smooth-ish, all nodes defined
+    return GradientField(f, lo, h), lo, h, np.array(shape)
+
+
+def _points(rng, lo, h, shape, n):
+    """Points in the grid, a band beyond it on every side (the "nearest" clamp), nodes and
+    half-nodes exactly (the floor(x + 0.5) ties), points far outside, and NaN coordinates."""
+    span = h * (shape - 1)
+    inside = lo + rng.random((n, 3)) * span
+    beyond = lo - 2 * h + rng.random((n // 4, 3)) * (span + 4 * h)
+    nodes = lo + h * rng.integers(0, shape, (n // 8, 3))
+    half = lo + h * (rng.integers(0, shape - 1, (n // 8, 3)) + 0.5)
+    far = lo + h * (rng.random((n // 8, 3)) * 80 - 40) * shape      # tens of grids away
+    nan = inside[: n // 16].copy()
+    nan[np.arange(len(nan)), rng.integers(0, 3, len(nan))] = np.nan
+    return np.concatenate([inside, beyond, nodes, half, far, nan])
+
+
+def test_kernel_equals_scipy_random(monkeypatch):
+    _needs_numba()
+    rng = np.random.default_rng(5)
+    g, lo, h, shape = _random_field(rng)
+    P = _points(rng, lo, h, shape, 20000)
+    assert accel.gradient_kernel() is not None
+    fast = _gradients(g, P, monkeypatch, True)
+    ref = _gradients(g, P, monkeypatch, False)
+    assert np.array_equal(fast, ref, equal_nan=True)       # bit for bit
+
+
+def test_kernel_equals_scipy_real_frame(cobiveco_lv_frame, monkeypatch):
+    """On the Cobiveco LV's 1.5 mm frame: the gradient at points over its grid, and the forward
+    map of the mesh's vertices, identical with and without numba."""
+    _needs_numba()
+    V, _, fr = cobiveco_lv_frame
+    assert accel.gradient_kernel() is not None
+    g = fr.field.gradient
+    shape = np.array(fr.field.values.shape)
+    rng = np.random.default_rng(11)
+    P = _points(rng, g.lo, g.h, shape, 20000)
+    assert np.array_equal(_gradients(g, P, monkeypatch, True), _gradients(g, P, monkeypatch, False),
+                          equal_nan=True)
+    X = V[::7]
+    monkeypatch.setenv("CARDIOMAP_NUMBA", "1")
+    c1, f1 = fr.forward(X, return_flags=True)
+    monkeypatch.setenv("CARDIOMAP_NUMBA", "0")
+    c0, f0 = fr.forward(X, return_flags=True)
+    assert np.array_equal(f1, f0)
+    assert np.array_equal(np.asarray(c1), np.asarray(c0), equal_nan=True)
+
+
+def test_disabled_uses_scipy(fresh_accel, monkeypatch):
+    for off in ("0", "false", "OFF"):
+        monkeypatch.setenv("CARDIOMAP_NUMBA", off)
+        assert not fresh_accel.numba_enabled()
+        assert fresh_accel.gradient_kernel() is None
+    assert fresh_accel._KERNEL is None                     # disabled: numba not even tried
+
+
+def test_missing_numba_falls_back(fresh_accel, monkeypatch):
+    """numba not importable: the kernel is None and the gradient is the scipy path's."""
+    monkeypatch.setenv("CARDIOMAP_NUMBA", "1")
+    monkeypatch.setitem(sys.modules, "numba", None)        # import numba -> ImportError
+    assert fresh_accel.gradient_kernel() is None
+    assert fresh_accel._KERNEL is False
+    rng = np.random.default_rng(2)
+    g, lo, h, shape = _random_field(rng, (9, 8, 7), 1.0)
+    P = _points(rng, lo, h, shape, 500)
+    got = np.array(g.gradient(P))
+    from scipy import ndimage
+    idx = ((P - lo) / h).T
+    ref = np.array([ndimage.map_coordinates(c, idx, order=2, prefilter=False, mode="nearest",
+                                            output=np.float64)
+                    for c in g.gcoef])
+    assert np.array_equal(got, ref.T, equal_nan=True)
+
+
+def test_set_cache_dir(fresh_accel, monkeypatch, tmp_path):
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    d = tmp_path / "cache"
+    assert fresh_accel.set_cache_dir(d) == str(d) and d.is_dir()
+    assert os.environ["NUMBA_CACHE_DIR"] == str(d)
+    assert fresh_accel.set_cache_dir(tmp_path / "other") == str(d)   # never overrides a set one
+
+
+def test_import_core_does_not_import_numba():
+    code = "import sys, core; assert 'numba' not in sys.modules and 'llvmlite' not in sys.modules"
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=root)
