@@ -65,6 +65,7 @@ def register():
     ops_io.register_menus()
     overlay.register_overlay()
     cli.register_cli()
+    cache.use_extension_folder_for_numba()
     _state["registered"] = True
 
 

@@ -24,7 +24,8 @@ import bpy
 from .. import core
 from . import preferences
 
-__all__ = ["frames_dir", "frame_path", "get_frame", "is_cached", "evict", "clear_memory",
+__all__ = ["frames_dir", "use_extension_folder_for_numba", "frame_path", "get_frame", "is_cached", "evict",
+           "clear_memory",
            "clear_disk", "take_notes", "MEMORY", "PREFERENCE"]
 
 MEMORY_SLOTS = 4
@@ -65,6 +66,19 @@ def frames_dir(context=None, create=True):
         except OSError as exc:
             raise _unusable(folder, _reason(exc)) from None
     return folder
+
+
+def use_extension_folder_for_numba():
+    """Let the engine's optional numba accelerator (not bundled; used only if the user installed
+    numba into Blender's Python) cache its compiled kernel in the extension's user folder
+    ("numba"), unless NUMBA_CACHE_DIR is set. Imports and creates nothing (numba creates the
+    folder when it first compiles, on the first map, never at register). Returns the folder, or
+    None where Blender knows no user folder for the extension (numba then uses its own)."""
+    try:
+        folder = bpy.utils.extension_path_user(preferences.EXTENSION, path="numba", create=False)
+    except (OSError, ValueError):
+        return None
+    return core.set_accel_cache_dir(folder)
 
 
 def frame_path(key, folder):

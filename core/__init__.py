@@ -44,6 +44,7 @@ from .analysis import (
                  surface_view,
 )
 from .common import nearest_on_surface, points_inside_closed, triangle_min_angles
+from .common.accel import set_cache_dir as set_accel_cache_dir
 from .errors import Cancelled, CardioMapError, ComputationError, InputError, MappingWarning, Note
 from .frame import (
                  FlatWarp,
@@ -118,6 +119,7 @@ __all__ = ["CardioMapError", "InputError", "ComputationError", "Cancelled", "Map
            "transfer",
            "apex_auto", "lv_septal_from_rv", "propose_rv_insertions", "landmark_sensitivity",
            "LandmarkInfo", "Sensitivity", "points_inside_closed", "triangle_min_angles",
+           "set_accel_cache_dir",
            "analysis", "AHA_NAMES", "RV_NAMES", "aha_segments", "rv_segments", "frame_partition",
            "aha_partition", "rv_partition", "ring_sector_partition", "polygon_partition",
            "label_points", "surface_labels", "layers", "layers_mm", "area_shares",

@@ -33,15 +33,15 @@ def numba_enabled():
 
 
 def set_cache_dir(path):
-    """Cache the compiled kernel in folder ``path`` (created if needed) unless ``NUMBA_CACHE_DIR``
-    is already set; call it before the first gradient evaluation (numba reads the variable when
-    it is imported).  Returns the folder in use, or None when numba was already imported without
-    one."""
+    """Cache the compiled kernel in folder ``path`` unless ``NUMBA_CACHE_DIR`` is already set
+    (``core.set_accel_cache_dir``); call it before the first gradient evaluation (numba reads the
+    variable when it is imported).  Imports nothing and creates nothing: numba creates the folder
+    when it first writes there (and falls back to its own user-wide cache folder if it cannot).
+    Returns the folder in use, or None when numba was already imported without one."""
     if os.environ.get("NUMBA_CACHE_DIR"):
         return os.environ["NUMBA_CACHE_DIR"]
     if _KERNEL is not None:
         return None
-    os.makedirs(path, exist_ok=True)
     os.environ["NUMBA_CACHE_DIR"] = str(path)
     return str(path)
 

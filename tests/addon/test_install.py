@@ -27,6 +27,17 @@ def test_enabled_with_operators_and_properties(addon):
     assert hasattr(bpy.types, "CARDIOMAP_PT_main")
 
 
+def test_numba_cache_in_extension_folder_and_never_imported(addon):
+    """register() points the optional numba accelerator's cache at the extension's user folder
+    (unless NUMBA_CACHE_DIR was set) and neither imports numba nor creates the folder."""
+    # (a checkout in a folder named numba is itself a "numba" package on sys.path: no njit)
+    assert not hasattr(sys.modules.get("numba"), "njit") and "llvmlite" not in sys.modules
+    folder = os.environ.get("NUMBA_CACHE_DIR")
+    assert folder, "register() did not set NUMBA_CACHE_DIR"
+    user = bpy.utils.extension_path_user(PKG, path="numba", create=False)
+    assert os.path.realpath(folder) == os.path.realpath(user)
+
+
 def test_zip_holds_engine_addon_and_wheel_only(extension_zip):
     names = zipfile.ZipFile(extension_zip).namelist()
     assert "blender_manifest.toml" in names and "__init__.py" in names

@@ -115,9 +115,11 @@ def test_missing_numba_falls_back(fresh_accel, monkeypatch):
 def test_set_cache_dir(fresh_accel, monkeypatch, tmp_path):
     monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
     d = tmp_path / "cache"
-    assert fresh_accel.set_cache_dir(d) == str(d) and d.is_dir()
+    assert fresh_accel.set_cache_dir(d) == str(d) and not d.exists()     # numba creates it
     assert os.environ["NUMBA_CACHE_DIR"] == str(d)
     assert fresh_accel.set_cache_dir(tmp_path / "other") == str(d)   # never overrides a set one
+    import core
+    assert core.set_accel_cache_dir is fresh_accel.set_cache_dir
 
 
 def test_import_core_does_not_import_numba():
