@@ -66,9 +66,8 @@ def gradient_kernel():
 
 
 def _build():
-    import numpy as np
-
     import numba  # optional: see the module docstring
+    import numpy as np
 
     # compiled (or loaded from the cache) here, once, in the thread that asks, for the one
     # signature the gradient uses -- not lazily inside the pool's threads
