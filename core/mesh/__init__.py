@@ -5,16 +5,16 @@
 - :mod:`.holes`     fair filling of small holes (Liepa: minimum-weight triangulation, refine, fair)
 - :mod:`.prepare`   one step from a raw exported mesh to a valid S (openings kept, report)
 - :mod:`.cut`       exact plane cuts and the proposed base plane below the valves
-- :mod:`.openings`  one cutting plane per valve annulus (paper Fig. 20), each cut reported
+- :mod:`.annuli`    one cutting plane per valve annulus (paper Fig. 20), each cut reported
 - :mod:`.remesh`    Taubin smoothing and near-uniform remeshing
 - :mod:`.extract`   S from a detailed mesh M (paper §4.2.3: voxelize, dilate, marching cubes)
 - :mod:`.slicing`   plane sections of a mesh as ordered polylines
 """
 
+from .annuli import cut_openings, propose_annulus_planes
 from .cut import CutInfo, cut_by_plane, propose_base_plane
 from .extract import ExtractReport, bounding_surface, long_axis
 from .holes import fill_hole, loop_perimeter
-from .openings import cut_openings, propose_annulus_planes
 from .prepare import Opening, PrepareReport, check_heart_size, prepare_surface
 from .repair import RepairLog, repair_surface
 from .slicing import is_closed, slice_mesh

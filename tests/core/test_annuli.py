@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import core
-from core.mesh.openings import cut_openings, propose_annulus_planes
+from core.mesh.annuli import cut_openings, propose_annulus_planes
 
 DATA = Path(__file__).resolve().parents[2] / "data" / "bivme_patient1"
 
