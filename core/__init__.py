@@ -7,8 +7,9 @@ errors, constants -> what every room shares
 common            -> geometry kernels, progress/cancel, process parallelism
 io                -> PLY, OBJ, STL, legacy VTK and VTP files (point data carried)
 mesh              -> preparation of S: validation, repair, base cut, remeshing, extraction from M
-frame             -> flatten, align, base, field, solver, streamlines, depth, build, transfer,
-                     automatic landmarks
+frame             -> one heart's frame: flatten, align, base, field, solver, streamlines, depth,
+                     build, automatic landmarks
+correspond        -> between hearts: transfer, the flat (landmark) warps, refinement, sequences
 synthetic         -> generators: hemisphere, LV/RV-like surfaces, tubes, trabecular networks,
                      synthetic cohorts
 analysis          -> AHA segments and other partitions of the disk, layers, per-segment measures,
@@ -44,9 +45,22 @@ from .analysis import (
                  surface_view,
 )
 from .common import nearest_on_surface, points_inside_closed, triangle_min_angles
+from .correspond import (
+                 FlatWarp,
+                 RefineReport,
+                 SequenceTransfer,
+                 correspondence_warp,
+                 landmark_pairs,
+                 landmark_reference,
+                 landmark_warp,
+                 reference_warp,
+                 refine_warp,
+                 shared_template,
+                 transfer,
+                 transfer_sequence,
+)
 from .errors import Cancelled, CardioMapError, ComputationError, InputError, MappingWarning, Note
 from .frame import (
-                 FlatWarp,
                  Frame,
                  FrameInputs,
                  FrameReport,
@@ -54,27 +68,16 @@ from .frame import (
                  LandmarkInfo,
                  LaplaceSolver,
                  MultigridOptions,
-                 RefineReport,
                  Sensitivity,
-                 SequenceTransfer,
                  apex_auto,
                  build_frame,
                  check_frame_inputs,
                  conjugate_gradient,
-                 correspondence_warp,
-                 landmark_pairs,
-                 landmark_reference,
                  landmark_sensitivity,
-                 landmark_warp,
                  load_frame,
                  lv_septal_from_rv,
                  propose_rv_insertions,
-                 reference_warp,
-                 refine_warp,
                  septal_snap_tolerance,
-                 shared_template,
-                 transfer,
-                 transfer_sequence,
 )
 from .io import (
                  MESH_EXTENSIONS,

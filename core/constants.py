@@ -129,7 +129,7 @@ def describe_flags(flags):
              for bit, name in FLAG_NAMES.items() if np.any(flags & bit)]
     return ", ".join(parts)
 
-# --- landmark warps of the flat domain (core.frame.warp, issue 13) ---------------------------
+# --- landmark warps of the flat domain (core.correspond.flatwarp, issue 13) ---------------------------
 WARP_RIM_TOL = 1e-9               # a flat point this close to the domain's edge lies on it
 WARP_RIM_SAMPLES = 128            # samples of the edge in the warp's triangulation (LV; RV: half)
 WARP_MIN_SEPARATION = 1e-6        # two landmark points closer than this (flat units) coincide

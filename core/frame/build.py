@@ -38,7 +38,7 @@ from .base import BaseFrame, base_frame
 from .chunked import map_in_chunks
 from .depth import ArcLengthField, arc_length_to_h
 from .field import solve_field
-from .inputs import check_frame_inputs
+from .inputs import check_frame_inputs, check_named_landmarks
 from .openings import (
     base_with_openings,
     beyond_openings,
@@ -51,7 +51,6 @@ from .openings import (
 )
 from .settings import FrameSettings
 from .streamlines import STOP_H, STOP_LENGTH, STOP_PASSED, STOP_S, GradientField, trace
-from .warp import check_named_landmarks
 
 __all__ = ["Frame", "FrameReport", "SolvedField", "build_frame", "load_frame"]
 

@@ -19,7 +19,7 @@ from .align import Landmarks, apex_auto, given_septal, landmark_indices, resolve
 from .openings import apex_of_openings, choose_base_loop
 from .orientation import check_septal_order
 
-__all__ = ["FrameInputs", "check_frame_inputs"]
+__all__ = ["FrameInputs", "check_frame_inputs", "check_named_landmarks"]
 
 
 @dataclass
@@ -143,3 +143,22 @@ def check_frame_inputs(vertices, faces, septal=None, apex=None, settings=None, *
     if None not in resolved:
         fi.notes += check_septal_order(fi, "LV" if settings is None else settings.ventricle)
     return fi
+
+
+def check_named_landmarks(named, n_vertices):
+    """Validate named landmarks (dict name -> vertex index of S) -> a new plain dict (str -> int)."""
+    if named is None:
+        return {}
+    if not isinstance(named, dict):
+        raise InputError(f"named landmarks must be a dict name -> vertex index, got {type(named).__name__}")
+    out = {}
+    for name, v in named.items():
+        if not isinstance(name, str) or not name.strip():
+            raise InputError(f"a landmark name must be a non-empty string, got {name!r}")
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
+            raise InputError(f"landmark {name!r} must be a vertex index (an integer), got {v!r}")
+        if not 0 <= int(v) < n_vertices:
+            raise InputError(f"landmark {name!r} is vertex {int(v)}, but S has {n_vertices} vertices "
+                             f"(indices 0..{n_vertices - 1}); pick a vertex of the bounding surface")
+        out[name] = int(v)
+    return out

@@ -2,7 +2,7 @@
 
 - the import graph of core/ and cardiomap_addon/ has no circle;
 - no module of core/ imports from a room above its own (errors, constants < common < io <
-  mesh < frame < synthetic < analysis < cohort);
+  mesh < frame < correspond < synthetic < analysis < cohort);
 - the add-on, tools/, bench/ and examples/ use the engine only through the names of ``core.__all__``;
 - no function in core/ or cardiomap_addon/ is longer than 120 lines.
 """
@@ -13,7 +13,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-ROOMS = ["errors", "constants", "common", "io", "mesh", "frame", "synthetic", "analysis", "cohort"]
+ROOMS = ["errors", "constants", "common", "io", "mesh", "frame", "correspond", "synthetic", "analysis",
+         "cohort"]
 RANK = {room: max(0, i - 1) for i, room in enumerate(ROOMS)}        # errors and constants share 0
 MAX_FUNCTION_LINES = 120
 
@@ -132,6 +133,7 @@ def test_the_checks_see_the_code():
     edges = _graph()
     assert "core.frame.build" in edges and "cardiomap_addon.cache" in edges
     assert "core.mesh.surface" in edges["core.frame.build"]
+    assert "core.frame.build" in edges["core.correspond.transfer"]
     assert "core" in edges["cardiomap_addon.cache"]
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 

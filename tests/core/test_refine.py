@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 import core
+from core.correspond import refine as R
 from core.errors import InputError
-from core.frame import refine as R
 
 
 def _rotation(rng):
@@ -64,7 +64,7 @@ def test_warp_is_fold_free_and_exactly_invertible(hearts):
     rng = np.random.default_rng(1)
     r, a = np.sqrt(rng.uniform(0, 1, 20000)), rng.uniform(0, 2 * np.pi, 20000)
     q = np.column_stack([r * np.cos(a), r * np.sin(a)])
-    q = np.vstack([q, src.surface_uv, core.frame.warp_coarse.rim_point("LV", np.linspace(0, 1, 97))])
+    q = np.vstack([q, src.surface_uv, core.correspond.flatwarp_coarse.rim_point("LV", np.linspace(0, 1, 97))])
     assert np.abs(w.inverse(w(q)) - q).max() < 1e-9
     assert np.abs(w(w.inverse(q)) - q).max() < 1e-9
     assert np.linalg.norm(w(q), axis=1).max() <= 1.0 + 1e-12       # the disk onto itself
@@ -93,7 +93,7 @@ def test_a_pair_on_the_apex_is_honoured_or_refused_before_any_work(hearts, monke
 
     def no_work(*a, **k):
         raise AssertionError("the refinement ran before the bad pair was refused")
-    monkeypatch.setattr(sys.modules["core.frame.transfer"], "fit_warp", no_work)
+    monkeypatch.setattr(sys.modules["core.correspond.transfer"], "fit_warp", no_work)
     other = int(np.setdiff1d(np.arange(len(tgt.vertices)), np.append(tgt.boundary, a_t))[0])
     with pytest.raises(InputError, match="apex"):
         core.refine_warp(src, tgt, landmarks=[[a_s, other]])

@@ -33,9 +33,9 @@ import numpy as np
 
 from ..common.progress import reporter
 from ..errors import InputError
-from .align import radial_warp
-from .build import finish_mapping
-from .openings import check_same_openings
+from ..frame.align import radial_warp
+from ..frame.build import finish_mapping
+from ..frame.openings import check_same_openings
 from .transfer import transfer
 
 __all__ = ["transfer_sequence", "SequenceTransfer", "shared_template"]

@@ -24,6 +24,7 @@ Triangles the coarse warp would fold (it bends inside them) are repaired by movi
 vertices into their kernels, else by a local mean-value harmonic re-placement, else by moving
 the landmarks in small steps; the landmarks and the rim stay exactly where they go.
 
+>>> import numpy as np
 >>> src_xy = np.array([[0.3, 0.2], [-0.2, -0.4]])       # (k, 2) flat positions in the LV disk
 >>> tgt_xy = np.array([[0.35, 0.1], [-0.25, -0.35]])    # where they go, same order
 >>> w = landmark_warp("LV", src_xy, tgt_xy)
@@ -34,14 +35,10 @@ True
 True
 """
 
-import numpy as np
+from .flatwarp_coarse import FlatWarp, coarse_warp, on_rim, rim_parameter, rim_point
+from .flatwarp_mesh import mesh_warp
 
-from ..errors import InputError
-from .warp_coarse import FlatWarp, coarse_warp, on_rim, rim_parameter, rim_point
-from .warp_mesh import mesh_warp
-
-__all__ = ["FlatWarp", "landmark_warp", "mesh_warp", "rim_parameter", "rim_point", "on_rim",
-           "check_named_landmarks"]
+__all__ = ["FlatWarp", "landmark_warp", "mesh_warp", "rim_parameter", "rim_point", "on_rim"]
 
 
 def landmark_warp(ventricle, sources, targets, names=None, mesh=None):
@@ -74,21 +71,3 @@ def landmark_warp(ventricle, sources, targets, names=None, mesh=None):
     warp = coarse_warp(ventricle, sources, targets, names)
     return warp if mesh is None else mesh_warp(warp, *mesh)
 
-
-def check_named_landmarks(named, n_vertices):
-    """Validate named landmarks (dict name -> vertex index of S) -> a new plain dict (str -> int)."""
-    if named is None:
-        return {}
-    if not isinstance(named, dict):
-        raise InputError(f"named landmarks must be a dict name -> vertex index, got {type(named).__name__}")
-    out = {}
-    for name, v in named.items():
-        if not isinstance(name, str) or not name.strip():
-            raise InputError(f"a landmark name must be a non-empty string, got {name!r}")
-        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
-            raise InputError(f"landmark {name!r} must be a vertex index (an integer), got {v!r}")
-        if not 0 <= int(v) < n_vertices:
-            raise InputError(f"landmark {name!r} is vertex {int(v)}, but S has {n_vertices} vertices "
-                             f"(indices 0..{n_vertices - 1}); pick a vertex of the bounding surface")
-        out[name] = int(v)
-    return out

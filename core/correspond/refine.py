@@ -77,11 +77,11 @@ from .. import constants as C
 from ..common.geometry import signed_areas_2d
 from ..common.nearest import nearest_on_surface
 from ..errors import InputError
-from .align import radial_warp
-from .flatten import cotangent_weights
-from .solver import conjugate_gradient
-from .warp_coarse import FlatWarp, _Step, rim_parameter, rim_point
-from .warp_mesh import _rim_order
+from ..frame.align import radial_warp
+from ..frame.flatten import cotangent_weights
+from ..frame.solver import conjugate_gradient
+from .flatwarp_coarse import FlatWarp, _Step, rim_parameter, rim_point
+from .flatwarp_mesh import _rim_order
 
 __all__ = ["RefineReport", "fit_warp", "cached", "remember", "check_refinable"]
 

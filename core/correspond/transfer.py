@@ -6,7 +6,7 @@ other S of the same ventricle type: another heart, a smooth model heart, a hemis
 
 With ``landmarks`` (pairs of corresponding vertices of the two surfaces, or ``"named"`` for
 the frames' named landmarks), the flat domain is warped in between by a fold-free
-piecewise-linear warp (:mod:`.warp`) that puts every source landmark exactly onto its target
+piecewise-linear warp (:mod:`.flatwarp`) that puts every source landmark exactly onto its target
 counterpart; for the LV the two septal landmarks are paired too (the rim is otherwise fixed).
 """
 
@@ -14,11 +14,12 @@ import numpy as np
 
 from ..common.progress import reporter
 from ..errors import InputError
-from .align import radial_warp
-from .build import finish_mapping
-from .openings import check_same_openings
+from ..frame.align import radial_warp
+from ..frame.build import finish_mapping
+from ..frame.inputs import check_named_landmarks
+from ..frame.openings import check_same_openings
+from .flatwarp import landmark_warp, rim_parameter, rim_point
 from .refine import cached, check_refinable, fit_warp, remember
-from .warp import check_named_landmarks, landmark_warp, rim_parameter, rim_point
 
 __all__ = ["transfer", "refine_warp", "correspondence_warp", "landmark_pairs", "landmark_reference",
            "reference_warp"]
@@ -88,7 +89,7 @@ def refine_warp(source_frame, target_frame, landmarks=None):
 
     A fold-free, exactly invertible warp of the flat domain (piecewise linear on the source's
     flat mesh) fitted so that the source's surface lands on the target's; see
-    :mod:`core.frame.refine`.  ``landmarks`` as in :func:`transfer`: the pairs are hard
+    :mod:`core.correspond.refine`.  ``landmarks`` as in :func:`transfer`: the pairs are hard
     constraints of the fit (each source vertex lands exactly on its target vertex) and are
     checked, and refused, before any work.  Cached with the pair of frames and the pairs.
 
@@ -154,7 +155,7 @@ def landmark_pairs(source_frame, target_frame, landmarks):
 def correspondence_warp(source_frame, target_frame, landmarks):
     """The warp of the flat domain that :func:`transfer` applies for these landmark pairs -> FlatWarp.
 
-    The warp is piecewise linear on the source's flat map (:func:`.warp.mesh_warp`): its
+    The warp is piecewise linear on the source's flat map (:func:`.flatwarp.mesh_warp`): its
     landmark vertices go exactly to the target vertices' flat positions, and no triangle of the
     flat map folds.  A pair on
     the base rim of one surface must be on the rim of the other (it slides along the rim).

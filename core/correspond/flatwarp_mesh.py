@@ -1,6 +1,6 @@
 """A landmark warp re-expressed on a flat mesh, so that none of the mesh's triangles folds.
 
-:func:`mesh_warp` takes a :class:`~core.frame.warp_coarse.FlatWarp` (piecewise linear on a coarse
+:func:`mesh_warp` takes a :class:`~core.correspond.flatwarp_coarse.FlatWarp` (piecewise linear on a coarse
 triangulation of the landmarks, the apex and rim samples) to a piecewise-linear map on a frame's
 own flat mesh.  Where the coarse warp bends inside a mesh triangle and folds it, the free
 vertices around it are repaired: moved into their kernels (a few small linear programs), else
@@ -16,8 +16,8 @@ from scipy.spatial import cKDTree
 from .. import constants as C
 from ..common.geometry import signed_areas_2d
 from ..errors import InputError
-from .flatten import harmonic_map, mean_value_weights
-from .warp_coarse import FlatWarp, _arc_parameter, _folded, _Step, on_rim, rim_parameter, rim_point
+from ..frame.flatten import harmonic_map, mean_value_weights
+from .flatwarp_coarse import FlatWarp, _arc_parameter, _folded, _Step, on_rim, rim_parameter, rim_point
 
 __all__ = ["mesh_warp"]
 

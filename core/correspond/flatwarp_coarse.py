@@ -1,5 +1,5 @@
 """The coarse landmark warp: piecewise linear on a triangulation of the landmarks, the apex and
-samples of the domain's edge (see :mod:`.warp`, which is the public entry).
+samples of the domain's edge (see :mod:`.flatwarp`, which is the public entry).
 """
 
 import numpy as np

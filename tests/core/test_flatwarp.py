@@ -1,4 +1,4 @@
-"""Landmark warps of the flat domain (core.frame.warp): exact, invertible, fold-free, refusals."""
+"""Landmark warps of the flat domain (core.correspond.flatwarp): exact, invertible, fold-free, refusals."""
 
 import numpy as np
 import pytest
@@ -6,8 +6,8 @@ from scipy.spatial import Delaunay
 
 import core
 from core import constants as C
+from core.correspond.flatwarp import on_rim, rim_parameter, rim_point
 from core.errors import InputError
-from core.frame.warp import on_rim, rim_parameter, rim_point
 
 CENTRE = {"LV": C.LV_APEX_UV, "RV": C.RV_CENTER_UV}
 
