@@ -1,5 +1,6 @@
 """Kernels and plumbing every room uses: geometry on triangle meshes, progress/cancel, processes.
 
+- :mod:`.checks`    the one validator: mesh arrays, indices, finite vertices, 3-vectors, lengths in mm
 - :mod:`.geometry`  face normals and areas, vertex normals, triangle angles, signed areas,
   barycentrics, point location in the flat map, segment-triangle intersections, closest points
   on triangles, inside/outside of a closed surface

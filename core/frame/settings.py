@@ -17,30 +17,15 @@ settings: they enter :meth:`FrameSettings.cache_key` next to the mesh.
 
 import hashlib
 import json
-import math
 from dataclasses import dataclass, fields, replace as dc_replace
-from numbers import Real
 
 import numpy as np
 
 from .. import constants as C
+from ..common.checks import finite_real, positive_mm
 from ..errors import InputError
 
 __all__ = ["FrameSettings"]
-
-
-def _finite_real(val):
-    """A real number (not a bool) of finite value (an int too large for a float is not)."""
-    try:
-        return isinstance(val, Real) and not isinstance(val, bool) and math.isfinite(val)
-    except OverflowError:
-        return False
-
-
-def _positive_mm(name, val):
-    if not (_finite_real(val) and val > 0):
-        raise InputError(f"{name} must be a positive number of millimetres, got {val!r}")
-    return float(val)
 
 
 def _index_or_none(name, val):
@@ -49,7 +34,7 @@ def _index_or_none(name, val):
         return None
     if isinstance(val, (int, np.integer)) and not isinstance(val, (bool, np.bool_)):
         return int(val)
-    if _finite_real(val) and float(val) == int(val):
+    if finite_real(val) and float(val) == int(val):
         return int(val)
     raise InputError(f"{name} must be a vertex index (an integer) or None, got {val!r}")
 
@@ -76,12 +61,12 @@ class FrameSettings:
     def __post_init__(self):
         if self.ventricle not in C.VENTRICLES:
             raise InputError(f"ventricle must be 'LV' or 'RV', got {self.ventricle!r}")
-        object.__setattr__(self, "voxel_size", _positive_mm("voxel_size", self.voxel_size))
+        object.__setattr__(self, "voxel_size", positive_mm("voxel_size", self.voxel_size))
         object.__setattr__(self, "hemisphere_radius",
-                           _positive_mm("hemisphere_radius", self.hemisphere_radius))
+                           positive_mm("hemisphere_radius", self.hemisphere_radius))
         n = self.radial_exponent
         if n is not None:
-            if not (_finite_real(n) and n > 0):
+            if not (finite_real(n) and n > 0):
                 raise InputError(f"radial_exponent must be a positive number (1 = no warp), got {n!r}")
             object.__setattr__(self, "radial_exponent", float(n))
 

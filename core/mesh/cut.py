@@ -14,6 +14,14 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components as _cc
 
+from ..common.checks import (
+    check_arrays,
+    finite_point,
+    listed as _list,
+    require_finite_vertices,
+    require_indices_in_range,
+    unit_vector,
+)
 from ..common.geometry import triangle_min_angles
 from ..constants import BASE_CUT_DEPTH, BASE_CUT_FRACTION, BASE_PLANE_MARGIN, CUT_REMOVED_WARN, CUT_SNAP_REL
 from ..errors import InputError, Note
@@ -21,13 +29,10 @@ from .holes import classify_loops
 from .surface import (
     _group_rows,
     _half_edges,
-    _list,
     _walk_boundary,
-    check_arrays,
     connected_components,
     edge_topology,
     face_areas,
-    require_indices_in_range,
 )
 
 __all__ = ["CutInfo", "cut_by_plane", "propose_base_plane"]
@@ -119,21 +124,10 @@ class CutInfo:
 def _checked(V, F):
     V, F = check_arrays(V, F)
     require_indices_in_range(V, F)
-    nonfinite = np.flatnonzero(~np.isfinite(V).all(axis=1))
-    if len(nonfinite):
-        raise InputError(f"{len(nonfinite)} vertices have NaN/inf coordinates (vertices "
-                         f"{_list(nonfinite)}); fix or delete them before cutting")
+    require_finite_vertices(V, "fix or delete them before cutting")
     if len(F) == 0:
         raise InputError("the mesh has no faces: nothing to cut")
     return V, F
-
-
-def _unit(normal):
-    n = np.asarray(normal, dtype=np.float64).reshape(-1)
-    if n.shape != (3,) or not np.all(np.isfinite(n)) or np.linalg.norm(n) == 0:
-        raise InputError(f"the plane normal must be a finite non-zero 3-vector, got "
-                         f"{np.asarray(normal).tolist()}")
-    return n / np.linalg.norm(n)
 
 
 def cut_by_plane(V, F, origin, normal, keep="negative", keep_point=None, snap=CUT_SNAP_REL, region=None):
@@ -233,11 +227,8 @@ def cut_by_plane(V, F, origin, normal, keep="negative", keep_point=None, snap=CU
 
 def _plane(origin, normal, keep):
     """Checked plane: (origin, unit normal, unit normal pointing to the removed side)."""
-    nrm = _unit(normal)
-    org = np.asarray(origin, dtype=np.float64).reshape(-1)
-    if org.shape != (3,) or not np.all(np.isfinite(org)):
-        raise InputError(f"the plane origin must be a finite 3-vector, got "
-                         f"{np.asarray(origin).tolist()}")
+    nrm = unit_vector(normal, "the plane normal")
+    org = finite_point(origin, "the plane origin")
     if keep not in ("negative", "positive"):
         raise InputError(f"keep must be 'negative' or 'positive', got {keep!r}")
     return org, nrm, nrm if keep == "negative" else -nrm

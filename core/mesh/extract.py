@@ -22,13 +22,14 @@ import scipy.ndimage as ndi
 from scipy.spatial import cKDTree
 
 from .. import constants as C
+from ..common.checks import check_arrays, require_finite_vertices, require_indices_in_range, unit_vector
 from ..common.geometry import points_inside_closed, triangle_min_angles
 from ..common.progress import reporter
 from ..constants import EXTRACT_EDT_FRACTION as _EDT_FRACTION
 from ..errors import ComputationError, InputError, info as info_note, warning as warning_note
 from .cut import cut_by_plane
 from .remesh import boundary_mask, remesh_uniform, taubin_smooth
-from .surface import check_arrays, connected_components, edge_topology, validate_surface
+from .surface import connected_components, edge_topology, validate_surface
 
 __all__ = ["ExtractReport", "bounding_surface", "long_axis"]
 
@@ -146,11 +147,7 @@ def long_axis(V, F, base_normal=None, apex=None, points=None):
     than its apex). An ``apex`` orients the result away from it.
     """
     if base_normal is not None:
-        n = np.asarray(base_normal, float).reshape(-1)
-        if n.shape != (3,) or not np.all(np.isfinite(n)) or np.linalg.norm(n) == 0:
-            raise InputError(f"base_normal must be a non-zero 3-vector, got "
-                             f"{np.asarray(base_normal).tolist()}")
-        return n / np.linalg.norm(n)
+        return unit_vector(base_normal, "base_normal")
     n = _planar_rim_normal(V, F)
     if n is None:
         n = _opening_direction(V if points is None else np.asarray(points, float))
@@ -599,11 +596,8 @@ def _checked_inputs(V, F, voxel_size, dilation, closing, target_edge, base_norma
     V, F = check_arrays(V, F)
     if len(V) == 0 or len(F) == 0:
         raise InputError("M is empty; pass the detailed mesh's vertices and faces")
-    if not np.all(np.isfinite(V)):
-        raise InputError(f"M has {int((~np.isfinite(V)).any(1).sum())} vertices with NaN/inf "
-                         f"coordinates; remove or fix them first")
-    if F.min() < 0 or F.max() >= len(V):
-        raise InputError(f"M's faces refer to vertices outside 0..{len(V) - 1}; fix the face indices")
+    require_finite_vertices(V, "remove or fix them first", what="M")
+    require_indices_in_range(V, F, "fix the face indices", what="M")
     h = float(voxel_size)
     if not h > 0:
         raise InputError(f"voxel_size must be > 0 mm, got {voxel_size}")

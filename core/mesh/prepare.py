@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import constants as C
+from ..common.checks import check_arrays, listed as _list, require_indices_in_range
 from ..errors import InputError, Note, warning
 from .holes import _MAX_HOLE_VERTICES, classify_loops, fill_hole
 from .repair import (
@@ -32,13 +33,10 @@ from .repair import (
 )
 from .surface import (
     _group_rows,
-    _list,
     _repeated_index,
     _walk_boundary,
-    check_arrays,
     face_areas,
     nonmanifold_elements,
-    require_indices_in_range,
     validate_surface,
 )
 

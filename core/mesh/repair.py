@@ -20,17 +20,15 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components as _cc
 from scipy.spatial import cKDTree
 
+from ..common.checks import check_arrays, listed as _list, require_indices_in_range
 from ..constants import REPAIR_MERGE_TOLERANCE
 from ..errors import InputError
 from .surface import (
     _group_rows,
-    _list,
     _orientation_flips,
-    check_arrays,
     connected_components,
     degenerate_and_zero_area,
     nonmanifold_elements,
-    require_indices_in_range,
 )
 
 __all__ = ["RepairLog", "merge_duplicate_vertices", "remove_degenerate_faces",

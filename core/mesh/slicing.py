@@ -4,8 +4,9 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from ..common.checks import as_mesh as _as_mesh, finite_point, unit_vector
 from ..errors import InputError
-from .surface import as_mesh as _as_mesh, edge_topology
+from .surface import edge_topology
 
 __all__ = ["slice_mesh", "is_closed"]
 
@@ -14,13 +15,6 @@ def is_closed(P):
     """True if the polyline ``P`` (k, 3) is closed, i.e. repeats its first point at the end."""
     P = np.asarray(P)
     return len(P) > 2 and bool(np.array_equal(P[0], P[-1]))
-
-
-def _unit(v, name):
-    v = np.asarray(v, dtype=np.float64).reshape(-1)
-    if v.shape != (3,) or not np.all(np.isfinite(v)) or np.linalg.norm(v) == 0:
-        raise InputError(f"{name} must be a finite, non-zero 3-vector, got {v!r}.")
-    return v / np.linalg.norm(v)
 
 
 def slice_mesh(V, F, origin, normal):
@@ -60,10 +54,8 @@ def slice_mesh(V, F, origin, normal):
     True
     """
     V, F = _as_mesh(V, F, "mesh")
-    o = np.asarray(origin, dtype=np.float64).reshape(-1)
-    if o.shape != (3,) or not np.all(np.isfinite(o)):
-        raise InputError(f"origin must be a finite 3-vector (mm), got {origin!r}.")
-    nrm = _unit(normal, "normal")
+    o = finite_point(origin, "origin")
+    nrm = unit_vector(normal, "normal")
     sd = (V - o) @ nrm
     pos = sd >= 0.0
     edges, _, fe = edge_topology(F)

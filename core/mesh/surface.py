@@ -21,6 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import breadth_first_order, connected_components as _cc
 
+from ..common.checks import MAX_LISTED, as_mesh, check_arrays, listed as _list, require_indices_in_range
 from ..common.geometry import face_areas, face_normals
 from ..constants import ZERO_AREA_REL
 from ..errors import InputError, Note
@@ -30,71 +31,12 @@ __all__ = ["edge_topology", "boundary_loops", "connected_components", "face_area
            "require_bounding_surface", "check_arrays", "require_indices_in_range",
            "degenerate_and_zero_area", "nonmanifold_elements"]
 
-_MAX_LISTED = 10   # indices quoted in a message before "..."
-
 
 # ------------------------------------------------------------------------------------------
 # input checks
 # ------------------------------------------------------------------------------------------
-def check_arrays(V, F):
-    """Check shapes and dtypes of a mesh and return it as ``float64`` / ``int64`` arrays.
-
-    Parameters
-    ----------
-    V : (n, 3) array_like of float, mm
-        Vertex positions.  An empty array (any shape of size 0) means no vertices.
-    F : (m, 3) array_like of int
-        Triangles as vertex indices.  An empty array means no faces.
-
-    Returns
-    -------
-    V : (n, 3) float64, C-contiguous
-        A new array (the caller's array is never modified).
-    F : (m, 3) int64, C-contiguous
-        A new array.
-
-    Raises
-    ------
-    InputError
-        Wrong shape or dtype; the message quotes the shapes.  Values (NaN, out-of-range
-        indices) are *not* checked here.
-    """
-    V = np.asarray(V)
-    F = np.asarray(F)
-    if V.size == 0:
-        V = np.zeros((0, 3))
-    if F.size == 0:
-        F = np.zeros((0, 3), dtype=np.int64)
-    if V.ndim != 2 or V.shape[1] != 3:
-        raise InputError(f"vertices must be an (n, 3) array of positions in mm, got shape "
-                         f"{V.shape}; pass one row (x, y, z) per vertex")
-    if F.ndim != 2 or F.shape[1] != 3:
-        raise InputError(f"faces must be an (m, 3) array of vertex indices (triangles), got "
-                         f"shape {F.shape}; triangulate the mesh first (Blender: Face > "
-                         f"Triangulate Faces)")
-    if not (np.issubdtype(V.dtype, np.floating) or np.issubdtype(V.dtype, np.integer)):
-        raise InputError(f"vertices must be numbers, got dtype {V.dtype} (shape {V.shape})")
-    if not np.issubdtype(F.dtype, np.integer):
-        raise InputError(f"faces must be integer vertex indices, got dtype {F.dtype} (shape "
-                         f"{F.shape}); convert with F.astype(np.int64)")
-    return (np.ascontiguousarray(V, dtype=np.float64).copy(),
-            np.ascontiguousarray(F, dtype=np.int64).copy())
 
 
-def require_indices_in_range(V, F, fix="re-export the mesh"):
-    """Raise InputError naming the faces whose indices fall outside ``[0, len(V))``.
-
-    Parameters
-    ----------
-    V : (n, 3) float, mm
-    F : (m, 3) int
-    fix : str
-        What the user should do, appended to the message.
-    """
-    bad = np.flatnonzero(((F < 0) | (F >= len(V))).any(axis=1))
-    if len(bad):
-        raise InputError(f"{len(bad)} faces use vertex indices outside [0, {len(V)}) (faces "
-                         f"{_list(bad)}): the faces do not belong to these vertices; {fix}")
 
 
 def _repeated_index(F):
@@ -430,14 +372,6 @@ class SurfaceReport:
         return "\n".join(lines)
 
 
-def _list(idx, n=_MAX_LISTED):
-    idx = np.asarray(idx)
-    if idx.ndim == 2:
-        items = [f"({a}, {b})" for a, b in idx[:n].tolist()]
-    else:
-        items = [str(v) for v in idx[:n].tolist()]
-    more = f", ... ({len(idx)} in all)" if len(idx) > n else ""
-    return ", ".join(items) + more
 
 
 def _problems(r):
@@ -495,7 +429,7 @@ def _problems(r):
     seam = (" (merge the duplicate vertices first: they may be a seam that joins them)"
             if len(r.duplicate_vertices) else "")
     if r.n_components > 1:
-        sizes = ", ".join(str(s) for s in r.component_sizes[:_MAX_LISTED].tolist())
+        sizes = ", ".join(str(s) for s in r.component_sizes[:MAX_LISTED].tolist())
         P.append(Problem("components",
                          f"S has {r.n_components} separate components (faces per component: "
                          f"{sizes}); keep the largest"
@@ -505,7 +439,7 @@ def _problems(r):
         P.append(Problem("closed", "S is closed (no boundary loop); cut it at the base",
                          np.zeros(0, np.int64), "vertex", "cut_by_plane"))
     elif nl > 1:
-        sizes = ", ".join(str(len(lp)) for lp in r.boundary_loops[:_MAX_LISTED])
+        sizes = ", ".join(str(len(lp)) for lp in r.boundary_loops[:MAX_LISTED])
         P.append(Problem("boundary_loops",
                          f"S has {nl} openings (boundary loops of {sizes} vertices): a frame "
                          f"takes the one holding both septal landmarks as the base and keeps the "
@@ -764,18 +698,6 @@ def require_bounding_surface(V, F, openings=False):
     return V, F, (report.boundary_loops if openings else report.boundary_loops[0])
 
 
-def as_mesh(V, F, name="S"):
-    """Checked, non-empty ``V``, ``F``: ``V`` as (n, 3) float64, ``F`` as (m, 3) int64; else InputError."""
-    V, F = check_arrays(V, F)
-    if len(V) < 3 or len(F) < 1:
-        raise InputError(f"{name} is empty ({len(V)} vertices, {len(F)} faces); pass a "
-                         "triangle mesh with at least one face.")
-    if F.min() < 0 or F.max() >= len(V):
-        raise InputError(f"{name}: face indices must lie in [0, {len(V) - 1}], got "
-                         f"[{F.min()}, {F.max()}]; remove faces that point past the vertex array.")
-    if not np.all(np.isfinite(V)):
-        raise InputError(f"{name}: vertices contain NaN or inf; remove or fix those vertices.")
-    return V, F
 
 
 def surface_loop(V, F, name="S"):

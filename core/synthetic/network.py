@@ -13,10 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..common.checks import as_mesh as _as_mesh
 from ..common.geometry import vertex_normals
 from ..constants import DEFAULT_HEMISPHERE_RADIUS
 from ..errors import InputError
-from ..mesh.surface import as_mesh as _as_mesh
 from ._inside import _Region
 from ._mesh import _closed_volume, _merge
 from .tubes import _reference_direction, circumferential_tubes, longitudinal_tubes, tube_mesh

@@ -7,8 +7,8 @@ point out of the cavity.  Lengths in mm.
 
 import numpy as np
 
+from ..common.checks import as_mesh as _as_mesh, positive_mm
 from ..errors import InputError
-from ..mesh.surface import as_mesh as _as_mesh
 from ._mesh import _base_plane, _boundary_loop, _orient_outward
 from ._rings import _ring_mesh
 
@@ -18,8 +18,7 @@ __all__ = ["hemisphere", "hemisphere_landmarks", "lv_ellipsoid", "lv_ellipsoid_l
 
 def _check_positive(**kw):
     for name, value in kw.items():
-        if not (np.isfinite(value) and value > 0):
-            raise InputError(f"{name} must be a positive number of mm, got {value!r}.")
+        positive_mm(name, value)
 
 
 def hemisphere(radius=30.0, edge_length=1.0):

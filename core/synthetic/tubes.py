@@ -8,10 +8,10 @@ uniformly resampled and used as centrelines of tubes of radius 0.7 mm.
 
 import numpy as np
 
+from ..common.checks import as_mesh as _as_mesh
 from ..constants import DEFAULT_HEMISPHERE_RADIUS
 from ..errors import InputError
 from ..mesh.slicing import is_closed, slice_mesh
-from ..mesh.surface import as_mesh as _as_mesh
 from ._inside import _Region
 from ._mesh import _merge
 

@@ -1,21 +1,28 @@
 """The input validators of the engine: each refuses bad input with a message naming the fix.
 
-check_arrays, require_indices_in_range, degenerate_and_zero_area, nonmanifold_elements, as_mesh,
-surface_loop, require_bounding_surface, apex_auto (FrameSettings: test_settings.py).
+core.common.checks (the one validator: check_arrays, require_indices_in_range,
+require_finite_vertices, as_mesh, unit_vector, finite_point, positive_mm), and on top of it
+degenerate_and_zero_area, nonmanifold_elements, surface_loop, require_bounding_surface, apex_auto
+(FrameSettings: test_settings.py).
 """
+
+import ast
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from core import InputError, apex_auto, require_bounding_surface, synthetic
-from core.mesh.surface import (
+from core.common.checks import (
     as_mesh,
     check_arrays,
-    degenerate_and_zero_area,
-    nonmanifold_elements,
+    finite_point,
+    positive_mm,
+    require_finite_vertices,
     require_indices_in_range,
-    surface_loop,
+    unit_vector,
 )
+from core.mesh.surface import degenerate_and_zero_area, nonmanifold_elements, surface_loop
 
 QUAD_V = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]])
 QUAD_F = np.array([[0, 1, 2], [0, 2, 3]])
@@ -71,8 +78,9 @@ def test_nonmanifold_edge_and_vertex():
 
 @pytest.mark.parametrize("V, F, match", [
     (QUAD_V[:2], np.zeros((0, 3), int), r"S is empty \(2 vertices, 0 faces\)"),
-    (QUAD_V, [[0, 1, 9]], r"face indices must lie in \[0, 3\], got \[0, 9\]"),
-    (np.where(np.arange(12).reshape(4, 3) == 4, np.nan, QUAD_V), QUAD_F, "NaN or inf"),
+    (QUAD_V, [[0, 1, 9]], r"S: 1 faces use vertex indices outside \[0, 4\) \(faces 0\)"),
+    (np.where(np.arange(12).reshape(4, 3) == 4, np.nan, QUAD_V), QUAD_F,
+     r"S: 1 vertices have NaN/inf coordinates \(vertices 1\)"),
 ])
 def test_as_mesh_refuses_unusable_meshes(V, F, match):
     with pytest.raises(InputError, match=match):
@@ -113,3 +121,49 @@ def test_apex_rule_one_function_two_ways():
     assert np.linalg.norm(V[a] - c) == pytest.approx(np.linalg.norm(V - c, axis=1).max(), rel=1e-3)
     with pytest.raises(InputError, match="needs the faces F"):
         apex_auto(V)
+
+
+def test_unit_vector_and_finite_point():
+    n = unit_vector([0, 0, 2], "the plane normal")
+    assert n.dtype == np.float64 and n.tolist() == [0.0, 0.0, 1.0]
+    for bad in ([0, 0, 0], [1, np.nan, 0], [1, 0], [[1, 0, 0], [0, 1, 0]]):
+        with pytest.raises(InputError, match=r"the plane normal must be a finite non-zero 3-vector, got"):
+            unit_vector(bad, "the plane normal")
+    assert finite_point((1, 2, 3), "origin").tolist() == [1.0, 2.0, 3.0]
+    with pytest.raises(InputError, match=r"origin must be a finite 3-vector \(mm\), got \[1.0, inf, 0.0\]"):
+        finite_point([1, np.inf, 0], "origin")
+
+
+@pytest.mark.parametrize("bad", [0, -1.5, np.nan, np.inf, True, "3", None, 10 ** 400])
+def test_positive_mm_refuses_what_is_not_a_length(bad):
+    with pytest.raises(InputError, match="voxel_size must be a positive number of millimetres"):
+        positive_mm("voxel_size", bad)
+
+
+def test_positive_mm_gives_a_float():
+    assert positive_mm("radius", np.int64(3)) == 3.0 and type(positive_mm("radius", 2)) is float
+    with pytest.raises(InputError, match="radius must be a positive number"):      # as the generators use it
+        synthetic.hemisphere(radius=-1.0)
+
+
+def test_require_finite_vertices_lists_them():
+    V = QUAD_V.copy()
+    V[[1, 3], 0] = np.nan
+    msg = r"^M: 2 vertices have NaN/inf coordinates \(vertices 1, 3\); fix them$"
+    with pytest.raises(InputError, match=msg):
+        require_finite_vertices(V, "fix them", what="M")
+    require_finite_vertices(QUAD_V, "fix them")
+
+
+def test_one_validator_no_copies_left():
+    """The mesh, 3-vector and length checks live in core/common/checks.py only: no room defines
+    its own copy (the near-copies issue 22 found: _unit twice, _positive_mm, _check_arrays...)."""
+    names = {"check_arrays", "as_mesh", "require_indices_in_range", "require_finite_vertices",
+             "unit_vector", "finite_point", "positive_mm", "finite_real",
+             "_unit", "_positive_mm", "_finite_real", "_list"}
+    root = Path(__file__).resolve().parents[2] / "core"
+    found = [f"{path.relative_to(root)}: {node.name}"
+             for path in sorted(root.rglob("*.py")) if path.name != "checks.py"
+             for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+             if isinstance(node, ast.FunctionDef) and node.name in names]
+    assert not found, "copies of core.common.checks: " + ", ".join(found)
