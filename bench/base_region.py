@@ -206,30 +206,42 @@ def _ring(F, v, rings=1):
     return faces
 
 
-def dirty_lv():
-    """The Cobiveco LV as a segmentation export (tests/core/test_prepare.py's ``corrupt``), prepared."""
-    V, F = _read("cobiveco_geo2", "heart_endo_lv.ply")
-    rng = np.random.default_rng(0)
+def corrupt(V, F, rng):
+    """The Cobiveco LV as a segmentation export: duplicate faces, a non-manifold fan and fin,
+    two small holes, a flipped patch and a duplicated seam."""
     n = len(V)
-    F = np.delete(F, np.concatenate([_ring(F, v) for v in (1000, 4000)]), axis=0)
+    # two small holes (1-ring of two vertices far apart)
+    far = [1000, 4000]
+    F = np.delete(F, np.concatenate([_ring(F, v) for v in far]), axis=0)
+    # a flipped patch (2-ring of a vertex)
     flip = _ring(F, 2500, 2)
     F[flip] = F[flip][:, ::-1]
+    # a non-manifold fan at vertex 3000 (two triangles sticking out, joined only there)
     p = V[3000]
     V = np.concatenate([V, p + [[3.0, 0, 0], [3.0, 3.0, 0], [0, 3.0, 0]]])
     F = np.concatenate([F, [[3000, n, n + 1], [3000, n + 1, n + 2]]])
+    # a fin: a third face on an interior edge
     a, b = F[_ring(F, 2000)[0], :2]
     V = np.concatenate([V, [(V[a] + V[b]) / 2 + [0, 0, 2.0]]])
     F = np.concatenate([F, [[a, b, len(V) - 1]]])
+    # duplicate faces (some reversed)
     dup = rng.choice(len(F), 40, replace=False)
     F = np.concatenate([F, F[dup[:20]], F[dup[20:]][:, ::-1]])
-    cy = np.median(V[:, 1])
-    top = V[F].mean(axis=1)[:, 1] > cy
+    # a duplicated seam: faces above a plane use copies of their vertices
+    c = np.median(V[:, 1])
+    top = V[F].mean(axis=1)[:, 1] > c
     V = np.concatenate([V, V])
     F[top] += len(V) // 2
     used = np.zeros(len(V), bool)
     used[F] = True
     new = np.cumsum(used) - 1
-    V, F = V[used], new[F]
+    return V[used], new[F]
+
+
+def dirty_lv():
+    """The Cobiveco LV as a segmentation export (:func:`corrupt`), prepared."""
+    V, F = _read("cobiveco_geo2", "heart_endo_lv.ply")
+    V, F = corrupt(V, F, np.random.default_rng(0))
     V2, F2, rep = core.prepare_surface(V, F)
     loop = core.boundary_loops(F2)[0]
     # the septal landmarks: the rim vertices nearest the clean LV's

@@ -1,5 +1,7 @@
 """core.prepare_surface on real meshes as people bring them (data/ only)."""
 
+import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +12,9 @@ from core.mesh.holes import fill_hole, loop_perimeter
 from core.mesh.prepare import check_heart_size, prepare_surface
 from core.mesh.surface import face_areas
 
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "..", "bench"))
+from base_region import _ring, corrupt  # noqa: E402  (shared with bench/bench_base.py's dirty LV)
+
 DATA = Path(__file__).resolve().parents[2] / "data"
 BIVME = [f"patient1_{v}_ENDOCARDIAL_{k}.obj" for v in ("LV", "RV") for k in ("000", "005", "010")]
 
@@ -17,46 +22,6 @@ BIVME = [f"patient1_{v}_ENDOCARDIAL_{k}.obj" for v in ("LV", "RV") for k in ("00
 def _lv():
     V, F = core.read_mesh(DATA / "cobiveco_geo2" / "heart_endo_lv.ply")[:2]
     return np.asarray(V, float), np.asarray(F, np.int64)
-
-
-def _ring(F, v, rings=1):
-    vs = np.array([v])
-    for _ in range(rings):
-        faces = np.flatnonzero(np.isin(F, vs).any(axis=1))
-        vs = np.unique(F[faces])
-    return faces
-
-
-def corrupt(V, F, rng):
-    """The Cobiveco LV as a segmentation export: duplicate faces, a non-manifold fan and fin,
-    two small holes, a flipped patch and a duplicated seam."""
-    n = len(V)
-    # two small holes (1-ring of two vertices far apart)
-    far = [1000, 4000]
-    F = np.delete(F, np.concatenate([_ring(F, v) for v in far]), axis=0)
-    # a flipped patch (2-ring of a vertex)
-    flip = _ring(F, 2500, 2)
-    F[flip] = F[flip][:, ::-1]
-    # a non-manifold fan at vertex 3000 (two triangles sticking out, joined only there)
-    p = V[3000]
-    V = np.concatenate([V, p + [[3.0, 0, 0], [3.0, 3.0, 0], [0, 3.0, 0]]])
-    F = np.concatenate([F, [[3000, n, n + 1], [3000, n + 1, n + 2]]])
-    # a fin: a third face on an interior edge
-    a, b = F[_ring(F, 2000)[0], :2]
-    V = np.concatenate([V, [(V[a] + V[b]) / 2 + [0, 0, 2.0]]])
-    F = np.concatenate([F, [[a, b, len(V) - 1]]])
-    # duplicate faces (some reversed)
-    dup = rng.choice(len(F), 40, replace=False)
-    F = np.concatenate([F, F[dup[:20]], F[dup[20:]][:, ::-1]])
-    # a duplicated seam: faces above a plane use copies of their vertices
-    c = np.median(V[:, 1])
-    top = V[F].mean(axis=1)[:, 1] > c
-    V = np.concatenate([V, V])
-    F[top] += len(V) // 2
-    used = np.zeros(len(V), bool)
-    used[F] = True
-    new = np.cumsum(used) - 1
-    return V[used], new[F]
 
 
 def test_corrupted_cobiveco_lv_gives_a_valid_s_with_99_percent_of_the_area():
