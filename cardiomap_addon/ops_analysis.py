@@ -230,6 +230,14 @@ def _write_labels(ob, seg, lay):
     me.materials.append(segment_material())
 
 
+def _poll_labelable(cls, context):
+    """Poll of the operators that work on a surface, a detailed mesh or a result (idle only)."""
+    reason = selection.why_not(context, idle=True)
+    if not reason and not _labelable(context.active_object):
+        reason = "Select a bounding surface, a detailed mesh or a CardioMap result"
+    return selection.poll(cls, context, reason)
+
+
 class CARDIOMAP_OT_label_segments(worker.JobOperator, bpy.types.Operator):
     """Label each vertex with its segment (AHA 17 on an LV, 6 regions on an RV) and layer"""
 
@@ -239,10 +247,7 @@ class CARDIOMAP_OT_label_segments(worker.JobOperator, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        reason = selection.why_not(context, idle=True)
-        if not reason and not _labelable(context.active_object):
-            reason = "Select a bounding surface, a detailed mesh or a CardioMap result"
-        return selection.poll(cls, context, reason)
+        return _poll_labelable(cls, context)
 
     def prepare(self, context):
         ob = context.active_object
@@ -402,10 +407,7 @@ class CARDIOMAP_OT_flat_map(worker.JobOperator, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        reason = selection.why_not(context, idle=True)
-        if not reason and not _labelable(context.active_object):
-            reason = "Select a bounding surface, a detailed mesh or a CardioMap result"
-        return selection.poll(cls, context, reason)
+        return _poll_labelable(cls, context)
 
     def prepare(self, context):
         ob, req, sectors, _bands = _request(context)
