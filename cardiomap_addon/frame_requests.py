@@ -23,7 +23,7 @@ from .messages import text_of
 from .props import hemisphere_radius, voxel_size
 from .selection import is_mesh
 
-__all__ = ["FrameRequest", "frame_settings", "frame_request", "hemisphere_request",
+__all__ = ["FrameRequest", "frame_settings", "frame_request", "detailed_request", "hemisphere_request",
            "frame_status", "panel_status", "record_frame", "register_handlers",
            "unregister_handlers", "HEMISPHERE_EDGES_PER_RADIUS"]
 
@@ -98,6 +98,24 @@ def frame_request(context, ob):
     folder, limit = _cache_place(context)
     return FrameRequest(ob.name, V, F, settings, (int(left), int(right)),
                         None if apex is None else int(apex), folder, limit, notes=notes)
+
+
+def detailed_request(context):
+    """(M's name, M's world vertices in mm, the FrameRequest of its surface); main thread."""
+    ob = context.active_object
+    if not is_mesh(ob):
+        raise InputError("select the detailed mesh (a mesh object with the role Detailed Mesh)")
+    if ob.cardiomap.role != 'DETAILED':
+        raise InputError(f"{ob.name} is not a detailed mesh: set its CardioMap role to "
+                         "Detailed Mesh and choose its bounding surface")
+    surface = ob.cardiomap.surface
+    if surface is None:
+        raise InputError(f"{ob.name}: choose the bounding surface it lies in (CardioMap panel, "
+                         "Surface)")
+    V = bridge.mesh_to_arrays(ob, context.scene, faces=False)
+    if len(V) == 0:
+        raise InputError(f"{ob.name} has no vertices to map")
+    return ob.name, V, frame_request(context, surface)
 
 
 def hemisphere_request(context, surface_req, like=None):

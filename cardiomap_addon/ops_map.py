@@ -15,28 +15,10 @@ import numpy as np
 from .. import core
 from ..core import InputError
 from ..core.constants import describe_flags
-from . import bridge, named_landmarks, preferences, results, selection, worker
-from .frame_requests import frame_request, hemisphere_request
+from . import bridge, messages, named_landmarks, preferences, results, selection, worker
+from .frame_requests import detailed_request, frame_request, hemisphere_request
 
-__all__ = ["CLASSES", "map_job", "refine_text"]
-
-
-def _detailed_request(context):
-    """(M's name, M's world vertices in mm, the FrameRequest of its surface); main thread."""
-    ob = context.active_object
-    if not selection.is_mesh(ob):
-        raise InputError("select the detailed mesh (a mesh object with the role Detailed Mesh)")
-    if ob.cardiomap.role != 'DETAILED':
-        raise InputError(f"{ob.name} is not a detailed mesh: set its CardioMap role to "
-                         "Detailed Mesh and choose its bounding surface")
-    surface = ob.cardiomap.surface
-    if surface is None:
-        raise InputError(f"{ob.name}: choose the bounding surface it lies in (CardioMap panel, "
-                         "Surface)")
-    V = bridge.mesh_to_arrays(ob, context.scene, faces=False)
-    if len(V) == 0:
-        raise InputError(f"{ob.name} has no vertices to map")
-    return ob.name, V, frame_request(context, surface)
+__all__ = ["CLASSES", "map_job"]
 
 
 def _target_request(context, kind, src):
@@ -54,19 +36,13 @@ def _target_request(context, kind, src):
     return req
 
 
-def refine_text(fit, where=""):
-    """The report line of a refinement (``fit``: a core.RefineReport)."""
-    return (f"Refine Correspondence{where}: the surfaces were {fit.before:.2f} mm apart before "
-            f"refinement, {fit.after:.2f} mm after ({fit.rounds} rounds, {fit.seconds:.1f} s)")
-
-
 _VERB = {"REFERENCE": "reference", "TRANSFER": "transferred", "HEMISPHERE": "hemisphere"}
 
 
 def map_job(context, kind, report):
     """The :class:`worker.Job` mapping the active detailed mesh (``kind``: 'REFERENCE',
     'TRANSFER' or 'HEMISPHERE'); ``report(level, text)`` is the operator's. Main thread."""
-    name, V, src = _detailed_request(context)
+    name, V, src = detailed_request(context)
     dst = _target_request(context, kind, src)
     workers = int(preferences.get(context).workers)
     refine = kind == "TRANSFER" and context.scene.cardiomap.refine_correspondence
@@ -117,7 +93,7 @@ def map_job(context, kind, report):
         where = "inside the target" if kind == "TRANSFER" else f"beside {name}"
         report({'INFO'}, f"Added {ob.name} ({where}): {len(coords)} vertices of {name} mapped")
         if fit is not None:
-            report({'INFO'}, refine_text(fit))
+            report({'INFO'}, messages.refine_text(fit))
         n_bad = int(np.count_nonzero(flags))
         if n_bad:
             report({'WARNING'}, f"{n_bad} of {len(flags)} vertices could not be mapped cleanly "
@@ -137,10 +113,7 @@ class _MapOperator(worker.JobOperator):
 
     @classmethod
     def why_not(cls, context):
-        why = selection.why_not(context, role='DETAILED', idle=True)
-        if not why and context.active_object.cardiomap.surface is None:
-            why = "Choose the Surface this detailed mesh lies in (CardioMap panel)"
-        return why
+        return selection.detailed_why_not(context)
 
     @classmethod
     def poll(cls, context):

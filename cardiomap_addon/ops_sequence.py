@@ -22,9 +22,8 @@ from bpy.props import IntProperty, PointerProperty
 from .. import core
 from ..core import InputError
 from ..core.constants import describe_flags
-from . import bridge, named_landmarks, preferences, results, selection, worker
-from .frame_requests import frame_request
-from .ops_map import _detailed_request, refine_text
+from . import bridge, messages, named_landmarks, preferences, results, selection, worker
+from .frame_requests import detailed_request, frame_request
 
 __all__ = ["CLASSES", "sequence_job", "sequence_targets", "draw_sequence", "shape_key_fcurves",
            "register_pointers", "unregister_pointers"]
@@ -57,7 +56,7 @@ def sequence_targets(context):
 
 def sequence_job(context, report, step=1):
     """The :class:`worker.Job` transferring the active detailed mesh onto every frame; main thread."""
-    name, V, src = _detailed_request(context)
+    name, V, src = detailed_request(context)
     targets = sequence_targets(context)
     reqs = []
     for ob in targets:
@@ -117,7 +116,7 @@ def sequence_job(context, report, step=1):
         for note in res.notes:
             report({'INFO'}, note)
         for k, fit in enumerate(fits):
-            report({'INFO'}, refine_text(fit, f" onto {names[k]}"))
+            report({'INFO'}, messages.refine_text(fit, f" onto {names[k]}"))
         n_bad = int(np.count_nonzero(flags))
         if n_bad:
             report({'WARNING'}, f"{n_bad} of {len(flags)} vertices could not be mapped cleanly on some "
@@ -176,9 +175,7 @@ class CARDIOMAP_OT_transfer_sequence(worker.JobOperator, bpy.types.Operator):
 
     @classmethod
     def why_not(cls, context):
-        why = selection.why_not(context, role='DETAILED', idle=True)
-        if not why and context.active_object.cardiomap.surface is None:
-            why = "Choose the Surface this detailed mesh lies in (CardioMap panel)"
+        why = selection.detailed_why_not(context)
         if not why and context.scene.cardiomap_sequence is None:
             why = "Choose the Frames collection: the surfaces of the sequence (CardioMap panel, Map)"
         return why

@@ -10,7 +10,7 @@ import bmesh
 
 from . import worker
 
-__all__ = ["is_mesh", "active_mesh", "why_not", "poll", "activate", "one_selected_vertex",
+__all__ = ["is_mesh", "active_mesh", "why_not", "detailed_why_not", "poll", "activate", "one_selected_vertex",
            "ROLE_NAMES"]
 
 ROLE_NAMES = {"SURFACE": "Bounding Surface", "DETAILED": "Detailed Mesh"}
@@ -45,6 +45,14 @@ def why_not(context, role=None, modes=None, idle=False):
     if modes is not None and context.mode not in modes:
         return f"Works in {' or '.join(_MODES[m] for m in modes)} only: switch mode first"
     return ""
+
+
+def detailed_why_not(context):
+    """Why a map of the active detailed mesh cannot run now (its role, its Surface), or ""."""
+    why = why_not(context, role='DETAILED', idle=True)
+    if not why and context.active_object.cardiomap.surface is None:
+        why = "Choose the Surface this detailed mesh lies in (CardioMap panel)"
+    return why
 
 
 def poll(cls, context, reason):
