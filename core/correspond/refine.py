@@ -287,7 +287,7 @@ def fit_warp(src, tgt, pairs, start):
     before = float(np.average(np.linalg.norm(_apply(A, Vs) - lifted, axis=1), weights=area_s))
     if np.any(floor <= 0):
         raise InputError("refinement could not start: the landmark warp folds the flat map")
-    backoffs = 0
+    backoffs = rounds = 0
     Xv = np.concatenate([X[:, 0], X[:, 1]])
     for rnd, lam in enumerate(C.REFINE_STIFFNESS):
         if rnd in C.REFINE_POSE_REFIT:
@@ -316,10 +316,11 @@ def fit_warp(src, tgt, pairs, start):
                 break
             alpha *= 0.5
             backoffs += 1
+        rounds = rnd + 1
     lifted, _ = T.lift(Y)
     after = float(np.average(np.linalg.norm(_apply(A, Vs) - lifted, axis=1), weights=area_s))
     arc = _rim_order(v, X, rim)
-    report = RefineReport(before, after, len(C.REFINE_STIFFNESS), backoffs, time.perf_counter() - t0)
+    report = RefineReport(before, after, rounds, backoffs, time.perf_counter() - t0)
     notes = list(start.notes) + [report.summary()]
     warp = FlatWarp(v, start.sources, start.targets, [_Step(v, X, Y, F, arc)], notes)
     warp.refine_report = report
