@@ -105,8 +105,7 @@ def arc_length_to_h(field, radius, progress=None):
         Rg = extend_grid(np.where(base_known, R, np.nan), base_known, nzc, layers=4, mirror=mirror)
         Rg = np.where(np.isfinite(Rg), Rg, 0.0)
         coef = ndimage.spline_filter(Rg, order=3, mode="nearest")
-        l_foot = ndimage.map_coordinates(coef, ((foot - lo_c) / H).T, order=3, prefilter=False,
-                                         mode="nearest") + np.linalg.norm(foot, axis=1) - radius
+        l_foot = spline_values(coef, ((foot - lo_c) / H).T, 3) + np.linalg.norm(foot, axis=1) - radius
         return step + l_foot - r_free
 
     # fixed-point iteration with Anderson acceleration (depth 6)

@@ -108,19 +108,20 @@ class GradientField:
         split over the cores (map_coordinates releases the GIL; same numbers as serially); with
         numba importable, one fused pass instead of three calls, bit for bit the same
         (:mod:`core.common.accel`)."""
-        idx = self._idx(X)
+        idx, bad = finite_coordinates(self._idx(X))
         out = np.empty((3, idx.shape[1]))
         kernel = gradient_kernel() if GRADIENT_ORDER == 2 else None
         if kernel is not None:          # numba, when importable: the same numbers in one pass
             c0, c1, c2 = (np.ascontiguousarray(c, np.float32) for c in self.gcoef)   # no copy
             thread_chunks(lambda s, e: kernel(c0, c1, c2, idx, out, s, e), idx.shape[1])
-            return out.T
-
-        def part(s, e):
-            for a, c in enumerate(self.gcoef):
-                ndimage.map_coordinates(c, idx[:, s:e], output=out[a, s:e], order=GRADIENT_ORDER,
-                                        prefilter=False, mode="nearest")
-        thread_chunks(part, idx.shape[1])
+        else:
+            def part(s, e):
+                for a, c in enumerate(self.gcoef):
+                    ndimage.map_coordinates(c, idx[:, s:e], output=out[a, s:e], order=GRADIENT_ORDER,
+                                            prefilter=False, mode="nearest")
+            thread_chunks(part, idx.shape[1])
+        if bad is not None:
+            out[:, bad] = np.nan
         return out.T
 
     def value(self, X):
@@ -154,16 +155,35 @@ def _fill_far(f, slab=16):
         b[~good] = vals[~good]
 
 
+def finite_coordinates(idx):
+    """``(idx, bad)``: grid coordinates (3, k) safe to interpolate at, and the mask of points with a
+    NaN or infinite coordinate (None when there is none), whose columns are set to 0 in a copy.
+
+    ``map_coordinates(mode="nearest")`` clamps coordinates with comparisons that NaN fails, then
+    reads memory at the index cast from NaN: garbage or a segmentation fault (scipy 1.11-1.16);
+    the numba kernel's cast is undefined as well.  Every interpolation of the frame goes through
+    here, and the callers set the ``bad`` points' results to NaN."""
+    finite = np.isfinite(idx).all(axis=0)
+    if finite.all():
+        return idx, None
+    idx = np.array(idx, order="C")
+    idx[:, ~finite] = 0.0
+    return idx, ~finite
+
+
 def spline_values(coef, idx, order):
     """B-spline of coefficients ``coef`` at grid coordinates idx (3, k) -> (k,) float64, the
-    points split over threads (same numbers as one map_coordinates call)."""
-    idx = np.ascontiguousarray(idx)
+    points split over threads (same numbers as one map_coordinates call); NaN at points with a
+    non-finite coordinate (:func:`finite_coordinates`)."""
+    idx, bad = finite_coordinates(np.ascontiguousarray(idx))
     out = np.empty(idx.shape[1])
 
     def part(s, e):
         ndimage.map_coordinates(coef, idx[:, s:e], output=out[s:e], order=order, prefilter=False,
                                 mode="nearest")
     thread_chunks(part, idx.shape[1])
+    if bad is not None:
+        out[bad] = np.nan
     return out
 
 

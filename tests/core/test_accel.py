@@ -126,3 +126,24 @@ def test_import_core_does_not_import_numba():
     code = "import sys, core; assert 'numba' not in sys.modules and 'llvmlite' not in sys.modules"
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     subprocess.run([sys.executable, "-c", code], check=True, cwd=root)
+
+
+@pytest.mark.parametrize("numba_on", [True, False])
+def test_nonfinite_points_give_nan_and_never_read_outside_the_grid(monkeypatch, numba_on):
+    """map_coordinates(mode="nearest") reads memory at the index cast from NaN (a segmentation
+    fault on large grids): the points with a NaN or infinite coordinate get NaN, the others the
+    same numbers as without them."""
+    if numba_on:
+        _needs_numba()
+    rng = np.random.default_rng(3)
+    g, lo, h, shape = _random_field(rng, shape=(60, 60, 60))
+    P = lo + rng.random((3000, 3)) * h * (shape - 1)
+    bad = np.zeros(len(P), bool)
+    bad[::3] = True
+    Q = P.copy()
+    Q[bad, rng.integers(0, 3, bad.sum())] = rng.choice([np.nan, np.inf, -np.inf], bad.sum())
+    grad = _gradients(g, Q, monkeypatch, numba_on)
+    assert np.isnan(grad[bad]).all()
+    assert np.array_equal(grad[~bad], _gradients(g, P[~bad], monkeypatch, numba_on))
+    val = g.value(Q)
+    assert np.isnan(val[bad]).all() and np.array_equal(val[~bad], g.value(P[~bad]))
