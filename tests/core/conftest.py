@@ -5,7 +5,9 @@
   into one would change the input of the next, so it fails at the write instead.
 - **numpy-independent tests** (listed in numpy_independent.py) carry the marker
   ``numpy_independent``; the repeat run ``core-np1`` of tools/run_tests.py
-  (``CARDIOMAP_CORE_REPEAT=1``) deselects them, ``core-np2`` runs them.
+  (``CARDIOMAP_CORE_REPEAT=1``) deselects them, ``core-np2`` runs them. core-np1 also leaves out
+  the heavy guards of ``COVERED_IN_REPEAT`` there, whose lines of core it runs in other tests
+  (``CARDIOMAP_KEEP_COVERED=1`` keeps them: tools/repeat_coverage.py measures that).
 - **hypothesis profiles**: every run is derandomized (the same examples each time, no example
   database). ``cardiomap`` is the full budget; ``cardiomap-repeat``, loaded in core-np1, a
   quarter of it (the property tests scale their budgets from the profile's ``max_examples``).
@@ -26,10 +28,11 @@ from core.frame.field import solve_field
 from core.mesh import boundary_loops
 
 from exact_case import R_H, R_S
-from numpy_independent import is_numpy_independent
+from numpy_independent import is_covered_in_repeat, is_numpy_independent
 
 DATA = Path(__file__).resolve().parents[2] / "data"
 REPEAT = os.environ.get("CARDIOMAP_CORE_REPEAT", "") == "1"
+KEEP_COVERED = os.environ.get("CARDIOMAP_KEEP_COVERED", "") == "1"
 
 settings.register_profile("cardiomap", max_examples=100, derandomize=True, database=None, deadline=None)
 settings.register_profile("cardiomap-repeat", settings.get_profile("cardiomap"), max_examples=25)
@@ -47,6 +50,9 @@ def pytest_collection_modifyitems(config, items):
             if REPEAT:
                 dropped.append(item)
                 continue
+        if REPEAT and not KEEP_COVERED and is_covered_in_repeat(item.path.name, name, item.name):
+            dropped.append(item)
+            continue
         kept.append(item)
     if dropped:
         config.hook.pytest_deselected(items=dropped)
@@ -55,7 +61,8 @@ def pytest_collection_modifyitems(config, items):
 
 def pytest_report_header(config):
     return (f"tests/core: hypothesis profile {settings.get_current_profile_name()}; "
-            + ("numpy-independent tests deselected (CARDIOMAP_CORE_REPEAT=1: they run in core-np2)"
+            + ("numpy-independent tests and heavy guards covered by the others deselected "
+               "(CARDIOMAP_CORE_REPEAT=1: they run in core-np2)"
                if REPEAT else "numpy-independent tests included"))
 
 

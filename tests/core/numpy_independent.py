@@ -1,4 +1,5 @@
-"""The tests of tests/core whose outcome cannot depend on numpy's version: run once (core-np2).
+"""The tests of tests/core that run once (core-np2): numpy-independent ones, and heavy guards whose
+every line core-np1 runs in other tests.
 
 tests/core runs twice, on numpy 1.26 (Blender's, run ``core-np1``) and on numpy 2.x (run
 ``core-np2``). A test listed here reads source code, checks pure-Python validation or plumbing,
@@ -9,6 +10,10 @@ scalars) runs on both and is not listed.
 
 ``{file: None}``: every test of the file; ``{file: {names}}``: those test functions (all their
 parameters). tests/core/test_test_suite.py checks that every name here still exists.
+
+:data:`COVERED_IN_REPEAT` lists the second kind: numerical, but heavy, and with no line of core
+that the rest of core-np1 does not also run on numpy 1.26 (tools/repeat_coverage.py measures
+it; rerun it when a listed test or the code under it changes).
 """
 
 NUMPY_INDEPENDENT = {
@@ -40,7 +45,39 @@ NUMPY_INDEPENDENT = {
 }
 
 
+# Heavy real-heart guards and sweeps whose every line of core the rest of core-np1 runs too
+# (measured with coverage contexts, tools/repeat_coverage.py: 0 lines of core lost on numpy 1.26),
+# so core-np1 leaves them out; core-np2 runs them. ``name[id]`` lists one parameter set only.
+# The biv-me base-region cases stay in core-np1: they alone turn an opening's SVD normal
+# (core/frame/openings.py), whose sign is up to LAPACK.
+COVERED_IN_REPEAT = {
+    "test_base_region.py": {"test_real_base_region_is_clean[Cobiveco LV]",
+                            "test_real_base_region_is_clean[Cobiveco RV]",
+                            "test_real_base_region_is_clean[prepared dirty LV]"},
+    "test_memory.py": {"test_memory_estimate_within_20_percent_of_measured_peak"},
+    "test_surface_fuzz.py": {"test_fuzz_validate_and_repair"},
+    "test_progress.py": {"test_progress_is_frequent_and_cancel_is_prompt",
+                         "test_landmark_sensitivity_progress_and_cancel",
+                         "test_chunked_maps_with_a_warped_rim_give_the_same_numbers",
+                         "test_chunked_maps_are_bit_identical"},
+    "test_cohort.py": {"test_partner_rows_give_automatic_landmarks_on_a_real_heart",
+                       "test_failing_hearts_are_logged_and_the_batch_goes_on"},
+    "test_fast_paths.py": {"test_inside_grid_equals_ray_parity",
+                           "test_maybe_within_never_rules_out_a_point_within_tol",
+                           "test_inside_grid_farther_than_is_a_proof"},
+    "test_frame.py": {"test_real_lv_surface"},
+    "test_robust_frame.py": {"test_a_voxel_too_coarse_for_h_gets_advice_that_works"},
+}
+
+
 def is_numpy_independent(filename, function):
     """Whether the test ``function`` (its name without parameters) of ``filename`` is listed."""
     names = NUMPY_INDEPENDENT.get(filename, ())
     return names is None or function in names
+
+
+def is_covered_in_repeat(filename, function, name):
+    """Whether the test ``function`` of ``filename``, or this parameter set of it (``name``, the
+    test's name with its parameter id), is listed in :data:`COVERED_IN_REPEAT`."""
+    names = COVERED_IN_REPEAT.get(filename, ())
+    return names is None or function in names or name in names

@@ -6,20 +6,31 @@ from pathlib import Path
 
 from hypothesis import settings
 
-from numpy_independent import NUMPY_INDEPENDENT, is_numpy_independent
+from numpy_independent import COVERED_IN_REPEAT, NUMPY_INDEPENDENT, is_covered_in_repeat, is_numpy_independent
 
 HERE = Path(__file__).resolve().parent
 
 
-def test_every_numpy_independent_entry_names_an_existing_test():
-    """A renamed file or test would silently run twice again: the list must follow."""
-    for filename, names in NUMPY_INDEPENDENT.items():
-        path = HERE / filename
-        assert path.exists(), f"numpy_independent.py lists {filename}, which is not in tests/core"
-        tree = ast.parse(path.read_text())
-        tests = {n.name for n in tree.body if isinstance(n, ast.FunctionDef) and n.name.startswith("test_")}
-        missing = sorted(set(names or ()) - tests)
-        assert not missing, f"numpy_independent.py lists {missing} of {filename}, which has no such test"
+def test_every_listed_entry_names_an_existing_test():
+    """A renamed file or test would silently run twice again: the lists must follow."""
+    files = {p.name: p for p in HERE.rglob("test_*.py")}
+    for listing in (NUMPY_INDEPENDENT, COVERED_IN_REPEAT):
+        for filename, names in listing.items():
+            assert filename in files, f"numpy_independent.py lists {filename}, which is not in tests/core"
+            tree = ast.parse(files[filename].read_text())
+            tests = {n.name for n in tree.body
+                     if isinstance(n, ast.FunctionDef) and n.name.startswith("test_")}
+            missing = sorted({n.split("[")[0] for n in names or ()} - tests)
+            assert not missing, f"numpy_independent.py lists {missing} of {filename}, which has no such test"
+
+
+def test_covered_in_repeat_takes_one_parameter_set_or_all():
+    one = "test_real_base_region_is_clean"
+    assert is_covered_in_repeat("test_base_region.py", one, one + "[Cobiveco LV]")
+    assert not is_covered_in_repeat("test_base_region.py", one, one + "[biv-me LV 000, openings kept]")
+    assert is_covered_in_repeat("test_memory.py", "test_memory_estimate_within_20_percent_of_measured_peak",
+                                "test_memory_estimate_within_20_percent_of_measured_peak[0.6]")
+    assert not is_covered_in_repeat("test_frame.py", "test_round_trip", "test_round_trip")
 
 
 def test_numerical_tests_are_not_listed():
