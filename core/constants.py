@@ -161,7 +161,7 @@ PREPARE_MERGE_TOL_REL = 1e-6      # vertices closer than this x the bounding-box
 PREPARE_MAX_AREA_REMOVED = 0.05   # prepare_surface refuses to remove more than this fraction of the area
 PREPARE_MAX_NONMANIFOLD_ROUNDS = 6   # rounds of removing the faces at non-manifold elements
 AREA_CHANGE_NOTICE = 0.01         # a change of more than this fraction of the area is said first
-SEPTAL_ORDER_AMBIGUOUS_DEG = 15.0  # septal landmarks within this of opposite: their order cannot be told
+SEPTAL_ORDER_AMBIGUOUS_DEG = 15.0  # septal pair within this of opposite on the flat boundary: order untold
 OUTFLOW_SIDE_MIN_REL = 0.1         # an outflow opening this x the base radius off the septal line tells
                                    # the handedness (biv-me: aortic 1.7, pulmonary 2.5)
 SEPTAL_SNAP_MAX_EDGES = 3.0       # septal landmarks snap to the base loop from <= this x its edge length

@@ -8,12 +8,15 @@
 - :func:`landmark_sensitivity`: how far each landmark can move before the flat map of the
   surface changes by more than a tolerance.
 
-Left/right convention (the one of :mod:`core.synthetic`): with ``a`` the LV long axis (apex to
-base) and ``s`` the direction from the LV towards the RV across the septum, the left landmark
-lies on the side of ``-(a x s)`` and the right one on the side of ``+(a x s)``.
+Left/right convention (:mod:`core.frame.orientation`, the one of :mod:`core.synthetic`): with ``a``
+the LV long axis (apex to base) and ``s`` the direction from the LV towards the RV across the
+septum, the left landmark lies on the side of ``-(a x s)`` and the right one on the side of
+``+(a x s)``. Both proposals are checked against it as ``build_frame`` checks them: the RV
+insertions on S_RV, the LV landmarks on S_LV; what ``build_frame`` would refuse (a mirrored
+surface, RV landmarks given the wrong way round) is refused here.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -27,6 +30,7 @@ from ..mesh.surface import edge_topology
 from .align import Landmarks, align_flat_map, apex_auto, boundary_centroid, domain_centre, radial_warp
 from .inputs import check_frame_inputs
 from .openings import close_openings
+from .orientation import mirrored_error, septal_order, swapped_text, unless_mirrored
 from .settings import FrameSettings
 
 __all__ = ["apex_auto", "lv_septal_from_rv", "propose_rv_insertions", "landmark_sensitivity",
@@ -150,12 +154,32 @@ def lv_septal_from_rv(V, F, rv_landmark_points):
     if out[0] == out[1]:
         raise InputError(f"both RV landmarks map to the same LV boundary vertex {out[0]}; check that "
                          f"S_LV and the RV landmarks are of the same heart, in the same coordinates")
-    lat = _lateral(fi, P.mean(0))
-    if (V[out[0]] - V[out[1]]) @ lat > 0:
-        notes.append(warning("the given RV landmarks are ordered right-then-left (the right, anterior "
-                             "insertion first): the LV landmarks follow their order; swap the RV "
-                             "septal landmarks if that was not meant", fix="septal"))
+    notes += _order_notes(fi, out, "LV", "the LV surface")
     return out[0], out[1], LandmarkInfo(points=pts, hit=hit, distances=dist, notes=notes)
+
+
+def _order_notes(fi, pair, ventricle, name):
+    """The septal-order check of ``pair`` on surface ``fi`` (as build_frame will run it) -> notes
+    (a warning where the geometry cannot tell); InputError for a mirrored surface or a pair the
+    wrong way round (see :mod:`core.frame.orientation`)."""
+    order = septal_order(replace(fi, septal=tuple(int(i) for i in pair)), ventricle)
+    if order.verdict == "mirrored":
+        raise mirrored_error(ventricle, name)
+    if order.verdict == "swapped" and ventricle == "LV":
+        raise InputError(f"the RV landmarks are given right-then-left (the anterior insertion first), so "
+                         f"{swapped_text(*pair, 'LV')}: swap the RV's septal landmarks"
+                         + unless_mirrored(order), fix="swap_septal")
+    if order.verdict == "swapped":
+        raise InputError(f"the ends of the septal stretch (vertices {pair[0]}, {pair[1]}) turn the other "
+                         f"way about the RV surface's own long axis than about the LV's: check that both "
+                         f"surfaces are of the same heart, in the same coordinates, and pick the RV "
+                         f"insertions yourself (Left: the inferior, Right: the anterior one)", fix="septal")
+    if order.verdict == "ambiguous":
+        return [warning(f"on {name}, the septal landmarks (vertices {pair[0]}, {pair[1]}) are "
+                        f"{abs(order.angle):.0f} degrees apart along the base edge, nearly opposite: "
+                        f"their order cannot be told from the surface; check that Left is the inferior "
+                        f"and Right the anterior RV insertion", fix="septal")]
+    return []
 
 
 def _septal_threshold(d):
@@ -236,6 +260,7 @@ def propose_rv_insertions(V_lv, F_lv, V_rv, F_rv):
     dist = d[[idx[0], idx[-1]]] if ends[0] == stretch[0] else d[[idx[-1], idx[0]]]
     notes = fi_lv.notes + fi_rv.notes + [
         info(f"septal stretch: {length} of {len(loop_rv)} base vertices within {thr:.1f} mm of S_LV")]
+    notes += _order_notes(fi_rv, ends, "RV", "the RV surface")
     return int(ends[0]), int(ends[1]), LandmarkInfo(points=V_rv[ends], hit=np.ones(2, bool),
                                                     distances=dist, threshold=float(thr),
                                                     stretch=stretch, notes=notes)

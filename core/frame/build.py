@@ -643,7 +643,8 @@ def build_frame(vertices, faces, ventricle=None, septal=None, apex=None, voxel_s
     t0 = time.perf_counter()
     timings = {}
     report(0.0, "checking the bounding surface")
-    fi = check_frame_inputs(vertices, faces, septal, apex, settings, base_loop=base_loop)
+    fi = check_frame_inputs(vertices, faces, septal, apex, settings, base_loop=base_loop,
+                            septal_vertex=septal_vertex)
     if fi.landmarks is None:
         raise InputError("septal landmarks are missing: pass septal=(i_left, i_right), two boundary "
                          "vertices of S where the septum meets the free wall", fix="septal")

@@ -15,7 +15,7 @@ import numpy as np
 from ..errors import InputError, info, warning
 from ..mesh.holes import require_no_holes
 from ..mesh.surface import require_bounding_surface
-from .align import Landmarks, apex_auto, given_septal, landmark_indices, resolve_septal
+from .align import Landmarks, _vertex_index, apex_auto, given_septal, landmark_indices, resolve_septal
 from .openings import apex_of_openings, choose_base_loop
 from .orientation import check_septal_order
 
@@ -85,7 +85,8 @@ def _check_apex(V, loops, k_base, apex):
     return apex
 
 
-def check_frame_inputs(vertices, faces, septal=None, apex=None, settings=None, *, base_loop=None):
+def check_frame_inputs(vertices, faces, septal=None, apex=None, settings=None, *, base_loop=None,
+                       septal_vertex=None):
     """Check a bounding surface and its landmarks as :func:`core.build_frame` does -> :class:`FrameInputs`.
 
     Parameters
@@ -96,9 +97,12 @@ def check_frame_inputs(vertices, faces, septal=None, apex=None, settings=None, *
     apex : vertex index or None (automatic: the vertex farthest from the centroid of the base
         loop, or of all rims when S has inner openings)
     settings : :class:`core.FrameSettings` or None: with both septal landmarks, their order is
-        checked against the handedness convention for ``settings.ventricle`` (default LV)
+        checked against the handedness convention for ``settings.ventricle`` (default LV; see
+        :mod:`core.frame.orientation`)
     base_loop : int or None, index into ``core.boundary_loops(faces)``; default the loop holding
         the septal landmarks given, else (no landmark yet) the longest loop
+    septal_vertex : RV only, as in ``build_frame``: a vertex of the base loop on the septal arc
+        (default: the shorter arc), the arc whose direction the septal-order check measures
 
     Returns
     -------
@@ -108,7 +112,9 @@ def check_frame_inputs(vertices, faces, septal=None, apex=None, settings=None, *
     ------
     InputError
         Whatever ``build_frame`` would refuse before computing: an invalid S, landmarks out of
-        range, off the base or on one vertex, an apex on a rim, a swapped septal pair.
+        range, off the base or on one vertex, an apex on a rim, a swapped septal pair (fix
+        ``swap_septal``), a surface whose outflow opening shows it mirrored (fix ``mirror``).
+        A pair nearly opposite, whose order the geometry cannot tell, is a warning instead.
     """
     V, F, loops = require_bounding_surface(vertices, faces, openings=True)
     require_no_holes(V, F, loops)                      # a hole is never taken for an opening
@@ -141,7 +147,17 @@ def check_frame_inputs(vertices, faces, septal=None, apex=None, settings=None, *
         a = _check_apex(V, loops, k_base, apex)
     fi = FrameInputs(V, F, loops, k_base, tuple(resolved), tuple(snaps), a, apex is None, notes)
     if None not in resolved:
-        fi.notes += check_septal_order(fi, "LV" if settings is None else settings.ventricle)
+        ventricle = "LV" if settings is None else settings.ventricle
+        if septal_vertex is not None:
+            try:
+                septal_vertex = _vertex_index(septal_vertex)
+            except (TypeError, ValueError, OverflowError):
+                raise InputError(f"septal_vertex must be a vertex index (an integer) or None, got "
+                                 f"{septal_vertex!r}") from None
+            if septal_vertex not in set(np.asarray(loop).tolist()):
+                raise InputError(f"the septal-arc vertex {septal_vertex} is not on the base loop of S; "
+                                 "name a boundary vertex between the two septal landmarks")
+        fi.notes += check_septal_order(fi, ventricle, septal_vertex if ventricle == "RV" else None)
     return fi
 
 

@@ -56,8 +56,10 @@ def test_lv_septal_from_rv_hits_and_misses():
     il2, ir2, info2 = lv_septal_from_rv(V, F, rv + [0, 0, 10.0])
     assert not info2.hit.any() and len(info2.notes) == 2
     assert abs(_azimuth(V[il2]) + 60) < 5 and abs(_azimuth(V[ir2]) - 60) < 5
-    # swapped order is reported
-    assert any("right-then-left" in n for n in lv_septal_from_rv(V, F, rv[::-1])[2].notes)
+    # RV landmarks given the wrong way round are refused (build_frame would refuse the LV pair)
+    with pytest.raises(InputError, match="right-then-left.*swap the RV's septal landmarks") as e:
+        lv_septal_from_rv(V, F, rv[::-1])
+    assert e.value.fix == "swap_septal"
 
 
 def test_bad_inputs():

@@ -2,8 +2,9 @@
 
 Septal landmarks: the biv-me RV template is two sheets (free wall and septum) joined at a
 seam; after the cut, the two boundary vertices of S_RV where the sheets meet are the RV
-insertion points.  The LV ones are the boundary vertices of S_LV closest to them (same
-patient, same frame, same coordinates).
+insertion points, in the convention's order (Left inferior: the later one along the loop,
+which runs counter-clockwise about the RV's long axis).  The LV ones are the boundary vertices
+of S_LV closest to them (same patient, same frame, same coordinates).
 """
 
 import os
@@ -40,7 +41,7 @@ def cut_rv_with_insertions(frame):
         touches[s, F2[sheet[info.face_origin] == s].reshape(-1)] = True
     insertions = loop[touches[0, loop] & touches[1, loop]]
     assert len(insertions) == 2
-    return V2, F2, insertions
+    return V2, F2, insertions[::-1]
 
 
 def cut_lv_with_septal(frame, rv_points):

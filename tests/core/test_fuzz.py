@@ -125,6 +125,9 @@ def test_fuzz_build_frame(seed):
         kw["hemisphere_radius"] = float(ext * rng.uniform(0.01, 2.0))
     V0, F0 = V.copy(), F.copy()
     fr = ours(core.build_frame, V, F, septal=septal, **kw)
+    if failed(fr) and fr.fix == "swap_septal":         # a random pair is the wrong way round half the
+        fr = ours(core.build_frame, V, F, septal=septal[::-1], **kw)    # time: what Swap Septal does
+        assert not (failed(fr) and fr.fix in ("swap_septal", "mirror")), fr    # and it is then accepted
     np.testing.assert_array_equal(V, V0)
     np.testing.assert_array_equal(F, F0)
     if failed(fr):
@@ -410,7 +413,7 @@ def test_a_singular_landmark_spline_is_an_input_error():
     V, F, _ = core.prepare_surface(V, F, check_size=False)
     lp = core.boundary_loops(F)[0]
     with pytest.raises(core.InputError, match="automatic apex .* too coarse or degenerate.*bounding_surface"):
-        core.build_frame(V, F, "LV", (int(lp[0]), int(lp[len(lp) // 3])), voxel_size=5.0)
+        core.build_frame(V, F, "LV", (int(lp[len(lp) // 3]), int(lp[0])), voxel_size=5.0)
 
 
 # ------------------------------------------------------------------------------------------

@@ -21,8 +21,16 @@ def _prepared(v, k):
 
 
 def _septal(F):
+    """An LV pair on the base loop in the convention's order: these LV loops run clockwise about
+    the long axis, so Left (inferior) is the later vertex (build_frame refuses the other order)."""
     loop = core.boundary_loops(F)[0]
-    return int(loop[0]), int(loop[len(loop) // 4])
+    return int(loop[len(loop) // 4]), int(loop[0])
+
+
+def _rv_septal(k, V, F):
+    """The RV insertions of frame ``k`` (next to the prepared LV of the same frame)."""
+    VL, FL, _ = _prepared("LV", k)
+    return core.propose_rv_insertions(VL, FL, V, F)[:2]
 
 
 _FRAMES = {}
@@ -31,7 +39,8 @@ _FRAMES = {}
 def frame_of(v, k):
     if (v, k) not in _FRAMES:
         V, F, rep = _prepared(v, k)
-        _FRAMES[v, k] = (V, F, core.build_frame(V, F, v, _septal(F), voxel_size=VOXEL))
+        septal = _septal(F) if v == "LV" else _rv_septal(k, V, F)
+        _FRAMES[v, k] = (V, F, core.build_frame(V, F, v, septal, voxel_size=VOXEL))
     return _FRAMES[v, k]
 
 
@@ -125,7 +134,7 @@ def test_transfer_with_different_openings_says_so():
 def test_base_loop_choice_and_save_load(tmp_path):
     V, F, rep = _prepared("LV", "000")
     loops = core.boundary_loops(F)
-    sep = (int(loops[1][0]), int(loops[1][len(loops[1]) // 4]))
+    sep = (int(loops[1][len(loops[1]) // 4]), int(loops[1][0]))       # the convention's order
     fr = core.build_frame(V, F, "LV", sep, voxel_size=VOXEL)           # landmarks on the aortic loop
     assert len(fr.boundary) == len(loops[1]) and len(fr.openings[0]) == len(loops[0])
     with pytest.raises(core.InputError, match="base_loop must be the index"):
