@@ -248,7 +248,7 @@ def test_automatic_landmarks_on_prepared_surfaces_with_openings(core, addon, cap
         assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
 
 
-def test_swapped_septal_landmarks_are_reported_and_swap_septal_fixes_them(core, addon, heart):
+def test_swapped_septal_landmarks_are_refused_and_swap_septal_fixes_them(core, addon, heart):
     VL, FL = heart.arrays("LV")
     VR, FR = heart.arrays("RV")
     i, j, _ = core.propose_rv_insertions(VL, FL, VR, FR)
@@ -256,26 +256,35 @@ def test_swapped_septal_landmarks_are_reported_and_swap_septal_fixes_them(core, 
     addon_ = addon.cardiomap_addon
     s = heart.LV.cardiomap
 
-    def warnings():
+    def check():
+        """What Build Frame checks first (the engine's check): its warnings, or its refusal."""
         activate(heart.LV)
         ob = heart.LV
         V, F = addon_.bridge.mesh_to_arrays(ob, bpy.context.scene)
-        fi = addon_.landmarks.check_landmarks(ob, V, F, addon_.frame_requests.frame_settings(ob))
+        try:
+            fi = addon_.landmarks.check_landmarks(ob, V, F, addon_.frame_requests.frame_settings(ob))
+        except core.InputError as exc:
+            return addon_.messages.for_ui(exc)
         return [addon_.messages.for_ui(w) for w in fi.warnings]
 
     assert pick(heart.LV, right, "SEPTAL_LEFT") == {'FINISHED'}        # each is a valid base vertex
     assert pick(heart.LV, left, "SEPTAL_RIGHT") == {'FINISHED'}
-    (w,) = warnings()                                                   # what Build Frame reports
-    assert "septal landmarks look swapped" in w and w.endswith("[Swap Septal]") and "fix:" not in w
+    refusal = check()
+    assert isinstance(refusal, str) and refusal.startswith("LV: the septal landmarks are swapped")
+    assert refusal.endswith("[Swap Septal]") and "fix:" not in refusal
+    activate(heart.LV)
+    expect_error(bpy.ops.cardiomap.build_frame, "septal landmarks are swapped", "[Swap Septal]")
     activate(heart.LV)
     assert bpy.ops.cardiomap.swap_septal() == {'FINISHED'}
     assert (s.septal_left, s.septal_right) == (left, right)
-    assert warnings() == []
-    # a mirror image (negative scale: left-handed world coordinates) of the same heart
+    assert check() == []
+    # a mirror image (negative scale: left-handed world coordinates) of the same heart: the same
+    # insertions now turn the other way, and S (cut below the valves) cannot show a mirror image
     heart.LV.scale = (-0.1, 0.1, 0.1)
     bpy.context.view_layer.update()
-    (w,) = warnings()
-    assert "swapped" in w and "unless the mesh is mirrored" in w
+    refusal = check()
+    assert "swapped" in refusal and "unless the mesh is mirrored" in refusal
+    assert refusal.endswith("[Swap Septal]")
     activate(heart.LV)
     log = draw("CARDIOMAP_PT_landmarks", bpy.context)
     assert ("operator", "cardiomap.swap_septal") in log

@@ -81,12 +81,15 @@ def test_prepare_surface_on_the_raw_bivme_rv(addon, core):
     Vp, Fp, rep = core.prepare_surface(V, F)
     np.testing.assert_allclose(_world(new), Vp, atol=1e-4)
     assert len(core.boundary_loops(_faces(new))) == 2
-    # Build Frame with its two openings: septal landmarks on the tricuspid (longest) loop
-    loop = core.boundary_loops(_faces(new))[0]
+    # Build Frame with its two openings: septal landmarks on the tricuspid (longest) loop, the
+    # RV insertions next to the prepared LV of the same heart (in the convention's order)
+    VL, FL = core.prepare_surface(*core.read_mesh(str(path).replace("_RV_", "_LV_"))[:2])[:2]
+    i, j, _ = core.propose_rv_insertions(VL, FL, _world(new), _faces(new))
+    assert {i, j} <= set(core.boundary_loops(_faces(new))[0].tolist())
     new.cardiomap.ventricle = 'RV'
     new.cardiomap.voxel_size = 1.5
-    assert pick(new, int(loop[0]), "SEPTAL_LEFT") == {'FINISHED'}
-    assert pick(new, int(loop[len(loop) // 4]), "SEPTAL_RIGHT") == {'FINISHED'}
+    assert pick(new, int(i), "SEPTAL_LEFT") == {'FINISHED'}
+    assert pick(new, int(j), "SEPTAL_RIGHT") == {'FINISHED'}
     activate(new)
     assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
     frame = addon.cardiomap_addon.cache.MEMORY[new.cardiomap.frame_key]
