@@ -264,10 +264,14 @@ def cases():
 
     def bivme(v, k):
         def make():
-            V, F = _read("bivme_patient1", f"patient1_{v}_ENDOCARDIAL_{k}.obj")
-            V, F, _ = core.prepare_surface(V, F)
-            loop = core.boundary_loops(F)[0]
-            return V, F, v, (int(loop[0]), int(loop[len(loop) // 4]))
+            # openings kept; the septal landmarks from the heart's other ventricle (automatic)
+            lv, rv = (core.prepare_surface(*_read("bivme_patient1", f"patient1_{w}_ENDOCARDIAL_{k}.obj"))[:2]
+                      for w in ("LV", "RV"))
+            i, j, _ = core.propose_rv_insertions(*lv, *rv)
+            if v == "RV":
+                return *rv, v, (int(i), int(j))
+            left, right, _ = core.lv_septal_from_rv(*lv, rv[0][[i, j]])
+            return *lv, v, (int(left), int(right))
         return make
 
     def dirty():

@@ -274,7 +274,8 @@ def main():
             Ved, Ves, F = population((ed, es))
             if not seqs:
                 loop = core.boundary_loops(F)[0]
-                septal = (int(loop[0]), int(loop[len(loop) // 3]))
+                # Left inferior: the later vertex (the CAP loops run clockwise about the long axis)
+                septal = (int(loop[len(loop) // 3]), int(loop[0]))
             frames = []
             for ph in PHASES:
                 f, r = build((1 - ph) * Ved + ph * Ves, F, "LV", septal, args.voxel_size)
