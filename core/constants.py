@@ -193,3 +193,6 @@ REFINE_MIN_AREA_REL = 0.05        # a flat triangle must keep this share of its 
 REFINE_RTOL = 1e-10               # relative residual of each round's Jacobi-PCG solve
 REFINE_MAXITER = 20000            # PCG iterations allowed per round
 REFINE_BACKOFF = 12               # halvings of a folding step before the round is skipped
+REFINE_HEIGHT_BINS = 16          # rings of the disk's radius in refine='heights' (height profile)
+REFINE_HEIGHT_MIN_SLOPE = 0.1    # the height profile blended with the radius by this share (no flat part)
+REFINE_HEIGHT_REVERT_RINGS = 50  # rings of vertices kept at the start where the height remap would fold

@@ -36,7 +36,10 @@ How (all deterministic, no manual alignment):
    frame's septal pair and the user's) are pinned: hard constraints of the same problem,
    started from the fold-free landmark warp that already puts them in place.  Rim vertices
    slide along the rim (one tangential unknown each, projected back onto the rim).  The apex
-   stays at the centre, as in every frame.
+   vertex is free (unless a pair names it): the automatic apex of two hearts need not be
+   corresponding points (cap0929's is 5.3 mm from its counterpart on cap1273), and holding it
+   at the centre kept that error (refined + 8, population people: 0.81 -> 0.75 x on the
+   worst pair of the quick subset, the others unchanged).
 3. Fold check.  After each round every flat triangle must keep its orientation (and a
    minimum share of its area); otherwise the step is halved back towards the previous
    fold-free positions until it does.  The result is a :class:`FlatWarp`: piecewise linear on
@@ -50,6 +53,19 @@ landmarks at vertices exactly without extra interpolation and gives no cheap fol
 the mesh has as many degrees of freedom as the surfaces have detail, and the bending term
 gives the smoothness a spline basis would.
 
+With ``heights`` (``transfer(..., refine="heights")``, LV) the fit starts from the
+*consistent radial coordinate* (:func:`height_remap`): the radius remapped so that the ring of
+the source at normalized height h (0 at the apex, 1 at the base's centroid, along the axis
+between them) goes to the target's ring at height h; the pose is then fitted to that pairing.
+From end-diastole to end-systole the plain map's radius of corresponding points moves by
+0.06-0.08 (the wall shortens towards the apex): refined, ED -> ES of 4 people went from
+1.47-1.68 x the nearest point's error to 1.06-1.21 x, biv-me LV (one person over the cycle)
+median 0.76 -> 0.65 x.  Between different people heights do not correspond (population
+people: median 1.02 -> 1.38 x), so it is an option, the rule for one heart over the cycle;
+the paper's radius (rho -> rho^n per heart) stays the default.  Per-sector profiles (8 sectors
+of the disk) did no better (ED -> ES 1.10 x median); bins 8 / 32 instead of 16 worse (1.25 /
+1.27 x); the profile keeps a 0.1 share of the plain radius so that no ring collapses.
+
 Depth d is left unchanged (the frames' own transmural coordinate).
 
 Measured on 9 of the population pairs of bench/bench_correspondence.py (ratio of the mean error to the
@@ -59,12 +75,30 @@ slides real hearts of different shape along each other (median 1.28x -> 1.46-1.6
 point-to-plane data term with the source's normals (worse on both); a weak bending term
 (lambda 0.3: median 1.44x, and it spoils a pair the plain map already gets right); membrane
 instead of bending energy (no better).  Where the plain map is already good the stiff schedule
-keeps the warp near it.
+keeps the warp near it.  Measured again on the whole population bench (issue 20, second pass)
+and kept out, ratio median of population people / ED -> ES / biv-me LV, nearest point after
+the pose alone: similarity ICP 1.47 / 1.44 / 0.75, rigid ICP 1.67 / 1.82 / 1.96, affine ICP
+1.76 / 1.30 / 0.79 against 1.19 / 1.61 / 0.73 for the pose of the plain pairing; a pose
+matching the surfaces' area moments 1.77 / 1.22 / 0.78; re-fitting the pose every round
+(8-10 rounds, alternating with the warp): refined 1.04 / 1.60 / 0.50 on the quick subset
+against 1.01 / 1.47 / 0.62; the landmark weight in the pose split over the pairs (total 1 x
+the surface): no more monotone.
+
+What limits it (measured): in the population's own aligned pose (identity) the same fit
+reaches 0.97 x the nearest point's error on the quick subset's people pairs, and the affine residual of the
+refined pairing is already below the true pairing's (cap0929 -> cap1273: 1.62 against 1.57
+mm; cap0052 -> cap2260: 0.68 against 0.98), so closest-point distances cannot tell the true
+pairing from the refined one; the rest is tangential (an angle about the long axis of
+0.02-0.08 rad between people, up to 1 rad along the end-systolic rims, whose arc-length
+parametrization differs from the template's), which the surfaces do not fix.  With the
+affine pose of the true pairing (not available to the method) the same fit reaches 0.50-0.84 x
+(people, ED -> ES) and 0.23 x (biv-me LV) on the quick subset.
 
 Use (``src``, ``tgt``: two frames of one ventricle type, ``P``: points inside the source's S)::
 
     W = core.refine_warp(src, tgt)         # cached with the pair of frames
     P2 = core.transfer(P, src, tgt, refine=True)
+    P3 = core.transfer(P, src, es_frame, refine="heights")   # the same heart at end-systole
 """
 
 import time
@@ -83,7 +117,7 @@ from ..frame.solver import conjugate_gradient
 from .flatwarp_coarse import FlatWarp, _Step, rim_parameter, rim_point
 from .flatwarp_mesh import _rim_order
 
-__all__ = ["RefineReport", "fit_warp", "cached", "remember", "check_refinable"]
+__all__ = ["RefineReport", "fit_warp", "cached", "remember", "check_refinable", "height_remap"]
 
 _CACHE = weakref.WeakKeyDictionary()
 
@@ -104,22 +138,27 @@ class RefineReport:
                 f"({self.rounds} rounds, {self.seconds:.2f} s)")
 
 
-def cached(source_frame, target_frame, pairs):
-    """The warp cached for these frames and landmark pairs ((k, 2) int64), or None."""
-    hit = _CACHE.get(source_frame, {}).get((id(target_frame), pairs.tobytes()))
+def cached(source_frame, target_frame, pairs, heights=False):
+    """The warp cached for these frames, landmark pairs ((k, 2) int64) and rule, or None."""
+    hit = _CACHE.get(source_frame, {}).get((id(target_frame), pairs.tobytes(), bool(heights)))
     return hit[1] if hit is not None and hit[0]() is target_frame else None
 
 
-def remember(source_frame, target_frame, pairs, warp):
-    """Cache ``warp`` with the pair of frames (held weakly: it goes with them) and the pairs."""
-    _CACHE.setdefault(source_frame, {})[id(target_frame), pairs.tobytes()] = (weakref.ref(target_frame), warp)
+def remember(source_frame, target_frame, pairs, warp, heights=False):
+    """Cache ``warp`` with the pair of frames (held weakly: it goes with them), the pairs and the rule."""
+    _CACHE.setdefault(source_frame, {})[id(target_frame), pairs.tobytes(), bool(heights)] = (
+        weakref.ref(target_frame), warp)
 
 
-def check_refinable(source_frame, target_frame):
+def check_refinable(source_frame, target_frame, heights=False):
     """Refuse frames the refinement cannot pair (before any work)."""
     if source_frame.ventricle != target_frame.ventricle:
         raise InputError(f"cannot refine from an {source_frame.ventricle} frame to an "
                          f"{target_frame.ventricle} frame; build both with the same ventricle type")
+    if heights and source_frame.ventricle != "LV":
+        raise InputError("refine='heights' matches heights along the disk's radius, which needs the "
+                         "apex at the centre of the flat domain (the LV's disk); for an RV use "
+                         "refine=True")
     for f, who in ((source_frame, "source"), (target_frame, "target")):
         if f.openings:
             raise InputError(f"refinement needs a {who} surface with one opening (the base); this one "
@@ -227,11 +266,12 @@ def _onto_rim(v, Y, straight):
     return out
 
 
-def fit_warp(src, tgt, pairs, start):
+def fit_warp(src, tgt, pairs, start, heights=False):
     """The refinement itself (see the module docstring) -> FlatWarp with ``.refine_report``.
 
     ``pairs``: checked landmark pairs (k, 2); ``start``: the fold-free landmark warp that puts
-    them (and the LV's septal pair) in place, the starting point.
+    them (and the LV's septal pair) in place, the starting point; ``heights``: first remap the
+    radius so that corresponding heights match (LV only, see :func:`height_remap`).
     """
     t0 = time.perf_counter()
     v = src.ventricle
@@ -272,8 +312,12 @@ def fit_warp(src, tgt, pairs, start):
         val = np.concatenate([np.ones(2 * k_in), tan[:, 0], tan[:, 1]])
         return sp.coo_matrix((val, (r, c)), shape=(2 * n, 2 * k_in + len(free_rim))).tocsr()
 
+    if heights:                             # the consistent radial coordinate: start from it
+        Y = _remapped_start(Y, height_remap(src, tgt, X), pinned, F,
+                            lambda Yc: signed_areas_2d(Yc, F) <= C.WARP_MIN_AREA_REL * a_src0)
+
     # fold margin: a triangle keeps REFINE_MIN_AREA_REL of its flat area, or half of what the
-    # landmark warp (the start) left it, whichever is less
+    # start (landmark warp, height remap) left it, whichever is less
     floor = np.minimum(C.REFINE_MIN_AREA_REL * a_src0, 0.5 * signed_areas_2d(Y, F))
 
     def folded(Yc):
@@ -329,13 +373,16 @@ def fit_warp(src, tgt, pairs, start):
 
 def _pinned_start(src, tgt, pairs, Y, rim):
     """Start positions (the landmark warp's, rim exactly on the rim) and the pinned vertices:
-    the apex, the septal pair (on the target's septal pair) and the landmark pairs."""
+    the septal pair (on the target's septal pair) and the landmark pairs.  The apex is free
+    (unless a pair names it): the automatic apex of two hearts need not be corresponding
+    points (population bench: cap0929's is 5.3 mm from its counterpart on cap1273, 9.5 mm at
+    its own end-systole), and pinning it at the centre kept that error."""
     v = src.ventricle
     Y[rim] = rim_point(v, rim_parameter(v, Y[rim]))
     pinned = np.zeros(len(Y), bool)
     ls, lt = src.landmarks, tgt.landmarks
     sept = [ls.left, ls.right]
-    pinned[[ls.apex] + sept] = True
+    pinned[sept] = True
     if len(pairs):
         pinned[pairs[:, 0]] = True
         tuv = tgt.surface_uv[pairs[:, 1]]
@@ -345,6 +392,68 @@ def _pinned_start(src, tgt, pairs, Y, rim):
     Y[ls.left], Y[ls.right] = tgt.surface_uv[lt.left], tgt.surface_uv[lt.right]
     Y[sept] = rim_point(v, rim_parameter(v, Y[sept]))
     return Y, pinned
+
+
+def _height_profile(frame, uv):
+    """Area-weighted mean normalized height (0 at the apex, 1 at the base's centroid, along the
+    axis between them) over ``REFINE_HEIGHT_BINS`` rings of the disk's radius -> (radii, heights),
+    both rising from (0, 0) to (1, 1)."""
+    V = np.asarray(frame.flat_vertices, float)
+    apex = V[frame.landmarks.apex]
+    axis = V[frame.boundary].mean(axis=0) - apex
+    length = np.linalg.norm(axis)
+    h = ((V - apex) @ axis) / (length * length)
+    w = _vertex_areas(V, np.asarray(frame.flat_faces, np.int64))
+    r = np.linalg.norm(uv - frame.centre, axis=1)
+    nb = C.REFINE_HEIGHT_BINS
+    k = np.minimum((r * nb).astype(np.int64), nb - 1)
+    ws = np.bincount(k, w, nb)
+    ok = ws > 0
+    rm = np.bincount(k, w * r, nb)[ok] / ws[ok]
+    hm = np.bincount(k, w * h, nb)[ok] / ws[ok]
+    rr = np.concatenate([[0.0], rm, [1.0]])
+    hh = np.maximum.accumulate(np.clip(np.concatenate([[0.0], hm, [1.0]]), 0.0, 1.0))
+    s = C.REFINE_HEIGHT_MIN_SLOPE       # strictly rising, so that no ring of the disk collapses
+    return rr, (1.0 - s) * hh + s * rr
+
+
+def height_remap(src, tgt, X):
+    """The consistent radial coordinate: g(Y) moves flat points along the disk's radius from the
+    source's radius of a height to the target's radius of the same height (``heights`` of the
+    profiles of :func:`_height_profile`, piecewise linear, monotone) -> callable (k, 2) -> (k, 2).
+
+    The rim (radius 1) and the centre stay; between, a ring of the source at mean height h goes
+    to the ring of the target at mean height h.  From end-diastole to end-systole the plain
+    map's radius of corresponding points moves by 0.06-0.08 (the wall shortens towards the
+    apex); this rule takes that out.
+    """
+    uv_t = radial_warp(tgt.flat_uv, tgt.radial_exponent, tgt.centre)
+    rs, hs = _height_profile(src, X)
+    rt, ht = _height_profile(tgt, uv_t)
+    c = np.asarray(src.centre, float)
+
+    def g(Y):
+        d = Y - c
+        r = np.linalg.norm(d, axis=1)
+        r2 = np.clip(np.interp(np.interp(r, rs, hs), ht, rt), 0.0, 1.0)
+        r2 = np.where(r >= 1.0 - 1e-12, r, r2)              # the rim stays exactly on the rim
+        return c + d * (r2 / np.maximum(r, 1e-300))[:, None]
+    return g
+
+
+def _remapped_start(Y, g, pinned, F, folded):
+    """The start Y with its free vertices moved by g; where that would fold a triangle (a free
+    vertex next to the rim pushed across its chord), the vertices of the folding triangles keep
+    their start positions, ring by ring until none folds (at worst: Y itself)."""
+    Yt = Y.copy()
+    Yt[~pinned] = g(Y[~pinned])
+    for _ in range(C.REFINE_HEIGHT_REVERT_RINGS):
+        bad = np.flatnonzero(folded(Yt))
+        if not len(bad):
+            return Yt
+        back = F[bad].ravel()
+        Yt[back] = Y[back]
+    return Y
 
 
 def _data_system(T, Vs, F, A, area_s):

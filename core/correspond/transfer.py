@@ -44,10 +44,12 @@ def transfer(points, source_frame, target_frame, return_flags=False, workers=1, 
         with ``Cancelled``.
     return_coords : also return (first) the source's reference coordinates (n, 3) the points
         passed through (before any landmark warp).
-    refine : also warp the flat domain so that the two hearts' surfaces coincide
-        (:func:`core.refine_warp`: automatic, fold-free, exactly invertible; the landmark pairs
-        are its hard constraints).  Computed once per pair of frames and landmark pairs, then
-        cached.  False (default): the plain map, unchanged.
+    refine : False (default): the plain map, unchanged.  True: also warp the flat domain so
+        that the two hearts' surfaces coincide (:func:`core.refine_warp`: automatic, fold-free,
+        exactly invertible; the landmark pairs are its hard constraints).  ``"heights"`` (LV):
+        the same, started from the consistent radial coordinate (corresponding heights at the
+        same radius, see :func:`core.refine_warp`), the rule for one heart over the cycle.
+        Computed once per pair of frames, landmark pairs and rule, then cached.
 
     Returns
     -------
@@ -59,8 +61,10 @@ def transfer(points, source_frame, target_frame, return_flags=False, workers=1, 
                          f"{target_frame.ventricle} frame: their planar domains differ (disk / half "
                          "disk); build the target frame with the same ventricle type")
     check_same_openings(source_frame, target_frame)
+    if refine is not False and refine is not True and refine != "heights":
+        raise InputError(f"refine must be False, True or 'heights', got {refine!r}")
     if refine:
-        warp = refine_warp(source_frame, target_frame, landmarks)
+        warp = refine_warp(source_frame, target_frame, landmarks, heights=refine == "heights")
     else:
         warp = None if landmarks is None else correspondence_warp(source_frame, target_frame, landmarks)
     report = reporter(progress, "transfer")
@@ -84,28 +88,33 @@ def transfer(points, source_frame, target_frame, return_flags=False, workers=1, 
     return (through, *result) if return_flags else (through, result)
 
 
-def refine_warp(source_frame, target_frame, landmarks=None):
-    """Automatic correspondence refinement: the warp :func:`transfer` applies with ``refine=True``.
+def refine_warp(source_frame, target_frame, landmarks=None, heights=False):
+    """Automatic correspondence refinement: the warp :func:`transfer` applies with ``refine=True``
+    (``heights=True``: with ``refine="heights"``).
 
     A fold-free, exactly invertible warp of the flat domain (piecewise linear on the source's
     flat mesh) fitted so that the source's surface lands on the target's; see
     :mod:`core.correspond.refine`.  ``landmarks`` as in :func:`transfer`: the pairs are hard
     constraints of the fit (each source vertex lands exactly on its target vertex) and are
-    checked, and refused, before any work.  Cached with the pair of frames and the pairs.
+    checked, and refused, before any work.  ``heights`` (LV only): start the fit from the
+    consistent radial coordinate, the radius remapped so that a ring of the source at a given
+    normalized height (apex 0, base 1) goes to the target's ring at that height; better for one
+    heart over the cycle, worse between different people (bench/README).  Cached with the pair
+    of frames, the pairs and the rule.
 
     Returns
     -------
     FlatWarp, with ``.refine_report`` (:class:`core.RefineReport`: how far apart the surfaces
     were before and after).
     """
-    check_refinable(source_frame, target_frame)
+    check_refinable(source_frame, target_frame, heights)
     pairs = (np.zeros((0, 2), np.int64) if landmarks is None
              else landmark_pairs(source_frame, target_frame, landmarks)[0])
-    warp = cached(source_frame, target_frame, pairs)
+    warp = cached(source_frame, target_frame, pairs, heights)
     if warp is None:
         start = correspondence_warp(source_frame, target_frame, pairs)   # checks; fold-free start
-        warp = fit_warp(source_frame, target_frame, pairs, start)
-        remember(source_frame, target_frame, pairs, warp)
+        warp = fit_warp(source_frame, target_frame, pairs, start, heights=bool(heights))
+        remember(source_frame, target_frame, pairs, warp, heights)
     return warp
 
 

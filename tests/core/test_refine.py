@@ -153,3 +153,79 @@ def test_rv_half_disk_refinement_is_fold_free_invertible_and_keeps_pairs():
     plain = _err(core.transfer(V, src, tgt, return_flags=True)[0], tgt).mean()
     refined = _err(core.transfer(V, src, tgt, return_flags=True, refine=True)[0], tgt).mean()
     assert refined < plain
+
+
+def test_a_misplaced_apex_is_not_held_at_the_centre():
+    # the target's apex picked 6 mm from the true one (as apex_auto does on some population
+    # hearts): the plain map pins the error there; the refinement moves the apex region
+    V, F = core.synthetic.lv_ellipsoid(a=22.0, b=20.0, c=40.0, base_height=8.0, edge_length=2.5)
+    left, right, apex = core.synthetic.lv_ellipsoid_landmarks(V, F)
+    d = np.linalg.norm(V - V[apex], axis=1)
+    off = int(np.argmin(np.abs(d - 6.0)))
+    kw = dict(ventricle="LV", voxel_size=2.0, septal=(left, right))
+    src = core.build_frame(V, F, apex=apex, **kw)
+    tgt = core.build_frame(V * [1.1, 0.9, 1.0], F, apex=off, **kw)
+    near = d < 10.0
+    plain = _err(core.transfer(V, src, tgt, return_flags=True)[0], tgt)
+    refined = _err(core.transfer(V, src, tgt, return_flags=True, refine=True)[0], tgt)
+    # plain 5.3 mm around the apex, refined 3.3 (4.5 with the apex pinned at the centre)
+    assert refined[near].mean() < 0.7 * plain[near].mean(), (plain[near].mean(), refined[near].mean())
+
+
+@pytest.fixture(scope="module")
+def tapered():
+    # the same mesh, its short axes scaled from 0.7 at the apex to 1.3 at the base: heights are
+    # unchanged (vertex i at the same normalized height), the flat radius of vertex i is not
+    V, F = core.synthetic.lv_ellipsoid(a=22.0, b=20.0, c=40.0, base_height=8.0, edge_length=2.5)
+    left, right, apex = core.synthetic.lv_ellipsoid_landmarks(V, F)
+    t = (V[:, 2] - V[:, 2].min()) / np.ptp(V[:, 2])
+    Vt = V.copy()
+    Vt[:, :2] *= (0.7 + 0.6 * t)[:, None]
+    kw = dict(ventricle="LV", voxel_size=2.0, septal=(left, right), apex=apex)
+    return core.build_frame(V, F, **kw), core.build_frame(Vt, F, **kw)
+
+
+def test_height_remap_gives_corresponding_heights_the_same_radius(tapered):
+    src, tgt = tapered
+    X = core.frame.align.radial_warp(src.flat_uv, src.radial_exponent, src.centre)
+    g = R.height_remap(src, tgt, X)
+    n = len(src.vertices)
+    r_t = np.linalg.norm(tgt.surface_uv, axis=1)
+    r_plain = np.linalg.norm(X[:n], axis=1)
+    r_remap = np.linalg.norm(g(X[:n]), axis=1)
+    # radius of vertex i against its counterpart's: 0.018 plain, 0.0019 remapped
+    assert np.abs(r_remap - r_t).mean() < 0.2 * np.abs(r_plain - r_t).mean()
+    rim = core.correspond.flatwarp_coarse.rim_point("LV", np.linspace(0, 1, 33))
+    assert np.array_equal(g(rim), rim)                               # the rim stays on the rim
+    assert np.array_equal(g(np.zeros((1, 2))), np.zeros((1, 2)))     # and the centre at the centre
+    r = np.linspace(0, 1, 2001)[:, None] * [1.0, 0.0]
+    assert np.all(np.diff(g(r)[:, 0]) > 0)                           # monotone: no ring collapses
+
+
+def test_refine_heights_is_fold_free_invertible_exact_and_cached_apart(tapered):
+    src, tgt = tapered
+    P = src.vertices
+    plain = _err(core.transfer(P, src, tgt, return_flags=True)[0], tgt).mean()
+    surf = _err(core.transfer(P, src, tgt, return_flags=True, refine=True)[0], tgt).mean()
+    heights = _err(core.transfer(P, src, tgt, return_flags=True, refine="heights")[0], tgt).mean()
+    assert heights < surf < plain, (plain, surf, heights)           # 1.40, 1.33, 1.29 mm
+    w = core.refine_warp(src, tgt, heights=True)
+    assert w is not core.refine_warp(src, tgt) and w is core.refine_warp(src, tgt, heights=True)
+    assert len(w.folded_triangles(src.surface_uv, src.faces)) == 0
+    q = np.vstack([src.surface_uv, np.random.default_rng(2).uniform(-0.7, 0.7, (5000, 2))])
+    assert np.abs(w.inverse(w(q)) - q).max() < 1e-9
+    lm = src.landmarks
+    cand = np.setdiff1d(np.arange(len(P)), np.concatenate([src.boundary, [lm.apex]]))
+    pick = cand[np.linspace(0, len(cand) - 1, 5).astype(int)]
+    wp = core.refine_warp(src, tgt, landmarks=np.column_stack([pick, pick]), heights=True)
+    assert np.abs(wp(src.surface_uv[pick]) - tgt.surface_uv[pick]).max() < 1e-12
+    assert len(wp.folded_triangles(src.surface_uv, src.faces)) == 0
+
+
+def test_refine_heights_refusals(hearts):
+    src, tgt = hearts
+    with pytest.raises(InputError, match="refine must be"):
+        core.transfer(src.vertices[:3], src, tgt, refine="height")
+    rv_like = type("F", (), {"ventricle": "RV", "openings": []})()
+    with pytest.raises(InputError, match="LV"):
+        core.refine_warp(rv_like, rv_like, heights=True)
