@@ -40,6 +40,9 @@ counterparts (mean and p95 distance, mm, and the mean as a fraction of nearest p
   template vertices spread over S by farthest-point sampling (nested: the first 4 of the 8, the
   first 8 of the 16), interior on both surfaces.  The landmark vertices themselves are left out
   of every column's statistics.  "monotone": adding pairs never made the mean worse.
+- ``heights`` / ``heights + 8`` (LV cases): ``transfer(..., refine="heights")``, the refinement
+  started from the consistent radial coordinate (corresponding heights at the same radius),
+  with no pairs / the first 8 pairs;
 - ``plain + k`` (``--plain-pairs``): the landmark warp without refinement, as in issue 13.
 
 Also: each pair's own vertices land on their counterparts (max error, mm), flipped triangles of
@@ -198,6 +201,16 @@ def measure(src, tgt, ts, tt, pairs_k, plain_pairs):
     row["nearest"] = stats(np.linalg.norm(near - Q, axis=1))
     row["plain"] = stats(np.linalg.norm(core.transfer(P, src, tgt, return_flags=True)[0] - Q, axis=1))
     checks, times = [], []
+    if src.ventricle == "LV":
+        for k in (0, 8):
+            lm = None if k == 0 else pairs_all[:k]
+            moved = core.transfer(P, src, tgt, landmarks=lm, return_flags=True, refine="heights")[0]
+            row["heights", k] = stats(np.linalg.norm(moved - Q, axis=1))
+            w = core.refine_warp(src, tgt, landmarks=lm, heights=True)
+            land = 0.0 if lm is None else float(np.abs(w(src.surface_uv[lm[:, 0]])
+                                                       - tgt.surface_uv[lm[:, 1]]).max())
+            checks.append(dict(k=k, land=land, land_mm=0.0, flagged=0, backoffs=w.refine_report.backoffs,
+                               flipped=len(w.folded_triangles(src.surface_uv, src.faces))))
     for k in pairs_k:
         lm = None if k == 0 else pairs_all[:k]
         t0 = time.perf_counter()
@@ -287,6 +300,9 @@ def _ratio(r, col):
     return r[col][0] / r["nearest"][0]
 
 
+HCOLS = [("heights", 0), ("heights", 8)]
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--voxel-size", type=float, default=1.0, help="mm (default 1.0)")
@@ -304,6 +320,7 @@ def main():
     ks = [k for k in args.pairs if k]
     print(f"voxel size {args.voxel_size} mm; mean / p95 distance to the known counterpart, mm\n")
     cols = ["case", "pair", "H mm", "nearest", "plain", "refined"] + [f"refined + {k}" for k in ks]
+    cols += ["heights", "heights + 8"]
     if args.plain_pairs:
         cols += [f"plain + {k}" for k in ks]
     print("| " + " | ".join(cols) + " |")
@@ -312,12 +329,14 @@ def main():
         rad = "/".join(f"{x:g}" for x in r["radii"])
         vals = [r["group"], r["label"], rad, fmt(r["nearest"]), fmt(r["plain"])]
         vals += [fmt(r["refined", k]) for k in args.pairs]
+        vals += [fmt(r[c]) if c in r else "–" for c in HCOLS]
         if args.plain_pairs:
             vals += [fmt(r["plain", k]) for k in ks]
         print("| " + " | ".join(vals) + " |")
     print("\nmean as a fraction of nearest point's; surfaces apart before -> after refinement (mm, "
           "common pose); monotone: adding pairs never made the refined mean worse\n")
-    cols = ["case", "pair", "plain", "refined"] + [f"refined + {k}" for k in ks] + ["apart", "monotone"]
+    cols = (["case", "pair", "plain", "refined"] + [f"refined + {k}" for k in ks] + ["heights", "heights + 8"]
+            + ["apart", "monotone"])
     print("| " + " | ".join(cols) + " |")
     print("|" + "---|" * len(cols))
     for r in rows:
@@ -325,19 +344,21 @@ def main():
         mono = all(y <= x + 1e-9 for x, y in zip(means, means[1:]))
         b, a = r["apart", 0]
         print(f"| {r['group']} | {r['label']} | {_ratio(r, 'plain'):.2f} | "
-              + " | ".join(f"{_ratio(r, ('refined', k)):.2f}" for k in args.pairs)
+              + " | ".join(f"{_ratio(r, ('refined', k)):.2f}" for k in args.pairs) + " | "
+              + " | ".join(f"{_ratio(r, c):.2f}" if c in r else "–" for c in HCOLS)
               + f" | {b:.2f} -> {a:.2f} | {'yes' if mono else 'NO'} |")
     print("\nsummary of the ratios (median / max over the cases of each group)\n")
     groups = sorted({r["group"] for r in rows}, key=[r["group"] for r in rows].index)
     cols = ["group", "cases", "plain", "refined"] + [f"refined + {k}" for k in ks]
+    cols += ["heights", "heights + 8"]
     print("| " + " | ".join(cols) + " |")
     print("|" + "---|" * len(cols))
     for g in groups:
         rs = [r for r in rows if r["group"] == g]
         cells = []
-        for col in ["plain"] + [("refined", k) for k in args.pairs]:
-            x = [_ratio(r, col) for r in rs]
-            cells.append(f"{np.median(x):.2f} / {np.max(x):.2f}")
+        for col in ["plain"] + [("refined", k) for k in args.pairs] + HCOLS:
+            x = [_ratio(r, col) for r in rs if col in r]
+            cells.append(f"{np.median(x):.2f} / {np.max(x):.2f}" if x else "–")
         print(f"| {g} | {len(rs)} | " + " | ".join(cells) + " |")
     checks = [c for r in rows for c in r["checks"]]
     t_ref = [t for r in rows for t in r["t_refine"][:1]]
