@@ -58,13 +58,14 @@ With ``heights`` (``transfer(..., refine="heights")``, LV) the fit starts from t
 the source at normalized height h (0 at the apex, 1 at the base's centroid, along the axis
 between them) goes to the target's ring at height h; the pose is then fitted to that pairing.
 From end-diastole to end-systole the plain map's radius of corresponding points moves by
-0.06-0.08 (the wall shortens towards the apex): refined, ED -> ES of 4 people went from
-1.47-1.68 x the nearest point's error to 1.06-1.21 x, biv-me LV (one person over the cycle)
-median 0.76 -> 0.65 x.  Between different people heights do not correspond (population
-people: median 1.02 -> 1.38 x), so it is an option, the rule for one heart over the cycle;
-the paper's radius (rho -> rho^n per heart) stays the default.  Per-sector profiles (8 sectors
-of the disk) did no better (ED -> ES 1.10 x median); bins 8 / 32 instead of 16 worse (1.25 /
-1.27 x); the profile keeps a 0.1 share of the plain radius so that no ring collapses.
+0.06-0.08 (the wall shortens towards the apex).  On the full bench (bench/README), refined,
+ED -> ES of 4 people went from 1.47-1.69 x the nearest point's error to 1.08-1.21 x (median
+1.57 -> 1.13 x), biv-me LV (one person over the cycle) median 0.76 -> 0.65 x.  Between
+different people heights do not correspond (population people: median 1.26 -> 1.76 x), so it
+is an option, the rule for one heart over the cycle; the paper's radius (rho -> rho^n per
+heart) stays the default.  Per-sector profiles (8 sectors of the disk) did no better (ED -> ES
+1.10 x median); 8 / 32 rings instead of 16 worse (1.25 / 1.27 x); the profile keeps a 0.1
+share of the plain radius so that no ring collapses.
 
 Depth d is left unchanged (the frames' own transmural coordinate).
 
@@ -86,10 +87,10 @@ the surface): no more monotone.
 
 What limits it (measured): in the population's own aligned pose (identity) the same fit
 reaches 0.97 x the nearest point's error on the quick subset's people pairs, and the affine residual of the
-refined pairing is already below the true pairing's (cap0929 -> cap1273: 1.62 against 1.57
-mm; cap0052 -> cap2260: 0.68 against 0.98), so closest-point distances cannot tell the true
-pairing from the refined one; the rest is tangential (an angle about the long axis of
-0.02-0.08 rad between people, up to 1 rad along the end-systolic rims, whose arc-length
+refined pairing is already as low as the true pairing's or lower (cap0929 -> cap1273: 1.62
+against 1.57 mm; cap0052 -> cap2260: 0.68 against 0.98), so closest-point distances cannot
+tell the true pairing from the refined one; the rest is tangential (an angle about the long
+axis of 0.01-0.15 rad between people, up to 1 rad along the end-systolic rims, whose arc-length
 parametrization differs from the template's), which the surfaces do not fix.  With the
 affine pose of the true pairing (not available to the method) the same fit reaches 0.50-0.84 x
 (people, ED -> ES) and 0.23 x (biv-me LV) on the quick subset.

@@ -61,10 +61,11 @@ def transfer(points, source_frame, target_frame, return_flags=False, workers=1, 
                          f"{target_frame.ventricle} frame: their planar domains differ (disk / half "
                          "disk); build the target frame with the same ventricle type")
     check_same_openings(source_frame, target_frame)
-    if refine is not False and refine is not True and refine != "heights":
+    heights = isinstance(refine, str) and refine == "heights"
+    if not (heights or isinstance(refine, (bool, np.bool_))):
         raise InputError(f"refine must be False, True or 'heights', got {refine!r}")
     if refine:
-        warp = refine_warp(source_frame, target_frame, landmarks, heights=refine == "heights")
+        warp = refine_warp(source_frame, target_frame, landmarks, heights=heights)
     else:
         warp = None if landmarks is None else correspondence_warp(source_frame, target_frame, landmarks)
     report = reporter(progress, "transfer")

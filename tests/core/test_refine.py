@@ -220,12 +220,17 @@ def test_refine_heights_is_fold_free_invertible_exact_and_cached_apart(tapered):
     wp = core.refine_warp(src, tgt, landmarks=np.column_stack([pick, pick]), heights=True)
     assert np.abs(wp(src.surface_uv[pick]) - tgt.surface_uv[pick]).max() < 1e-12
     assert len(wp.folded_triangles(src.surface_uv, src.faces)) == 0
+    seq = core.transfer_sequence(P[:50], src, [tgt], refine="heights")     # passed on unchanged
+    assert np.array_equal(seq.positions[0], core.transfer(P[:50], src, tgt, refine="heights"))
 
 
 def test_refine_heights_refusals(hearts):
     src, tgt = hearts
     with pytest.raises(InputError, match="refine must be"):
         core.transfer(src.vertices[:3], src, tgt, refine="height")
+    P = src.vertices[:20]
+    same = core.transfer(P, src, tgt, refine=True)
+    assert np.array_equal(core.transfer(P, src, tgt, refine=np.True_), same)   # numpy's bool too
     rv_like = type("F", (), {"ventricle": "RV", "openings": []})()
     with pytest.raises(InputError, match="LV"):
         core.refine_warp(rv_like, rv_like, heights=True)
