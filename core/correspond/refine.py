@@ -38,8 +38,8 @@ How (all deterministic, no manual alignment):
    slide along the rim (one tangential unknown each, projected back onto the rim).  The apex
    vertex is free (unless a pair names it): the automatic apex of two hearts need not be
    corresponding points (cap0929's is 5.3 mm from its counterpart on cap1273), and holding it
-   at the centre kept that error (refined + 8, population people: 0.81 -> 0.75 x on the
-   worst pair of the quick subset, the others unchanged).
+   at the centre kept that error (full bench, medians: refined + 8 people 0.86 -> 0.83 x,
+   ED -> ES 0.56 -> 0.54 x, + 16 0.45 -> 0.42 x; without pairs within 0.02 x either way).
 3. Fold check.  After each round every flat triangle must keep its orientation (and a
    minimum share of its area); otherwise the step is halved back towards the previous
    fold-free positions until it does.  The result is a :class:`FlatWarp`: piecewise linear on
