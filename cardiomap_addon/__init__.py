@@ -9,36 +9,24 @@ import atexit
 
 import bpy
 
-from . import (
-    bridge,
-    cache,
-    cli,
-    frame_requests,
-    headless,
-    landmarks,
-    messages,
-    named_landmarks,
-    ops_analysis,
-    ops_autolandmarks,
-    ops_frame,
-    ops_io,
-    ops_map,
-    ops_prepare,
-    ops_sequence,
-    ops_tools,
-    overlay,
-    panel,
-    preferences,
-    props,
-    render,
-    results,
-    selection,
-    worker,
+from .blender import bridge, landmarks, messages, named_landmarks, render, results, selection
+from .headless import cli, pipeline
+from .jobs import cache, frame_requests, worker
+from .ops import (
+    analysis as ops_analysis,
+    frame as ops_frame,
+    landmarks as ops_autolandmarks,
+    mapping as ops_map,
+    prepare as ops_tools,
+    prepare_surface as ops_prepare,
+    sequence as ops_sequence,
+    vtk as ops_io,
 )
+from .ui import overlay, panels as panel, preferences, props
 
 _MODULES = (preferences, named_landmarks, props, bridge, cache, worker, selection, results, render,
             landmarks, messages, frame_requests, ops_frame, ops_map, ops_sequence, ops_tools, ops_prepare,
-            ops_autolandmarks, ops_io, panel, ops_analysis, overlay, headless, cli)
+            ops_autolandmarks, ops_io, panel, ops_analysis, overlay, pipeline, cli)
 CLASSES = [cls for module in _MODULES for cls in module.CLASSES]
 
 

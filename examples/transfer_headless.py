@@ -55,7 +55,7 @@ def main():
         os.environ["BLENDER_USER_RESOURCES"] = tmp
     import bpy
     addon = enable_extension(bpy)
-    return addon.cardiomap_addon.headless.main(script_args(), prog="transfer_headless.py")
+    return addon.cardiomap_addon.headless.pipeline.main(script_args(), prog="transfer_headless.py")
 
 
 if __name__ == "__main__":

@@ -167,7 +167,7 @@ def render_views(core, addon, objects, septal_S, septal_T, out, samples, resolut
 
     ``addon``: the extension's ``cardiomap_addon`` package (its bridge and renderer).
     """
-    bridge = addon.bridge
+    bridge = addon.blender.bridge
     scene = bpy.context.scene
     S, M, T = objects["S"], objects["M"], objects["T"]
     ref, flat, moved = objects["reference"], objects["flat"], objects["transferred"]
@@ -208,7 +208,7 @@ def render_views(core, addon, objects, septal_S, septal_T, out, samples, resolut
         cam = _camera(f"Demo camera {name}", points / bridge.mm_per_unit(scene), direction, up,
                       aspect)
         key = _key_light(direction, up)
-        files[f"{name}_png"] = addon.render.render_still(
+        files[f"{name}_png"] = addon.blender.render.render_still(
             [*shown, key], cam, os.path.join(out, f"{name}.png"), samples, resolution)
     pictures = [_load_rgb(files[f"{v}_png"]) for v in views]
     for view, rgb in zip(views, pictures):

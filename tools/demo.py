@@ -139,8 +139,8 @@ def run_demo(out_dir, voxel_size=DEFAULT_VOXEL, samples=DEFAULT_SAMPLES,
         raise DemoError(f"the CardioMap extension is not enabled ({PKG}); run "
                         "`python tools/demo.py`, which installs it first")
     addon = sys.modules[PKG].cardiomap_addon
-    core, bridge, headless, cache = (sys.modules[PKG + ".core"], addon.bridge, addon.headless,
-                                     addon.cache)
+    core, bridge, headless, cache = (sys.modules[PKG + ".core"], addon.blender.bridge,
+                                     addon.headless.pipeline, addon.jobs.cache)
     out = Path(out_dir).resolve()
     out.mkdir(parents=True, exist_ok=True)
     log = _Log(echo)
@@ -284,7 +284,7 @@ def _inner(args):
     try:
         result = run_demo(args.out, voxel_size=args.voxel_size, samples=args.samples,
                           resolution=args.resolution)
-    except (DemoError, core.CardioMapError, sys.modules[PKG].cardiomap_addon.headless
+    except (DemoError, core.CardioMapError, sys.modules[PKG].cardiomap_addon.headless.pipeline
             .HeadlessError) as exc:
         print(f"demo: error: {exc}")
         return 1

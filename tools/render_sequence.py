@@ -78,7 +78,7 @@ def run(out, voxel_size, samples, resolution):
     from mathutils import Vector
     core = sys.modules[PKG + ".core"]
     addon = sys.modules[PKG].cardiomap_addon
-    bridge, headless, render = addon.bridge, addon.headless, addon.render
+    bridge, headless, render = addon.blender.bridge, addon.headless.pipeline, addon.blender.render
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
     scene = bpy.context.scene
     scene.cardiomap.units = 'MILLIMETRE'

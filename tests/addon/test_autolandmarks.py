@@ -259,9 +259,9 @@ def test_swapped_septal_landmarks_are_reported_and_swap_septal_fixes_them(core, 
     def warnings():
         activate(heart.LV)
         ob = heart.LV
-        V, F = addon_.bridge.mesh_to_arrays(ob, bpy.context.scene)
-        fi = addon_.landmarks.check_landmarks(ob, V, F, addon_.frame_requests.frame_settings(ob))
-        return [addon_.messages.for_ui(w) for w in fi.warnings]
+        V, F = addon_.blender.bridge.mesh_to_arrays(ob, bpy.context.scene)
+        fi = addon_.blender.landmarks.check_landmarks(ob, V, F, addon_.jobs.frame_requests.frame_settings(ob))
+        return [addon_.blender.messages.for_ui(w) for w in fi.warnings]
 
     assert pick(heart.LV, right, "SEPTAL_LEFT") == {'FINISHED'}        # each is a valid base vertex
     assert pick(heart.LV, left, "SEPTAL_RIGHT") == {'FINISHED'}

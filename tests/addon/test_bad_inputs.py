@@ -128,11 +128,11 @@ def test_measures_and_bullseye_refuse_an_unusable_folder(core, tmp_path):
 
 # --- the frame cache: corrupt entries rebuilt, unusable folders one line ----------------------
 def _prefs(addon):
-    return addon.cardiomap_addon.preferences.get(bpy.context)
+    return addon.cardiomap_addon.ui.preferences.get(bpy.context)
 
 
 def test_a_corrupt_cached_frame_is_dropped_and_rebuilt(addon, core, capfd):
-    cache = addon.cardiomap_addon.cache
+    cache = addon.cardiomap_addon.jobs.cache
     hearts = Hearts(core)
     activate(hearts.S)
     assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
@@ -170,7 +170,7 @@ def test_an_unusable_cache_folder_is_one_line_naming_the_preference(addon, core,
     try:
         for folder in (tmp_path / "a_file", tmp_path / "a_file" / "frames"):
             prefs.cache_folder = str(folder)
-            pkg.cache.clear_memory()
+            pkg.jobs.cache.clear_memory()
             text = expect_error(bpy.ops.cardiomap.build_frame, "frame cache folder",
                                 "change Frame Cache Folder in Edit > Preferences > Add-ons")
             assert len(text.strip().splitlines()) == 1, text
@@ -182,13 +182,13 @@ def test_an_unusable_cache_folder_is_one_line_naming_the_preference(addon, core,
             assert bpy.ops.cardiomap.clear_frame_cache() == {'FINISHED'}
         assert (tmp_path / "a_file").read_text() == "x"
         prefs.cache_folder = "/sys"               # exists, but nothing can be written there
-        pkg.cache.clear_memory()
+        pkg.jobs.cache.clear_memory()
         capfd.readouterr()
         assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
         warnings = [line for line in capfd.readouterr().out.splitlines() if "Warning" in line]
         assert len(warnings) == 1 and "could not be saved in the cache folder /sys" in warnings[0]
         assert "kept for this session only: change Frame Cache Folder" in warnings[0]
-        assert hearts.S.cardiomap.frame_key in pkg.cache.MEMORY
+        assert hearts.S.cardiomap.frame_key in pkg.jobs.cache.MEMORY
         activate(hearts.M)                         # mapping reuses the frame kept in memory
         assert bpy.ops.cardiomap.map_to_reference() == {'FINISHED'}
     finally:
@@ -221,7 +221,7 @@ def test_a_full_disk_is_one_line_naming_what_to_change(addon, core, full_disk, c
     hearts = Hearts(core)
     try:
         prefs.cache_folder = str(full_disk)
-        pkg.cache.clear_memory()
+        pkg.jobs.cache.clear_memory()
         activate(hearts.S)
         capfd.readouterr()
         assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}

@@ -10,7 +10,7 @@ import pytest
 def test_cohort_run_and_atlas_through_the_blender_command(addon, core, tmp_path):
     manifest = core.synthetic.write_synthetic_cohort(tmp_path / "in", 2, seed=2, edge_length=2.5,
                                                      n_strands=8, n_apical_extra=4)
-    cli = addon.cardiomap_addon.cli._command
+    cli = addon.cardiomap_addon.headless.cli._command
     out = tmp_path / "run"
     assert cli(["cohort", "run", manifest, "--out", str(out), "--voxel-size", "2", "--quiet"]) == 0
     with open(out / "summary.csv", newline="") as fh:
@@ -42,7 +42,7 @@ def test_cohort_run_and_atlas_through_the_blender_command(addon, core, tmp_path)
 def test_cohort_refuses_a_pool_inside_blender(addon, core, tmp_path, capsys):
     manifest = core.synthetic.write_synthetic_cohort(tmp_path / "in", 1, seed=2, edge_length=2.5,
                                                      n_strands=8, n_apical_extra=4)
-    cli = addon.cardiomap_addon.cli._command
+    cli = addon.cardiomap_addon.headless.cli._command
     assert cli(["cohort", "run", manifest, "--out", str(tmp_path / "o"), "--workers", "2", "--quiet"]) == 1
     assert "one heart at a time" in capsys.readouterr().err
     with pytest.raises(SystemExit):
@@ -52,7 +52,7 @@ def test_cohort_refuses_a_pool_inside_blender(addon, core, tmp_path, capsys):
 def test_cohort_bad_manifest_and_out_through_the_blender_command(addon, core, tmp_path, capsys):
     manifest = core.synthetic.write_synthetic_cohort(tmp_path / "in", 1, seed=2, edge_length=2.5,
                                                      n_strands=8, n_apical_extra=4)
-    cli = addon.cardiomap_addon.cli._command
+    cli = addon.cardiomap_addon.headless.cli._command
     latin1 = tmp_path / "latin1.csv"
     latin1.write_bytes(open(manifest, "rb").read().replace(b"heart0000,", b"h\xe9art0000,", 1))
     (tmp_path / "a_file").write_text("x")

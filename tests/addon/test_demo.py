@@ -58,7 +58,7 @@ def test_demo_pipeline_quick(addon, core, tmp_path):
     assert np.all((xyd[clean, 2] >= 0) & (xyd[clean, 2] <= 1))
 
     # the transferred result is the engine's transfer between the two frames the operators built
-    cache = addon.cardiomap_addon.cache
+    cache = addon.cardiomap_addon.jobs.cache
     fS, fT = (cache.MEMORY[obs[k].cardiomap.frame_key] for k in ("S", "T"))
     moved = core.read_mesh(files["transferred"])[0]
     some = np.arange(0, len(VM), max(1, len(VM) // 300))

@@ -24,7 +24,7 @@ def mesh_files(heart_files):
 def test_cli_pipeline_writes_mesh_blend_and_png(addon, core, mesh_files, tmp_path, capsys):
     args, paths, n_m = mesh_files
     out, blend, png = tmp_path / "out" / "moved.ply", tmp_path / "out" / "s.blend", tmp_path / "r.png"
-    code = addon.cardiomap_addon.cli._command(
+    code = addon.cardiomap_addon.headless.cli._command(
         ["transfer", *args, "--out", str(out), "--blend", str(blend), "--render", str(png),
          "--samples", "2", "--resolution", "96x72"])
     assert code == 0
@@ -48,9 +48,9 @@ def test_cli_pipeline_writes_mesh_blend_and_png(addon, core, mesh_files, tmp_pat
 
 def test_cli_rejects_bad_arguments(addon, mesh_files, tmp_path, capsys):
     args, paths, _ = mesh_files
-    assert addon.cardiomap_addon.cli._command([*args, "--out", str(tmp_path / "x.stl")]) == 1
+    assert addon.cardiomap_addon.headless.cli._command([*args, "--out", str(tmp_path / "x.stl")]) == 1
     assert "use .ply" in capsys.readouterr().err
-    assert addon.cardiomap_addon.cli._command(["transfer", "--surface", paths["S"]]) == 1
+    assert addon.cardiomap_addon.headless.cli._command(["transfer", "--surface", paths["S"]]) == 1
     err = capsys.readouterr().err
     assert "required" in err and len(err.strip().splitlines()) == 1
 

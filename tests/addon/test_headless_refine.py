@@ -46,7 +46,7 @@ def test_cli_named_landmarks_and_refine_equal_the_python_call(addon, core, named
     args, paths, (i, j), (src, tgt) = named_files
     out = tmp_path / "moved.ply"
     extra = ["--refine"] if refine else []          # a flag without a value, before an option
-    code = addon.cardiomap_addon.cli._command(
+    code = addon.cardiomap_addon.headless.cli._command(
         [*args, *extra, "--landmark", f"wall={i}", "--target-landmark", f"wall={j}", "--out", str(out)])
     assert code == 0, capsys.readouterr().err
     text = capsys.readouterr().out
@@ -59,7 +59,7 @@ def test_cli_named_landmarks_and_refine_equal_the_python_call(addon, core, named
     got = np.array([tuple(v.co) for v in result.data.vertices])        # 1 unit = 1 mm here
     ok = np.all(np.isfinite(want), axis=1)
     np.testing.assert_allclose(got[ok], want[ok], atol=1e-3)
-    read = addon.cardiomap_addon.bridge.read_point_attribute
+    read = addon.cardiomap_addon.blender.bridge.read_point_attribute
     np.testing.assert_array_equal(read(result.data, "cardiomap_flag"), flags)
     V, _ = core.read_mesh(str(out))
     assert len(V) == len(VM)
@@ -82,7 +82,7 @@ def test_bad_named_landmarks_are_refused_before_any_work(addon, named_files, tmp
     args = named_files[0]
     out = tmp_path / "moved.ply"
     objects = sorted(bpy.data.objects.keys())
-    assert addon.cardiomap_addon.cli._command([*args, *bad, "--out", str(out)]) == 1
+    assert addon.cardiomap_addon.headless.cli._command([*args, *bad, "--out", str(out)]) == 1
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1, err
     for word in words:
@@ -92,7 +92,7 @@ def test_bad_named_landmarks_are_refused_before_any_work(addon, named_files, tmp
 
 def test_check_takes_the_new_options_without_any_work(addon, named_files, tmp_path):
     args, _, (i, j), _ = named_files
-    headless = addon.cardiomap_addon.headless
+    headless = addon.cardiomap_addon.headless.pipeline
     parsed, counts = headless.check([*args, "--refine", "--landmark", f"a={i}", "--target-landmark",
                                      f"a={j}", "--out", str(tmp_path / "x.ply")])
     assert parsed.refine is True and parsed.landmark == [("a", i)] and parsed.target_landmark == [("a", j)]

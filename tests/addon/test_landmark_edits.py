@@ -26,7 +26,7 @@ def lv(core, addon):
 
 def _request(addon, ob):
     activate(ob)
-    return addon.cardiomap_addon.frame_requests.frame_request(bpy.context, ob)
+    return addon.cardiomap_addon.jobs.frame_requests.frame_request(bpy.context, ob)
 
 
 def _world(ob, i):

@@ -53,7 +53,7 @@ def _big_detailed(hearts, n=N_BIG, seed=0):
 
 def _transfer_operator(addon):
     """A modal job operator whose job is the real Transfer to Target job of the add-on."""
-    worker, ops_map = addon.cardiomap_addon.worker, addon.cardiomap_addon.ops_map
+    worker, ops_map = addon.cardiomap_addon.jobs.worker, addon.cardiomap_addon.ops.mapping
 
     class Op(worker.JobOperator):
         def __init__(self):
@@ -86,7 +86,7 @@ def test_transfer_progress_advances_and_esc_cancels_fast(addon, core):
     _build_frames(hearts)                   # the job below is the trace itself
     big = _big_detailed(hearts)
     activate(big)
-    worker = addon.cardiomap_addon.worker
+    worker = addon.cardiomap_addon.jobs.worker
     # 1. to the end: the fraction advances several times a second, then the result appears
     op, context = _transfer_operator(addon), _modal_context()
     assert op.start_modal(context) == {'RUNNING_MODAL'} and worker.busy()
@@ -142,7 +142,7 @@ def _running_transfer(addon, core, until=0.0):
 
 
 def test_file_new_during_a_job_clears_the_busy_state(addon, core):
-    worker = addon.cardiomap_addon.worker
+    worker = addon.cardiomap_addon.jobs.worker
     op, context = _running_transfer(addon, core, until=0.3)
     assert worker.busy() and bpy.ops.cardiomap.build_frame.poll() is False
     bpy.ops.wm.read_homefile(use_empty=True)            # File > New: the load_pre handler runs
@@ -156,7 +156,7 @@ def test_file_new_during_a_job_clears_the_busy_state(addon, core):
 
 def test_cancel_callback_ends_the_job(addon, core):
     """Blender calls cancel() when it drops a modal handler (window closed)."""
-    worker = addon.cardiomap_addon.worker
+    worker = addon.cardiomap_addon.jobs.worker
     op, context = _running_transfer(addon, core)
     t0 = time.perf_counter()
     op.cancel(context)
@@ -167,7 +167,7 @@ def test_cancel_callback_ends_the_job(addon, core):
 
 def test_background_jobs_print_progress_lines(addon, core, capfd, monkeypatch):
     """No status bar in background mode: a long job prints where it is every PRINT_SECONDS."""
-    worker = addon.cardiomap_addon.worker
+    worker = addon.cardiomap_addon.jobs.worker
     monkeypatch.setattr(worker, "PRINT_SECONDS", 0.25)       # a line per few chunks here
     hearts = Hearts(core)
     _build_frames(hearts)
@@ -210,7 +210,7 @@ def test_new_results_are_selected_active_and_beside_their_source(addon, core):
         assert tuple(ob.rotation_euler) == (0, 0, 0) and tuple(ob.scale) == (1, 1, 1)
         assert np.linalg.norm(ob.location) > 0      # the offset is in the transform ...
     ref = next(o for o in bpy.data.objects if o.cardiomap.result == 'REFERENCE')
-    read = addon.cardiomap_addon.bridge.read_point_attribute
+    read = addon.cardiomap_addon.blender.bridge.read_point_attribute
     xyd = np.column_stack([read(ref.data, n) for n in ("cardiomap_x", "cardiomap_y",
                                                         "cardiomap_depth")])
     local = np.array([tuple(v.co) for v in ref.data.vertices])
@@ -251,7 +251,7 @@ def test_clean_cobiveco_build_reports_no_warning(core, capfd):
 
 def test_frame_status_in_words_and_stale_after_a_setting(addon, core):
     hearts = Hearts(core)
-    status = addon.cardiomap_addon.frame_requests.frame_status
+    status = addon.cardiomap_addon.jobs.frame_requests.frame_status
     lines, ok = status(bpy.context, hearts.S)
     assert not ok and "No frame yet" in lines[0]
     activate(hearts.S)
@@ -273,7 +273,7 @@ def test_frame_status_in_words_and_stale_after_a_setting(addon, core):
 
 def test_greyed_buttons_say_why(addon, core):
     hearts = Hearts(core)
-    why = addon.cardiomap_addon.selection.why_not
+    why = addon.cardiomap_addon.blender.selection.why_not
     bpy.ops.object.empty_add()
     assert "Select a mesh" in why(bpy.context)
     activate(hearts.M)
@@ -300,7 +300,7 @@ def test_deleting_vertices_never_moves_a_landmark_silently(addon, core, capfd):
     victim = int(min(v for v in loop if v < min(left, right) and abs(int(v) - left) > 3
                      and abs(int(v) - right) > 3))
     delete_vertex(S, victim)                   # renumbers every later vertex
-    overlay = addon.cardiomap_addon.overlay
+    overlay = addon.cardiomap_addon.ui.overlay
     wrong = tuple(S.matrix_world @ S.data.vertices[left].co)     # another vertex now
     assert wrong not in overlay.landmark_points(bpy.context.scene)[overlay.COLORS["septal_left"]]
     activate(S)
@@ -337,7 +337,7 @@ def _argv(args, out, **changes):
 def test_headless_bad_inputs_one_line_no_traceback(addon, headless_files, tmp_path, capsys):
     args, paths, n_s = headless_files
     t_left = args["target_septal"].split(",")[0]
-    main = addon.cardiomap_addon.headless.main
+    main = addon.cardiomap_addon.headless.pipeline.main
     out = tmp_path / "moved.ply"
     cases = {
         "vertices": dict(septal=f"{n_s + 5},1"),                   # index beyond the mesh
@@ -385,7 +385,7 @@ def test_headless_script_errors_and_blend_without_factory_objects(installed, hea
 def test_preferences_voxel_size_and_cache_eviction(addon, core, tmp_path):
     """Default voxel size of surfaces that set none, eviction, another cache folder."""
     pkg = addon.cardiomap_addon
-    prefs = pkg.preferences.get(bpy.context)
+    prefs = pkg.ui.preferences.get(bpy.context)
     assert isinstance(prefs, bpy.types.AddonPreferences)
     assert prefs.default_voxel_size == core.constants.DEFAULT_VOXEL_SIZE
     prefs.default_voxel_size = 0.8
@@ -393,10 +393,10 @@ def test_preferences_voxel_size_and_cache_eviction(addon, core, tmp_path):
         bpy.ops.mesh.primitive_plane_add()
         ob = bpy.context.active_object
         ob.cardiomap.role = 'SURFACE'
-        settings = pkg.frame_requests.frame_settings(ob)
+        settings = pkg.jobs.frame_requests.frame_settings(ob)
         assert abs(settings.voxel_size - 0.8) < 1e-6          # not set on the surface: the default
         ob.cardiomap.voxel_size = 1.5        # a 2 m plane (the scene's unit): lengths are mm
-        assert pkg.frame_requests.frame_settings(ob).voxel_size == 1.5
+        assert pkg.jobs.frame_requests.frame_settings(ob).voxel_size == 1.5
     finally:
         prefs.default_voxel_size = core.constants.DEFAULT_VOXEL_SIZE
     folder = tmp_path / "frames"
@@ -405,13 +405,13 @@ def test_preferences_voxel_size_and_cache_eviction(addon, core, tmp_path):
         path = folder / f"{k}.npz"
         path.write_bytes(b"x" * 1000)
         os.utime(path, (1000 + k, 1000 + k))
-    assert pkg.cache.evict(str(folder), 2500, keep=str(folder / "0.npz")) == 2
+    assert pkg.jobs.cache.evict(str(folder), 2500, keep=str(folder / "0.npz")) == 2
     assert sorted(p.name for p in folder.iterdir()) == ["0.npz", "3.npz"]
     prefs.cache_folder = str(tmp_path / "elsewhere")
     try:
-        assert pkg.cache.frames_dir(bpy.context) == str(tmp_path / "elsewhere")
+        assert pkg.jobs.cache.frames_dir(bpy.context) == str(tmp_path / "elsewhere")
         hearts = Hearts(core)
-        pkg.cache.clear_memory()
+        pkg.jobs.cache.clear_memory()
         activate(hearts.S)
         assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
         assert os.listdir(tmp_path / "elsewhere") == [hearts.S.cardiomap.frame_key + ".npz"]

@@ -126,7 +126,7 @@ def test_named_landmark_follows_its_vertex_through_an_edit(addon, core, hearts, 
     item = hearts.S.cardiomap.named_landmarks[0]
     at = tuple(hearts.S.data.vertices[i].co)
     delete_vertex(hearts.S, victim, dissolve=True)      # renumbers vertex i (and all after it)
-    overlay = addon.cardiomap_addon.overlay
+    overlay = addon.cardiomap_addon.ui.overlay
     wrong = tuple(hearts.S.matrix_world @ hearts.S.data.vertices[i].co)   # another vertex now
     named = overlay.landmark_points(bpy.context.scene).get(overlay.COLORS["named"], [])
     assert wrong not in named and len(named) == 1       # T's is drawn, S's is not misplaced

@@ -18,7 +18,7 @@ def _result(kind):
 
 
 def _attrs(addon, ob):
-    read = addon.cardiomap_addon.bridge.read_point_attribute
+    read = addon.cardiomap_addon.blender.bridge.read_point_attribute
     coords = np.column_stack([read(ob.data, n) for n in ("cardiomap_x", "cardiomap_y",
                                                           "cardiomap_depth")])
     return coords, read(ob.data, "cardiomap_flag")
@@ -40,8 +40,8 @@ def _check_result_basics(ob, source):
 
 
 def test_build_frame_caches_in_memory_and_on_disk(addon, hearts):
-    cache = addon.cardiomap_addon.cache
-    request = addon.cardiomap_addon.frame_requests.frame_request
+    cache = addon.cardiomap_addon.jobs.cache
+    request = addon.cardiomap_addon.jobs.frame_requests.frame_request
     key = request(bpy.context, hearts.S).key
     path = os.path.join(bpy.utils.extension_path_user(addon.__name__, path="frames"), key + ".npz")
     cache.clear_memory()

@@ -32,8 +32,8 @@ def test_frame_panel_draw_under_2_ms_at_150k_vertices_and_sees_an_edit(addon, co
     s.septal_left, s.septal_right = int(left), int(right)
     activate(S)
     bpy.context.view_layer.update()
-    req = pkg.frame_requests.frame_request(bpy.context, S)       # what Build Frame records
-    pkg.frame_requests.record_frame(S, req, "built", 1.0)
+    req = pkg.jobs.frame_requests.frame_request(bpy.context, S)       # what Build Frame records
+    pkg.jobs.frame_requests.record_frame(S, req, "built", 1.0)
     t0 = time.perf_counter()
     first = draw("CARDIOMAP_PT_frame", bpy.context)            # the one look at the mesh
     first_ms = 1000.0 * (time.perf_counter() - t0)

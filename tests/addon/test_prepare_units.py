@@ -26,7 +26,7 @@ def _world(ob):
 
 
 def test_mm_ply_in_a_default_scene_builds_a_frame_through_the_operators(addon, core, tmp_path):
-    bridge = addon.cardiomap_addon.bridge
+    bridge = addon.cardiomap_addon.blender.bridge
     assert bpy.context.scene.unit_settings.scale_length == 1.0           # 1 unit = 1 m
     lv = _import_ply(DATA / "cobiveco_geo2" / "heart_endo_lv.ply", "LV")
     mm, text = bridge.mesh_unit(lv, bpy.context.scene)
@@ -44,7 +44,7 @@ def test_mm_ply_in_a_default_scene_builds_a_frame_through_the_operators(addon, c
     assert pick(lv, 4468, "SEPTAL_RIGHT") == {'FINISHED'}
     activate(lv)
     assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
-    frame = addon.cardiomap_addon.cache.MEMORY[lv.cardiomap.frame_key]
+    frame = addon.cardiomap_addon.jobs.cache.MEMORY[lv.cardiomap.frame_key]
     direct = core.build_frame(_world(lv), _faces(lv), "LV", (717, 4468), voxel_size=1.5)
     np.testing.assert_allclose(frame.surface_uv, direct.surface_uv, atol=1e-5)
     # results are made in the source's unit: the flat disk is 2 x Reference Size mm across
@@ -63,7 +63,7 @@ def test_an_implausible_size_is_refused_with_a_units_message(addon, core):
     text = expect_error(bpy.ops.cardiomap.build_frame, "a heart is 20-300 mm across")
     assert "voxel_size" not in text
     ob.cardiomap.length_unit = 'METRE'
-    mm, label = addon.cardiomap_addon.bridge.mesh_unit(ob, bpy.context.scene)
+    mm, label = addon.cardiomap_addon.blender.bridge.mesh_unit(ob, bpy.context.scene)
     assert mm == 1000.0 and label == "m (set)"
 
 
@@ -89,7 +89,7 @@ def test_prepare_surface_on_the_raw_bivme_rv(addon, core):
     assert pick(new, int(loop[len(loop) // 4]), "SEPTAL_RIGHT") == {'FINISHED'}
     activate(new)
     assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
-    frame = addon.cardiomap_addon.cache.MEMORY[new.cardiomap.frame_key]
+    frame = addon.cardiomap_addon.jobs.cache.MEMORY[new.cardiomap.frame_key]
     assert len(frame.openings) == 1
 
 
@@ -119,7 +119,7 @@ def test_validate_reports_a_miswound_patch_in_one_line(addon, core):
 
 
 def test_messages_name_buttons(addon, core):
-    messages = addon.cardiomap_addon.messages
+    messages = addon.cardiomap_addon.blender.messages
     V, F = core.synthetic.hemisphere(20.0, 2.0)
     F = np.concatenate([F, F[:1]])                             # a duplicate face
     with pytest.raises(core.InputError) as e:
@@ -152,7 +152,7 @@ def test_septal_landmarks_follow_the_engines_snapping_rule(addon, core):
 # --- length properties: mm of the heart, shown in mm, typed units converted -------------------
 def _request(addon, ob):
     activate(ob)
-    return addon.cardiomap_addon.frame_requests.frame_request(bpy.context, ob)
+    return addon.cardiomap_addon.jobs.frame_requests.frame_request(bpy.context, ob)
 
 
 def _shown(value):
@@ -178,7 +178,7 @@ def test_length_properties_hold_mm_whatever_the_scene(addon):
 
 
 def test_typed_units_do_what_they_say(addon):
-    typed = addon.cardiomap_addon.bridge.typed_length_mm
+    typed = addon.cardiomap_addon.blender.bridge.typed_length_mm
     for text, mm in (("1 mm", 1.0), ("1", 1.0), ("0.1 cm", 1.0), ("0.001 m", 1.0),
                      ("1.5mm", 1.5), ("2 cm", 20.0), ("500 um", 0.5)):
         assert typed(text) == pytest.approx(mm, rel=1e-6), text
@@ -192,11 +192,11 @@ def test_typed_1_mm_voxel_on_a_mm_heart_in_a_default_scene_builds_a_1_mm_frame(a
     assert (us.system, us.scale_length) == ('METRIC', 1.0)         # 1 unit = 1 m
     pkg = addon.cardiomap_addon
     lv = _import_ply(DATA / "cobiveco_geo2" / "heart_endo_lv.ply", "LV mm")
-    assert pkg.bridge.mesh_unit(lv, bpy.context.scene)[1].startswith("mm (automatic")
+    assert pkg.blender.bridge.mesh_unit(lv, bpy.context.scene)[1].startswith("mm (automatic")
     lv.cardiomap.role = 'SURFACE'
     assert pick(lv, 717, "SEPTAL_LEFT") == {'FINISHED'}
     assert pick(lv, 4468, "SEPTAL_RIGHT") == {'FINISHED'}
-    lv.cardiomap.voxel_size = pkg.bridge.typed_length_mm("1 mm")   # what the field stores
+    lv.cardiomap.voxel_size = pkg.blender.bridge.typed_length_mm("1 mm")   # what the field stores
     assert _shown(lv.cardiomap.voxel_size) == "1 mm"
     activate(lv)
     assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
@@ -214,7 +214,7 @@ def test_voxel_size_in_a_default_scene_for_mesh_units_mm_m_and_cm(addon, core):
     assert bpy.context.scene.unit_settings.scale_length == 1.0
     lv = _import_ply(DATA / "cobiveco_geo2" / "heart_endo_lv.ply", "LV mm")
     V, F = _world(lv), _faces(lv)
-    bridge = addon.cardiomap_addon.bridge
+    bridge = addon.cardiomap_addon.blender.bridge
     obs = [(lv, 1.0, "mm"), (mesh_object("LV m", V / 1000.0, F), 1000.0, "m"),
            (mesh_object("LV cm", V / 10.0, F), 10.0, "cm")]
     expected = core.FrameSettings(ventricle="LV", voxel_size=1.5)
@@ -246,7 +246,7 @@ def test_voxel_size_in_a_scene_in_millimetres(addon, core):
     lv.cardiomap.role = 'SURFACE'
     assert pick(lv, 717, "SEPTAL_LEFT") == {'FINISHED'}
     assert pick(lv, 4468, "SEPTAL_RIGHT") == {'FINISHED'}
-    prefs = addon.cardiomap_addon.preferences.get(bpy.context)
+    prefs = addon.cardiomap_addon.ui.preferences.get(bpy.context)
     req = _request(addon, lv)                    # not set: the Preferences' default, in mm
     assert req.settings.voxel_size == pytest.approx(prefs.default_voxel_size)
     lv.cardiomap.voxel_size = 1.5

@@ -28,7 +28,7 @@ def _co(ob):
 
 def _float32_like_result(addon, P, like):
     """What the add-on writes for engine positions P (mm) into a mesh, as float32."""
-    bridge = addon.cardiomap_addon.bridge
+    bridge = addon.cardiomap_addon.blender.bridge
     return np.asarray(bridge.positions_from_mm(P, bpy.context.scene, like), np.float32)
 
 
@@ -66,7 +66,7 @@ def test_refine_on_equals_core_transfer_refine(addon, core, hearts, capfd):
     got = _co(ob)
     np.testing.assert_allclose(got * MM_PER_UNIT, want, atol=1e-3)
     assert np.abs(want - plain).max() > 0.05             # refinement changed something
-    read = addon.cardiomap_addon.bridge.read_point_attribute
+    read = addon.cardiomap_addon.blender.bridge.read_point_attribute
     np.testing.assert_array_equal(read(ob.data, "cardiomap_flag"), flags)
     fit = core.refine_warp(S, T).refine_report
     out = capfd.readouterr()
@@ -80,7 +80,7 @@ def test_refine_stage_is_inside_the_job_and_cancellable(addon, core, hearts):
     bpy.context.scene.cardiomap.refine_correspondence = True
     activate(hearts.M)
     messages = []
-    job = addon.cardiomap_addon.ops_map.map_job(bpy.context, "TRANSFER",
+    job = addon.cardiomap_addon.ops.mapping.map_job(bpy.context, "TRANSFER",
                                                 lambda level, text: messages.append(text))
     plain_progress = job.progress
 

@@ -67,7 +67,7 @@ def cli(addon, core, heart_files, tmp_path):
         "flatten": ["flatten", "--surface", paths["S"], "--septal", septal_s, *common,
                     "--out", str(out / "flat.ply")],
     }
-    return addon.cardiomap_addon.headless, argv, files, out
+    return addon.cardiomap_addon.headless.pipeline, argv, files, out
 
 
 def _write_ply_raw(path, V, F):

@@ -90,7 +90,7 @@ def test_vtk_export_then_import_round_trip(addon, core, hearts, tmp_path):
     activate(hearts.M)
     assert bpy.ops.cardiomap.map_to_reference() == {'FINISHED'}
     result = next(ob for ob in bpy.data.objects if ob.cardiomap.result == 'REFERENCE')
-    read = addon.cardiomap_addon.bridge.read_point_attribute
+    read = addon.cardiomap_addon.blender.bridge.read_point_attribute
     path = str(tmp_path / "ref.vtp")
     activate(result)
     assert bpy.ops.cardiomap.export_vtk(filepath=path) == {'FINISHED'}
@@ -103,6 +103,6 @@ def test_vtk_export_then_import_round_trip(addon, core, hearts, tmp_path):
     np.testing.assert_array_equal(read(back.data, "cardiomap_flag"), pd["cardiomap_flag"])
     # one file unit = one Blender unit (as Blender's own importers); the mesh unit says mm
     np.testing.assert_allclose([tuple(v.co) for v in back.data.vertices], V, atol=1e-4)
-    assert addon.cardiomap_addon.bridge.mesh_unit(back, bpy.context.scene)[0] == 1.0
-    np.testing.assert_allclose(addon.cardiomap_addon.bridge.mesh_to_arrays(back, bpy.context.scene)[0],
-                               V, atol=1e-4)
+    assert addon.cardiomap_addon.blender.bridge.mesh_unit(back, bpy.context.scene)[0] == 1.0
+    bridge = addon.cardiomap_addon.blender.bridge
+    np.testing.assert_allclose(bridge.mesh_to_arrays(back, bpy.context.scene)[0], V, atol=1e-4)

@@ -37,7 +37,7 @@ def test_panels_draw_for_each_kind_of_object(core):
 
 def test_landmark_overlay_points(addon, core):
     hearts = Hearts(core)
-    overlay = addon.cardiomap_addon.overlay
+    overlay = addon.cardiomap_addon.ui.overlay
     points = overlay.landmark_points(bpy.context.scene)
     assert sum(len(p) for p in points.values()) == 4          # 2 surfaces x 2 septal points
     v = hearts.S.matrix_world @ hearts.S.data.vertices[hearts.landmarks_S[0]].co
@@ -49,7 +49,7 @@ def test_blend_round_trip_keeps_landmarks_and_results(addon, core, tmp_path):
     hearts = Hearts(core)
     activate(hearts.M)
     assert bpy.ops.cardiomap.transfer() == {'FINISHED'}
-    read = addon.cardiomap_addon.bridge.read_point_attribute
+    read = addon.cardiomap_addon.blender.bridge.read_point_attribute
     result = next(ob for ob in bpy.data.objects if ob.cardiomap.result == 'TRANSFER')
     depth, result_name = read(result.data, "cardiomap_depth"), result.name
     landmarks = (hearts.S.cardiomap.septal_left, hearts.S.cardiomap.septal_right)
@@ -70,7 +70,7 @@ def test_blend_round_trip_keeps_landmarks_and_results(addon, core, tmp_path):
 
 
 def test_job_cancel_stops_build_and_keeps_nothing(addon, core):
-    worker = addon.cardiomap_addon.worker
+    worker = addon.cardiomap_addon.jobs.worker
     V, F = core.synthetic.lv_ellipsoid(12.0, 11.0, 25.0, 5.0, 1.5)
     left, right, _ = core.synthetic.lv_ellipsoid_landmarks(V, F)
     seen = []
@@ -122,7 +122,7 @@ def _run_modal(op, context, events=()):
 def test_modal_job_reports_progress_and_finishes(addon):
     import threading
     import types
-    worker = addon.cardiomap_addon.worker
+    worker = addon.cardiomap_addon.jobs.worker
     gate, finished = threading.Event(), []
 
     def compute(progress):
@@ -151,7 +151,7 @@ def test_modal_job_reports_progress_and_finishes(addon):
 
 def test_modal_job_escape_cancels_and_keeps_nothing(addon, core):
     import types
-    worker = addon.cardiomap_addon.worker
+    worker = addon.cardiomap_addon.jobs.worker
     V, F = core.synthetic.lv_ellipsoid(12.0, 11.0, 25.0, 5.0, 1.5)
     left, right, _ = core.synthetic.lv_ellipsoid_landmarks(V, F)
     finished = []

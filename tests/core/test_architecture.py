@@ -131,10 +131,10 @@ def _core_all():
 
 def test_the_checks_see_the_code():
     edges = _graph()
-    assert "core.frame.build" in edges and "cardiomap_addon.cache" in edges
+    assert "core.frame.build" in edges and "cardiomap_addon.jobs.cache" in edges
     assert "core.mesh.surface" in edges["core.frame.build"]
     assert "core.frame.build" in edges["core.correspond.transfer"]
-    assert "core" in edges["cardiomap_addon.cache"]
+    assert "core" in edges["cardiomap_addon.jobs.cache"]
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 
 

@@ -11,11 +11,11 @@ from types import SimpleNamespace
 import bpy
 from bpy.props import FloatProperty, IntProperty, StringProperty
 
-from ..core.constants import DEFAULT_VOXEL_SIZE
+from ...core.constants import DEFAULT_VOXEL_SIZE
 
 __all__ = ["EXTENSION", "CardioMapPreferences", "get", "CACHE_LIMIT_MB", "CLASSES"]
 
-EXTENSION = __package__.rpartition(".")[0]   # bl_ext.<repo>.cardiomap: the extension's module
+EXTENSION = __name__.rpartition(".cardiomap_addon.")[0]   # bl_ext.<repo>.cardiomap: the extension's module
 CACHE_LIMIT_MB = 2000                        # default disk budget of the frame cache
 MAX_WORKERS = max(1, os.cpu_count() or 1)
 

@@ -12,11 +12,13 @@ reports how far apart the surfaces were before and after from its ``RefineReport
 import bpy
 import numpy as np
 
-from .. import core
-from ..core import InputError
-from ..core.constants import describe_flags
-from . import bridge, messages, named_landmarks, preferences, results, selection, worker
-from .frame_requests import detailed_request, frame_request, hemisphere_request
+from ... import core
+from ...core import InputError
+from ...core.constants import describe_flags
+from ..blender import bridge, messages, named_landmarks, results, selection
+from ..jobs import worker
+from ..jobs.frame_requests import detailed_request, frame_request, hemisphere_request
+from ..ui import preferences
 
 __all__ = ["CLASSES", "map_job"]
 

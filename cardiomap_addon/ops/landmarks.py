@@ -15,14 +15,15 @@ landmark properties (and the selection) change; no geometry is ever modified.
 
 import bpy
 
-from .. import core
-from ..core import CardioMapError, InputError
-from . import bridge, selection, worker
-from .frame_requests import frame_settings
-from .landmarks import check_landmarks, follow_landmarks, landmark_indices, record_position
-from .messages import for_ui, report_notes, ui_level
-from .ops_tools import select_elements
-from .props import has_role
+from ... import core
+from ...core import CardioMapError, InputError
+from ..blender import bridge, selection
+from ..blender.landmarks import check_landmarks, follow_landmarks, landmark_indices, record_position
+from ..blender.messages import for_ui, report_notes, ui_level
+from ..jobs import worker
+from ..jobs.frame_requests import frame_settings
+from ..ui.props import has_role
+from .prepare import select_elements
 
 __all__ = ["other_ventricle", "sensitivity_text", "CLASSES"]
 

@@ -8,7 +8,7 @@ and only selected one (what operators and new results use).
 
 import bmesh
 
-from . import worker
+from ..jobs import worker
 
 __all__ = ["is_mesh", "active_mesh", "why_not", "detailed_why_not", "poll", "activate", "one_selected_vertex",
            "ROLE_NAMES"]

@@ -12,8 +12,8 @@ import numpy as np
 from bpy.props import BoolProperty, CollectionProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
-from ..core import InputError, read_mesh, write_mesh
-from . import bridge, selection
+from ...core import InputError, read_mesh, write_mesh
+from ..blender import bridge, selection
 
 __all__ = ["CLASSES", "register_menus", "unregister_menus"]
 

@@ -20,7 +20,7 @@ positions, not these lengths.
 import bpy
 import numpy as np
 
-from .. import core
+from ... import core
 
 __all__ = ["mm_per_unit", "scene_mm_per_unit", "mesh_unit", "object_extent", "mesh_to_arrays",
            "vertex_positions", "triangles", "set_positions",

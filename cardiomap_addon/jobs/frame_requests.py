@@ -15,13 +15,15 @@ import bpy
 import numpy as np
 from bpy.app.handlers import persistent
 
-from .. import core
-from ..core import InputError, check_heart_size, synthetic
-from . import bridge, cache, preferences
-from .landmarks import check_landmarks, follow_landmarks, landmark_indices
-from .messages import text_of
-from .props import hemisphere_radius, voxel_size
-from .selection import is_mesh
+from ... import core
+from ...core import InputError, check_heart_size, synthetic
+from ..blender import bridge
+from ..blender.landmarks import check_landmarks, follow_landmarks, landmark_indices
+from ..blender.messages import text_of
+from ..blender.selection import is_mesh
+from ..ui import preferences
+from ..ui.props import hemisphere_radius, voxel_size
+from . import cache
 
 __all__ = ["FrameRequest", "frame_settings", "frame_request", "detailed_request", "hemisphere_request",
            "frame_status", "panel_status", "record_frame", "register_handlers",

@@ -7,10 +7,10 @@ area was kept and which openings remain; each change follows as its own line.
 
 import bpy
 
-from .. import core
-from . import bridge
-from .messages import report_notes
-from .ops_tools import _MeshOperator, _new_surface_object
+from ... import core
+from ..blender import bridge
+from ..blender.messages import report_notes
+from .prepare import _MeshOperator, _new_surface_object
 
 __all__ = ["CLASSES"]
 

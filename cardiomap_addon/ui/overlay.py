@@ -5,7 +5,7 @@ Does nothing in background mode: the handler is only added when Blender has a UI
 
 import bpy
 
-from .landmarks import LANDMARK_ATTR, still_there
+from ..blender.landmarks import LANDMARK_ATTR, still_there
 from .props import has_role
 
 __all__ = ["register_overlay", "unregister_overlay", "landmark_points"]

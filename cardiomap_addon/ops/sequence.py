@@ -19,11 +19,13 @@ import bpy
 import numpy as np
 from bpy.props import IntProperty, PointerProperty
 
-from .. import core
-from ..core import InputError
-from ..core.constants import describe_flags
-from . import bridge, messages, named_landmarks, preferences, results, selection, worker
-from .frame_requests import detailed_request, frame_request
+from ... import core
+from ...core import InputError
+from ...core.constants import describe_flags
+from ..blender import bridge, messages, named_landmarks, results, selection
+from ..jobs import worker
+from ..jobs.frame_requests import detailed_request, frame_request
+from ..ui import preferences
 
 __all__ = ["CLASSES", "sequence_job", "sequence_targets", "draw_sequence", "shape_key_fcurves",
            "register_pointers", "unregister_pointers"]

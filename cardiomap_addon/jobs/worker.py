@@ -22,9 +22,9 @@ import time
 import bpy
 from bpy.app.handlers import persistent
 
-from ..core import Cancelled, CardioMapError
+from ...core import Cancelled, CardioMapError
+from ..blender.messages import for_ui
 from . import cache
-from .messages import for_ui
 
 __all__ = ["Job", "JobOperator", "busy", "current", "begin", "end", "end_all", "span",
            "register_handlers", "unregister_handlers", "STATUS_SECONDS", "BUSY_MESSAGE"]

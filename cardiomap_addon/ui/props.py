@@ -22,11 +22,12 @@ from bpy.props import (
     StringProperty,
 )
 
-from ..core.constants import DEFAULT_HEMISPHERE_RADIUS, DEFAULT_RADIAL_EXPONENT, SENSITIVITY_TOL
-from . import bridge, preferences
-from .landmarks import position_property, recorded_property, world_property, world_set_property
-from .named_landmarks import CardioMapNamedLandmark
-from .selection import is_mesh
+from ...core.constants import DEFAULT_HEMISPHERE_RADIUS, DEFAULT_RADIAL_EXPONENT, SENSITIVITY_TOL
+from ..blender import bridge
+from ..blender.landmarks import position_property, recorded_property, world_property, world_set_property
+from ..blender.named_landmarks import CardioMapNamedLandmark
+from ..blender.selection import is_mesh
+from . import preferences
 
 ROLES = [
     ("NONE", "None", "Not used by CardioMap"),

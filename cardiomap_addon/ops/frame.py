@@ -6,12 +6,13 @@ import bpy
 import numpy as np
 from bpy.props import EnumProperty
 
-from ..core import InputError
-from . import bridge, cache, results, selection, worker
-from .frame_requests import frame_request, record_frame
-from .landmarks import LANDMARK_ATTR, check_new_landmark, record_position
-from .messages import for_ui, ui_level
-from .props import LANDMARKS
+from ...core import InputError
+from ..blender import bridge, results, selection
+from ..blender.landmarks import LANDMARK_ATTR, check_new_landmark, record_position
+from ..blender.messages import for_ui, ui_level
+from ..jobs import cache, worker
+from ..jobs.frame_requests import frame_request, record_frame
+from ..ui.props import LANDMARKS
 
 __all__ = ["CLASSES", "frame_notes"]
 

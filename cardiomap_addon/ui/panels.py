@@ -2,10 +2,12 @@
 
 import bpy
 
-from . import bridge, named_landmarks, ops_sequence, worker
-from .frame_requests import panel_status
+from ..blender import bridge, named_landmarks
+from ..blender.selection import active_mesh
+from ..jobs import worker
+from ..jobs.frame_requests import panel_status
+from ..ops import sequence as ops_sequence
 from .props import has_role, hemisphere_radius, voxel_size
-from .selection import active_mesh
 
 __all__ = ["CLASSES"]
 

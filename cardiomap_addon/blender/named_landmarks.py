@@ -17,7 +17,7 @@ import bpy
 import numpy as np
 from bpy.props import IntProperty, StringProperty
 
-from ..core import InputError
+from ...core import InputError
 from . import selection
 from .landmarks import (
     follow_landmarks,

@@ -37,11 +37,11 @@ from contextlib import contextmanager
 
 import bpy
 
-from ..core import CardioMapError, FrameSettings, InputError, read_mesh
-from ..core.constants import DEFAULT_VOXEL_SIZE
-from . import bridge, render, selection
-from .frame_requests import frame_request
-from .landmarks import record_position
+from ...core import CardioMapError, FrameSettings, InputError, read_mesh
+from ...core.constants import DEFAULT_VOXEL_SIZE
+from ..blender import bridge, render, selection
+from ..blender.landmarks import record_position
+from ..jobs.frame_requests import frame_request
 
 __all__ = ["main", "check", "build_parser", "parse_args", "check_outputs", "check_inputs", "VERBS",
            "run_op", "activate", "import_mesh", "export_object", "HeadlessError"]

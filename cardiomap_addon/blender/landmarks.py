@@ -17,8 +17,8 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, FloatVectorProperty, IntProperty
 
-from .. import core
-from ..core import InputError
+from ... import core
+from ...core import InputError
 from . import bridge
 
 __all__ = ["LANDMARK_ATTR", "landmark_indices", "position_property", "recorded_property",

@@ -11,11 +11,12 @@ import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty
 from mathutils import Matrix, Vector
 
-from .. import core
-from ..core import CardioMapError
-from ..core.constants import BASE_PLANE_MARGIN, DEFAULT_VOXEL_SIZE, EXTRACT_DILATION, REPAIR_MERGE_TOLERANCE
-from . import bridge, results, selection, worker
-from .messages import for_ui, report_notes, ui_level
+from ... import core
+from ...core import CardioMapError
+from ...core.constants import BASE_PLANE_MARGIN, DEFAULT_VOXEL_SIZE, EXTRACT_DILATION, REPAIR_MERGE_TOLERANCE
+from ..blender import bridge, results, selection
+from ..blender.messages import for_ui, report_notes, ui_level
+from ..jobs import worker
 
 __all__ = ["CLASSES", "select_problems", "select_elements", "extract_notes"]
 

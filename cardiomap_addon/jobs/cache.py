@@ -21,8 +21,8 @@ from collections import OrderedDict
 
 import bpy
 
-from .. import core
-from . import preferences
+from ... import core
+from ..ui import preferences
 
 __all__ = ["frames_dir", "use_extension_folder_for_numba", "frame_path", "get_frame", "is_cached", "evict",
            "clear_memory",

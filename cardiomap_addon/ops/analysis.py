@@ -22,7 +22,7 @@ import bpy
 import numpy as np
 from bpy.props import EnumProperty, IntProperty, PointerProperty, StringProperty
 
-from ..core import (
+from ...core import (
     InputError,
     analysis,
     bullseye,
@@ -32,9 +32,10 @@ from ..core import (
     rv_partition,
     segment_measures,
 )
-from . import bridge, results, selection, worker
-from .frame_requests import frame_request
-from .props import has_role
+from ..blender import bridge, results, selection
+from ..jobs import worker
+from ..jobs.frame_requests import frame_request
+from ..ui.props import has_role
 
 __all__ = ["CLASSES", "SEGMENT_MATERIAL", "register_pointers", "unregister_pointers"]
 

@@ -1,6 +1,6 @@
 """``blender --command cardiomap VERB ...``: the headless pipeline as a Blender CLI command.
 
-Same verbs and options as examples/transfer_headless.py (see :mod:`.headless`), e.g.::
+Same verbs and options as examples/transfer_headless.py (see :mod:`.pipeline`), e.g.::
 
     blender --command cardiomap transfer --detailed M.ply --surface S.ply --septal 12,40 \
         --target T.ply --target-septal 7,33 --ventricle LV --out moved.ply
@@ -11,8 +11,8 @@ and ``blender --command cardiomap cohort run|atlas ...``: the cohort tool of :mo
 
 import bpy
 
-from .. import core
-from . import headless
+from ... import core
+from . import pipeline
 
 __all__ = ["register_cli", "unregister_cli", "COMMAND"]
 
@@ -28,7 +28,7 @@ def is_python_module():
 def _command(argv):
     if argv and argv[0] == "cohort":
         return core.cohort.main(argv[1:], prog=f"blender --command {COMMAND} cohort")
-    return headless.main(argv, prog=f"blender --command {COMMAND}")
+    return pipeline.main(argv, prog=f"blender --command {COMMAND}")
 
 
 def register_cli():

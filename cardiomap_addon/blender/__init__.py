@@ -1,0 +1,1 @@
+"""The Blender side of the bridge: bpy data <-> numpy arrays in mm, selection, landmarks, results."""

@@ -1,0 +1,1 @@
+"""Blender without its window: the headless pipeline and its command line."""

@@ -1,0 +1,1 @@
+"""What the user sees and stores: properties, panels, the landmark overlay, preferences."""
