@@ -245,6 +245,3 @@ def read_point_attribute(me, name):
     out = np.empty(len(attr.data), dtype=dtype)
     attr.data.foreach_get("value", out)
     return out
-
-
-CLASSES = []

@@ -290,6 +290,3 @@ def check_landmarks(ob, V, F, settings=None):
         return core.check_frame_inputs(V, F, (left, right), apex, settings)
     except InputError as exc:
         raise _named(ob, exc) from None
-
-
-CLASSES = []

@@ -6,7 +6,7 @@ The engine gives every remark as a ``core.Note`` (a ``str`` with ``level`` "info
 ``FIX_BUTTONS`` turns the fix's name into the button (or property) to use in Blender.
 """
 
-__all__ = ["FIX_BUTTONS", "for_ui", "text_of", "ui_level", "report_notes", "refine_text", "CLASSES"]
+__all__ = ["FIX_BUTTONS", "for_ui", "text_of", "ui_level", "report_notes", "refine_text"]
 
 # fix name (a public core function, or a setting) -> what to press or set in Blender
 FIX_BUTTONS = {
@@ -61,6 +61,3 @@ def refine_text(fit, where=""):
     """The report line of a refinement (``fit``: a core.RefineReport)."""
     return (f"Refine Correspondence{where}: the surfaces were {fit.before:.2f} mm apart before "
             f"refinement, {fit.after:.2f} mm after ({fit.rounds} rounds, {fit.seconds:.1f} s)")
-
-
-CLASSES = []

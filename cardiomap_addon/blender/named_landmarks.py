@@ -2,9 +2,10 @@
 
 Besides the septal pair and the apex, a surface can carry any number of named landmarks
 (papillary muscle roots, the RV insertion points, a mark on the anterior wall...), stored on
-``Object.cardiomap.named_landmarks`` as (name, vertex index). When the detailed mesh's surface
-and the Target both carry landmarks of the same name, Transfer to Target moves each one exactly
-onto its namesake (``core.transfer(..., landmarks=pairs)``: a fold-free warp of the flat
+``Object.cardiomap.named_landmarks`` as (name, vertex index) items (``CardioMapNamedLandmark``
+of ``ui.props``, picked with Add Named Landmark of ``ops.landmarks``). When the detailed mesh's
+surface and the Target both carry landmarks of the same name, Transfer to Target moves each one
+exactly onto its namesake (``core.transfer(..., landmarks=pairs)``: a fold-free warp of the flat
 domain); names only one of them has are ignored.
 
 Each item keeps its vertex's local position like the septal landmarks (recorded by Add Named
@@ -13,34 +14,12 @@ whose vertex was deleted is cleared with an error asking to pick it again, never
 to another vertex (:func:`.landmarks.follow_landmarks`, run by every operator that reads them).
 """
 
-import bpy
 import numpy as np
-from bpy.props import IntProperty, StringProperty
 
 from ...core import InputError
-from . import selection
-from .landmarks import (
-    follow_landmarks,
-    position_property,
-    record_position,
-    recorded_property,
-    still_there,
-    world_property,
-    world_set_property,
-)
+from .landmarks import follow_landmarks
 
-__all__ = ["CLASSES", "CardioMapNamedLandmark", "named_landmarks", "landmark_pairs", "draw"]
-
-
-class CardioMapNamedLandmark(bpy.types.PropertyGroup):
-    """One named landmark: ``name`` (the PropertyGroup's own) and a vertex of the surface."""
-
-    vertex: IntProperty(name="Vertex", default=-1, min=-1,
-                        description="Vertex index of this landmark on the bounding surface")
-    vertex_at: position_property("vertex")
-    vertex_recorded: recorded_property("vertex")
-    vertex_world: world_property("vertex")
-    vertex_world_set: world_set_property("vertex")
+__all__ = ["named_landmarks", "match_text", "landmark_pairs"]
 
 
 def named_landmarks(ob):
@@ -92,91 +71,3 @@ def landmark_pairs(source_ob, target_ob):
     if not common:
         return None
     return np.array([[a[name], b[name]] for name in common], np.int64)
-
-
-class CARDIOMAP_OT_add_named_landmark(bpy.types.Operator):
-    """Name the one selected vertex as a landmark (a vertex of that name moves to it)"""
-
-    bl_idname = "cardiomap.add_named_landmark"
-    bl_label = "Add Named Landmark"
-    bl_options = {'REGISTER', 'UNDO'}
-
-    name: StringProperty(name="Name", default="landmark",
-                         description="Name shared by the corresponding landmark on other surfaces")
-
-    @classmethod
-    def poll(cls, context):
-        return selection.poll(cls, context, selection.why_not(context, role='SURFACE',
-                                                              modes=('EDIT_MESH',)))
-
-    def invoke(self, context, event):
-        return context.window_manager.invoke_props_dialog(self)
-
-    def execute(self, context):
-        ob = context.edit_object
-        name = self.name.strip()
-        if not name:
-            self.report({'ERROR'}, "Give the landmark a name")
-            return {'CANCELLED'}
-        index = selection.one_selected_vertex(self, ob)
-        if index is None:
-            return {'CANCELLED'}
-        items = ob.cardiomap.named_landmarks
-        item = next((it for it in items if it.name.strip() == name), None)
-        if item is None:
-            item = items.add()
-            item.name = name
-        item.vertex = index
-        record_position(item, "vertex")        # to follow the vertex through later edits
-        self.report({'INFO'}, f"{ob.name}: landmark {name!r} = vertex {index}")
-        return {'FINISHED'}
-
-
-class CARDIOMAP_OT_remove_named_landmark(bpy.types.Operator):
-    """Remove this named landmark of the bounding surface"""
-
-    bl_idname = "cardiomap.remove_named_landmark"
-    bl_label = "Remove Named Landmark"
-    bl_options = {'REGISTER', 'UNDO'}
-
-    index: IntProperty(name="Index", default=0, min=0)
-
-    @classmethod
-    def poll(cls, context):
-        return selection.poll(cls, context, selection.why_not(context, role='SURFACE'))
-
-    def execute(self, context):
-        items = context.active_object.cardiomap.named_landmarks
-        if self.index >= len(items):
-            self.report({'ERROR'}, f"There is no named landmark {self.index}")
-            return {'CANCELLED'}
-        items.remove(self.index)
-        return {'FINISHED'}
-
-
-def _vertex_text(ob, item):
-    verts = ob.data.vertices
-    if item.vertex < 0:
-        return "not set"
-    if item.vertex >= len(verts) or not still_there(item, "vertex", verts[item.vertex].co):
-        return f"vertex {item.vertex}?: mesh edited, re-found on next use"
-    return f"vertex {item.vertex}"
-
-
-def draw(layout, context, ob):
-    """The named landmarks of surface ``ob`` (a hook of the Landmarks panel)."""
-    box = layout.box()
-    box.label(text="Named landmarks (matched by name on Transfer)", icon='BOOKMARKS')
-    col = box.column(align=True)
-    for k, item in enumerate(ob.cardiomap.named_landmarks):
-        row = col.row(align=True)
-        row.prop(item, "name", text="")
-        row.label(text=_vertex_text(ob, item))
-        row.operator("cardiomap.remove_named_landmark", text="", icon='X').index = k
-    if context.mode == 'EDIT_MESH':
-        box.operator("cardiomap.add_named_landmark", icon='ADD')
-    else:
-        box.label(text="Edit Mode: select one vertex, then Add Named Landmark", icon='INFO')
-
-
-CLASSES = [CardioMapNamedLandmark, CARDIOMAP_OT_add_named_landmark, CARDIOMAP_OT_remove_named_landmark]

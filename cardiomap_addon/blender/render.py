@@ -110,6 +110,3 @@ def render_png(objects, path, samples=16, resolution=(640, 480), translucent=())
     if background is not None:
         background.inputs["Color"].default_value = (0.8, 0.8, 0.8, 1.0)
     return render_still([*everything, light], cam, path, samples, resolution)
-
-
-CLASSES = []

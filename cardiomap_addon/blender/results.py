@@ -9,7 +9,12 @@ and a material colouring ``cardiomap_depth`` through an Attribute node and a col
 A new result becomes the active and only selected object. Results in reference units (flat,
 reference, hemisphere) are placed beside their source: the offset is the object's location,
 so the mesh data stays in reference units.
+
+Segment Measures keeps its table on the detailed mesh (the ID property ``cardiomap_measures``,
+JSON, its columns ``COLUMNS``); :func:`stored_measures` reads it back.
 """
+
+import json
 
 import bpy
 import numpy as np
@@ -19,7 +24,7 @@ from .selection import activate
 
 __all__ = ["COLLECTION", "MATERIAL", "ATTRIBUTES", "result_collection", "depth_material",
            "node_material", "new_result_object", "add_object", "world_bounds", "place_beside",
-           "GAP_FRACTION"]
+           "GAP_FRACTION", "COLUMNS", "MEASURES_KEY", "stored_measures"]
 
 GAP_FRACTION = 0.25      # space between a result placed beside its source and the source (x its size)
 
@@ -135,4 +140,16 @@ def new_result_object(context, name, mesh, kind, source, coords, flags, beside=N
     return ob
 
 
-CLASSES = []
+MEASURES_KEY = "cardiomap_measures"          # ID property: JSON rows of the last measures
+COLUMNS = [("vertices", "Vertices", "Vertex count of M", ""),      # (key, label, description, units)
+           ("area_mm2", "Area", "Surface area of M", "mm²"),
+           ("volume_mm3", "Volume", "Trabeculated volume (closed M)", "mm³"),
+           ("depth_mean", "Mean Depth", "Mean depth d of M's vertices", "d"),
+           ("depth_p95", "Depth p95", "95th percentile of d (trabecular extent)", "d"),
+           ("fractal_dimension", "Fractal Dimension", "3-D box-counting dimension of M", "")]
+
+
+def stored_measures(ob):
+    """The last Segment Measures of ``ob`` (dict with path, box_sizes, rows) or None."""
+    raw = ob.get(MEASURES_KEY) if ob is not None else None
+    return json.loads(raw) if raw else None

@@ -1,20 +1,19 @@
-"""The active object and the selection: what operators run on, why a button is greyed out.
+"""The active object and the selection: what operators run on, what a mesh is for CardioMap.
 
-``why_not(context, ...)`` names, in words a user can act on, the first reason an operator cannot
-run now (no mesh active, wrong role, wrong mode, a job running); :func:`poll` turns it into the
-``poll()`` result and ``poll_message_set`` text. :func:`activate` makes one object the active
-and only selected one (what operators and new results use).
+:func:`has_role` and :func:`labelable` say what an object is; :func:`activate` makes one object
+the active and only selected one (what operators and new results use); :func:`select_elements`
+and :func:`select_problems` show vertices and faces in Edit Mode. Why a button is greyed out is
+:mod:`..jobs.poll`'s (it knows whether a job runs).
 """
 
 import bmesh
+import bpy
+import numpy as np
 
-from ..jobs import worker
-
-__all__ = ["is_mesh", "active_mesh", "why_not", "detailed_why_not", "poll", "activate", "one_selected_vertex",
-           "ROLE_NAMES"]
+__all__ = ["is_mesh", "active_mesh", "has_role", "labelable", "activate", "one_selected_vertex",
+           "select_elements", "select_problems", "ROLE_NAMES"]
 
 ROLE_NAMES = {"SURFACE": "Bounding Surface", "DETAILED": "Detailed Mesh"}
-_MODES = {"OBJECT": "Object Mode", "EDIT_MESH": "Edit Mode"}
 
 
 def is_mesh(ob):
@@ -28,39 +27,15 @@ def active_mesh(context):
     return ob if is_mesh(ob) else None
 
 
-def why_not(context, role=None, modes=None, idle=False):
-    """Why an operator on the active mesh cannot run now ('' if it can).
-
-    ``role``: 'SURFACE' / 'DETAILED' the active mesh must have; ``modes``: context modes it
-    works in ('OBJECT', 'EDIT_MESH'); ``idle``: it starts a job (none may be running).
-    """
-    if idle and worker.busy():
-        return worker.BUSY_MESSAGE
-    ob = active_mesh(context)
-    if ob is None:
-        return "Select a mesh object first (click it in the viewport or the Outliner)"
-    if role is not None and ob.cardiomap.role != role:
-        return (f"{ob.name} is not a {ROLE_NAMES[role]}: set its Role in the CardioMap panel "
-                f"to {ROLE_NAMES[role]}")
-    if modes is not None and context.mode not in modes:
-        return f"Works in {' or '.join(_MODES[m] for m in modes)} only: switch mode first"
-    return ""
+def has_role(ob, role):
+    """True for a mesh object whose CardioMap role is ``role`` ('SURFACE', 'DETAILED')."""
+    return is_mesh(ob) and ob.cardiomap.role == role
 
 
-def detailed_why_not(context):
-    """Why a map of the active detailed mesh cannot run now (its role, its Surface), or ""."""
-    why = why_not(context, role='DETAILED', idle=True)
-    if not why and context.active_object.cardiomap.surface is None:
-        why = "Choose the Surface this detailed mesh lies in (CardioMap panel)"
-    return why
-
-
-def poll(cls, context, reason):
-    """``poll()`` result for ``reason`` (from :func:`why_not`); sets the greyed-out tooltip."""
-    if reason:
-        cls.poll_message_set(reason)
-        return False
-    return True
+def labelable(ob):
+    """True for what Label Segments works on: a surface, a detailed mesh or a CardioMap result."""
+    return ob is not None and ob.type == 'MESH' and (
+        has_role(ob, 'SURFACE') or has_role(ob, 'DETAILED') or ob.cardiomap.result != 'NONE')
 
 
 def activate(context, ob):
@@ -70,9 +45,6 @@ def activate(context, ob):
             other.select_set(False)
     ob.select_set(True)
     context.view_layer.objects.active = ob
-
-
-CLASSES = []
 
 
 def one_selected_vertex(op, ob):
@@ -85,3 +57,44 @@ def one_selected_vertex(op, ob):
         op.report({'ERROR'}, f"Select exactly one vertex ({len(picked)} selected)")
         return None
     return picked[0]
+
+
+def _polygon_of_triangle(me):
+    me.calc_loop_triangles()
+    poly = np.empty(len(me.loop_triangles), dtype=np.int32)
+    me.loop_triangles.foreach_get("polygon_index", poly)
+    return poly
+
+
+def select_problems(ob, report):
+    """Enter Edit Mode on ``ob`` with just the elements named by ``report.problems`` selected.
+
+    Returns (vertices, faces) selected. Loops only over the offending elements.
+    """
+    me = ob.data
+    tri_poly = _polygon_of_triangle(me)
+    verts, faces = set(), set()
+    for problem in report.problems:
+        idx = np.asarray(problem.indices, dtype=np.int64).ravel()
+        if problem.element == 'face':
+            faces.update(tri_poly[idx[(idx >= 0) & (idx < len(tri_poly))]].tolist())
+        else:
+            verts.update(idx[(idx >= 0) & (idx < len(me.vertices))].tolist())
+    select_elements(ob, verts, faces)
+    return len(verts), len(faces)
+
+
+def select_elements(ob, verts, faces=()):
+    """Enter Edit Mode on the active object ``ob`` with just these vertices and faces selected."""
+    me = ob.data
+    bpy.ops.object.mode_set(mode='EDIT')
+    bpy.ops.mesh.select_all(action='DESELECT')
+    bm = bmesh.from_edit_mesh(me)
+    bm.verts.ensure_lookup_table()
+    bm.faces.ensure_lookup_table()
+    for i in verts:
+        bm.verts[i].select_set(True)
+    for i in faces:
+        bm.faces[i].select_set(True)
+    bm.select_flush_mode()
+    bmesh.update_edit_mesh(me)

@@ -42,6 +42,3 @@ def register_cli():
 def unregister_cli():
     while _handles:
         bpy.utils.unregister_cli_command(_handles.pop())
-
-
-CLASSES = []

@@ -612,6 +612,3 @@ def main(argv, prog="cardiomap"):
         print(f"{prog}: error: {text}", file=sys.stderr)
         return 1
     return 0
-
-
-CLASSES = []

@@ -22,7 +22,7 @@ from collections import OrderedDict
 import bpy
 
 from ... import core
-from ..ui import preferences
+from ..blender import settings
 
 __all__ = ["frames_dir", "use_extension_folder_for_numba", "frame_path", "get_frame", "is_cached", "evict",
            "clear_memory",
@@ -51,10 +51,10 @@ def frames_dir(context=None, create=True):
     Raises InputError naming the preference when the folder cannot be created or is a file
     (never with ``create=False``, which only says where it would be: for drawing panels).
     """
-    folder = bpy.path.abspath(preferences.get(context).cache_folder or "")
+    folder = bpy.path.abspath(settings.preferences(context).cache_folder or "")
     if not folder:
         try:
-            return bpy.utils.extension_path_user(preferences.EXTENSION, path="frames",
+            return bpy.utils.extension_path_user(settings.EXTENSION, path="frames",
                                                  create=create)
         except OSError as exc:
             raise _unusable("of the extension", _reason(exc)) from None
@@ -75,7 +75,7 @@ def use_extension_folder_for_numba():
     folder when it first compiles, on the first map, never at register). Returns the folder, or
     None where Blender knows no user folder for the extension (numba then uses its own)."""
     try:
-        folder = bpy.utils.extension_path_user(preferences.EXTENSION, path="numba", create=False)
+        folder = bpy.utils.extension_path_user(settings.EXTENSION, path="numba", create=False)
     except (OSError, ValueError):
         return None
     return core.set_accel_cache_dir(folder)
@@ -212,6 +212,3 @@ def clear_disk(folder):
     except OSError as exc:
         raise _unusable(folder, _reason(exc)) from None
     return len(names)
-
-
-CLASSES = []

@@ -21,8 +21,7 @@ from ..blender import bridge
 from ..blender.landmarks import check_landmarks, follow_landmarks, landmark_indices
 from ..blender.messages import text_of
 from ..blender.selection import is_mesh
-from ..ui import preferences
-from ..ui.props import hemisphere_radius, voxel_size
+from ..blender.settings import hemisphere_radius, preferences, voxel_size
 from . import cache
 
 __all__ = ["FrameRequest", "frame_settings", "frame_request", "detailed_request", "hemisphere_request",
@@ -67,7 +66,7 @@ def frame_settings(ob, context=None):
 
 
 def _cache_place(context):
-    prefs = preferences.get(context)
+    prefs = preferences(context)
     return cache.frames_dir(context), int(prefs.cache_limit_mb) * 1024 * 1024
 
 
@@ -252,6 +251,3 @@ def unregister_handlers():
         while fn in handlers:
             handlers.remove(fn)
     _STATUS.clear()
-
-
-CLASSES = []

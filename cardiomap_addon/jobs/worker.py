@@ -276,6 +276,3 @@ class JobOperator:
         self._stop_ui(context)
         end(job)
         return self._finish(context, job)
-
-
-CLASSES = []

@@ -13,6 +13,9 @@
 - *Bull's-eye PNG* (on M, LV or RV): one column of that table as a bull's-eye picture, drawn by
   the engine with numpy (no matplotlib in Blender), the sector rule written under it; loaded
   as the packed image ``<M> <partition> <column>`` and shown in the Image Editors.
+
+The settings they read (``Scene.cardiomap_analysis``) are in ``ui.props``, the Analysis panel
+in ``ui.panels``, the stored table's columns in ``blender.results``.
 """
 
 import json
@@ -20,7 +23,6 @@ import os
 
 import bpy
 import numpy as np
-from bpy.props import EnumProperty, IntProperty, PointerProperty, StringProperty
 
 from ...core import (
     InputError,
@@ -32,39 +34,17 @@ from ...core import (
     rv_partition,
     segment_measures,
 )
-from ..blender import bridge, results, selection
+from ..blender import bridge, results
+from ..blender.results import COLUMNS, MEASURES_KEY, stored_measures
+from ..blender.selection import labelable
 from ..jobs import worker
 from ..jobs.frame_requests import frame_request
-from ..ui.props import has_role
+from ..jobs.poll import poll, why_not
 
-__all__ = ["CLASSES", "SEGMENT_MATERIAL", "register_pointers", "unregister_pointers"]
+__all__ = ["CLASSES", "SEGMENT_MATERIAL"]
 
 SEGMENT_MATERIAL = "CardioMap Segments"
 SEGMENT_COLOR = "cardiomap_segment_color"
-MEASURES_KEY = "cardiomap_measures"          # ID property: JSON rows of the last measures
-SECTORS = [("landmarks", "Landmarks",
-             "Basal and mid septum between the two septal landmarks (Cerqueira's landmark rule)"),
-           ("equal", "Equal", "Six 60 degree sectors from the mid septum")]
-COLUMNS = [("vertices", "Vertices", "Vertex count of M", ""),
-           ("area_mm2", "Area", "Surface area of M", "mm²"),
-           ("volume_mm3", "Volume", "Trabeculated volume (closed M)", "mm³"),
-           ("depth_mean", "Mean Depth", "Mean depth d of M's vertices", "d"),
-           ("depth_p95", "Depth p95", "95th percentile of d (trabecular extent)", "d"),
-           ("fractal_dimension", "Fractal Dimension", "3-D box-counting dimension of M", "")]
-
-
-class CardioMapAnalysisSettings(bpy.types.PropertyGroup):
-    sectors: EnumProperty(name="Sectors", items=SECTORS, default="landmarks",
-                          description="How the basal and mid rings of the LV are cut into sectors")
-    layer_bands: IntProperty(name="Layers", default=3, min=1, max=20,
-                             description="Number of equal transmural bands of depth d")
-    column: EnumProperty(name="Value", items=[c[:3] for c in COLUMNS], default="fractal_dimension",
-                         description="The measure the bull's-eye shows")
-    directory: StringProperty(name="Analysis Folder", subtype='DIR_PATH', default="",
-                              description="Where the measures CSV and the bull's-eye PNG are "
-                                          "written (empty: next to the saved .blend file)")
-
-
 def _settings(context):
     return context.scene.cardiomap_analysis
 
@@ -172,11 +152,6 @@ def _request(context):
     return ob, frame_request(context, _surface_of(context, ob)), st.sectors, int(st.layer_bands)
 
 
-def _labelable(ob):
-    return ob is not None and ob.type == 'MESH' and (
-        has_role(ob, 'SURFACE') or has_role(ob, 'DETAILED') or ob.cardiomap.result != 'NONE')
-
-
 def segment_material():
     """The material showing ``cardiomap_segment_color`` (created once)."""
     mat = bpy.data.materials.get(SEGMENT_MATERIAL)
@@ -231,12 +206,12 @@ def _write_labels(ob, seg, lay):
     me.materials.append(segment_material())
 
 
-def _poll_labelable(cls, context):
+def _polllabelable(cls, context):
     """Poll of the operators that work on a surface, a detailed mesh or a result (idle only)."""
-    reason = selection.why_not(context, idle=True)
-    if not reason and not _labelable(context.active_object):
+    reason = why_not(context, idle=True)
+    if not reason and not labelable(context.active_object):
         reason = "Select a bounding surface, a detailed mesh or a CardioMap result"
-    return selection.poll(cls, context, reason)
+    return poll(cls, context, reason)
 
 
 class CARDIOMAP_OT_label_segments(worker.JobOperator, bpy.types.Operator):
@@ -248,7 +223,7 @@ class CARDIOMAP_OT_label_segments(worker.JobOperator, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return _poll_labelable(cls, context)
+        return _polllabelable(cls, context)
 
     def prepare(self, context):
         ob = context.active_object
@@ -307,10 +282,10 @@ class CARDIOMAP_OT_segment_measures(worker.JobOperator, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        reason = selection.why_not(context, role='DETAILED', idle=True)
+        reason = why_not(context, role='DETAILED', idle=True)
         if not reason and context.active_object.cardiomap.surface is None:
             reason = "Choose the bounding surface of this detailed mesh (CardioMap panel, Surface)"
-        return selection.poll(cls, context, reason)
+        return poll(cls, context, reason)
 
     def prepare(self, context):
         ob, req, sectors, bands = _request(context)
@@ -341,12 +316,6 @@ class CARDIOMAP_OT_segment_measures(worker.JobOperator, bpy.types.Operator):
             return {'FINISHED'}
 
         return worker.Job(compute, finish, f"{self.bl_label}: {name}")
-
-
-def stored_measures(ob):
-    """The last Segment Measures of ``ob`` (dict with path, box_sizes, rows) or None."""
-    raw = ob.get(MEASURES_KEY) if ob is not None else None
-    return json.loads(raw) if raw else None
 
 
 class CARDIOMAP_OT_bullseye(bpy.types.Operator):
@@ -408,7 +377,7 @@ class CARDIOMAP_OT_flat_map(worker.JobOperator, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return _poll_labelable(cls, context)
+        return _polllabelable(cls, context)
 
     def prepare(self, context):
         ob, req, sectors, _bands = _request(context)
@@ -436,73 +405,5 @@ class CARDIOMAP_OT_flat_map(worker.JobOperator, bpy.types.Operator):
         return worker.Job(compute, finish, f"{self.bl_label}: {surface}")
 
 
-class CARDIOMAP_PT_analysis(bpy.types.Panel):
-    """Segments, layers and per-segment measures in the reference frame"""
-
-    bl_label = "Analysis"
-    bl_space_type = 'VIEW_3D'
-    bl_region_type = 'UI'
-    bl_category = "CardioMap"
-    bl_parent_id = "CARDIOMAP_PT_main"
-    bl_options = {'DEFAULT_CLOSED'}
-
-    @classmethod
-    def poll(cls, context):
-        return _labelable(context.active_object)
-
-    def draw(self, context):
-        layout = self.layout
-        st = _settings(context)
-        ob = context.active_object
-        row = layout.row(align=True)
-        row.prop(st, "sectors", text="")
-        row.prop(st, "layer_bands")
-        layout.operator("cardiomap.label_segments", icon='MESH_CIRCLE')
-        layout.prop(st, "directory")
-        layout.operator("cardiomap.flat_map", icon='IMAGE_DATA')
-        if has_role(ob, 'DETAILED') and ob.cardiomap.result == 'NONE':
-            layout.operator("cardiomap.segment_measures", icon='SPREADSHEET')
-            data = stored_measures(ob)
-            if data is not None:
-                row = layout.row(align=True)
-                row.prop(st, "column", text="")
-                row.operator("cardiomap.bullseye", text="Bull's-eye", icon='IMAGE_DATA')
-                _draw_table(layout.box(), data["rows"])
-
-
-TABLE = [("vertices", "Verts", "{:d}"), ("area_mm2", "Area", "{:.0f}"),
-         ("depth_p95", "d p95", "{:.2f}"), ("fractal_dimension", "FD", "{:.2f}")]
-NAME_FACTOR = 0.46                # of the panel's width: "18 basal inferolateral" fits at 300 px
-
-
-def _table_row(layout, first, cells):
-    """One aligned row: the first text in a fixed share of the width, the rest in equal columns."""
-    split = layout.split(factor=NAME_FACTOR, align=True)
-    split.label(text=first)
-    cols = split.row(align=True)                     # labels in a row share its width equally
-    for text in cells:
-        cols.label(text=text)
-
-
-def _draw_table(layout, rows):
-    """The measures of all layers per segment: full names, units in the header, aligned columns."""
-    units = {c[0]: c[3] for c in COLUMNS}
-    col = layout.column(align=True)
-    _table_row(col, "Segment", [h for _k, h, _f in TABLE])
-    _table_row(col, "", [units[k] or "-" for k, _h, _f in TABLE])
-    for r in rows:
-        if r["layer"] == 0:
-            _table_row(col, f"{r['segment']:>2} {r['name']}",
-                       [f.format(r[k]) if r[k] == r[k] else "n/a" for k, _h, f in TABLE])
-
-
-def register_pointers():
-    bpy.types.Scene.cardiomap_analysis = PointerProperty(type=CardioMapAnalysisSettings)
-
-
-def unregister_pointers():
-    del bpy.types.Scene.cardiomap_analysis
-
-
-CLASSES = [CardioMapAnalysisSettings, CARDIOMAP_OT_label_segments, CARDIOMAP_OT_segment_measures,
-           CARDIOMAP_OT_bullseye, CARDIOMAP_OT_flat_map, CARDIOMAP_PT_analysis]
+CLASSES = [CARDIOMAP_OT_label_segments, CARDIOMAP_OT_segment_measures, CARDIOMAP_OT_bullseye,
+           CARDIOMAP_OT_flat_map]

@@ -1,18 +1,16 @@
-"""Operators on the bounding surface S: landmarks, build the frame, lay S flat."""
+"""The Frame panel's operators on the bounding surface S: build the frame, lay S flat, clear the cache."""
 
 import time
 
 import bpy
 import numpy as np
-from bpy.props import EnumProperty
 
 from ...core import InputError
-from ..blender import bridge, results, selection
-from ..blender.landmarks import LANDMARK_ATTR, check_new_landmark, record_position
+from ..blender import bridge, results
 from ..blender.messages import for_ui, ui_level
 from ..jobs import cache, worker
 from ..jobs.frame_requests import frame_request, record_frame
-from ..ui.props import LANDMARKS
+from ..jobs.poll import poll, why_not
 
 __all__ = ["CLASSES", "frame_notes"]
 
@@ -23,99 +21,7 @@ def frame_notes(frame, name):
 
 
 def _surface_why_not(context, idle=True):
-    return selection.why_not(context, role='SURFACE', idle=idle)
-
-
-class CARDIOMAP_OT_set_landmark(bpy.types.Operator):
-    """Use the one selected vertex as this landmark of the bounding surface"""
-
-    bl_idname = "cardiomap.set_landmark"
-    bl_label = "Set Landmark"
-    bl_options = {'REGISTER', 'UNDO'}
-
-    landmark: EnumProperty(name="Landmark", items=LANDMARKS)
-
-    @classmethod
-    def poll(cls, context):
-        return selection.poll(cls, context, selection.why_not(context, role='SURFACE',
-                                                              modes=('EDIT_MESH',)))
-
-    def execute(self, context):
-        ob = context.edit_object
-        index = selection.one_selected_vertex(self, ob)
-        if index is None:
-            return {'CANCELLED'}
-        V, F = bridge.mesh_to_arrays(ob, context.scene)
-        try:
-            check_new_landmark(ob, self.landmark, index, V, F)
-        except InputError as exc:
-            self.report({'ERROR'}, for_ui(exc))
-            return {'CANCELLED'}
-        s = ob.cardiomap
-        others = {k: getattr(s, a) for k, a in LANDMARK_ATTR.items() if k != self.landmark}
-        clash = [k for k, v in others.items() if v == index and not (k == "APEX" and s.apex_auto)]
-        if clash:
-            self.report({'ERROR'}, f"Vertex {index} is already the {clash[0].replace('_', ' ').lower()}"
-                                   " landmark; landmarks must be distinct vertices")
-            return {'CANCELLED'}
-        setattr(s, LANDMARK_ATTR[self.landmark], index)
-        record_position(s, LANDMARK_ATTR[self.landmark])
-        if self.landmark == "APEX":
-            s.apex_auto = False
-        self.report({'INFO'}, f"{ob.name}: {self.landmark.replace('_', ' ').lower()} = vertex {index}")
-        return {'FINISHED'}
-
-
-class CARDIOMAP_OT_swap_septal(bpy.types.Operator):
-    """Swap Septal Left and Septal Right (Left is the inferior, Right the anterior RV insertion)"""
-
-    bl_idname = "cardiomap.swap_septal"
-    bl_label = "Swap Septal"
-    bl_options = {'REGISTER', 'UNDO'}
-
-    @classmethod
-    def poll(cls, context):
-        why = _surface_why_not(context, idle=False)
-        if not why and min(context.active_object.cardiomap.septal_left,
-                           context.active_object.cardiomap.septal_right) < 0:
-            why = "Set both septal landmarks first"
-        return selection.poll(cls, context, why)
-
-    def execute(self, context):
-        ob = context.active_object
-        s = ob.cardiomap
-        for a in ("", "_at", "_recorded"):
-            left, right = getattr(s, "septal_left" + a), getattr(s, "septal_right" + a)
-            left = tuple(left) if a == "_at" else left
-            right = tuple(right) if a == "_at" else right
-            setattr(s, "septal_left" + a, right)
-            setattr(s, "septal_right" + a, left)
-        self.report({'INFO'}, f"{ob.name}: septal left = vertex {s.septal_left}, right = vertex "
-                              f"{s.septal_right} (swapped)")
-        return {'FINISHED'}
-
-
-class CARDIOMAP_OT_clear_landmarks(bpy.types.Operator):
-    """Forget the landmarks of the active bounding surface (septal, apex and named ones)"""
-
-    bl_idname = "cardiomap.clear_landmarks"
-    bl_label = "Clear Landmarks"
-    bl_options = {'REGISTER', 'UNDO'}
-
-    @classmethod
-    def poll(cls, context):
-        return selection.poll(cls, context, _surface_why_not(context, idle=False))
-
-    def execute(self, context):
-        s = context.active_object.cardiomap
-        s.septal_left = s.septal_right = s.apex = -1
-        s.apex_auto = True
-        n_named = len(s.named_landmarks)
-        s.named_landmarks.clear()
-        s.frame_key = ""
-        self.report({'INFO'}, f"{context.active_object.name}: septal landmarks, apex and "
-                              f"{n_named} named landmark(s) cleared")
-        return {'FINISHED'}
+    return why_not(context, role='SURFACE', idle=idle)
 
 
 class CARDIOMAP_OT_clear_frame_cache(bpy.types.Operator):
@@ -127,7 +33,7 @@ class CARDIOMAP_OT_clear_frame_cache(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return selection.poll(cls, context, worker.BUSY_MESSAGE if worker.busy() else "")
+        return poll(cls, context, worker.BUSY_MESSAGE if worker.busy() else "")
 
     def execute(self, context):
         cache.clear_memory()
@@ -153,7 +59,7 @@ class _SurfaceJobOperator(worker.JobOperator):
 
     @classmethod
     def poll(cls, context):
-        return selection.poll(cls, context, _surface_why_not(context))
+        return poll(cls, context, _surface_why_not(context))
 
 
 class CARDIOMAP_OT_build_frame(_SurfaceJobOperator, bpy.types.Operator):
@@ -218,5 +124,4 @@ class CARDIOMAP_OT_flatten_surface(_SurfaceJobOperator, bpy.types.Operator):
         return worker.Job(compute, finish, f"Flatten {req.name}")
 
 
-CLASSES = [CARDIOMAP_OT_set_landmark, CARDIOMAP_OT_swap_septal, CARDIOMAP_OT_clear_landmarks,
-           CARDIOMAP_OT_build_frame, CARDIOMAP_OT_flatten_surface, CARDIOMAP_OT_clear_frame_cache]
+CLASSES = [CARDIOMAP_OT_build_frame, CARDIOMAP_OT_flatten_surface, CARDIOMAP_OT_clear_frame_cache]

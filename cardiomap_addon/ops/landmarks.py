@@ -1,4 +1,12 @@
-"""Automatic landmarks: thin wrappers over the engine's automatic-landmark functions.
+"""The Landmarks panel's operators: pick, swap and clear the landmarks of a bounding surface,
+name extra ones, and propose them automatically.
+
+- *Set Landmark* (Edit Mode, one vertex selected): that vertex becomes Septal Left, Septal Right
+  or the Apex, once the engine accepts it (``core.check_frame_inputs``); *Swap Septal*, *Clear
+  Landmarks*; *Add / Remove Named Landmark*: the extra landmarks Transfer pairs by name
+  (:mod:`..blender.named_landmarks`).
+
+Automatic landmarks are thin wrappers over the engine's automatic-landmark functions:
 
 - *Propose RV Insertions* (on an RV surface, with the LV of the same heart): the two ends of the
   RV base edge's septal stretch become its septal landmarks, selected in Edit Mode so the user
@@ -14,16 +22,24 @@ landmark properties (and the selection) change; no geometry is ever modified.
 """
 
 import bpy
+from bpy.props import EnumProperty, IntProperty, StringProperty
 
 from ... import core
 from ...core import CardioMapError, InputError
 from ..blender import bridge, selection
-from ..blender.landmarks import check_landmarks, follow_landmarks, landmark_indices, record_position
+from ..blender.landmarks import (
+    LANDMARK_ATTR,
+    check_landmarks,
+    check_new_landmark,
+    follow_landmarks,
+    landmark_indices,
+    record_position,
+)
 from ..blender.messages import for_ui, report_notes, ui_level
+from ..blender.selection import has_role, select_elements
 from ..jobs import worker
 from ..jobs.frame_requests import frame_settings
-from ..ui.props import has_role
-from .prepare import select_elements
+from ..jobs.poll import poll, why_not
 
 __all__ = ["other_ventricle", "sensitivity_text", "CLASSES"]
 
@@ -89,6 +105,171 @@ def _set_septal(ob, left, right):
     record_position(s, "septal_right")
 
 
+LANDMARKS = [
+    ("SEPTAL_LEFT", "Septal Left", "P_L: the INFERIOR (posterior) RV insertion on the base edge, where "
+     "the septum meets the free wall towards the diaphragm"),
+    ("SEPTAL_RIGHT", "Septal Right", "P_R: the ANTERIOR RV insertion on the base edge, where the septum "
+     "meets the free wall towards the chest"),
+    ("APEX", "Apex", "Apex landmark (automatic unless set)"),
+]
+
+
+def _surface_why_not(context, idle=True):
+    return why_not(context, role='SURFACE', idle=idle)
+
+
+class CARDIOMAP_OT_set_landmark(bpy.types.Operator):
+    """Use the one selected vertex as this landmark of the bounding surface"""
+
+    bl_idname = "cardiomap.set_landmark"
+    bl_label = "Set Landmark"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    landmark: EnumProperty(name="Landmark", items=LANDMARKS)
+
+    @classmethod
+    def poll(cls, context):
+        return poll(cls, context, why_not(context, role='SURFACE',
+                                                              modes=('EDIT_MESH',)))
+
+    def execute(self, context):
+        ob = context.edit_object
+        index = selection.one_selected_vertex(self, ob)
+        if index is None:
+            return {'CANCELLED'}
+        V, F = bridge.mesh_to_arrays(ob, context.scene)
+        try:
+            check_new_landmark(ob, self.landmark, index, V, F)
+        except InputError as exc:
+            self.report({'ERROR'}, for_ui(exc))
+            return {'CANCELLED'}
+        s = ob.cardiomap
+        others = {k: getattr(s, a) for k, a in LANDMARK_ATTR.items() if k != self.landmark}
+        clash = [k for k, v in others.items() if v == index and not (k == "APEX" and s.apex_auto)]
+        if clash:
+            self.report({'ERROR'}, f"Vertex {index} is already the {clash[0].replace('_', ' ').lower()}"
+                                   " landmark; landmarks must be distinct vertices")
+            return {'CANCELLED'}
+        setattr(s, LANDMARK_ATTR[self.landmark], index)
+        record_position(s, LANDMARK_ATTR[self.landmark])
+        if self.landmark == "APEX":
+            s.apex_auto = False
+        self.report({'INFO'}, f"{ob.name}: {self.landmark.replace('_', ' ').lower()} = vertex {index}")
+        return {'FINISHED'}
+
+
+class CARDIOMAP_OT_swap_septal(bpy.types.Operator):
+    """Swap Septal Left and Septal Right (Left is the inferior, Right the anterior RV insertion)"""
+
+    bl_idname = "cardiomap.swap_septal"
+    bl_label = "Swap Septal"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        why = _surface_why_not(context, idle=False)
+        if not why and min(context.active_object.cardiomap.septal_left,
+                           context.active_object.cardiomap.septal_right) < 0:
+            why = "Set both septal landmarks first"
+        return poll(cls, context, why)
+
+    def execute(self, context):
+        ob = context.active_object
+        s = ob.cardiomap
+        for a in ("", "_at", "_recorded"):
+            left, right = getattr(s, "septal_left" + a), getattr(s, "septal_right" + a)
+            left = tuple(left) if a == "_at" else left
+            right = tuple(right) if a == "_at" else right
+            setattr(s, "septal_left" + a, right)
+            setattr(s, "septal_right" + a, left)
+        self.report({'INFO'}, f"{ob.name}: septal left = vertex {s.septal_left}, right = vertex "
+                              f"{s.septal_right} (swapped)")
+        return {'FINISHED'}
+
+
+class CARDIOMAP_OT_clear_landmarks(bpy.types.Operator):
+    """Forget the landmarks of the active bounding surface (septal, apex and named ones)"""
+
+    bl_idname = "cardiomap.clear_landmarks"
+    bl_label = "Clear Landmarks"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        return poll(cls, context, _surface_why_not(context, idle=False))
+
+    def execute(self, context):
+        s = context.active_object.cardiomap
+        s.septal_left = s.septal_right = s.apex = -1
+        s.apex_auto = True
+        n_named = len(s.named_landmarks)
+        s.named_landmarks.clear()
+        s.frame_key = ""
+        self.report({'INFO'}, f"{context.active_object.name}: septal landmarks, apex and "
+                              f"{n_named} named landmark(s) cleared")
+        return {'FINISHED'}
+
+
+class CARDIOMAP_OT_add_named_landmark(bpy.types.Operator):
+    """Name the one selected vertex as a landmark (a vertex of that name moves to it)"""
+
+    bl_idname = "cardiomap.add_named_landmark"
+    bl_label = "Add Named Landmark"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    name: StringProperty(name="Name", default="landmark",
+                         description="Name shared by the corresponding landmark on other surfaces")
+
+    @classmethod
+    def poll(cls, context):
+        return poll(cls, context, why_not(context, role='SURFACE',
+                                                              modes=('EDIT_MESH',)))
+
+    def invoke(self, context, event):
+        return context.window_manager.invoke_props_dialog(self)
+
+    def execute(self, context):
+        ob = context.edit_object
+        name = self.name.strip()
+        if not name:
+            self.report({'ERROR'}, "Give the landmark a name")
+            return {'CANCELLED'}
+        index = selection.one_selected_vertex(self, ob)
+        if index is None:
+            return {'CANCELLED'}
+        items = ob.cardiomap.named_landmarks
+        item = next((it for it in items if it.name.strip() == name), None)
+        if item is None:
+            item = items.add()
+            item.name = name
+        item.vertex = index
+        record_position(item, "vertex")        # to follow the vertex through later edits
+        self.report({'INFO'}, f"{ob.name}: landmark {name!r} = vertex {index}")
+        return {'FINISHED'}
+
+
+class CARDIOMAP_OT_remove_named_landmark(bpy.types.Operator):
+    """Remove this named landmark of the bounding surface"""
+
+    bl_idname = "cardiomap.remove_named_landmark"
+    bl_label = "Remove Named Landmark"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    index: IntProperty(name="Index", default=0, min=0)
+
+    @classmethod
+    def poll(cls, context):
+        return poll(cls, context, why_not(context, role='SURFACE'))
+
+    def execute(self, context):
+        items = context.active_object.cardiomap.named_landmarks
+        if self.index >= len(items):
+            self.report({'ERROR'}, f"There is no named landmark {self.index}")
+            return {'CANCELLED'}
+        items.remove(self.index)
+        return {'FINISHED'}
+
+
 class _AutoLandmarkOperator:
     """On the active bounding surface of ``ventricle``; CardioMapError -> ERROR, nothing changed."""
 
@@ -97,12 +278,12 @@ class _AutoLandmarkOperator:
 
     @classmethod
     def poll(cls, context):
-        why = selection.why_not(context, role='SURFACE', modes=('OBJECT', 'EDIT_MESH'),
+        why = why_not(context, role='SURFACE', modes=('OBJECT', 'EDIT_MESH'),
                                 idle=True)
         if not why and context.active_object.cardiomap.ventricle != cls.ventricle:
             why = (f"Works on an {cls.ventricle} surface: {context.active_object.name} is "
                    f"{context.active_object.cardiomap.ventricle}")
-        return selection.poll(cls, context, why)
+        return poll(cls, context, why)
 
     def execute(self, context):
         ob = context.active_object
@@ -197,7 +378,7 @@ class CARDIOMAP_OT_landmark_sensitivity(worker.JobOperator, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return selection.poll(cls, context, selection.why_not(
+        return poll(cls, context, why_not(
             context, role='SURFACE', modes=('OBJECT', 'EDIT_MESH'), idle=True))
 
     def prepare(self, context):
@@ -231,5 +412,7 @@ class CARDIOMAP_OT_landmark_sensitivity(worker.JobOperator, bpy.types.Operator):
         return worker.Job(compute, finish, f"Landmark sensitivity of {name}")
 
 
-CLASSES = [CARDIOMAP_OT_propose_rv_insertions, CARDIOMAP_OT_lv_septal_from_rv,
+CLASSES = [CARDIOMAP_OT_set_landmark, CARDIOMAP_OT_swap_septal, CARDIOMAP_OT_clear_landmarks,
+           CARDIOMAP_OT_add_named_landmark, CARDIOMAP_OT_remove_named_landmark,
+           CARDIOMAP_OT_propose_rv_insertions, CARDIOMAP_OT_lv_septal_from_rv,
            CARDIOMAP_OT_landmark_sensitivity]

@@ -1,11 +1,14 @@
-"""Preparing surfaces: validate (select what is wrong), repair, cut at the base, extract S from M.
+"""The Prepare panel's operators: validate (select what is wrong), prepare, repair, cut at the
+base, extract S from M.
 
 Each operator reads the active mesh in world mm, calls the engine (``core.validate_surface``,
-``core.repair_surface``, ``core.cut_by_plane``, ``core.bounding_surface``) and, except for
-validation, adds a new object to the "CardioMap" collection: the input is never changed.
+``core.prepare_surface``, ``core.repair_surface``, ``core.cut_by_plane``,
+``core.bounding_surface``) and, except for validation, adds a new object to the "CardioMap"
+collection: the input is never changed. *Prepare Surface* turns a raw exported ventricle mesh
+into a valid bounding surface S in one step: the report's first line says how much of the area
+was kept and which openings remain; each change follows as its own line.
 """
 
-import bmesh
 import bpy
 import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty
@@ -17,49 +20,9 @@ from ...core.constants import BASE_PLANE_MARGIN, DEFAULT_VOXEL_SIZE, EXTRACT_DIL
 from ..blender import bridge, results, selection
 from ..blender.messages import for_ui, report_notes, ui_level
 from ..jobs import worker
+from ..jobs.poll import poll, why_not
 
-__all__ = ["CLASSES", "select_problems", "select_elements", "extract_notes"]
-
-
-def _polygon_of_triangle(me):
-    me.calc_loop_triangles()
-    poly = np.empty(len(me.loop_triangles), dtype=np.int32)
-    me.loop_triangles.foreach_get("polygon_index", poly)
-    return poly
-
-
-def select_problems(ob, report):
-    """Enter Edit Mode on ``ob`` with just the elements named by ``report.problems`` selected.
-
-    Returns (vertices, faces) selected. Loops only over the offending elements.
-    """
-    me = ob.data
-    tri_poly = _polygon_of_triangle(me)
-    verts, faces = set(), set()
-    for problem in report.problems:
-        idx = np.asarray(problem.indices, dtype=np.int64).ravel()
-        if problem.element == 'face':
-            faces.update(tri_poly[idx[(idx >= 0) & (idx < len(tri_poly))]].tolist())
-        else:
-            verts.update(idx[(idx >= 0) & (idx < len(me.vertices))].tolist())
-    select_elements(ob, verts, faces)
-    return len(verts), len(faces)
-
-
-def select_elements(ob, verts, faces=()):
-    """Enter Edit Mode on the active object ``ob`` with just these vertices and faces selected."""
-    me = ob.data
-    bpy.ops.object.mode_set(mode='EDIT')
-    bpy.ops.mesh.select_all(action='DESELECT')
-    bm = bmesh.from_edit_mesh(me)
-    bm.verts.ensure_lookup_table()
-    bm.faces.ensure_lookup_table()
-    for i in verts:
-        bm.verts[i].select_set(True)
-    for i in faces:
-        bm.faces[i].select_set(True)
-    bm.select_flush_mode()
-    bmesh.update_edit_mesh(me)
+__all__ = ["CLASSES", "extract_notes"]
 
 
 def _length(**kw):
@@ -91,7 +54,7 @@ class _MeshOperator:
 
     @classmethod
     def poll(cls, context):
-        return selection.poll(cls, context, selection.why_not(context, modes=('OBJECT',)))
+        return poll(cls, context, why_not(context, modes=('OBJECT',)))
 
     def execute(self, context):
         ob = context.active_object
@@ -133,7 +96,7 @@ class CARDIOMAP_OT_validate_surface(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return selection.poll(cls, context, selection.why_not(context))
+        return poll(cls, context, why_not(context))
 
     def execute(self, context):
         ob = context.active_object
@@ -153,7 +116,7 @@ class CARDIOMAP_OT_validate_surface(bpy.types.Operator):
                 bpy.ops.object.mode_set(mode='EDIT')
             return {'FINISHED'}
         if self.select:
-            n_v, n_p = select_problems(ob, report)
+            n_v, n_p = selection.select_problems(ob, report)
             note = f" ({n_v} vertices, {n_p} faces selected)"
         else:
             note = ""
@@ -161,6 +124,29 @@ class CARDIOMAP_OT_validate_surface(bpy.types.Operator):
         self.report({'INFO'}, f"{ob.name}: {head}{note} (mesh unit "
                               f"{bridge.mesh_unit(ob, context.scene)[1]})")
         report_notes(self, report.notes, f"{ob.name}: ")
+        return {'FINISHED'}
+
+
+class CARDIOMAP_OT_prepare_surface(_MeshOperator, bpy.types.Operator):
+    """Add a valid bounding surface made from the active mesh as exported by segmentation tools
+    (seams merged, duplicates and non-manifold spots removed, small holes filled, openings kept)"""
+
+    bl_idname = "cardiomap.prepare_surface"
+    bl_label = "Prepare Surface"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    def run(self, context, ob, V, F):
+        V2, F2, rep = core.prepare_surface(V, F)
+        new = _new_surface_object(context, f"{ob.name} prepared", V2, F2, like=ob)
+        new.cardiomap.role = 'SURFACE'
+        unit = bridge.mesh_unit(ob, context.scene)[1]
+        head = rep.summary().splitlines()[0]
+        self.report({'INFO'}, f"Added {new.name}: {head.split(': ', 1)[1]}; mesh unit {unit}")
+        report_notes(self, rep.all_notes, "- ")
+        if len(rep.openings) > 1:
+            self.report({'INFO'}, f"{new.name} has {len(rep.openings)} openings: Build Frame keeps the "
+                                  f"one holding both septal landmarks as the base and the others as holes; "
+                                  f"or cut them with Add Cut Plane and Cut at Plane")
         return {'FINISHED'}
 
 
@@ -242,10 +228,10 @@ class CARDIOMAP_OT_cut_at_plane(_MeshOperator, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        why = selection.why_not(context, modes=('OBJECT',))
+        why = why_not(context, modes=('OBJECT',))
         if not why and context.active_object.cardiomap.cut_plane is None:
             why = "Add a cut plane first (Add Cut Plane), or pick one as Plane"
-        return selection.poll(cls, context, why)
+        return poll(cls, context, why)
 
     def run(self, context, ob, V, F):
         M = np.array(ob.cardiomap.cut_plane.matrix_world)
@@ -276,7 +262,7 @@ class CARDIOMAP_OT_extract_surface(worker.JobOperator, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return selection.poll(cls, context, selection.why_not(context, modes=('OBJECT',),
+        return poll(cls, context, why_not(context, modes=('OBJECT',),
                                                               idle=True))
 
     def prepare(self, context):
@@ -314,5 +300,6 @@ def extract_notes(report, name):
     return [(ui_level(note), for_ui(note, f"{name}: ")) for note in report.notes]
 
 
-CLASSES = [CARDIOMAP_OT_validate_surface, CARDIOMAP_OT_repair_surface, CARDIOMAP_OT_add_cut_plane,
+CLASSES = [CARDIOMAP_OT_validate_surface, CARDIOMAP_OT_prepare_surface, CARDIOMAP_OT_repair_surface,
+           CARDIOMAP_OT_add_cut_plane,
            CARDIOMAP_OT_cut_at_plane, CARDIOMAP_OT_extract_surface]

@@ -2,7 +2,7 @@
 
 Point data become point attributes on import (an (n, k) array as ``name_0 .. name_{k-1}``);
 on export the mesh's point attributes (``cardiomap_*`` included) are written as point data.
-Coordinates are world-space millimetres in the file (see :mod:`.bridge` for units).
+Coordinates are world-space millimetres in the file (see :mod:`..blender.bridge` for units).
 """
 
 import os
@@ -13,7 +13,8 @@ from bpy.props import BoolProperty, CollectionProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
 from ...core import InputError, read_mesh, write_mesh
-from ..blender import bridge, selection
+from ..blender import bridge
+from ..jobs.poll import poll, why_not
 
 __all__ = ["CLASSES", "register_menus", "unregister_menus"]
 
@@ -89,7 +90,7 @@ class CARDIOMAP_OT_export_vtk(bpy.types.Operator, ExportHelper):
 
     @classmethod
     def poll(cls, context):
-        return selection.poll(cls, context, selection.why_not(context))
+        return poll(cls, context, why_not(context))
 
     def execute(self, context):
         ob = context.active_object

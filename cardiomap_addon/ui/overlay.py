@@ -6,7 +6,7 @@ Does nothing in background mode: the handler is only added when Blender has a UI
 import bpy
 
 from ..blender.landmarks import LANDMARK_ATTR, still_there
-from .props import has_role
+from ..blender.selection import has_role
 
 __all__ = ["register_overlay", "unregister_overlay", "landmark_points"]
 
@@ -21,7 +21,7 @@ def landmark_points(scene):
     apex, and the named ones in ``COLORS["named"]``).
 
     A landmark whose vertex was renumbered by an edit is not drawn (at another vertex) until
-    an operator follows it (see :func:`.landmarks.follow_landmarks`).
+    an operator follows it (see :func:`..blender.landmarks.follow_landmarks`).
     """
     out = {}
     for ob in scene.objects:
@@ -69,6 +69,3 @@ def register_overlay():
 def unregister_overlay():
     while _handle:
         bpy.types.SpaceView3D.draw_handler_remove(_handle.pop(), 'WINDOW')
-
-
-CLASSES = []

@@ -1,13 +1,18 @@
-"""The "CardioMap" tab of the 3D Viewport sidebar."""
+"""The "CardioMap" tab of the 3D Viewport sidebar: one panel per section (Landmarks, Frame,
+Map, Prepare, Analysis) under the main panel of roles.
+
+Panels only draw: their buttons name the operators (``ops``) by ``bl_idname``.
+"""
 
 import bpy
 
-from ..blender import bridge, named_landmarks
-from ..blender.selection import active_mesh
+from ..blender import bridge
+from ..blender.landmarks import still_there
+from ..blender.results import COLUMNS, stored_measures
+from ..blender.selection import active_mesh, has_role, labelable
+from ..blender.settings import hemisphere_radius, voxel_size
 from ..jobs import worker
 from ..jobs.frame_requests import panel_status
-from ..ops import sequence as ops_sequence
-from .props import has_role, hemisphere_radius, voxel_size
 
 __all__ = ["CLASSES"]
 
@@ -96,7 +101,32 @@ class CARDIOMAP_PT_landmarks(_SurfacePanel, bpy.types.Panel):
         row.operator("cardiomap.swap_septal", text="", icon='ARROW_LEFTRIGHT')
         row.operator("cardiomap.clear_landmarks", text="", icon='X')
         _draw_automatic_landmarks(layout.box(), s)
-        named_landmarks.draw(layout, context, context.active_object)
+        _draw_named_landmarks(layout, context, context.active_object)
+
+
+def _vertex_text(ob, item):
+    verts = ob.data.vertices
+    if item.vertex < 0:
+        return "not set"
+    if item.vertex >= len(verts) or not still_there(item, "vertex", verts[item.vertex].co):
+        return f"vertex {item.vertex}?: mesh edited, re-found on next use"
+    return f"vertex {item.vertex}"
+
+
+def _draw_named_landmarks(layout, context, ob):
+    """The named landmarks of surface ``ob`` (the Landmarks panel's box)."""
+    box = layout.box()
+    box.label(text="Named landmarks (matched by name on Transfer)", icon='BOOKMARKS')
+    col = box.column(align=True)
+    for k, item in enumerate(ob.cardiomap.named_landmarks):
+        row = col.row(align=True)
+        row.prop(item, "name", text="")
+        row.label(text=_vertex_text(ob, item))
+        row.operator("cardiomap.remove_named_landmark", text="", icon='X').index = k
+    if context.mode == 'EDIT_MESH':
+        box.operator("cardiomap.add_named_landmark", icon='ADD')
+    else:
+        box.label(text="Edit Mode: select one vertex, then Add Named Landmark", icon='INFO')
 
 
 def _draw_automatic_landmarks(box, s):
@@ -173,7 +203,8 @@ class CARDIOMAP_PT_map(_Panel, bpy.types.Panel):
         layout.prop(scene_settings, "target")
         layout.prop(scene_settings, "refine_correspondence")
         layout.operator("cardiomap.transfer", icon='FORWARD')
-        ops_sequence.draw_sequence(layout, context)
+        layout.prop(context.scene, "cardiomap_sequence")           # Transfer to Sequence
+        layout.operator("cardiomap.transfer_sequence", icon='RENDER_ANIMATION')
 
 
 class CARDIOMAP_PT_prepare(_Panel, bpy.types.Panel):
@@ -205,5 +236,62 @@ class CARDIOMAP_PT_prepare(_Panel, bpy.types.Panel):
         row.operator("cardiomap.export_vtk", text="Export VTK", icon='EXPORT')
 
 
+class CARDIOMAP_PT_analysis(_Panel, bpy.types.Panel):
+    """Segments, layers and per-segment measures in the reference frame"""
+
+    bl_label = "Analysis"
+    bl_parent_id = "CARDIOMAP_PT_main"
+    bl_options = {'DEFAULT_CLOSED'}
+
+    @classmethod
+    def poll(cls, context):
+        return labelable(context.active_object)
+
+    def draw(self, context):
+        layout = self.layout
+        st = context.scene.cardiomap_analysis
+        ob = context.active_object
+        row = layout.row(align=True)
+        row.prop(st, "sectors", text="")
+        row.prop(st, "layer_bands")
+        layout.operator("cardiomap.label_segments", icon='MESH_CIRCLE')
+        layout.prop(st, "directory")
+        layout.operator("cardiomap.flat_map", icon='IMAGE_DATA')
+        if has_role(ob, 'DETAILED') and ob.cardiomap.result == 'NONE':
+            layout.operator("cardiomap.segment_measures", icon='SPREADSHEET')
+            data = stored_measures(ob)
+            if data is not None:
+                row = layout.row(align=True)
+                row.prop(st, "column", text="")
+                row.operator("cardiomap.bullseye", text="Bull's-eye", icon='IMAGE_DATA')
+                _draw_table(layout.box(), data["rows"])
+
+
+TABLE = [("vertices", "Verts", "{:d}"), ("area_mm2", "Area", "{:.0f}"),
+         ("depth_p95", "d p95", "{:.2f}"), ("fractal_dimension", "FD", "{:.2f}")]
+NAME_FACTOR = 0.46                # of the panel's width: "18 basal inferolateral" fits at 300 px
+
+
+def _table_row(layout, first, cells):
+    """One aligned row: the first text in a fixed share of the width, the rest in equal columns."""
+    split = layout.split(factor=NAME_FACTOR, align=True)
+    split.label(text=first)
+    cols = split.row(align=True)                     # labels in a row share its width equally
+    for text in cells:
+        cols.label(text=text)
+
+
+def _draw_table(layout, rows):
+    """The measures of all layers per segment: full names, units in the header, aligned columns."""
+    units = {c[0]: c[3] for c in COLUMNS}
+    col = layout.column(align=True)
+    _table_row(col, "Segment", [h for _k, h, _f in TABLE])
+    _table_row(col, "", [units[k] or "-" for k, _h, _f in TABLE])
+    for r in rows:
+        if r["layer"] == 0:
+            _table_row(col, f"{r['segment']:>2} {r['name']}",
+                       [f.format(r[k]) if r[k] == r[k] else "n/a" for k, _h, f in TABLE])
+
+
 CLASSES = [CARDIOMAP_PT_main, CARDIOMAP_PT_landmarks, CARDIOMAP_PT_frame, CARDIOMAP_PT_map,
-           CARDIOMAP_PT_prepare]
+           CARDIOMAP_PT_prepare, CARDIOMAP_PT_analysis]

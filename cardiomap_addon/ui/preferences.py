@@ -1,23 +1,17 @@
 """Add-on Preferences: where frames are cached and how much disk they may take, default voxel
 size of new bounding surfaces, worker processes for large point sets.
 
-:func:`get` returns them (or their defaults where the add-on's preferences are not reachable,
-e.g. while it registers).
+They are read with ``blender.settings.preferences`` (their defaults where the add-on's
+preferences are not reachable, e.g. while it registers).
 """
-
-import os
-from types import SimpleNamespace
 
 import bpy
 from bpy.props import FloatProperty, IntProperty, StringProperty
 
 from ...core.constants import DEFAULT_VOXEL_SIZE
+from ..blender.settings import CACHE_LIMIT_MB, EXTENSION, MAX_WORKERS
 
-__all__ = ["EXTENSION", "CardioMapPreferences", "get", "CACHE_LIMIT_MB", "CLASSES"]
-
-EXTENSION = __name__.rpartition(".cardiomap_addon.")[0]   # bl_ext.<repo>.cardiomap: the extension's module
-CACHE_LIMIT_MB = 2000                        # default disk budget of the frame cache
-MAX_WORKERS = max(1, os.cpu_count() or 1)
+__all__ = ["CardioMapPreferences", "CLASSES"]
 
 
 class CardioMapPreferences(bpy.types.AddonPreferences):
@@ -49,17 +43,6 @@ class CardioMapPreferences(bpy.types.AddonPreferences):
         col.prop(self, "cache_limit_mb")
         col.prop(self, "default_voxel_size")
         col.prop(self, "workers")
-
-
-_DEFAULTS = SimpleNamespace(cache_folder="", cache_limit_mb=CACHE_LIMIT_MB,
-                            default_voxel_size=DEFAULT_VOXEL_SIZE, workers=1)
-
-
-def get(context=None):
-    """The CardioMap preferences (defaults if the add-on's entry is not there)."""
-    prefs = (context or bpy.context).preferences
-    addon = prefs.addons.get(EXTENSION) if prefs is not None else None
-    return addon.preferences if addon is not None and addon.preferences is not None else _DEFAULTS
 
 
 CLASSES = [CardioMapPreferences]

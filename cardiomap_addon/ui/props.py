@@ -1,13 +1,18 @@
-"""Properties stored on objects (``Object.cardiomap``) and scenes (``Scene.cardiomap``).
+"""Properties stored on objects (``Object.cardiomap``) and scenes (``Scene.cardiomap``,
+``Scene.cardiomap_analysis``, ``Scene.cardiomap_sequence``).
 
 Everything here is saved in the .blend: roles, landmarks (vertex indices of the surface S, each
-with its vertex's position, see :mod:`.landmarks`), frame settings (on the surface, in mm) and
-what frame was last built. Defaults come from ``core.constants``; a surface whose Voxel Size
-was never set (or is 0) uses the Preferences' Default Voxel Size (:func:`voxel_size`).
+with its vertex's position, see :mod:`..blender.landmarks`; the named ones as
+``CardioMapNamedLandmark`` items, :mod:`..blender.named_landmarks`), frame settings (on the
+surface, in mm), what frame was last built, the Analysis panel's settings and the Frames
+collection of Transfer to Sequence. Defaults come from ``core.constants``; a surface whose Voxel
+Size was never set (or is 0) uses the Preferences' Default Voxel Size
+(``blender.settings.voxel_size``).
 
 Lengths (Voxel Size, Hemisphere Radius, Reference Size) hold mm of the heart whatever the scene's
 and the mesh's units (``bridge.LENGTH_PROPERTY``: shown "1.5 mm", typed units converted) and
-reach the engine through :mod:`.bridge` only. 0, their default, means the default length in mm.
+reach the engine through :mod:`..blender.bridge` only. 0, their default, means the default length
+in mm.
 """
 
 import bpy
@@ -25,9 +30,10 @@ from bpy.props import (
 from ...core.constants import DEFAULT_HEMISPHERE_RADIUS, DEFAULT_RADIAL_EXPONENT, SENSITIVITY_TOL
 from ..blender import bridge
 from ..blender.landmarks import position_property, recorded_property, world_property, world_set_property
-from ..blender.named_landmarks import CardioMapNamedLandmark
-from ..blender.selection import is_mesh
-from . import preferences
+from ..blender.results import COLUMNS
+from ..blender.selection import has_role
+
+__all__ = ["CLASSES", "register_pointers", "unregister_pointers"]
 
 ROLES = [
     ("NONE", "None", "Not used by CardioMap"),
@@ -55,33 +61,6 @@ LENGTH_UNITS = [
     ("CENTIMETRE", "cm", "One unit of the mesh is 1 cm"),
     ("METRE", "m", "One unit of the mesh is 1 m"),
 ]
-LANDMARKS = [
-    ("SEPTAL_LEFT", "Septal Left", "P_L: the INFERIOR (posterior) RV insertion on the base edge, where "
-     "the septum meets the free wall towards the diaphragm"),
-    ("SEPTAL_RIGHT", "Septal Right", "P_R: the ANTERIOR RV insertion on the base edge, where the septum "
-     "meets the free wall towards the chest"),
-    ("APEX", "Apex", "Apex landmark (automatic unless set)"),
-]
-
-
-def voxel_size(ob, context=None):
-    """The voxel size (mm) of surface ``ob``: its own once set (not 0), else the Preferences'
-    Default Voxel Size (mm)."""
-    scene = (context or bpy.context).scene
-    return bridge.length_mm(ob.cardiomap, "voxel_size",
-                            float(preferences.get(context).default_voxel_size), scene, ob,
-                            zero_is_default=True)
-
-
-def hemisphere_radius(ob, context=None):
-    """The hemisphere radius (mm) of surface ``ob``: its own once set (not 0), else the default."""
-    return bridge.length_mm(ob.cardiomap, "hemisphere_radius", DEFAULT_HEMISPHERE_RADIUS,
-                            (context or bpy.context).scene, ob, zero_is_default=True)
-
-
-def has_role(ob, role):
-    """True for a mesh object whose CardioMap role is ``role`` ('SURFACE', 'DETAILED')."""
-    return is_mesh(ob) and ob.cardiomap.role == role
 
 
 def _is_surface(_self, ob):
@@ -93,6 +72,17 @@ def _is_surface(_self, ob):
 # so there the pickers list every object; the operators check the role either way.
 _IN_MODULE_42 = bpy.app.version < (4, 3, 0) and not bpy.app.binary_path
 _SURFACE_POLL = {} if _IN_MODULE_42 else {"poll": _is_surface}
+
+
+class CardioMapNamedLandmark(bpy.types.PropertyGroup):
+    """One named landmark: ``name`` (the PropertyGroup's own) and a vertex of the surface."""
+
+    vertex: IntProperty(name="Vertex", default=-1, min=-1,
+                        description="Vertex index of this landmark on the bounding surface")
+    vertex_at: position_property("vertex")
+    vertex_recorded: recorded_property("vertex")
+    vertex_world: world_property("vertex")
+    vertex_world_set: world_set_property("vertex")
 
 
 class CardioMapObjectSettings(bpy.types.PropertyGroup):
@@ -204,14 +194,40 @@ class CardioMapSceneSettings(bpy.types.PropertyGroup):
                     "plain transfer on most pairs of hearts but further on some (bench/README)")
 
 
-CLASSES = [CardioMapObjectSettings, CardioMapSceneSettings]
+SECTORS = [("landmarks", "Landmarks",
+             "Basal and mid septum between the two septal landmarks (Cerqueira's landmark rule)"),
+           ("equal", "Equal", "Six 60 degree sectors from the mid septum")]
+
+
+class CardioMapAnalysisSettings(bpy.types.PropertyGroup):
+    sectors: EnumProperty(name="Sectors", items=SECTORS, default="landmarks",
+                          description="How the basal and mid rings of the LV are cut into sectors")
+    layer_bands: IntProperty(name="Layers", default=3, min=1, max=20,
+                             description="Number of equal transmural bands of depth d")
+    column: EnumProperty(name="Value", items=[c[:3] for c in COLUMNS], default="fractal_dimension",
+                         description="The measure the bull's-eye shows")
+    directory: StringProperty(name="Analysis Folder", subtype='DIR_PATH', default="",
+                              description="Where the measures CSV and the bull's-eye PNG are "
+                                          "written (empty: next to the saved .blend file)")
+
+
+CLASSES = [CardioMapNamedLandmark, CardioMapObjectSettings, CardioMapSceneSettings,
+           CardioMapAnalysisSettings]
 
 
 def register_pointers():
     bpy.types.Object.cardiomap = PointerProperty(type=CardioMapObjectSettings)
     bpy.types.Scene.cardiomap = PointerProperty(type=CardioMapSceneSettings)
+    bpy.types.Scene.cardiomap_analysis = PointerProperty(type=CardioMapAnalysisSettings)
+    bpy.types.Scene.cardiomap_sequence = PointerProperty(
+        type=bpy.types.Collection, name="Frames",
+        description="Collection of the bounding surfaces of a sequence (e.g. the phases of a cardiac "
+                    "cycle), in the order of their names: Transfer to Sequence maps the detailed mesh "
+                    "onto each")
 
 
 def unregister_pointers():
+    del bpy.types.Scene.cardiomap_sequence
+    del bpy.types.Scene.cardiomap_analysis
     del bpy.types.Scene.cardiomap
     del bpy.types.Object.cardiomap

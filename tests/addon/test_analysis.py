@@ -113,7 +113,7 @@ def _check_image(name, png, rule):
 def test_csv_next_to_the_saved_blend_never_in_the_user_folder(addon, core, hearts, tmp_path):
     activate(hearts.M)
     bpy.context.scene.cardiomap_analysis.directory = ""
-    user = bpy.utils.extension_path_user(addon.cardiomap_addon.ui.preferences.EXTENSION)
+    user = bpy.utils.extension_path_user(addon.cardiomap_addon.blender.settings.EXTENSION)
     before = sorted(os.listdir(user)) if os.path.isdir(user) else []
     expect_error(bpy.ops.cardiomap.segment_measures, "not saved", "Analysis Folder")
     assert (sorted(os.listdir(user)) if os.path.isdir(user) else []) == before

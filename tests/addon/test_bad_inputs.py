@@ -128,7 +128,7 @@ def test_measures_and_bullseye_refuse_an_unusable_folder(core, tmp_path):
 
 # --- the frame cache: corrupt entries rebuilt, unusable folders one line ----------------------
 def _prefs(addon):
-    return addon.cardiomap_addon.ui.preferences.get(bpy.context)
+    return addon.cardiomap_addon.blender.settings.preferences(bpy.context)
 
 
 def test_a_corrupt_cached_frame_is_dropped_and_rebuilt(addon, core, capfd):

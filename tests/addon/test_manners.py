@@ -273,7 +273,7 @@ def test_frame_status_in_words_and_stale_after_a_setting(addon, core):
 
 def test_greyed_buttons_say_why(addon, core):
     hearts = Hearts(core)
-    why = addon.cardiomap_addon.blender.selection.why_not
+    why = addon.cardiomap_addon.jobs.poll.why_not
     bpy.ops.object.empty_add()
     assert "Select a mesh" in why(bpy.context)
     activate(hearts.M)
@@ -385,7 +385,7 @@ def test_headless_script_errors_and_blend_without_factory_objects(installed, hea
 def test_preferences_voxel_size_and_cache_eviction(addon, core, tmp_path):
     """Default voxel size of surfaces that set none, eviction, another cache folder."""
     pkg = addon.cardiomap_addon
-    prefs = pkg.ui.preferences.get(bpy.context)
+    prefs = pkg.blender.settings.preferences(bpy.context)
     assert isinstance(prefs, bpy.types.AddonPreferences)
     assert prefs.default_voxel_size == core.constants.DEFAULT_VOXEL_SIZE
     prefs.default_voxel_size = 0.8

@@ -246,7 +246,7 @@ def test_voxel_size_in_a_scene_in_millimetres(addon, core):
     lv.cardiomap.role = 'SURFACE'
     assert pick(lv, 717, "SEPTAL_LEFT") == {'FINISHED'}
     assert pick(lv, 4468, "SEPTAL_RIGHT") == {'FINISHED'}
-    prefs = addon.cardiomap_addon.ui.preferences.get(bpy.context)
+    prefs = addon.cardiomap_addon.blender.settings.preferences(bpy.context)
     req = _request(addon, lv)                    # not set: the Preferences' default, in mm
     assert req.settings.voxel_size == pytest.approx(prefs.default_voxel_size)
     lv.cardiomap.voxel_size = 1.5

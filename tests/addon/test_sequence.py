@@ -87,7 +87,7 @@ def test_one_mesh_with_a_keyed_shape_key_per_frame(addon, core, beating):
     assert np.abs(np.array([tuple(d.co) for d in blocks[3].data])
                   - np.array([tuple(d.co) for d in blocks[1].data])).max() > 0.05   # it beats
     # keyed: each key 1 on its frame (5, 7, 9), 0 on the others, the frame range set
-    fcurves = addon.cardiomap_addon.ops.sequence.shape_key_fcurves(ob.data.shape_keys)
+    fcurves = addon.cardiomap_addon.ops.mapping.shape_key_fcurves(ob.data.shape_keys)
     assert sorted(fc.data_path for fc in fcurves) == [f'key_blocks["{b.name}"].value' for b in blocks[1:]]
     scene = bpy.context.scene
     assert (scene.frame_start, scene.frame_end) == (5, 9)
@@ -139,7 +139,7 @@ def test_esc_cancels_and_creates_nothing(addon, core, beating):
     bpy.context.view_layer.update()
     activate(big)
     worker = addon.cardiomap_addon.jobs.worker
-    op_cls = addon.cardiomap_addon.ops.sequence.CARDIOMAP_OT_transfer_sequence
+    op_cls = addon.cardiomap_addon.ops.mapping.CARDIOMAP_OT_transfer_sequence
 
     class Op(worker.JobOperator):
         reports = []
@@ -148,7 +148,7 @@ def test_esc_cancels_and_creates_nothing(addon, core, beating):
             self.reports.append(text)
 
         def prepare(self, context):
-            return addon.cardiomap_addon.ops.sequence.sequence_job(bpy.context, self.report)
+            return addon.cardiomap_addon.ops.mapping.sequence_job(bpy.context, self.report)
     assert op_cls.poll(bpy.context)
     before = scene_state()
     c = bpy.context

@@ -3,6 +3,10 @@
 - the import graph of core/ and cardiomap_addon/ has no circle;
 - no module of core/ imports from a room above its own (errors, constants < common < io <
   mesh < frame < correspond < synthetic < analysis < cohort);
+- every module of cardiomap_addon/ is in one of its rooms (a package with a one-line docstring)
+  and imports only its own room or rooms below it (blender < jobs < ui, ops < headless; ui and
+  ops share a rank and never import each other); no ops module imports another; only ui and ops
+  register classes, and a ``CLASSES`` list is never empty;
 - the add-on, tools/, bench/ and examples/ use the engine only through the names of ``core.__all__``;
 - no function in core/ or cardiomap_addon/ is longer than 120 lines.
 """
@@ -16,6 +20,10 @@ ROOT = Path(__file__).resolve().parents[2]
 ROOMS = ["errors", "constants", "common", "io", "mesh", "frame", "correspond", "synthetic", "analysis",
          "cohort"]
 RANK = {room: max(0, i - 1) for i, room in enumerate(ROOMS)}        # errors and constants share 0
+# the add-on's rooms (docs/architecture.md): ui and ops share a rank, so neither imports the other
+ADDON_RANK = {"blender": 0, "jobs": 1, "ui": 2, "ops": 2, "headless": 3}
+REGISTERING_ROOMS = ("ui", "ops")
+REGISTER_CALLS = {"register_class", "unregister_class", "register_classes_factory"}
 MAX_FUNCTION_LINES = 120
 
 
@@ -155,6 +163,112 @@ def test_no_room_imports_from_a_room_above_its_own():
             if other is not None and other in RANK and RANK[other] > RANK[room]:
                 bad.append(f"{path.relative_to(ROOT)}:{line} ({room}) imports {target} ({other})")
     assert not bad, "imports from a higher room:\n" + "\n".join(bad)
+
+
+def _addon_room(module):
+    parts = module.split(".")
+    return parts[1] if parts[0] == "cardiomap_addon" and len(parts) > 1 else None
+
+
+def _addon_targets(target, names, known):
+    """The add-on modules an import reaches: ``from pkg import mod`` names a module, else the
+    imported module itself."""
+    if not target or target.split(".")[0] != "cardiomap_addon":
+        return []
+    subs = [f"{target}.{n}" for n in names if f"{target}.{n}" in known]
+    return subs or ([target] if target in known else [])
+
+
+def _registrations(tree):
+    """(what, line) of each class registration and ``CLASSES`` list in a module."""
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call):
+            f = node.func
+            name = f.attr if isinstance(f, ast.Attribute) else getattr(f, "id", "")
+            if name in REGISTER_CALLS:
+                out.append((name, node.lineno))
+        elif isinstance(node, ast.Assign) and any(getattr(t, "id", "") == "CLASSES" for t in node.targets):
+            out.append(("CLASSES", node.lineno))
+    return sorted(out, key=lambda item: item[1])
+
+
+def _empty_classes(tree):
+    return [node.lineno for node in ast.walk(tree)
+            if isinstance(node, ast.Assign) and any(getattr(t, "id", "") == "CLASSES" for t in node.targets)
+            and isinstance(node.value, (ast.List, ast.Tuple)) and not node.value.elts]
+
+
+def _addon_problems(sources, known):
+    """Breaches of the add-on's room rules in ``sources`` ((path, tree) pairs; ``known``: the
+    add-on's module names)."""
+    bad = []
+    for path, tree in sources:
+        mod, rel = _module_name(path), path.relative_to(ROOT)
+        room = _addon_room(mod)
+        if room is None and mod != "cardiomap_addon" or room is not None and room not in ADDON_RANK:
+            bad.append(f"{rel} is in no room of the add-on ({', '.join(ADDON_RANK)})")
+            continue
+        for target, names, line in _imports(path, tree) if room is not None else ():
+            for other_mod in _addon_targets(target, names, known):
+                other = _addon_room(other_mod)
+                if other is None:
+                    bad.append(f"{rel}:{line} ({room}) imports the add-on's top package")
+                elif other == room:
+                    if room == "ops" and mod != "cardiomap_addon.ops" and other_mod != mod:
+                        bad.append(f"{rel}:{line} imports {other_mod}: no ops module imports another "
+                                   "(what two sections share goes to blender or jobs)")
+                elif ADDON_RANK[other] >= ADDON_RANK[room]:
+                    bad.append(f"{rel}:{line} ({room}) imports {other_mod} ({other}, not a lower room)")
+        if room not in REGISTERING_ROOMS:
+            bad += [f"{rel}:{line} {what}: only ui and ops register classes"
+                    for what, line in _registrations(tree)]
+        bad += [f"{rel}:{line} an empty CLASSES: register only modules that have classes"
+                for line in _empty_classes(tree)]
+    return bad
+
+
+def test_addon_rooms_rank_and_registration():
+    sources = [(p, _parse(p)) for p in _sources("cardiomap_addon")]
+    bad = _addon_problems(sources, {_module_name(p) for p, _ in sources})
+    assert not bad, "the add-on's room rules are broken:\n" + "\n".join(bad)
+
+
+def test_addon_rooms_are_packages_with_a_one_line_docstring():
+    for room in ADDON_RANK:
+        init = ROOT / "cardiomap_addon" / room / "__init__.py"
+        assert init.exists(), f"cardiomap_addon/{room}/ is not a package"
+        doc = ast.get_docstring(_parse(init)) or ""
+        assert doc and "\n" not in doc, f"cardiomap_addon/{room}/__init__.py: give it a one-line docstring"
+
+
+def test_addon_checks_catch_each_breach():
+    def src(rel, code):
+        return ROOT / rel, ast.parse(code)
+    known = {"cardiomap_addon"} | {f"cardiomap_addon.{m}" for m in (
+        "ops", "ops.frame", "ops.prepare", "blender", "blender.bridge", "jobs", "jobs.worker", "ui",
+        "ui.props", "headless", "headless.cli")}
+    sources = [
+        src("cardiomap_addon/blender/bridge.py", "from ..jobs import worker\nfrom ... import core\n"),
+        src("cardiomap_addon/ops/frame.py", "from .prepare import helper\nfrom ..blender import bridge\n"
+                                            "from ..ui.props import X\nfrom ..jobs import worker\n"),
+        src("cardiomap_addon/ops/__init__.py", "from . import frame, prepare\nCLASSES = [*frame.CLASSES]\n"),
+        src("cardiomap_addon/ui/props.py", "import bpy\nCLASSES = []\n"),
+        src("cardiomap_addon/jobs/worker.py", "import bpy\nbpy.utils.register_class(Job)\nCLASSES = [Job]\n"),
+        src("cardiomap_addon/headless/cli.py", "from ..ops import frame\nfrom ..ui import props\n"),
+        src("cardiomap_addon/stray.py", "x = 1\n"),
+    ]
+    assert _addon_problems(sources, known) == [
+        "cardiomap_addon/blender/bridge.py:1 (blender) imports cardiomap_addon.jobs.worker "
+        "(jobs, not a lower room)",
+        "cardiomap_addon/ops/frame.py:1 imports cardiomap_addon.ops.prepare: no ops module imports another "
+        "(what two sections share goes to blender or jobs)",
+        "cardiomap_addon/ops/frame.py:3 (ops) imports cardiomap_addon.ui.props (ui, not a lower room)",
+        "cardiomap_addon/ui/props.py:2 an empty CLASSES: register only modules that have classes",
+        "cardiomap_addon/jobs/worker.py:2 register_class: only ui and ops register classes",
+        "cardiomap_addon/jobs/worker.py:3 CLASSES: only ui and ops register classes",
+        "cardiomap_addon/stray.py is in no room of the add-on (blender, jobs, ui, ops, headless)",
+    ]
 
 
 def _engine_uses(path, tree, public):
