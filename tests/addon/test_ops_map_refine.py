@@ -7,7 +7,7 @@ on the same frames and a report line says how far apart the surfaces were before
 
 import bpy
 import numpy as np
-import test_sequence
+import test_ops_map_sequence as test_sequence
 
 from conftest import MM_PER_UNIT, activate, draw, snapshot, world_mm
 

@@ -5,7 +5,7 @@ import os
 
 import bpy
 import numpy as np
-from test_operators import _rv_surface
+from test_ops_frame_and_map import _rv_surface
 
 from conftest import activate, draw, expect_error, mesh_object, world_mm
 
