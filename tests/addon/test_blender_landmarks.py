@@ -1,11 +1,19 @@
 """Landmarks survive ordinary edits (Apply Rotation, Smooth Vertices, a 0.3 mm move) and are
 cleared, saying which edit, only when their vertex is gone; a failed Build Frame keeps them."""
 
+
 import bpy
 import numpy as np
 import pytest
 
-from conftest import ROOT, activate, delete_vertex, mesh_object, pick
+from conftest import (
+    ROOT,
+    Hearts,
+    activate,
+    delete_vertex,
+    mesh_object,
+    pick,
+)
 
 DATA = ROOT / "data" / "cobiveco_geo2"
 
@@ -85,3 +93,32 @@ def test_a_failed_build_frame_keeps_the_landmarks(addon, lv):
         bpy.ops.cardiomap.build_frame()
     assert "no longer exist" not in str(e.value)
     assert (s.septal_left, s.septal_right) == pair
+
+
+# --- landmarks that survive edits -----------------------------------------------------------
+def test_deleting_vertices_never_moves_a_landmark_silently(addon, core, capfd):
+    hearts = Hearts(core)
+    S = hearts.S
+    s = S.cardiomap
+    left, right = s.septal_left, s.septal_right
+    pos = {a: tuple(S.data.vertices[getattr(s, a)].co) for a in ("septal_left", "septal_right")}
+    loop = core.boundary_loops(np.array([tuple(p.vertices) for p in S.data.polygons]))[0]
+    victim = int(min(v for v in loop if v < min(left, right) and abs(int(v) - left) > 3
+                     and abs(int(v) - right) > 3))
+    delete_vertex(S, victim)                   # renumbers every later vertex
+    overlay = addon.cardiomap_addon.ui.overlay
+    wrong = tuple(S.matrix_world @ S.data.vertices[left].co)     # another vertex now
+    assert wrong not in overlay.landmark_points(bpy.context.scene)[overlay.COLORS["septal_left"]]
+    activate(S)
+    capfd.readouterr()
+    assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
+    assert "followed its vertex" in capfd.readouterr().out
+    assert (s.septal_left, s.septal_right) == (left - 1, right - 1)
+    for a in ("septal_left", "septal_right"):   # the same vertices, by position
+        assert tuple(S.data.vertices[getattr(s, a)].co) == pos[a]
+    gone, kept = s.septal_left, s.septal_right
+    delete_vertex(S, gone)                     # the landmark's own vertex is gone
+    with pytest.raises(RuntimeError, match="septal left landmark.*no longer exist.*pick"):
+        bpy.ops.cardiomap.build_frame()
+    assert s.septal_left == -1 and s.septal_right == (kept - 1 if gone < kept else kept)
+    assert tuple(S.data.vertices[s.septal_right].co) == pos["septal_right"]

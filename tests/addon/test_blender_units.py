@@ -1,5 +1,5 @@
-"""Real meshes as people bring them into Blender: mm files in a default scene, Prepare Surface,
-several openings, empty meshes, messages that name buttons."""
+"""Units (blender/bridge.py, blender/settings.py): real mm meshes in a default scene, length
+properties that hold mm whatever the scene, typed units, the septal snapping tolerance in mm."""
 
 import bpy
 import numpy as np
@@ -65,73 +65,6 @@ def test_an_implausible_size_is_refused_with_a_units_message(addon, core):
     ob.cardiomap.length_unit = 'METRE'
     mm, label = addon.cardiomap_addon.blender.bridge.mesh_unit(ob, bpy.context.scene)
     assert mm == 1000.0 and label == "m (set)"
-
-
-def test_prepare_surface_on_the_raw_bivme_rv(addon, core):
-    path = DATA / "bivme_patient1" / "patient1_RV_ENDOCARDIAL_000.obj"
-    V, F = core.read_mesh(path)[:2]
-    ob = mesh_object("RV raw", V, F)
-    activate(ob)
-    # the raw RV: Add Cut Plane says to prepare first, naming the button
-    text = expect_error(bpy.ops.cardiomap.add_cut_plane, "Prepare Surface")
-    assert "core." not in text
-    assert bpy.ops.cardiomap.prepare_surface() == {'FINISHED'}
-    new = bpy.data.objects["RV raw prepared"]
-    assert new.cardiomap.role == 'SURFACE'
-    Vp, Fp, rep = core.prepare_surface(V, F)
-    np.testing.assert_allclose(_world(new), Vp, atol=1e-4)
-    assert len(core.boundary_loops(_faces(new))) == 2
-    # Build Frame with its two openings: septal landmarks on the tricuspid (longest) loop
-    loop = core.boundary_loops(_faces(new))[0]
-    new.cardiomap.ventricle = 'RV'
-    new.cardiomap.voxel_size = 1.5
-    assert pick(new, int(loop[0]), "SEPTAL_LEFT") == {'FINISHED'}
-    assert pick(new, int(loop[len(loop) // 4]), "SEPTAL_RIGHT") == {'FINISHED'}
-    activate(new)
-    assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
-    frame = addon.cardiomap_addon.jobs.cache.MEMORY[new.cardiomap.frame_key]
-    assert len(frame.openings) == 1
-
-
-@pytest.mark.parametrize("op", ["repair_surface", "prepare_surface", "add_cut_plane", "validate_surface"])
-def test_every_operator_refuses_an_empty_mesh(addon, op):
-    ob = mesh_object("empty", np.zeros((0, 3)), np.zeros((0, 3), int))
-    activate(ob)
-    if op == "validate_surface":
-        with pytest.raises(RuntimeError, match="no faces"):
-            bpy.ops.cardiomap.validate_surface()
-        return
-    expect_error(getattr(bpy.ops.cardiomap, op), "empty")
-
-
-def test_validate_reports_a_miswound_patch_in_one_line(addon, core):
-    V, F = core.read_mesh(DATA / "cobiveco_geo2" / "heart_endo_lv.ply")[:2]
-    F = np.array(F)
-    patch = np.flatnonzero(np.isin(F, F[np.isin(F, [2500]).any(axis=1)]).any(axis=1))
-    F[patch] = F[patch][:, ::-1]
-    ob = mesh_object("LV", V, F)
-    activate(ob)
-    assert bpy.ops.cardiomap.validate_surface() == {'FINISHED'}
-    me = ob.data
-    bpy.ops.object.mode_set(mode='OBJECT')
-    sel_faces = sum(p.select for p in me.polygons)
-    assert sel_faces == len(patch)                           # just the patch, not 99 % of the mesh
-
-
-def test_messages_name_buttons(addon, core):
-    messages = addon.cardiomap_addon.blender.messages
-    V, F = core.synthetic.hemisphere(20.0, 2.0)
-    F = np.concatenate([F, F[:1]])                             # a duplicate face
-    with pytest.raises(core.InputError) as e:
-        core.require_bounding_surface(V, F)
-    assert e.value.fix == "repair_surface" and "(fix: repair_surface)" in str(e.value)
-    out = messages.for_ui(e.value, "LV: ")
-    assert out == f"LV: {e.value.text} [Repair Surface]" and "core." not in out and "fix:" not in out
-    note = core.Note("the cut removed 70 % of the area", "warning", "propose_base_plane")
-    assert messages.ui_level(note) == {'WARNING'} and messages.for_ui(note).endswith("[Add Cut Plane]")
-    assert messages.ui_level(core.Note("fine")) == {'INFO'} and messages.for_ui("plain") == "plain"
-    import inspect
-    assert "import re" not in inspect.getsource(messages)      # nothing reads the engine's prose
 
 
 def test_septal_landmarks_follow_the_engines_snapping_rule(addon, core):

@@ -1,5 +1,6 @@
 """The headless CLI refuses bad arguments and bad files before any work: one line, exit 1,
-nothing written; a fuzz of generated argument vectors through its checks (no Blender job)."""
+nothing written, no traceback; a fuzz of generated argument vectors through its checks (no
+Blender job); a saved .blend holds no factory objects."""
 
 import os
 import subprocess
@@ -9,7 +10,9 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from conftest import (
+    ROOT,
+)
 
 
 @pytest.fixture
@@ -328,3 +331,66 @@ def test_valid_polygon_files_are_not_refused(cli, core, tmp_path):
         assert headless.read_checked(str(path)) == (n_v, n_tri)
         ob = headless.import_mesh(str(path))
         assert len(ob.data.vertices) == n_v, path
+
+
+# --- headless: clean errors, inputs checked first, render, no factory objects ----------------
+@pytest.fixture
+def headless_files(heart_files):
+    paths, septal_s, septal_t, n_s, _ = heart_files
+    args = dict(detailed=paths["M"], surface=paths["S"], septal=septal_s, target=paths["T"],
+                target_septal=septal_t)
+    return args, paths, n_s
+
+
+def _argv(args, out, **changes):
+    a = dict(args, **changes)
+    return ["transfer", "--detailed", a["detailed"], "--surface", a["surface"],
+            "--septal", a["septal"], "--target", a["target"], "--target-septal",
+            a["target_septal"], "--ventricle", "LV", "--voxel-size", "1.0", "--out", str(out)]
+
+
+def test_headless_bad_inputs_one_line_no_traceback(addon, headless_files, tmp_path, capsys):
+    args, paths, n_s = headless_files
+    t_left = args["target_septal"].split(",")[0]
+    main = addon.cardiomap_addon.headless.pipeline.main
+    out = tmp_path / "moved.ply"
+    cases = {
+        "vertices": dict(septal=f"{n_s + 5},1"),                   # index beyond the mesh
+        "same boundary vertex": dict(target_septal=f"{t_left},{t_left}"),   # the same index twice
+        "boundary": dict(target=paths["closed"]),                   # an uncut target
+        "no such file": dict(detailed=str(tmp_path / "missing.ply")),
+    }
+    for words, change in cases.items():
+        code = main(_argv(args, out, **change))
+        captured = capsys.readouterr()
+        err = captured.err.strip().splitlines()
+        assert code == 1 and len(err) == 1 and words in err[0], (words, captured)
+        assert "Traceback" not in captured.out + captured.err
+        assert "frame of" not in captured.out          # checked before any heavy work
+        assert not out.exists()
+
+
+def test_headless_script_errors_and_blend_without_factory_objects(installed, headless_files,
+                                                                tmp_path):
+    args, paths, _ = headless_files
+    script = [sys.executable, str(ROOT / "examples" / "transfer_headless.py"), "--"]
+    bad = subprocess.run(script + _argv(args, tmp_path / "x.ply", target=paths["closed"]),
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode != 0
+    assert "Traceback" not in bad.stdout + bad.stderr
+    errors = [line for line in bad.stderr.splitlines() if "error:" in line]
+    assert len(errors) == 1 and "--target" in errors[0], bad.stderr
+    blend, png = tmp_path / "scene.blend", tmp_path / "scene.png"
+    good = subprocess.run(script + _argv(args, tmp_path / "moved.ply") +
+                          ["--blend", str(blend), "--render", str(png), "--samples", "1",
+                           "--resolution", "64x48"], capture_output=True, text=True, timeout=600)
+    assert good.returncode == 0, good.stdout + good.stderr
+    bpy.ops.wm.open_mainfile(filepath=str(blend))
+    names = set(bpy.data.objects.keys())
+    assert not names & {"Cube", "Light", "Camera"}, names
+    moved = next(ob for ob in bpy.data.objects if ob.cardiomap.result == 'TRANSFER')
+    target = bpy.data.objects["T"]
+    assert moved.name in bpy.data.objects and png.is_file()
+    slot = target.material_slots[0]                        # the target drawn translucent
+    assert slot.link == 'OBJECT' and slot.material.diffuse_color[3] < 0.5
+    assert not target.hide_render and not moved.hide_render

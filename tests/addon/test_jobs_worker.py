@@ -1,10 +1,6 @@
-"""The add-on as a well-made Blender tool: progress and ESC on long jobs, no stuck busy state,
-results selected and beside their source, warnings only when they mean something, landmarks
-that survive edits, clean headless errors, preferences."""
+"""The modal worker (jobs/worker.py): progress and ESC on long jobs, cancel callbacks, no stuck
+busy state (File > New during a job), progress lines in background mode, nothing half made."""
 
-import os
-import subprocess
-import sys
 import time
 import types
 
@@ -12,20 +8,7 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import (
-    FRAME,
-    MM_PER_UNIT,
-    REFERENCE_SIZE,
-    ROOT,
-    Event,
-    FakeWindowManager,
-    Hearts,
-    activate,
-    delete_vertex,
-    draw,
-    mesh_object,
-    scene_state,
-)
+from conftest import MM_PER_UNIT, Event, FakeWindowManager, Hearts, activate, scene_state
 
 N_BIG = 55_000                  # vertices of the large detailed mesh (the issue: >= 50 k)
 CANCEL_SECONDS = 0.5
@@ -183,256 +166,101 @@ def test_background_jobs_print_progress_lines(addon, core, capfd, monkeypatch):
     assert all(line.endswith(")") and "%" in line for line in lines)
 
 
-# --- results where the user looks ---------------------------------------------------------
-def _bounds(ob):
-    co = np.array([tuple(ob.matrix_world @ v.co) for v in ob.data.vertices])
-    co = co[np.all(np.isfinite(co), axis=1)]          # the engine's NaN for unmappable points
-    return co.min(0), co.max(0)
+def test_job_cancel_stops_build_and_keeps_nothing(addon, core):
+    worker = addon.cardiomap_addon.jobs.worker
+    V, F = core.synthetic.lv_ellipsoid(12.0, 11.0, 25.0, 5.0, 1.5)
+    left, right, _ = core.synthetic.lv_ellipsoid_landmarks(V, F)
+    seen = []
+
+    def compute(progress):
+        def spy(fraction, message):
+            seen.append(fraction)
+            progress(fraction, message)         # raises Cancelled once ESC was pressed
+            job.cancel()                        # ESC during the first step
+        return core.build_frame(V, F, "LV", (left, right), voxel_size=1.0,
+                                hemisphere_radius=3.0, progress=spy)
+
+    job = worker.Job(compute, lambda *a: pytest.fail("finish must not run"), "test build")
+    job.start()
+    job.join(60)
+    assert job.done and isinstance(job.error, core.Cancelled) and job.result is None
+    assert seen == [0.0, 0.02]                   # stopped at the next progress call
+    job2 = worker.Job(lambda progress: 42, None, "quick")
+    job2.start()
+    job2.join(10)
+    assert job2.result == 42 and job2.error is None
 
 
-def test_new_results_are_selected_active_and_beside_their_source(addon, core):
-    hearts = Hearts(core)
-    for op, source, kind in ((bpy.ops.cardiomap.map_to_reference, hearts.M, 'REFERENCE'),
-                             (bpy.ops.cardiomap.map_to_hemisphere, hearts.M, 'HEMISPHERE'),
-                             (bpy.ops.cardiomap.flatten_surface, hearts.S, 'FLAT')):
-        activate(source)
-        hearts.T.select_set(True)                   # an earlier selection: cleared
-        assert op() == {'FINISHED'}
-        ob = bpy.context.view_layer.objects.active
-        assert ob.cardiomap.result == kind and ob.cardiomap.source == source.name
-        assert list(bpy.context.selected_objects) == [ob]
-        lo, hi = _bounds(ob)
-        slo, shi = _bounds(source)
-        assert lo[0] > shi[0]                       # to the +x side, not overlapping
-        gap = lo[0] - shi[0]
-        assert gap < 0.5 * np.max(shi - slo)        # near it, not ~300 mm away
-        assert abs((lo[2] + hi[2]) / 2 - (slo[2] + shi[2]) / 2) < 1e-3
-        assert tuple(ob.rotation_euler) == (0, 0, 0) and tuple(ob.scale) == (1, 1, 1)
-        assert np.linalg.norm(ob.location) > 0      # the offset is in the transform ...
-    ref = next(o for o in bpy.data.objects if o.cardiomap.result == 'REFERENCE')
-    read = addon.cardiomap_addon.blender.bridge.read_point_attribute
-    xyd = np.column_stack([read(ref.data, n) for n in ("cardiomap_x", "cardiomap_y",
-                                                        "cardiomap_depth")])
-    local = np.array([tuple(v.co) for v in ref.data.vertices])
-    size = REFERENCE_SIZE
-    np.testing.assert_allclose(local, xyd * size / MM_PER_UNIT, atol=1e-4)   # ... not the data
-    activate(hearts.M)
-    assert bpy.ops.cardiomap.transfer() == {'FINISHED'}
-    moved = bpy.context.view_layer.objects.active
-    assert moved.cardiomap.result == 'TRANSFER' and list(bpy.context.selected_objects) == [moved]
-    assert moved.matrix_world == moved.matrix_world.Identity(4)    # inside the target
-    lo, hi = _bounds(moved)
-    tlo, thi = _bounds(hearts.T)
-    assert np.all(lo >= tlo - 0.2) and np.all(hi <= thi + 0.2), (lo, hi, tlo, thi)
+def _modal_operator(worker, compute, finished):
+    class Op(worker.JobOperator):
+        reports = []
+
+        def report(self, kind, text):
+            self.reports.append((set(kind), text))
+
+        def prepare(self, context):
+            return worker.Job(compute, lambda ctx, result: finished.append(result) or {'FINISHED'},
+                              "test job")
+    return Op()
 
 
-# --- warnings that mean something -----------------------------------------------------------
-DATA = ROOT / "data" / "cobiveco_geo2"
+def _run_modal(op, context, events=()):
+    assert op.start_modal(context) == {'RUNNING_MODAL'}
+    for event in events:
+        op.modal(context, event)
+    for _ in range(600):
+        result = op.modal(context, Event('TIMER'))
+        if result != {'RUNNING_MODAL'}:
+            return result
+        op._job.join(0.05)
+    raise AssertionError("job did not end")
 
 
-def test_clean_cobiveco_build_reports_no_warning(core, capfd):
-    V, F = core.read_mesh(str(DATA / "heart_endo_lv.ply"))[:2]
-    VR, FR = core.read_mesh(str(DATA / "heart_endo_rv.ply"))[:2]
-    i, j, _ = core.propose_rv_insertions(V, F, VR, FR)
-    left, right, _ = core.lv_septal_from_rv(V, F, VR[[i, j]])
-    bpy.context.scene.unit_settings.scale_length = 0.001
-    S = mesh_object("Cobiveco LV", V, F)
-    S.cardiomap.role, S.cardiomap.voxel_size = 'SURFACE', 1.5
-    S.cardiomap.septal_left, S.cardiomap.septal_right = int(left), int(right)
-    activate(S)
-    capfd.readouterr()
-    assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
-    out = capfd.readouterr().out
-    assert "frame built in" in out and "Warning" not in out, out
-    assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}      # reused: said so, as INFO
-    out = capfd.readouterr().out
-    assert "Info" in out and "reused" in out and "Warning" not in out, out
+def test_modal_job_reports_progress_and_finishes(addon):
+    import threading
+    import types
+    worker = addon.cardiomap_addon.jobs.worker
+    gate, finished = threading.Event(), []
+
+    def compute(progress):
+        progress(0.5, "half way")
+        gate.wait(10)
+        return 7
+
+    wm = FakeWindowManager()
+    context = types.SimpleNamespace(window=object(), window_manager=wm, workspace=None)
+    op = _modal_operator(worker, compute, finished)
+    assert op.start_modal(context) == {'RUNNING_MODAL'}
+    assert worker.busy()
+    for _ in range(100):                                  # until the job reported its progress
+        if op._job.fraction == 0.5:
+            break
+        op._job.join(0.02)
+    assert op.modal(context, Event('TIMER')) == {'RUNNING_MODAL'}
+    assert ("progress", 50) in wm.calls
+    assert op.modal(context, Event('MOUSEMOVE')) == {'PASS_THROUGH'}
+    gate.set()
+    op._job.join(10)
+    assert op.modal(context, Event('TIMER')) == {'FINISHED'}
+    assert finished == [7] and not worker.busy()
+    assert wm.calls[-2:] == ["timer_remove", "progress_end"]
 
 
-def test_frame_status_in_words_and_stale_after_a_setting(addon, core):
-    hearts = Hearts(core)
-    status = addon.cardiomap_addon.jobs.frame_requests.frame_status
-    lines, ok = status(bpy.context, hearts.S)
-    assert not ok and "No frame yet" in lines[0]
-    activate(hearts.S)
-    assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
-    lines, ok = status(bpy.context, hearts.S)
-    assert ok and "LV, 1 mm voxels" in lines[0] and "built" in lines[1] and "Cached" in lines[2]
-    assert lines[1].startswith(("built 20", "built earlier"))      # a date, not a hash
-    log = draw("CARDIOMAP_PT_frame", bpy.context)
-    assert ("label", lines[0]) in log and not any(len(t) == 8 for _, t in log if _ == "label")
-    hearts.S.cardiomap.voxel_size = 1.25                        # a changed setting: stale
-    lines, ok = status(bpy.context, hearts.S)
-    assert not ok and "Stale" in lines[-1]
-    hearts.S.cardiomap.voxel_size = FRAME["voxel_size"]
-    assert status(bpy.context, hearts.S)[1]
-    assert bpy.ops.cardiomap.clear_frame_cache() == {'FINISHED'}
-    lines, ok = status(bpy.context, hearts.S)                   # as the cache really is
-    assert not ok and "Not in the cache" in lines[-1]
+def test_modal_job_escape_cancels_and_keeps_nothing(addon, core):
+    import types
+    worker = addon.cardiomap_addon.jobs.worker
+    V, F = core.synthetic.lv_ellipsoid(12.0, 11.0, 25.0, 5.0, 1.5)
+    left, right, _ = core.synthetic.lv_ellipsoid_landmarks(V, F)
+    finished = []
 
+    def compute(progress):
+        return core.build_frame(V, F, "LV", (left, right), voxel_size=1.0,
+                                hemisphere_radius=3.0, progress=progress)
 
-def test_greyed_buttons_say_why(addon, core):
-    hearts = Hearts(core)
-    why = addon.cardiomap_addon.jobs.poll.why_not
-    bpy.ops.object.empty_add()
-    assert "Select a mesh" in why(bpy.context)
-    activate(hearts.M)
-    assert not bpy.ops.cardiomap.build_frame.poll()
-    assert "not a Bounding Surface" in why(bpy.context, role='SURFACE')
-    with pytest.raises(RuntimeError, match="not a Bounding Surface"):
-        bpy.ops.cardiomap.build_frame()          # Blender shows the poll message
-    bpy.context.scene.cardiomap.target = None
-    with pytest.raises(RuntimeError, match="Choose a Target"):
-        bpy.ops.cardiomap.transfer()
-    activate(hearts.S)
-    with pytest.raises(RuntimeError, match="Edit Mode"):
-        bpy.ops.cardiomap.set_landmark(landmark='APEX')
-
-
-# --- landmarks that survive edits -----------------------------------------------------------
-def test_deleting_vertices_never_moves_a_landmark_silently(addon, core, capfd):
-    hearts = Hearts(core)
-    S = hearts.S
-    s = S.cardiomap
-    left, right = s.septal_left, s.septal_right
-    pos = {a: tuple(S.data.vertices[getattr(s, a)].co) for a in ("septal_left", "septal_right")}
-    loop = core.boundary_loops(np.array([tuple(p.vertices) for p in S.data.polygons]))[0]
-    victim = int(min(v for v in loop if v < min(left, right) and abs(int(v) - left) > 3
-                     and abs(int(v) - right) > 3))
-    delete_vertex(S, victim)                   # renumbers every later vertex
-    overlay = addon.cardiomap_addon.ui.overlay
-    wrong = tuple(S.matrix_world @ S.data.vertices[left].co)     # another vertex now
-    assert wrong not in overlay.landmark_points(bpy.context.scene)[overlay.COLORS["septal_left"]]
-    activate(S)
-    capfd.readouterr()
-    assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
-    assert "followed its vertex" in capfd.readouterr().out
-    assert (s.septal_left, s.septal_right) == (left - 1, right - 1)
-    for a in ("septal_left", "septal_right"):   # the same vertices, by position
-        assert tuple(S.data.vertices[getattr(s, a)].co) == pos[a]
-    gone, kept = s.septal_left, s.septal_right
-    delete_vertex(S, gone)                     # the landmark's own vertex is gone
-    with pytest.raises(RuntimeError, match="septal left landmark.*no longer exist.*pick"):
-        bpy.ops.cardiomap.build_frame()
-    assert s.septal_left == -1 and s.septal_right == (kept - 1 if gone < kept else kept)
-    assert tuple(S.data.vertices[s.septal_right].co) == pos["septal_right"]
-
-
-# --- headless: clean errors, inputs checked first, render, no factory objects ----------------
-@pytest.fixture
-def headless_files(heart_files):
-    paths, septal_s, septal_t, n_s, _ = heart_files
-    args = dict(detailed=paths["M"], surface=paths["S"], septal=septal_s, target=paths["T"],
-                target_septal=septal_t)
-    return args, paths, n_s
-
-
-def _argv(args, out, **changes):
-    a = dict(args, **changes)
-    return ["transfer", "--detailed", a["detailed"], "--surface", a["surface"],
-            "--septal", a["septal"], "--target", a["target"], "--target-septal",
-            a["target_septal"], "--ventricle", "LV", "--voxel-size", "1.0", "--out", str(out)]
-
-
-def test_headless_bad_inputs_one_line_no_traceback(addon, headless_files, tmp_path, capsys):
-    args, paths, n_s = headless_files
-    t_left = args["target_septal"].split(",")[0]
-    main = addon.cardiomap_addon.headless.pipeline.main
-    out = tmp_path / "moved.ply"
-    cases = {
-        "vertices": dict(septal=f"{n_s + 5},1"),                   # index beyond the mesh
-        "same boundary vertex": dict(target_septal=f"{t_left},{t_left}"),   # the same index twice
-        "boundary": dict(target=paths["closed"]),                   # an uncut target
-        "no such file": dict(detailed=str(tmp_path / "missing.ply")),
-    }
-    for words, change in cases.items():
-        code = main(_argv(args, out, **change))
-        captured = capsys.readouterr()
-        err = captured.err.strip().splitlines()
-        assert code == 1 and len(err) == 1 and words in err[0], (words, captured)
-        assert "Traceback" not in captured.out + captured.err
-        assert "frame of" not in captured.out          # checked before any heavy work
-        assert not out.exists()
-
-
-def test_headless_script_errors_and_blend_without_factory_objects(installed, headless_files,
-                                                                tmp_path):
-    args, paths, _ = headless_files
-    script = [sys.executable, str(ROOT / "examples" / "transfer_headless.py"), "--"]
-    bad = subprocess.run(script + _argv(args, tmp_path / "x.ply", target=paths["closed"]),
-                         capture_output=True, text=True, timeout=300)
-    assert bad.returncode != 0
-    assert "Traceback" not in bad.stdout + bad.stderr
-    errors = [line for line in bad.stderr.splitlines() if "error:" in line]
-    assert len(errors) == 1 and "--target" in errors[0], bad.stderr
-    blend, png = tmp_path / "scene.blend", tmp_path / "scene.png"
-    good = subprocess.run(script + _argv(args, tmp_path / "moved.ply") +
-                          ["--blend", str(blend), "--render", str(png), "--samples", "1",
-                           "--resolution", "64x48"], capture_output=True, text=True, timeout=600)
-    assert good.returncode == 0, good.stdout + good.stderr
-    bpy.ops.wm.open_mainfile(filepath=str(blend))
-    names = set(bpy.data.objects.keys())
-    assert not names & {"Cube", "Light", "Camera"}, names
-    moved = next(ob for ob in bpy.data.objects if ob.cardiomap.result == 'TRANSFER')
-    target = bpy.data.objects["T"]
-    assert moved.name in bpy.data.objects and png.is_file()
-    slot = target.material_slots[0]                        # the target drawn translucent
-    assert slot.link == 'OBJECT' and slot.material.diffuse_color[3] < 0.5
-    assert not target.hide_render and not moved.hide_render
-
-
-# --- preferences ----------------------------------------------------------------------------
-def test_preferences_voxel_size_and_cache_eviction(addon, core, tmp_path):
-    """Default voxel size of surfaces that set none, eviction, another cache folder."""
-    pkg = addon.cardiomap_addon
-    prefs = pkg.blender.settings.preferences(bpy.context)
-    assert isinstance(prefs, bpy.types.AddonPreferences)
-    assert prefs.default_voxel_size == core.constants.DEFAULT_VOXEL_SIZE
-    prefs.default_voxel_size = 0.8
-    try:
-        bpy.ops.mesh.primitive_plane_add()
-        ob = bpy.context.active_object
-        ob.cardiomap.role = 'SURFACE'
-        settings = pkg.jobs.frame_requests.frame_settings(ob)
-        assert abs(settings.voxel_size - 0.8) < 1e-6          # not set on the surface: the default
-        ob.cardiomap.voxel_size = 1.5        # a 2 m plane (the scene's unit): lengths are mm
-        assert pkg.jobs.frame_requests.frame_settings(ob).voxel_size == 1.5
-    finally:
-        prefs.default_voxel_size = core.constants.DEFAULT_VOXEL_SIZE
-    folder = tmp_path / "frames"
-    folder.mkdir()
-    for k in range(4):                                  # 4 files of 1000 bytes, oldest first
-        path = folder / f"{k}.npz"
-        path.write_bytes(b"x" * 1000)
-        os.utime(path, (1000 + k, 1000 + k))
-    assert pkg.jobs.cache.evict(str(folder), 2500, keep=str(folder / "0.npz")) == 2
-    assert sorted(p.name for p in folder.iterdir()) == ["0.npz", "3.npz"]
-    prefs.cache_folder = str(tmp_path / "elsewhere")
-    try:
-        assert pkg.jobs.cache.frames_dir(bpy.context) == str(tmp_path / "elsewhere")
-        hearts = Hearts(core)
-        pkg.jobs.cache.clear_memory()
-        activate(hearts.S)
-        assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
-        assert os.listdir(tmp_path / "elsewhere") == [hearts.S.cardiomap.frame_key + ".npz"]
-    finally:
-        prefs.cache_folder = ""
-
-
-# --- extraction: the engine decides, its notes are reported ------------------------------------
-def test_extract_lets_the_engine_refuse_a_small_dilation_and_reports_notes(core, capfd):
-    V, F = core.synthetic.lv_ellipsoid(a=15, b=13, c=30, edge_length=1.5)
-    M = mesh_object("cup", core.synthetic.bumpy(V, F, amplitude=1.5), F)
-    bpy.context.scene.unit_settings.scale_length = 0.001
-    activate(M)
-    with pytest.raises(RuntimeError, match="dilation .* must be at least voxel_size"):
-        bpy.ops.cardiomap.extract_surface(voxel_size=1.0, dilation=0.5)
-    assert "cup surface" not in bpy.data.objects            # not silently raised to 1.0 mm
-    M2 = mesh_object("open cup", core.synthetic.bumpy(V, F, amplitude=1.5) + (0, 0, 8.0), F)
-    activate(M2)
-    capfd.readouterr()
-    assert bpy.ops.cardiomap.extract_surface(voxel_size=1.0, dilation=2.0) == {'FINISHED'}
-    new = bpy.context.view_layer.objects.active
-    assert new.name == "open cup surface" and list(bpy.context.selected_objects) == [new]
-    out = capfd.readouterr().out
-    assert "Info: Added open cup surface" in out
+    context = types.SimpleNamespace(window=object(), window_manager=FakeWindowManager(),
+                                    workspace=None)
+    op = _modal_operator(worker, compute, finished)
+    result = _run_modal(op, context, events=[Event('ESC', 'PRESS')])
+    assert result == {'CANCELLED'} and finished == []
+    assert any('INFO' in kind and "cancelled" in text for kind, text in op.reports)
+    assert isinstance(op._job.error, core.Cancelled) and not worker.busy()

@@ -4,7 +4,12 @@
 
 import bpy
 
-from conftest import ROOT, activate, import_ply
+from conftest import (
+    ROOT,
+    activate,
+    import_ply,
+    mesh_object,
+)
 
 COBIVECO = ROOT / "data" / "cobiveco_geo2"
 BIVME = ROOT / "data" / "bivme_patient1"
@@ -74,3 +79,31 @@ def test_shared_heart_prepare_validate_cut_and_landmarks_report_info_only(addon,
     assert "openings" in out and "% of the area" in out
     _surfaces(prepared["LV"], prepared["RV"])                         # with their openings
     _landmarks_and_frame(prepared["LV"], prepared["RV"], capfd)
+
+
+# --- warnings that mean something -----------------------------------------------------------
+def test_clean_cobiveco_build_reports_no_warning(addon, core, capfd, tmp_path):
+    V, F = core.read_mesh(str(COBIVECO / "heart_endo_lv.ply"))[:2]
+    VR, FR = core.read_mesh(str(COBIVECO / "heart_endo_rv.ply"))[:2]
+    i, j, _ = core.propose_rv_insertions(V, F, VR, FR)
+    left, right, _ = core.lv_septal_from_rv(V, F, VR[[i, j]])
+    bpy.context.scene.unit_settings.scale_length = 0.001
+    S = mesh_object("Cobiveco LV", V, F)
+    S.cardiomap.role, S.cardiomap.voxel_size = 'SURFACE', 1.5
+    S.cardiomap.septal_left, S.cardiomap.septal_right = int(left), int(right)
+    activate(S)
+    cache = addon.cardiomap_addon.jobs.cache
+    prefs = addon.cardiomap_addon.blender.settings.preferences(bpy.context)
+    prefs.cache_folder = str(tmp_path)          # an empty cache: the first build is a build,
+    cache.clear_memory()                        # whichever test built this frame before
+    try:
+        capfd.readouterr()
+        assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
+        out = capfd.readouterr().out
+        assert "frame built in" in out and "Warning" not in out, out
+        assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}      # reused: said so, as INFO
+        out = capfd.readouterr().out
+        assert "Info" in out and "reused" in out and "Warning" not in out, out
+    finally:
+        prefs.cache_folder = ""
+        cache.clear_memory()

@@ -1,4 +1,5 @@
-"""Operators on the small scene: results equal direct engine calls; inputs never change."""
+"""The Frame and Map panels' operators on the small scene (ops/frame.py, ops/mapping.py):
+results equal direct engine calls; inputs never change."""
 
 import os
 

@@ -20,7 +20,6 @@ DATA = ROOT / "data" / "cobiveco_geo2"
 PLACE = dict(scale=(0.1, 0.1, 0.1), rotation_euler=(0.4, -0.2, 1.0), location=(3.0, -1.0, 2.0))
 
 
-
 class Heart:
     """The Cobiveco LV and RV endocardia, imported with Blender's PLY importer, moved alike.
 

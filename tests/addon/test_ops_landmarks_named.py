@@ -1,10 +1,11 @@
-"""Named landmarks picked in Edit Mode steer Transfer; Add Cut Plane offers the consistent rules."""
+"""Named landmarks (ops/landmarks.py, blender/named_landmarks.py): picked in Edit Mode, they
+steer Transfer, follow their vertex through edits and are cleared with the other landmarks."""
 
 import bpy
 import numpy as np
 import pytest
 
-from conftest import FRAME, MM_PER_UNIT, Hearts, activate, delete_vertex, draw, in_edit_mode, world_mm
+from conftest import FRAME, MM_PER_UNIT, activate, delete_vertex, draw, in_edit_mode, world_mm
 
 
 def _name_vertex(ob, index, name):
@@ -162,21 +163,6 @@ def test_named_landmark_whose_vertex_is_deleted_is_cleared_not_moved(core, heart
     assert hearts.S.cardiomap.named_landmarks[0].vertex == -1
     with pytest.raises(RuntimeError, match="landmark 'mark' is not set.*pick it again"):
         bpy.ops.cardiomap.transfer()                    # still refused, never transferred without it
-
-
-@pytest.mark.parametrize("rule,kw", [("fraction", {"fraction": 0.6}), ("annulus", {"depth": 8.0})])
-def test_add_cut_plane_offers_the_consistent_rules(core, rule, kw):
-    hearts = Hearts(core, pick_landmarks=False)
-    activate(hearts.S)
-    assert bpy.ops.cardiomap.add_cut_plane(rule=rule, **kw) == {'FINISHED'}   # depth in mm
-    plane = hearts.S.cardiomap.cut_plane
-    M = np.array(plane.matrix_world)
-    mm = bpy.context.scene.unit_settings.scale_length * 1000.0
-    V = world_mm(hearts.S)
-    F = np.array([tuple(p.vertices) for p in hearts.S.data.polygons])
-    origin, normal = core.propose_base_plane(V, F, rule=rule, **kw)
-    np.testing.assert_allclose(M[:3, 3] * mm, origin, atol=1e-3)
-    np.testing.assert_allclose(M[:3, 2] / np.linalg.norm(M[:3, 2]), normal, atol=1e-5)
 
 
 def test_clear_landmarks_clears_the_named_ones_too(core, hearts):

@@ -7,11 +7,11 @@ on the same frames and a report line says how far apart the surfaces were before
 
 import bpy
 import numpy as np
-import test_ops_map_sequence as test_sequence
+import test_ops_map_sequence
 
 from conftest import MM_PER_UNIT, activate, draw, snapshot, world_mm
 
-beating = test_sequence.beating     # the fixture: three frames of one template, in a Frames collection
+beating = test_ops_map_sequence.beating   # the fixture: three frames of one template in a Frames collection
 
 
 def _result(kind):

@@ -1,11 +1,18 @@
-"""Panels are cheap to draw: the Frame panel hashes the surface once per change, not per redraw."""
+"""The sidebar panels (ui/panels.py): they draw for each kind of object, the Frame panel says
+its frame's status in words, and it is cheap to draw (the surface hashed once per change)."""
 
 import statistics
 import time
 
 import bpy
 
-from conftest import FRAME, Hearts, activate, draw, mesh_object
+from conftest import (
+    FRAME,
+    Hearts,
+    activate,
+    draw,
+    mesh_object,
+)
 
 
 def _verdict(log):
@@ -85,3 +92,54 @@ def test_frame_panel_follows_builds_settings_edits_and_the_cache(addon, core):
     bpy.context.view_layer.update()
     assert bpy.ops.cardiomap.clear_frame_cache() == {'FINISHED'}      # the cache, each draw
     assert _verdict(draw("CARDIOMAP_PT_frame", bpy.context))[0].startswith("Not in the cache")
+
+
+def test_frame_status_in_words_and_stale_after_a_setting(addon, core):
+    hearts = Hearts(core)
+    status = addon.cardiomap_addon.jobs.frame_requests.frame_status
+    lines, ok = status(bpy.context, hearts.S)
+    assert not ok and "No frame yet" in lines[0]
+    activate(hearts.S)
+    assert bpy.ops.cardiomap.build_frame() == {'FINISHED'}
+    lines, ok = status(bpy.context, hearts.S)
+    assert ok and "LV, 1 mm voxels" in lines[0] and "built" in lines[1] and "Cached" in lines[2]
+    assert lines[1].startswith(("built 20", "built earlier"))      # a date, not a hash
+    log = draw("CARDIOMAP_PT_frame", bpy.context)
+    assert ("label", lines[0]) in log and not any(len(t) == 8 for _, t in log if _ == "label")
+    hearts.S.cardiomap.voxel_size = 1.25                        # a changed setting: stale
+    lines, ok = status(bpy.context, hearts.S)
+    assert not ok and "Stale" in lines[-1]
+    hearts.S.cardiomap.voxel_size = FRAME["voxel_size"]
+    assert status(bpy.context, hearts.S)[1]
+    assert bpy.ops.cardiomap.clear_frame_cache() == {'FINISHED'}
+    lines, ok = status(bpy.context, hearts.S)                   # as the cache really is
+    assert not ok and "Not in the cache" in lines[-1]
+
+
+PANELS = ["CARDIOMAP_PT_main", "CARDIOMAP_PT_landmarks", "CARDIOMAP_PT_frame", "CARDIOMAP_PT_map",
+          "CARDIOMAP_PT_prepare"]
+
+
+def test_panels_draw_for_each_kind_of_object(core):
+    hearts = Hearts(core)
+    bpy.ops.object.empty_add()
+    logs = {}
+    for ob in (hearts.S, hearts.M, bpy.context.active_object):
+        activate(ob)
+        logs[ob.name] = {p: draw(p, bpy.context) for p in PANELS}
+    assert ("label", "Select a mesh object") in logs["Empty"]["CARDIOMAP_PT_main"]
+    assert logs["S"]["CARDIOMAP_PT_map"] is None and logs["M"]["CARDIOMAP_PT_frame"] is None
+    assert ("operator", "cardiomap.build_frame") in logs["S"]["CARDIOMAP_PT_frame"]
+    assert ("operator", "cardiomap.transfer") in logs["M"]["CARDIOMAP_PT_map"]
+    assert ("operator", "cardiomap.extract_surface") in logs["M"]["CARDIOMAP_PT_prepare"]
+    assert ("operator", "cardiomap.validate_surface") in logs["S"]["CARDIOMAP_PT_prepare"]
+    left = hearts.landmarks_S[0]
+    assert ("label", f"Septal left (inferior insertion): vertex {left}") in \
+        logs["S"]["CARDIOMAP_PT_landmarks"]
+    activate(hearts.S)                          # Edit Mode shows the landmark buttons
+    bpy.ops.object.mode_set(mode='EDIT')
+    try:
+        log = draw("CARDIOMAP_PT_landmarks", bpy.context)
+    finally:
+        bpy.ops.object.mode_set(mode='OBJECT')
+    assert log.count(("operator", "cardiomap.set_landmark")) == 3

@@ -1,38 +1,10 @@
-"""Panels draw, the .blend keeps landmarks and results, jobs cancel cleanly."""
+"""The properties (ui/props.py) survive a .blend save and reload (landmarks, results); the
+viewport overlay (ui/overlay.py) draws the landmarks."""
 
 import bpy
 import numpy as np
-import pytest
 
-from conftest import Event, FakeWindowManager, Hearts, activate, draw
-
-PANELS = ["CARDIOMAP_PT_main", "CARDIOMAP_PT_landmarks", "CARDIOMAP_PT_frame", "CARDIOMAP_PT_map",
-          "CARDIOMAP_PT_prepare"]
-
-
-def test_panels_draw_for_each_kind_of_object(core):
-    hearts = Hearts(core)
-    bpy.ops.object.empty_add()
-    logs = {}
-    for ob in (hearts.S, hearts.M, bpy.context.active_object):
-        activate(ob)
-        logs[ob.name] = {p: draw(p, bpy.context) for p in PANELS}
-    assert ("label", "Select a mesh object") in logs["Empty"]["CARDIOMAP_PT_main"]
-    assert logs["S"]["CARDIOMAP_PT_map"] is None and logs["M"]["CARDIOMAP_PT_frame"] is None
-    assert ("operator", "cardiomap.build_frame") in logs["S"]["CARDIOMAP_PT_frame"]
-    assert ("operator", "cardiomap.transfer") in logs["M"]["CARDIOMAP_PT_map"]
-    assert ("operator", "cardiomap.extract_surface") in logs["M"]["CARDIOMAP_PT_prepare"]
-    assert ("operator", "cardiomap.validate_surface") in logs["S"]["CARDIOMAP_PT_prepare"]
-    left = hearts.landmarks_S[0]
-    assert ("label", f"Septal left (inferior insertion): vertex {left}") in \
-        logs["S"]["CARDIOMAP_PT_landmarks"]
-    activate(hearts.S)                          # Edit Mode shows the landmark buttons
-    bpy.ops.object.mode_set(mode='EDIT')
-    try:
-        log = draw("CARDIOMAP_PT_landmarks", bpy.context)
-    finally:
-        bpy.ops.object.mode_set(mode='OBJECT')
-    assert log.count(("operator", "cardiomap.set_landmark")) == 3
+from conftest import Hearts, activate
 
 
 def test_landmark_overlay_points(addon, core):
@@ -67,103 +39,3 @@ def test_blend_round_trip_keeps_landmarks_and_results(addon, core, tmp_path):
     np.testing.assert_array_equal(read(result.data, "cardiomap_depth"), depth)
     activate(M)                                 # the frames come from the cache now
     assert bpy.ops.cardiomap.map_to_reference() == {'FINISHED'}
-
-
-def test_job_cancel_stops_build_and_keeps_nothing(addon, core):
-    worker = addon.cardiomap_addon.jobs.worker
-    V, F = core.synthetic.lv_ellipsoid(12.0, 11.0, 25.0, 5.0, 1.5)
-    left, right, _ = core.synthetic.lv_ellipsoid_landmarks(V, F)
-    seen = []
-
-    def compute(progress):
-        def spy(fraction, message):
-            seen.append(fraction)
-            progress(fraction, message)         # raises Cancelled once ESC was pressed
-            job.cancel()                        # ESC during the first step
-        return core.build_frame(V, F, "LV", (left, right), voxel_size=1.0,
-                                hemisphere_radius=3.0, progress=spy)
-
-    job = worker.Job(compute, lambda *a: pytest.fail("finish must not run"), "test build")
-    job.start()
-    job.join(60)
-    assert job.done and isinstance(job.error, core.Cancelled) and job.result is None
-    assert seen == [0.0, 0.02]                   # stopped at the next progress call
-    job2 = worker.Job(lambda progress: 42, None, "quick")
-    job2.start()
-    job2.join(10)
-    assert job2.result == 42 and job2.error is None
-
-
-def _modal_operator(worker, compute, finished):
-    class Op(worker.JobOperator):
-        reports = []
-
-        def report(self, kind, text):
-            self.reports.append((set(kind), text))
-
-        def prepare(self, context):
-            return worker.Job(compute, lambda ctx, result: finished.append(result) or {'FINISHED'},
-                              "test job")
-    return Op()
-
-
-def _run_modal(op, context, events=()):
-    assert op.start_modal(context) == {'RUNNING_MODAL'}
-    for event in events:
-        op.modal(context, event)
-    for _ in range(600):
-        result = op.modal(context, Event('TIMER'))
-        if result != {'RUNNING_MODAL'}:
-            return result
-        op._job.join(0.05)
-    raise AssertionError("job did not end")
-
-
-def test_modal_job_reports_progress_and_finishes(addon):
-    import threading
-    import types
-    worker = addon.cardiomap_addon.jobs.worker
-    gate, finished = threading.Event(), []
-
-    def compute(progress):
-        progress(0.5, "half way")
-        gate.wait(10)
-        return 7
-
-    wm = FakeWindowManager()
-    context = types.SimpleNamespace(window=object(), window_manager=wm, workspace=None)
-    op = _modal_operator(worker, compute, finished)
-    assert op.start_modal(context) == {'RUNNING_MODAL'}
-    assert worker.busy()
-    for _ in range(100):                                  # until the job reported its progress
-        if op._job.fraction == 0.5:
-            break
-        op._job.join(0.02)
-    assert op.modal(context, Event('TIMER')) == {'RUNNING_MODAL'}
-    assert ("progress", 50) in wm.calls
-    assert op.modal(context, Event('MOUSEMOVE')) == {'PASS_THROUGH'}
-    gate.set()
-    op._job.join(10)
-    assert op.modal(context, Event('TIMER')) == {'FINISHED'}
-    assert finished == [7] and not worker.busy()
-    assert wm.calls[-2:] == ["timer_remove", "progress_end"]
-
-
-def test_modal_job_escape_cancels_and_keeps_nothing(addon, core):
-    import types
-    worker = addon.cardiomap_addon.jobs.worker
-    V, F = core.synthetic.lv_ellipsoid(12.0, 11.0, 25.0, 5.0, 1.5)
-    left, right, _ = core.synthetic.lv_ellipsoid_landmarks(V, F)
-    finished = []
-
-    def compute(progress):
-        return core.build_frame(V, F, "LV", (left, right), voxel_size=1.0,
-                                hemisphere_radius=3.0, progress=progress)
-
-    context = types.SimpleNamespace(window=object(), window_manager=FakeWindowManager(),
-                                    workspace=None)
-    op = _modal_operator(worker, compute, finished)
-    result = _run_modal(op, context, events=[Event('ESC', 'PRESS')])
-    assert result == {'CANCELLED'} and finished == []
-    assert any('INFO' in kind and "cancelled" in text for kind, text in op.reports)
-    assert isinstance(op._job.error, core.Cancelled) and not worker.busy()
