@@ -1,1 +1,1 @@
-"""The Blender side of the bridge: bpy data <-> numpy arrays in mm, selection, landmarks, results."""
+"""Blender data <-> numpy arrays in mm: units, settings, selection, landmarks, results, messages, renders."""

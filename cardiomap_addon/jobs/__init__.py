@@ -1,1 +1,1 @@
-"""Work handed off by operators: the frame requests, the frame cache, the modal worker."""
+"""What operators hand off: frame requests, the frame cache, the modal worker, poll reasons."""

@@ -129,8 +129,7 @@ class CARDIOMAP_OT_set_landmark(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return poll(cls, context, why_not(context, role='SURFACE',
-                                                              modes=('EDIT_MESH',)))
+        return poll(cls, context, why_not(context, role='SURFACE', modes=('EDIT_MESH',)))
 
     def execute(self, context):
         ob = context.edit_object
@@ -222,8 +221,7 @@ class CARDIOMAP_OT_add_named_landmark(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return poll(cls, context, why_not(context, role='SURFACE',
-                                                              modes=('EDIT_MESH',)))
+        return poll(cls, context, why_not(context, role='SURFACE', modes=('EDIT_MESH',)))
 
     def invoke(self, context, event):
         return context.window_manager.invoke_props_dialog(self)

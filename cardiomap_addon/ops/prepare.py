@@ -262,8 +262,7 @@ class CARDIOMAP_OT_extract_surface(worker.JobOperator, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return poll(cls, context, why_not(context, modes=('OBJECT',),
-                                                              idle=True))
+        return poll(cls, context, why_not(context, modes=('OBJECT',), idle=True))
 
     def prepare(self, context):
         ob = context.active_object
