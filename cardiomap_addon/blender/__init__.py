@@ -1,0 +1,1 @@
+"""Blender data <-> numpy arrays in mm: units, settings, selection, landmarks, results, messages, renders."""
