@@ -10,13 +10,24 @@ Command line: ``python -m core.cohort run|atlas ...`` (see :mod:`.__main__`).  D
 matplotlib are optional dependencies of this room only, imported when used.
 """
 
-from .atlas import DEPTH_BANDS, Atlas, build_atlas, group_ratio, load_atlas, write_blender_meshes
+from .atlas import (
+    DEPTH_BANDS,
+    Atlas,
+    AtlasMesh,
+    atlas_meshes,
+    atlas_title,
+    build_atlas,
+    group_ratio,
+    load_atlas,
+    write_blender_meshes,
+)
 from .cli import main
 from .heart import estimate_bytes, heart_key, map_heart
 from .manifest import REQUIRED_COLUMNS, HeartSpec, read_manifest
-from .picture import plot_atlas
+from .picture import plot_atlas, write_bullseyes
 from .runner import CohortRun, run_cohort
 
 __all__ = ["HeartSpec", "read_manifest", "REQUIRED_COLUMNS", "map_heart", "heart_key",
            "estimate_bytes", "CohortRun", "run_cohort", "Atlas", "build_atlas", "load_atlas",
-           "group_ratio", "write_blender_meshes", "DEPTH_BANDS", "plot_atlas", "main"]
+           "group_ratio", "write_blender_meshes", "atlas_meshes", "AtlasMesh", "atlas_title", "DEPTH_BANDS",
+           "plot_atlas", "write_bullseyes", "main"]

@@ -28,8 +28,8 @@ from ..io import read_mesh, write_mesh
 from ..io._common import open_npz
 from ._regions import MEASURES, segment_labels_of
 
-__all__ = ["Atlas", "build_atlas", "load_atlas", "group_ratio", "write_blender_meshes",
-           "DEPTH_BANDS", "QUANTILES"]
+__all__ = ["Atlas", "AtlasMesh", "build_atlas", "load_atlas", "group_ratio", "atlas_meshes",
+           "atlas_title", "write_blender_meshes", "DEPTH_BANDS", "QUANTILES"]
 
 DEPTH_BANDS = (0.0, 0.05, 0.1, 0.2, 0.4, 1.0)
 """Default depth bands (normalized depth d: 0 on S, 1 on H)."""
@@ -246,18 +246,45 @@ def _boxes(lo, hi):
     return V.reshape(-1, 3), F
 
 
-def write_blender_meshes(atlas, prefix, min_fraction=0.05):
-    """Write ``<prefix>_flat.ply`` and ``<prefix>_volume.ply`` (importable into Blender).
+@dataclass(frozen=True)
+class AtlasMesh:
+    """One mesh of an atlas (:func:`atlas_meshes`), in the reference frame's coordinates.
+
+    Attributes
+    ----------
+    name : str, ``"flat"`` or ``"volume"``
+    V : (n, 3) float, x, y on the unit disk (half disk for an RV), z = depth d
+    F : (m, 3) int
+    point_data : dict {name: (n,) array}, the atlas values per vertex and its colour
+        (``red``, ``green``, ``blue``, uint8)
+    legend : tuple of str, what the colour and each value mean (one line each)
+    """
+    name: str
+    V: np.ndarray
+    F: np.ndarray
+    point_data: dict
+    legend: tuple
+
+
+RAMP_TEXT = "0 dark blue, 0.5 teal, 1 yellow (grey: no value)"
+"""The colours of :func:`_ramp` in words (for legends)."""
+
+
+def atlas_title(atlas):
+    """One line naming the atlas: ventricle, hearts, bins and depth bands."""
+    bands = ", ".join(f"[{a:g}, {b:g})" for a, b in zip(atlas.bands[:-1], atlas.bands[1:]))
+    return (f"{atlas.ventricle} atlas of {len(atlas.ids)} hearts, {len(atlas.xedges) - 1} x "
+            f"{len(atlas.yedges) - 1} bins, depth bands d in {bands}")
+
+
+def atlas_meshes(atlas, min_fraction=0.05):
+    """The atlas as meshes -> [:class:`AtlasMesh`] (flat, then volume when a cell qualifies).
 
     * flat: one quad per bin of the domain at z = 0 (unit disk / half disk), coloured by the
       fraction of hearts with material at any depth; vertex properties ``fraction_any``,
       ``depth_mean``, ``depth_sd``, ``n_material`` and ``fraction_band<k>``;
     * volume: one box per (bin, depth band) with ``fraction >= min_fraction``, in the unit
       cylinder (z = depth), coloured by that fraction; vertex property ``fraction``.
-
-    Returns
-    -------
-    (flat_path, volume_path) : str
     """
     xe, ye, b = atlas.xedges, atlas.yedges, atlas.bands
     I, J = np.nonzero(atlas.in_domain)
@@ -273,17 +300,38 @@ def write_blender_meshes(atlas, prefix, min_fraction=0.05):
     col = _ramp(cells["fraction_any"])
     pd = {k: np.repeat(v, 4) for k, v in cells.items()}
     pd.update(red=np.repeat(col[:, 0], 4), green=np.repeat(col[:, 1], 4), blue=np.repeat(col[:, 2], 4))
-    flat = f"{os.fspath(prefix)}_flat.ply"
-    write_mesh(flat, V, F, point_data=pd)
+    bands = [f"fraction_band{k}: share of hearts with material at d in [{b[k]:g}, {b[k + 1]:g})"
+             for k in range(len(b) - 1)]
+    out = [AtlasMesh("flat", V, F, pd, (
+        f"flat: one square per bin of the {'disk' if atlas.ventricle == 'LV' else 'half disk'}; "
+        f"colour = share of hearts with trabecular material at any depth: {RAMP_TEXT}",
+        "fraction_any: that share; n_material: hearts with material in the bin",
+        "depth_mean, depth_sd: the depth extent d of the material (mean, sd over those hearts)",
+        *bands))]
     I, J, K = np.nonzero((atlas.fraction >= min_fraction) & atlas.in_domain[:, :, None])
-    volume = f"{os.fspath(prefix)}_volume.ply"
     if len(I):
         BV, BF = _boxes(np.column_stack([xe[I], ye[J], b[K]]),
                         np.column_stack([xe[I + 1], ye[J + 1], b[K + 1]]))
         frac = atlas.fraction[I, J, K]
         col = np.repeat(_ramp(frac), 8, axis=0)
-        write_mesh(volume, BV, BF, point_data=dict(fraction=np.repeat(frac, 8), red=col[:, 0],
-                                                   green=col[:, 1], blue=col[:, 2]))
-    else:
-        volume = None
-    return flat, volume
+        out.append(AtlasMesh("volume", BV, BF, dict(fraction=np.repeat(frac, 8), red=col[:, 0],
+                                                    green=col[:, 1], blue=col[:, 2]), (
+            f"volume: one box per bin and depth band (z = d) where at least {min_fraction:g} of the "
+            f"hearts have material; colour = that share: {RAMP_TEXT}",
+            "fraction: that share")))
+    return out
+
+
+def write_blender_meshes(atlas, prefix, min_fraction=0.05):
+    """Write ``<prefix>_flat.ply`` and ``<prefix>_volume.ply`` (importable into Blender): the
+    meshes of :func:`atlas_meshes`, their values as extra vertex properties.
+
+    Returns
+    -------
+    (flat_path, volume_path) : str (volume_path None when no cell reaches ``min_fraction``)
+    """
+    paths = {"flat": f"{os.fspath(prefix)}_flat.ply", "volume": None}
+    for mesh in atlas_meshes(atlas, min_fraction):
+        paths[mesh.name] = f"{os.fspath(prefix)}_{mesh.name}.ply"
+        write_mesh(paths[mesh.name], mesh.V, mesh.F, point_data=mesh.point_data)
+    return paths["flat"], paths["volume"]

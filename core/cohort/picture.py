@@ -5,7 +5,7 @@ matplotlib is an optional dependency of the cohort tool (imported here only).
 
 import numpy as np
 
-from ..analysis import bullseye
+from ..analysis import bullseye, rv_partition
 from ..errors import InputError
 from ._regions import partition
 
@@ -91,16 +91,16 @@ def plot_atlas(atlas, path, title=None):
 
 
 def write_bullseyes(atlas, stem):
-    """LV: one bull's-eye PNG per measure (mean across hearts), drawn by :func:`core.analysis.bullseye`.
+    """One bull's-eye PNG per measure (mean across hearts), drawn by :func:`core.analysis.bullseye`
+    (an RV atlas on the RV half disk, its 6 regions).
 
-    Returns the paths written (``<stem>_bullseye_<measure>.png``); none for an RV atlas.
+    Returns the paths written (``<stem>_bullseye_<measure>.png``).
     """
-    if atlas.ventricle != "LV":
-        return []
+    part = rv_partition() if atlas.ventricle == "RV" else None
     out = []
     for j, name in enumerate(atlas.measures):
         path = f"{stem}_bullseye_{name}.png"
         bullseye({int(k): float(v) for k, v in zip(atlas.segments, atlas.stats[:, j, 0])}, path,
-                 title=f"{name}: mean of {len(atlas.ids)} hearts")
+                 title=f"{name}: mean of {len(atlas.ids)} hearts", partition=part)
         out.append(path)
     return out

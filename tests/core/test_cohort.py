@@ -344,6 +344,39 @@ def test_atlas_where_blender_meshes_and_picture(cohort, tmp_path):
         assert os.path.getsize(tmp_path / f"b_bullseye_{name}.png") > 1000
 
 
+def test_atlas_meshes_are_the_blender_plys_with_a_legend(cohort, tmp_path):
+    _, clean, _ = cohort
+    atlas = build_atlas(clean, bins=16)
+    meshes = core.cohort.atlas_meshes(atlas)
+    assert [m.name for m in meshes] == ["flat", "volume"]
+    paths = write_blender_meshes(atlas, str(tmp_path / "atlas"))
+    for mesh, path in zip(meshes, paths):
+        V, F, pd = core.read_mesh(path, return_point_data=True)
+        np.testing.assert_allclose(V, mesh.V, atol=1e-6)
+        np.testing.assert_array_equal(F, mesh.F)
+        assert set(pd) == set(mesh.point_data)
+        for key, values in mesh.point_data.items():
+            np.testing.assert_allclose(pd[key], values, atol=1e-6, equal_nan=True)
+        assert mesh.legend and all(isinstance(line, str) for line in mesh.legend)
+    assert any("fraction_band0" in line and "[0, 0.05)" in line for line in meshes[0].legend)
+    assert "at least 0.05 of the hearts" in meshes[1].legend[0]
+    assert core.cohort.atlas_title(atlas).startswith("LV atlas of 4 hearts, 16 x 16 bins")
+
+
+def test_rv_atlas_bullseyes_on_the_rv_half_disk(tmp_path):
+    segments = np.arange(1, 7)
+    stats = np.zeros((6, 1, 7))
+    stats[:, 0, 0] = np.arange(6.0)
+    rv = core.cohort.Atlas(**{**{k: np.zeros(1) for k in core.cohort.Atlas.__dataclass_fields__},
+                              "ventricle": "RV", "ids": np.array(["a", "b"]), "segments": segments,
+                              "measures": np.array(["density"]), "stats": stats})
+    (path,) = core.cohort.write_bullseyes(rv, str(tmp_path / "rv"))
+    direct = str(tmp_path / "direct.png")
+    core.bullseye(dict(zip(range(1, 7), np.arange(6.0))), direct, title="density: mean of 2 hearts",
+                  partition=core.rv_partition())
+    assert open(path, "rb").read() == open(direct, "rb").read()
+
+
 def test_atlas_refuses_an_unfinished_run(tmp_path):
     os.makedirs(tmp_path / "hearts")
     with pytest.raises(InputError, match="no finished cohort run"):
