@@ -24,7 +24,7 @@ from .selection import activate
 
 __all__ = ["COLLECTION", "MATERIAL", "ATTRIBUTES", "result_collection", "depth_material",
            "node_material", "new_result_object", "add_object", "world_bounds", "place_beside",
-           "GAP_FRACTION", "COLUMNS", "MEASURES_KEY", "stored_measures"]
+           "GAP_FRACTION", "COLUMNS", "MEASURES_KEY", "stored_measures", "ATLAS_LEGEND"]
 
 GAP_FRACTION = 0.25      # space between a result placed beside its source and the source (x its size)
 
@@ -140,6 +140,7 @@ def new_result_object(context, name, mesh, kind, source, coords, flags, beside=N
     return ob
 
 
+ATLAS_LEGEND = "cardiomap_atlas_legend"      # ID property of an imported atlas mesh: its legend
 MEASURES_KEY = "cardiomap_measures"          # ID property: JSON rows of the last measures
 COLUMNS = [("vertices", "Vertices", "Vertex count of M", ""),      # (key, label, description, units)
            ("area_mm2", "Area", "Surface area of M", "mm²"),

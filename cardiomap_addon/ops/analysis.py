@@ -23,6 +23,7 @@ import os
 
 import bpy
 import numpy as np
+from bpy.props import FloatProperty
 
 from ...core import (
     InputError,
@@ -34,17 +35,17 @@ from ...core import (
     rv_partition,
     segment_measures,
 )
-from ..blender import bridge, results
+from ..blender import bridge, nodes, results
+from ..blender.images import load_image
+from ..blender.nodes import SEGMENT_COLOR
 from ..blender.results import COLUMNS, MEASURES_KEY, stored_measures
 from ..blender.selection import labelable
 from ..jobs import worker
 from ..jobs.frame_requests import frame_request
 from ..jobs.poll import poll, why_not
 
-__all__ = ["CLASSES", "SEGMENT_MATERIAL"]
+__all__ = ["CLASSES"]
 
-SEGMENT_MATERIAL = "CardioMap Segments"
-SEGMENT_COLOR = "cardiomap_segment_color"
 def _settings(context):
     return context.scene.cardiomap_analysis
 
@@ -89,6 +90,9 @@ def _write_atomically(path, write):
         raise InputError(_folder_error(os.path.dirname(path), exc)) from None
 
 
+IMAGE_RULE = "cardiomap_sector_rule"       # image ID property: the sector rule of the picture
+
+
 def partition_key(ventricle, sectors):
     """The partition as it appears in file and image names: AHA-landmarks, AHA-equal or RV-6."""
     return "RV-6" if ventricle == "RV" else f"AHA-{sectors}"
@@ -103,29 +107,6 @@ def sector_rule(ventricle, sectors):
     if sectors == "equal":
         return "AHA sectors: six equal 60° sectors from the mid septum"
     return "AHA sectors: landmark rule (septal segments between the RV insertions)"
-
-
-IMAGE_RULE = "cardiomap_sector_rule"       # image ID property: the sector rule of the picture
-
-
-def load_image(context, path, name, rule):
-    """Load the PNG at ``path`` as the packed image datablock ``name`` (replacing an older one of
-    that name everywhere it is used) and show it in every Image Editor of the screen."""
-    old = bpy.data.images.get(name)
-    img = bpy.data.images.load(path, check_existing=False)
-    img.pack()                                   # kept inside the .blend: survives save and reopen
-    if old is not None:
-        old.user_remap(img)
-        bpy.data.images.remove(old)
-    img.name = name
-    img.use_fake_user = True                     # saved even when no Image Editor shows it
-    img[IMAGE_RULE] = rule
-    shown = 0
-    for area in (context.screen.areas if context.screen else ()):
-        if area.type == 'IMAGE_EDITOR':
-            area.spaces.active.image = img
-            shown += 1
-    return img, shown
 
 
 def _surface_of(context, ob):
@@ -150,24 +131,6 @@ def _request(context):
     ob = context.active_object
     st = _settings(context)
     return ob, frame_request(context, _surface_of(context, ob)), st.sectors, int(st.layer_bands)
-
-
-def segment_material():
-    """The material showing ``cardiomap_segment_color`` (created once)."""
-    mat = bpy.data.materials.get(SEGMENT_MATERIAL)
-    if mat is not None:
-        return mat
-    mat, bsdf = results.node_material(SEGMENT_MATERIAL)
-    nodes, links = mat.node_tree.nodes, mat.node_tree.links
-    attr = nodes.new("ShaderNodeAttribute")
-    attr.attribute_type = 'GEOMETRY'
-    attr.attribute_name = SEGMENT_COLOR
-    attr.location = (-400, 300)
-    links.new(attr.outputs["Color"], bsdf.inputs["Base Color"])
-    bsdf.inputs["Roughness"].default_value = 1.0          # matte: the colours read as they are
-    if "Specular IOR Level" in bsdf.inputs:
-        bsdf.inputs["Specular IOR Level"].default_value = 0.0
-    return mat
 
 
 def _face_labels(me, seg):
@@ -202,8 +165,19 @@ def _write_labels(ob, seg, lay):
         me.color_attributes.remove(old)
     col = me.color_attributes.new(SEGMENT_COLOR, 'FLOAT_COLOR', 'CORNER')
     col.data.foreach_set("color", rgba.astype(np.float32).ravel())
-    me.materials.clear()
-    me.materials.append(segment_material())
+    me.color_attributes.active_color = col          # what Solid view's Color > Attribute shows
+    return nodes.show_segments(me)
+
+
+DEPTH_OFFSET_SHARE = 0.02     # Add Depth Geometry Nodes: offset at d = 1 / the mesh's size (a look)
+
+MATERIAL_NOTE = {
+    "assigned": "it shows the CardioMap Segments material",
+    "present": "its CardioMap Segments material shows them where it is assigned",
+    "added": "its own materials are kept; CardioMap Segments was added as one more material slot "
+             "(assign it, or see them with Solid shading, Color: Attribute, or Add Depth Geometry "
+             "Nodes with Material CardioMap Segments)",
+}
 
 
 def _polllabelable(cls, context):
@@ -263,11 +237,12 @@ class CARDIOMAP_OT_label_segments(worker.JobOperator, bpy.types.Operator):
             target = bpy.data.objects.get(name)
             if target is None:
                 raise InputError(f"{name} was removed while it was being labelled")
-            _write_labels(target, seg, lay)
+            shown = _write_labels(target, seg, lay)
             target["cardiomap_segments"] = json.dumps({str(k): v for k, v in names.items()})
             found = len(set(seg.tolist()) - {0})
             self.report({'INFO'}, f"{name}: {found} of {len(names)} segments and "
-                                  f"{len(set(lay.tolist()) - {0})} layers labelled")
+                                  f"{len(set(lay.tolist()) - {0})} layers labelled; "
+                                  f"{MATERIAL_NOTE[shown]}")
             return {'FINISHED'}
 
         return worker.Job(compute, finish, f"{self.bl_label}: {name}")
@@ -361,7 +336,7 @@ class CARDIOMAP_OT_bullseye(bpy.types.Operator):
             self.report({'ERROR'}, str(exc))
             return {'CANCELLED'}
         ob["cardiomap_bullseye"] = path
-        img, shown = load_image(context, path, f"{ob.name} {key} {st.column}", rule)
+        img, shown = load_image(context, path, f"{ob.name} {key} {st.column}", {IMAGE_RULE: rule})
         where = "shown in the Image Editor" if shown else "open an Image Editor to see it"
         self.report({'INFO'}, f"Wrote {path}; image {img.name!r} packed in the .blend ({where})")
         return {'FINISHED'}
@@ -397,7 +372,7 @@ class CARDIOMAP_OT_flat_map(worker.JobOperator, bpy.types.Operator):
 
         def finish(context, result):
             path, key, rule = result
-            img, shown = load_image(context, path, f"{surface} {key} flat segments", rule)
+            img, shown = load_image(context, path, f"{surface} {key} flat segments", {IMAGE_RULE: rule})
             where = "shown in the Image Editor" if shown else "open an Image Editor to see it"
             self.report({'INFO'}, f"Wrote {path}; image {img.name!r} packed in the .blend ({where})")
             return {'FINISHED'}
@@ -405,5 +380,47 @@ class CARDIOMAP_OT_flat_map(worker.JobOperator, bpy.types.Operator):
         return worker.Job(compute, finish, f"{self.bl_label}: {surface}")
 
 
-CLASSES = [CARDIOMAP_OT_label_segments, CARDIOMAP_OT_segment_measures, CARDIOMAP_OT_bullseye,
-           CARDIOMAP_OT_flat_map]
+class CARDIOMAP_OT_add_depth_geometry_nodes(bpy.types.Operator):
+    """Add the Geometry Nodes example CardioMap Depth to the active mapped mesh: trabeculae
+    thickened along their normals in proportion to cardiomap_depth, faces in the segment
+    colours (after Label Segments) or the depth colours"""
+
+    bl_idname = "cardiomap.add_depth_geometry_nodes"
+    bl_label = "Add Depth Geometry Nodes"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    share: FloatProperty(name="Offset Share", default=DEPTH_OFFSET_SHARE, min=0.0, soft_max=0.2,
+                         description="Offset at d = 1 as a share of the mesh's largest side "
+                                     "(change it later in the modifier)")
+
+    @classmethod
+    def poll(cls, context):
+        reason = why_not(context)
+        if not reason and "cardiomap_depth" not in context.active_object.data.attributes:
+            reason = ("Select a mapped mesh (a CardioMap result with cardiomap_depth: Map to "
+                      "Reference Frame, Transfer to Target, ...)")
+        return poll(cls, context, reason)
+
+    def execute(self, context):
+        ob = context.active_object
+        ng = nodes.depth_node_group()
+        mod = next((m for m in ob.modifiers if m.type == 'NODES' and m.node_group == ng), None)
+        if mod is None:
+            mod = ob.modifiers.new(nodes.DEPTH_GROUP, 'NODES')
+            mod.node_group = ng
+        P = bridge.vertex_positions(ob.data)
+        P = P[np.all(np.isfinite(P), axis=1)]
+        size = float(np.max(np.ptp(P, axis=0))) if len(P) else 0.0
+        labelled = SEGMENT_COLOR in ob.data.color_attributes
+        mat = nodes.segment_material() if labelled else results.depth_material()
+        nodes.set_modifier_input(mod, nodes.DEPTH_OFFSET, self.share * size)
+        nodes.set_modifier_input(mod, nodes.DEPTH_MATERIAL_INPUT, mat)
+        ob.update_tag()
+        self.report({'INFO'}, f"{ob.name}: modifier {mod.name!r} ({nodes.DEPTH_GROUP} node group): "
+                              f"offset {self.share * size:.3g} units at d = 1, material {mat.name}"
+                              + ("" if labelled else " (Label Segments first for segment colours)"))
+        return {'FINISHED'}
+
+
+CLASSES = [CARDIOMAP_OT_label_segments, CARDIOMAP_OT_add_depth_geometry_nodes,
+           CARDIOMAP_OT_segment_measures, CARDIOMAP_OT_bullseye, CARDIOMAP_OT_flat_map]

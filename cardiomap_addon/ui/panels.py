@@ -8,7 +8,7 @@ import bpy
 
 from ..blender import bridge
 from ..blender.landmarks import still_there
-from ..blender.results import COLUMNS, stored_measures
+from ..blender.results import ATLAS_LEGEND, COLUMNS, stored_measures
 from ..blender.selection import active_mesh, has_role, labelable
 from ..blender.settings import hemisphere_radius, voxel_size
 from ..jobs import worker
@@ -237,24 +237,31 @@ class CARDIOMAP_PT_prepare(_Panel, bpy.types.Panel):
 
 
 class CARDIOMAP_PT_analysis(_Panel, bpy.types.Panel):
-    """Segments, layers and per-segment measures in the reference frame"""
+    """Segments, layers and per-segment measures in the reference frame; cohort atlases"""
 
     bl_label = "Analysis"
     bl_parent_id = "CARDIOMAP_PT_main"
     bl_options = {'DEFAULT_CLOSED'}
 
-    @classmethod
-    def poll(cls, context):
-        return labelable(context.active_object)
-
     def draw(self, context):
         layout = self.layout
         st = context.scene.cardiomap_analysis
         ob = context.active_object
+        layout.operator("cardiomap.import_atlas", icon='IMPORT')
+        if ob is not None and ATLAS_LEGEND in ob:
+            col = layout.box().column(align=True)
+            for line in ob[ATLAS_LEGEND].split("\n"):
+                col.label(text=line)
+        if not labelable(ob):
+            layout.label(text="Select a surface, a detailed mesh or a result to label it",
+                         icon='INFO')
+            return
         row = layout.row(align=True)
         row.prop(st, "sectors", text="")
         row.prop(st, "layer_bands")
         layout.operator("cardiomap.label_segments", icon='MESH_CIRCLE')
+        if "cardiomap_depth" in ob.data.attributes:
+            layout.operator("cardiomap.add_depth_geometry_nodes", icon='GEOMETRY_NODES')
         layout.prop(st, "directory")
         layout.operator("cardiomap.flat_map", icon='IMAGE_DATA')
         if has_role(ob, 'DETAILED') and ob.cardiomap.result == 'NONE':

@@ -159,7 +159,9 @@ def test_label_segments_needs_a_role(addon):
     bpy.context.scene.collection.objects.link(ob)
     activate(ob)
     assert not bpy.ops.cardiomap.label_segments.poll()
-    assert draw("CARDIOMAP_PT_analysis", bpy.context) is None
+    log = draw("CARDIOMAP_PT_analysis", bpy.context)              # only Import Atlas, and why
+    assert log == [("operator", "cardiomap.import_atlas"),
+                   ("label", "Select a surface, a detailed mesh or a result to label it")]
 
 
 def _render_from_above(ob, centre, half_width, size=48):
