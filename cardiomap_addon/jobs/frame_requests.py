@@ -25,7 +25,7 @@ from ..blender.settings import hemisphere_radius, preferences, voxel_size
 from . import cache
 
 __all__ = ["FrameRequest", "frame_settings", "frame_request", "detailed_request", "hemisphere_request",
-           "frame_status", "panel_status", "record_frame", "register_handlers",
+           "frame_status", "panel_status", "geometry_token", "record_frame", "register_handlers",
            "unregister_handlers", "HEMISPHERE_EDGES_PER_RADIUS"]
 
 HEMISPHERE_EDGES_PER_RADIUS = 24   # target edge length of the hemisphere = radius / this
@@ -203,6 +203,12 @@ def _signature(context, ob):
             tuple(x for row in ob.matrix_world for x in row),
             bridge.mesh_unit(ob, context.scene)[0], frame_settings(ob, context),
             landmark_indices(ob), s.frame_key, s.frame_info, s.frame_built)
+
+
+def geometry_token(ob):
+    """A cheap value that changes whenever ``ob``'s or its mesh's geometry may have changed (a
+    depsgraph geometry update, undo, redo, a file load): what a drawing cache keys on."""
+    return (_EPOCH[0], _GEOMETRY.get(ob.name, 0), _GEOMETRY.get(ob.data.name, 0))
 
 
 def panel_status(context, ob):

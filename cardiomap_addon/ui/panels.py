@@ -113,6 +113,9 @@ def _vertex_text(ob, item):
     return f"vertex {item.vertex}"
 
 
+NAME_HINT = "name: Transfer matches it on the Target"
+
+
 def _draw_named_landmarks(layout, context, ob):
     """The named landmarks of surface ``ob`` (the Landmarks panel's box)."""
     box = layout.box()
@@ -120,7 +123,7 @@ def _draw_named_landmarks(layout, context, ob):
     col = box.column(align=True)
     for k, item in enumerate(ob.cardiomap.named_landmarks):
         row = col.row(align=True)
-        row.prop(item, "name", text="")
+        row.prop(item, "name", text="", placeholder=NAME_HINT)
         row.label(text=_vertex_text(ob, item))
         row.operator("cardiomap.remove_named_landmark", text="", icon='X').index = k
     if context.mode == 'EDIT_MESH':

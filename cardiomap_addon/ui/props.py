@@ -75,8 +75,11 @@ _SURFACE_POLL = {} if _IN_MODULE_42 else {"poll": _is_surface}
 
 
 class CardioMapNamedLandmark(bpy.types.PropertyGroup):
-    """One named landmark: ``name`` (the PropertyGroup's own) and a vertex of the surface."""
+    """One named landmark: ``name`` (the PropertyGroup's own) and a vertex of the surface.
 
+    (Its tooltip is Blender's: a ``name`` annotation does not replace the built-in property's
+    description, and a get/set wrapper with its own crashes the bpy 4.2 module at exit; the
+    panel's field shows a placeholder instead.)"""
     vertex: IntProperty(name="Vertex", default=-1, min=-1,
                         description="Vertex index of this landmark on the bounding surface")
     vertex_at: position_property("vertex")

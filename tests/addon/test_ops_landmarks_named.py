@@ -128,7 +128,7 @@ def test_named_landmark_follows_its_vertex_through_an_edit(addon, core, hearts, 
     delete_vertex(hearts.S, victim, dissolve=True)      # renumbers vertex i (and all after it)
     overlay = addon.cardiomap_addon.ui.overlay
     wrong = tuple(hearts.S.matrix_world @ hearts.S.data.vertices[i].co)   # another vertex now
-    named = overlay.landmark_points(bpy.context.scene).get(overlay.COLORS["named"], [])
+    named = [pos for label, _c, pos in overlay.landmark_marks(bpy.context.scene) if label == "pm root"]
     assert wrong not in named and len(named) == 1       # T's is drawn, S's is not misplaced
     activate(hearts.S)
     assert ("label", "vertex %d?: mesh edited, re-found on next use" % i) in \

@@ -55,6 +55,20 @@ def test_frame_panel_draw_under_2_ms_at_150k_vertices_and_sees_an_edit(addon, co
     S.data.update()
     bpy.context.view_layer.update()
     assert _verdict(draw("CARDIOMAP_PT_frame", bpy.context))[0].startswith("Not in the cache")
+    # the viewport overlay (dots, names, the automatic apex) looks at the mesh once per change too
+    marks = pkg.ui.overlay.landmark_marks
+    t0 = time.perf_counter()
+    first = marks(bpy.context.scene)
+    first_ms = 1000.0 * (time.perf_counter() - t0)
+    times = []
+    for _ in range(9):
+        t0 = time.perf_counter()
+        assert marks(bpy.context.scene) == first
+        times.append(1000.0 * (time.perf_counter() - t0))
+    ms = statistics.median(times)
+    print(f"overlay state at {len(V)} vertices: first {first_ms:.1f} ms, then median {ms:.3f} ms")
+    assert [m[0] for m in first] == ["septal left", "septal right", "apex (automatic)"]
+    assert ms < 2.0, ms
 
 
 def test_frame_panel_follows_builds_settings_edits_and_the_cache(addon, core):
