@@ -35,7 +35,7 @@ def _attr(ob, name):
     return out
 
 
-def test_import_atlas_creates_the_meshes_with_their_attributes(addon, core, atlas_folder):
+def test_import_atlas_creates_the_meshes_with_their_attributes(addon, core, atlas_folder, tmp_path):
     bpy.context.scene.cardiomap.reference_size = REFERENCE_SIZE          # mm; scene unit 1 m
     assert ("operator", "cardiomap.import_atlas") in draw("CARDIOMAP_PT_analysis", bpy.context)
     folder = str(atlas_folder / "atlas")
@@ -79,6 +79,14 @@ def test_import_atlas_creates_the_meshes_with_their_attributes(addon, core, atla
         assert img.packed_file is not None and tuple(img.size) == (560, 470)
         assert bpy.path.abspath(img.filepath) == os.path.join(folder, f"lv_bullseye_{m}.png")
         assert f"mean {m} per segment" in img["cardiomap_caption"]
+    fraction = _attr(flat, "fraction_any")
+    path = str(tmp_path / "atlas.blend")                                # kept in the .blend
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    np.testing.assert_array_equal(_attr(bpy.data.objects["lv flat"], "fraction_any"), fraction)
+    for m in atlas.measures:
+        assert bpy.data.images[f"lv bull's-eye {m}"].packed_file is not None
 
 
 def test_import_atlas_draws_missing_bullseyes_and_takes_the_npz(addon, core, atlas_folder, tmp_path):
