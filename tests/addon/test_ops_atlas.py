@@ -117,3 +117,23 @@ def test_import_atlas_refuses_what_is_not_an_atlas(addon, atlas_folder, tmp_path
                         (tmp_path / "nowhere", ["does not exist"])):
         expect_error(lambda p=str(path): bpy.ops.cardiomap.import_atlas(filepath=p), *words)
     assert not bpy.data.images and not bpy.data.objects
+
+
+def test_import_an_rv_atlas_half_disk_and_rv_bullseyes(addon, core, tmp_path):
+    manifest = core.synthetic.write_synthetic_cohort(tmp_path / "in", 2, seed=3, ventricle="RV",
+                                                     edge_length=2.5, n_strands=8, n_apical_extra=4)
+    core.cohort.run_cohort(manifest, str(tmp_path / "run"), workers=1, progress=False,
+                           settings=core.FrameSettings(voxel_size=2.0))
+    atlas = core.cohort.build_atlas(str(tmp_path / "run"), bins=12)
+    assert atlas.ventricle == "RV"
+    atlas.save(str(tmp_path / "rv.npz"))
+    assert bpy.ops.cardiomap.import_atlas(filepath=str(tmp_path / "rv.npz")) == {'FINISHED'}
+    flat = bpy.data.objects["rv flat"]
+    (mesh,) = [m for m in core.cohort.atlas_meshes(atlas) if m.name == "flat"]
+    np.testing.assert_allclose(_attr(flat, "depth_mean"), mesh.point_data["depth_mean"], equal_nan=True)
+    assert flat["cardiomap_atlas_legend"].startswith("RV atlas of 2 hearts")
+    m = atlas.measures[0]
+    direct = str(tmp_path / "direct.png")
+    core.bullseye({int(k): float(v) for k, v in zip(atlas.segments, atlas.stats[:, 0, 0])}, direct,
+                  title=f"{m}: mean of 2 hearts", partition=core.rv_partition())
+    assert bpy.data.images[f"rv bull's-eye {m}"].packed_file.data == open(direct, "rb").read()
