@@ -13,13 +13,14 @@ faces; a mesh with the user's materials keeps them on their faces and gets the s
 as one more slot (assign it, or use the Geometry Nodes example).
 
 :func:`depth_node_group` is the Geometry Nodes example *CardioMap Depth*: each cleanly mapped
-point (``cardiomap_flag`` 0) moves along its normal by ``cardiomap_depth`` x *Offset at d = 1*
-(trabeculae deeper in the wall grow thicker), and every face gets the group's *Material* input
-(set on the evaluated mesh only: the object's own materials stay as they are).
+point (``cardiomap_flag`` = ``FLAG_OK``, 0) moves along its normal by ``cardiomap_depth`` x
+*Offset at d = 1* (trabeculae deeper in the wall grow thicker), and every face gets the group's
+*Material* input (set on the evaluated mesh only: the object's own materials stay as they are).
 """
 
 import bpy
 
+from ...core.constants import FLAG_OK
 from .results import MATERIAL, node_material
 
 __all__ = ["SEGMENT_MATERIAL", "SEGMENT_COLOR", "ATLAS_MATERIAL", "ATLAS_COLOR", "DEPTH_GROUP",
@@ -111,9 +112,9 @@ def depth_node_group():
     flag = n.new("GeometryNodeInputNamedAttribute")
     flag.data_type = 'INT'
     flag.inputs["Name"].default_value = "cardiomap_flag"
-    clean = n.new("ShaderNodeMath")                      # flag == 0 (|flag - 0| <= 0.5)
+    clean = n.new("ShaderNodeMath")                      # flag == FLAG_OK (integers: within 0.5)
     clean.operation = 'COMPARE'
-    clean.inputs[1].default_value, clean.inputs[2].default_value = 0.0, 0.5
+    clean.inputs[1].default_value, clean.inputs[2].default_value = float(FLAG_OK), 0.5
     amount = n.new("ShaderNodeMath")
     amount.operation = 'MULTIPLY'
     normal = n.new("GeometryNodeInputNormal")
