@@ -18,7 +18,8 @@ importer. Meshes are then read with Blender's own importers (PLY, OBJ, STL; coor
 axes kept as in the file) into an empty scene; a mesh Blender imports differently from the
 engine's reading (a face dropped, vertices merged) is refused. The cut state of source and
 target and the landmarks are checked before any frame is built, the CardioMap operators do the
-work, the result is exported with Blender's exporter (PLY keeps the ``cardiomap_*`` attributes;
+work, the result is exported (PLY through the engine's writer: the ``cardiomap_*`` attributes
+with their types, ``cardiomap_flag`` an int; OBJ with Blender's exporter;
 results in reference units are written in those units, without their placement beside the
 source). Outputs are written under temporary names and renamed only when every one of them is
 done, so a failed run leaves no file half written. Landmark indices are vertex indices in the
@@ -39,7 +40,7 @@ import bpy
 
 from ..core import CardioMapError, FrameSettings, InputError, read_mesh
 from ..core.constants import DEFAULT_VOXEL_SIZE
-from . import bridge, render, selection
+from . import bridge, ply_export, render, selection
 from .frame_requests import frame_request
 from .landmarks import record_position
 
@@ -50,9 +51,7 @@ VERBS = ("transfer", "reference", "hemisphere", "flatten")
 _IMPORTERS = {".ply": ("ply_import", {}), ".stl": ("stl_import", {}),
               ".obj": ("obj_import", {"forward_axis": 'Y', "up_axis": 'Z',
                                       "use_split_objects": False, "use_split_groups": False})}
-_EXPORTERS = {".ply": ("ply_export", {"export_selected_objects": True, "apply_modifiers": False,
-                                      "export_normals": False, "export_uv": False,
-                                      "export_attributes": True, "ascii_format": False}),
+_EXPORTERS = {".ply": (None, {}),           # ply_export.write_ply: integer attributes stay int
               ".obj": ("obj_export", {"export_selected_objects": True, "apply_modifiers": False,
                                       "forward_axis": 'Y', "up_axis": 'Z',
                                       "export_materials": False, "export_uv": False,
@@ -457,11 +456,16 @@ def _at_origin(ob):
 
 
 def export_object(ob, path):
+    """Write ``ob`` to ``path``: .ply through :func:`.ply_export.write_ply` (every point attribute
+    with its own type: ``cardiomap_flag`` an int property), .obj with Blender's exporter."""
     op, kw = _EXPORTERS[os.path.splitext(path)[1].lower()]
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     activate(ob)
     with _at_origin(ob):
-        run_op(f"wm.{op}", filepath=os.path.abspath(path), **kw)
+        if op is None:
+            ply_export.write_ply(ob, os.path.abspath(path))
+        else:
+            run_op(f"wm.{op}", filepath=os.path.abspath(path), **kw)
 
 
 class _Outputs:

@@ -14,20 +14,11 @@ from bpy_extras.io_utils import ExportHelper, ImportHelper
 
 from ..core import InputError, read_mesh, write_mesh
 from . import bridge, selection
+from .ply_export import point_attributes
 
 __all__ = ["CLASSES", "register_menus", "unregister_menus"]
 
 _EXTENSIONS = ".vtk;.vtp"
-
-
-def _point_attributes(me):
-    """{name: (n,) array} of the user's point attributes of ``me`` (FLOAT / INT)."""
-    out = {}
-    for attr in me.attributes:
-        if (attr.domain == 'POINT' and attr.data_type in ('FLOAT', 'INT')
-                and not attr.name.startswith(".") and attr.name != "position"):
-            out[attr.name] = bridge.read_point_attribute(me, attr.name)
-    return out
 
 
 def import_vtk(context, path):
@@ -98,7 +89,7 @@ class CARDIOMAP_OT_export_vtk(bpy.types.Operator, ExportHelper):
             return {'CANCELLED'}
         V, F = bridge.mesh_to_arrays(ob, context.scene)
         try:
-            write_mesh(self.filepath, V, F, point_data=_point_attributes(ob.data),
+            write_mesh(self.filepath, V, F, point_data=point_attributes(ob.data),
                        binary=self.binary)
         except InputError as exc:
             self.report({'ERROR'}, str(exc))

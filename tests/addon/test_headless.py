@@ -37,6 +37,7 @@ def test_cli_pipeline_writes_mesh_blend_and_png(addon, core, mesh_files, tmp_pat
     np.testing.assert_allclose(V, got, atol=1e-4)                     # units: 1 unit = 1 mm
     for name in ("cardiomap_x", "cardiomap_y", "cardiomap_depth", "cardiomap_flag"):
         assert name in pd and len(pd[name]) == n_m, (name, sorted(pd))
+    assert pd["cardiomap_flag"].dtype.kind == "i"                    # an int property, not float
     assert os.path.getsize(blend) > 0 and os.path.getsize(png) > 0
     image = bpy.data.images.load(str(png))
     assert image.size[:] == (96, 72)
