@@ -16,6 +16,8 @@ NUMPY_INDEPENDENT = {
     "test_test_suite.py": None,
     # AST scans of core/ and the add-on (imports, ranks, public names, lengths, docstrings)
     "test_architecture.py": None,
+    # docs/reference.md and the README's troubleshooting against constants and the add-on's source
+    "test_reference_docs.py": None,
     # a text scan of core/ (importing every module stays on both: an import can use numpy)
     "test_no_blender_imports.py": {"test_no_blender_import_statement_in_core"},
     # plain Python: defaults are the constants, the dict form round-trips through JSON
