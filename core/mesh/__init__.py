@@ -5,6 +5,7 @@
 - :mod:`.holes`     fair filling of small holes (Liepa: minimum-weight triangulation, refine, fair)
 - :mod:`.prepare`   one step from a raw exported mesh to a valid S (openings kept, report)
 - :mod:`.cut`       exact plane cuts and the proposed base plane below the valves
+- :mod:`.cut_landmarks` where the landmarks of the uncut surface go on the cut one
 - :mod:`.annuli`    one cutting plane per valve annulus (paper Fig. 20), each cut reported
 - :mod:`.remesh`    Taubin smoothing and near-uniform remeshing
 - :mod:`.extract`   S from a detailed mesh M (paper §4.2.3: voxelize, dilate, marching cubes)
@@ -13,6 +14,7 @@
 
 from .annuli import cut_openings, propose_annulus_planes
 from .cut import CutInfo, cut_by_plane, propose_base_plane
+from .cut_landmarks import landmarks_after_cut
 from .extract import ExtractReport, bounding_surface, long_axis
 from .holes import fill_hole, loop_perimeter
 from .prepare import Opening, PrepareReport, check_heart_size, prepare_surface
@@ -37,4 +39,5 @@ __all__ = ["check_arrays", "edge_topology", "boundary_loops", "connected_compone
            "nonmanifold_elements", "RepairLog", "repair_surface", "CutInfo", "cut_by_plane",
            "propose_base_plane", "fill_hole", "loop_perimeter", "Opening", "PrepareReport",
            "check_heart_size", "prepare_surface", "propose_annulus_planes", "cut_openings",
+           "landmarks_after_cut",
            "ExtractReport", "bounding_surface", "long_axis", "slice_mesh", "is_closed"]
