@@ -5,6 +5,7 @@ Verbs (``transfer`` is the default when the first argument is an option)::
     transfer   --detailed M --surface S --septal I,J [--apex K] --target T --target-septal I,J
                [--target-apex K] --ventricle LV|RV [--voxel-size MM] --out OUT.(ply|obj)
                [--landmark NAME=I ... --target-landmark NAME=J ...] [--refine]
+               [--cut valves|fraction|annulus [--cut-fraction F] [--cut-depth MM] [--cut-margin MM]]
                [--blend OUT.blend] [--render OUT.png]
     reference  --detailed M --surface S --septal I,J [--apex K] --ventricle LV|RV --out OUT ...
     hemisphere --detailed M --surface S --septal I,J [--apex K] --ventricle LV|RV --out OUT ...
@@ -40,7 +41,7 @@ import bpy
 
 from ..core import CardioMapError, FrameSettings, InputError, read_mesh
 from ..core.constants import DEFAULT_VOXEL_SIZE
-from . import bridge, ply_export, render, selection
+from . import bridge, headless_cut, ply_export, render, selection
 from .frame_requests import frame_request
 from .landmarks import record_position
 
@@ -164,6 +165,7 @@ def build_parser(prog="cardiomap"):
                            help="refine the correspondence (core.transfer(..., refine=True); both "
                                 "surfaces cut at the base); default off: the plain transfer")
         p.add_argument("--ventricle", choices=("LV", "RV"), required=True)
+        headless_cut.add_arguments(p, _mm)
         p.add_argument("--voxel-size", type=_mm, default=None,
                        help=f"mm (default: the Preferences' Default Voxel Size, out of the box "
                             f"{DEFAULT_VOXEL_SIZE:g})")
@@ -252,6 +254,7 @@ def check_args(args):
         raise HeadlessError(f"--resolution {w}x{h}: each side must be {lo} to {hi} pixels")
     if args.verb == "transfer":
         _check_named(args)
+    headless_cut.check_args(args, HeadlessError)
     inputs = {os.path.realpath(p): o for o, p in _input_paths(args)}
     for option, path in _output_paths(args):
         if os.path.realpath(path) in inputs:
@@ -423,8 +426,12 @@ def import_mesh(path, option=None, counts=None):
     return ob
 
 
-def _surface(path, septal, apex, args, option, counts):
+def _surface(path, septal, apex, args, option, counts, named=()):
     ob = import_mesh(path, option, counts.get(path))
+    named = dict(named)
+    if args.cut is not None:           # landmarks of the uncut file -> the cut surface
+        ob, septal, apex, named = headless_cut.cut_surface(ob, septal, apex, named, args,
+                                                           f"{option} {path}", HeadlessError)
     s = ob.cardiomap
     s.role, s.ventricle = 'SURFACE', args.ventricle
     s.septal_left, s.septal_right = septal
@@ -432,6 +439,7 @@ def _surface(path, septal, apex, args, option, counts):
     s.apex = -1 if apex is None else apex
     if args.voxel_size is not None:
         bridge.set_length_mm(s, "voxel_size", args.voxel_size, bpy.context.scene, ob)
+    _add_named(ob, named.items())
     return ob
 
 
@@ -519,7 +527,8 @@ def _blender_errors(option, path):
 
 def _import_scene(args, counts):
     """Import S (and M, T) into the empty scene; return (surface, detailed, target)."""
-    surface = _surface(args.surface, args.septal, args.apex, args, "--surface", counts)
+    surface = _surface(args.surface, args.septal, args.apex, args, "--surface", counts,
+                       getattr(args, "landmark", ()))
     detailed = target = None
     if args.verb != "flatten":
         detailed = import_mesh(args.detailed, "--detailed", counts.get(args.detailed))
@@ -527,10 +536,8 @@ def _import_scene(args, counts):
         detailed.cardiomap.surface = surface
     if args.verb == "transfer":
         target = _surface(args.target, args.target_septal, args.target_apex, args, "--target",
-                          counts)
+                          counts, args.target_landmark)
         bpy.context.scene.cardiomap.target = target
-        _add_named(surface, args.landmark)
-        _add_named(target, args.target_landmark)
         bpy.context.scene.cardiomap.refine_correspondence = args.refine
     for option, ob in (("--surface", surface), ("--target", target)):
         if ob is not None:              # cut state, landmarks: before any frame is built
@@ -550,6 +557,7 @@ def check(argv, prog="cardiomap"):
     counts = check_inputs(args)
     if args.verb == "transfer":
         _check_named_indices(args, counts)
+    headless_cut.check_files(args, HeadlessError)
     return args, counts
 
 
