@@ -192,7 +192,10 @@ def set_positions(me, positions):
     positions = np.ascontiguousarray(positions, dtype=np.float32).reshape(-1)
     if positions.size != 3 * len(me.vertices):
         raise ValueError(f"{positions.size // 3} positions for {len(me.vertices)} vertices")
-    me.attributes["position"].data.foreach_set("vector", positions)
+    # through vertices.co, which tags the positions changed: written through the "position"
+    # attribute, a copied mesh kept its source's bounds, and Blender culled it from renders and
+    # views where the source's bounds were out of sight
+    me.vertices.foreach_set("co", positions)
     me.update()
 
 
