@@ -4,6 +4,8 @@
   and their names in ``FLAG_NAMES``;
 - every ``cardiomap_*`` name the add-on writes (a string literal, or a ``bpy.types.X.cardiomap_*``
   property) is in the reference's tables, and nothing is listed that the add-on does not write;
+- the README shows every picture of docs/pictures/ (written by tools/make_pictures.py), each
+  exists, and together they stay small;
 - the troubleshooting table names every fix of ``cardiomap_addon/messages.py``'s ``FIX_BUTTONS``
   with its button, and every ``fix="..."`` the engine gives has a row.
 
@@ -107,3 +109,17 @@ def test_troubleshooting_names_every_fix_and_its_button():
     missing = _engine_fixes() - set(by_fix)
     assert not missing, f"README Troubleshooting: engine fixes without a row: {sorted(missing)}"
     assert len(rows) >= len(buttons)
+
+
+def test_readme_pictures_exist_are_all_shown_and_small():
+    text = README.read_text(encoding="utf-8")
+    shown = set(re.findall(r"docs/pictures/([\w.-]+\.png)", text))
+    folder = ROOT / "docs" / "pictures"
+    files = {p.name for p in folder.glob("*.png")}
+    assert shown == files, (shown ^ files)
+    assert len(files) >= 9                     # a picture per walk-through step and the headless one
+    assert sum(p.stat().st_size for p in folder.iterdir()) < 2_000_000
+    assert "python tools/make_pictures.py" in text
+    script = (ROOT / "tools" / "make_pictures.py").read_text(encoding="utf-8")
+    for name in files:                         # each is written by the one command
+        assert name in script, name
