@@ -5,6 +5,7 @@ Verbs (``transfer`` is the default when the first argument is an option)::
     transfer   --detailed M --surface S --septal I,J [--apex K] --target T --target-septal I,J
                [--target-apex K] --ventricle LV|RV [--voxel-size MM] --out OUT.(ply|obj)
                [--landmark NAME=I ... --target-landmark NAME=J ...] [--refine]
+               [--cut valves|fraction|annulus [--cut-fraction F] [--cut-depth MM] [--cut-margin MM]]
                [--blend OUT.blend] [--render OUT.png]
     reference  --detailed M --surface S --septal I,J [--apex K] --ventricle LV|RV --out OUT ...
     hemisphere --detailed M --surface S --septal I,J [--apex K] --ventricle LV|RV --out OUT ...
@@ -18,7 +19,8 @@ importer. Meshes are then read with Blender's own importers (PLY, OBJ, STL; coor
 axes kept as in the file) into an empty scene; a mesh Blender imports differently from the
 engine's reading (a face dropped, vertices merged) is refused. The cut state of source and
 target and the landmarks are checked before any frame is built, the CardioMap operators do the
-work, the result is exported with Blender's exporter (PLY keeps the ``cardiomap_*`` attributes;
+work, the result is exported (PLY through the engine's writer: the ``cardiomap_*`` attributes
+with their types, ``cardiomap_flag`` an int; OBJ with Blender's exporter;
 results in reference units are written in those units, without their placement beside the
 source). Outputs are written under temporary names and renamed only when every one of them is
 done, so a failed run leaves no file half written. Landmark indices are vertex indices in the
@@ -39,9 +41,10 @@ import bpy
 
 from ...core import CardioMapError, FrameSettings, InputError, read_mesh
 from ...core.constants import DEFAULT_VOXEL_SIZE
-from ..blender import bridge, render, selection
+from ..blender import bridge, ply_export, render, selection
 from ..blender.landmarks import record_position
 from ..jobs.frame_requests import frame_request
+from . import cut_rules
 
 __all__ = ["main", "check", "build_parser", "parse_args", "check_outputs", "check_inputs", "VERBS",
            "run_op", "activate", "import_mesh", "export_object", "HeadlessError"]
@@ -50,9 +53,7 @@ VERBS = ("transfer", "reference", "hemisphere", "flatten")
 _IMPORTERS = {".ply": ("ply_import", {}), ".stl": ("stl_import", {}),
               ".obj": ("obj_import", {"forward_axis": 'Y', "up_axis": 'Z',
                                       "use_split_objects": False, "use_split_groups": False})}
-_EXPORTERS = {".ply": ("ply_export", {"export_selected_objects": True, "apply_modifiers": False,
-                                      "export_normals": False, "export_uv": False,
-                                      "export_attributes": True, "ascii_format": False}),
+_EXPORTERS = {".ply": (None, {}),           # ply_export.write_ply: integer attributes stay int
               ".obj": ("obj_export", {"export_selected_objects": True, "apply_modifiers": False,
                                       "forward_axis": 'Y', "up_axis": 'Z',
                                       "export_materials": False, "export_uv": False,
@@ -165,6 +166,7 @@ def build_parser(prog="cardiomap"):
                            help="refine the correspondence (core.transfer(..., refine=True); both "
                                 "surfaces cut at the base); default off: the plain transfer")
         p.add_argument("--ventricle", choices=("LV", "RV"), required=True)
+        cut_rules.add_arguments(p, _mm)
         p.add_argument("--voxel-size", type=_mm, default=None,
                        help=f"mm (default: the Preferences' Default Voxel Size, out of the box "
                             f"{DEFAULT_VOXEL_SIZE:g})")
@@ -253,6 +255,7 @@ def check_args(args):
         raise HeadlessError(f"--resolution {w}x{h}: each side must be {lo} to {hi} pixels")
     if args.verb == "transfer":
         _check_named(args)
+    cut_rules.check_args(args, HeadlessError)
     inputs = {os.path.realpath(p): o for o, p in _input_paths(args)}
     for option, path in _output_paths(args):
         if os.path.realpath(path) in inputs:
@@ -424,8 +427,12 @@ def import_mesh(path, option=None, counts=None):
     return ob
 
 
-def _surface(path, septal, apex, args, option, counts):
+def _surface(path, septal, apex, args, option, counts, named=()):
     ob = import_mesh(path, option, counts.get(path))
+    named = dict(named)
+    if args.cut is not None:           # landmarks of the uncut file -> the cut surface
+        ob, septal, apex, named = cut_rules.cut_surface(ob, septal, apex, named, args,
+                                                           f"{option} {path}", HeadlessError)
     s = ob.cardiomap
     s.role, s.ventricle = 'SURFACE', args.ventricle
     s.septal_left, s.septal_right = septal
@@ -433,6 +440,7 @@ def _surface(path, septal, apex, args, option, counts):
     s.apex = -1 if apex is None else apex
     if args.voxel_size is not None:
         bridge.set_length_mm(s, "voxel_size", args.voxel_size, bpy.context.scene, ob)
+    _add_named(ob, named.items())
     return ob
 
 
@@ -457,11 +465,16 @@ def _at_origin(ob):
 
 
 def export_object(ob, path):
+    """Write ``ob`` to ``path``: .ply through :func:`.ply_export.write_ply` (every point attribute
+    with its own type: ``cardiomap_flag`` an int property), .obj with Blender's exporter."""
     op, kw = _EXPORTERS[os.path.splitext(path)[1].lower()]
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     activate(ob)
     with _at_origin(ob):
-        run_op(f"wm.{op}", filepath=os.path.abspath(path), **kw)
+        if op is None:
+            ply_export.write_ply(ob, os.path.abspath(path))
+        else:
+            run_op(f"wm.{op}", filepath=os.path.abspath(path), **kw)
 
 
 class _Outputs:
@@ -515,7 +528,8 @@ def _blender_errors(option, path):
 
 def _import_scene(args, counts):
     """Import S (and M, T) into the empty scene; return (surface, detailed, target)."""
-    surface = _surface(args.surface, args.septal, args.apex, args, "--surface", counts)
+    surface = _surface(args.surface, args.septal, args.apex, args, "--surface", counts,
+                       getattr(args, "landmark", ()))
     detailed = target = None
     if args.verb != "flatten":
         detailed = import_mesh(args.detailed, "--detailed", counts.get(args.detailed))
@@ -523,10 +537,8 @@ def _import_scene(args, counts):
         detailed.cardiomap.surface = surface
     if args.verb == "transfer":
         target = _surface(args.target, args.target_septal, args.target_apex, args, "--target",
-                          counts)
+                          counts, args.target_landmark)
         bpy.context.scene.cardiomap.target = target
-        _add_named(surface, args.landmark)
-        _add_named(target, args.target_landmark)
         bpy.context.scene.cardiomap.refine_correspondence = args.refine
     for option, ob in (("--surface", surface), ("--target", target)):
         if ob is not None:              # cut state, landmarks: before any frame is built
@@ -546,6 +558,7 @@ def check(argv, prog="cardiomap"):
     counts = check_inputs(args)
     if args.verb == "transfer":
         _check_named_indices(args, counts)
+    cut_rules.check_files(args, HeadlessError)
     return args, counts
 
 
