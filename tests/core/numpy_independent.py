@@ -51,13 +51,13 @@ NUMPY_INDEPENDENT = {
 # (measured with coverage contexts, tools/repeat_coverage.py: 0 lines of core lost on numpy 1.26),
 # so core-np1 leaves them out; core-np2 runs them. ``name[id]`` lists one parameter set only.
 # The biv-me base-region cases stay in core-np1: they alone turn an opening's SVD normal
-# (core/frame/openings.py), whose sign is up to LAPACK.
+# (core/frame/openings.py), whose sign is up to LAPACK; so does test_surface_fuzz, the only
+# test to reach five repair branches (tools/repeat_coverage.py, 2026-12-21).
 COVERED_IN_REPEAT = {
     "test_base_region.py": {"test_real_base_region_is_clean[Cobiveco LV]",
                             "test_real_base_region_is_clean[Cobiveco RV]",
                             "test_real_base_region_is_clean[prepared dirty LV]"},
     "test_memory.py": {"test_memory_estimate_within_20_percent_of_measured_peak"},
-    "test_surface_fuzz.py": {"test_fuzz_validate_and_repair"},
     "test_progress.py": {"test_progress_is_frequent_and_cancel_is_prompt",
                          "test_landmark_sensitivity_progress_and_cancel",
                          "test_chunked_maps_with_a_warped_rim_give_the_same_numbers",
