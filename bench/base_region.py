@@ -1,6 +1,6 @@
 """The base region of a frame, measured independently of the frame's own machinery (issue 19).
 
-Shared by ``bench/bench_base.py`` (the table) and ``tests/core/test_base_region.py`` (its
+Shared by ``bench/bench_base.py`` (the table) and ``tests/core/frame/test_base_region.py`` (its
 acceptance).  Public API of ``core`` only.
 
 The *base centre* is the point above (along the base normal) the arc-length centroid of the

@@ -7,7 +7,7 @@ evaluates the same three splines in one pass over the points (the 27 weights and
 computed once for all three), with the arithmetic in map_coordinates' order: the weights of
 ``ni_splines.c`` (order 2), the node indices clamped to the grid ("nearest"), each term
 ``((c * wx) * wy) * wz`` summed in C order of the 3x3x3 support, in float64 from the float32
-coefficients.  The result is the scipy path's bit for bit (tested, tests/core/test_accel.py).
+coefficients.  The result is the scipy path's bit for bit (tested, tests/core/common/test_accel.py).
 
 numba is optional: never bundled with the extension, never imported at ``import core`` -- only
 at the first gradient evaluation, guarded by ``ImportError`` (any failure to import or compile

@@ -123,7 +123,7 @@ def estimate_build_bytes(nodes, unknowns):
     Two phases peak: the assembly and multigrid setup (per unknown: matrix, hierarchy, link
     lists; per grid node: the domain mask) and the gradient interpolant (per grid node: f, its
     spline coefficients and their float32 copies).  Measured on the real LV within 20 % of the
-    peak at 0.8 and 0.6 mm (tests/core/test_memory.py: traced 0.99-1.00, resident 0.91-1.09).
+    peak at 0.8 and 0.6 mm (tests/core/frame/test_memory.py: traced 0.99-1.00, resident 0.91-1.09).
 
     Parameters
     ----------

@@ -68,7 +68,7 @@ COVERED_IN_REPEAT = {
                            "test_maybe_within_never_rules_out_a_point_within_tol",
                            "test_inside_grid_farther_than_is_a_proof"},
     "test_frame.py": {"test_real_lv_surface"},
-    "test_robust_frame.py": {"test_a_voxel_too_coarse_for_h_gets_advice_that_works"},
+    "test_frame_refusals.py": {"test_a_voxel_too_coarse_for_h_gets_advice_that_works"},
 }
 
 

@@ -59,3 +59,13 @@ def test_the_package_version_is_the_extensions():
     manifest = tomllib.loads((root / "blender_manifest.toml").read_text())
     assert project["version"] == manifest["version"], "pyproject.toml and blender_manifest.toml disagree"
     assert project["name"] == manifest["id"]
+
+
+def test_the_test_folders_mirror_the_rooms_of_core():
+    """tests/core/<room>/ holds the tests of core/<room>/; suite-wide checks (architecture,
+    messages, doctests, fuzzing of every entry point) sit in tests/core itself."""
+    core_dir = HERE.parents[1] / "core"
+    rooms = {p.name for p in core_dir.iterdir() if (p / "__init__.py").exists()}
+    folders = {p.name for p in HERE.iterdir() if p.is_dir() and any(p.glob("test_*.py"))}
+    assert folders <= rooms, f"tests/core folders that are no room of core: {sorted(folders - rooms)}"
+    assert rooms <= folders, f"rooms of core without a test folder: {sorted(rooms - folders)}"

@@ -12,7 +12,7 @@ import pytest
 import core
 from core.errors import InputError
 
-DATA = os.path.join(os.path.dirname(__file__), "..", "..", "data", "bivme_patient1")
+DATA = os.path.join(os.path.dirname(__file__), "..", "..", "..", "data", "bivme_patient1")
 REPAIR = ("merge_duplicate_vertices", "make_winding_consistent")
 
 

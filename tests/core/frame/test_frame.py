@@ -9,7 +9,7 @@ import core
 from core import constants as C, synthetic
 from core.errors import Cancelled, InputError, MappingWarning
 
-DATA = os.path.join(os.path.dirname(__file__), "..", "..", "data")
+DATA = os.path.join(os.path.dirname(__file__), "..", "..", "..", "data")
 
 
 def _hemi_points(n, seed=1, rmin=7.0, rmax=28.0, thmax=np.pi / 2):

@@ -9,7 +9,7 @@ import pytest
 import core
 from core.io.meshio import _HEADER_BYTES
 
-DATA = Path(__file__).resolve().parents[2] / "data"
+DATA = Path(__file__).resolve().parents[3] / "data"
 
 
 def _mesh():

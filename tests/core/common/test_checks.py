@@ -161,7 +161,7 @@ def test_one_validator_no_copies_left():
     names = {"check_arrays", "as_mesh", "require_indices_in_range", "require_finite_vertices",
              "unit_vector", "finite_point", "positive_mm", "finite_real",
              "_unit", "_positive_mm", "_finite_real", "_list"}
-    root = Path(__file__).resolve().parents[2] / "core"
+    root = Path(__file__).resolve().parents[3] / "core"
     found = [f"{path.relative_to(root)}: {node.name}"
              for path in sorted(root.rglob("*.py")) if path.name != "checks.py"
              for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))

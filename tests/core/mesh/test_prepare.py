@@ -12,10 +12,10 @@ from core.mesh.holes import fill_hole, loop_perimeter
 from core.mesh.prepare import check_heart_size, prepare_surface
 from core.mesh.surface import face_areas
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "..", "bench"))
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "..", "..", "bench"))
 from base_region import _ring, corrupt  # noqa: E402  (shared with bench/bench_base.py's dirty LV)
 
-DATA = Path(__file__).resolve().parents[2] / "data"
+DATA = Path(__file__).resolve().parents[3] / "data"
 BIVME = [f"patient1_{v}_ENDOCARDIAL_{k}.obj" for v in ("LV", "RV") for k in ("000", "005", "010")]
 
 

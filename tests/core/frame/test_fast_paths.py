@@ -22,7 +22,7 @@ from core.common.geometry import (
 from core.frame.field import _grid_geometry, _inside_nodes, estimate_unknowns
 from core.frame.tps import thin_plate_spline_eval, thin_plate_spline_fit
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 LV = os.path.join(ROOT, "data", "cobiveco_geo2", "heart_endo_lv.ply")
 
 

@@ -180,7 +180,7 @@ def test_real_surfaces_as_m(name):
     import os
 
     from core.io.meshio import read_mesh
-    MV, MF = read_mesh(os.path.join(os.path.dirname(__file__), "..", "..", "data", "cobiveco_geo2",
+    MV, MF = read_mesh(os.path.join(os.path.dirname(__file__), "..", "..", "..", "data", "cobiveco_geo2",
                                     name + ".ply"))
     h, dil = 1.5, 3.0
     SV, SF, rep = bounding_surface(MV, MF, voxel_size=h, dilation=dil)

@@ -124,7 +124,7 @@ def test_set_cache_dir(fresh_accel, monkeypatch, tmp_path):
 
 def test_import_core_does_not_import_numba():
     code = "import sys, core; assert 'numba' not in sys.modules and 'llvmlite' not in sys.modules"
-    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
     subprocess.run([sys.executable, "-c", code], check=True, cwd=root)
 
 

@@ -19,7 +19,7 @@ from core.mesh.cut import cut_by_plane, propose_base_plane
 from core.mesh.repair import repair_surface
 from core.mesh.surface import connected_components
 
-DATA = os.path.join(os.path.dirname(__file__), "..", "..", "data", "bivme_patient1")
+DATA = os.path.join(os.path.dirname(__file__), "..", "..", "..", "data", "bivme_patient1")
 
 
 def _read(ventricle, frame):

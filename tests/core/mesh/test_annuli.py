@@ -8,7 +8,7 @@ import pytest
 import core
 from core.mesh.annuli import cut_openings, propose_annulus_planes
 
-DATA = Path(__file__).resolve().parents[2] / "data" / "bivme_patient1"
+DATA = Path(__file__).resolve().parents[3] / "data" / "bivme_patient1"
 
 
 def _bivme(v, k="000", prepare=True):

@@ -9,7 +9,7 @@ import pytest
 from core.errors import InputError
 from core.io.meshio import read_mesh, write_mesh
 
-DATA = os.path.join(os.path.dirname(__file__), "..", "..", "data")
+DATA = os.path.join(os.path.dirname(__file__), "..", "..", "..", "data")
 
 
 def _tet():

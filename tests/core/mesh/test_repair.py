@@ -161,7 +161,7 @@ def test_repair_biv_me_rv_seam():
     import os
 
     from core.io.meshio import read_mesh
-    V, F = read_mesh(os.path.join(os.path.dirname(__file__), "..", "..", "data",
+    V, F = read_mesh(os.path.join(os.path.dirname(__file__), "..", "..", "..", "data",
                                   "bivme_patient1", "patient1_RV_ENDOCARDIAL_000.obj"))
     r = validate_surface(V, F)
     assert r.n_components == 2 and len(r.duplicate_vertices) == 80

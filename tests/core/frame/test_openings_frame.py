@@ -11,7 +11,7 @@ from core import constants as C
 from core.common.geometry import signed_areas_2d
 from core.frame.align import radial_warp
 
-DATA = Path(__file__).resolve().parents[2] / "data" / "bivme_patient1"
+DATA = Path(__file__).resolve().parents[3] / "data" / "bivme_patient1"
 VOXEL = 1.5
 
 

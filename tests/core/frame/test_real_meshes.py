@@ -8,7 +8,7 @@ import pytest
 import core
 from core import constants as C
 
-DATA = Path(__file__).resolve().parents[2] / "data"
+DATA = Path(__file__).resolve().parents[3] / "data"
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,7 @@ import core
 from core import constants as C
 from core.mesh.holes import classify_loops, hole_reasons, loop_width
 
-DATA = Path(__file__).resolve().parents[2] / "data"
+DATA = Path(__file__).resolve().parents[3] / "data"
 REAL = {"bivme LV": [f"bivme_patient1/patient1_LV_ENDOCARDIAL_{k}.obj" for k in ("000", "005", "010")],
         "bivme RV": [f"bivme_patient1/patient1_RV_ENDOCARDIAL_{k}.obj" for k in ("000", "005", "010")],
         "cobiveco": ["cobiveco_geo2/heart_endo_lv.ply", "cobiveco_geo2/heart_endo_rv.ply"]}

@@ -15,7 +15,7 @@ from core.mesh.surface import face_areas, require_bounding_surface, validate_sur
 
 from surface_meshes import grid
 
-DATA = os.path.join(os.path.dirname(__file__), "..", "..", "data")
+DATA = os.path.join(os.path.dirname(__file__), "..", "..", "..", "data")
 FRAMES = ("000", "005", "010")
 
 

@@ -15,7 +15,7 @@ import core
 from core import InputError
 from core.frame.orientation import outflow_side, septal_angle, septal_order
 
-DATA = os.path.join(os.path.dirname(__file__), "..", "..", "data")
+DATA = os.path.join(os.path.dirname(__file__), "..", "..", "..", "data")
 MIRROR = np.diag([-1.0, 1.0, 1.0])
 
 

@@ -9,7 +9,7 @@ import core
 from core import analysis as A, constants as C, synthetic
 from core.errors import InputError
 
-DATA = os.path.join(os.path.dirname(__file__), "..", "..", "data")
+DATA = os.path.join(os.path.dirname(__file__), "..", "..", "..", "data")
 LV_SEPTAL = (717, 4468)          # Cobiveco geo2 LV (bench/bench_frame.py)
 
 

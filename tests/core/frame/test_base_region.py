@@ -20,7 +20,7 @@ from core import constants as C, synthetic
 from core.frame.base import base_frame, rim_interpolant
 from core.mesh import boundary_loops
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "..", "bench"))
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "..", "..", "bench"))
 import base_region  # noqa: E402
 
 R, B, K = 30.0, 3.0, 3

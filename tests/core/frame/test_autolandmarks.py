@@ -13,7 +13,7 @@ from core.frame.autolandmarks import apex_auto, landmark_sensitivity, lv_septal_
 from core.io.meshio import read_mesh
 from core.mesh.surface import boundary_loops
 
-DATA = os.path.join(os.path.dirname(__file__), "..", "..", "data", "cobiveco_geo2")
+DATA = os.path.join(os.path.dirname(__file__), "..", "..", "..", "data", "cobiveco_geo2")
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ import pytest
 import core
 from core import synthetic
 
-BIVME = os.path.join(os.path.dirname(__file__), "..", "..", "data", "bivme_patient1")
+BIVME = os.path.join(os.path.dirname(__file__), "..", "..", "..", "data", "bivme_patient1")
 
 
 @pytest.fixture(scope="module")

@@ -18,7 +18,7 @@ from core import FrameSettings, InputError
 from core.cohort import build_atlas, load_atlas, plot_atlas, read_manifest, run_cohort, write_blender_meshes
 from core.synthetic import synthetic_heart, write_synthetic_cohort
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 SETTINGS = FrameSettings(voxel_size=2.0)
 TINY = dict(edge_length=2.5, n_strands=12, n_apical_extra=6)
 VARYING = ("timings", "frame_timings", "traceback")        # wall-clock numbers differ run to run
