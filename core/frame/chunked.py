@@ -7,6 +7,16 @@ with a warped rim).  The first chunk has
 ``MAP_CHUNK_POINTS`` points; each later one is sized from the measured speed to take about
 ``MAP_CHUNK_SECONDS``, so the caller's ``progress`` runs several times a second and raising from
 it stops the work within one chunk.
+
+The speed is measured with the shorter of the chunk's wall time and the process's CPU time.
+On an idle machine that is the wall time (the CPU time is as long, or longer with the trace's
+threads).  On a machine with more runnable processes than cores the wall time of every chunk
+stretches by that ratio while its work does not: sized by wall time, the chunks would shrink
+toward ``MAP_CHUNK_MIN_POINTS``, where each trace step's fixed cost is most of the work (a
+256-point chunk costs 4 times the CPU per point of a 4096-point one), so a crowded machine
+would do several times the work for the same map.  Sized by the CPU time, a chunk holds what
+takes ``MAP_CHUNK_SECONDS`` on an idle machine, and progress comes as often as the machine's
+share of the cores allows.
 """
 
 import time
@@ -20,8 +30,9 @@ __all__ = ["map_in_chunks"]
 
 
 def _next_size(size, n_done, seconds):
-    """Points for the next chunk: ~MAP_CHUNK_SECONDS at the speed just measured (any size: a
-    point's numbers do not depend on the chunk it is in)."""
+    """Points for the next chunk: ~MAP_CHUNK_SECONDS at the speed just measured (``seconds``:
+    the last chunk's, the shorter of its wall and CPU time; any size: a point's numbers do not
+    depend on the chunk it is in)."""
     if seconds <= 0:
         want = 2 * size
     else:
@@ -60,9 +71,10 @@ def map_in_chunks(fn, A, report, what, lo=0.0, hi=1.0):
     report(lo, f"{what}: 0 of {n} points")
     while start < n:
         stop = min(start + size, n)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out[start:stop], flags[start:stop] = fn(A[start:stop])
-        size = _next_size(size, stop - start, time.perf_counter() - t0)
+        seconds = min(time.perf_counter() - t0, time.process_time() - c0)
+        size = _next_size(size, stop - start, seconds)
         start = stop
         report(lo + (hi - lo) * start / max(n, 1), f"{what}: {start} of {n} points")
     return out, flags
