@@ -1,6 +1,7 @@
 """The modal worker (jobs/worker.py): progress and ESC on long jobs, cancel callbacks, no stuck
 busy state (File > New during a job), progress lines in background mode, nothing half made."""
 
+import os
 import time
 import types
 
@@ -12,6 +13,16 @@ from conftest import MM_PER_UNIT, Event, FakeWindowManager, Hearts, activate, sc
 
 N_BIG = 55_000                  # vertices of the large detailed mesh (the issue: >= 50 k)
 CANCEL_SECONDS = 0.5
+
+
+def _crowding():
+    """How much a crowded machine stretches wall times: runnable processes per core (>= 1).
+
+    A map's chunks hold what takes MAP_CHUNK_SECONDS of CPU (core/frame/chunked.py): with more
+    runnable processes than cores, each chunk's wall time, so the gap between two progress
+    updates and the time ESC waits for the chunk in flight, grows by about this ratio (as in
+    tests/core/test_progress.py).  On an idle machine it is 1: the limits as they are."""
+    return max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1))
 
 
 # --- a large detailed mesh inside S, and a modal job driven as Blender would ----------------
@@ -88,7 +99,9 @@ def test_transfer_progress_advances_and_esc_cancels_fast(addon, core):
     changes = [samples[k][0] for k in range(1, len(samples)) if samples[k][1] != samples[k - 1][1]]
     assert len(set(f for f in fractions if 0 < f < 1)) >= 8, fractions     # not 0 % until the end
     gaps = np.diff(changes)            # chunks aim at 0.2 s; the shared test machine stalls now and then
-    assert len(times) >= 8 and np.median(gaps) < 0.5 and np.mean(gaps > 1.0) < 0.05, gaps
+    crowding = _crowding()
+    assert len(times) >= 8 and np.median(gaps) < 0.5 * crowding, (gaps, crowding)
+    assert np.mean(gaps > 1.0 * crowding) < 0.05, (gaps, crowding)
     progress_calls = [c for c in context.window_manager.calls if isinstance(c, tuple)]
     assert len({value for _, value in progress_calls}) >= 5
     made = [ob for ob in bpy.data.objects if ob.cardiomap.result == 'TRANSFER']
@@ -104,7 +117,7 @@ def test_transfer_progress_advances_and_esc_cancels_fast(addon, core):
     assert op.modal(context, Event('ESC', 'PRESS')) == {'RUNNING_MODAL'}
     t_esc = time.perf_counter()
     op._job.join(10)
-    assert time.perf_counter() - t_esc < CANCEL_SECONDS
+    assert time.perf_counter() - t_esc < CANCEL_SECONDS * _crowding()
     assert op.modal(context, Event('TIMER')) == {'CANCELLED'}
     assert isinstance(op._job.error, core.Cancelled) and not worker.busy()
     assert scene_state() == before
