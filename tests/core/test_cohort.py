@@ -143,10 +143,12 @@ def test_rerun_skips_unchanged_and_remaps_changed(cohort, tmp_path):
     changed = run_cohort(str(tmp_path / "in" / "manifest.csv"), out, workers=1, settings=SETTINGS,
                          progress=False)
     assert changed.mapped == ["heart0002"] and len(changed.skipped) == 3
-    # other settings: everything again
-    other = run_cohort(manifest, str(tmp_path / "run2"), workers=1, settings=SETTINGS.replace(voxel_size=2.5),
-                       progress=False)
-    assert len(other.mapped) == 4
+    # other settings: every heart again, those up to date under the old settings too (in the
+    # same folder; two of the four hearts show it at half the cost)
+    two = tmp_path / "in" / "two.csv"
+    two.write_text("\n".join((tmp_path / "in" / "manifest.csv").read_text().splitlines()[:3]) + "\n")
+    other = run_cohort(str(two), out, workers=1, settings=SETTINGS.replace(voxel_size=2.5), progress=False)
+    assert other.mapped == ["heart0000", "heart0001"] and other.skipped == []
 
 
 def test_kill_mid_run_then_rerun_equals_clean_run(cohort, tmp_path):
