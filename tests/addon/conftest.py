@@ -59,9 +59,30 @@ def empty_file():
 
 
 def mesh_object(name, V, F, location=(0.0, 0.0, 0.0)):
-    """A new mesh object from arrays, made with plain bpy (independent of the add-on's bridge)."""
+    """A new mesh object from arrays, made with plain bpy (independent of the add-on's bridge).
+
+    The steps of ``Mesh.from_pydata`` (add, ``foreach_set`` of co / loop_start / vertices,
+    flat shading, edges computed), given arrays instead of Python tuples: a 150 k-vertex mesh
+    is made in a fraction of the time of the per-vertex tuple lists.
+    """
     me = bpy.data.meshes.new(name)
-    me.from_pydata([tuple(v) for v in V], [], [tuple(int(i) for i in f) for f in F])
+    V = np.asarray(V, dtype=np.float64).reshape(-1, 3)
+    try:
+        Fa = np.asarray(F, dtype=np.int32)
+    except ValueError:                                            # faces of several sizes
+        Fa = None
+    if Fa is None or Fa.ndim != 2 or not len(Fa):                 # as from_pydata does it
+        me.from_pydata([tuple(v) for v in V], [], [tuple(int(i) for i in f) for f in F])
+    else:
+        F = Fa
+        me.vertices.add(len(V))
+        me.loops.add(F.size)
+        me.polygons.add(len(F))
+        me.vertices.foreach_set("co", V.astype(np.float32).ravel())
+        me.polygons.foreach_set("loop_start", np.arange(0, F.size, F.shape[1], dtype=np.int32))
+        me.polygons.foreach_set("vertices", F.ravel())
+        me.shade_flat()
+        me.update(calc_edges=True)
     me.update()
     ob = bpy.data.objects.new(name, me)
     ob.location = location
