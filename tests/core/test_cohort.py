@@ -235,7 +235,10 @@ def _free_port():
 
 def test_remote_scheduler_address_equals_process_pool(cohort, tmp_path):
     """--scheduler tcp://...: a real Dask scheduler and worker started as their own processes
-    (as on a cluster), the batch submitted to the address; outputs equal the clean run."""
+    (as on a cluster), the batch submitted to the address; outputs equal the clean run.
+
+    The worker runs without a nanny (Dask's supervising parent process, one more interpreter
+    importing distributed): the batch reaches it through the address all the same."""
     pytest.importorskip("dask.distributed")
     manifest, clean, _ = cohort
     port = _free_port()
@@ -246,7 +249,7 @@ def test_remote_scheduler_address_equals_process_pool(cohort, tmp_path):
                               env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
     try:
         procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", addr,
-                                       "--nworkers", "1", "--nthreads", "1", "--no-dashboard"],
+                                       "--nworkers", "1", "--nthreads", "1", "--no-nanny", "--no-dashboard"],
                                       cwd=str(tmp_path), env=env, stdout=subprocess.DEVNULL,
                                       stderr=subprocess.DEVNULL))
         cmd, env2 = _cli("run", manifest, "--out", str(tmp_path / "remote"), "--voxel-size", "2",
