@@ -115,6 +115,28 @@ def test_progress_is_frequent_and_cancel_is_prompt(hemi):
     assert time.perf_counter() - rec.cancelled_at < 0.5 * crowding
 
 
+def test_chunks_do_not_shrink_for_wall_time_without_work():
+    """A chunk whose wall time is waiting, not work (a machine with more runnable processes
+    than cores: the process waits for a core), does not make the next chunk smaller: chunks are
+    sized by the shorter of wall and CPU time. Sized by wall time alone, a 0.3 s wait would cut
+    the next chunk to 1024 * MAP_CHUNK_SECONDS / 0.3 points, toward MAP_CHUNK_MIN_POINTS, where
+    each trace step's fixed cost is most of the work."""
+    from core.frame.chunked import map_in_chunks
+    sizes = []
+
+    def waiting(chunk):
+        sizes.append(len(chunk))
+        time.sleep(0.3)                                 # wall time, no CPU
+        return chunk.copy(), np.zeros(len(chunk), np.int32)
+
+    first = C.MAP_CHUNK_POINTS
+    A = np.random.default_rng(0).normal(size=(7 * first, 3))
+    out, flags = map_in_chunks(waiting, A, lambda f, m: None, "waiting")
+    assert sizes == [first, 2 * first, 4 * first]       # each one doubles, as on an idle machine
+    np.testing.assert_array_equal(out, A)
+    assert not flags.any()
+
+
 def test_chunked_map_checks_its_input(hemi):
     *_, fr = hemi
     with pytest.raises(core.InputError, match=r"\(n, 3\)"):
