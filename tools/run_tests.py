@@ -60,7 +60,10 @@ RUNS = {  # name -> (environment, test folder, extra environment variables)
     "addon-5.0": ("blender-5.0", "tests/addon", {}),
     "addon-4.2": ("blender-4.2", "tests/addon", {"CARDIOMAP_EXPECT_BUNDLED_SCIPY": "1"}),
 }
-# Order in which parallel runs start: the longest first, so that the pool ends together.
+# Order in which parallel runs start: the longest first, so that the pool ends together. On 2
+# cores that puts core-np2 (the longest, ~2x core-np1) on one core and core-np1 then both
+# add-on runs on the other, the best split of these four runs while core-np2 is shorter than
+# the three others together and longer than any two of them.
 START_ORDER = ["core-np2", "core-np1", "addon-5.0", "addon-4.2"]
 DURATIONS = ["--durations=10"]
 
