@@ -143,10 +143,12 @@ def test_rerun_skips_unchanged_and_remaps_changed(cohort, tmp_path):
     changed = run_cohort(str(tmp_path / "in" / "manifest.csv"), out, workers=1, settings=SETTINGS,
                          progress=False)
     assert changed.mapped == ["heart0002"] and len(changed.skipped) == 3
-    # other settings: everything again
-    other = run_cohort(manifest, str(tmp_path / "run2"), workers=1, settings=SETTINGS.replace(voxel_size=2.5),
-                       progress=False)
-    assert len(other.mapped) == 4
+    # other settings: every heart again, those up to date under the old settings too (in the
+    # same folder; two of the four hearts show it at half the cost)
+    two = tmp_path / "in" / "two.csv"
+    two.write_text("\n".join((tmp_path / "in" / "manifest.csv").read_text().splitlines()[:3]) + "\n")
+    other = run_cohort(str(two), out, workers=1, settings=SETTINGS.replace(voxel_size=2.5), progress=False)
+    assert other.mapped == ["heart0000", "heart0001"] and other.skipped == []
 
 
 def test_kill_mid_run_then_rerun_equals_clean_run(cohort, tmp_path):
@@ -233,7 +235,10 @@ def _free_port():
 
 def test_remote_scheduler_address_equals_process_pool(cohort, tmp_path):
     """--scheduler tcp://...: a real Dask scheduler and worker started as their own processes
-    (as on a cluster), the batch submitted to the address; outputs equal the clean run."""
+    (as on a cluster), the batch submitted to the address; outputs equal the clean run.
+
+    The worker runs without a nanny (Dask's supervising parent process, one more interpreter
+    importing distributed): the batch reaches it through the address all the same."""
     pytest.importorskip("dask.distributed")
     manifest, clean, _ = cohort
     port = _free_port()
@@ -244,7 +249,7 @@ def test_remote_scheduler_address_equals_process_pool(cohort, tmp_path):
                               env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
     try:
         procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", addr,
-                                       "--nworkers", "1", "--nthreads", "1", "--no-dashboard"],
+                                       "--nworkers", "1", "--nthreads", "1", "--no-nanny", "--no-dashboard"],
                                       cwd=str(tmp_path), env=env, stdout=subprocess.DEVNULL,
                                       stderr=subprocess.DEVNULL))
         cmd, env2 = _cli("run", manifest, "--out", str(tmp_path / "remote"), "--voxel-size", "2",
