@@ -65,6 +65,7 @@ TRACE_MIN_STEP = 1e-4             # voxels; smaller means the streamline stalls
 TRACE_MAX_STEPS = 5000
 TRACE_MIN_POINTS_PER_THREAD = 8192   # streamlines.trace: a piece traced whole in one thread, at least
 TRACE_RESORT_EVERY = 3            # steps between re-sorts of the live streamlines by cell (cache locality)
+TRACE_PREFETCH_AHEAD = 4          # fused numba step: prefetch the nodes of the streamline this many ahead
 DEPTH_STOP_GTOL = 1e-12           # mm: the inverse's depth stop is final once |(1-d) s - d L1| is below
 
 # --- progress of the point maps (forward / inverse / transfer with a progress callback) --------

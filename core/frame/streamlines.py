@@ -19,8 +19,9 @@ instead of interpolating it at each step end saves ~5 % but moved one round-trip
 the bench from 1.50 to 1.62 um: not kept.)
 
 One step of :func:`trace` is: :func:`_proposed_steps` (controller + caps near S and H),
-:func:`_dormand_prince`, :func:`_mirror` (the base plane is a mirror), :func:`_record_events`
-(the stops below), :func:`_record_stalls`, :func:`_advance`.
+:func:`_dormand_prince` (with numba importable, one compiled pass per streamline,
+:func:`core.common.accel.step_kernel`, with the same numbers), :func:`_mirror` (the base plane
+is a mirror), :func:`_record_events` (the stops below), :func:`_record_stalls`, :func:`_advance`.
 
 Stops (exact, on the interpolating cubic Hermite of the accepted step):
 - S: the step crosses a triangle of S (tested only within a few voxels of S; candidates from
@@ -34,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from ..common.accel import gradient_kernel
+from ..common.accel import cubic_kernel, gradient_kernel, step_kernel
 from ..common.geometry import TriangleIndex3D, segment_triangle_intersections
 from ..common.parallel import thread_chunks, thread_count, thread_limit, thread_map
 from ..constants import (
@@ -44,6 +45,7 @@ from ..constants import (
     TRACE_MAX_STEPS,
     TRACE_MIN_POINTS_PER_THREAD,
     TRACE_MIN_STEP,
+    TRACE_PREFETCH_AHEAD,
     TRACE_RESORT_EVERY,
     TRACE_RTOL,
 )
@@ -81,8 +83,12 @@ class GradientField:
         _fill_far(f)
         # the node values are the coefficients of f's cubic B-spline, in float32 (relative
         # rounding 6e-8, far below the discretisation error): half the memory and a quarter less
-        # time per evaluation
-        self.fcoef = f.astype(np.float32)
+        # time per evaluation.  One interleaved (nx, ny, nz, 4) array holds the three gradient
+        # components and f per node (the numba kernels read a point's support in a third of the
+        # cache lines; map_coordinates reads the strided views ``gcoef``, ``fcoef``)
+        self.coef = np.empty(f.shape + (4,), np.float32)
+        self.coef[..., 3] = f
+        self.fcoef = self.coef[..., 3]
         smooth = np.array([1 / 6, 2 / 3, 1 / 6])
         diff = np.array([-0.5, 0.0, 0.5]) / self.h
 
@@ -90,8 +96,8 @@ class GradientField:
             g = f
             for b in range(3):          # the last pass rounds its (float64) sums to float32
                 g = ndimage.correlate1d(g, diff if a == b else smooth, axis=b, mode="nearest",
-                                        output=np.float32 if b == 2 else None)
-            return g
+                                        output=self.coef[..., a] if b == 2 else None)
+            return self.coef[..., a]
         # the three components on the cores (ndimage's filters release the GIL; each component is
         # computed exactly as serially, so the numbers are the same)
         self.gcoef = thread_map(component, range(3))
@@ -112,8 +118,7 @@ class GradientField:
         out = np.empty((3, idx.shape[1]))
         kernel = gradient_kernel() if GRADIENT_ORDER == 2 else None
         if kernel is not None:          # numba, when importable: the same numbers in one pass
-            c0, c1, c2 = (np.ascontiguousarray(c, np.float32) for c in self.gcoef)   # no copy
-            thread_chunks(lambda s, e: kernel(c0, c1, c2, idx, out, s, e), idx.shape[1])
+            thread_chunks(lambda s, e: kernel(self.coef, idx, out, s, e), idx.shape[1])
         else:
             def part(s, e):
                 for a, c in enumerate(self.gcoef):
@@ -126,7 +131,7 @@ class GradientField:
 
     def value(self, X):
         """f at local points X (k, 3) -> (k,)."""
-        return spline_values(self.fcoef, self._idx(X), 3)
+        return _spline_values(self.coef, 3, self.fcoef, self._idx(X), 3)
 
 
 def _fill_far(f, slab=16):
@@ -173,14 +178,30 @@ def finite_coordinates(idx):
 
 def spline_values(coef, idx, order):
     """B-spline of coefficients ``coef`` at grid coordinates idx (3, k) -> (k,) float64, the
-    points split over threads (same numbers as one map_coordinates call); NaN at points with a
+    points split over threads (same numbers as one map_coordinates call; with numba and order 3,
+    :func:`core.common.accel.cubic_kernel`, bit for bit the same); NaN at points with a
     non-finite coordinate (:func:`finite_coordinates`)."""
-    idx, bad = finite_coordinates(np.ascontiguousarray(idx))
-    out = np.empty(idx.shape[1])
+    coef = np.asarray(coef)
+    c4 = coef[..., None] if (coef.ndim == 3 and coef.flags.c_contiguous) else None
+    return _spline_values(c4, 0, coef, idx, order)
 
-    def part(s, e):
-        ndimage.map_coordinates(coef, idx[:, s:e], output=out[s:e], order=order, prefilter=False,
-                                mode="nearest")
+
+def _spline_values(c4, comp, coef, idx, order):
+    """:func:`spline_values` of ``coef`` = ``c4[..., comp]`` (c4 (nx, ny, nz, m) C-contiguous, or
+    None: map_coordinates on ``coef``)."""
+    idx, bad = finite_coordinates(np.ascontiguousarray(idx, float))
+    out = np.empty(idx.shape[1])
+    kernel = cubic_kernel() if (order == 3 and c4 is not None and c4.dtype in (np.float32, np.float64)
+                                and c4.flags.c_contiguous and c4.flags.writeable) else None
+    if kernel is not None:          # numba, when importable: the same numbers, ~2x faster
+        if not idx.flags.writeable:
+            idx = idx.copy()
+        def part(s, e):
+            kernel(c4, comp, idx, out, s, e)
+    else:
+        def part(s, e):
+            ndimage.map_coordinates(coef, idx[:, s:e], output=out[s:e], order=order, prefilter=False,
+                                    mode="nearest")
     thread_chunks(part, idx.shape[1])
     if bad is not None:
         out[bad] = np.nan
@@ -260,7 +281,8 @@ def _unit_velocity(field, direction):
     """X (k, 3) -> (unit velocity (k, 3) C-ordered, |grad f| (k,)), from elementwise operations
     only: a streamline's numbers then do not depend on which others share its batch (einsum on
     the gradient's transposed layout runs SIMD with fused multiply-adds except in the loop
-    tail, so the last few rows of each batch would round differently)."""
+    tail, so the last few rows of each batch would round differently).  The callable also
+    carries ``field`` and ``direction`` (the fused step of :func:`_dormand_prince` reads them)."""
     def vel(X):
         g = field.gradient(X).T                    # (3, k) rows
         n = np.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2])
@@ -269,6 +291,7 @@ def _unit_velocity(field, direction):
         if direction < 0:
             np.negative(v, out=v)
         return v, n
+    vel.field, vel.direction = field, direction
     return vel
 
 
@@ -343,10 +366,8 @@ def _trace(field, X0, direction, index, radius, limit, depth_stop, rtol, progres
     while len(act) and n_steps < TRACE_MAX_STEPS:
         n_steps += 1
         hs = _proposed_steps(act, stops, field.h)
-        st = _dormand_prince(vel, act, hs, tol, field.h)
+        st = _dormand_prince(vel, act, hs, tol, field.h, want_f=index is not None)
         _mirror(st, act)
-        if index is not None:
-            st.f_new = field.value(st.x_new)
         finished = _record_events(out, act, st, stops, field.h)
         finished |= _record_stalls(out, act, st, finished, max_arc)
         act = _advance(act, st, finished)
@@ -412,8 +433,18 @@ def _proposed_steps(act, stops, h):
     return np.maximum(hs, 1e-300)
 
 
-def _dormand_prince(vel, act, hs, tol, h):
-    """One Dormand-Prince 5(4) step (FSAL: six new gradient evaluations) -> :class:`_Step`."""
+_A_TABLE = np.zeros((7, 7))
+for _i, _row in enumerate(_A):
+    _A_TABLE[_i, :len(_row)] = _row
+
+
+def _dormand_prince(vel, act, hs, tol, h, want_f=False):
+    """One Dormand-Prince 5(4) step (FSAL: six new gradient evaluations) -> :class:`_Step`, with
+    f at its end (``f_new``) if ``want_f``; with numba, the fused kernel of
+    :func:`core.common.accel.step_kernel` (the same numbers)."""
+    kernel = step_kernel() if (GRADIENT_ORDER == 2 and isinstance(vel.field, GradientField)) else None
+    if kernel is not None:
+        return _dormand_prince_fused(kernel, vel, act, hs, tol, h, want_f)
     ks, kn = [act.v], []
     hcol = hs[:, None]
     for st in range(1, 7):
@@ -422,7 +453,8 @@ def _dormand_prince(vel, act, hs, tol, h):
         ks.append(kv)
         kn.append(kgn)
     x_new = y                                      # stage 7 sits at the 5th-order solution
-    err = np.linalg.norm(hcol * sum(_E[j] * ks[j] for j in range(7) if _E[j] != 0), axis=1)
+    e = hcol * sum(_E[j] * ks[j] for j in range(7) if _E[j] != 0)
+    err = np.sqrt(e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1] + e[:, 2] * e[:, 2])     # as the kernel's
     hmin = TRACE_MIN_STEP * h
     ok = (err <= tol) | (hs <= hmin)
     fac = np.clip(0.85 * _fifth_root(np.clip(tol / np.maximum(err, 1e-300), 5e-4, 300.0)), 0.2, 2.5)
@@ -430,7 +462,29 @@ def _dormand_prince(vel, act, hs, tol, h):
     # extension): the streamline stalls rather than crawl
     stalled = (kn[5] <= 1e-12) | (np.min(np.stack(kn), axis=0) <= 1e-12) | ((err > tol) & (hs <= 10 * hmin))
     nxt = np.where(ok, hs * fac, hs * np.minimum(fac, 0.9)).clip(hmin, TRACE_MAX_STEP * h)
-    return _Step(x_new=x_new, v_new=ks[6], g_new=kn[5], hs=hs, ok=ok, stalled=stalled, next_step=nxt)
+    return _Step(x_new=x_new, v_new=ks[6], g_new=kn[5], hs=hs, ok=ok, stalled=stalled, next_step=nxt,
+                 f_new=vel.field.value(x_new) if want_f else None)
+
+
+def _dormand_prince_fused(kernel, vel, act, hs, tol, h, want_f):
+    """:func:`_dormand_prince` by the numba kernel, one streamline at a time over the cores; with
+    ``want_f``, f at the step's end too (``field.value``'s numbers: its cubic support overlaps
+    the last stage's, which is still in cache)."""
+    f = vel.field
+    k = len(act)
+    x, v = np.ascontiguousarray(act.x), np.ascontiguousarray(act.v)
+    hs = np.ascontiguousarray(hs, float)
+    xn, vn, gn = np.empty((k, 3)), np.empty((k, 3)), np.empty(k)
+    ok, stalled, nxt = np.empty(k, bool), np.empty(k, bool), np.empty(k)
+    fn = np.empty(k if want_f else 0)
+    hmin, hmax = TRACE_MIN_STEP * h, TRACE_MAX_STEP * h
+    sign = -1.0 if vel.direction < 0 else 1.0
+    lo = np.array(f.lo, float)                  # a writable copy (the kernel's signature)
+    thread_chunks(lambda s, e: kernel(f.coef, lo, f.h, sign, _A_TABLE, _E, x, v, hs, tol, hmin, hmax,
+                                      want_f, xn, vn, gn, fn, ok, stalled, nxt, s, e,
+                                      TRACE_PREFETCH_AHEAD), k)
+    return _Step(x_new=xn, v_new=vn, g_new=gn, hs=hs, ok=ok, stalled=stalled, next_step=nxt,
+                 f_new=fn if want_f else None)
 
 
 def _fifth_root(r):

@@ -1,5 +1,6 @@
-"""The optional numba gradient kernel (core.common.accel): bit for bit the scipy path on random
-points and on a real frame, and the scipy fallback when numba is missing or disabled.
+"""The optional numba kernels (core.common.accel: the gradient, the fused Dormand-Prince step, the
+cubic spline): bit for bit the scipy/numpy path on random points and on a real frame, and the
+scipy fallback when numba is missing or disabled.
 
 core-np2 (requirements/test-numpy2.txt installs numba) runs the kernel tests; core-np1 has no
 numba and runs the fallback ones (the kernel tests skip there)."""
@@ -80,10 +81,13 @@ def test_kernel_equals_scipy_real_frame(cobiveco_lv_frame, monkeypatch):
     X = V[::7]
     monkeypatch.setenv("CARDIOMAP_NUMBA", "1")
     c1, f1 = fr.forward(X, return_flags=True)
+    b1 = fr.inverse(c1, return_flags=True)
     monkeypatch.setenv("CARDIOMAP_NUMBA", "0")
     c0, f0 = fr.forward(X, return_flags=True)
+    b0 = fr.inverse(c0, return_flags=True)
     assert np.array_equal(f1, f0)
     assert np.array_equal(np.asarray(c1), np.asarray(c0), equal_nan=True)
+    assert np.array_equal(b1[0], b0[0], equal_nan=True) and np.array_equal(b1[1], b0[1])
 
 
 def test_disabled_uses_scipy(fresh_accel, monkeypatch):
@@ -147,3 +151,49 @@ def test_nonfinite_points_give_nan_and_never_read_outside_the_grid(monkeypatch, 
     assert np.array_equal(grad[~bad], _gradients(g, P[~bad], monkeypatch, numba_on))
     val = g.value(Q)
     assert np.isnan(val[bad]).all() and np.array_equal(val[~bad], g.value(P[~bad]))
+
+
+@pytest.mark.parametrize("direction", [1, -1])
+def test_fused_step_equals_numpy_step(monkeypatch, direction):
+    """The fused Dormand-Prince step (accel.step_kernel) gives the numpy step's numbers bit for
+    bit: end point, velocity, |grad f|, f at the end, acceptance, stall and next proposal, on
+    points across a random field (beyond its grid and with NaN coordinates too) and steps from
+    1e-5 to 10 voxels."""
+    _needs_numba()
+    from core.frame import streamlines as sl
+    rng = np.random.default_rng(8)
+    g, lo, h, shape = _random_field(rng)
+    X = _points(rng, lo, h, shape, 6000)
+    vel = sl._unit_velocity(g, direction)
+    v, gn = vel(np.nan_to_num(X))
+    act = sl._Active(np.arange(len(X)), X, v, np.zeros(len(X)), None, np.zeros(len(X)), gn)
+    hs = h * 10.0 ** rng.uniform(-5, 1, len(X))
+    tol = sl.TRACE_RTOL * h
+    out = {}
+    for on in (True, False):
+        monkeypatch.setenv("CARDIOMAP_NUMBA", "1" if on else "0")
+        assert (accel.step_kernel() is not None) == on
+        out[on] = sl._dormand_prince(vel, act, hs, tol, h, want_f=True)
+    for name in ("x_new", "v_new", "g_new", "f_new", "ok", "stalled", "next_step"):
+        assert np.array_equal(getattr(out[True], name), getattr(out[False], name), equal_nan=True), name
+    assert out[True].ok.any() and (~out[True].ok).any()          # both outcomes exercised
+
+
+def test_cubic_kernel_equals_scipy(monkeypatch):
+    """f's cubic spline (GradientField.value, read from the interleaved array) and a float64
+    spline (spline_values, as the arc-length field's) with and without numba, bit for bit."""
+    _needs_numba()
+    from core.frame.streamlines import spline_values
+    rng = np.random.default_rng(9)
+    g, lo, h, shape = _random_field(rng)
+    P = _points(rng, lo, h, shape, 20000)
+    coef = rng.standard_normal(tuple(shape))
+    idx = ((P - lo) / h).T
+    assert accel.cubic_kernel() is not None
+    got = {}
+    for on in (True, False):
+        monkeypatch.setenv("CARDIOMAP_NUMBA", "1" if on else "0")
+        got[on] = (g.value(P), spline_values(coef, idx, 3))
+    for a, b in zip(got[True], got[False]):
+        assert np.array_equal(a, b, equal_nan=True)
+    assert np.array_equal(np.isnan(got[True][0]), ~np.isfinite(P).all(axis=1))     # NaN: no read
