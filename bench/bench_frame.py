@@ -5,6 +5,7 @@
     python bench/bench_frame.py --only speed             # issue 9's table (+ a 0.3 mm build)
     python bench/bench_frame.py --only speed --fine-voxel 0      # without the 0.3 mm build
     python bench/bench_frame.py --only sweep --voxels 1.2 0.5
+    python bench/bench_frame.py --only flat --rounds 3        # cost per point, 10 k vs 1 M points
 
 The speed table: forward, inverse and transfer of the same n interior points of the real LV
 (0.5 mm frame) in one process, best of ``--repeat`` runs, wall and process CPU seconds (the
@@ -163,6 +164,29 @@ def speed_table(h, n, fine, repeat):
     print()
 
 
+def flat_cost(h, small, big, rounds):
+    """Cost per point of a forward map of ``small`` and of ``big`` interior points of the real LV,
+    in one process, alternately (small, big, small per round: a drifting host slows both alike);
+    process CPU and wall microseconds per point and each round's ratio small / big (CPU)."""
+    V, F = core.read_mesh(LV_PATH)
+    fr = core.build_frame(V, F, "LV", LV_SEPTAL, voxel_size=h)
+    P = interior_points(fr, big + small, 0)
+    A, B = P[big:], P[:big]
+    fr.forward(A[:2000], return_flags=True)            # lazy tables and kernels, once
+
+    def per_point(X):
+        _, w, cpu = _best(lambda: fr.forward(X, return_flags=True), 1)
+        return 1e6 * cpu / len(X), 1e6 * w / len(X)
+    rows = []
+    for r in range(rounds):
+        a1, b, a2 = per_point(A), per_point(B), per_point(A)
+        two = f"{a1[0]:.1f} / {a1[1]:.1f}, {a2[0]:.1f} / {a2[1]:.1f}"
+        rows.append({"round": r + 1, f"{small // 1000} k: cpu / wall us a point": two,
+                     f"{big // 1000} k: cpu / wall us a point": f"{b[0]:.1f} / {b[1]:.1f}",
+                     "ratio (cpu)": f"{(a1[0] + a2[0]) / 2 / b[0]:.2f}"})
+    table(rows, list(rows[0]))
+
+
 def bench_analytic(h, n):
     V, F = synthetic.hemisphere(30.0, 1.0)
     il, ir, ap = synthetic.hemisphere_landmarks(V, F)
@@ -252,12 +276,13 @@ def run_isolated(h, n):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--only", choices=["speed", "analytic", "lv", "sweep"])
+    ap.add_argument("--only", choices=["speed", "analytic", "lv", "sweep", "flat"])
     ap.add_argument("--fine-voxel", type=float, default=0.3,
                     help="voxel size of the speed table's build, mm (0: none)")
     ap.add_argument("--repeat", type=int, default=3, help="runs per speed-table step, best kept")
     ap.add_argument("--voxels", type=float, nargs="*", default=None)
     ap.add_argument("--points", type=int, default=None)
+    ap.add_argument("--rounds", type=int, default=3, help="rounds of --only flat")
     a = ap.parse_args()
     h0 = 1.0 if a.quick else 0.5
     n = a.points or (20000 if a.quick else 100000)
@@ -265,6 +290,11 @@ def main():
     if a.only in (None, "speed"):
         print(f"## Speed (issue 9): {n} interior points of the real LV, one process\n")
         speed_table(h0, n, 0 if a.quick else a.fine_voxel, a.repeat)
+    if a.only == "flat":
+        big = a.points or 1000000
+        print(f"## Cost per point: forward of 10 k against {big // 1000} k interior points of the real LV "
+              f"({h0:g} mm), one process\n")
+        flat_cost(h0, 10000, big, a.rounds)
     if a.only in (None, "analytic"):
         print("## Analytic case: concentric hemispheres (S 30 mm, H 5 mm), points with r in [7, 28] mm\n")
         print("Targets at 0.5 mm: depth error mean <= 0.001; disk error mean <= 0.003, p95 <= 0.008.\n")

@@ -9,8 +9,8 @@ each from its requirements file in ``requirements/``; an environment is rebuilt 
 requirements change. Then it runs:
 
 - ``core-np1``   tests/core on numpy 1.26 (Blender's numpy), without numba: the scipy gradient
-- ``core-np2``   tests/core on numpy 2.x, with numba: the optional fused gradient kernel
-  (core/common/accel.py; tests/core/test_accel.py checks it against the scipy path)
+- ``core-np2``   tests/core on numpy 2.x, with numba: the optional fused kernels
+  (core/common/accel.py; tests/core/test_accel.py checks them against the scipy path)
 - ``addon-5.0``  tests/addon on Blender 5.0.1 (bpy wheel, built zip installed)
 - ``addon-4.2``  tests/addon on Blender 4.2.23 LTS
 
