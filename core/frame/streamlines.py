@@ -83,12 +83,20 @@ class GradientField:
         _fill_far(f)
         # the node values are the coefficients of f's cubic B-spline, in float32 (relative
         # rounding 6e-8, far below the discretisation error): half the memory and a quarter less
-        # time per evaluation.  One interleaved (nx, ny, nz, 4) array holds the three gradient
-        # components and f per node (the numba kernels read a point's support in a third of the
-        # cache lines; map_coordinates reads the strided views ``gcoef``, ``fcoef``)
-        self.coef = np.empty(f.shape + (4,), np.float32)
-        self.coef[..., 3] = f
-        self.fcoef = self.coef[..., 3]
+        # time per evaluation.  With the numba kernels, one interleaved (nx, ny, nz, 4) array
+        # ``coef`` holds the three gradient components and f per node (the kernels read a
+        # point's support in a third of the cache lines) and ``gcoef``, ``fcoef`` are its views;
+        # without, four C arrays (map_coordinates on the strided views is 1.4-2.5x slower) and
+        # ``coef`` is None.  The same memory and the same numbers either way.
+        shape = f.shape
+        if gradient_kernel() is not None:
+            self.coef = np.empty(shape + (4,), np.float32)
+            comps = [self.coef[..., a] for a in range(4)]
+        else:
+            self.coef = None
+            comps = [np.empty(shape, np.float32) for _ in range(4)]
+        comps[3][...] = f
+        self.fcoef = comps[3]
         smooth = np.array([1 / 6, 2 / 3, 1 / 6])
         diff = np.array([-0.5, 0.0, 0.5]) / self.h
 
@@ -96,8 +104,8 @@ class GradientField:
             g = f
             for b in range(3):          # the last pass rounds its (float64) sums to float32
                 g = ndimage.correlate1d(g, diff if a == b else smooth, axis=b, mode="nearest",
-                                        output=self.coef[..., a] if b == 2 else None)
-            return self.coef[..., a]
+                                        output=comps[a] if b == 2 else None)
+            return comps[a]
         # the three components on the cores (ndimage's filters release the GIL; each component is
         # computed exactly as serially, so the numbers are the same)
         self.gcoef = thread_map(component, range(3))
@@ -116,7 +124,7 @@ class GradientField:
         (:mod:`core.common.accel`)."""
         idx, bad = finite_coordinates(self._idx(X))
         out = np.empty((3, idx.shape[1]))
-        kernel = gradient_kernel() if GRADIENT_ORDER == 2 else None
+        kernel = gradient_kernel() if (GRADIENT_ORDER == 2 and self.coef is not None) else None
         if kernel is not None:          # numba, when importable: the same numbers in one pass
             thread_chunks(lambda s, e: kernel(self.coef, idx, out, s, e), idx.shape[1])
         else:
@@ -442,7 +450,8 @@ def _dormand_prince(vel, act, hs, tol, h, want_f=False):
     """One Dormand-Prince 5(4) step (FSAL: six new gradient evaluations) -> :class:`_Step`, with
     f at its end (``f_new``) if ``want_f``; with numba, the fused kernel of
     :func:`core.common.accel.step_kernel` (the same numbers)."""
-    kernel = step_kernel() if (GRADIENT_ORDER == 2 and isinstance(vel.field, GradientField)) else None
+    kernel = step_kernel() if (GRADIENT_ORDER == 2 and isinstance(vel.field, GradientField)
+                               and vel.field.coef is not None) else None
     if kernel is not None:
         return _dormand_prince_fused(kernel, vel, act, hs, tol, h, want_f)
     ks, kn = [act.v], []

@@ -197,3 +197,27 @@ def test_cubic_kernel_equals_scipy(monkeypatch):
     for a, b in zip(got[True], got[False]):
         assert np.array_equal(a, b, equal_nan=True)
     assert np.array_equal(np.isnan(got[True][0]), ~np.isfinite(P).all(axis=1))     # NaN: no read
+
+
+def test_layout_follows_the_kernels(monkeypatch):
+    """With the kernels, grad f and f are one interleaved array (gcoef and fcoef its views);
+    without (scipy path), four C-contiguous arrays, which map_coordinates reads fastest; the same
+    numbers either way."""
+    rng = np.random.default_rng(4)
+    f = rng.standard_normal((12, 11, 10)).cumsum(0)
+    lo, h = np.zeros(3), 0.8
+    P = lo + rng.random((3000, 3)) * h * 9
+    monkeypatch.setenv("CARDIOMAP_NUMBA", "0")
+    plain = GradientField(f, lo, h)
+    assert plain.coef is None
+    assert all(c.flags.c_contiguous for c in plain.gcoef) and plain.fcoef.flags.c_contiguous
+    ref = (np.array(plain.gradient(P)), plain.value(P))
+    monkeypatch.setenv("CARDIOMAP_NUMBA", "1")
+    if accel.gradient_kernel() is None:
+        return                                             # core-np1: no numba, nothing more
+    inter = GradientField(f, lo, h)
+    assert inter.coef.shape == f.shape + (4,)
+    assert all(np.shares_memory(c, inter.coef) for c in inter.gcoef + [inter.fcoef])
+    for on in ("1", "0"):
+        monkeypatch.setenv("CARDIOMAP_NUMBA", on)
+        assert np.array_equal(np.array(inter.gradient(P)), ref[0]) and np.array_equal(inter.value(P), ref[1])
