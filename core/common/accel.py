@@ -2,8 +2,8 @@
 
 :class:`core.frame.streamlines.GradientField` evaluates grad f as three quadratic B-splines
 (``scipy.ndimage.map_coordinates(order=2, prefilter=False, mode="nearest")``, one call per
-component) and f as a cubic one (order 3), most of a trace's cost; their coefficients are one
-interleaved (nx, ny, nz, 4) float32 array (grad f, f).  Three kernels:
+component) and f as a cubic one (order 3), most of a trace's cost; with these kernels their
+coefficients are one interleaved (nx, ny, nz, 4) float32 array (grad f, f).  Three kernels:
 
 - :func:`gradient_kernel`: the three gradient splines in one pass over the points (the 27
   weights and node offsets computed once for all three);
