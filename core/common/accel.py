@@ -1,17 +1,30 @@
-"""Optional numba accelerator: the gradient of the streamline field in one pass.
+"""Optional numba accelerator: the streamlines' interpolation and steps, compiled.
 
 :class:`core.frame.streamlines.GradientField` evaluates grad f as three quadratic B-splines
 (``scipy.ndimage.map_coordinates(order=2, prefilter=False, mode="nearest")``, one call per
-component), most of a trace's cost.  :func:`gradient_kernel` returns a numba kernel that
-evaluates the same three splines in one pass over the points (the 27 weights and node offsets
-computed once for all three), with the arithmetic in map_coordinates' order: the weights of
-``ni_splines.c`` (order 2), the node indices clamped to the grid ("nearest"), each term
-``((c * wx) * wy) * wz`` summed in C order of the 3x3x3 support, in float64 from the float32
-coefficients.  The result is the scipy path's bit for bit (tested, tests/core/common/test_accel.py).
+component) and f as a cubic one (order 3), most of a trace's cost; with these kernels their
+coefficients are one interleaved (nx, ny, nz, 4) float32 array (grad f, f).  Three kernels:
+
+- :func:`gradient_kernel`: the three gradient splines in one pass over the points (the 27
+  weights and node offsets computed once for all three);
+- :func:`step_kernel`: a whole Dormand-Prince step of ``streamlines._dormand_prince`` one
+  streamline at a time -- six gradients, the error estimate and the next step's proposal, and f
+  at the step's end for a trace towards S.  A streamline's six stages lie within a step of each
+  other, so after the first the coefficients are in cache; the stage-by-stage numpy path reads
+  them from memory six times a step when the points are sparse (a 10 k-point batch), and makes
+  ~60 numpy calls a step besides.  It also prefetches the nodes of the streamline
+  ``TRACE_PREFETCH_AHEAD`` places ahead (a hint, no effect on any number);
+- :func:`cubic_kernel`: a cubic spline (f, the arc-length field) at points.
+
+Each repeats map_coordinates' arithmetic: the weights of ``ni_splines.c`` (orders 2 and 3), the
+node indices clamped to the grid ("nearest"), each term ``((c * wx) * wy) * wz`` summed in C
+order of the support, in float64 from the float32 (or float64) coefficients, no fast-math; the
+step repeats numpy's operations in numpy's order (NaN through maximum, minimum and clip as
+numpy's).  The results are the scipy/numpy path's bit for bit (tested, tests/core/common/test_accel.py).
 
 numba is optional: never bundled with the extension, never imported at ``import core`` -- only
 at the first gradient evaluation, guarded by ``ImportError`` (any failure to import or compile
-falls back to scipy).  ``CARDIOMAP_NUMBA=0`` forces the scipy path.  The kernel is compiled
+falls back to scipy).  ``CARDIOMAP_NUMBA=0`` forces the scipy path.  The kernels are compiled
 once per machine and cached on disk (numba's ``cache=True``): in ``NUMBA_CACHE_DIR`` if set,
 else next to this module, else numba's user-wide cache folder; :func:`set_cache_dir` sets
 ``NUMBA_CACHE_DIR`` (only if unset, and only before the first evaluation) -- the Blender add-on
@@ -21,9 +34,9 @@ passes its extension user folder.  See docs/dependencies.md.
 import os
 import threading
 
-__all__ = ["gradient_kernel", "numba_enabled", "set_cache_dir"]
+__all__ = ["cubic_kernel", "gradient_kernel", "step_kernel", "numba_enabled", "set_cache_dir"]
 
-_KERNEL = None       # None: not tried yet; False: unavailable (scipy path); else the kernel
+_KERNEL = None       # None: not tried yet; False: unavailable (scipy path); else the kernels
 _LOCK = threading.Lock()
 
 
@@ -62,62 +75,41 @@ def gradient_kernel():
                     _KERNEL = _build()
                 except Exception:       # ImportError, or a numba/llvmlite that cannot compile
                     _KERNEL = False
-    return _KERNEL or None
+    return _KERNEL[0] if _KERNEL else None
+
+
+def step_kernel():
+    """The fused Dormand-Prince step ``kernel(c0, c1, c2, lo, h, sign, A, E, x, v, hs, tol, hmin,
+    hmax, xn, vn, gn, ok, stalled, nxt, s, e)``, or None (as :func:`gradient_kernel`): for the
+    streamlines ``s <= i < e``, the six stages of :func:`core.frame.streamlines._dormand_prince`
+    one point at a time (its stages lie within a step of each other, so the coefficients the
+    first stage reads are still in cache for the next five: at small batches the three-pass path
+    reads them from memory six times a step), each gradient evaluated as :func:`gradient_kernel`
+    does and every other operation in the numpy path's order, so the results are that path's
+    bit for bit (tested)."""
+    if not numba_enabled():
+        return None
+    gradient_kernel()
+    return _KERNEL[1] if _KERNEL else None
+
+
+def cubic_kernel():
+    """``kernel(coef, idx, out, s, e)``: ``out[i] = map_coordinates(coef, idx[:, i], order=3,
+    prefilter=False, mode="nearest")`` for ``s <= i < e`` (coef float32 or float64 (nx, ny, nz), idx (3, k)
+    finite, out (k,) float64, C-contiguous), bit for bit (``ni_splines.c``'s order-3 weights, the
+    64 terms in map_coordinates' order), or None as :func:`gradient_kernel`.  For f and the
+    arc-length field (:func:`core.frame.streamlines.spline_values`)."""
+    if not numba_enabled():
+        return None
+    gradient_kernel()
+    return _KERNEL[2] if _KERNEL else None
 
 
 def _build():
-    import numba  # optional: see the module docstring
-    import numpy as np
+    # compiled (or loaded from the disk cache) here, once, in the thread that asks, for the
+    # signatures the trace uses -- not lazily inside the pool's threads
+    import numba  # noqa: F401  (optional: see the module docstring; ImportError -> scipy path)
 
-    # compiled (or loaded from the cache) here, once, in the thread that asks, for the one
-    # signature the gradient uses -- not lazily inside the pool's threads
-    f4, f8 = numba.float32[:, :, ::1], numba.float64[:, ::1]
+    from . import _kernels
 
-    @numba.njit(numba.void(f4, f4, f4, f8, f8, numba.int64, numba.int64), nogil=True, cache=True,
-                fastmath=False, boundscheck=False)
-    def kernel(c0, c1, c2, idx, out, s, e):
-        nx, ny, nz = c0.shape
-        w = np.empty((3, 3))
-        ix = np.empty((3, 3), np.int64)
-        dims = (nx, ny, nz)
-        for i in range(s, e):
-            for d in range(3):
-                n = dims[d]
-                cc = idx[d, i]
-                fl = np.floor(cc + 0.5)
-                x = cc - fl                      # ni_splines.c, order 2
-                w[d, 1] = 0.75 - x * x
-                y = 0.5 - x
-                w[d, 0] = 0.5 * y * y
-                last = 1.0
-                last -= w[d, 0]
-                last -= w[d, 1]
-                w[d, 2] = last
-                start = np.int64(fl) - 1
-                for m in range(3):               # mode "nearest": the nodes clamped
-                    j = start + m
-                    if j < 0:
-                        j = 0
-                    elif j > n - 1:
-                        j = n - 1
-                    ix[d, m] = j
-            t0 = 0.0
-            t1 = 0.0
-            t2 = 0.0
-            for a in range(3):
-                p = ix[0, a]
-                wa = w[0, a]
-                for b in range(3):
-                    q = ix[1, b]
-                    wb = w[1, b]
-                    for c in range(3):
-                        r = ix[2, c]
-                        wc = w[2, c]
-                        t0 += ((np.float64(c0[p, q, r]) * wa) * wb) * wc
-                        t1 += ((np.float64(c1[p, q, r]) * wa) * wb) * wc
-                        t2 += ((np.float64(c2[p, q, r]) * wa) * wb) * wc
-            out[0, i] = t0
-            out[1, i] = t1
-            out[2, i] = t2
-
-    return kernel
+    return _kernels.kernel, _kernels.step, _kernels.cubic
