@@ -8,12 +8,16 @@ repository does not hold.
 
 import doctest
 import importlib
+import importlib.util
 import pkgutil
 
 import pytest
 
 import core
 
+# modules that need an optional dependency (numba: core/common/accel.py imports them only when it
+# is installed); searched when it is
+OPTIONAL = {"core.common._kernels": "numba"}
 FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
 
 
@@ -22,6 +26,8 @@ def _docstrings():
     found = []
     for info in pkgutil.walk_packages(core.__path__, "core."):
         if info.name.endswith(".__main__"):
+            continue
+        if info.name in OPTIONAL and importlib.util.find_spec(OPTIONAL[info.name]) is None:
             continue
         found += [t for t in finder.find(importlib.import_module(info.name)) if t.examples]
     return sorted(found, key=lambda t: t.name)
