@@ -21,7 +21,7 @@ from ... import core
 from ...core import InputError
 from . import bridge
 
-__all__ = ["LANDMARK_ATTR", "landmark_indices", "position_property", "recorded_property",
+__all__ = ["LANDMARK_ATTR", "landmark_indices", "landmark_name", "position_property", "recorded_property",
            "world_property", "world_set_property", "FOLLOW_MOVE_EDGES",
            "record_position", "still_there", "tracked_landmarks", "follow_landmarks",
            "check_new_landmark", "check_landmarks", "FOLLOW_TOL_REL"]
@@ -34,6 +34,12 @@ FOLLOW_SHAPE_REL = 1e-4   # landmarks' mutual distances kept to this (relative):
 
 def _label(attr):
     return attr.replace("_", " ")
+
+
+def landmark_name(item):
+    """The name of named landmark ``item`` (stripped): its ``label``, or the ``name`` of a file
+    saved before labels while it is not upgraded (:func:`.named_landmarks.upgrade_names`)."""
+    return (item.label or item.name).strip()
 
 
 def landmark_indices(ob):
@@ -116,8 +122,8 @@ def tracked_landmarks(ob):
     out = [(s, a, f"{_label(a)} landmark", "select one vertex, press the landmark's button")
            for a in LANDMARK_ATTR.values()
            if not (a == "apex" and s.apex_auto) and getattr(s, a) >= 0]
-    out += [(item, "vertex", f"named landmark {item.name.strip()!r}",
-             f"select one vertex, Add Named Landmark {item.name.strip()!r}")
+    out += [(item, "vertex", f"named landmark {landmark_name(item)!r}",
+             f"select one vertex, Add Named Landmark {landmark_name(item)!r}")
             for item in s.named_landmarks if item.vertex >= 0]
     return out
 

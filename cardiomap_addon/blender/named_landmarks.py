@@ -12,14 +12,51 @@ Each item keeps its vertex's local position like the septal landmarks (recorded 
 Landmark): after an edit that renumbers the vertices the landmark follows its vertex, and one
 whose vertex was deleted is cleared with an error asking to pick it again, never silently moved
 to another vertex (:func:`.landmarks.follow_landmarks`, run by every operator that reads them).
+
+A landmark's name is its ``label`` (a StringProperty with its own tooltip), not the
+PropertyGroup's built-in ``name``: an annotation ``name: StringProperty(description=...)`` adds a
+second ``name`` that Blender's UI never shows, and a Python get/set or update callback on an item
+crashes the bpy 4.2 module at exit. Files saved before ``label`` hold the name in ``name``:
+:func:`landmark_name` reads it from there while ``label`` is empty, and :func:`upgrade_names`
+(run on every file load) moves it into ``label``.
 """
 
+import bpy
 import numpy as np
+from bpy.app.handlers import persistent
 
 from ...core import InputError
-from .landmarks import follow_landmarks
+from .landmarks import follow_landmarks, landmark_name
 
-__all__ = ["named_landmarks", "match_text", "landmark_pairs"]
+__all__ = ["named_landmarks", "match_text", "landmark_pairs", "landmark_name", "upgrade_names",
+           "register_handlers", "unregister_handlers"]
+
+
+def upgrade_names(objects=None):
+    """Move the names of named landmarks saved before ``label`` (in the built-in ``name``) into
+    ``label``, on ``objects`` (default: every object); returns how many moved."""
+    moved = 0
+    for ob in bpy.data.objects if objects is None else objects:
+        for item in ob.cardiomap.named_landmarks:
+            if not item.label and item.name:
+                item.label, item.name = item.name, ""
+                moved += 1
+    return moved
+
+
+@persistent
+def _upgrade_on_load(*_args):
+    upgrade_names()
+
+
+def register_handlers():
+    if _upgrade_on_load not in bpy.app.handlers.load_post:
+        bpy.app.handlers.load_post.append(_upgrade_on_load)
+
+
+def unregister_handlers():
+    while _upgrade_on_load in bpy.app.handlers.load_post:
+        bpy.app.handlers.load_post.remove(_upgrade_on_load)
 
 
 def named_landmarks(ob):
@@ -29,7 +66,7 @@ def named_landmarks(ob):
     out = {}
     n = len(ob.data.vertices)
     for item in ob.cardiomap.named_landmarks:
-        name = item.name.strip()
+        name = landmark_name(item)
         if not name:
             raise InputError(f"{ob.name}: a named landmark has no name; name it or remove it "
                              "(CardioMap panel, Landmarks)")
@@ -48,8 +85,8 @@ def named_landmarks(ob):
 
 def match_text(source_ob, target_ob):
     """One line saying which named landmarks of two surfaces matched by name (for Transfer)."""
-    a = [item.name.strip() for item in source_ob.cardiomap.named_landmarks if item.vertex >= 0]
-    b = [item.name.strip() for item in target_ob.cardiomap.named_landmarks if item.vertex >= 0]
+    a = [landmark_name(item) for item in source_ob.cardiomap.named_landmarks if item.vertex >= 0]
+    b = [landmark_name(item) for item in target_ob.cardiomap.named_landmarks if item.vertex >= 0]
     if not a and not b:
         return "no named landmarks on either surface: the transfer follows the septal landmarks and apex"
     common = [n for n in a if n in b]

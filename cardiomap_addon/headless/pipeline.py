@@ -448,7 +448,7 @@ def _add_named(ob, given):
     """The named landmarks ``[(name, vertex)]`` on surface ``ob``, as Add Named Landmark sets them."""
     for name, index in given:
         item = ob.cardiomap.named_landmarks.add()
-        item.name, item.vertex = name, index
+        item.label, item.vertex = name, index
         record_position(item, "vertex")
 
 

@@ -33,6 +33,7 @@ from ..blender.landmarks import (
     check_new_landmark,
     follow_landmarks,
     landmark_indices,
+    landmark_name,
     record_position,
 )
 from ..blender.messages import for_ui, report_notes, ui_level
@@ -236,10 +237,10 @@ class CARDIOMAP_OT_add_named_landmark(bpy.types.Operator):
         if index is None:
             return {'CANCELLED'}
         items = ob.cardiomap.named_landmarks
-        item = next((it for it in items if it.name.strip() == name), None)
+        item = next((it for it in items if landmark_name(it) == name), None)
         if item is None:
             item = items.add()
-            item.name = name
+        item.label, item.name = name, ""       # (an item of an older file: upgraded)
         item.vertex = index
         record_position(item, "vertex")        # to follow the vertex through later edits
         self.report({'INFO'}, f"{ob.name}: landmark {name!r} = vertex {index}")

@@ -2,6 +2,7 @@
 
 import bpy
 
+from ..blender import named_landmarks
 from ..jobs import frame_requests
 from . import overlay, panels, preferences, props
 
@@ -16,11 +17,13 @@ def register():
         bpy.utils.register_class(cls)
     props.register_pointers()
     frame_requests.register_handlers()
+    named_landmarks.register_handlers()
     overlay.register_overlay()
 
 
 def unregister():
     overlay.unregister_overlay()
+    named_landmarks.unregister_handlers()
     frame_requests.unregister_handlers()
     props.unregister_pointers()
     for cls in reversed(CLASSES):

@@ -18,7 +18,7 @@ import bpy
 from ... import core
 from ...core import InputError
 from ..blender import bridge
-from ..blender.landmarks import LANDMARK_ATTR, still_there
+from ..blender.landmarks import LANDMARK_ATTR, landmark_name, still_there
 from ..blender.selection import has_role
 from ..jobs.frame_requests import geometry_token
 
@@ -48,7 +48,7 @@ def _signature(ob):
     s, me = ob.cardiomap, ob.data
     return (me.name, len(me.vertices), len(me.polygons), _token(ob),
             tuple(x for row in ob.matrix_world for x in row), s.septal_left, s.septal_right,
-            s.apex, s.apex_auto, tuple((item.name, item.vertex) for item in s.named_landmarks))
+            s.apex, s.apex_auto, tuple((landmark_name(item), item.vertex) for item in s.named_landmarks))
 
 
 def _shape_of(ob):
@@ -83,7 +83,7 @@ def _compute_marks(ob, scene):
     s, verts, mw = ob.cardiomap, ob.data.vertices, ob.matrix_world
     marks = [(s, a, LABELS[a], COLORS[a]) for a in LANDMARK_ATTR.values()
              if not (a == "apex" and s.apex_auto)]
-    marks += [(item, "vertex", item.name.strip() or "(no name)", NAMED_COLORS[k % len(NAMED_COLORS)])
+    marks += [(item, "vertex", landmark_name(item) or "(no name)", NAMED_COLORS[k % len(NAMED_COLORS)])
               for k, item in enumerate(s.named_landmarks)]
     out = []
     for holder, attr, label, color in marks:

@@ -123,7 +123,9 @@ def _draw_named_landmarks(layout, context, ob):
     col = box.column(align=True)
     for k, item in enumerate(ob.cardiomap.named_landmarks):
         row = col.row(align=True)
-        row.prop(item, "name", text="", placeholder=NAME_HINT)
+        # a file saved before labels, not yet upgraded (blender.named_landmarks): its name
+        row.prop(item, "label" if item.label or not item.name else "name", text="",
+                 placeholder=NAME_HINT)
         row.label(text=_vertex_text(ob, item))
         row.operator("cardiomap.remove_named_landmark", text="", icon='X').index = k
     if context.mode == 'EDIT_MESH':

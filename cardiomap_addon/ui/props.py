@@ -75,11 +75,15 @@ _SURFACE_POLL = {} if _IN_MODULE_42 else {"poll": _is_surface}
 
 
 class CardioMapNamedLandmark(bpy.types.PropertyGroup):
-    """One named landmark: ``name`` (the PropertyGroup's own) and a vertex of the surface.
+    """One named landmark: its name ``label`` and a vertex of the surface.
 
-    (Its tooltip is Blender's: a ``name`` annotation does not replace the built-in property's
-    description, and a get/set wrapper with its own crashes the bpy 4.2 module at exit; the
-    panel's field shows a placeholder instead.)"""
+    The name is ``label``, not the PropertyGroup's built-in ``name`` (whose tooltip is Blender's
+    and cannot be replaced); files saved before hold it in ``name``
+    (:mod:`..blender.named_landmarks`: read from there, moved into ``label`` on load)."""
+    label: StringProperty(name="Name",
+                          description="Name of this landmark: Transfer to Target moves it exactly "
+                                      "onto the Target's landmark of the same name (a name only "
+                                      "one of the two surfaces has is ignored)")
     vertex: IntProperty(name="Vertex", default=-1, min=-1,
                         description="Vertex index of this landmark on the bounding surface")
     vertex_at: position_property("vertex")

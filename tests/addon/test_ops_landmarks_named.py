@@ -44,7 +44,7 @@ def test_named_landmarks_steer_transfer(core, hearts, capfd):
         assert _name_vertex(hearts.S, i, name) == {'FINISHED'}
         assert _name_vertex(hearts.T, j, name) == {'FINISHED'}
     assert _name_vertex(hearts.T, 3, "only on the target") == {'FINISHED'}
-    assert [(it.name, it.vertex) for it in hearts.S.cardiomap.named_landmarks] == \
+    assert [(it.label, it.vertex) for it in hearts.S.cardiomap.named_landmarks] == \
         [("pm anterior", s_idx[1]), ("pm posterior", s_idx[0])]
     assert _name_vertex(hearts.S, s_idx[0], "pm anterior") == {'FINISHED'}   # same name: moved
     assert _name_vertex(hearts.S, s_idx[1], "pm posterior") == {'FINISHED'}
@@ -97,8 +97,38 @@ def test_landmarks_panel_lists_and_removes_named_landmarks(core, hearts):
     activate(hearts.S)
     shown = draw("CARDIOMAP_PT_landmarks", bpy.context)
     assert ("label", "vertex 5") in shown and ("operator", "cardiomap.remove_named_landmark") in shown
+    assert ("prop", "label") in shown and ("prop", "name") not in shown
     assert bpy.ops.cardiomap.remove_named_landmark(index=0) == {'FINISHED'}
     assert len(hearts.S.cardiomap.named_landmarks) == 0
+
+
+def test_the_name_field_has_its_own_tooltip(addon):
+    """The field the panel shows is ``label``: its description is the tooltip (the built-in
+    ``name``'s is Blender's "Unique name used in the code and scripting")."""
+    rna = addon.cardiomap_addon.ui.props.CardioMapNamedLandmark.bl_rna.properties
+    assert "Transfer to Target" in rna["label"].description
+    assert rna["name"].description != rna["label"].description
+
+
+def test_named_landmarks_of_an_older_file_keep_their_names(core, hearts, tmp_path, capfd):
+    """A file saved before ``label`` holds the name in the built-in ``name``: it is read from
+    there, shown, and moved into ``label`` when the file is opened."""
+    s_idx = _interior(core, hearts.S, 1)
+    t_idx = _counterparts(core, hearts, s_idx)
+    for ob, i in ((hearts.S, s_idx[0]), (hearts.T, t_idx[0])):
+        assert _name_vertex(ob, i, "pm") == {'FINISHED'}
+        item = ob.cardiomap.named_landmarks[0]
+        item.label, item.name = "", "pm"                   # as the add-on before labels saved it
+    activate(hearts.S)
+    assert ("prop", "name") in draw("CARDIOMAP_PT_landmarks", bpy.context)     # its name shown
+    activate(hearts.M)
+    assert bpy.ops.cardiomap.transfer() == {'FINISHED'}
+    assert "named landmarks matched by name: pm" in capfd.readouterr().out
+    blend = str(tmp_path / "older.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=blend)
+    bpy.ops.wm.open_mainfile(filepath=blend)
+    items = [ob.cardiomap.named_landmarks[0] for ob in bpy.data.objects if ob.cardiomap.named_landmarks]
+    assert sorted((it.label, it.name) for it in items) == [("pm", ""), ("pm", "")]
 
 
 def _rim_away_from_septal(core, ob):

@@ -28,7 +28,7 @@ def test_overlay_labels_every_landmark_the_automatic_apex_and_keeps_its_state(ad
     S = hearts.S
     for name, i in (("pm anterior", 40), ("pm posterior", 80)):
         item = S.cardiomap.named_landmarks.add()
-        item.name, item.vertex = name, i
+        item.label, item.vertex = name, i
     T = hearts.T
     T.cardiomap.apex_auto = False
     T.cardiomap.apex = int(hearts.landmarks_T[2])
