@@ -22,7 +22,12 @@ it by rendering the two apart and blending them):
 6. ``6-transfer.png``  *Transfer to Target*: M inside T, coloured by depth;
 7. ``7-segments.png``  *Label Segments* on S and on its flat disk (AHA 17);
 8. ``8-bullseye.png``  *Segment Measures* and *Bull's-eye* on M: the add-on's own picture;
-9. ``headless_transfer.png`` the headless example (tools/example_data.py inputs, the CLI's
+9. ``9-geometry-nodes.png`` the transferred M labelled, then *Add Depth Geometry Nodes* (Offset
+                       Share GN_SHARE): Workbench, without and with the modifier;
+10. ``10-material-eevee.png``, ``10-material-cycles.png`` the transferred M with the materials
+                       *CardioMap Depth* and (labelled) *CardioMap Segments*, EEVEE and Cycles
+                       (SHADED_SAMPLES samples, EEVEE on the CPU's software OpenGL headless);
+11. ``headless_transfer.png`` the headless example (tools/example_data.py inputs, the CLI's
                        pipeline with ``--render``: Cycles, M inside the translucent target).
 
 ``timings.txt`` beside them lists what each step took on this machine.
@@ -53,6 +58,10 @@ PLANE_RGB = (0.90, 0.60, 0.00)             # the proposed cut plane (Okabe-Ito o
 MARKERS = {"Septal Left": (0.84, 0.37, 0.00), "Septal Right": (0.34, 0.71, 0.91),
            "Apex": (0.00, 0.62, 0.45)}     # Okabe-Ito vermillion, sky blue, bluish green
 MARKER_MM = 2.5                            # radius of a landmark ball
+GN_SHARE = 0.06                            # Add Depth Geometry Nodes' Offset Share in 9-...png
+SHADED_ENGINES = ('BLENDER_EEVEE', 'CYCLES')   # the material pictures 10-material-*.png
+SHADED_SAMPLES = 8
+EXAMPLE_SCALE = 0.75                       # 9- and 10-*.png: this x the size of a step's picture
 if str(TOOLS) not in sys.path:
     sys.path.insert(0, str(TOOLS))
 from blender_install import PKG, build_zip, install, use_temporary_user_folder  # noqa: E402
@@ -92,6 +101,8 @@ class Pictures:
         scene.view_settings.view_transform = 'Standard'
         scene.render.resolution_percentage = 100
         self.tmp = tempfile.mkdtemp(prefix="cardiomap-pictures-")
+        self.addon = sys.modules[PKG].cardiomap_addon.blender
+        self.seconds = {}                      # engine -> seconds of its shaded renders
 
     def camera(self, objects, direction, up, size=None):
         """An orthographic camera looking along -direction at ``objects`` (their world points)."""
@@ -145,6 +156,37 @@ class Pictures:
             a = rgba[..., 3:] * alpha
             rgb = rgb * (1 - a) + rgba[..., :3] * a
         return rgb            # the camera stays (removing objects here leaves the view layer stale)
+
+    def shaded(self, engine, objects, camera, size):
+        """RGB (h, w, 3) of ``objects`` (lights among them) with their materials, rendered by
+        ``engine`` ('CYCLES' or EEVEE) in front of white; the scene is back to Workbench after."""
+        bpy, scene = self.bpy, self.bpy.context.scene
+        self.dr._world()
+        scene.render.film_transparent = False
+        path = os.path.join(self.tmp, "shaded.png")
+        t0 = time.perf_counter()
+        try:
+            if engine == 'CYCLES':
+                scene.cycles.use_denoising = True
+                self.addon.render.render_still(objects, camera, path, SHADED_SAMPLES, size)
+            else:
+                shown = set(objects) | {camera}
+                saved = {ob: ob.hide_render for ob in scene.objects}
+                for ob in scene.objects:
+                    ob.hide_render = ob not in shown
+                scene.camera, scene.render.engine = camera, engine
+                scene.eevee.taa_render_samples = SHADED_SAMPLES
+                scene.render.resolution_x, scene.render.resolution_y = size
+                scene.render.filepath = path
+                try:
+                    bpy.ops.render.render(write_still=True)
+                finally:
+                    for ob, hidden in saved.items():
+                        ob.hide_render = hidden
+        finally:
+            scene.render.engine, scene.render.film_transparent = 'BLENDER_WORKBENCH', True
+        self.seconds[engine] = self.seconds.get(engine, 0.0) + time.perf_counter() - t0
+        return self.dr._load_rgb(path)
 
     def save(self, name, *views):
         """The views side by side as ``out/name``; returns its path."""
@@ -228,7 +270,7 @@ def walkthrough(out, voxel_size, resolution):
     import numpy as np
     addon = sys.modules[PKG].cardiomap_addon
     core = sys.modules[PKG + ".core"]
-    bridge, headless, cache = addon.bridge, addon.headless, addon.cache
+    bridge, headless, cache = addon.blender.bridge, addon.headless.pipeline, addon.jobs.cache
     steps = _Steps()
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
     scene = bpy.context.scene
@@ -350,6 +392,24 @@ def walkthrough(out, voxel_size, resolution):
     op("cardiomap.bullseye", M)
     shutil.copyfile(M["cardiomap_bullseye"], os.path.join(out, "8-bullseye.png"))
     shutil.rmtree(analysis, ignore_errors=True)
+
+    # 9./10. The examples of "Using the attributes" on the transferred mesh
+    small = tuple(int(EXAMPLE_SCALE * c) for c in half)              # (docs/pictures < 2 MB)
+    view = pics.camera([moved], *view_T, small)
+    key = pics.dr._key_light(*view_T)
+    shaded = [pics.shaded(engine, [moved, key], view, small)         # CardioMap Depth
+              for engine in SHADED_ENGINES]
+    op("cardiomap.label_segments", moved)                             # -> CardioMap Segments
+    _active_colour(moved, "cardiomap_segment_color")
+    for k, engine in enumerate(SHADED_ENGINES):
+        pics.save(f"10-material-{engine.split('_')[-1].lower()}.png",
+                  shaded[k], pics.shaded(engine, [moved, key], view, small))
+    plain = pics.view(view, [([moved], 'VERTEX', 1.0)], small)
+    op("cardiomap.add_depth_geometry_nodes", moved, share=GN_SHARE)
+    pics.save("9-geometry-nodes.png", plain, pics.view(view, [([moved], 'VERTEX', 1.0)], small))
+    for engine, seconds in pics.seconds.items():
+        steps.add(f"renders: {engine} (2 materials)", seconds,
+                  "%dx%d each" % tuple(int(EXAMPLE_SCALE * c) for c in half))
     shutil.rmtree(pics.tmp, ignore_errors=True)
     return steps
 
@@ -362,7 +422,7 @@ def headless_picture(out, steps, samples, resolution):
     import bpy
     import example_data  # tools/: the inputs from the embedded data (engine only)
     addon = sys.modules[PKG].cardiomap_addon
-    addon.cache.clear_memory()              # the frames of the walk-through are not reused:
+    addon.jobs.cache.clear_memory()              # the frames of the walk-through are not reused:
     bpy.ops.cardiomap.clear_frame_cache()   # the timings are those of a first run
     work = tempfile.mkdtemp(prefix="cardiomap-headless-")
     t0 = time.perf_counter()
@@ -375,7 +435,7 @@ def headless_picture(out, steps, samples, resolution):
     buf = io.StringIO()
     t0 = time.perf_counter()
     with contextlib.redirect_stdout(buf):
-        code = addon.headless.main(args, prog="make_pictures headless")
+        code = addon.headless.pipeline.main(args, prog="make_pictures headless")
     print(buf.getvalue(), end="")
     if code != 0:
         raise SystemExit(f"make_pictures: the headless run failed (exit {code})")
