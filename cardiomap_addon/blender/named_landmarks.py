@@ -34,9 +34,12 @@ __all__ = ["named_landmarks", "match_text", "landmark_pairs", "landmark_name", "
 
 def upgrade_names(objects=None):
     """Move the names of named landmarks saved before ``label`` (in the built-in ``name``) into
-    ``label``, on ``objects`` (default: every object); returns how many moved."""
+    ``label``, on ``objects`` (default: every object; linked ones, read-only, are read through
+    :func:`.landmarks.landmark_name`); returns how many moved."""
     moved = 0
     for ob in bpy.data.objects if objects is None else objects:
+        if ob.library is not None:
+            continue
         for item in ob.cardiomap.named_landmarks:
             if not item.label and item.name:
                 item.label, item.name = item.name, ""
