@@ -25,8 +25,10 @@ TOOLS = Path(__file__).resolve().parent
 REPO = "user_default"                         # Blender's default user extension repository
 PKG = f"bl_ext.{REPO}.cardiomap"              # the installed extension's package name
 
-__all__ = ["REPO", "PKG", "InstallError", "use_temporary_user_folder", "host_platform", "build_zip",
-           "install", "uninstall"]
+__all__ = ["REPO", "PKG", "BLENDER_ENV", "InstallError", "use_temporary_user_folder", "host_platform",
+           "build_zip", "install", "uninstall", "in_blender_env", "run_in_blender_env"]
+
+BLENDER_ENV = "blender-5.0"                   # tools/run_tests.py's environment with the bpy wheel
 
 
 class InstallError(Exception):
@@ -84,3 +86,20 @@ def uninstall():
     import bpy
     bpy.ops.extensions.package_uninstall(
         repo_directory=bpy.utils.user_resource("EXTENSIONS", path=REPO), pkg_id="cardiomap")
+
+
+def in_blender_env(env=BLENDER_ENV):
+    """Whether this process runs in tools/run_tests.py's environment ``env`` (its bpy wheel)."""
+    import run_tests
+    return Path(sys.prefix).resolve() == (run_tests.venv_root() / env).resolve()
+
+
+def run_in_blender_env(script, argv, env=BLENDER_ENV):
+    """Create or update the environment ``env`` (tools/run_tests.py) and run ``script`` with
+    ``argv`` in it; return its exit code. What the tools that drive bpy (demo, pictures, renders)
+    do when started with any Python."""
+    import run_tests
+    py = run_tests.ensure_env(env, run_tests.venv_root())
+    environ = dict(os.environ)
+    environ.pop("PYTHONPATH", None)
+    return subprocess.run([str(py), str(Path(script).resolve()), *argv], env=environ).returncode

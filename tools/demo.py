@@ -26,7 +26,6 @@ a temporary Blender user folder (nothing in your home directory is touched) and 
 
 import argparse
 import os
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -41,7 +40,15 @@ TARGET_RV = ROOT / "data" / "bivme_patient1" / "patient1_RV_ENDOCARDIAL_000.obj"
 DEFAULT_VOXEL, QUICK_VOXEL = 0.5, 1.0
 if str(TOOLS) not in sys.path:       # run_tests, blender_install, _demo_render (also from a test)
     sys.path.insert(0, str(TOOLS))
-from blender_install import PKG, InstallError, build_zip, install, use_temporary_user_folder  # noqa: E402
+from blender_install import (  # noqa: E402
+    PKG,
+    InstallError,
+    build_zip,
+    in_blender_env,
+    install,
+    run_in_blender_env,
+    use_temporary_user_folder,
+)
 
 REFERENCE_SIZE = 40.0          # mm given to the unit reference frame (cylinder radius and height)
 VIEWS = ("source", "reference", "target")
@@ -256,18 +263,6 @@ def parse_args(argv):
     return args
 
 
-def _inside_env():
-    import run_tests
-    return Path(sys.prefix).resolve() == (run_tests.venv_root() / ENV).resolve()
-
-
-def _relaunch(argv):
-    """Create/update the bpy environment and run this script in it; return its exit code."""
-    import run_tests
-    py = run_tests.ensure_env(ENV, run_tests.venv_root())
-    env = dict(os.environ)
-    env.pop("PYTHONPATH", None)
-    return subprocess.run([str(py), str(Path(__file__).resolve()), *argv], env=env).returncode
 
 
 def _inner(args):
@@ -303,8 +298,8 @@ def _shown(path):
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parse_args(argv)
-    if not _inside_env():
-        return _relaunch(argv)
+    if not in_blender_env(ENV):
+        return run_in_blender_env(__file__, argv, ENV)
     try:
         return _inner(args)
     except DemoError as exc:

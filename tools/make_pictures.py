@@ -37,7 +37,6 @@ import argparse
 import os
 import re
 import shutil
-import subprocess
 import sys
 import tempfile
 import time
@@ -64,7 +63,14 @@ SHADED_SAMPLES = 8
 EXAMPLE_SCALE = 0.75                       # 9- and 10-*.png: this x the size of a step's picture
 if str(TOOLS) not in sys.path:
     sys.path.insert(0, str(TOOLS))
-from blender_install import PKG, build_zip, install, use_temporary_user_folder  # noqa: E402
+from blender_install import (  # noqa: E402
+    PKG,
+    build_zip,
+    in_blender_env,
+    install,
+    run_in_blender_env,
+    use_temporary_user_folder,
+)
 
 
 class _Steps:
@@ -447,10 +453,6 @@ def headless_picture(out, steps, samples, resolution):
     shutil.rmtree(work, ignore_errors=True)
 
 
-def _inside_env():
-    import run_tests
-    return Path(sys.prefix).resolve() == (run_tests.venv_root() / ENV).resolve()
-
 
 def _size(text):
     w, h = (int(t) for t in text.lower().split("x"))
@@ -467,12 +469,8 @@ def main(argv=None):
     ap.add_argument("--headless-resolution", type=_size, default=(640, 480), metavar="WxH")
     argv = sys.argv[1:] if argv is None else argv
     args = ap.parse_args(argv)
-    if not _inside_env():
-        import run_tests
-        py = run_tests.ensure_env(ENV, run_tests.venv_root())
-        env = dict(os.environ)
-        env.pop("PYTHONPATH", None)
-        return subprocess.run([str(py), str(Path(__file__).resolve()), *argv], env=env).returncode
+    if not in_blender_env(ENV):
+        return run_in_blender_env(__file__, argv, ENV)
     user = use_temporary_user_folder("cardiomap-pictures-")
     install(build_zip(os.path.join(user, "dist")))
     out = os.path.abspath(args.out)

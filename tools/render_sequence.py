@@ -15,7 +15,6 @@ each of its three keyed frames inside the translucent surface of that phase, sid
 
 import argparse
 import os
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -29,7 +28,14 @@ FRACTION = 0.75                          # LV base cut: fraction of the apex-to-
 BACKGROUND = (0.9, 0.9, 0.9, 1.0)        # light grey world: backdrop and fill light
 if str(TOOLS) not in sys.path:
     sys.path.insert(0, str(TOOLS))
-from blender_install import PKG, build_zip, install, use_temporary_user_folder  # noqa: E402
+from blender_install import (  # noqa: E402
+    PKG,
+    build_zip,
+    in_blender_env,
+    install,
+    run_in_blender_env,
+    use_temporary_user_folder,
+)
 
 
 def _template_cut(core, Vs, F):
@@ -164,10 +170,6 @@ def run(out, voxel_size, samples, resolution):
     print(f"render_sequence: wrote {os.path.relpath(picture)} in {time.perf_counter() - t0:.0f} s")
 
 
-def _inside_env():
-    import run_tests
-    return Path(sys.prefix).resolve() == (run_tests.venv_root() / ENV).resolve()
-
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -177,12 +179,8 @@ def main(argv=None):
     ap.add_argument("--resolution", default="320x360", help="pixels per phase, WxH")
     argv = sys.argv[1:] if argv is None else argv
     args = ap.parse_args(argv)
-    if not _inside_env():
-        import run_tests
-        py = run_tests.ensure_env(ENV, run_tests.venv_root())
-        env = dict(os.environ)
-        env.pop("PYTHONPATH", None)
-        return subprocess.run([str(py), str(Path(__file__).resolve()), *argv], env=env).returncode
+    if not in_blender_env(ENV):
+        return run_in_blender_env(__file__, argv, ENV)
     user = use_temporary_user_folder("cardiomap-sequence-")
     install(build_zip(os.path.join(user, "dist")))
     w, h = (int(x) for x in args.resolution.lower().split("x"))
