@@ -10,7 +10,11 @@ requirements change. Then it runs:
 
 - ``core-np1``   tests/core on numpy 1.26 (Blender's numpy), without numba: the scipy gradient
 - ``core-np2``   tests/core on numpy 2.x, with numba: the optional fused kernels
-  (core/common/accel.py; tests/core/common/test_accel.py checks them against the scipy path)
+  (core/common/accel.py; tests/core/common/test_accel.py checks them against the scipy path),
+  all but tests/core/cohort
+- ``core-np2-cohort``  tests/core/cohort on numpy 2.x: the cohort runner (process pools, Dask);
+  its own run so that the runs pack onto the cores (the two numpy-2 runs together are tests/core
+  once)
 - ``addon-5.0``  tests/addon on Blender 5.0.1 (bpy wheel, built zip installed)
 - ``addon-4.2``  tests/addon on Blender 4.2.23 LTS
 
@@ -22,14 +26,16 @@ Extra pytest arguments go after ``--``: ``python tools/run_tests.py addon-5.0 --
 Every run reports its 10 slowest tests (``--durations=10``); the summary gives each run's wall
 and CPU time (user + system, with every process it started: on a shared machine the wall time
 says little). The runs go in parallel processes, as many at once as the machine has cores
-(``os.cpu_count()``; on 2 cores: core-np2 and core-np1, then the add-on runs as those finish);
+(``os.cpu_count()``; on 2 cores: core-np2 and core-np1, then the add-on runs and
+core-np2-cohort as cores free up; see ``START_ORDER``);
 each run's output is kept and printed whole when it ends, so the log reads run by run.
 ``--jobs N`` (or ``CARDIOMAP_TEST_JOBS=N``) sets how many at once; ``--jobs 1`` is the old
 serial order with live output.
 
 What each run does once (tests/core/conftest.py): core-np1 leaves out the tests that do not
 depend on numpy's version (architecture, validation messages, orchestration; they run on
-core-np2) and repeats the property-based tests with a quarter of the examples
+core-np2 and core-np2-cohort) and the heavy guards whose lines it runs in other tests, and
+repeats the property-based tests with a quarter of the examples
 (hypothesis profile ``cardiomap-repeat``; every run is derandomized).
 """
 
@@ -53,18 +59,21 @@ ENVS = {  # name -> requirements file
     "numpy2": REQ / "test-numpy2.txt",
 }
 
-RUNS = {  # name -> (environment, test folder, extra environment variables)
+RUNS = {  # name -> (environment, pytest's paths and options, extra environment variables)
     # the repeat of tests/core: numpy-independent tests left out, fewer hypothesis examples
-    "core-np1": ("blender-5.0", "tests/core", {"CARDIOMAP_CORE_REPEAT": "1"}),
-    "core-np2": ("numpy2", "tests/core", {}),
-    "addon-5.0": ("blender-5.0", "tests/addon", {}),
-    "addon-4.2": ("blender-4.2", "tests/addon", {"CARDIOMAP_EXPECT_BUNDLED_SCIPY": "1"}),
+    "core-np1": ("blender-5.0", ["tests/core"], {"CARDIOMAP_CORE_REPEAT": "1"}),
+    "core-np2": ("numpy2", ["tests/core", "--ignore=tests/core/cohort"], {}),
+    "core-np2-cohort": ("numpy2", ["tests/core/cohort"], {}),
+    "addon-5.0": ("blender-5.0", ["tests/addon"], {}),
+    "addon-4.2": ("blender-4.2", ["tests/addon"], {"CARDIOMAP_EXPECT_BUNDLED_SCIPY": "1"}),
 }
-# Order in which parallel runs start: the longest first, so that the pool ends together. On 2
-# cores that puts core-np2 (the longest, ~2x core-np1) on one core and core-np1 then both
-# add-on runs on the other, the best split of these four runs while core-np2 is shorter than
-# the three others together and longer than any two of them.
-START_ORDER = ["core-np2", "core-np1", "addon-5.0", "addon-4.2"]
+# Order in which parallel runs start: the longest first, each on the first core free, so that
+# the pool ends together. Measured on the 2-core CI machine (wall s, quiet): core-np2 with the
+# cohort folder was 286 s against core-np1 149, addon-5.0 132, addon-4.2 118; as one run it
+# left a core idle for ~110 s at the end (any split of those four runs ends near 400 s). The
+# cohort folder (~60 s) on its own fills that gap: {core-np2, addon-4.2} and {core-np1,
+# addon-5.0, core-np2-cohort} both come to about 340 s.
+START_ORDER = ["core-np2", "core-np1", "addon-5.0", "addon-4.2", "core-np2-cohort"]
 DURATIONS = ["--durations=10"]
 
 PYTEST_NO_TESTS = 5
@@ -135,10 +144,10 @@ def run_pytest(run, py, pytest_args, live=True):
     ``live``: stream the output as it comes (serial runs); otherwise keep it and return it
     whole (parallel runs print it when they end, so the runs do not interleave).
     """
-    _, folder, extra_env = RUNS[run]
+    _, paths, extra_env = RUNS[run]
     env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1", **extra_env)
     env.pop("PYTHONPATH", None)
-    cmd = [str(py), "-m", "pytest", folder, "-p", "no:cacheprovider", *DURATIONS, *pytest_args]
+    cmd = [str(py), "-m", "pytest", *paths, "-p", "no:cacheprovider", *DURATIONS, *pytest_args]
     header = f"\n[run_tests] === {run}: {' '.join(cmd[1:])}\n"
     if live:
         sys.stdout.write(header)
@@ -243,7 +252,8 @@ def main(argv=None):
 
     print("\n[run_tests] summary" + (f" ({jobs} runs at a time)" if jobs > 1 else ""))
     failed = lint[0] != 0
-    print(f"  {'lint':<10} {'ok' if not failed else f'FAILED (ruff exit {lint[0]})':<28} "
+    width = max(len(r) for r in ["lint", *runs])
+    print(f"  {'lint':<{width}} {'ok' if not failed else f'FAILED (ruff exit {lint[0]})':<28} "
           f"{lint[1]:6.1f} s  {lint[2]}")
     for run in runs:
         code, seconds, cpu, summary = results[run]
@@ -254,7 +264,7 @@ def main(argv=None):
         else:
             verdict, failed = f"FAILED (pytest exit {code})", True
         cpu_text = "" if cpu is None else f"cpu {cpu:6.1f} s  "
-        print(f"  {run:<10} {verdict:<28} {seconds:6.1f} s  {cpu_text}{summary}")
+        print(f"  {run:<{width}} {verdict:<28} {seconds:6.1f} s  {cpu_text}{summary}")
     cpus = [r[2] for r in results.values()]
     cpu_total = "" if None in cpus else f", cpu of the runs {sum(cpus):.0f} s"
     print(f"  total {time.perf_counter() - t_all:.0f} s{cpu_total}")

@@ -1,4 +1,4 @@
-"""The tests of tests/core that run once (core-np2): numpy-independent ones, and heavy guards whose
+"""The tests of tests/core that run once (the numpy-2 runs): numpy-independent ones, and heavy guards whose
 every line core-np1 runs in other tests.
 
 tests/core runs twice, on numpy 1.26 (Blender's, run ``core-np1``) and on numpy 2.x (run
