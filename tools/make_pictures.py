@@ -132,20 +132,9 @@ class Pictures:
         import numpy as np
         bpy = self.bpy
         scene = bpy.context.scene
-        shown = set(objects)
-        saved = {ob: ob.hide_render for ob in scene.objects}
-        for ob in scene.objects:
-            ob.hide_render = ob not in shown and ob.type != 'CAMERA'
-        scene.camera = camera
         scene.display.shading.color_type = color_type
-        scene.render.resolution_x, scene.render.resolution_y = size
-        path = os.path.join(self.tmp, "layer.png")
-        scene.render.filepath = path
-        try:
-            bpy.ops.render.render(write_still=True)
-        finally:
-            for ob, hidden in saved.items():
-                ob.hide_render = hidden
+        path = self.addon.render.render_still(objects, camera, os.path.join(self.tmp, "layer.png"),
+                                              resolution=size, engine='BLENDER_WORKBENCH')
         im = bpy.data.images.load(path)
         px = np.empty(size[0] * size[1] * 4, np.float32)
         im.pixels.foreach_get(px)
@@ -166,7 +155,7 @@ class Pictures:
     def shaded(self, engine, objects, camera, size):
         """RGB (h, w, 3) of ``objects`` (lights among them) with their materials, rendered by
         ``engine`` ('CYCLES' or EEVEE) in front of white; the scene is back to Workbench after."""
-        bpy, scene = self.bpy, self.bpy.context.scene
+        scene = self.bpy.context.scene
         self.dr._world()
         scene.render.film_transparent = False
         path = os.path.join(self.tmp, "shaded.png")
@@ -174,21 +163,7 @@ class Pictures:
         try:
             if engine == 'CYCLES':
                 scene.cycles.use_denoising = True
-                self.addon.render.render_still(objects, camera, path, SHADED_SAMPLES, size)
-            else:
-                shown = set(objects) | {camera}
-                saved = {ob: ob.hide_render for ob in scene.objects}
-                for ob in scene.objects:
-                    ob.hide_render = ob not in shown
-                scene.camera, scene.render.engine = camera, engine
-                scene.eevee.taa_render_samples = SHADED_SAMPLES
-                scene.render.resolution_x, scene.render.resolution_y = size
-                scene.render.filepath = path
-                try:
-                    bpy.ops.render.render(write_still=True)
-                finally:
-                    for ob, hidden in saved.items():
-                        ob.hide_render = hidden
+            self.addon.render.render_still(objects, camera, path, SHADED_SAMPLES, size, engine=engine)
         finally:
             scene.render.engine, scene.render.film_transparent = 'BLENDER_WORKBENCH', True
         self.seconds[engine] = self.seconds.get(engine, 0.0) + time.perf_counter() - t0

@@ -42,12 +42,14 @@ def _make_translucent(ob):
         slot.material = translucent_material()
 
 
-def render_still(objects, camera, path, samples=16, resolution=(640, 480)):
-    """Render ``objects`` seen by ``camera`` with Cycles on the CPU into the PNG ``path``.
+def render_still(objects, camera, path, samples=16, resolution=(640, 480), engine='CYCLES'):
+    """Render ``objects`` seen by ``camera`` with ``engine`` into the PNG ``path``: Cycles on the
+    CPU (``samples`` its samples), an EEVEE engine (``samples`` its anti-aliasing samples) or
+    Workbench.
 
     Every other object of the scene is hidden from the render meanwhile (pass the lights to
-    keep among ``objects``). Other render settings (denoising, bounces, colour management)
-    are the caller's. Returns ``path``.
+    keep among ``objects``). Other render settings (denoising, bounces, colour management,
+    Workbench shading) are the caller's. Returns ``path``.
     """
     scene = bpy.context.scene
     shown = set(objects) | {camera}
@@ -55,9 +57,12 @@ def render_still(objects, camera, path, samples=16, resolution=(640, 480)):
     for ob in hidden:
         ob.hide_render = True
     scene.camera = camera
-    scene.render.engine = 'CYCLES'
-    scene.cycles.device = 'CPU'
-    scene.cycles.samples = samples
+    scene.render.engine = engine
+    if engine == 'CYCLES':
+        scene.cycles.device = 'CPU'
+        scene.cycles.samples = samples
+    elif engine.startswith('BLENDER_EEVEE'):
+        scene.eevee.taa_render_samples = samples
     scene.render.resolution_x, scene.render.resolution_y = resolution
     scene.render.resolution_percentage = 100
     scene.render.image_settings.file_format = 'PNG'
