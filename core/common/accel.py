@@ -34,7 +34,12 @@ passes its extension user folder.  See docs/dependencies.md.
 import os
 import threading
 
-__all__ = ["cubic_kernel", "gradient_kernel", "step_kernel", "numba_enabled", "set_cache_dir"]
+__all__ = ["cubic_kernel", "gradient_kernel", "step_kernel", "numba_enabled", "set_cache_dir",
+           "OPTIONAL_MODULES"]
+
+# modules of core that import an optional dependency at their top, and which one: imported here
+# only when it is installed (module walkers, e.g. the doctest search, skip them otherwise)
+OPTIONAL_MODULES = {"core.common._kernels": "numba"}
 
 _KERNEL = None       # None: not tried yet; False: unavailable (scipy path); else the kernels
 _LOCK = threading.Lock()

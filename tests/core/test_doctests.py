@@ -14,10 +14,8 @@ import pkgutil
 import pytest
 
 import core
+from core.common.accel import OPTIONAL_MODULES
 
-# modules that need an optional dependency (numba: core/common/accel.py imports them only when it
-# is installed); searched when it is
-OPTIONAL = {"core.common._kernels": "numba"}
 FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
 
 
@@ -27,7 +25,8 @@ def _docstrings():
     for info in pkgutil.walk_packages(core.__path__, "core."):
         if info.name.endswith(".__main__"):
             continue
-        if info.name in OPTIONAL and importlib.util.find_spec(OPTIONAL[info.name]) is None:
+        needs = OPTIONAL_MODULES.get(info.name)
+        if needs is not None and importlib.util.find_spec(needs) is None:
             continue
         found += [t for t in finder.find(importlib.import_module(info.name)) if t.examples]
     return sorted(found, key=lambda t: t.name)

@@ -5,16 +5,18 @@ import subprocess
 import sys
 from pathlib import Path
 
+from core.common.accel import OPTIONAL_MODULES
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
-OPTIONAL = {"core.common._kernels": "numba"}     # imported by core.common.accel only with numba
 
 
 def test_every_core_module_imports_without_blender():
     mods = sorted(".".join(p.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
                   for p in (ROOT / "core").rglob("*.py"))
-    mods = [m for m in mods if m not in OPTIONAL or importlib.util.find_spec(OPTIONAL[m]) is not None]
+    mods = [m for m in mods
+            if m not in OPTIONAL_MODULES or importlib.util.find_spec(OPTIONAL_MODULES[m]) is not None]
     code = ("import sys\n"
             "for b in ('bpy', 'bmesh', 'mathutils'): sys.modules[b] = None\n"
             f"import importlib\nfor m in {mods!r}: importlib.import_module(m)\n"
